@@ -1,0 +1,49 @@
+"""Argument checks shared by the public functions: clear errors instead of NaNs downstream."""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = ["as_float_array", "as_state", "check_positive", "check_int"]
+
+
+def as_float_array(value: ArrayLike, name: str) -> NDArray[np.float64]:
+    """``value`` as a finite float64 array; a TypeError/ValueError naming ``name`` otherwise."""
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a real number or array of real numbers") from None
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite (no NaN or inf), got {value!r}")
+    return arr
+
+
+def as_state(value: ArrayLike, name: str, size: int = 4) -> NDArray[np.float64]:
+    """``value`` as a finite float64 array of shape ``(..., size)``."""
+    arr = as_float_array(value, name)
+    if arr.ndim == 0 or arr.shape[-1] != size:
+        raise ValueError(f"{name} must have shape ({size},) or (..., {size}), got {arr.shape}")
+    return arr
+
+
+def check_positive(value: object, name: str, *, strict: bool = True) -> float:
+    """A finite real ``> 0`` (``>= 0`` when ``strict`` is False) as a float."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
+    v = float(value)
+    if not np.isfinite(v) or (v <= 0.0 if strict else v < 0.0):
+        rng = "> 0" if strict else ">= 0"
+        raise ValueError(f"{name} must be finite and {rng}, got {value}")
+    return v
+
+
+def check_int(value: object, name: str, minimum: int = 1) -> int:
+    """An integer ``>= minimum``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name} must be an integer, got {type(value).__name__}")
+    if int(value) < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value}")
+    return int(value)
