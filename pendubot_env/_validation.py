@@ -7,7 +7,7 @@ import numbers
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["as_float_array", "as_state", "check_positive", "check_int"]
+__all__ = ["as_float_array", "as_state", "check_int", "check_positive"]
 
 
 def as_float_array(value: ArrayLike, name: str) -> NDArray[np.float64]:

@@ -275,8 +275,7 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
                 raise ValueError(f"options['exo_state'] must have shape (2,), got {w.shape}")
             if float(np.hypot(w[0], w[1])) >= HALF_PI:
                 raise ValueError(
-                    "options['exo_state'] must have norm (the reference amplitude) < pi/2, "
-                    f"got {w}"
+                    f"options['exo_state'] must have norm (the reference amplitude) < pi/2, got {w}"
                 )
             self._w0 = (float(w[0]), float(w[1]))
         else:
@@ -351,7 +350,7 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self._renderer = PendubotRenderer(
                 self.params, human=self.render_mode == "human", fps=self.metadata["render_fps"]
             )
-        return self._renderer.draw(self._x, self._w[1], self._k * self.dt, self._tau)  # type: ignore[no-any-return]
+        return self._renderer.draw(self._x, self._w[1], self._k * self.dt, self._tau)
 
     def close(self) -> None:
         """Close the pygame window, if any."""
@@ -385,7 +384,9 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         try:
             arr = np.asarray(action, dtype=np.float64)
         except (TypeError, ValueError):
-            raise ValueError(f"action must be a float array of shape (1,), got {action!r}") from None
+            raise ValueError(
+                f"action must be a float array of shape (1,), got {action!r}"
+            ) from None
         if arr.shape != (1,):
             raise ValueError(f"action must have shape (1,), got shape {arr.shape}")
         a = float(arr[0])
@@ -396,8 +397,12 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def _obs(self) -> NDArray[np.float32]:
         q1, q2, dq1, dq2 = self._x
         vb = VELOCITY_BOUND
-        if not (_Q1_LO <= q1 <= _Q1_HI and -math.pi <= q2 <= math.pi and -vb <= dq1 <= vb
-                and -vb <= dq2 <= vb):
+        if not (
+            _Q1_LO <= q1 <= _Q1_HI
+            and -math.pi <= q2 <= math.pi
+            and -vb <= dq1 <= vb
+            and -vb <= dq2 <= vb
+        ):
             # clip in Python floats only when needed (np.clip costs more than an RK4 step)
             q1 = min(max(q1, _Q1_LO), _Q1_HI)
             q2 = min(max(q2, -math.pi), math.pi)

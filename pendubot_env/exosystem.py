@@ -64,7 +64,7 @@ def exo_propagate(w: ArrayLike, alpha: float, t: ArrayLike) -> NDArray[np.float6
 
 
 def exo_initial_state(amplitude: float, phase: ArrayLike) -> NDArray[np.float64]:
-    """``w(0) = amplitude (sin phase, cos phase)``, so that ``r(t) = amplitude cos(alpha t + phase)``."""
+    """``w(0) = A (sin phase, cos phase)``, so that ``r(t) = A cos(alpha t + phase)``."""
     amp = check_positive(amplitude, "amplitude")
     phase = as_float_array(phase, "phase")
     return np.stack([amp * np.sin(phase), amp * np.cos(phase)], axis=-1)

@@ -20,7 +20,7 @@ from pendubot_env._validation import as_float_array, as_state, check_int, check_
 from pendubot_env.model import accel_core
 from pendubot_env.params import PendubotParams
 
-__all__ = ["DEFAULT_SUBSTEPS", "rk4_step", "rk4_kernel", "rk4_batch_kernel"]
+__all__ = ["DEFAULT_SUBSTEPS", "rk4_batch_kernel", "rk4_kernel", "rk4_step"]
 
 #: Default number of RK4 substeps per control period. With ``dt = 0.01`` (substep 2.5 ms)
 #: the error against a tight-tolerance DOP853 solution over 2 s from states near upright
@@ -37,7 +37,7 @@ def _deriv(
     s1, c1 = math.sin(q1), math.cos(q1)
     s2, c2 = math.sin(q2), math.cos(q2)
     c12 = c1 * c2 - s1 * s2
-    return _accel(c1, c12, s2, c2, dq1, dq2, tau, coeffs)  # type: ignore[no-any-return]
+    return _accel(c1, c12, s2, c2, dq1, dq2, tau, coeffs)
 
 
 @numba.njit(cache=True)
@@ -56,11 +56,21 @@ def rk4_kernel(
         a1, b1 = _deriv(q1, q2, dq1, dq2, tau, coeffs)
         p1, p2, v1, v2 = dq1, dq2, a1, b1
         a2, b2 = _deriv(
-            q1 + 0.5 * h * p1, q2 + 0.5 * h * p2, dq1 + 0.5 * h * v1, dq2 + 0.5 * h * v2, tau, coeffs
+            q1 + 0.5 * h * p1,
+            q2 + 0.5 * h * p2,
+            dq1 + 0.5 * h * v1,
+            dq2 + 0.5 * h * v2,
+            tau,
+            coeffs,
         )
         r1, r2 = dq1 + 0.5 * h * v1, dq2 + 0.5 * h * v2
         a3, b3 = _deriv(
-            q1 + 0.5 * h * r1, q2 + 0.5 * h * r2, dq1 + 0.5 * h * a2, dq2 + 0.5 * h * b2, tau, coeffs
+            q1 + 0.5 * h * r1,
+            q2 + 0.5 * h * r2,
+            dq1 + 0.5 * h * a2,
+            dq2 + 0.5 * h * b2,
+            tau,
+            coeffs,
         )
         s1, s2 = dq1 + 0.5 * h * a2, dq2 + 0.5 * h * b2
         a4, b4 = _deriv(q1 + h * s1, q2 + h * s2, dq1 + h * a3, dq2 + h * b3, tau, coeffs)

@@ -245,9 +245,7 @@ def power_input(x: ArrayLike, tau: ArrayLike, params: PendubotParams) -> FloatAr
     return x[..., 2] * tau - x[..., 2] * F[..., 0] - x[..., 3] * F[..., 1]
 
 
-def jacobian(
-    x: ArrayLike, tau: ArrayLike, params: PendubotParams
-) -> tuple[FloatArray, FloatArray]:
+def jacobian(x: ArrayLike, tau: ArrayLike, params: PendubotParams) -> tuple[FloatArray, FloatArray]:
     """Analytic Jacobian of :func:`forward_dynamics` at any state and torque.
 
     .. math::
@@ -277,11 +275,11 @@ def jacobian(
     tau = as_float_array(tau, "tau")
     x, tau = np.broadcast_arrays(x, tau[..., None])
     tau = tau[..., 0]
-    th1, th2, th3, th4, th5 = params.theta
+    _, _, th3, th4, th5 = params.theta
     q1, q2, dq1, dq2 = x[..., 0], x[..., 1], x[..., 2], x[..., 3]
-    s1, c1 = np.sin(q1), np.cos(q1)
+    s1 = np.sin(q1)
     s2, c2 = np.sin(q2), np.cos(q2)
-    s12, c12 = np.sin(q1 + q2), np.cos(q1 + q2)
+    s12 = np.sin(q1 + q2)
 
     D = mass_matrix(q2, params)
     Dinv = np.linalg.inv(D)

@@ -26,9 +26,7 @@ class PendubotRenderer:
         try:
             import pygame
         except ImportError as exc:  # pragma: no cover - depends on the install
-            raise ImportError(
-                'rendering needs pygame: pip install "pendubot[render]"'
-            ) from exc
+            raise ImportError('rendering needs pygame: pip install "pendubot[render]"') from exc
         self._pg = pygame
         self.human = human
         self.fps = fps
