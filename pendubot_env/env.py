@@ -12,14 +12,19 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from pendubot_env._validation import as_state, check_int, check_positive
-from pendubot_env.integrators import DEFAULT_SUBSTEPS, rk4_kernel
+from pendubot_env.integrators import DEFAULT_SUBSTEPS
 from pendubot_env.params import ExosystemParams, PendubotParams
+from pendubot_env.task import (
+    TERMINATION_REASONS,
+    VELOCITY_BOUND,
+    clip_observation,
+    initial_state,
+    task_step,
+)
 
 __all__ = ["OBS_HIGH", "OBS_LOW", "PendubotTrackEnv"]
 
 HALF_PI = 0.5 * math.pi
-#: Observation clip bounds for the joint velocities, rad/s.
-VELOCITY_BOUND = 40.0
 #: Finite bounds of the observation ``(q1, q2, dq1, dq2, w1, w2)``; observations are clipped
 #: to them (the true state is in ``info["state"]``).
 OBS_LOW = np.array(
@@ -30,7 +35,6 @@ OBS_HIGH = np.array(
     [HALF_PI + math.pi, math.pi, VELOCITY_BOUND, VELOCITY_BOUND, HALF_PI, HALF_PI],
     dtype=np.float32,
 )
-_Q1_LO, _Q1_HI = float(OBS_LOW[0]), float(OBS_HIGH[0])
 _OPTION_KEYS = frozenset({"state", "exo_state"})
 
 
@@ -248,41 +252,19 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         # one draw for all five random numbers (each Generator call costs about 1 us)
         u = self.np_random.random(5).tolist()
         if options.get("state") is not None:
-            x = as_state(options["state"], "options['state']")
-            if x.shape != (4,):
-                raise ValueError(f"options['state'] must have shape (4,), got {x.shape}")
-            if abs(x[1]) >= self.q2_bound or abs(x[0] - HALF_PI) >= self.q1_bound:
-                raise ValueError(
-                    "options['state'] must start inside the non-terminal region "
-                    f"|q2| < {self.q2_bound:.4g}, |q1 - pi/2| < {self.q1_bound:.4g}; got {x}"
-                )
-            if np.any(np.abs(x[2:]) > VELOCITY_BOUND):
-                raise ValueError(
-                    f"options['state'] velocities must be within +-{VELOCITY_BOUND} rad/s"
-                )
+            x = self._check_state_option(options["state"], ())
             self._x = (float(x[0]), float(x[1]), float(x[2]), float(x[3]))
-        else:
-            a, v = self.init_angle_range, self.init_velocity_range
-            self._x = (
-                HALF_PI + a * (2.0 * u[0] - 1.0),
-                a * (2.0 * u[1] - 1.0),
-                v * (2.0 * u[2] - 1.0),
-                v * (2.0 * u[3] - 1.0),
-            )
+        start = initial_state(  # type: ignore[call-arg]
+            *u, self.init_angle_range, self.init_velocity_range, *self.phase_range,
+            self.exo.amplitude,
+        )  # fmt: skip
+        if options.get("state") is None:
+            self._x = start[:4]
         if options.get("exo_state") is not None:
-            w = as_state(options["exo_state"], "options['exo_state']", size=2)
-            if w.shape != (2,):
-                raise ValueError(f"options['exo_state'] must have shape (2,), got {w.shape}")
-            if float(np.hypot(w[0], w[1])) >= HALF_PI:
-                raise ValueError(
-                    f"options['exo_state'] must have norm (the reference amplitude) < pi/2, got {w}"
-                )
+            w = self._check_exo_option(options["exo_state"], ())
             self._w0 = (float(w[0]), float(w[1]))
         else:
-            lo, hi = self.phase_range
-            phase = lo + (hi - lo) * u[4]
-            amp = self.exo.amplitude
-            self._w0 = (amp * math.sin(phase), amp * math.cos(phase))
+            self._w0 = start[4:]
         self._w = self._w0
         self._k = 0
         self._tau = 0.0
@@ -299,31 +281,19 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         if self._needs_reset:
             raise RuntimeError("step() called before reset() or after the episode ended")
         a = self._action_value(action)
-        a = -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
-        tau = self.tau_max * a
-        x_new = rk4_kernel(*self._x, tau, self._h, self.substeps, self._coeffs)
-        self._k += 1
-        at = self._alpha * self._k * self.dt
-        ct, st = math.cos(at), math.sin(at)
         w01, w02 = self._w0
-        self._w = (ct * w01 + st * w02, -st * w01 + ct * w02)
-        self._tau = tau
-
-        reason = ""
-        q1, q2 = x_new[0], x_new[1]
-        if not math.isfinite(q1 + q2 + x_new[2] + x_new[3]):
-            reason = "non_finite"  # keep the last finite state for the observation
-        else:
-            self._x = x_new
-            if abs(q2) >= self.q2_bound:
-                reason = "q2_bound"
-            elif abs(q1 - HALF_PI) >= self.q1_bound:
-                reason = "q1_bound"
-        e = self._x[1] - self._w[1]
-        r_track = 0.0 if reason == "non_finite" else math.exp(-abs(e) / self.tracking_scale)
-        r_torque = -self.torque_weight * a * a
-        terminated = reason != ""
-        truncated = (not terminated) and self._k >= self.max_episode_steps
+        q1, q2, dq1, dq2, w1, w2, e, r_track, r_torque, code, truncated = task_step(
+            *self._x, w01, w02, self._k, a, self.tau_max, self._h, self.substeps,
+            self._coeffs, self._alpha, self.dt, self.tracking_scale, self.torque_weight,
+            self.q1_bound, self.q2_bound, self.max_episode_steps,
+        )  # fmt: skip
+        self._k += 1
+        self._x = (q1, q2, dq1, dq2)
+        self._w = (w1, w2)
+        a = -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
+        self._tau = self.tau_max * a
+        reason = TERMINATION_REASONS[code]
+        terminated = code != 0
         if terminated or truncated:
             self._needs_reset = True
         if self.render_mode == "human":
@@ -394,21 +364,35 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             raise ValueError(f"action must be finite, got {a}")
         return a
 
-    def _obs(self) -> NDArray[np.float32]:
-        q1, q2, dq1, dq2 = self._x
-        vb = VELOCITY_BOUND
-        if not (
-            _Q1_LO <= q1 <= _Q1_HI
-            and -math.pi <= q2 <= math.pi
-            and -vb <= dq1 <= vb
-            and -vb <= dq2 <= vb
+    def _check_state_option(self, value: Any, batch: tuple[int, ...]) -> NDArray[np.float64]:
+        """``options["state"]`` of shape ``(*batch, 4)``, validated (shared with the vector env)."""
+        x = as_state(value, "options['state']")
+        if x.shape != (*batch, 4):
+            raise ValueError(f"options['state'] must have shape {(*batch, 4)}, got {x.shape}")
+        if np.any(np.abs(x[..., 1]) >= self.q2_bound) or np.any(
+            np.abs(x[..., 0] - HALF_PI) >= self.q1_bound
         ):
-            # clip in Python floats only when needed (np.clip costs more than an RK4 step)
-            q1 = min(max(q1, _Q1_LO), _Q1_HI)
-            q2 = min(max(q2, -math.pi), math.pi)
-            dq1 = min(max(dq1, -vb), vb)
-            dq2 = min(max(dq2, -vb), vb)
-        return np.array((q1, q2, dq1, dq2, *self._w), dtype=np.float32)
+            raise ValueError(
+                "options['state'] must start inside the non-terminal region "
+                f"|q2| < {self.q2_bound:.4g}, |q1 - pi/2| < {self.q1_bound:.4g}; got {x}"
+            )
+        if np.any(np.abs(x[..., 2:]) > VELOCITY_BOUND):
+            raise ValueError(f"options['state'] velocities must be within +-{VELOCITY_BOUND} rad/s")
+        return x
+
+    def _check_exo_option(self, value: Any, batch: tuple[int, ...]) -> NDArray[np.float64]:
+        """``options["exo_state"]`` of shape ``(*batch, 2)``, validated (shared)."""
+        w = as_state(value, "options['exo_state']", size=2)
+        if w.shape != (*batch, 2):
+            raise ValueError(f"options['exo_state'] must have shape {(*batch, 2)}, got {w.shape}")
+        if np.any(np.hypot(w[..., 0], w[..., 1]) >= HALF_PI):
+            raise ValueError(
+                f"options['exo_state'] must have norm (the reference amplitude) < pi/2, got {w}"
+            )
+        return w
+
+    def _obs(self) -> NDArray[np.float32]:
+        return np.array((*clip_observation(*self._x), *self._w), dtype=np.float32)
 
     def _info(self, e: float, r_track: float, r_torque: float, reason: str) -> dict[str, Any]:
         return {
