@@ -19,6 +19,7 @@ if ENV_ID not in gym.registry:
     gym.register(
         id=ENV_ID,
         entry_point="pendubot_env.env:PendubotTrackEnv",
+        vector_entry_point="pendubot_env.vector:PendubotTrackVectorEnv",
         # Truncation after 30 s of simulated time is done by the env itself, for any dt.
         max_episode_steps=None,
     )

@@ -1,0 +1,383 @@
+"""Natively batched ``PendubotTrack-v0``: a Gymnasium ``VectorEnv`` over one compiled kernel.
+
+``gym.make_vec("PendubotTrack-v0", num_envs=N, vectorization_mode="vector_entry_point")``
+returns :class:`PendubotTrackVectorEnv`. Every sub-environment is exactly the single env
+:class:`~pendubot_env.env.PendubotTrackEnv`: the same constructor arguments (validated by
+the single env's own constructor), the same kernels (:mod:`pendubot_env.task`, which runs
+:func:`~pendubot_env.integrators.rk4_kernel`'s arithmetic row by row), and one
+``numpy.random.Generator`` per sub-env, so that sub-env ``i`` reset with ``seed = s + i``
+follows a single env reset with that seed bit for bit (Gymnasium's ``SyncVectorEnv``
+convention). The state is kept as a structure of arrays so that the kernel vectorises.
+
+:class:`PendubotBatch` is the batched core without any autoreset policy; the Gymnasium
+vector env (next-step autoreset) and the SB3 ``VecEnv`` of :mod:`agents.vec_env`
+(same-step autoreset) are thin layers over it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numba
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+from numpy.typing import NDArray
+
+from pendubot_env.env import PendubotTrackEnv
+from pendubot_env.task import (
+    TERMINATION_REASONS,
+    clip_observation,
+    task_batch_reset,
+    task_batch_step,
+)
+
+__all__ = ["PendubotBatch", "PendubotTrackVectorEnv"]
+
+_REASONS = np.array(TERMINATION_REASONS, dtype=object)
+_OPTION_KEYS = frozenset({"state", "exo_state", "reset_mask"})
+_INFO_KEYS = (
+    "state",
+    "exo_state",
+    "reference",
+    "tracking_error",
+    "torque",
+    "time",
+    "reward_tracking",
+    "reward_torque",
+    "termination_reason",
+)
+
+
+@numba.njit(cache=True)
+def _observe_rows(
+    rows: NDArray[np.int64], x: NDArray[np.float64], w: NDArray[np.float64], obs: Any
+) -> None:
+    for j in range(rows.shape[0]):
+        i = rows[j]
+        o = clip_observation(x[0, i], x[1, i], x[2, i], x[3, i])
+        obs[i, 0], obs[i, 1], obs[i, 2], obs[i, 3] = o[0], o[1], o[2], o[3]
+        obs[i, 4], obs[i, 5] = w[0, i], w[1, i]
+
+
+class PendubotBatch:
+    """``num_envs`` independent PendubotTrack-v0 tasks advanced together.
+
+    Parameters
+    ----------
+    num_envs : int
+        Number of sub-environments (>= 1).
+    **env_kwargs
+        The keyword arguments of :class:`~pendubot_env.env.PendubotTrackEnv` (an unknown
+        one is a ``TypeError`` from that constructor); ``render_mode`` is not accepted.
+
+    Attributes
+    ----------
+    config : PendubotTrackEnv
+        A single env built from ``env_kwargs``: its validated settings are the batch's.
+    x : ndarray, shape (4, N)
+        Plant states ``(q1, q2, dq1, dq2)`` as rows (structure of arrays).
+    w0, w : ndarray, shape (2, N)
+        Exosystem state at the start of each episode, and now.
+    k : ndarray of int64, shape (N,)
+        Steps since each sub-env's reset.
+    obs : ndarray of float32, shape (N, 6)
+        The current observations (overwritten by every step and reset).
+    """
+
+    def __init__(self, num_envs: int, **env_kwargs: Any) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer):
+            raise TypeError(f"num_envs must be an integer, got {type(num_envs).__name__}")
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        if "render_mode" in env_kwargs:
+            raise TypeError("PendubotBatch does not render; render_mode is not accepted")
+        self.config = PendubotTrackEnv(**env_kwargs)
+        c = self.config
+        n = self.num_envs = int(num_envs)
+        self._step_args = (
+            c.tau_max, c._h, c.substeps, c._coeffs, c._alpha, c.dt, c.tracking_scale,
+            c.torque_weight, c.q1_bound, c.q2_bound, c.max_episode_steps,
+        )  # fmt: skip
+        self._reset_args = (
+            c.init_angle_range, c.init_velocity_range, *c.phase_range, c.exo.amplitude,
+        )  # fmt: skip
+        self.x = np.zeros((4, n))
+        self.x[0] = 0.5 * np.pi
+        self.w0 = np.zeros((2, n))
+        self.w0[1] = c.exo.amplitude
+        self.w = self.w0.copy()
+        self.k = np.zeros(n, dtype=np.int64)
+        self.obs = np.zeros((n, 6), dtype=np.float32)
+        self.tau = np.zeros(n)
+        self.reward = np.zeros(n)
+        self.terms = np.zeros((3, n))  # tracking error, tracking reward, torque reward
+        self.code = np.zeros(n, dtype=np.int8)
+        self.truncated = np.zeros(n, dtype=np.bool_)
+        self._y = np.zeros((4, n))
+        self._no_reset = np.zeros(n, dtype=np.bool_)
+        self.generators: list[np.random.Generator | None] = [None] * n
+        self.seeds: list[int | None] = [None] * n
+
+    # ------------------------------------------------------------------ seeding
+    def seed_rows(self, rows: NDArray[np.int64], seeds: Sequence[int | None]) -> None:
+        """Give each sub-env in ``rows`` a generator as ``Env.reset(seed=...)`` does."""
+        for i, s in zip(rows.tolist(), seeds, strict=True):
+            if s is not None or self.generators[i] is None:
+                self.generators[i], self.seeds[i] = seeding.np_random(s)
+
+    # ------------------------------------------------------------------ reset / step
+    def reset_rows(
+        self,
+        rows: NDArray[np.int64],
+        state: NDArray[np.float64] | None = None,
+        exo_state: NDArray[np.float64] | None = None,
+    ) -> None:
+        """Start new episodes in ``rows``: five uniforms from each sub-env's generator.
+
+        ``state`` (len(rows), 4) and ``exo_state`` (len(rows), 2), already validated,
+        override the random start, as the single env's reset options do (the uniforms are
+        drawn all the same, as there).
+        """
+        gens = self.generators
+        for i in rows.tolist():
+            if gens[i] is None:
+                gens[i], self.seeds[i] = seeding.np_random(None)
+        u = np.array([gens[i].random(5) for i in rows.tolist()]).reshape(-1, 5)
+        task_batch_reset(rows, u, self.x, self.w0, *self._reset_args)
+        if state is not None:
+            self.x[:, rows] = state.T
+        if exo_state is not None:
+            self.w0[:, rows] = exo_state.T
+        self.w[:, rows] = self.w0[:, rows]
+        self.k[rows] = 0
+        self.tau[rows] = 0.0
+        self.reward[rows] = 0.0
+        self.terms[0, rows] = self.x[1, rows] - self.w[1, rows]
+        self.terms[1:, rows] = 0.0
+        self.code[rows] = 0
+        self.truncated[rows] = False
+        _observe_rows(rows, self.x, self.w, self.obs)
+
+    def check_actions(self, actions: Any) -> NDArray[np.float64]:
+        """The actions as a fresh float64 array of shape (N,); ``ValueError`` if invalid."""
+        try:
+            a = np.array(actions, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"actions must be a float array of shape ({self.num_envs}, 1)"
+            ) from None
+        if a.shape != (self.num_envs, 1):
+            raise ValueError(f"actions must have shape ({self.num_envs}, 1), got shape {a.shape}")
+        a = a.reshape(self.num_envs)
+        if not np.all(np.isfinite(a)):
+            raise ValueError("actions must be finite (no NaN or inf)")
+        return a
+
+    def step(
+        self, actions: NDArray[np.float64], resetting: NDArray[np.bool_] | None = None
+    ) -> None:
+        """One step of every sub-env; rows in ``resetting`` were just reset and stay put.
+
+        ``actions`` is the output of :meth:`check_actions` (clipped in place).
+        """
+        task_batch_step(
+            self.x, self.w0, self.w, self.k, actions,
+            self._no_reset if resetting is None else resetting,
+            self._y, self.tau, self.obs, self.reward, self.terms, self.code, self.truncated,
+            *self._step_args,
+        )  # fmt: skip
+
+    def info(self, mask: NDArray[np.bool_] | None = None) -> dict[str, Any]:
+        """The single env's info keys as arrays, with ``_key`` masks (``SyncVectorEnv``).
+
+        Rows outside ``mask`` hold zeros (``None`` for ``termination_reason``).
+        """
+        c = self.config
+        info: dict[str, Any] = {
+            "state": self.x.T.copy(),
+            "exo_state": self.w.T.copy(),
+            "reference": self.w[1].copy(),
+            "tracking_error": self.terms[0].copy(),
+            "torque": self.tau.copy(),
+            "time": self.k * c.dt,
+            "reward_tracking": self.terms[1].copy(),
+            "reward_torque": self.terms[2].copy(),
+            "termination_reason": _REASONS[self.code],
+        }
+        if mask is not None and not mask.all():
+            off = ~mask
+            for key in _INFO_KEYS:
+                info[key][off] = None if key == "termination_reason" else 0
+        m = np.ones(self.num_envs, dtype=np.bool_) if mask is None else mask
+        for key in _INFO_KEYS:
+            info[f"_{key}"] = m.copy()
+        return info
+
+    @property
+    def terminated(self) -> NDArray[np.bool_]:
+        """Termination flags of the last step (a new array)."""
+        return self.code != 0
+
+
+class PendubotTrackVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], Any]):
+    """``num_envs`` copies of ``PendubotTrack-v0`` in one compiled batch (next-step autoreset).
+
+    Semantics are those of ``gymnasium.vector.SyncVectorEnv`` over the single env with the
+    default ``AutoresetMode.NEXT_STEP``: after a sub-env terminates or truncates, the next
+    :meth:`step` resets it (from its own generator), ignores its action and returns the reset
+    observation with reward 0 and both flags False. ``info`` holds every key of the single
+    env's info as an array of length ``num_envs``, with the ``_key`` boolean masks.
+
+    Parameters
+    ----------
+    num_envs : int
+        Number of sub-environments.
+    render_mode : None or "rgb_array"
+        ``render()`` returns one frame per sub-env.
+    **env_kwargs
+        The keyword arguments of :class:`~pendubot_env.env.PendubotTrackEnv`.
+
+    Notes
+    -----
+    ``reset(seed=s)`` seeds sub-env ``i`` with ``s + i``; a list gives one seed each.
+    ``reset(options=...)`` accepts ``"state"`` of shape (N, 4) or (4,), ``"exo_state"`` of
+    shape (N, 2) or (2,) and ``"reset_mask"`` (bool, shape (N,)) to reset only some sub-envs.
+    Actions must have shape (N, 1) and be finite; they are clipped to [-1, 1].
+    """
+
+    metadata = {  # noqa: RUF012
+        "render_modes": ["rgb_array"],
+        "render_fps": 50,
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
+
+    def __init__(self, num_envs: int, render_mode: str | None = None, **env_kwargs: Any) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be None or one of {self.metadata['render_modes']}, "
+                f"got {render_mode!r}"
+            )
+        self.render_mode = render_mode
+        self.batch = PendubotBatch(num_envs, **env_kwargs)
+        cfg = self.batch.config
+        self.num_envs = self.batch.num_envs
+        self.params, self.exo, self.dt = cfg.params, cfg.exo, cfg.dt
+        self.max_episode_steps = cfg.max_episode_steps
+        self.single_observation_space = cfg.observation_space
+        self.single_action_space = cfg.action_space
+        self.observation_space = batch_space(cfg.observation_space, self.num_envs)
+        self.action_space = batch_space(cfg.action_space, self.num_envs)
+        self._autoreset = np.zeros(self.num_envs, dtype=np.bool_)
+        self._renderer: Any = None
+
+    @property
+    def np_random_seed(self) -> tuple[int | None, ...]:  # type: ignore[override]
+        """The seed of each sub-env's generator (``None`` before the first reset)."""
+        return tuple(self.batch.seeds)
+
+    @property
+    def np_random(self) -> tuple[np.random.Generator | None, ...]:  # type: ignore[override,misc]
+        """Each sub-env's generator (as ``SyncVectorEnv.np_random``)."""
+        return tuple(self.batch.generators)
+
+    def reset(
+        self,
+        *,
+        seed: int | list[int | None] | None = None,
+        options: dict[str, Any] | None = None,
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        """Reset all sub-envs (or those of ``options["reset_mask"]``); see the class notes."""
+        n = self.num_envs
+        if seed is None:
+            seeds: list[int | None] = [None] * n
+        elif isinstance(seed, int | np.integer) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(n)]
+        else:
+            seeds = list(seed)  # type: ignore[arg-type]
+            if len(seeds) != n:
+                raise ValueError(
+                    f"If seeds are passed as a list the length must match num_envs={n} "
+                    f"but got length={len(seeds)}."
+                )
+        options = {} if options is None else options
+        if not isinstance(options, Mapping):
+            raise TypeError(f"options must be a dict or None, got {type(options).__name__}")
+        unknown = set(options) - _OPTION_KEYS
+        if unknown:
+            raise ValueError(
+                f"unknown reset option(s) {sorted(unknown)}; allowed: {sorted(_OPTION_KEYS)}"
+            )
+        mask = options.get("reset_mask")
+        if mask is not None:
+            if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_:
+                raise TypeError("options['reset_mask'] must be a numpy array of dtype bool")
+            if mask.shape != (n,):
+                raise ValueError(f"options['reset_mask'] must have shape ({n},), got {mask.shape}")
+            if not mask.any():
+                raise ValueError("options['reset_mask'] must contain at least one True value")
+        rows = np.arange(n) if mask is None else np.flatnonzero(mask)
+        cfg = self.batch.config
+        state = exo = None
+        if options.get("state") is not None:
+            value = np.asarray(options["state"])
+            value = np.broadcast_to(value, (n, 4)) if value.shape == (4,) else value
+            state = cfg._check_state_option(value, (n,))[rows]
+        if options.get("exo_state") is not None:
+            value = np.asarray(options["exo_state"])
+            value = np.broadcast_to(value, (n, 2)) if value.shape == (2,) else value
+            exo = cfg._check_exo_option(value, (n,))[rows]
+        self.batch.seed_rows(rows, [seeds[i] for i in rows.tolist()])
+        self.batch.reset_rows(rows, state, exo)
+        self._autoreset[rows] = False
+        return self.batch.obs.copy(), self.batch.info(mask)
+
+    def step(
+        self, actions: NDArray[np.float32]
+    ) -> tuple[
+        NDArray[np.float32],
+        NDArray[np.float64],
+        NDArray[np.bool_],
+        NDArray[np.bool_],
+        dict[str, Any],
+    ]:
+        """Step every sub-env (those done at the last step are reset instead)."""
+        b = self.batch
+        a = b.check_actions(actions)
+        resetting = self._autoreset
+        if resetting.any():
+            b.reset_rows(np.flatnonzero(resetting))
+        b.step(a, resetting)
+        terminated = b.code != 0
+        truncated = b.truncated.copy()
+        self._autoreset = terminated | truncated
+        return b.obs.copy(), b.reward.copy(), terminated, truncated, b.info()
+
+    def render(self) -> tuple[NDArray[np.uint8], ...] | None:
+        """One ``rgb_array`` frame per sub-env, or ``None`` without a render mode."""
+        if self.render_mode is None:
+            return None
+        if self._renderer is None:
+            from pendubot_env.rendering import PendubotRenderer
+
+            self._renderer = PendubotRenderer(
+                self.params, human=False, fps=self.metadata["render_fps"]
+            )
+        b = self.batch
+        return tuple(
+            self._renderer.draw(
+                tuple(b.x[:, i].tolist()),
+                float(b.w[1, i]),
+                float(b.k[i] * self.dt),
+                float(b.tau[i]),
+            )
+            for i in range(self.num_envs)
+        )
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Close the renderer, if any."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
