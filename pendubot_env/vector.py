@@ -278,8 +278,8 @@ class PendubotTrackVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32],
         """The seed of each sub-env's generator (``None`` before the first reset)."""
         return tuple(self.batch.seeds)
 
-    @property
-    def np_random(self) -> tuple[np.random.Generator | None, ...]:  # type: ignore[override,misc]
+    @property  # type: ignore[misc]
+    def np_random(self) -> tuple[np.random.Generator | None, ...]:  # type: ignore[override]
         """Each sub-env's generator (as ``SyncVectorEnv.np_random``)."""
         return tuple(self.batch.generators)
 

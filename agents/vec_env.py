@@ -1,0 +1,160 @@
+"""Stable-Baselines3 ``VecEnv`` over the batched PendubotTrack-v0 core.
+
+SB3 does not accept a Gymnasium ``VectorEnv``; :class:`PendubotSB3VecEnv` exposes the same
+compiled batch (:class:`pendubot_env.vector.PendubotBatch`) with SB3's semantics: a sub-env
+that terminates or truncates is reset within the same ``step_wait``, its last observation is
+in ``infos[i]["terminal_observation"]`` and ``infos[i]["TimeLimit.truncated"]`` is
+``truncated and not terminated``, exactly as ``DummyVecEnv`` over the single env does.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from stable_baselines3.common.vec_env import VecEnv
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
+
+from pendubot_env.vector import PendubotBatch
+
+__all__ = ["PendubotSB3VecEnv"]
+
+
+class PendubotSB3VecEnv(VecEnv):
+    """``num_envs`` PendubotTrack-v0 tasks as one SB3 ``VecEnv``.
+
+    Parameters
+    ----------
+    num_envs : int
+        Number of sub-environments.
+    full_info : bool
+        If True, every ``infos[i]`` also holds the single env's info keys (state,
+        exo_state, reference, tracking_error, torque, time, reward terms,
+        termination_reason), as ``DummyVecEnv`` gives them; False (the default) keeps
+        only SB3's keys, which is much cheaper for thousands of envs.
+    **env_kwargs
+        The keyword arguments of :class:`pendubot_env.env.PendubotTrackEnv`.
+
+    Notes
+    -----
+    Seeding follows SB3: :meth:`seed` (or ``reset`` after it) seeds sub-env ``i`` with
+    ``seed + i``; autoreset draws continue each sub-env's own generator.
+    """
+
+    def __init__(self, num_envs: int, *, full_info: bool = False, **env_kwargs: Any) -> None:
+        self.batch = PendubotBatch(num_envs, **env_kwargs)
+        cfg = self.batch.config
+        super().__init__(self.batch.num_envs, cfg.observation_space, cfg.action_space)
+        self.full_info = bool(full_info)
+        self._actions: NDArray[np.float64] | None = None
+        self._rows = np.arange(self.num_envs)
+
+    # ------------------------------------------------------------------ VecEnv API
+    def reset(self) -> NDArray[np.float32]:
+        """Reset every sub-env (with the seeds of :meth:`seed`, if any, then clear them)."""
+        b = self.batch
+        b.seed_rows(self._rows, [s if s is None else int(s) for s in self._seeds])
+        state = exo = None
+        opts = self._options[0] if self._options else {}
+        if opts:
+            unknown = set(opts) - {"state", "exo_state"}
+            if unknown:
+                raise ValueError(f"unknown reset option(s) {sorted(unknown)}")
+            n = (self.num_envs,)
+            if opts.get("state") is not None:
+                state = b.config._check_state_option(np.broadcast_to(opts["state"], (*n, 4)), n)
+            if opts.get("exo_state") is not None:
+                exo = b.config._check_exo_option(np.broadcast_to(opts["exo_state"], (*n, 2)), n)
+        b.reset_rows(self._rows, state, exo)
+        self.reset_infos = [{} for _ in range(self.num_envs)]
+        self._reset_seeds()
+        self._reset_options()
+        return b.obs.copy()
+
+    def step_async(self, actions: NDArray[Any]) -> None:
+        """Store the actions, shape (N, 1) (or (N,)), validated like the single env's."""
+        a = np.asarray(actions)
+        self._actions = self.batch.check_actions(a.reshape(-1, 1) if a.ndim == 1 else a)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        """Step all sub-envs and reset the finished ones at once (SB3 semantics)."""
+        if self._actions is None:
+            raise RuntimeError("step_wait() called without step_async()")
+        b = self.batch
+        b.step(self._actions)
+        self._actions = None
+        terminated = b.code != 0
+        truncated = b.truncated.copy()
+        dones = terminated | truncated
+        rewards = b.reward.astype(np.float32)
+        if self.full_info:
+            full = b.info()
+            keys = [k for k in full if not k.startswith("_")]
+            infos: list[dict[str, Any]] = [
+                {k: _item(full[k][i]) for k in keys} for i in range(self.num_envs)
+            ]
+        else:
+            infos = [{} for _ in range(self.num_envs)]
+        for i in range(self.num_envs):
+            infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+        if dones.any():
+            rows = np.flatnonzero(dones)
+            final = b.obs[rows].copy()
+            for j, i in enumerate(rows.tolist()):
+                infos[i]["terminal_observation"] = final[j]
+            b.reset_rows(rows)
+        return b.obs.copy(), rewards, dones, infos
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        """Seeds ``seed + i`` for the next :meth:`reset` (SB3's convention)."""
+        if seed is None:
+            seed = int(np.random.default_rng().integers(0, 2**32 - 1))
+        self._seeds = [seed + i for i in range(self.num_envs)]
+        return list(self._seeds)
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        """Attribute of the (shared) configuration env, once per selected sub-env."""
+        value = getattr(self.batch.config, attr_name)
+        return [value for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        """Not supported: the sub-envs share one validated configuration."""
+        raise AttributeError(
+            f"cannot set {attr_name!r}: PendubotSB3VecEnv sub-envs share one configuration; "
+            "build a new PendubotSB3VecEnv instead"
+        )
+
+    def env_method(
+        self,
+        method_name: str,
+        *method_args: Any,
+        indices: VecEnvIndices = None,
+        **method_kwargs: Any,
+    ) -> list[Any]:
+        """Call a method of the configuration env (e.g. ``"get_wrapper_attr"``) per sub-env."""
+        fn = getattr(self.batch.config, method_name)
+        return [fn(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
+        """The sub-envs are never wrapped."""
+        return [False for _ in self._get_indices(indices)]
+
+    def get_images(self) -> Sequence[NDArray[Any] | None]:
+        """No rendering."""
+        return [None for _ in range(self.num_envs)]
+
+    def _get_indices(self, indices: VecEnvIndices) -> Iterable[int]:
+        if indices is None:
+            return range(self.num_envs)
+        if isinstance(indices, int):
+            return [indices]
+        return indices
+
+
+def _item(value: Any) -> Any:
+    return value.item() if isinstance(value, np.generic) else value
