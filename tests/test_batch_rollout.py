@@ -1,0 +1,63 @@
+"""Batched closed loops equal single-env closed loops of the same policy."""
+
+import numpy as np
+
+from agents.batch_rollout import batched_closed_loop
+from pendubot_env import PendubotParams
+from pendubot_env.env import PendubotTrackEnv
+from pendubot_env.model import jacobian
+
+UP = np.array([np.pi / 2, 0.0, 0.0, 0.0])
+
+
+class VectorLQR:
+    """LQR at upright on obs (N, 6), as an SB3-style predictor."""
+
+    def __init__(self):
+        import control
+
+        A, B = jacobian(UP, 0.0, PendubotParams())
+        K, *_ = control.lqr(A, B, np.diag([10, 10, 1, 1]), 1.0)
+        self.K = np.asarray(K)[0]
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        x = np.atleast_2d(obs)[:, :4].astype(np.float64) - UP
+        return np.clip(-(x @ self.K) / 4.0, -1, 1)[:, None].astype(np.float32), state
+
+
+def test_batched_closed_loop_equals_single_env_loop():
+    rng = np.random.default_rng(0)
+    n = 5
+    x0 = UP + np.c_[rng.uniform(-0.05, 0.05, (n, 2)), np.zeros((n, 2))]
+    x0[-1] = (1.0, 1.2, 0.0, 0.0)  # falls: the frozen-row path
+    w0 = np.tile([0.0, 0.01], (n, 1))
+    policy = VectorLQR()
+    res = batched_closed_loop(policy, x0, w0, duration=2.0, exo={"amplitude": 0.01})
+    assert res.state.shape == (n, 201, 4) and res.torque.shape == (n, 200)
+    assert res.terminated[-1] and not res.terminated[:-1].any()
+    for i in range(n):
+        env = PendubotTrackEnv(exo={"amplitude": 0.01}, episode_duration=2.0)
+        obs, info = env.reset(seed=0, options={"state": x0[i], "exo_state": w0[i]})
+        xs, taus = [info["state"]], []
+        while True:
+            a, _ = policy.predict(obs)
+            obs, _r, term, trunc, info = env.step(a[0])
+            xs.append(info["state"])
+            taus.append(info["torque"])
+            if term or trunc:
+                break
+        traj = res.trajectory(i)
+        np.testing.assert_allclose(traj.state, np.array(xs), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(traj.torque, taus, rtol=0, atol=1e-12)
+        assert traj.terminated == term
+        if term:  # frozen after termination
+            np.testing.assert_array_equal(res.state[i, -1], xs[-1])
+    summary = batched_closed_loop(
+        policy, x0, w0, duration=2.0, exo={"amplitude": 0.01}, record=False
+    )
+    np.testing.assert_array_equal(summary.final_error, res.final_error)
+    assert summary.state is None and np.isnan(summary.rms_error_tail[-1])
+    e = res.state[:-1, -200:, 1] - res.exo_state[:-1, -200:, 1]  # the 2 s (tail >= duration)
+    np.testing.assert_allclose(
+        summary.rms_error_tail[:-1], np.sqrt(np.mean(e**2, axis=1)), rtol=1e-12
+    )
