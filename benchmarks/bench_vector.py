@@ -1,0 +1,124 @@
+"""Batched PendubotTrack-v0: env-steps/s against SyncVectorEnv, SB3 VecEnv, compile costs.
+
+Prints one table. Random actions are pre-generated; resets (autoresets) are included in
+the timing. Run on one core: ``taskset -c 0 python benchmarks/bench_vector.py``.
+
+    python benchmarks/bench_vector.py [--seconds 1.0] [--skip-expert]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import pendubot_env  # noqa: F401
+
+COLD = """
+import time; t0 = time.perf_counter()
+from pendubot_env.vector import PendubotTrackVectorEnv
+t1 = time.perf_counter()
+import numpy as np
+env = PendubotTrackVectorEnv(16); env.reset(seed=0); env.step(np.zeros((16, 1), np.float32))
+t2 = time.perf_counter(); print(t1 - t0, t2 - t1)
+"""
+
+
+def rate(step, actions, seconds: float) -> float:
+    step(actions[0])
+    n, t0 = 0, time.perf_counter()
+    while True:
+        for a in actions:
+            step(a)
+        n += len(actions)
+        if time.perf_counter() - t0 > seconds:
+            break
+    return n * actions.shape[1] / (time.perf_counter() - t0)
+
+
+def compile_times(cache_dir: str | None) -> tuple[float, float]:
+    env = dict(os.environ)
+    if cache_dir is not None:
+        env["NUMBA_CACHE_DIR"] = cache_dir
+    out = subprocess.run(
+        [sys.executable, "-c", COLD], env=env, capture_output=True, text=True, check=True
+    )
+    a, b = out.stdout.split()
+    return float(a), float(b)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=1.0, help="time per measurement")
+    parser.add_argument("--skip-expert", action="store_true")
+    args = parser.parse_args()
+    rng = np.random.default_rng(0)
+    rows: list[tuple[str, str]] = []
+    try:
+        cores = sorted(os.sched_getaffinity(0))
+    except AttributeError:
+        cores = []
+    for n in (1, 16, 256, 4096, 65536):
+        env = gym.make_vec("PendubotTrack-v0", num_envs=n, vectorization_mode="vector_entry_point")
+        env.reset(seed=0)
+        acts = rng.uniform(-1, 1, (max(2, 20000 // n), n, 1)).astype(np.float32)
+        r = rate(env.step, acts, args.seconds)
+        rows.append((f"batched VectorEnv N={n}", f"{r:,.0f}"))
+        if n == 4096:
+            r_batched = r
+    sync = gym.make_vec("PendubotTrack-v0", num_envs=4096, vectorization_mode="sync")
+    sync.reset(seed=0)
+    acts = rng.uniform(-1, 1, (3, 4096, 1)).astype(np.float32)
+    r_sync = rate(sync.step, acts, args.seconds)
+    rows.append(("SyncVectorEnv N=4096", f"{r_sync:,.0f}"))
+    rows.append(("ratio batched / Sync at N=4096", f"{r_batched / r_sync:,.1f}x"))
+
+    from agents.vec_env import PendubotSB3VecEnv
+
+    sb3 = PendubotSB3VecEnv(4096)
+    sb3.reset()
+    acts = rng.uniform(-1, 1, (10, 4096, 1)).astype(np.float32)
+    rows.append(("SB3 VecEnv N=4096", f"{rate(sb3.step, acts, args.seconds):,.0f}"))
+
+    with tempfile.TemporaryDirectory() as d:
+        imp_c, first_c = compile_times(d)
+        imp_w, first_w = compile_times(d)
+    rows.append(("import vector env, cold cache (s)", f"{imp_c:.3f}"))
+    rows.append(("first reset+step, cold cache (s)", f"{first_c:.3f}"))
+    rows.append(("import vector env, warm cache (s)", f"{imp_w:.3f}"))
+    rows.append(("first reset+step, warm cache (s)", f"{first_w:.3f}"))
+
+    if not args.skip_expert:
+        try:
+            from controllers.policy import SuperTwistingExpert
+        except ImportError:
+            rows.append(("expert 41x41 x 10 s, dt=0.001", "controllers not available"))
+        else:
+            from agents.batch_rollout import batched_closed_loop
+
+            g = np.linspace(-0.3, 0.3, 41)
+            q1, q2 = np.meshgrid(0.5 * np.pi + g, g, indexing="ij")
+            x0 = np.c_[q1.ravel(), q2.ravel(), np.zeros((1681, 2))]
+            w0 = np.tile([0.0, 1.0], (1681, 1))
+            expert = SuperTwistingExpert(dt=0.001)
+            t0 = time.perf_counter()
+            res = batched_closed_loop(expert, x0, w0, duration=10.0, dt=0.001, record=False)
+            t = time.perf_counter() - t0
+            rows.append(
+                ("expert 41x41 x 10 s, dt=0.001 (s)", f"{t:.2f} ({int(res.terminated.sum())} fell)")
+            )
+
+    print(f"cores: {cores} (run under taskset -c 0 for one core)")
+    print(f"{'measurement':<40}{'env-steps/s or value':>28}")
+    for name, val in rows:
+        print(f"{name:<40}{val:>28}")
+
+
+if __name__ == "__main__":
+    main()
