@@ -1,0 +1,1 @@
+"""Controllers for the Pendubot (physical units, float64, no gymnasium)."""
