@@ -1,0 +1,237 @@
+"""The super-twisting expert at the RL edge: construction from an env, rollouts and metrics.
+
+* :func:`make_expert` builds a :class:`controllers.policy.SuperTwistingExpert` whose control
+  period and torque limit are read from the environment (they must match).
+* :func:`rollout_env` runs one episode of ``PendubotTrack-v0`` through the expert's
+  ``predict`` and records the float64 trajectory from ``info``.
+* :func:`simulate_closed_loop` runs the same loop without the env (RK4 kernels of
+  :mod:`pendubot_env.integrators`, exact exosystem), batched over initial conditions.
+* :func:`tracking_metrics` computes the metrics of ``pendubot reproduce``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from controllers.policy import SuperTwistingExpert
+from pendubot_env._validation import as_state, check_int, check_positive
+from pendubot_env.exosystem import exo_propagate
+from pendubot_env.integrators import DEFAULT_SUBSTEPS, rk4_batch_kernel
+from pendubot_env.params import PendubotParams
+
+__all__ = [
+    "PAPER_EXO_STATE",
+    "PAPER_STATE",
+    "make_expert",
+    "rollout_env",
+    "simulate_closed_loop",
+    "tracking_metrics",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: The paper's initial plant state (Section V).
+PAPER_STATE = (1.3, 0.2, 0.0, 0.0)
+#: The paper's initial exosystem state: the reference starts at its peak, amplitude 1 rad.
+PAPER_EXO_STATE = (0.0, 1.0)
+
+
+def make_expert(env: gym.Env[Any, Any], **kwargs: Any) -> SuperTwistingExpert:
+    """A :class:`SuperTwistingExpert` with ``dt`` and ``tau_max`` taken from ``env.unwrapped``.
+
+    Other keyword arguments go to the constructor (an unknown one is a ``TypeError``);
+    passing ``dt`` or ``tau_max`` is a ``ValueError`` (they are the env's). The nominal
+    ``params`` stay the controller's own (default: the paper's), whatever the env's plant.
+    """
+    for key in ("dt", "tau_max"):
+        if key in kwargs:
+            raise ValueError(f"{key} is read from the environment; do not pass it to make_expert")
+    base = env.unwrapped
+    try:
+        dt, tau_max = float(base.dt), float(base.tau_max)  # type: ignore[attr-defined]
+    except AttributeError:
+        raise TypeError("env.unwrapped must have attributes dt and tau_max") from None
+    return SuperTwistingExpert(dt=dt, tau_max=tau_max, **kwargs)
+
+
+def rollout_env(
+    env: gym.Env[Any, Any],
+    expert: SuperTwistingExpert,
+    *,
+    state: ArrayLike = PAPER_STATE,
+    exo_state: ArrayLike = PAPER_EXO_STATE,
+    seed: int | None = None,
+) -> dict[str, FloatArray | str]:
+    """One episode through ``expert.predict``, from ``state`` and ``exo_state``.
+
+    Returns
+    -------
+    dict
+        ``t`` (K,), s; ``x`` (K, 4) and ``w`` (K, 2) at the samples (float64, from ``info``);
+        ``tau`` (K,), N m, the torque applied over ``[t_k, t_k + dt]``; ``sigma`` (K,), the
+        sliding variable at the samples (eq. (36), on the float64 state);
+        ``termination_reason`` ("" if the episode was truncated at its time limit).
+    """
+    obs, info = env.reset(seed=seed, options={"state": state, "exo_state": exo_state})
+    u1: NDArray[np.float64] | None = None
+    start = np.ones(1, dtype=bool)
+    ts, xs, ws, taus = [], [], [], []
+    reason = ""
+    while True:
+        action, u1 = expert.predict(obs[None, :], u1, start)
+        start = np.zeros(1, dtype=bool)
+        ts.append(info["time"])
+        xs.append(info["state"])
+        ws.append(info["exo_state"])
+        obs, _, terminated, truncated, info = env.step(action[0])
+        taus.append(info["torque"])
+        if terminated or truncated:
+            reason = str(info.get("termination_reason", ""))
+            break
+    x = np.array(xs)
+    w = np.array(ws)
+    return {
+        "t": np.array(ts),
+        "x": x,
+        "w": w,
+        "tau": np.array(taus),
+        "sigma": expert.surface.sigma(x, w),
+        "termination_reason": reason,
+    }
+
+
+def simulate_closed_loop(
+    expert: SuperTwistingExpert,
+    x0: ArrayLike,
+    w0: ArrayLike,
+    duration: float,
+    *,
+    plant: PendubotParams | None = None,
+    alpha: float | None = None,
+    substeps: int = DEFAULT_SUBSTEPS,
+) -> dict[str, FloatArray]:
+    """The closed loop of ``PendubotTrack-v0`` without the env, batched over initial states.
+
+    Same sampling as the env: the expert acts on the float64 state at ``t_k = k dt`` (the env
+    hands it float32), the torque is held over the period and integrated by classical RK4
+    with ``substeps`` steps, and the exosystem is propagated exactly.
+
+    Parameters
+    ----------
+    expert : SuperTwistingExpert
+    x0 : array_like, shape (4,) or (N, 4)
+    w0 : array_like, shape (2,) or (N, 2)
+    duration : float
+        Simulated time, s; ``round(duration / expert.dt)`` samples.
+    plant : PendubotParams, optional
+        The plant's parameters (default: the paper's), independent of the expert's.
+    alpha : float, optional
+        Exosystem frequency of the plant's reference (default: ``expert.alpha``).
+    substeps : int
+
+    Returns
+    -------
+    dict of ndarray
+        ``t`` (K,), ``x`` (K, N, 4), ``w`` (K, N, 2), ``tau`` (K, N), ``sigma`` (K, N); for
+        unbatched ``x0`` the ``N`` axis is dropped. Rows that leave ``|q2| < pi/2`` keep being
+        integrated (check ``x`` for the admissible region).
+    """
+    x0 = as_state(x0, "x0")
+    w0 = as_state(w0, "w0", size=2)
+    unbatched = x0.ndim == 1 and w0.ndim == 1
+    x2, w2 = np.atleast_2d(x0), np.atleast_2d(w0)
+    if x0.ndim > 2 or w0.ndim > 2:
+        raise ValueError(
+            f"x0 and w0 must be (4,)/(N, 4) and (2,)/(N, 2), got {x0.shape}, {w0.shape}"
+        )
+    n = max(x2.shape[0], w2.shape[0])
+    try:
+        xb = np.array(np.broadcast_to(x2, (n, 4)), dtype=np.float64, order="C")
+        wb = np.array(np.broadcast_to(w2, (n, 2)), dtype=np.float64)
+    except ValueError:
+        raise ValueError(f"x0 and w0 batch sizes differ: {x0.shape}, {w0.shape}") from None
+    duration = check_positive(duration, "duration")
+    substeps = check_int(substeps, "substeps")
+    plant = PendubotParams() if plant is None else plant
+    a = expert.alpha if alpha is None else check_positive(alpha, "alpha")
+    dt = expert.dt
+    k_steps = max(1, round(duration / dt))
+    t = np.arange(k_steps) * dt
+    xs = np.empty((k_steps, n, 4))
+    ws = exo_propagate(wb[None, :, :], a, t[:, None])
+    taus = np.empty((k_steps, n))
+    sigmas = np.empty((k_steps, n))
+    u1 = np.zeros(n)
+    coeffs = plant.coefficients
+    h = dt / substeps
+    for k in range(k_steps):
+        xs[k] = xb
+        tau, u1, sigma = expert.control(xb, ws[k], u1)
+        taus[k] = tau
+        sigmas[k] = sigma
+        rk4_batch_kernel(xb, np.ascontiguousarray(tau, dtype=np.float64), h, substeps, coeffs)
+        if not np.all(np.isfinite(xb)):
+            bad = ~np.isfinite(xb).all(axis=1)
+            xb[bad] = np.nan_to_num(xb[bad])
+    out = {"t": t, "x": xs, "w": ws, "tau": taus, "sigma": sigmas}
+    if unbatched:
+        out = {k: (v if k == "t" else v[:, 0]) for k, v in out.items()}
+    return out
+
+
+def tracking_metrics(
+    t: ArrayLike,
+    x: ArrayLike,
+    w: ArrayLike,
+    tau: ArrayLike,
+    sigma: ArrayLike,
+    *,
+    window: tuple[float, float] = (10.0, 30.0),
+    band: float = 1e-2,
+) -> dict[str, float]:
+    """Metrics of ``pendubot reproduce`` for one trajectory (the arrays of :func:`rollout_env`).
+
+    Returns
+    -------
+    dict
+        ``rms_error``, ``max_error``: of ``q2 - w2`` over ``t`` in ``window`` (rad);
+        ``reaching_time``: the first time after which ``|sigma| < band`` at every later
+        sample (s; ``inf`` if the last sample is outside the band);
+        ``max_torque`` (N m) over the whole run; ``q1_min_deg``, ``q1_max_deg``;
+        ``torque_tv_per_s``: total variation of the torque over ``window`` divided by its
+        length (N m / s).
+    """
+    t = np.asarray(t, dtype=np.float64)
+    x = np.asarray(x, dtype=np.float64)
+    w = np.asarray(w, dtype=np.float64)
+    tau = np.asarray(tau, dtype=np.float64)
+    sigma = np.asarray(sigma, dtype=np.float64)
+    band = check_positive(band, "band")
+    lo, hi = window
+    m = (t >= lo) & (t <= hi)
+    if not np.any(m):
+        raise ValueError(f"no samples in the window {window}; the run ends at t = {t[-1]:.3g} s")
+    e = x[..., 1] - w[..., 1]
+    outside = np.nonzero(np.abs(sigma) >= band)[0]
+    if outside.size == 0:
+        reaching = 0.0
+    elif outside[-1] == sigma.size - 1:
+        reaching = math.inf
+    else:
+        reaching = float(t[outside[-1] + 1])
+    tm = t[m]
+    span = float(tm[-1] - tm[0]) if tm.size > 1 else 1.0
+    return {
+        "rms_error": float(np.sqrt(np.mean(e[m] ** 2))),
+        "max_error": float(np.max(np.abs(e[m]))),
+        "reaching_time": reaching,
+        "max_torque": float(np.max(np.abs(tau))),
+        "q1_min_deg": float(np.degrees(np.min(x[..., 0]))),
+        "q1_max_deg": float(np.degrees(np.max(x[..., 0]))),
+        "torque_tv_per_s": float(np.sum(np.abs(np.diff(tau[m]))) / span),
+    }
