@@ -175,9 +175,9 @@ def task_step(
 ) -> tuple[float, float, float, float, float, float, float, float, float, int, bool]:
     """One env step of a single Pendubot: clip the action, integrate, :func:`task_finish`.
 
-    ``k`` is the step count *before* the step; ``a`` the finite, unclipped action. Returns
-    what :func:`task_finish` returns, except that the third-last-but-one item slot ``e`` is
-    followed by the rewards as there, and the applied torque is ``tau_max * clip(a)``.
+    ``k`` is the step count *before* the step; ``a`` the finite, unclipped action (the
+    applied torque is ``tau_max * clip(a, -1, 1)``). Returns what :func:`task_finish`
+    returns.
     """
     a = -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
     y1, y2, y3, y4 = rk4_kernel(q1, q2, dq1, dq2, tau_max * a, h, n, coeffs)
