@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 from controllers.gains import SlidingGains
 from controllers.manifold import ZeroOutputManifold
 from controllers.regular_form import _regular_drift, _to_regular, g4
-from pendubot_env._validation import as_float_array, as_state, check_positive
+from pendubot_env._validation import as_float_array, as_state, check_positive, check_real
 from pendubot_env.params import PendubotParams
 
 __all__ = [
@@ -44,15 +44,6 @@ FloatArray = NDArray[np.float64]
 #: Discretisations of the super-twisting law offered by :func:`super_twisting_explicit` and
 #: :func:`super_twisting_implicit`.
 DISCRETISATIONS = ("explicit", "implicit")
-
-
-def _real(value: object, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {v}")
-    return v
 
 
 @dataclass(frozen=True)
@@ -76,8 +67,8 @@ class SuperTwistingGains:
     M2: float = -1.5
 
     def __post_init__(self) -> None:
-        m1 = _real(self.M1, "M1")
-        m2 = _real(self.M2, "M2")
+        m1 = check_real(self.M1, "M1")
+        m2 = check_real(self.M2, "M2")
         if m1 == 0.0 or m2 == 0.0 or (m1 > 0.0) != (m2 > 0.0):
             raise ValueError(f"M1 and M2 must be non-zero and of the same sign, got {m1}, {m2}")
         object.__setattr__(self, "M1", m1)
@@ -340,7 +331,7 @@ def first_order_smc(sigma: ArrayLike, K: float, tau_max: float) -> FloatArray:
         Torque, N m.
     """
     sigma = as_float_array(sigma, "sigma")
-    k = _real(K, "K")
+    k = check_real(K, "K")
     if k == 0.0:
         raise ValueError("K must be non-zero")
     tau_max = check_positive(tau_max, "tau_max")

@@ -29,6 +29,16 @@ def as_state(value: ArrayLike, name: str, size: int = 4) -> NDArray[np.float64]:
     return arr
 
 
+def check_real(value: object, name: str) -> float:
+    """A finite real number (bools and strings refused) as a float."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
+    v = float(value)
+    if not np.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {v}")
+    return v
+
+
 def check_positive(value: object, name: str, *, strict: bool = True) -> float:
     """A finite real ``> 0`` (``>= 0`` when ``strict`` is False) as a float."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):

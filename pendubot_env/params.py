@@ -10,21 +10,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import numbers
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any
+
+from pendubot_env._validation import check_real
 
 __all__ = ["ExosystemParams", "PendubotParams"]
-
-
-def _check_finite(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite, got {value}")
-    return value
 
 
 @dataclass(frozen=True)
@@ -92,7 +83,7 @@ class PendubotParams:
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
-            object.__setattr__(self, f.name, _check_finite(f.name, getattr(self, f.name)))
+            object.__setattr__(self, f.name, check_real(getattr(self, f.name), f.name))
         for name in ("m1", "m2", "l1", "l2", "I1", "I2", "tau_max"):
             if getattr(self, name) <= 0.0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
@@ -153,7 +144,7 @@ class PendubotParams:
             raise ValueError(f"unknown PendubotParams field(s): {sorted(unknown)}")
         changes = {}
         for name, factor in factors.items():
-            factor = _check_finite(f"factor for {name}", factor)
+            factor = check_real(factor, f"factor for {name}")
             changes[name] = factor * getattr(self, name)
         return dataclasses.replace(self, **changes)
 
@@ -184,7 +175,7 @@ class ExosystemParams:
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
-            object.__setattr__(self, f.name, _check_finite(f.name, getattr(self, f.name)))
+            object.__setattr__(self, f.name, check_real(getattr(self, f.name), f.name))
         if self.alpha <= 0.0:
             raise ValueError(f"alpha must be > 0 rad/s, got {self.alpha}")
         if not 0.0 < self.amplitude < math.pi / 2:
