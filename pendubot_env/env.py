@@ -11,7 +11,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from pendubot_env._validation import as_state, check_int, check_positive
+from pendubot_env._validation import as_state, check_int, check_positive, check_reset_options
 from pendubot_env.integrators import DEFAULT_SUBSTEPS
 from pendubot_env.params import ExosystemParams, PendubotParams
 from pendubot_env.task import (
@@ -241,27 +241,20 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         """Start a new episode; see the class docstring, "Starting State"."""
         super().reset(seed=seed)
-        options = {} if options is None else options
-        if not isinstance(options, Mapping):
-            raise TypeError(f"options must be a dict or None, got {type(options).__name__}")
-        unknown = set(options) - _OPTION_KEYS
-        if unknown:
-            raise ValueError(
-                f"unknown reset option(s) {sorted(unknown)}; allowed: {sorted(_OPTION_KEYS)}"
-            )
+        opts = check_reset_options(options, _OPTION_KEYS)
         # one draw for all five random numbers (each Generator call costs about 1 us)
         u = self.np_random.random(5).tolist()
-        if options.get("state") is not None:
-            x = self._check_state_option(options["state"], ())
+        if opts.get("state") is not None:
+            x = self._check_state_option(opts["state"], ())
             self._x = (float(x[0]), float(x[1]), float(x[2]), float(x[3]))
         start = initial_state(  # type: ignore[call-arg]
             *u, self.init_angle_range, self.init_velocity_range, *self.phase_range,
             self.exo.amplitude,
         )  # fmt: skip
-        if options.get("state") is None:
+        if opts.get("state") is None:
             self._x = start[:4]
-        if options.get("exo_state") is not None:
-            w = self._check_exo_option(options["exo_state"], ())
+        if opts.get("exo_state") is not None:
+            w = self._check_exo_option(opts["exo_state"], ())
             self._w0 = (float(w[0]), float(w[1]))
         else:
             self._w0 = start[4:]

@@ -16,7 +16,7 @@ vector env (next-step autoreset) and the SB3 ``VecEnv`` of :mod:`agents.vec_env`
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numba
@@ -26,6 +26,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
+from pendubot_env._validation import check_reset_options
 from pendubot_env.env import PendubotTrackEnv
 from pendubot_env.task import (
     TERMINATION_REASONS,
@@ -302,15 +303,8 @@ class PendubotTrackVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32],
                     f"If seeds are passed as a list the length must match num_envs={n} "
                     f"but got length={len(seeds)}."
                 )
-        options = {} if options is None else options
-        if not isinstance(options, Mapping):
-            raise TypeError(f"options must be a dict or None, got {type(options).__name__}")
-        unknown = set(options) - _OPTION_KEYS
-        if unknown:
-            raise ValueError(
-                f"unknown reset option(s) {sorted(unknown)}; allowed: {sorted(_OPTION_KEYS)}"
-            )
-        mask = options.get("reset_mask")
+        opts = check_reset_options(options, _OPTION_KEYS)
+        mask = opts.get("reset_mask")
         if mask is not None:
             if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_:
                 raise TypeError("options['reset_mask'] must be a numpy array of dtype bool")
@@ -321,12 +315,12 @@ class PendubotTrackVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32],
         rows = np.arange(n) if mask is None else np.flatnonzero(mask)
         cfg = self.batch.config
         state = exo = None
-        if options.get("state") is not None:
-            value = np.asarray(options["state"])
+        if opts.get("state") is not None:
+            value = np.asarray(opts["state"])
             value = np.broadcast_to(value, (n, 4)) if value.shape == (4,) else value
             state = cfg._check_state_option(value, (n,))[rows]
-        if options.get("exo_state") is not None:
-            value = np.asarray(options["exo_state"])
+        if opts.get("exo_state") is not None:
+            value = np.asarray(opts["exo_state"])
             value = np.broadcast_to(value, (n, 2)) if value.shape == (2,) else value
             exo = cfg._check_exo_option(value, (n,))[rows]
         self.batch.seed_rows(rows, [seeds[i] for i in rows.tolist()])
