@@ -11,13 +11,14 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from agents.metrics import convergence_time
+from agents.rollout import rollout
 from controllers.policy import SuperTwistingExpert
 from pendubot_env._validation import as_state, check_int, check_positive
 from pendubot_env.exosystem import exo_propagate
@@ -77,31 +78,17 @@ def rollout_env(
         sliding variable at the samples (eq. (36), on the float64 state);
         ``termination_reason`` ("" if the episode was truncated at its time limit).
     """
-    obs, info = env.reset(seed=seed, options={"state": state, "exo_state": exo_state})
-    u1: NDArray[np.float64] | None = None
-    start = np.ones(1, dtype=bool)
-    ts, xs, ws, taus = [], [], [], []
-    reason = ""
-    while True:
-        action, u1 = expert.predict(obs[None, :], u1, start)
-        start = np.zeros(1, dtype=bool)
-        ts.append(info["time"])
-        xs.append(info["state"])
-        ws.append(info["exo_state"])
-        obs, _, terminated, truncated, info = env.step(action[0])
-        taus.append(info["torque"])
-        if terminated or truncated:
-            reason = str(info.get("termination_reason", ""))
-            break
-    x = np.array(xs)
-    w = np.array(ws)
+    traj = rollout(env, expert, seed=seed, options={"state": state, "exo_state": exo_state})
+    # the samples at which the expert acted: every recorded state but the last
+    x = traj.state[:-1]
+    w = traj.exo_state[:-1]
     return {
-        "t": np.array(ts),
+        "t": traj.time[:-1],
         "x": x,
         "w": w,
-        "tau": np.array(taus),
+        "tau": traj.torque,
         "sigma": expert.surface.sigma(x, w),
-        "termination_reason": reason,
+        "termination_reason": traj.termination_reason,
     }
 
 
@@ -217,13 +204,7 @@ def tracking_metrics(
     if not np.any(m):
         raise ValueError(f"no samples in the window {window}; the run ends at t = {t[-1]:.3g} s")
     e = x[..., 1] - w[..., 1]
-    outside = np.nonzero(np.abs(sigma) >= band)[0]
-    if outside.size == 0:
-        reaching = 0.0
-    elif outside[-1] == sigma.size - 1:
-        reaching = math.inf
-    else:
-        reaching = float(t[outside[-1] + 1])
+    reaching = float(convergence_time(t, sigma, band))
     tm = t[m]
     span = float(tm[-1] - tm[0]) if tm.size > 1 else 1.0
     return {
