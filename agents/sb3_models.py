@@ -1,0 +1,500 @@
+"""Saving and loading Stable-Baselines3 agents for ``PendubotTrack-v0``.
+
+A model written by :func:`save_agent` (``pendubot train`` uses it) is an ordinary SB3 zip
+with one extra member, ``pendubot.json``: the env id, the env's keyword arguments, the
+observation and action spaces, the algorithm, the policy's keyword arguments in plain JSON
+and, if the training used ``VecNormalize``, its observation statistics. One file is thus a
+self-contained agent: :func:`load_agent` checks it against the installed env and returns a
+:class:`SB3Agent` whose ``predict`` takes *raw* observations.
+
+Security
+--------
+An SB3 zip can hold cloudpickled Python objects (the policy class, schedules, spaces), and
+``BaseAlgorithm.load`` unpickles them, which can run arbitrary code. :func:`load_agent`
+passes SB3 a replacement (``custom_objects``) for every pickled entry it knows, rebuilt from
+the JSON metadata, so no cloudpickle payload of a well-formed file is ever deserialised, and
+it refuses files with pickled entries it does not know; the weights are read by SB3 with
+``torch.load(weights_only=True)``. This narrows the attack surface but is not a sandbox:
+**only load model files you trust.** The ``vecnormalize.pkl`` that ``pendubot train`` also
+writes (for resuming training with SB3) is a pickle and is never read here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import zipfile
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+from numpy.typing import NDArray
+from stable_baselines3 import PPO, SAC, TD3
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.buffers import ReplayBuffer, RolloutBuffer
+from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
+
+import pendubot_env
+from pendubot_env import ENV_ID
+from pendubot_env.env import OBS_HIGH, OBS_LOW
+from pendubot_env.params import ExosystemParams, PendubotParams
+
+__all__ = [
+    "ALGOS",
+    "METADATA_NAME",
+    "SB3Agent",
+    "env_kwargs_to_json",
+    "load_agent",
+    "read_metadata",
+    "save_agent",
+    "shipped_agents",
+]
+
+#: Algorithm name -> SB3 class.
+ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC, "td3": TD3}
+#: Name of the metadata member inside the model zip.
+METADATA_NAME = "pendubot.json"
+#: Version of the metadata layout.
+METADATA_FORMAT = 1
+#: Directory of the agents shipped with the package, and its manifest.
+SHIPPED_DIR = Path(__file__).resolve().parent / "shipped"
+SHIPPED_MANIFEST = SHIPPED_DIR / "manifest.json"
+
+_ACTIVATIONS: dict[str, type[th.nn.Module]] = {
+    "relu": th.nn.ReLU,
+    "tanh": th.nn.Tanh,
+    "elu": th.nn.ELU,
+    "gelu": th.nn.GELU,
+    "leaky_relu": th.nn.LeakyReLU,
+}
+#: Pickled entries of an SB3 zip that prediction does not need: replaced by ``None``.
+_DROPPED = frozenset(
+    {"_last_obs", "_last_episode_starts", "_last_original_obs", "ep_info_buffer",
+     "ep_success_buffer", "env", "action_noise"}
+)  # fmt: skip
+
+FloatArray = NDArray[np.float64]
+
+
+# ----------------------------------------------------------------------------- JSON helpers
+def env_kwargs_to_json(env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    """The keyword arguments of :class:`~pendubot_env.env.PendubotTrackEnv` as plain JSON.
+
+    ``params`` and ``exo`` dataclasses become dicts of their fields and tuples become lists;
+    anything else must already be a JSON scalar (a ``TypeError`` names the key otherwise).
+    """
+    out: dict[str, Any] = {}
+    for key, value in env_kwargs.items():
+        if isinstance(value, PendubotParams | ExosystemParams):
+            out[key] = dataclasses.asdict(value)
+        elif isinstance(value, tuple | list):
+            out[key] = [float(v) for v in value]
+        elif value is None or isinstance(value, bool | int | float | str):
+            out[key] = value
+        elif isinstance(value, Mapping):
+            out[key] = {str(k): float(v) for k, v in value.items()}
+        else:
+            raise TypeError(f"env kwarg {key!r} is not JSON-serialisable: {type(value).__name__}")
+    return out
+
+
+def policy_kwargs_to_json(policy_kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    """SB3 ``policy_kwargs`` with the activation class replaced by its name (JSON only)."""
+    out: dict[str, Any] = {}
+    for key, value in policy_kwargs.items():
+        if key == "activation_fn":
+            names = [n for n, cls in _ACTIVATIONS.items() if cls is value]
+            if not names:
+                raise TypeError(
+                    f"unsupported activation_fn {value!r}; use one of {list(_ACTIVATIONS)}"
+                )
+            out[key] = names[0]
+        else:
+            json.dumps(value)  # raises TypeError for anything that is not plain data
+            out[key] = value
+    return out
+
+
+def policy_kwargs_from_json(data: Mapping[str, Any]) -> dict[str, Any]:
+    """Inverse of :func:`policy_kwargs_to_json`."""
+    out = dict(data)
+    if "activation_fn" in out:
+        name = out["activation_fn"]
+        if name not in _ACTIVATIONS:
+            raise ValueError(f"activation_fn must be one of {list(_ACTIVATIONS)}, got {name!r}")
+        out["activation_fn"] = _ACTIVATIONS[name]
+    return out
+
+
+def _space_json(low: NDArray[Any], high: NDArray[Any]) -> dict[str, Any]:
+    return {"shape": list(low.shape), "low": low.tolist(), "high": high.tolist()}
+
+
+def _expected_spaces() -> dict[str, dict[str, Any]]:
+    return {
+        "observation_space": _space_json(OBS_LOW, OBS_HIGH),
+        "action_space": _space_json(np.array([-1.0], np.float32), np.array([1.0], np.float32)),
+    }
+
+
+# ----------------------------------------------------------------------------------- saving
+def save_agent(
+    model: BaseAlgorithm,
+    path: str | Path,
+    *,
+    algo: str,
+    env_kwargs: Mapping[str, Any],
+    obs_rms: Any = None,
+    clip_obs: float = 10.0,
+    epsilon: float = 1e-8,
+    extra: Mapping[str, Any] | None = None,
+) -> Path:
+    """Save ``model`` as an SB3 zip and add the ``pendubot.json`` metadata to it.
+
+    Parameters
+    ----------
+    model : PPO, SAC or TD3
+    path : str or Path
+        Target file; ``.zip`` is appended if missing (as SB3 does).
+    algo : {"ppo", "sac", "td3"}
+        Must match the class of ``model``.
+    env_kwargs : mapping
+        The keyword arguments the training env was built with (``dt``,
+        ``episode_duration``, ...); recorded, not interpreted.
+    obs_rms : RunningMeanStd, optional
+        ``VecNormalize.obs_rms`` if the observations were normalised during training.
+    clip_obs, epsilon : float
+        ``VecNormalize``'s ``clip_obs`` and ``epsilon``.
+    extra : mapping, optional
+        More JSON-able information (method name, seed, budget, ...), stored under "extra".
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
+    algo = _check_algo(algo)
+    if not isinstance(model, ALGOS[algo]):
+        raise TypeError(f"model is a {type(model).__name__}, not a {ALGOS[algo].__name__}")
+    path = Path(path)
+    if path.suffix != ".zip":
+        path = path.with_name(path.name + ".zip")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    model.save(path)
+    norm = None
+    if obs_rms is not None:
+        norm = {
+            "mean": np.asarray(obs_rms.mean, dtype=np.float64).tolist(),
+            "var": np.asarray(obs_rms.var, dtype=np.float64).tolist(),
+            "clip_obs": float(clip_obs),
+            "epsilon": float(epsilon),
+        }
+    meta: dict[str, Any] = {
+        "format": METADATA_FORMAT,
+        "env_id": ENV_ID,
+        "package_version": pendubot_env.__version__,
+        "algo": algo,
+        "env_kwargs": env_kwargs_to_json(env_kwargs),
+        **_expected_spaces(),
+        "policy_kwargs": policy_kwargs_to_json(model.policy_kwargs),
+        "obs_normalization": norm,
+        "extra": dict(extra or {}),
+    }
+    with zipfile.ZipFile(path, "a", compression=zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr(METADATA_NAME, json.dumps(meta, indent=1, allow_nan=False))
+    return path
+
+
+# ---------------------------------------------------------------------------------- loading
+def _check_algo(algo: str) -> str:
+    if not isinstance(algo, str) or algo.lower() not in ALGOS:
+        raise ValueError(f"algo must be one of {sorted(ALGOS)}, got {algo!r}")
+    return algo.lower()
+
+
+def _resolve_path(path: str | Path) -> Path:
+    p = Path(path)
+    if p.is_dir():
+        p = p / "model.zip"
+    elif not p.exists() and p.suffix != ".zip" and p.with_name(p.name + ".zip").exists():
+        p = p.with_name(p.name + ".zip")
+    if not p.is_file():
+        raise FileNotFoundError(f"model file not found: {p}")
+    return p
+
+
+def read_metadata(path: str | Path) -> dict[str, Any]:
+    """The ``pendubot.json`` metadata of a model zip (or of ``DIR/model.zip``), checked.
+
+    Raises
+    ------
+    FileNotFoundError
+        If the file does not exist.
+    ValueError
+        If the file is not a complete zip (truncated, corrupt: every member's CRC is
+        checked), has no metadata (not written by :func:`save_agent`), or was made for
+        another env id, env version or spaces.
+    """
+    p = _resolve_path(path)
+    try:
+        with zipfile.ZipFile(p) as archive:
+            bad = archive.testzip()
+            if bad is not None:
+                raise ValueError(f"{p}: member {bad!r} is corrupt (CRC mismatch)")
+            names = set(archive.namelist())
+            missing = {"data", "policy.pth"} - names
+            if missing:
+                raise ValueError(
+                    f"{p} is not a complete SB3 model (truncated, corrupt or not an SB3 zip): "
+                    f"missing {sorted(missing)}"
+                )
+            if METADATA_NAME not in names:
+                raise ValueError(
+                    f"{p} has no {METADATA_NAME}: it was not written by pendubot's save_agent "
+                    "(pendubot train), so its env and spaces cannot be checked"
+                )
+            meta = json.loads(archive.read(METADATA_NAME))
+            data = json.loads(archive.read("data"))
+    except zipfile.BadZipFile as err:
+        raise ValueError(f"{p} is not a valid zip file (truncated or corrupt): {err}") from None
+    except (OSError, EOFError, json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise ValueError(f"{p} could not be read (truncated or corrupt): {err}") from None
+    _check_metadata(meta, data, p)
+    return dict(meta)
+
+
+def _same(a: Any, b: Any) -> bool:
+    try:
+        x, y = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    except (TypeError, ValueError):
+        return False
+    return bool(x.shape == y.shape and np.allclose(x, y))
+
+
+def _check_metadata(meta: Any, data: Any, p: Path) -> None:
+    if not isinstance(meta, dict) or meta.get("format") != METADATA_FORMAT:
+        fmt = meta.get("format") if isinstance(meta, dict) else meta
+        raise ValueError(f"{p}: unsupported metadata format {fmt!r}")
+    env_id = meta.get("env_id")
+    if env_id != ENV_ID:
+        raise ValueError(
+            f"{p} was trained on env {env_id!r}; this package provides {ENV_ID!r} "
+            "(another env id or version: retrain it on this one)"
+        )
+    expected = _expected_spaces()
+    for key, want in expected.items():
+        got = meta.get(key)
+        if (
+            not isinstance(got, dict)
+            or got.get("shape") != want["shape"]
+            or not (_same(got.get("low"), want["low"]) and _same(got.get("high"), want["high"]))
+        ):
+            raise ValueError(f"{p}: {key} {got} does not match {ENV_ID}'s {want}")
+        # the SB3 data records the space's shape in plain JSON next to its pickle
+        stored = data.get(key, {}) if isinstance(data, dict) else {}
+        if isinstance(stored, dict) and stored.get("_shape") not in (None, want["shape"]):
+            raise ValueError(
+                f"{p}: the SB3 {key} has shape {stored.get('_shape')}, the metadata {want['shape']}"
+            )
+    if meta.get("algo") not in ALGOS:
+        raise ValueError(f"{p}: metadata algo {meta.get('algo')!r} is not one of {sorted(ALGOS)}")
+    norm = meta.get("obs_normalization")
+    if norm is not None:
+        n = len(OBS_LOW)
+        ok = isinstance(norm, dict) and all(
+            len(np.asarray(norm.get(k, []), dtype=np.float64).reshape(-1)) == n
+            for k in ("mean", "var")
+        )
+        if not ok:
+            raise ValueError(f"{p}: obs_normalization must hold mean and var of length {n}")
+
+
+def _custom_objects(
+    algo: str, meta: Mapping[str, Any], data: Mapping[str, Any], p: Path
+) -> dict[str, Any]:
+    """Replacements for every cloudpickled entry of the zip's ``data`` (see module docstring)."""
+    cls = ALGOS[algo]
+    probe = pendubot_env.PendubotTrackEnv()
+    known: dict[str, Any] = {
+        "policy_class": cls.policy_aliases["MlpPolicy"],
+        "policy_kwargs": policy_kwargs_from_json(meta.get("policy_kwargs", {})),
+        "observation_space": probe.observation_space,
+        "action_space": probe.action_space,
+        "lr_schedule": lambda _progress: 0.0,
+        "learning_rate": 0.0,
+        "clip_range": 0.2,
+        "clip_range_vf": None,
+        "rollout_buffer_class": RolloutBuffer,
+        "replay_buffer_class": ReplayBuffer,
+        "train_freq": TrainFreq(1, TrainFrequencyUnit.STEP),
+        # prediction needs no replay memory
+        "buffer_size": 1,
+    }
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        pickled = isinstance(value, dict) and ":serialized:" in value
+        if key in known:
+            out[key] = known[key]
+        elif key in _DROPPED:
+            out[key] = None
+        elif pickled:
+            raise ValueError(
+                f"{p}: unexpected pickled entry {key!r} in the SB3 data; refusing to unpickle it"
+            )
+    return out
+
+
+class SB3Agent:
+    """An SB3 model behind SB3's ``predict``, taking raw ``PendubotTrack-v0`` observations.
+
+    Attributes
+    ----------
+    algo : str
+        "ppo", "sac" or "td3".
+    model : stable_baselines3.common.base_class.BaseAlgorithm
+    metadata : dict
+        The ``pendubot.json`` of the file (env kwargs, policy kwargs, extra).
+    path : Path
+    """
+
+    def __init__(
+        self, algo: str, model: BaseAlgorithm, metadata: Mapping[str, Any], path: Path
+    ) -> None:
+        self.algo = algo
+        self.model = model
+        self.metadata = dict(metadata)
+        self.path = path
+        norm = self.metadata.get("obs_normalization")
+        if norm is None:
+            self._mean: FloatArray | None = None
+            self._std: FloatArray | None = None
+            self._clip = math.inf
+        else:
+            self._mean = np.asarray(norm["mean"], dtype=np.float64)
+            self._std = np.sqrt(np.asarray(norm["var"], dtype=np.float64) + float(norm["epsilon"]))
+            self._clip = float(norm["clip_obs"])
+
+    def __repr__(self) -> str:
+        return f"SB3Agent(algo={self.algo!r}, path='{self.path}')"
+
+    @property
+    def env_kwargs(self) -> dict[str, Any]:
+        """The keyword arguments of the env the agent was trained on (JSON form)."""
+        return dict(self.metadata.get("env_kwargs", {}))
+
+    def normalize_obs(self, observation: NDArray[Any]) -> NDArray[np.float32]:
+        """Apply the saved ``VecNormalize`` observation statistics (identity without them)."""
+        obs = np.asarray(observation, dtype=np.float64)
+        if self._mean is not None and self._std is not None:
+            obs = np.clip((obs - self._mean) / self._std, -self._clip, self._clip)
+        return obs.astype(np.float32)
+
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[NDArray[np.float32], Any]:
+        """SB3's ``PolicyPredictor.predict`` on raw observations.
+
+        Parameters
+        ----------
+        observation : array_like, shape (6,) or (N, 6)
+            ``(q1, q2, dq1, dq2, w1, w2)`` as the env returns it.
+        state, episode_start
+            Passed through (the MLP policies are memoryless; ``state`` is returned as given).
+        deterministic : bool
+            Mean action (True, the default for evaluation) or a sample.
+
+        Returns
+        -------
+        action : ndarray, float32, shape (1,) or (N, 1), in [-1, 1]
+        state : as given
+        """
+        obs = np.asarray(observation)
+        if obs.ndim not in (1, 2) or obs.shape[-1] != len(OBS_LOW):
+            raise ValueError(f"observation must have shape (6,) or (N, 6), got {obs.shape}")
+        action, _ = self.model.predict(
+            self.normalize_obs(obs), episode_start=episode_start, deterministic=deterministic
+        )
+        return np.asarray(action, dtype=np.float32), state
+
+    def check_compatible(self, dt: float, tau_max: float) -> None:
+        """Raise ``ValueError`` if the agent was trained with another ``dt`` or ``tau_max``."""
+        kw = self.env_kwargs
+        trained_dt = float(kw.get("dt", 0.01))
+        if not math.isclose(trained_dt, float(dt), rel_tol=1e-9):
+            raise ValueError(f"agent {self.path} was trained at dt = {trained_dt}, not {dt}")
+        trained_tau = kw.get("tau_max")
+        if trained_tau is None:
+            params = kw.get("params") or {}
+            trained_tau = params.get("tau_max", PendubotParams().tau_max)
+        if not math.isclose(float(trained_tau), float(tau_max), rel_tol=1e-9):
+            raise ValueError(
+                f"agent {self.path} was trained with tau_max = {trained_tau}, not {tau_max}"
+            )
+
+
+def load_agent(algo: str, path: str | Path) -> SB3Agent:
+    """Load a PPO/SAC/TD3 model written by :func:`save_agent`, on CPU, checked.
+
+    Parameters
+    ----------
+    algo : {"ppo", "sac", "td3", "auto"}
+        The algorithm the file must hold; "auto" takes it from the metadata.
+    path : str or Path
+        The model zip, or a run directory holding ``model.zip``.
+
+    Returns
+    -------
+    SB3Agent
+        With ``predict(obs, state=None, episode_start=None, deterministic=True)`` on raw
+        observations (the saved observation normalisation is applied inside).
+
+    Raises
+    ------
+    ValueError
+        Unknown ``algo``; a truncated or corrupt file; a file without pendubot metadata; a
+        model for another env id/version or with other spaces; ``algo`` different from the
+        file's; pickled content the loader does not know.
+    FileNotFoundError
+        If the file does not exist.
+
+    Notes
+    -----
+    Only load trusted files: see the module docstring.
+    """
+    if algo != "auto":
+        algo = _check_algo(algo)
+    meta = read_metadata(path)
+    p = _resolve_path(path)
+    file_algo = str(meta["algo"])
+    if algo == "auto":
+        algo = file_algo
+    elif algo != file_algo:
+        raise ValueError(f"{p} holds a {file_algo} model, not {algo}")
+    with zipfile.ZipFile(p) as archive:
+        data = json.loads(archive.read("data"))
+    custom = _custom_objects(algo, meta, data, p)
+    try:
+        model = ALGOS[algo].load(p, device="cpu", custom_objects=custom)
+    except (RuntimeError, KeyError, EOFError, OSError) as err:
+        raise ValueError(f"{p}: could not load the {algo} model: {err}") from None
+    model.policy.set_training_mode(False)
+    return SB3Agent(algo, model, meta, p)
+
+
+def shipped_agents() -> dict[str, Path]:
+    """Agents shipped with the package: name (e.g. ``"ppo"``, ``"bc+ppo"``) -> model path.
+
+    Read from ``agents/shipped/manifest.json``; empty if none are shipped. Load one with
+    ``load_agent("auto", path)`` (the algorithm is in the file's metadata).
+    """
+    if not SHIPPED_MANIFEST.is_file():
+        return {}
+    manifest = json.loads(SHIPPED_MANIFEST.read_text())
+    return {name: SHIPPED_DIR / entry["file"] for name, entry in manifest["agents"].items()}
