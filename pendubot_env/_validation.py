@@ -9,7 +9,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["as_float_array", "as_state", "check_int", "check_positive"]
+__all__ = [
+    "as_float_array",
+    "as_state",
+    "check_int",
+    "check_mapping",
+    "check_positive",
+    "check_real",
+    "check_reset_options",
+    "check_seed",
+]
 
 
 def as_float_array(value: ArrayLike, name: str) -> NDArray[np.float64]:
@@ -71,3 +80,37 @@ def check_reset_options(options: object, allowed: frozenset[str]) -> Mapping[str
     if unknown:
         raise ValueError(f"unknown reset option(s) {sorted(unknown)}; allowed: {sorted(allowed)}")
     return options
+
+
+def check_mapping(
+    value: object, name: str, allowed: tuple[str, ...], complete: bool = False
+) -> dict[str, Any]:
+    """``value`` as a dict with string keys among ``allowed`` (all of them if ``complete``).
+
+    Raises ``TypeError`` if ``value`` is not a mapping or has a non-string key, and
+    ``ValueError`` naming the unknown or missing keys and listing the allowed ones.
+    """
+    if not isinstance(value, Mapping):
+        raise TypeError(f"{name} must be a dict (mapping), got {type(value).__name__}")
+    bad = [k for k in value if not isinstance(k, str)]
+    if bad:
+        raise TypeError(f"{name} keys must be strings, got {bad!r}")
+    unknown = sorted(set(value) - set(allowed))
+    if unknown:
+        raise ValueError(f"{name}: unknown key(s) {unknown}; allowed: {sorted(allowed)}")
+    if complete:
+        missing = [k for k in allowed if k not in value]
+        if missing:
+            raise ValueError(f"{name}: missing key(s) {missing} (a complete set is required)")
+    return dict(value)
+
+
+def check_seed(value: object, name: str = "seed") -> int | None:
+    """``None`` or an integer ``>= 0`` (what ``numpy.random.SeedSequence`` accepts)."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name} must be None or an integer >= 0, got {type(value).__name__}")
+    if int(value) < 0:
+        raise ValueError(f"{name} must be None or an integer >= 0, got {value}")
+    return int(value)

@@ -11,7 +11,13 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from pendubot_env._validation import as_state, check_int, check_positive, check_reset_options
+from pendubot_env._validation import (
+    as_state,
+    check_int,
+    check_positive,
+    check_reset_options,
+    check_seed,
+)
 from pendubot_env.integrators import DEFAULT_SUBSTEPS
 from pendubot_env.params import ExosystemParams, PendubotParams
 from pendubot_env.task import (
@@ -35,27 +41,39 @@ OBS_HIGH = np.array(
     [HALF_PI + math.pi, math.pi, VELOCITY_BOUND, VELOCITY_BOUND, HALF_PI, HALF_PI],
     dtype=np.float32,
 )
-_OPTION_KEYS = frozenset({"state", "exo_state"})
+_OPTION_KEYS = frozenset({"state", "exo_state", "params", "exo"})
 
 
-def _params_arg(value: PendubotParams | Mapping[str, float] | None) -> PendubotParams:
+def _params_arg(
+    value: PendubotParams | Mapping[str, float] | None, name: str = "params"
+) -> PendubotParams:
+    """A :class:`PendubotParams` from itself, a (partial) dict of its fields, or None."""
     if value is None:
         return PendubotParams()
     if isinstance(value, PendubotParams):
         return value
     if isinstance(value, Mapping):
-        return PendubotParams(**value)
-    raise TypeError(f"params must be a PendubotParams or a dict, got {type(value).__name__}")
+        try:
+            return PendubotParams.from_dict(value, complete=False)
+        except (TypeError, ValueError) as err:
+            raise type(err)(f"{name}: {err}") from None
+    raise TypeError(f"{name} must be a PendubotParams or a dict, got {type(value).__name__}")
 
 
-def _exo_arg(value: ExosystemParams | Mapping[str, float] | None) -> ExosystemParams:
+def _exo_arg(
+    value: ExosystemParams | Mapping[str, float] | None, name: str = "exo"
+) -> ExosystemParams:
+    """An :class:`ExosystemParams` from itself, a (partial) dict of its fields, or None."""
     if value is None:
         return ExosystemParams()
     if isinstance(value, ExosystemParams):
         return value
     if isinstance(value, Mapping):
-        return ExosystemParams(**value)
-    raise TypeError(f"exo must be an ExosystemParams or a dict, got {type(value).__name__}")
+        try:
+            return ExosystemParams.from_dict(value, complete=False)
+        except (TypeError, ValueError) as err:
+            raise type(err)(f"{name}: {err}") from None
+    raise TypeError(f"{name} must be an ExosystemParams or a dict, got {type(value).__name__}")
 
 
 class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
@@ -126,12 +144,24 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ``reset(options={"state": (q1, q2, dq1, dq2), "exo_state": (w1, w2)})`` sets either
     exactly; the paper's case is ``state=(1.3, 0.2, 0, 0)``, ``exo_state=(0, 1)``.
 
+    Two more options change the task *for one episode* (episodes reset without them use the
+    constructor's values again): ``options["params"]``, a :class:`PendubotParams` or a dict
+    of some of its fields, is the plant of this episode (its ``tau_max`` is the torque
+    limit of the episode), and ``options["exo"]``, an :class:`ExosystemParams` or a dict,
+    the exosystem of this episode (``alpha``, and the ``amplitude`` of the random start).
+    They are what the domain-randomisation and reference-variation wrappers of
+    :mod:`pendubot_env.wrappers` use. Any other key is a ``ValueError``. A ``reset`` that
+    raises leaves the environment as it was (the options are checked before anything,
+    the seed included, is changed).
+
     ## Episode End
 
     * Termination: ``|q2| >= q2_bound`` (default pi/2, the paper's admissible region, eq. 3),
       ``|q1 - pi/2| >= q1_bound`` (default pi/2: link 1 below the horizontal, the arm has
-      fallen), or a non-finite state (the observation then repeats the last finite state).
-      ``info["termination_reason"]`` says which (``""`` while running).
+      fallen), or a non-finite state (a numerical blow-up, e.g. from an extreme ``params``
+      or ``tau_max``: the observation then repeats the last finite state and the reward
+      is finite). ``info["termination_reason"]`` says which (``""`` while running). The
+      observation and the reward are always finite.
     * Truncation: after ``episode_duration`` seconds of simulated time (default 30 s, the
       paper's horizon), whatever ``dt`` is: ``round(episode_duration / dt)`` steps. The
       truncation is done by the environment itself, not by a ``TimeLimit`` wrapper, so that
@@ -155,9 +185,14 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     * ``dt``: control period, s; ``substeps``: RK4 steps per period.
     * ``tau_max``: torque limit, N m; ``None`` takes ``params.tau_max`` (4.0 by default).
 
+    Every argument is validated: a wrong type is a ``TypeError``, a value out of range
+    (a non-positive mass, length, inertia or ``dt``, ``lc_i > l_i``, a NaN or inf anywhere,
+    an unknown key of a ``params`` or ``exo`` dict) a ``ValueError`` naming the argument.
+
     ## Version History
 
-    * v0: initial version.
+    * v0: initial version. Added later without changing any default behaviour: the reset
+      options ``params`` and ``exo``; ``reset`` checks ``seed`` (None or an int >= 0).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}  # noqa: RUF012
@@ -225,6 +260,10 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.observation_space = spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32)
 
         self._h = self.dt / self.substeps
+        #: The plant and exosystem of the current episode (the constructor's unless the
+        #: last reset passed ``options["params"]`` / ``options["exo"]``).
+        self.episode_params: PendubotParams = self.params
+        self.episode_exo: ExosystemParams = self.exo
         self._coeffs = self.params.coefficients
         self._alpha = self.exo.alpha
         self._x = (HALF_PI, 0.0, 0.0, 0.0)
@@ -240,24 +279,34 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         """Start a new episode; see the class docstring, "Starting State"."""
-        super().reset(seed=seed)
+        # everything is checked before anything changes: a reset that raises has no effect
+        seed = check_seed(seed)
         opts = check_reset_options(options, _OPTION_KEYS)
-        # one draw for all five random numbers (each Generator call costs about 1 us)
-        u = self.np_random.random(5).tolist()
-        if opts.get("state") is not None:
-            x = self._check_state_option(opts["state"], ())
-            self._x = (float(x[0]), float(x[1]), float(x[2]), float(x[3]))
-        start = initial_state(  # type: ignore[call-arg]
-            *u, self.init_angle_range, self.init_velocity_range, *self.phase_range,
-            self.exo.amplitude,
-        )  # fmt: skip
-        if opts.get("state") is None:
-            self._x = start[:4]
+        params = self.params
+        if opts.get("params") is not None:
+            params = _params_arg(opts["params"], "options['params']")
+        exo = self.exo if opts.get("exo") is None else _exo_arg(opts["exo"], "options['exo']")
+        x = None if opts.get("state") is None else self._check_state_option(opts["state"], ())
+        w = None
         if opts.get("exo_state") is not None:
             w = self._check_exo_option(opts["exo_state"], ())
-            self._w0 = (float(w[0]), float(w[1]))
+        super().reset(seed=seed)
+        self.episode_params, self.episode_exo = params, exo
+        self._coeffs, self.tau_max, self._alpha = params.coefficients, params.tau_max, exo.alpha
+        # one draw for all five random numbers (each Generator call costs about 1 us)
+        u = self.np_random.random(5).tolist()
+        start = initial_state(  # type: ignore[call-arg]
+            *u, self.init_angle_range, self.init_velocity_range, *self.phase_range,
+            exo.amplitude,
+        )  # fmt: skip
+        if x is None:
+            self._x = start[:4]
         else:
+            self._x = (float(x[0]), float(x[1]), float(x[2]), float(x[3]))
+        if w is None:
             self._w0 = start[4:]
+        else:
+            self._w0 = (float(w[0]), float(w[1]))
         self._w = self._w0
         self._k = 0
         self._tau = 0.0

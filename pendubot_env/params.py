@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass
 from functools import cached_property
 
-from pendubot_env._validation import check_real
+from pendubot_env._validation import check_mapping, check_real
 
 __all__ = ["ExosystemParams", "PendubotParams"]
 
@@ -152,6 +152,32 @@ class PendubotParams:
         """The fields as a plain dict (JSON-serialisable)."""
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
 
+    @classmethod
+    def from_dict(cls, data: object, *, complete: bool = True) -> PendubotParams:
+        """The inverse of :meth:`to_dict`, for configurations read from files.
+
+        Parameters
+        ----------
+        data : mapping of str to float
+            Field values.
+        complete : bool
+            If True (default), every field must be present (a truncated file is an error
+            rather than silently taking the paper's values); if False, missing fields take
+            their defaults.
+
+        Raises
+        ------
+        TypeError
+            If ``data`` is not a mapping with string keys, or a value is not a real number.
+        ValueError
+            If a key is unknown, a field is missing (``complete=True``) or out of range.
+        """
+        return cls(**check_mapping(data, "PendubotParams data", _field_names(cls), complete))
+
+
+def _field_names(cls: type) -> tuple[str, ...]:
+    return tuple(f.name for f in dataclasses.fields(cls))
+
 
 @dataclass(frozen=True)
 class ExosystemParams:
@@ -184,3 +210,13 @@ class ExosystemParams:
     def to_dict(self) -> dict[str, float]:
         """The fields as a plain dict (JSON-serialisable)."""
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    def replace(self, **changes: float) -> ExosystemParams:
+        """Return a copy with some fields replaced (validated like the constructor)."""
+        check_mapping(changes, "ExosystemParams changes", _field_names(type(self)), False)
+        return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def from_dict(cls, data: object, *, complete: bool = True) -> ExosystemParams:
+        """The inverse of :meth:`to_dict`; errors as for :meth:`PendubotParams.from_dict`."""
+        return cls(**check_mapping(data, "ExosystemParams data", _field_names(cls), complete))
