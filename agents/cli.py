@@ -15,6 +15,7 @@ from collections.abc import Sequence
 #: subcommand -> module providing ``add_arguments(parser)`` and ``run(args) -> int``
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "reproduce": ("agents.reproduce", "run the paper's scenario with the expert; write fig2.png"),
+    "robustness": ("agents.robustness", "robustness sweep: every policy under perturbations"),
 }
 
 

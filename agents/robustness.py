@@ -1,0 +1,859 @@
+r"""``pendubot robustness``: how far each policy keeps tracking under perturbations (issue #7).
+
+For every *axis* of perturbation (a plant parameter scaled away from the controllers'
+nominal model, friction, actuator strength, the reference's frequency/amplitude/phase,
+measurement noise, torque noise, actuator lag, input delay, torque pulses) the sweep runs a
+grid of *levels*, each from the same initial conditions, for every policy. The policies are
+always built on the **nominal** model (:func:`agents.policies.make_policy` with the paper's
+parameters and ``alpha = 0.3``); only the plant, the reference or the signal path changes.
+
+A level *tracks* when every one of its episodes tracks: no termination and a steady-state RMS
+tracking error (over ``t >= window_start``, as in :mod:`agents.metrics`) below
+``success_rms`` (default 0.05 rad, :class:`agents.metrics.MetricsConfig`). The **score** of a
+policy on an axis is the fraction of the axis's levels that track.
+
+Outputs (``--out``, default ``./pendubot_robustness``):
+
+* ``robustness.md`` — the score table (axes x policies) and one table per axis (worst RMS
+  per level and policy), with the sweep's definition and its run time;
+* ``robustness.csv`` — one row per (policy, axis, level): episodes, terminations, worst and
+  median steady-state RMS, worst max error, tracks;
+* ``scores.csv`` — one row per (policy, axis): score, passing levels;
+* ``<axis>.png`` — worst steady-state RMS error versus level, one line per policy, a cross
+  where an episode terminated, the threshold dashed;
+* ``sweep.json`` — the sweep's definition (versioned: :data:`SWEEP_VERSION`) and timings.
+
+Simulation: all the episodes of one policy run in lock step, one ``predict`` call per control
+period for all of them (the policy's call is what costs: about 0.5 ms for the expert, against
+a few microseconds per batched plant step). Episodes that share a plant are rows of one
+:class:`pendubot_env.vector.PendubotBatch` (the single env's kernels: a row equals a single-env
+episode); the signal-path perturbations are the array processes of
+:mod:`pendubot_env.wrappers`, so the sweep and the Gymnasium wrappers share their semantics,
+with one level per row. Every policy sees the same noise and pulse realisations (one seeded
+generator per axis).
+
+Example::
+
+    pendubot robustness                                  # all controllers and shipped agents
+    pendubot robustness --policy expert --policy linear-regulator --out runs/robust
+    pendubot robustness --quick                          # a 12 s, 3-level smoke version
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import itertools
+import json
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from agents.rollout import Policy
+from pendubot_env._validation import check_int, check_mapping, check_positive, check_real
+from pendubot_env.env import OBS_HIGH, OBS_LOW, PendubotTrackEnv
+from pendubot_env.params import ExosystemParams, PendubotParams
+from pendubot_env.task import TERMINATION_REASONS
+from pendubot_env.vector import PendubotBatch
+from pendubot_env.wrappers import (
+    ActuatorLagProcess,
+    InputDelayProcess,
+    ObservationNoiseProcess,
+    TorqueNoiseProcess,
+    TorquePulseProcess,
+)
+
+__all__ = [
+    "AXIS_KINDS",
+    "DEFAULT_SWEEP",
+    "QUICK_SWEEP",
+    "SWEEP_VERSION",
+    "Axis",
+    "SweepConfig",
+    "SweepResult",
+    "add_arguments",
+    "load_sweep",
+    "run",
+    "run_sweep",
+    "write_outputs",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: Version of the sweep definition format and of the default sweep. Bump it when a default
+#: axis, level, threshold or the meaning of a kind changes: results of different versions
+#: are not comparable.
+SWEEP_VERSION = 1
+
+#: What an axis's level means, by kind.
+AXIS_KINDS: dict[str, str] = {
+    "scale": "the plant's fields are the nominal ones times the level",
+    "value": "the plant's fields are set to the level",
+    "alpha": "reference frequency alpha (rad/s); the policy keeps its design alpha = 0.3",
+    "alpha_known": "reference frequency alpha (rad/s); controllers are designed for it",
+    "amplitude": "reference amplitude (rad); w(0) rescaled to this norm",
+    "phase": "initial phase phi of w(0) = (sin phi, cos phi) (rad)",
+    "obs_noise": "measurement noise std on q1, q2 (rad); velocities get velocity_noise_ratio x",
+    "torque_noise": "white torque noise std (N m), one sample per control period",
+    "lag": "actuator first-order time constant (s)",
+    "delay": "pure input delay (s, a whole number of control periods)",
+    "pulses": "torque pulse magnitude (N m); rate and duration from the sweep",
+}
+_PLANT_KINDS = ("scale", "value", "alpha", "alpha_known")
+_FIELDS = tuple(PendubotParams.__dataclass_fields__)
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One perturbation axis of the sweep.
+
+    Parameters
+    ----------
+    name : str
+        Identifier (a file name: letters, digits, ``_`` and ``-``).
+    kind : str
+        One of :data:`AXIS_KINDS`.
+    levels : tuple of float
+        The grid, increasing; it should contain ``nominal``.
+    nominal : float
+        The unperturbed level (1 for ``scale``, the paper's value otherwise).
+    unit : str
+        Unit of the level, for tables and plots.
+    fields : tuple of str
+        ``PendubotParams`` fields, for the kinds ``scale`` and ``value`` (empty otherwise).
+    """
+
+    name: str
+    kind: str
+    levels: tuple[float, ...]
+    nominal: float
+    unit: str = "-"
+    fields: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        if (
+            not isinstance(self.name, str)
+            or not self.name.replace("_", "").replace("-", "").isalnum()
+        ):
+            raise ValueError(f"axis name must be alphanumeric (with _ or -), got {self.name!r}")
+        if self.kind not in AXIS_KINDS:
+            raise ValueError(
+                f"axis {self.name}: kind must be one of {list(AXIS_KINDS)}, got {self.kind!r}"
+            )
+        levels = tuple(check_real(v, f"axis {self.name} level") for v in self.levels)
+        if not levels or any(b <= a for a, b in itertools.pairwise(levels)):
+            raise ValueError(f"axis {self.name}: levels must be non-empty and increasing")
+        object.__setattr__(self, "levels", levels)
+        object.__setattr__(self, "nominal", check_real(self.nominal, f"axis {self.name} nominal"))
+        object.__setattr__(self, "fields", tuple(self.fields))
+        if self.kind in ("scale", "value"):
+            bad = [f for f in self.fields if f not in _FIELDS]
+            if not self.fields or bad:
+                raise ValueError(
+                    f"axis {self.name}: fields must be PendubotParams fields, got {self.fields}"
+                )
+        elif self.fields:
+            raise ValueError(f"axis {self.name}: fields apply only to kinds scale and value")
+        if self.kind in ("scale", "alpha", "alpha_known", "amplitude") and levels[0] <= 0.0:
+            raise ValueError(f"axis {self.name}: levels of kind {self.kind} must be > 0")
+        if self.kind == "amplitude" and levels[-1] >= math.pi / 2:
+            raise ValueError(f"axis {self.name}: amplitudes must be < pi/2 rad")
+        nonneg = ("obs_noise", "torque_noise", "lag", "delay", "pulses", "value")
+        if self.kind in nonneg and levels[0] < 0.0:
+            raise ValueError(f"axis {self.name}: levels of kind {self.kind} must be >= 0")
+
+    def label(self) -> str:
+        """``name [unit]`` for axis labels."""
+        return f"{self.name} [{self.unit}]"
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """The whole sweep: axes, episodes and the tracking criterion (JSON-serialisable).
+
+    Parameters
+    ----------
+    axes : tuple of Axis
+    duration : float
+        Episode length, s (default 30, the paper's horizon).
+    dt : float
+        Control period, s (default 0.01, the env's default).
+    window_start : float
+        Start of the steady-state window, s (default 10, as :class:`MetricsConfig`).
+    success_rms : float
+        Steady-state RMS threshold, rad (default 0.05, as :class:`MetricsConfig`).
+    random_starts : int
+        Episodes per level besides the paper's initial condition, drawn from the env's start
+        distribution with seeds ``seed, seed + 1, ...`` (default 3).
+    seed : int
+        Seed of the random starts and of the noise and pulse generators.
+    velocity_noise_ratio : float
+        Ratio of the velocity to the angle noise std on the ``obs_noise`` axis (default 10:
+        velocities come from differentiated encoders). The reference ``w`` is noiseless.
+    pulse_rate, pulse_duration : float
+        Rate (1/s) and length (s) of the pulses of the ``pulses`` axis (defaults 0.5/s,
+        0.1 s).
+    version : int
+        :data:`SWEEP_VERSION`.
+    """
+
+    axes: tuple[Axis, ...]
+    duration: float = 30.0
+    dt: float = 0.01
+    window_start: float = 10.0
+    success_rms: float = 0.05
+    random_starts: int = 3
+    seed: int = 0
+    velocity_noise_ratio: float = 10.0
+    pulse_rate: float = 0.5
+    pulse_duration: float = 0.1
+    version: int = SWEEP_VERSION
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.axes, tuple) or not all(isinstance(a, Axis) for a in self.axes):
+            raise TypeError("axes must be a tuple of Axis")
+        names = [a.name for a in self.axes]
+        if not names or len(set(names)) != len(names):
+            raise ValueError(f"axes must be non-empty with distinct names, got {names}")
+        check_positive(self.duration, "duration")
+        check_positive(self.dt, "dt")
+        check_positive(self.window_start, "window_start", strict=False)
+        if self.window_start >= self.duration:
+            raise ValueError("window_start must be < duration")
+        check_positive(self.success_rms, "success_rms")
+        check_int(self.random_starts, "random_starts", minimum=0)
+        check_int(self.seed, "seed", minimum=0)
+        check_positive(self.velocity_noise_ratio, "velocity_noise_ratio", strict=False)
+        check_positive(self.pulse_rate, "pulse_rate", strict=False)
+        check_positive(self.pulse_duration, "pulse_duration")
+        if self.version != SWEEP_VERSION:
+            raise ValueError(
+                f"sweep version {self.version!r} is not supported (this package: {SWEEP_VERSION})"
+            )
+        for a in self.axes:
+            if a.kind == "delay":
+                steps = [v / self.dt for v in a.levels]
+                if any(abs(s - round(s)) > 1e-9 for s in steps):
+                    raise ValueError(
+                        f"axis {a.name}: delays must be whole multiples of dt = {self.dt} s"
+                    )
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data for ``sweep.json``."""
+        d = asdict(self)
+        d["axes"] = [asdict(a) for a in self.axes]
+        return d
+
+    @classmethod
+    def from_dict(cls, data: object) -> SweepConfig:
+        """Inverse of :meth:`to_dict`, with errors that say what is wrong.
+
+        Raises
+        ------
+        TypeError
+            Not a dict, or an axis that is not a dict.
+        ValueError
+            Missing ``version`` or ``axes``, another version, unknown or missing keys.
+        """
+        allowed = tuple(cls.__dataclass_fields__)
+        d = check_mapping(data, "sweep", allowed)
+        if "version" not in d:
+            raise ValueError("sweep: no 'version' key; is this a pendubot robustness sweep file?")
+        if d["version"] != SWEEP_VERSION:
+            raise ValueError(
+                f"sweep version {d['version']!r} is not supported (this package reads version "
+                f"{SWEEP_VERSION}); re-create the sweep file"
+            )
+        if "axes" not in d or not isinstance(d["axes"], list):
+            raise ValueError("sweep: 'axes' must be a list of axis definitions")
+        axes = []
+        for i, a in enumerate(d["axes"]):
+            ad = check_mapping(a, f"sweep axes[{i}]", tuple(Axis.__dataclass_fields__))
+            missing = [k for k in ("name", "kind", "levels", "nominal") if k not in ad]
+            if missing:
+                raise ValueError(f"sweep axes[{i}]: missing key(s) {missing}")
+            if not isinstance(ad["levels"], list | tuple):
+                raise TypeError(f"sweep axes[{i}]: levels must be a list of numbers")
+            ad["levels"] = tuple(ad["levels"])
+            ad["fields"] = tuple(ad.get("fields", ()))
+            axes.append(Axis(**ad))
+        d["axes"] = tuple(axes)
+        return cls(**d)
+
+
+def _scale(name: str, fields: tuple[str, ...], levels: tuple[float, ...]) -> Axis:
+    return Axis(name, "scale", levels, 1.0, "x nominal", fields)
+
+
+_SCALES = (0.5, 0.7, 0.85, 1.0, 1.15, 1.3, 1.5)
+
+#: The default sweep (:data:`SWEEP_VERSION` 1).
+DEFAULT_SWEEP = SweepConfig(
+    axes=(
+        _scale("m1", ("m1",), _SCALES),
+        _scale("m2", ("m2",), _SCALES),
+        _scale("I1", ("I1",), _SCALES),
+        _scale("I2", ("I2",), _SCALES),
+        _scale("lc2", ("lc2",), _SCALES),
+        _scale("masses_inertias", ("m1", "m2", "I1", "I2"), _SCALES),
+        _scale("tau_max", ("tau_max",), (0.5, 0.75, 1.0, 1.25, 1.5)),
+        Axis("viscous", "value", (0.0, 0.005, 0.01, 0.02, 0.05), 0.0, "N m s/rad", ("mu1", "mu2")),
+        Axis(
+            "coulomb", "value", (0.0, 0.005, 0.01, 0.02, 0.05), 0.0, "N m", ("coulomb1", "coulomb2")
+        ),
+        Axis("alpha", "alpha", (0.1, 0.2, 0.3, 0.5, 0.7, 1.0), 0.3, "rad/s"),
+        Axis("alpha_known", "alpha_known", (0.1, 0.2, 0.3, 0.5, 0.7, 1.0), 0.3, "rad/s"),
+        Axis("amplitude", "amplitude", (0.25, 0.5, 0.75, 1.0, 1.25, 1.4), 1.0, "rad"),
+        Axis("phase", "phase", tuple(k * math.pi / 4 for k in range(8)), 0.0, "rad"),
+        Axis("obs_noise", "obs_noise", (0.0, 0.001, 0.002, 0.005, 0.01, 0.02), 0.0, "rad"),
+        Axis("torque_noise", "torque_noise", (0.0, 0.1, 0.2, 0.5, 1.0, 2.0), 0.0, "N m"),
+        Axis("lag", "lag", (0.0, 0.005, 0.01, 0.02, 0.05, 0.1), 0.0, "s"),
+        Axis("delay", "delay", (0.0, 0.01, 0.02, 0.03, 0.04), 0.0, "s"),
+        Axis("pulses", "pulses", (0.0, 0.5, 1.0, 2.0, 4.0), 0.0, "N m"),
+    )
+)
+
+#: A small sweep for tests and ``--quick``: 12 s episodes, the paper's start only.
+QUICK_SWEEP = SweepConfig(
+    axes=(
+        _scale("m2", ("m2",), (0.7, 1.0, 1.3)),
+        Axis("viscous", "value", (0.0, 0.05), 0.0, "N m s/rad", ("mu1", "mu2")),
+        Axis("alpha", "alpha", (0.3, 0.6), 0.3, "rad/s"),
+        Axis("alpha_known", "alpha_known", (0.3, 0.6), 0.3, "rad/s"),
+        Axis("amplitude", "amplitude", (0.5, 1.0), 1.0, "rad"),
+        Axis("obs_noise", "obs_noise", (0.0, 0.005), 0.0, "rad"),
+        Axis("torque_noise", "torque_noise", (0.0, 0.5), 0.0, "N m"),
+        Axis("lag", "lag", (0.0, 0.02), 0.0, "s"),
+        Axis("delay", "delay", (0.0, 0.02), 0.0, "s"),
+        Axis("pulses", "pulses", (0.0, 1.0), 0.0, "N m"),
+    ),
+    duration=12.0,
+    window_start=6.0,
+    random_starts=0,
+)
+
+
+def load_sweep(path: str | Path) -> SweepConfig:
+    """Read a sweep written as ``sweep.json`` (its ``"sweep"`` entry) or a bare definition.
+
+    Raises ``FileNotFoundError`` for a missing file and ``ValueError`` for a truncated or
+    non-JSON file, another version or a malformed definition, naming the file.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"sweep file {p} does not exist")
+    try:
+        data = json.loads(p.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise ValueError(f"sweep file {p} is not valid JSON (truncated?): {err}") from None
+    if isinstance(data, dict) and "sweep" in data:
+        data = data["sweep"]
+    try:
+        return SweepConfig.from_dict(data)
+    except (TypeError, ValueError) as err:
+        raise type(err)(f"sweep file {p}: {err}") from None
+
+
+# ================================================================ simulation
+PAPER_START = ((1.3, 0.2, 0.0, 0.0), (0.0, 1.0))
+
+
+def _starts(cfg: SweepConfig) -> tuple[FloatArray, FloatArray]:
+    """The paper's start and ``random_starts`` draws of the env's start distribution."""
+    x, w = [PAPER_START[0]], [PAPER_START[1]]
+    env = PendubotTrackEnv(dt=cfg.dt)
+    for i in range(cfg.random_starts):
+        _, info = env.reset(seed=cfg.seed + i)
+        x.append(tuple(info["state"]))
+        w.append(tuple(info["exo_state"]))
+    return np.array(x, dtype=np.float64), np.array(w, dtype=np.float64)
+
+
+@dataclass
+class _Group:
+    """Rows sharing one plant (a PendubotBatch) and one kind of signal perturbation."""
+
+    axis: Axis
+    levels: FloatArray  # (n,), the level of each row
+    batch: PendubotBatch
+    policy_key: float | None  # alpha the policy is designed for (None: nominal policy)
+    tau_max: float
+    obs_noise: ObservationNoiseProcess | None = None
+    delay: InputDelayProcess | None = None
+    lag: ActuatorLagProcess | None = None
+    torque_noise: TorqueNoiseProcess | None = None
+    pulses: TorquePulseProcess | None = None
+    rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
+    rows: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+
+    @property
+    def n(self) -> int:
+        return self.batch.num_envs
+
+
+def _build_groups(cfg: SweepConfig, nominal: PendubotParams) -> list[_Group]:
+    x0, w0 = _starts(cfg)
+    n_ic = x0.shape[0]
+    groups: list[_Group] = []
+    for ai, axis in enumerate(cfg.axes):
+        rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, ai]))
+        common: dict[str, Any] = {"dt": cfg.dt, "episode_duration": cfg.duration}
+        if axis.kind in _PLANT_KINDS:
+            for level in axis.levels:
+                params, exo, key = nominal, ExosystemParams(), None
+                if axis.kind == "scale":
+                    params = nominal.scaled(**{f: level for f in axis.fields})
+                elif axis.kind == "value":
+                    params = nominal.replace(**{f: level for f in axis.fields})
+                else:
+                    exo = ExosystemParams(alpha=level)
+                    if axis.kind == "alpha_known" and level != ExosystemParams().alpha:
+                        key = level  # the policy is designed for this alpha
+                b = PendubotBatch(n_ic, params=params, exo=exo, **common)
+                _reset(b, x0, w0)
+                groups.append(_Group(axis, np.full(n_ic, level), b, key, params.tau_max, rng=rng))
+            continue
+        levels = np.repeat(np.array(axis.levels), n_ic)
+        n = levels.size
+        xs, ws = np.tile(x0, (len(axis.levels), 1)), np.tile(w0, (len(axis.levels), 1))
+        if axis.kind == "amplitude":
+            ws = ws / np.linalg.norm(ws, axis=1, keepdims=True) * levels[:, None]
+        elif axis.kind == "phase":
+            ws = np.stack([np.sin(levels), np.cos(levels)], axis=1)
+        b = PendubotBatch(n, params=nominal, **common)
+        _reset(b, xs, ws)
+        g = _Group(axis, levels, b, None, nominal.tau_max, rng=rng)
+        r = cfg.velocity_noise_ratio
+        if axis.kind == "obs_noise":
+            g.obs_noise = ObservationNoiseProcess(levels[:, None] * np.array([1, 1, r, r, 0, 0]))
+        elif axis.kind == "torque_noise":
+            g.torque_noise = TorqueNoiseProcess(levels)
+        elif axis.kind == "lag":
+            g.lag = ActuatorLagProcess(levels, cfg.dt)
+            g.lag.reset(n)
+        elif axis.kind == "delay":
+            g.delay = InputDelayProcess(np.rint(levels / cfg.dt).astype(np.int64))
+            g.delay.reset(n)
+        elif axis.kind == "pulses":
+            g.pulses = TorquePulseProcess(
+                cfg.pulse_rate, (levels, levels), cfg.pulse_duration, cfg.dt
+            )
+            g.pulses.reset(n)
+        groups.append(g)
+    start = 0
+    for g in groups:
+        g.rows = np.arange(start, start + g.n)
+        start += g.n
+    return groups
+
+
+def _reset(b: PendubotBatch, x0: FloatArray, w0: FloatArray) -> None:
+    n = b.num_envs
+    rows = np.arange(n)
+    b.seed_rows(rows, [0] * n)  # the draws are overridden by x0, w0
+    cfg = b.config
+    b.reset_rows(rows, cfg._check_state_option(x0, (n,)), cfg._check_exo_option(w0, (n,)))
+
+
+class _RowSplitPolicy:
+    """Several policies acting on disjoint rows of one batch, behind one ``predict``."""
+
+    def __init__(self, policies: Sequence[Policy], rows: Sequence[NDArray[np.int64]], n: int):
+        self.policies, self.rows, self.n = list(policies), list(rows), n
+
+    def predict(
+        self, observation: Any, state: Any = None, episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[NDArray[np.float64], tuple[Any, ...]]:  # fmt: skip
+        states = state if state is not None else (None,) * len(self.policies)
+        actions = np.zeros((self.n, 1))
+        new_states = []
+        for pol, rows, s in zip(self.policies, self.rows, states, strict=True):
+            es = None if episode_start is None else np.asarray(episode_start)[rows]
+            a, s2 = pol.predict(
+                observation[rows], state=s, episode_start=es, deterministic=deterministic
+            )
+            actions[rows] = np.asarray(a, dtype=np.float64).reshape(len(rows), 1)
+            new_states.append(s2)
+        return actions, tuple(new_states)
+
+
+@dataclass(frozen=True)
+class _Outcome:
+    """Per-row results of one policy's lock-step run."""
+
+    terminated: NDArray[np.bool_]
+    termination_reason: NDArray[Any]
+    rms: FloatArray  # inf where terminated
+    max_error: FloatArray
+
+
+def _simulate(policy: Policy, groups: list[_Group], cfg: SweepConfig, progress: Any) -> _Outcome:
+    n = sum(g.n for g in groups)
+    steps = max(1, round(cfg.duration / cfg.dt))
+    k0 = round(cfg.window_start / cfg.dt)  # first sample of the steady-state window
+    done = np.zeros(n, dtype=np.bool_)
+    reason = np.zeros(n, dtype=np.int8)
+    sq, mx, cnt = np.zeros(n), np.zeros(n), 0
+    obs = np.zeros((n, 6), dtype=np.float32)
+    err = np.concatenate([g.batch.x[1] - g.batch.w[1] for g in groups])
+    if k0 == 0:
+        sq += err * err
+        mx = np.maximum(mx, np.abs(err))
+        cnt += 1
+    state: Any = None
+    episode_start = np.ones(n, dtype=np.bool_)
+    for k in range(steps):
+        for g in groups:
+            o = g.batch.obs
+            if g.obs_noise is not None:
+                o = np.clip(g.obs_noise.apply(o, g.rng), OBS_LOW, OBS_HIGH).astype(np.float32)
+            obs[g.rows] = o
+        action, state = policy.predict(
+            obs, state=state, episode_start=episode_start, deterministic=True
+        )
+        episode_start = np.zeros(n, dtype=np.bool_)
+        action = np.asarray(action, dtype=np.float64).reshape(n)
+        for g in groups:
+            a = action[g.rows]
+            if g.delay is not None:
+                a = g.delay.apply(a)
+            if g.lag is not None:
+                a = g.lag.apply(a)
+            if g.torque_noise is not None:
+                a = a + g.torque_noise.sample(g.n, g.rng) / g.tau_max
+            if g.pulses is not None:
+                a = a + g.pulses.sample(g.n, g.rng) / g.tau_max
+            b, d = g.batch, done[g.rows]
+            a = np.where(d, 0.0, a)  # frozen rows: whatever the policy made of them
+            a = b.check_actions(a.reshape(g.n, 1))
+            if d.any():
+                xs, ws, ks, os_ = b.x.copy(), b.w.copy(), b.k.copy(), b.obs.copy()
+            b.step(a)
+            if d.any():  # keep terminated rows frozen (as agents.batch_rollout does)
+                b.x[:, d], b.w[:, d], b.k[d], b.obs[d] = xs[:, d], ws[:, d], ks[d], os_[d]
+            new = (b.code != 0) & ~d
+            reason[g.rows[new]] = b.code[new]
+            err[g.rows] = np.where(d, err[g.rows], b.terms[0])
+        done |= reason != 0
+        if k + 1 >= k0:
+            sq += err * err
+            mx = np.maximum(mx, np.abs(err))
+            cnt += 1
+        if progress is not None and (k + 1) % 100 == 0:
+            progress.update(100)
+    if progress is not None:
+        progress.update(steps % 100)
+    rms = np.where(done, np.inf, np.sqrt(sq / max(cnt, 1)))
+    max_err = np.where(done, np.inf, mx)
+    reasons = np.array(TERMINATION_REASONS, dtype=object)[reason]
+    return _Outcome(done, reasons, rms, max_err)
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """Everything the sweep measured.
+
+    Attributes
+    ----------
+    config : SweepConfig
+    policies : tuple of str
+        Policy names, in order.
+    rows : list of dict
+        One per (policy, axis, level): ``policy``, ``axis``, ``level``, ``episodes``,
+        ``terminated``, ``rms_worst``, ``rms_median``, ``max_error_worst`` (rad; ``inf`` if
+        an episode terminated / all terminated) and ``tracks`` (bool).
+    seconds : dict of str to float
+        Wall-clock time of each policy's run, s, and ``"total"``.
+    """
+
+    config: SweepConfig
+    policies: tuple[str, ...]
+    rows: list[dict[str, Any]]
+    seconds: dict[str, float]
+
+    def scores(self) -> dict[tuple[str, str], float]:
+        """``(policy, axis) -> fraction of the axis's levels that track``."""
+        out: dict[tuple[str, str], list[bool]] = {}
+        for r in self.rows:
+            out.setdefault((r["policy"], r["axis"]), []).append(bool(r["tracks"]))
+        return {k: float(np.mean(v)) for k, v in out.items()}
+
+    def level_rows(self, policy: str, axis: str) -> list[dict[str, Any]]:
+        """The rows of one policy and axis, in level order."""
+        return [r for r in self.rows if r["policy"] == policy and r["axis"] == axis]
+
+
+def run_sweep(
+    policies: Sequence[str],
+    config: SweepConfig = DEFAULT_SWEEP,
+    *,
+    progress: bool = False,
+) -> SweepResult:
+    """Run the sweep for every policy name (see :func:`agents.policies.make_policy`).
+
+    Parameters
+    ----------
+    policies : sequence of str
+        Policy names; each is built with the nominal model (paper's parameters,
+        ``alpha = 0.3``, the sweep's ``dt``, ``tau_max = 4``).
+    config : SweepConfig
+    progress : bool
+        Show a tqdm progress bar over the simulated control periods.
+    """
+    from agents.policies import POLICY_NAMES, make_policy
+
+    if isinstance(policies, str) or not policies:
+        raise ValueError("policies must be a non-empty sequence of policy names")
+    if not isinstance(config, SweepConfig):
+        raise TypeError(f"config must be a SweepConfig, got {type(config).__name__}")
+    nominal = PendubotParams()
+    exo0 = ExosystemParams()
+    steps = max(1, round(config.duration / config.dt))
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=steps * len(policies), unit="step", desc="robustness")
+    rows: list[dict[str, Any]] = []
+    seconds: dict[str, float] = {}
+    t_all = time.perf_counter()
+    for name in policies:
+        t0 = time.perf_counter()
+        groups = _build_groups(config, nominal)
+        n = sum(g.n for g in groups)
+        base = make_policy(
+            name, params=nominal, alpha=exo0.alpha, dt=config.dt, tau_max=nominal.tau_max
+        )
+        designs: dict[float | None, Policy] = {None: base}
+        for g in groups:
+            if g.policy_key is not None and g.policy_key not in designs:
+                designs[g.policy_key] = (
+                    make_policy(name, params=nominal, alpha=g.policy_key, dt=config.dt)
+                    if name in POLICY_NAMES
+                    else base  # SB3 agents have no design alpha: they only see w
+                )
+        keys = list(designs)
+        row_sets = [
+            np.concatenate([g.rows for g in groups if g.policy_key == key] or [np.zeros(0, int)])
+            for key in keys
+        ]
+        if bar is not None:
+            bar.set_postfix_str(name)
+        policy = _RowSplitPolicy([designs[k] for k in keys], row_sets, n)
+        out = _simulate(policy, groups, config, bar)
+        for axis in config.axes:
+            axis_groups = [g for g in groups if g.axis is axis]
+            idx = np.concatenate([g.rows for g in axis_groups])
+            lv = np.concatenate([g.levels for g in axis_groups])
+            for level in axis.levels:
+                sel = idx[lv == level]
+                rms, mxe, term = out.rms[sel], out.max_error[sel], out.terminated[sel]
+                finite = rms[np.isfinite(rms)]
+                rows.append(
+                    {
+                        "policy": name,
+                        "axis": axis.name,
+                        "level": level,
+                        "episodes": int(sel.size),
+                        "terminated": int(term.sum()),
+                        "rms_worst": float(rms.max()),
+                        "rms_median": float(np.median(finite)) if finite.size else math.inf,
+                        "max_error_worst": float(mxe.max()),
+                        "tracks": bool(not term.any() and rms.max() < config.success_rms),
+                        "termination_reasons": ";".join(
+                            sorted(set(out.termination_reason[sel]) - {""})
+                        ),
+                    }
+                )
+        seconds[name] = time.perf_counter() - t0
+    seconds["total"] = time.perf_counter() - t_all
+    if bar is not None:
+        bar.close()
+    return SweepResult(config, tuple(policies), rows, seconds)
+
+
+# ================================================================== outputs
+def _fmt(v: float) -> str:
+    if math.isinf(v):
+        return "term."
+    return f"{v:.3g}"
+
+
+def _level(axis: Axis, v: float) -> str:
+    if axis.kind in ("delay", "lag"):
+        return f"{1000 * v:g} ms"
+    if axis.kind == "phase":
+        return f"{v / math.pi:.2g} pi"
+    return f"{v:g}"
+
+
+def _markdown(res: SweepResult) -> str:
+    from agents.policies import policy_label
+
+    cfg = res.config
+    scores = res.scores()
+    labels = [policy_label(p) for p in res.policies]
+    lines = [
+        "# Robustness sweep",
+        "",
+        f"Sweep version {cfg.version}; {cfg.duration:g} s episodes at dt = {cfg.dt:g} s from "
+        f"{1 + cfg.random_starts} initial condition(s) per level (the paper's and "
+        f"{cfg.random_starts} random starts, seed {cfg.seed}). A level *tracks* when no episode "
+        f"terminates and every steady-state RMS error (t >= {cfg.window_start:g} s) is below "
+        f"{cfg.success_rms:g} rad; the score is the fraction of levels that track. Policies "
+        f"keep the nominal model (paper's parameters, alpha = 0.3 rad/s) except on "
+        f"``alpha_known``. Run time {res.seconds['total']:.1f} s.",
+        "",
+        "## Scores (fraction of levels tracked)",
+        "",
+        "| axis | levels | " + " | ".join(labels) + " |",
+        "|---|---|" + "---|" * len(labels),
+    ]
+    for axis in cfg.axes:
+        lv = ", ".join(_level(axis, v) for v in axis.levels)
+        cells = [f"{scores[(p, axis.name)]:.2f}" for p in res.policies]
+        lines.append(f"| {axis.name} | {lv} | " + " | ".join(cells) + " |")
+    mean = [np.mean([scores[(p, a.name)] for a in cfg.axes]) for p in res.policies]
+    lines.append("| **mean** | | " + " | ".join(f"**{m:.2f}**" for m in mean) + " |")
+    lines += ["", "## Worst steady-state RMS error (rad) per level", ""]
+    for axis in cfg.axes:
+        lines += [
+            f"### {axis.name} ({AXIS_KINDS[axis.kind]}"
+            + (f"; fields {', '.join(axis.fields)}" if axis.fields else "")
+            + f"; nominal {_level(axis, axis.nominal)})",
+            "",
+            "| level | " + " | ".join(labels) + " |",
+            "|---|" + "---|" * len(labels),
+        ]
+        per = {p: res.level_rows(p, axis.name) for p in res.policies}
+        for i, level in enumerate(axis.levels):
+            cells = []
+            for p in res.policies:
+                r = per[p][i]
+                mark = "" if r["tracks"] else " ✗"
+                cells.append(_fmt(r["rms_worst"]) + mark)
+            lines.append(f"| {_level(axis, level)} | " + " | ".join(cells) + " |")
+        lines.append("")
+    lines += [
+        "Run time per policy (s): "
+        + ", ".join(f"{policy_label(p)} {res.seconds[p]:.1f}" for p in res.policies),
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def _plot(res: SweepResult, axis: Axis, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from agents.policies import policy_label
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), constrained_layout=True)
+    levels = np.array(axis.levels)
+    xs = levels * 1000 if axis.kind in ("delay", "lag") else levels
+    finite_all = [
+        r["rms_worst"] for r in res.rows if r["axis"] == axis.name and math.isfinite(r["rms_worst"])
+    ]
+    top = max([res.config.success_rms * 10, *finite_all]) * 2.0
+    bottom = max(min([res.config.success_rms / 100, *finite_all]) / 2.0, 1e-6)
+    for p in res.policies:
+        rms = np.array([r["rms_worst"] for r in res.level_rows(p, axis.name)])
+        (line,) = ax.plot(xs, np.where(np.isfinite(rms), rms, np.nan), "o-", label=policy_label(p))
+        term = ~np.isfinite(rms)
+        if term.any():
+            ax.plot(xs[term], np.full(term.sum(), top), "x", color=line.get_color(), ms=9)
+    ax.axhline(res.config.success_rms, color="k", ls="--", lw=1, label="threshold")
+    nominal = axis.nominal * (1000 if axis.kind in ("delay", "lag") else 1)
+    ax.axvline(nominal, color="0.6", ls=":", lw=1)
+    ax.set_yscale("log")
+    ax.set_ylim(bottom, top * 1.5)
+    unit = "ms" if axis.kind in ("delay", "lag") else axis.unit
+    ax.set_xlabel(f"{axis.name} [{unit}]")
+    ax.set_ylabel("worst steady-state RMS error [rad]")
+    ax.set_title(f"{axis.name}: {AXIS_KINDS[axis.kind]}", fontsize=9)
+    ax.legend(fontsize=7, loc="best")
+    ax.text(0.01, 0.99, "x: terminated", transform=ax.transAxes, va="top", fontsize=7)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def write_outputs(res: SweepResult, out: Path) -> list[Path]:
+    """Write the markdown, CSV, JSON and PNG outputs into ``out``; return their paths."""
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    md = out / "robustness.md"
+    md.write_text(_markdown(res))
+    paths.append(md)
+    with (out / "robustness.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(res.rows[0]))
+        w.writeheader()
+        w.writerows(res.rows)
+    paths.append(out / "robustness.csv")
+    scores = res.scores()
+    with (out / "scores.csv").open("w", newline="") as f:
+        w2 = csv.writer(f)
+        w2.writerow(["policy", "axis", "score", "levels_tracked", "levels"])
+        for p in res.policies:
+            for a in res.config.axes:
+                s = scores[(p, a.name)]
+                w2.writerow([p, a.name, f"{s:.4f}", round(s * len(a.levels)), len(a.levels)])
+    paths.append(out / "scores.csv")
+    meta = {"sweep": res.config.to_dict(), "policies": list(res.policies), "seconds": res.seconds}
+    (out / "sweep.json").write_text(json.dumps(meta, indent=2))
+    paths.append(out / "sweep.json")
+    for axis in res.config.axes:
+        png = out / f"{axis.name}.png"
+        _plot(res, axis, png)
+        paths.append(png)
+    return paths
+
+
+# ====================================================================== CLI
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``pendubot robustness``."""
+    parser.add_argument(
+        "--policy",
+        action="append",
+        metavar="NAME",
+        help="policy to test (repeatable): a controller name, ALGO:PATH or shipped:NAME "
+        "(default: every controller and every shipped agent)",
+    )
+    parser.add_argument(
+        "--out", type=Path, default=Path("pendubot_robustness"),
+        help="output directory (default ./pendubot_robustness)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--quick", action="store_true", help="the small QUICK_SWEEP (12 s, 2-3 levels per axis)"
+    )
+    parser.add_argument(
+        "--sweep", type=Path, default=None,
+        help="a sweep definition (JSON, e.g. a previous run's sweep.json) instead of the default",
+    )  # fmt: skip
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``pendubot robustness``; print the score table and the output paths."""
+    from agents.policies import available_policies
+
+    if args.quick and args.sweep is not None:
+        raise SystemExit("pendubot robustness: --quick and --sweep are exclusive")
+    config = QUICK_SWEEP if args.quick else DEFAULT_SWEEP
+    if args.sweep is not None:
+        config = load_sweep(args.sweep)
+    policies = args.policy or available_policies()
+    res = run_sweep(policies, config, progress=not args.no_progress)
+    paths = write_outputs(res, args.out)
+    text = (args.out / "robustness.md").read_text()
+    print(text.split("## Worst")[0].rstrip())
+    print(f"\nwrote {len(paths)} files to {args.out}/ in {res.seconds['total']:.1f} s")
+    return 0
