@@ -1,0 +1,325 @@
+"""Score any policy on a set of initial conditions, through one path: the batched closed loop
+(:func:`agents.batch_rollout.batched_closed_loop`, row for row the env's own dynamics) and the
+metrics of :mod:`agents.metrics`.
+
+* :func:`run_suite` runs a :class:`agents.suite.Suite` (``pendubot compare``),
+* :func:`evaluate_episodes` runs seeded env resets (``pendubot evaluate``),
+
+and both return :class:`EpisodeResult` rows that :func:`summarize_results` aggregates. The
+expert, the baselines and SB3 agents go through exactly the same code.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.batch_rollout import batched_closed_loop
+from agents.metrics import METRIC_NAMES, MetricsConfig, compute_metrics, config_dict, summarize
+from agents.policies import available_policies, describe_policy, make_policy, policy_label
+from agents.rollout import Trajectory
+from agents.suite import Condition, Suite
+from pendubot_env._validation import check_int, check_positive
+from pendubot_env.env import PendubotTrackEnv
+from pendubot_env.params import ExosystemParams, PendubotParams
+
+__all__ = [
+    "EpisodeResult",
+    "evaluate_episodes",
+    "format_table",
+    "run_conditions",
+    "run_suite",
+    "summarize_results",
+]
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    """One scored episode.
+
+    Attributes
+    ----------
+    policy : str
+        The policy name (as given to :func:`agents.policies.make_policy`).
+    condition : Condition
+    metrics : dict
+        :func:`agents.metrics.compute_metrics` of the episode.
+    trajectory : Trajectory or None
+        Kept only when asked for (``keep_trajectories``).
+    """
+
+    policy: str
+    condition: Condition
+    metrics: dict[str, Any]
+    trajectory: Trajectory | None = None
+
+    def row(self) -> dict[str, Any]:
+        """A flat dict for CSV/JSON: policy, condition fields and metrics."""
+        c = self.condition
+        return {
+            "policy": self.policy,
+            "condition": c.name,
+            "category": c.category,
+            "group": c.group,
+            "alpha": c.alpha,
+            "amplitude": math.hypot(*c.w0),
+            **self.metrics,
+        }
+
+
+def run_conditions(
+    policy: str,
+    conditions: Sequence[Condition],
+    *,
+    duration: float,
+    dt: float = 0.01,
+    nominal: PendubotParams | None = None,
+    config: MetricsConfig | None = None,
+    keep_trajectories: bool = False,
+    progress: Any = None,
+) -> list[EpisodeResult]:
+    """Run ``policy`` on ``conditions`` (batched per plant and frequency) and score each.
+
+    Parameters
+    ----------
+    policy : str
+        A name accepted by :func:`agents.policies.make_policy`.
+    conditions : sequence of Condition
+    duration : float
+        Episode length, s.
+    dt : float
+        Control period, s.
+    nominal : PendubotParams, optional
+        The controllers' nominal model (default: the paper's), whatever each plant is.
+    config : MetricsConfig, optional
+    keep_trajectories : bool
+        Keep each episode's :class:`~agents.rollout.Trajectory` in the result.
+    progress : tqdm-like, optional
+        ``progress.update(n)`` is called after each batch of ``n`` episodes.
+
+    Returns
+    -------
+    list of EpisodeResult
+        In the order of ``conditions``.
+    """
+    duration = check_positive(duration, "duration")
+    dt = check_positive(dt, "dt")
+    cfg = config or MetricsConfig()
+    groups: dict[tuple[PendubotParams, float], list[int]] = {}
+    for i, c in enumerate(conditions):
+        if not isinstance(c, Condition):
+            raise TypeError(f"conditions[{i}] must be a Condition, got {type(c).__name__}")
+        groups.setdefault((c.plant, c.alpha), []).append(i)
+    results: list[EpisodeResult | None] = [None] * len(conditions)
+    for (plant, alpha), idx in groups.items():
+        pol = make_policy(policy, params=nominal, alpha=alpha, dt=dt, tau_max=plant.tau_max)
+        x0 = np.array([conditions[i].x0 for i in idx], dtype=np.float64)
+        w0 = np.array([conditions[i].w0 for i in idx], dtype=np.float64)
+        amp = float(np.hypot(w0[0, 0], w0[0, 1]))
+        out = batched_closed_loop(
+            pol, x0, w0, duration=duration, dt=dt, params=plant,
+            exo=ExosystemParams(alpha=alpha, amplitude=amp), tau_max=plant.tau_max,
+        )  # fmt: skip
+        for j, i in enumerate(idx):
+            traj = out.trajectory(j)
+            results[i] = EpisodeResult(
+                policy, conditions[i], compute_metrics(traj, cfg),
+                traj if keep_trajectories else None,
+            )  # fmt: skip
+        if progress is not None:
+            progress.update(len(idx))
+    return [r for r in results if r is not None]
+
+
+def run_suite(
+    policy: str,
+    suite: Suite,
+    *,
+    nominal: PendubotParams | None = None,
+    config: MetricsConfig | None = None,
+    keep_trajectories: bool = False,
+    progress: Any = None,
+) -> list[EpisodeResult]:
+    """:func:`run_conditions` over a :class:`~agents.suite.Suite`'s conditions and settings."""
+    return run_conditions(
+        policy, suite.conditions, duration=suite.duration, dt=suite.dt, nominal=nominal,
+        config=config, keep_trajectories=keep_trajectories, progress=progress,
+    )  # fmt: skip
+
+
+def evaluate_episodes(
+    policy: str,
+    *,
+    episodes: int = 10,
+    seed: int = 0,
+    dt: float = 0.01,
+    plant: PendubotParams | None = None,
+    exo: ExosystemParams | None = None,
+    duration: float = 30.0,
+    config: MetricsConfig | None = None,
+    keep_trajectories: bool = False,
+) -> list[EpisodeResult]:
+    """Episodes of ``PendubotTrack-v0`` started by its own seeded resets.
+
+    Episode ``i`` starts where ``PendubotTrackEnv(dt=dt, params=plant, exo=exo)`` resets with
+    ``seed + i`` (Gymnasium's convention for vectorised seeding) and runs ``duration`` seconds
+    (the env's 30 s by default) in the batched closed loop, which follows the env step for step.
+    """
+    episodes = check_int(episodes, "episodes", minimum=1)
+    seed = check_int(seed, "seed", minimum=0)
+    plant = PendubotParams() if plant is None else plant
+    exo = ExosystemParams() if exo is None else exo
+    env = PendubotTrackEnv(params=plant, exo=exo, dt=dt)
+    conds = []
+    for i in range(episodes):
+        _, info = env.reset(seed=seed + i)
+        x, w = info["state"], info["exo_state"]
+        conds.append(
+            Condition(
+                f"seed{seed + i}",
+                "nominal",
+                "env",
+                (float(x[0]), float(x[1]), float(x[2]), float(x[3])),
+                (float(w[0]), float(w[1])),
+                exo.alpha,
+                plant,
+            )
+        )
+    env.close()
+    return run_conditions(
+        policy, conds, duration=duration, dt=dt, config=config,
+        keep_trajectories=keep_trajectories,
+    )  # fmt: skip
+
+
+def summarize_results(results: Iterable[EpisodeResult]) -> dict[str, dict[str, Any]]:
+    """:func:`agents.metrics.summarize` per category and over ``"all"`` episodes."""
+    by_cat: dict[str, list[dict[str, Any]]] = {}
+    rows = list(results)
+    if not rows:
+        raise ValueError("results must contain at least one episode")
+    for r in rows:
+        by_cat.setdefault(r.condition.category, []).append(r.metrics)
+    out = {cat: summarize(ms) for cat, ms in by_cat.items()}
+    out["all"] = summarize([r.metrics for r in rows])
+    return out
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if math.isinf(v):
+            return "inf"
+        if math.isnan(v):
+            return "nan"
+        if v != 0 and (abs(v) < 1e-2 or abs(v) >= 1e4):
+            return f"{v:.3e}"
+        return f"{v:.4g}"
+    return str(v)
+
+
+def format_table(rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> str:
+    """A GitHub-markdown table of ``rows`` (dicts) restricted to ``columns``."""
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    for r in rows:
+        lines.append("| " + " | ".join(_fmt(r.get(c, "")) for c in columns) + " |")
+    return "\n".join(lines)
+
+
+def _json_safe(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, np.generic):
+        return _json_safe(obj.item())
+    return obj
+
+
+def write_json(path: Path, data: Any) -> None:
+    """Write ``data`` as JSON (non-finite floats as ``null``), creating parent directories."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(_json_safe(data), indent=2) + "\n")
+
+
+# -------------------------------------------------------------------------- CLI
+_EPISODE_COLUMNS = (
+    "condition", "rms_error", "max_error", "convergence_time", "control_effort",
+    "peak_torque", "torque_tv_per_s", "terminated", "success",
+)  # fmt: skip
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``pendubot evaluate``."""
+    parser.add_argument(
+        "--policy", default="expert",
+        help=f"one of {available_policies(include_shipped=False)}, ALGO:PATH (ppo, sac, td3) "
+        "or shipped:NAME (default: expert)",
+    )  # fmt: skip
+    parser.add_argument("--episodes", type=int, default=10, help="number of episodes (10)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the first reset (0)")
+    parser.add_argument("--dt", type=float, default=0.01, help="control period, s (0.01)")
+    parser.add_argument("--json", type=Path, default=None, help="write the metrics here")
+
+
+def run(args: argparse.Namespace) -> int:
+    """``pendubot evaluate``: per-episode and summary metrics of one policy."""
+    t0 = time.perf_counter()
+    try:
+        results = evaluate_episodes(args.policy, episodes=args.episodes, seed=args.seed, dt=args.dt)
+    except (ValueError, TypeError, FileNotFoundError) as exc:
+        print(f"pendubot evaluate: error: {exc}", file=sys.stderr)
+        return 2
+    elapsed = time.perf_counter() - t0
+    rows = [r.row() for r in results]
+    summary = summarize_results(results)["all"]
+    print(f"policy: {args.policy} -- {describe_policy(args.policy)}")
+    print(f"{len(rows)} episodes of 30 s at dt = {args.dt} s, seeds {args.seed}.., {elapsed:.1f} s")
+    print()
+    print(format_table(rows, _EPISODE_COLUMNS))
+    print()
+    srow = {"policy": policy_label(args.policy), **summary}
+    print(
+        format_table(
+            [srow],
+            [
+                "policy",
+                "episodes",
+                "success_rate",
+                "rms_error_median",
+                "rms_error_mean",
+                "convergence_time_median",
+                "control_effort_mean",
+                "torque_tv_per_s_median",
+            ],
+        )
+    )
+    if args.json is not None:
+        write_json(
+            args.json,
+            {
+                "policy": args.policy,
+                "dt": args.dt,
+                "seed": args.seed,
+                "metrics_config": config_dict(MetricsConfig()),
+                "metric_units": METRIC_NAMES,
+                "episodes": rows,
+                "summary": summary,
+            },
+        )
+        print(f"\nwrote {args.json}")
+    return 0

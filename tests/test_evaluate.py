@@ -1,0 +1,106 @@
+"""One evaluation path for every policy (agents.evaluate) and the ``pendubot evaluate`` CLI."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agents.cli import main
+from agents.evaluate import (
+    EpisodeResult,
+    evaluate_episodes,
+    format_table,
+    run_conditions,
+    summarize_results,
+)
+from agents.metrics import compute_metrics
+from agents.policies import make_policy
+from agents.rollout import rollout
+from agents.suite import Condition, quick_suite
+from pendubot_env.env import PendubotTrackEnv
+
+
+@pytest.mark.parametrize("name", ["expert", "block-control"])
+def test_evaluation_equals_a_single_env_rollout(name: str) -> None:
+    """The batched evaluation of seeded episodes scores exactly what a plain
+    ``rollout`` on ``PendubotTrack-v0`` reset with the same seed records: same trajectory
+    to 1e-12 (the batched kernel is the env's), hence the same metrics."""
+    res = evaluate_episodes(name, episodes=2, seed=7, duration=6.0, keep_trajectories=True)
+    for i, r in enumerate(res):
+        env = PendubotTrackEnv(episode_duration=6.0)
+        traj = rollout(env, make_policy(name), seed=7 + i)
+        assert r.trajectory is not None
+        np.testing.assert_allclose(r.trajectory.state, traj.state, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(r.trajectory.torque, traj.torque, rtol=0, atol=1e-12)
+        ref = compute_metrics(traj)
+        for key, v in ref.items():
+            assert r.metrics[key] == pytest.approx(v, rel=1e-9, abs=1e-12), key
+
+
+def test_conditions_keep_their_order_across_groups() -> None:
+    conds = list(quick_suite().conditions)[::-1]  # groups interleaved with the plant ones
+    res = run_conditions("zero", conds, duration=2.0)
+    assert [r.condition.name for r in res] == [c.name for c in conds]
+    assert all(r.metrics["terminated"] for r in res)  # nothing stays up without torque
+
+
+def test_perturbed_plant_is_simulated_not_the_nominal_one() -> None:
+    """The same start on a heavier plant gives another trajectory, while the controller's
+    nominal model is unchanged (robustness is measured, not assumed away)."""
+    s = quick_suite()
+    nom = next(c for c in s.conditions if c.group == "nominal")
+    heavy = next(c for c in s.conditions if c.group == "masses+20%")
+    moved = Condition("heavy-copy", "plant", "h", nom.x0, nom.w0, nom.alpha, heavy.plant)
+    a, b = run_conditions("nonlinear-regulator", [nom, moved], duration=12.0)
+    assert a.metrics["rms_error"] != b.metrics["rms_error"]
+    assert b.metrics["rms_error"] > 10 * a.metrics["rms_error"]  # no integral action
+
+
+def test_summary_by_category() -> None:
+    res = run_conditions("expert", quick_suite().conditions, duration=12.0)
+    s = summarize_results(res)
+    assert set(s) == {"nominal", "reference", "plant", "all"}
+    assert s["all"]["episodes"] == len(res)
+    assert s["nominal"]["success_rate"] == 1.0
+    with pytest.raises(ValueError, match="at least one"):
+        summarize_results([])
+
+
+def test_format_table() -> None:
+    t = format_table([{"a": 1.5e-5, "b": math.inf, "c": True}], ["a", "b", "c"])
+    assert t.splitlines() == ["| a | b | c |", "|---|---|---|", "| 1.500e-05 | inf | yes |"]
+
+
+def test_bad_arguments() -> None:
+    with pytest.raises(ValueError, match="episodes"):
+        evaluate_episodes("expert", episodes=0)
+    with pytest.raises(ValueError, match="duration"):
+        run_conditions("expert", quick_suite().conditions, duration=-1.0)
+    with pytest.raises(TypeError, match="conditions"):
+        run_conditions("expert", ["nominal"], duration=1.0)  # type: ignore[list-item]
+
+
+def test_cli_evaluate_writes_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "m.json"
+    assert main(["evaluate", "--policy", "expert", "--episodes", "2", "--json", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "| seed0 |" in printed and "| seed1 |" in printed
+    data = json.loads(out.read_text())
+    assert data["policy"] == "expert" and len(data["episodes"]) == 2
+    assert data["summary"]["episodes"] == 2
+    assert 0.0 <= data["summary"]["success_rate"] <= 1.0
+
+
+def test_cli_evaluate_bad_policy(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["evaluate", "--policy", "nope"]) == 2
+    assert "unknown policy 'nope'" in capsys.readouterr().err
+
+
+def test_episode_result_row() -> None:
+    c = quick_suite().conditions[0]
+    row = EpisodeResult("zero", c, {"rms_error": 1.0}).row()
+    assert row["condition"] == c.name and row["amplitude"] == pytest.approx(np.hypot(*c.w0))
