@@ -15,6 +15,9 @@ from collections.abc import Sequence
 #: subcommand -> module providing ``add_arguments(parser)`` and ``run(args) -> int``
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "reproduce": ("agents.reproduce", "run the paper's scenario with the expert; write fig2.png"),
+    "evaluate": ("agents.evaluate", "score one policy on seeded episodes of PendubotTrack-v0"),
+    "compare": ("agents.compare", "every policy on the versioned benchmark suite; tables, plots"),
+    "roa": ("agents.roa", "region-of-attraction maps over initial (q1, q2)"),
     "robustness": ("agents.robustness", "robustness sweep: every policy under perturbations"),
 }
 

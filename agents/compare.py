@@ -1,0 +1,243 @@
+"""``pendubot compare``: every policy on the versioned benchmark suite, side by side.
+
+For each policy (the controllers of :data:`agents.policies.POLICY_NAMES` and the shipped RL
+agents, or those given with ``--policy``) the suite of :func:`agents.suite.default_suite` is
+run through :func:`agents.evaluate.run_suite` and scored by :mod:`agents.metrics`; then the
+region-of-attraction maps of :mod:`agents.roa` are drawn. Written to ``--out``:
+
+==================  ===========================================================================
+file                content
+==================  ===========================================================================
+summary.md, .csv    one row per policy: success rate per category, steady-state error, effort,
+                    chattering, region-of-attraction share, run time
+results.csv         one row per (policy, condition) with every metric
+suite.json          the suite's definition and version, the metrics' thresholds, the packages
+tracking.png        tracking error and torque over time in the paper's case, every policy
+metrics.png         bar charts of the summary
+roa_*.png, .npz     region-of-attraction maps (one per policy and ``roa_all.png``)
+==================  ===========================================================================
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import csv
+import math
+import platform
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.evaluate import EpisodeResult, format_table, run_suite, summarize_results, write_json
+from agents.metrics import METRIC_NAMES, MetricsConfig, config_dict
+from agents.policies import available_policies, describe_policy, policy_label
+from agents.suite import Suite, default_suite, quick_suite
+
+__all__ = ["SUMMARY_COLUMNS", "compare", "summary_row"]
+
+#: Columns of summary.md / summary.csv.
+SUMMARY_COLUMNS = (
+    "policy", "success_nominal", "success_reference", "success_plant", "rms_error",
+    "max_error", "convergence_time", "control_effort", "peak_torque", "saturation_fraction",
+    "torque_tv_per_s", "hf_power_share", "roa_fraction", "seconds",
+)  # fmt: skip
+
+
+def summary_row(policy: str, results: Sequence[EpisodeResult], seconds: float) -> dict[str, Any]:
+    """One summary row: success rate per category; medians (means for the effort and the
+    saturation share) of the other metrics over the *nominal* category's finite values."""
+    s = summarize_results(results)
+    nom = s.get("nominal", s["all"])
+    row: dict[str, Any] = {"policy": policy_label(policy)}
+    for cat in ("nominal", "reference", "plant"):
+        row[f"success_{cat}"] = s[cat]["success_rate"] if cat in s else math.nan
+    for key in ("rms_error", "max_error", "convergence_time", "peak_torque",
+                "torque_tv_per_s", "hf_power_share"):  # fmt: skip
+        row[key] = nom[f"{key}_median"]
+    row["control_effort"] = nom["control_effort_mean"]
+    row["saturation_fraction"] = nom["saturation_fraction_mean"]
+    row["seconds"] = seconds
+    return row
+
+
+def _plot_tracking(trajs: dict[str, Any], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True, layout="constrained")
+    for name, tr in trajs.items():
+        if tr is None:
+            continue
+        e = tr.tracking_error
+        ax1.semilogy(tr.time, np.maximum(np.abs(e), 1e-7), lw=0.9, label=policy_label(name))
+        # a chattering torque (first-order sliding mode) is drawn faint, behind the others
+        chatter = tr.torque.size > 1 and np.mean(np.abs(np.diff(tr.torque))) / tr.dt > 10.0
+        ax2.plot(
+            tr.time[:-1], tr.torque, lw=0.5 if chatter else 0.9, alpha=0.3 if chatter else 1.0,
+            zorder=1 if chatter else 2, label=policy_label(name),
+        )  # fmt: skip
+    ax1.set_ylabel("|q2 - r| (rad)")
+    ax1.set_title("The paper's case: x0 = (1.3, 0.2, 0, 0), w0 = (0, 1)")
+    ax1.legend(fontsize=7, ncol=2)
+    ax2.set_ylabel("torque (N m)")
+    ax2.set_xlabel("time (s)")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _plot_bars(rows: list[dict[str, Any]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = [
+        ("success_nominal", "success rate, nominal", False),
+        ("success_plant", "success rate, perturbed plants", False),
+        ("rms_error", "steady-state RMS error (rad)", True),
+        ("control_effort", "effort, integral tau^2 (N^2 m^2 s)", False),
+        ("torque_tv_per_s", "torque TV per second (N m/s)", True),
+        ("roa_fraction", "region of attraction (share of grid)", False),
+    ]
+    fig, axes = plt.subplots(2, 3, figsize=(13, 6.5), layout="constrained")
+    labels = [r["policy"] for r in rows]
+    for ax, (key, title, log) in zip(axes.ravel(), panels, strict=True):
+        vals = np.array([float(r.get(key, math.nan)) for r in rows])
+        shown = np.where(np.isfinite(vals), vals, 0.0)
+        ax.bar(range(len(rows)), shown, color="C0")
+        for i, v in enumerate(vals):
+            if not np.isfinite(v):
+                ax.text(i, 0, "n/a", ha="center", va="bottom", fontsize=7)
+        if log and np.any(shown > 0):
+            ax.set_yscale("log")
+        ax.set_title(title, fontsize=9)
+        ax.set_xticks(range(len(rows)), labels, rotation=45, ha="right", fontsize=7)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _write_csv(path: Path, rows: list[dict[str, Any]], columns: Sequence[str]) -> None:
+    with path.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(columns), extrasaction="ignore")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: r.get(k, "") for k in columns})
+
+
+def _versions() -> dict[str, str]:
+    """Versions of the packages that shape the results (read without importing them)."""
+    from importlib import metadata
+
+    out = {"python": platform.python_version()}
+    for dist in ("pendubot", "numpy", "scipy", "gymnasium", "numba", "stable-baselines3", "torch"):
+        with contextlib.suppress(metadata.PackageNotFoundError):
+            out[dist] = metadata.version(dist)
+    return out
+
+
+def compare(
+    policies: Sequence[str],
+    *,
+    suite: Suite,
+    out: Path,
+    grid: int = 41,
+    progress: bool = True,
+) -> list[dict[str, Any]]:
+    """Run ``policies`` on ``suite``, write the files of the module docstring, return the
+    summary rows."""
+    from tqdm import tqdm
+
+    from agents.roa import run_maps
+
+    out.mkdir(parents=True, exist_ok=True)
+    all_rows: list[dict[str, Any]] = []
+    summary: list[dict[str, Any]] = []
+    paper_trajs: dict[str, Any] = {}
+    n = len(suite.conditions)
+    with tqdm(total=n * len(policies), desc="benchmark suite", unit="episode",
+              disable=not progress) as bar:  # fmt: skip
+        for name in policies:
+            t0 = time.perf_counter()
+            res = run_suite(name, suite, keep_trajectories=True, progress=bar)
+            seconds = time.perf_counter() - t0
+            all_rows += [r.row() for r in res]
+            paper_trajs[name] = next(
+                (r.trajectory for r in res if r.condition.name == "nominal/paper"), None
+            )
+            summary.append(summary_row(name, res, seconds))
+    if grid:
+        maps = run_maps(
+            policies, grid=grid, out=out, duration=10.0, dt=suite.dt, w0=(0.0, 1.0),
+            progress=progress,
+        )  # fmt: skip
+        for row, m in zip(summary, maps, strict=True):
+            row["roa_fraction"] = m.fraction
+    _write_csv(out / "results.csv", all_rows, ["policy", "condition", "category", "group",
+               "alpha", "amplitude", *METRIC_NAMES])  # fmt: skip
+    _write_csv(out / "summary.csv", summary, SUMMARY_COLUMNS)
+    header = (
+        f"Benchmark suite v{suite.version}: {n} episodes of {suite.duration:g} s at dt = "
+        f"{suite.dt:g} s per policy. Success = not terminated and RMS error over "
+        f"[{MetricsConfig().window_start:g}, {suite.duration:g}] s below "
+        f"{MetricsConfig().success_rms:g} rad. Error, convergence, torque and chattering "
+        "columns: medians over the nominal episodes (effort, saturation: means)."
+    )
+    (out / "summary.md").write_text(header + "\n\n" + format_table(summary, SUMMARY_COLUMNS) + "\n")
+    write_json(
+        out / "suite.json",
+        {
+            **suite.to_dict(),
+            "policies": {p: describe_policy(p) for p in policies},
+            "metrics_config": config_dict(MetricsConfig()),
+            "roa": {"grid": grid, "duration": 10.0, "w0": [0.0, 1.0]},
+            "versions": _versions(),
+        },
+    )
+    _plot_tracking(paper_trajs, out / "tracking.png")
+    _plot_bars(summary, out / "metrics.png")
+    return summary
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``pendubot compare``."""
+    parser.add_argument(
+        "--policy", nargs="+", default=None,
+        help="policies (default: every controller and every shipped agent)",
+    )  # fmt: skip
+    parser.add_argument("--out", type=Path, default=Path("pendubot_compare"), help="output dir")
+    parser.add_argument(
+        "--grid", type=int, default=41, help="region-of-attraction grid per axis; 0 skips (41)"
+    )
+    parser.add_argument(
+        "--quick", action="store_true",
+        help="one condition per group and a 21x21 grid (smoke runs; not comparable)",
+    )  # fmt: skip
+
+
+def run(args: argparse.Namespace) -> int:
+    """``pendubot compare``."""
+    t0 = time.perf_counter()
+    policies = args.policy or available_policies()
+    suite = quick_suite() if args.quick else default_suite()
+    grid = min(args.grid, 21) if args.quick else args.grid
+    if grid < 0 or grid == 1:
+        raise SystemExit("pendubot compare: error: --grid must be 0 or >= 2")
+    try:
+        summary = compare(policies, suite=suite, out=args.out, grid=grid)
+    except (ValueError, TypeError, FileNotFoundError) as exc:
+        import sys
+
+        print(f"pendubot compare: error: {exc}", file=sys.stderr)
+        return 2
+    print()
+    print((args.out / "summary.md").read_text())
+    print(f"wrote {args.out}/ (summary.md, summary.csv, results.csv, suite.json, tracking.png, "
+          f"metrics.png, roa_*.png) in {time.perf_counter() - t0:.1f} s")  # fmt: skip
+    del summary
+    return 0

@@ -1,0 +1,114 @@
+"""Region-of-attraction maps (agents.roa) and ``pendubot compare`` (agents.compare)."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agents.cli import main
+from agents.compare import SUMMARY_COLUMNS, compare
+from agents.roa import RoaMap, plot_maps, region_of_attraction
+from agents.suite import Suite, quick_suite
+
+
+def test_roa_marks_the_papers_start_and_the_far_corners() -> None:
+    """A 3x3 grid centred on the paper's start (1.3, 0.2): the expert converges there
+    (Fig. 2); zero torque converges nowhere."""
+    kw = {"grid": 3, "q1_range": (1.0, 1.6), "q2_range": (-0.1, 0.5), "duration": 8.0}
+    m = region_of_attraction("expert", **kw)  # type: ignore[arg-type]
+    assert m.converged.shape == (3, 3)
+    assert m.q1[1] == pytest.approx(1.3) and m.q2[1] == pytest.approx(0.2)
+    assert m.converged[1, 1]
+    assert not np.any(m.converged & m.terminated)
+    z = region_of_attraction("zero", **kw)  # type: ignore[arg-type]
+    assert not z.converged.any() and z.terminated.all() and z.fraction == 0.0
+
+
+def test_roa_rows_are_q2_and_columns_q1() -> None:
+    """Orientation: a start far from the converging band (q1 + q2 near pi/2) falls. The
+    grid's (row j, column i) is (q2[j], q1[i]); check it against a direct one-point map."""
+    m = region_of_attraction("expert", grid=2, q1_range=(1.3, 2.9), q2_range=(0.2, 1.4),
+                             duration=4.0)  # fmt: skip
+    for j, q2 in enumerate(m.q2):
+        for i, q1 in enumerate(m.q1):
+            one = region_of_attraction(
+                "expert", grid=2, q1_range=(q1, q1 + 1e-3), q2_range=(q2, q2 + 1e-3),
+                duration=4.0,
+            )  # fmt: skip
+            assert one.terminated[0, 0] == m.terminated[j, i]
+
+
+def test_roa_validation() -> None:
+    with pytest.raises(ValueError, match="q1_range"):
+        region_of_attraction("expert", q1_range=(-0.5, 1.0))
+    with pytest.raises(ValueError, match="q2_range"):
+        region_of_attraction("expert", q2_range=(0.5, 0.1))
+    with pytest.raises(ValueError, match="tail"):
+        region_of_attraction("expert", duration=1.0, tail=2.0)
+    with pytest.raises(ValueError, match="grid"):
+        region_of_attraction("expert", grid=1)
+
+
+def test_roa_save_and_plot(tmp_path: Path) -> None:
+    m = region_of_attraction("expert", grid=3, duration=3.0, tail=1.0)
+    m.save(tmp_path / "m.npz")
+    d = np.load(tmp_path / "m.npz")
+    np.testing.assert_array_equal(d["converged"], m.converged)
+    assert str(d["policy"]) == "expert"
+    plot_maps([m, m], tmp_path / "m.png", mark=(1.3, 0.2))
+    assert (tmp_path / "m.png").stat().st_size > 10_000
+    assert isinstance(m, RoaMap)
+
+
+def _small_suite() -> Suite:
+    """One condition of each category of the quick suite, 11 s (window [10, 11] s)."""
+    q = quick_suite()
+    picked = [next(c for c in q.conditions if c.category == cat)
+              for cat in ("nominal", "reference", "plant")]  # fmt: skip
+    return Suite("test", 11.0, q.dt, tuple(picked))
+
+
+def test_compare_writes_tables_plots_and_suite(tmp_path: Path) -> None:
+    suite = _small_suite()
+    rows = compare(["expert", "zero"], suite=suite, out=tmp_path, grid=3, progress=False)
+    names = {"summary.md", "summary.csv", "results.csv", "suite.json", "tracking.png",
+             "metrics.png", "roa_all.png", "roa_expert.png", "roa_zero.npz"}  # fmt: skip
+    assert names <= {p.name for p in tmp_path.iterdir()}
+    by = {r["policy"]: r for r in rows}
+    assert by["expert"]["success_nominal"] == 1.0
+    assert by["zero"]["success_nominal"] == 0.0 and by["zero"]["roa_fraction"] == 0.0
+    with (tmp_path / "summary.csv").open() as fh:
+        table = list(csv.DictReader(fh))
+    assert [r["policy"] for r in table] == ["expert", "zero"]
+    assert list(table[0]) == list(SUMMARY_COLUMNS)
+    with (tmp_path / "results.csv").open() as fh:
+        assert len(list(csv.DictReader(fh))) == 2 * len(suite.conditions)
+    written = json.loads((tmp_path / "suite.json").read_text())
+    assert written["suite_version"] == "test"
+    assert set(written["policies"]) == {"expert", "zero"}
+    assert written["versions"]["numpy"] == np.__version__
+
+
+def test_cli_compare_quick(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(["compare", "--quick", "--policy", "zero", "--grid", "0",
+                 "--out", str(tmp_path)])  # fmt: skip
+    assert code == 0
+    assert "| zero | 0 | 0 | 0 |" in capsys.readouterr().out
+    assert not list(tmp_path.glob("roa_*"))
+
+
+def test_cli_roa(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(["roa", "--policy", "zero", "--grid", "3", "--duration", "3",
+                 "--out", str(tmp_path)])  # fmt: skip
+    assert code == 0
+    assert "| zero | 0 |" in capsys.readouterr().out  # converges nowhere
+    assert (tmp_path / "roa_zero.png").is_file() and (tmp_path / "roa.md").is_file()
+
+
+def test_cli_roa_bad_tail(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["roa", "--policy", "zero", "--grid", "3", "--duration", "1"]) == 2
+    assert "tail must be shorter" in capsys.readouterr().err
