@@ -17,7 +17,7 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from agents.metrics import convergence_time
+from agents.metrics import convergence_time, total_variation_per_second
 from agents.rollout import rollout
 from controllers.policy import SuperTwistingExpert
 from pendubot_env._validation import as_state, check_int, check_positive
@@ -190,8 +190,8 @@ def tracking_metrics(
         ``reaching_time``: the first time after which ``|sigma| < band`` at every later
         sample (s; ``inf`` if the last sample is outside the band);
         ``max_torque`` (N m) over the whole run; ``q1_min_deg``, ``q1_max_deg``;
-        ``torque_tv_per_s``: total variation of the torque over ``window`` divided by its
-        length (N m / s).
+        ``torque_tv_per_s``: :func:`agents.metrics.total_variation_per_second` of the
+        torque samples in ``window`` (N m / s), the definition every policy is scored with.
     """
     t = np.asarray(t, dtype=np.float64)
     x = np.asarray(x, dtype=np.float64)
@@ -205,8 +205,7 @@ def tracking_metrics(
         raise ValueError(f"no samples in the window {window}; the run ends at t = {t[-1]:.3g} s")
     e = x[..., 1] - w[..., 1]
     reaching = float(convergence_time(t, sigma, band))
-    tm = t[m]
-    span = float(tm[-1] - tm[0]) if tm.size > 1 else 1.0
+    dt = float(t[1] - t[0]) if t.size > 1 else 1.0
     return {
         "rms_error": float(np.sqrt(np.mean(e[m] ** 2))),
         "max_error": float(np.max(np.abs(e[m]))),
@@ -214,5 +213,5 @@ def tracking_metrics(
         "max_torque": float(np.max(np.abs(tau))),
         "q1_min_deg": float(np.degrees(np.min(x[..., 0]))),
         "q1_max_deg": float(np.degrees(np.max(x[..., 0]))),
-        "torque_tv_per_s": float(np.sum(np.abs(np.diff(tau[m]))) / span),
+        "torque_tv_per_s": float(total_variation_per_second(tau[m], dt)),
     }
