@@ -113,7 +113,10 @@ def _plot_bars(rows: list[dict[str, Any]], path: Path) -> None:
         ax.bar(range(len(rows)), shown, color="C0")
         for i, v in enumerate(vals):
             if not np.isfinite(v):
-                ax.text(i, 0, "n/a", ha="center", va="bottom", fontsize=7)
+                ax.text(
+                    i, 0.02, "n/a", ha="center", va="bottom", fontsize=7,
+                    transform=ax.get_xaxis_transform(),
+                )  # fmt: skip
         if log and np.any(shown > 0):
             ax.set_yscale("log")
         ax.set_title(title, fontsize=9)
