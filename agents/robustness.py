@@ -292,6 +292,7 @@ def _scale(name: str, fields: tuple[str, ...], levels: tuple[float, ...]) -> Axi
 
 
 _SCALES = (0.5, 0.7, 0.85, 1.0, 1.15, 1.3, 1.5)
+_FRICTION = (0.0, 0.002, 0.005, 0.01, 0.02, 0.05)
 
 #: The default sweep (:data:`SWEEP_VERSION` 1).
 DEFAULT_SWEEP = SweepConfig(
@@ -303,10 +304,12 @@ DEFAULT_SWEEP = SweepConfig(
         _scale("lc2", ("lc2",), _SCALES),
         _scale("masses_inertias", ("m1", "m2", "I1", "I2"), _SCALES),
         _scale("tau_max", ("tau_max",), (0.5, 0.75, 1.0, 1.25, 1.5)),
-        Axis("viscous", "value", (0.0, 0.005, 0.01, 0.02, 0.05), 0.0, "N m s/rad", ("mu1", "mu2")),
-        Axis(
-            "coulomb", "value", (0.0, 0.005, 0.01, 0.02, 0.05), 0.0, "N m", ("coulomb1", "coulomb2")
-        ),
+        # friction, joint by joint: at the shoulder it is matched (it enters where tau does),
+        # at the passive elbow unmatched
+        Axis("mu1", "value", _FRICTION, 0.0, "N m s/rad", ("mu1",)),
+        Axis("mu2", "value", _FRICTION, 0.0, "N m s/rad", ("mu2",)),
+        Axis("coulomb1", "value", _FRICTION, 0.0, "N m", ("coulomb1",)),
+        Axis("coulomb2", "value", _FRICTION, 0.0, "N m", ("coulomb2",)),
         Axis("alpha", "alpha", (0.1, 0.2, 0.3, 0.5, 0.7, 1.0), 0.3, "rad/s"),
         Axis("alpha_known", "alpha_known", (0.1, 0.2, 0.3, 0.5, 0.7, 1.0), 0.3, "rad/s"),
         Axis("amplitude", "amplitude", (0.25, 0.5, 0.75, 1.0, 1.25, 1.4), 1.0, "rad"),
@@ -323,7 +326,7 @@ DEFAULT_SWEEP = SweepConfig(
 QUICK_SWEEP = SweepConfig(
     axes=(
         _scale("m2", ("m2",), (0.7, 1.0, 1.3)),
-        Axis("viscous", "value", (0.0, 0.05), 0.0, "N m s/rad", ("mu1", "mu2")),
+        Axis("mu2", "value", (0.0, 0.05), 0.0, "N m s/rad", ("mu2",)),
         Axis("alpha", "alpha", (0.3, 0.6), 0.3, "rad/s"),
         Axis("alpha_known", "alpha_known", (0.3, 0.6), 0.3, "rad/s"),
         Axis("amplitude", "amplitude", (0.5, 1.0), 1.0, "rad"),
@@ -519,9 +522,13 @@ def _simulate(policy: Policy, groups: list[_Group], cfg: SweepConfig, progress: 
             obs, state=state, episode_start=episode_start, deterministic=True
         )
         episode_start = np.zeros(n, dtype=np.bool_)
-        action = np.asarray(action, dtype=np.float64).reshape(n)
+        action = np.array(action, dtype=np.float64).reshape(n)
+        action[done] = 0.0  # frozen rows: whatever the policy made of their last state
+        if not np.all(np.isfinite(action)):
+            raise ValueError("the policy returned a non-finite action for a running episode")
+        any_done = bool(done.any())
         for g in groups:
-            a = action[g.rows]
+            a = action[g.rows]  # a copy, float64, contiguous: what PendubotBatch.step takes
             if g.delay is not None:
                 a = g.delay.apply(a)
             if g.lag is not None:
@@ -530,17 +537,20 @@ def _simulate(policy: Policy, groups: list[_Group], cfg: SweepConfig, progress: 
                 a = a + g.torque_noise.sample(g.n, g.rng) / g.tau_max
             if g.pulses is not None:
                 a = a + g.pulses.sample(g.n, g.rng) / g.tau_max
-            b, d = g.batch, done[g.rows]
-            a = np.where(d, 0.0, a)  # frozen rows: whatever the policy made of them
-            a = b.check_actions(a.reshape(g.n, 1))
-            if d.any():
+            b = g.batch
+            d = done[g.rows] if any_done else None
+            if d is None or not d.any():
+                b.step(a)
+                new = b.code != 0
+                err[g.rows] = b.terms[0]
+            else:  # keep terminated rows frozen (as agents.batch_rollout does)
                 xs, ws, ks, os_ = b.x.copy(), b.w.copy(), b.k.copy(), b.obs.copy()
-            b.step(a)
-            if d.any():  # keep terminated rows frozen (as agents.batch_rollout does)
+                b.step(a)
                 b.x[:, d], b.w[:, d], b.k[d], b.obs[d] = xs[:, d], ws[:, d], ks[d], os_[d]
-            new = (b.code != 0) & ~d
-            reason[g.rows[new]] = b.code[new]
-            err[g.rows] = np.where(d, err[g.rows], b.terms[0])
+                new = (b.code != 0) & ~d
+                err[g.rows] = np.where(d, err[g.rows], b.terms[0])
+            if new.any():
+                reason[g.rows[new]] = b.code[new]
         done |= reason != 0
         if k + 1 >= k0:
             sq += err * err
@@ -571,12 +581,16 @@ class SweepResult:
         an episode terminated / all terminated) and ``tracks`` (bool).
     seconds : dict of str to float
         Wall-clock time of each policy's run, s, and ``"total"``.
+    cpu_seconds : dict of str to float
+        The same in CPU time of this process (on a shared machine the wall clock also
+        counts the other processes' time slices).
     """
 
     config: SweepConfig
     policies: tuple[str, ...]
     rows: list[dict[str, Any]]
     seconds: dict[str, float]
+    cpu_seconds: dict[str, float] = field(default_factory=dict)
 
     def scores(self) -> dict[tuple[str, str], float]:
         """``(policy, axis) -> fraction of the axis's levels that track``."""
@@ -623,9 +637,10 @@ def run_sweep(
         bar = tqdm(total=steps * len(policies), unit="step", desc="robustness")
     rows: list[dict[str, Any]] = []
     seconds: dict[str, float] = {}
-    t_all = time.perf_counter()
+    cpu: dict[str, float] = {}
+    t_all, c_all = time.perf_counter(), time.process_time()
     for name in policies:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         groups = _build_groups(config, nominal)
         n = sum(g.n for g in groups)
         base = make_policy(
@@ -673,10 +688,12 @@ def run_sweep(
                     }
                 )
         seconds[name] = time.perf_counter() - t0
+        cpu[name] = time.process_time() - c0
     seconds["total"] = time.perf_counter() - t_all
+    cpu["total"] = time.process_time() - c_all
     if bar is not None:
         bar.close()
-    return SweepResult(config, tuple(policies), rows, seconds)
+    return SweepResult(config, tuple(policies), rows, seconds, cpu)
 
 
 # ================================================================== outputs
@@ -709,7 +726,8 @@ def _markdown(res: SweepResult) -> str:
         f"terminates and every steady-state RMS error (t >= {cfg.window_start:g} s) is below "
         f"{cfg.success_rms:g} rad; the score is the fraction of levels that track. Policies "
         f"keep the nominal model (paper's parameters, alpha = 0.3 rad/s) except on "
-        f"``alpha_known``. Run time {res.seconds['total']:.1f} s.",
+        f"``alpha_known``. Run time {res.seconds['total']:.1f} s wall clock, "
+        f"{res.cpu_seconds.get('total', math.nan):.1f} s CPU.",
         "",
         "## Scores (fraction of levels tracked)",
         "",
@@ -742,8 +760,11 @@ def _markdown(res: SweepResult) -> str:
             lines.append(f"| {_level(axis, level)} | " + " | ".join(cells) + " |")
         lines.append("")
     lines += [
-        "Run time per policy (s): "
-        + ", ".join(f"{policy_label(p)} {res.seconds[p]:.1f}" for p in res.policies),
+        "Run time per policy, s wall (CPU): "
+        + ", ".join(
+            f"{policy_label(p)} {res.seconds[p]:.1f} ({res.cpu_seconds.get(p, math.nan):.1f})"
+            for p in res.policies
+        ),
         "",
     ]
     return "\n".join(lines)
@@ -807,7 +828,12 @@ def write_outputs(res: SweepResult, out: Path) -> list[Path]:
                 s = scores[(p, a.name)]
                 w2.writerow([p, a.name, f"{s:.4f}", round(s * len(a.levels)), len(a.levels)])
     paths.append(out / "scores.csv")
-    meta = {"sweep": res.config.to_dict(), "policies": list(res.policies), "seconds": res.seconds}
+    meta = {
+        "sweep": res.config.to_dict(),
+        "policies": list(res.policies),
+        "seconds": res.seconds,
+        "cpu_seconds": res.cpu_seconds,
+    }
     (out / "sweep.json").write_text(json.dumps(meta, indent=2))
     paths.append(out / "sweep.json")
     for axis in res.config.axes:
@@ -855,5 +881,8 @@ def run(args: argparse.Namespace) -> int:
     paths = write_outputs(res, args.out)
     text = (args.out / "robustness.md").read_text()
     print(text.split("## Worst")[0].rstrip())
-    print(f"\nwrote {len(paths)} files to {args.out}/ in {res.seconds['total']:.1f} s")
+    print(
+        f"\nwrote {len(paths)} files to {args.out}/; sweep {res.seconds['total']:.1f} s wall, "
+        f"{res.cpu_seconds['total']:.1f} s CPU"
+    )
     return 0

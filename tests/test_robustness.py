@@ -145,7 +145,7 @@ def test_every_policy_sees_the_same_noise():
 def test_default_sweep_covers_the_issue_axes():
     names = {a.name for a in DEFAULT_SWEEP.axes}
     kinds = {a.kind for a in DEFAULT_SWEEP.axes}
-    assert {"m1", "m2", "I1", "I2", "viscous", "coulomb", "delay", "alpha"} <= names
+    assert {"m1", "m2", "I1", "I2", "mu1", "mu2", "coulomb1", "coulomb2", "delay", "alpha"} <= names
     assert kinds == {
         "scale", "value", "alpha", "alpha_known", "amplitude", "phase", "obs_noise",
         "torque_noise", "lag", "delay", "pulses",
@@ -154,7 +154,7 @@ def test_default_sweep_covers_the_issue_axes():
     assert by_name["m2"].levels[0] == 0.5 and by_name["m2"].levels[-1] == 1.5
     assert by_name["delay"].levels[-1] == pytest.approx(0.04)
     assert by_name["alpha"].levels[0] == 0.1 and by_name["alpha"].levels[-1] == 1.0
-    assert by_name["viscous"].levels[-1] == 0.05
+    assert by_name["mu2"].levels[-1] == 0.05 and by_name["coulomb1"].levels[0] == 0.0
     for a in DEFAULT_SWEEP.axes:
         assert a.nominal in a.levels, a.name
 
