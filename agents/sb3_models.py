@@ -133,6 +133,13 @@ def _space_json(low: NDArray[Any], high: NDArray[Any]) -> dict[str, Any]:
     return {"shape": list(low.shape), "low": low.tolist(), "high": high.tolist()}
 
 
+def _model_space(space: Any, name: str) -> dict[str, Any]:
+    low, high = getattr(space, "low", None), getattr(space, "high", None)
+    if low is None or high is None:
+        raise TypeError(f"the model's {name} must be a Box, got {space!r}")
+    return _space_json(np.asarray(low), np.asarray(high))
+
+
 def _expected_spaces() -> dict[str, dict[str, Any]]:
     return {
         "observation_space": _space_json(OBS_LOW, OBS_HIGH),
@@ -198,7 +205,8 @@ def save_agent(
         "package_version": pendubot_env.__version__,
         "algo": algo,
         "env_kwargs": env_kwargs_to_json(env_kwargs),
-        **_expected_spaces(),
+        "observation_space": _model_space(model.observation_space, "observation_space"),
+        "action_space": _model_space(model.action_space, "action_space"),
         "policy_kwargs": policy_kwargs_to_json(model.policy_kwargs),
         "obs_normalization": norm,
         "extra": dict(extra or {}),
@@ -347,6 +355,40 @@ def _custom_objects(
     return out
 
 
+def deterministic_action(model: BaseAlgorithm, obs: NDArray[np.float32]) -> NDArray[np.float32]:
+    """The deterministic action of an SB3 PPO/SAC/TD3 MLP policy, without ``predict``'s
+    per-call overhead (about a third of the cost for a batch of a few observations).
+
+    Equal to ``model.predict(obs, deterministic=True)[0]`` for a ``Box(-1, 1)`` action space
+    (tested): PPO's Gaussian mean clipped to [-1, 1], SAC's squashed mean, TD3's actor.
+
+    Parameters
+    ----------
+    obs : ndarray, float32, shape (6,) or (N, 6)
+        The policy's input (already normalised if the model was trained on normalised obs).
+
+    Returns
+    -------
+    ndarray, float32, shape (1,) or (N, 1)
+    """
+    x = np.asarray(obs, dtype=np.float32)
+    unbatched = x.ndim == 1
+    with th.no_grad():
+        t = th.as_tensor(x.reshape(-1, x.shape[-1]))
+        if isinstance(model, PPO):
+            pol = model.policy
+            latent = pol.mlp_extractor.forward_actor(pol.pi_features_extractor(t))
+            a = th.clamp(pol.action_net(latent), -1.0, 1.0)
+            out = a.numpy()
+        elif isinstance(model, SAC | TD3):
+            a = model.actor(t, deterministic=True) if isinstance(model, SAC) else model.actor(t)
+            out = model.policy.unscale_action(a.numpy())  # as predict() does (float rounding)
+        else:
+            raise TypeError(f"model must be PPO, SAC or TD3, got {type(model).__name__}")
+    out = np.asarray(out, dtype=np.float32)
+    return out.reshape(-1) if unbatched else out
+
+
 class SB3Agent:
     """An SB3 model behind SB3's ``predict``, taking raw ``PendubotTrack-v0`` observations.
 
@@ -418,9 +460,11 @@ class SB3Agent:
         obs = np.asarray(observation)
         if obs.ndim not in (1, 2) or obs.shape[-1] != len(OBS_LOW):
             raise ValueError(f"observation must have shape (6,) or (N, 6), got {obs.shape}")
-        action, _ = self.model.predict(
-            self.normalize_obs(obs), episode_start=episode_start, deterministic=deterministic
-        )
+        x = self.normalize_obs(obs)
+        if deterministic:
+            action = deterministic_action(self.model, x)
+        else:
+            action, _ = self.model.predict(x, episode_start=episode_start, deterministic=False)
         return np.asarray(action, dtype=np.float32), state
 
     def check_compatible(self, dt: float, tau_max: float) -> None:

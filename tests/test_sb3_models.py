@@ -1,0 +1,240 @@
+"""Saving and loading SB3 agents: round trip, observation normalisation, clear errors, and
+one evaluation path for the expert and an SB3 model."""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3 import PPO, SAC, TD3
+from stable_baselines3.common.running_mean_std import RunningMeanStd
+
+import pendubot_env  # noqa: F401  (registers the env)
+from agents.evaluate import run_conditions
+from agents.metrics import MetricsConfig, compute_metrics
+from agents.rollout import rollout
+from agents.sb3_models import (
+    METADATA_NAME,
+    deterministic_action,
+    load_agent,
+    read_metadata,
+    save_agent,
+    shipped_agents,
+)
+from agents.suite import quick_suite
+from pendubot_env import ENV_ID
+
+ALGOS = {"ppo": PPO, "sac": SAC, "td3": TD3}
+
+
+def _model(algo: str, env_id: str = ENV_ID, seed: int = 0):
+    env = gym.make(env_id)
+    kw = {"n_steps": 16, "batch_size": 16} if algo == "ppo" else {"buffer_size": 100}
+    return ALGOS[algo](
+        "MlpPolicy", env, seed=seed, device="cpu",
+        policy_kwargs={"net_arch": [8, 8], "activation_fn": th.nn.Tanh}, **kw,
+    )  # fmt: skip
+
+
+def _obs(n: int = 5) -> np.ndarray:
+    rng = np.random.default_rng(3)
+    obs = rng.uniform(-0.3, 0.3, size=(n, 6)).astype(np.float32)
+    obs[:, 0] += np.float32(np.pi / 2)
+    return obs
+
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory) -> dict[str, tuple[object, Path]]:
+    d = tmp_path_factory.mktemp("models")
+    out = {}
+    for algo in ALGOS:
+        m = _model(algo)
+        out[algo] = (m, save_agent(m, d / algo, algo=algo, env_kwargs={"episode_duration": 10.0}))
+    return out
+
+
+@pytest.mark.parametrize("algo", sorted(ALGOS))
+def test_round_trip_predicts_exactly_like_the_model(saved, algo):
+    model, path = saved[algo]
+    agent = load_agent(algo, path)
+    obs = _obs()
+    expected = model.predict(obs, deterministic=True)[0]
+    action, state = agent.predict(obs, state=None, episode_start=np.ones(5, bool))
+    np.testing.assert_array_equal(action, expected)
+    assert action.dtype == np.float32 and action.shape == (5, 1) and state is None
+    single = agent.predict(obs[0])[0]
+    np.testing.assert_array_equal(single, model.predict(obs[0], deterministic=True)[0])
+    assert single.shape == (1,)
+    assert load_agent("auto", path).algo == algo
+    assert agent.env_kwargs == {"episode_duration": 10.0}
+
+
+@pytest.mark.parametrize("algo", sorted(ALGOS))
+def test_deterministic_action_equals_predict(saved, algo):
+    model, _ = saved[algo]
+    obs = _obs(7)
+    np.testing.assert_array_equal(
+        deterministic_action(model, obs), model.predict(obs, deterministic=True)[0]
+    )
+
+
+def test_observation_normalisation_is_applied_to_raw_observations(tmp_path):
+    model = _model("ppo")
+    rms = RunningMeanStd(shape=(6,))
+    rms.mean = np.array([1.5, 0.1, -0.2, 0.3, 0.0, 0.5])
+    rms.var = np.array([0.04, 0.09, 1.0, 4.0, 0.5, 0.5])
+    path = save_agent(model, tmp_path / "m.zip", algo="ppo", env_kwargs={}, obs_rms=rms,
+                      clip_obs=5.0, epsilon=1e-8)  # fmt: skip
+    agent = load_agent("ppo", path)
+    obs = _obs()
+    normed = np.clip((obs - rms.mean) / np.sqrt(rms.var + 1e-8), -5.0, 5.0).astype(np.float32)
+    np.testing.assert_array_equal(
+        agent.predict(obs)[0], model.predict(normed, deterministic=True)[0]
+    )
+    # and the normalisation matters: the raw observation gives another action
+    assert not np.array_equal(agent.predict(obs)[0], model.predict(obs, deterministic=True)[0])
+
+
+def test_run_directory_path_and_missing_suffix_are_accepted(saved, tmp_path):
+    _, path = saved["ppo"]
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "model.zip").write_bytes(path.read_bytes())
+    assert load_agent("ppo", run).path == run / "model.zip"
+    assert load_agent("ppo", str(run / "model")).path == run / "model.zip"
+
+
+def test_missing_file_is_file_not_found(tmp_path):
+    with pytest.raises(FileNotFoundError, match="not found"):
+        load_agent("ppo", tmp_path / "nope.zip")
+
+
+def test_unknown_or_wrong_algo(saved):
+    _, path = saved["ppo"]
+    with pytest.raises(ValueError, match="algo must be one of"):
+        load_agent("dqn", path)
+    with pytest.raises(ValueError, match="holds a ppo model, not sac"):
+        load_agent("sac", path)
+
+
+@pytest.mark.parametrize("fraction", [0.1, 0.5, 0.9])
+def test_truncated_file_is_a_clear_value_error(saved, tmp_path, fraction):
+    _, path = saved["sac"]
+    data = path.read_bytes()
+    bad = tmp_path / "trunc.zip"
+    bad.write_bytes(data[: int(len(data) * fraction)])
+    with pytest.raises(ValueError, match=r"truncated|corrupt"):
+        load_agent("sac", bad)
+
+
+def test_corrupt_member_is_detected_by_its_crc(saved, tmp_path):
+    _, path = saved["ppo"]
+    with zipfile.ZipFile(path) as z:
+        info = z.getinfo("policy.pth")
+    data = bytearray(path.read_bytes())
+    # flip one byte inside the compressed data of policy.pth (after its local header)
+    pos = info.header_offset + 30 + len(info.filename) + len(info.extra) + info.compress_size // 2
+    data[pos] ^= 0xFF
+    bad = tmp_path / "corrupt.zip"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(ValueError, match=r"corrupt|truncated"):
+        load_agent("ppo", bad)
+
+
+def test_plain_sb3_zip_without_metadata_is_refused(tmp_path):
+    model = _model("td3")
+    model.save(tmp_path / "plain.zip")
+    with pytest.raises(ValueError, match=f"no {METADATA_NAME}"):
+        load_agent("td3", tmp_path / "plain.zip")
+
+
+def _rewrite_metadata(src: Path, dst: Path, **changes) -> None:
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == METADATA_NAME:
+                meta = json.loads(data)
+                meta.update(changes)
+                data = json.dumps(meta).encode()
+            zout.writestr(item, data)
+
+
+def test_other_env_version_is_refused(saved, tmp_path):
+    _, path = saved["ppo"]
+    bad = tmp_path / "v1.zip"
+    _rewrite_metadata(path, bad, env_id="PendubotTrack-v1")
+    with pytest.raises(ValueError, match="PendubotTrack-v1"):
+        load_agent("ppo", bad)
+
+
+def test_model_of_another_env_is_refused(tmp_path):
+    model = _model("ppo", env_id="Pendulum-v1")
+    path = save_agent(model, tmp_path / "pendulum.zip", algo="ppo", env_kwargs={})
+    with pytest.raises(ValueError, match="observation_space"):
+        load_agent("ppo", path)
+
+
+def test_unknown_pickled_entry_is_refused(saved, tmp_path):
+    _, path = saved["ppo"]
+    bad = tmp_path / "pickled.zip"
+    with zipfile.ZipFile(path) as zin, zipfile.ZipFile(bad, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "data":
+                d = json.loads(data)
+                d["surprise"] = {":type:": "<class 'os.system'>", ":serialized:": "gAR9lC4="}
+                data = json.dumps(d).encode()
+            zout.writestr(item, data)
+    with pytest.raises(ValueError, match="refusing to unpickle"):
+        load_agent("ppo", bad)
+
+
+def test_read_metadata_records_env_and_policy(saved):
+    _, path = saved["sac"]
+    meta = read_metadata(path)
+    assert meta["env_id"] == ENV_ID
+    assert meta["algo"] == "sac"
+    assert meta["policy_kwargs"]["activation_fn"] == "tanh"
+    assert meta["observation_space"]["shape"] == [6]
+
+
+def test_check_compatible(saved):
+    agent = load_agent("ppo", saved["ppo"][1])
+    agent.check_compatible(0.01, 4.0)
+    with pytest.raises(ValueError, match="dt"):
+        agent.check_compatible(0.001, 4.0)
+    with pytest.raises(ValueError, match="tau_max"):
+        agent.check_compatible(0.01, 2.0)
+
+
+def test_shipped_agents_load_and_act():
+    shipped = shipped_agents()
+    for name, path in shipped.items():
+        assert path.is_file(), name
+        agent = load_agent("auto", path)
+        action = agent.predict(_obs())[0]
+        assert action.shape == (5, 1) and np.all(np.abs(action) <= 1.0), name
+
+
+def test_expert_and_sb3_model_go_through_the_same_evaluation_path(saved):
+    """``run_conditions`` scores an SB3 zip and the expert alike, and for the SB3 agent its
+    batched result equals a single-env rollout scored by the same metrics (exactly: the
+    batched kernel is bit-equal to the env, and the policy is deterministic)."""
+    _, path = saved["ppo"]
+    suite = quick_suite()
+    cond = suite.conditions[0]
+    kw = {"duration": suite.duration, "dt": suite.dt}
+    res_sb3 = run_conditions(f"ppo:{path}", [cond], **kw)[0]
+    res_exp = run_conditions("expert", [cond], **kw)[0]
+    assert set(res_sb3.metrics) == set(res_exp.metrics)
+    assert res_exp.metrics["success"]  # the expert tracks the nominal condition
+    env = gym.make(ENV_ID, episode_duration=suite.duration)
+    traj = rollout(env, load_agent("ppo", path), options={"state": cond.x0, "exo_state": cond.w0})
+    single = compute_metrics(traj, MetricsConfig())
+    for key, value in res_sb3.metrics.items():
+        assert single[key] == pytest.approx(value, rel=1e-12, abs=1e-12), key
