@@ -1,0 +1,620 @@
+"""``pendubot train``: PPO, SAC or TD3 on ``PendubotTrack-v0``, optionally expert-guided.
+
+::
+
+    pendubot train --algo ppo|sac|td3 [--timesteps N] [--seed S] [--n-envs K]
+                   [--config FILE] [--out DIR] [--bc] [--dagger N] [--prefill N]
+                   [--tensorboard] [--no-progress]
+
+The hyperparameters are data: ``agents/hyperparams/{ppo,sac,td3}.json`` hold RL-Zoo-style
+entries for ``PendubotTrack-v0`` with the source of every value; ``--config FILE`` (JSON)
+overrides any of them, and its optional ``"bc"`` object overrides
+``agents/hyperparams/bc.json``. The run directory holds:
+
+==================  ============================================================
+``model.zip``       the final model, with ``pendubot.json`` metadata inside
+                    (:func:`agents.sb3_models.save_agent`)
+``best_model.zip``  the model at the best evaluation (success rate, then RMS)
+``config.json``     algorithm, method, seed, resolved hyperparameters and their
+                    sources, BC settings, versions, the command line
+``env_spec.json``   env id, training and evaluation env kwargs, evaluation starts
+``eval_curve.json`` one record per evaluation: env-steps (expert data included),
+                    wall time, median steady-state RMS error, success rate, ...
+``monitor.csv``     SB3 ``VecMonitor`` episodes with the env's info keys
+``vecnormalize.pkl`` ``VecNormalize`` state for resuming with SB3 (if used)
+``tb/``             TensorBoard logs (``--tensorboard``; needs ``tensorboard``)
+==================  ============================================================
+
+Evaluation runs on a held-out set of seeded starting states (:data:`EVAL_SEED`, the env's
+default 30 s episodes at the training ``dt``) with :func:`agents.batch_rollout.batched_closed_loop`
+and scores with :mod:`agents.metrics`, like every other policy of the package.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import inspect
+import json
+import math
+import platform
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import stable_baselines3
+import torch as th
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+from stable_baselines3.common.logger import Logger
+from stable_baselines3.common.noise import NormalActionNoise
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.utils import LinearSchedule
+from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
+from tqdm import tqdm
+
+import pendubot_env
+from agents.batch_rollout import batched_closed_loop
+from agents.imitation import (
+    BCConfig,
+    RawObsPolicy,
+    collect_transitions,
+    dagger,
+    make_bc_expert,
+    prefill_replay_buffer,
+)
+from agents.metrics import MetricsConfig, compute_metrics, summarize
+from agents.sb3_models import (
+    ALGOS,
+    env_kwargs_to_json,
+    policy_kwargs_from_json,
+    save_agent,
+)
+from agents.vec_env import PendubotSB3VecEnv
+from pendubot_env import ENV_ID
+from pendubot_env._validation import check_int, check_positive
+from pendubot_env.env import PendubotTrackEnv
+
+__all__ = [
+    "EVAL_SEED",
+    "HYPERPARAMS_DIR",
+    "TrainOptions",
+    "TrainResult",
+    "add_arguments",
+    "load_bc_config",
+    "load_hyperparams",
+    "run",
+    "train",
+]
+
+HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
+#: Seeds ``EVAL_SEED + i`` draw the held-out evaluation starts (disjoint from training seeds
+#: as long as those stay below it).
+EVAL_SEED = 1_000_000
+#: Info keys that ``VecMonitor`` writes to ``monitor.csv`` at each episode end.
+MONITOR_INFO_KEYS = ("tracking_error", "time", "termination_reason")
+#: Hyperparameter keys that are ours (RL-Zoo conventions), not SB3 constructor arguments.
+_META_KEYS = frozenset(
+    {"n_timesteps", "n_envs", "policy", "normalize", "env_kwargs", "noise_type", "noise_std"}
+)
+
+
+# ----------------------------------------------------------------------------- configuration
+def _read_json(path: Path) -> dict[str, Any]:
+    try:
+        data = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise FileNotFoundError(f"config file not found: {path}") from None
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{path} is not valid JSON: {err}") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path} must hold a JSON object, got {type(data).__name__}")
+    return data
+
+
+def load_hyperparams(
+    algo: str, overrides: Mapping[str, Any] | None = None
+) -> tuple[dict[str, Any], dict[str, str]]:
+    """The ``PendubotTrack-v0`` entry of ``agents/hyperparams/{algo}.json`` with overrides.
+
+    Returns the hyperparameters and, per key, where its value comes from (an override's
+    source is "--config").
+    """
+    if algo not in ALGOS:
+        raise ValueError(f"algo must be one of {sorted(ALGOS)}, got {algo!r}")
+    entry = _read_json(HYPERPARAMS_DIR / f"{algo}.json")[ENV_ID]
+    hp = dict(entry["hyperparams"])
+    sources = dict(entry["sources"])
+    for key, value in (overrides or {}).items():
+        hp[key] = value
+        sources[key] = "--config"
+    allowed = set(inspect.signature(ALGOS[algo].__init__).parameters) - {"self", "env", "policy"}
+    unknown = set(hp) - allowed - _META_KEYS
+    if unknown:
+        raise ValueError(
+            f"unknown {algo} hyperparameter(s) {sorted(unknown)}; allowed: "
+            f"{sorted(allowed | _META_KEYS)}"
+        )
+    if hp.get("policy", "MlpPolicy") != "MlpPolicy":
+        raise ValueError(f"policy must be 'MlpPolicy', got {hp['policy']!r}")
+    return hp, sources
+
+
+def load_bc_config(overrides: Mapping[str, Any] | None = None) -> BCConfig:
+    """``agents/hyperparams/bc.json`` with overrides (unknown keys are errors)."""
+    data = _read_json(HYPERPARAMS_DIR / "bc.json")["bc"]
+    data.update(overrides or {})
+    return BCConfig.from_dict(data)
+
+
+def _schedule(value: Any, name: str) -> Any:
+    """RL-Zoo's ``"lin_X"`` linear schedule, or a number."""
+    if isinstance(value, str) and value.startswith("lin_"):
+        return LinearSchedule(float(value[4:]), 0.0, 1.0)
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError(f"{name} must be a number or 'lin_<number>', got {value!r}")
+    return float(value)
+
+
+def _normalize_arg(value: Any) -> dict[str, bool] | None:
+    if value is False or value is None:
+        return None
+    if value is True:
+        return {"norm_obs": True, "norm_reward": True}
+    if isinstance(value, dict) and set(value) <= {"norm_obs", "norm_reward"}:
+        out = {"norm_obs": bool(value.get("norm_obs", True)),
+               "norm_reward": bool(value.get("norm_reward", True))}  # fmt: skip
+        return out if any(out.values()) else None
+    raise ValueError(f"normalize must be a bool or {{norm_obs, norm_reward}}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class TrainOptions:
+    """What ``pendubot train`` does (the command-line options, validated).
+
+    Parameters
+    ----------
+    algo : {"ppo", "sac", "td3"}
+    out : Path
+        Run directory (created; an existing ``model.zip`` there is an error).
+    timesteps : int or None
+        RL env-steps (None: the hyperparameters' ``n_timesteps``; 0 with ``bc``: BC alone).
+    seed : int
+    n_envs : int or None
+        None: the hyperparameters' ``n_envs``.
+    config : dict
+        Overrides of the hyperparameters (the ``--config`` file), with an optional ``"bc"``.
+    bc : bool
+        Initialise the policy by behaviour cloning of the expert.
+    dagger : int or None
+        DAgger rounds after the first cloning (None: ``bc.json``'s).
+    prefill : int
+        SAC/TD3: expert transitions written into the replay buffer before learning.
+    eval_freq : int or None
+        Env-steps between evaluations (None: a twentieth of the budget).
+    eval_episodes : int
+        Held-out starting states per evaluation.
+    eval_duration : float
+        Length of an evaluation episode, s (default 30, the env's; the metrics' steady-state
+        window starts at 10 s, so shorter runs score ``inf``: for smoke tests only).
+    tensorboard, progress_bar : bool
+    threads : int
+        ``torch.set_num_threads`` (default 1).
+    method : str or None
+        Name recorded in the metadata (default: algo, "bc+algo" or "bc").
+    """
+
+    algo: str
+    out: Path
+    timesteps: int | None = None
+    seed: int = 0
+    n_envs: int | None = None
+    config: dict[str, Any] = field(default_factory=dict)
+    bc: bool = False
+    dagger: int | None = None
+    prefill: int = 0
+    eval_freq: int | None = None
+    eval_episodes: int = 8
+    eval_duration: float = 30.0
+    tensorboard: bool = False
+    progress_bar: bool = True
+    threads: int = 1
+    method: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.algo not in ALGOS:
+            raise ValueError(f"algo must be one of {sorted(ALGOS)}, got {self.algo!r}")
+        if self.timesteps is not None:
+            check_int(self.timesteps, "timesteps", minimum=0)
+            if self.timesteps == 0 and not self.bc:
+                raise ValueError("timesteps = 0 only makes sense with bc (BC alone)")
+        if not isinstance(self.seed, int) or not 0 <= self.seed < EVAL_SEED:
+            raise ValueError(f"seed must be an integer in [0, {EVAL_SEED}), got {self.seed!r}")
+        if self.n_envs is not None:
+            check_int(self.n_envs, "n_envs")
+        if self.dagger is not None:
+            check_int(self.dagger, "dagger", minimum=0)
+        check_int(self.prefill, "prefill", minimum=0)
+        if self.prefill and self.algo == "ppo":
+            raise ValueError("prefill needs an off-policy algorithm (sac or td3)")
+        if self.eval_freq is not None:
+            check_int(self.eval_freq, "eval_freq")
+        check_int(self.eval_episodes, "eval_episodes")
+        check_positive(self.eval_duration, "eval_duration")
+        check_int(self.threads, "threads")
+        if self.tensorboard and importlib.util.find_spec("tensorboard") is None:
+            raise ValueError(
+                "--tensorboard needs the tensorboard package (pip install tensorboard)"
+            )
+
+    @property
+    def method_name(self) -> str:
+        """``ppo``, ``bc+ppo``, ``bc`` (BC alone), ``sac+prefill``, ... unless given."""
+        if self.method is not None:
+            return self.method
+        if self.bc and self.timesteps == 0:
+            return "bc"
+        name = f"bc+{self.algo}" if self.bc else self.algo
+        return f"{name}+prefill" if self.prefill else name
+
+
+@dataclass(frozen=True)
+class TrainResult:
+    """What :func:`train` returns (also written to ``RUN/summary.json``)."""
+
+    run_dir: Path
+    model_path: Path
+    rl_env_steps: int
+    expert_env_steps: int
+    wall_time: float
+    bc_wall_time: float
+    final_eval: dict[str, Any]
+    eval_curve: list[dict[str, Any]]
+
+
+# ------------------------------------------------------------------------------- evaluation
+def eval_starts(n: int, env_kwargs: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` held-out starts ``(x0 (n, 4), w0 (n, 2))`` from seeds ``EVAL_SEED + i``."""
+    env = PendubotTrackEnv(**dict(env_kwargs))
+    x0, w0 = np.empty((n, 4)), np.empty((n, 2))
+    for i in range(n):
+        _, info = env.reset(seed=EVAL_SEED + i)
+        x0[i], w0[i] = info["state"], info["exo_state"]
+    return x0, w0
+
+
+def evaluate_starts(
+    policy: Any, x0: np.ndarray, w0: np.ndarray, env_kwargs: Mapping[str, Any]
+) -> dict[str, Any]:
+    """Score ``policy`` from the given starts: :func:`agents.metrics.summarize` of 30 s runs
+    (the eval env's ``episode_duration``), plus the mean undiscounted return."""
+    kw = dict(env_kwargs)
+    roll = batched_closed_loop(
+        policy, x0, w0, duration=float(kw.get("episode_duration", 30.0)),
+        dt=float(kw.get("dt", 0.01)), params=kw.get("params"), exo=kw.get("exo"),
+    )  # fmt: skip
+    per = [compute_metrics(roll.trajectory(i), MetricsConfig()) for i in range(len(x0))]
+    out = summarize(per)
+    assert roll.reward is not None
+    out["mean_return"] = float(roll.reward.sum(axis=1).mean())
+    return out
+
+
+class TrackingEvalCallback(BaseCallback):
+    """Evaluate on the held-out starts every ``eval_freq`` env-steps; keep the best model.
+
+    The SB3 ``EvalCallback`` only records the return; this one scores tracking with the
+    package's metrics and logs ``eval/rms_error_median``, ``eval/success_rate``,
+    ``eval/mean_return`` to the SB3 logger (TensorBoard with ``--tensorboard``).
+    """
+
+    def __init__(
+        self, *, x0: np.ndarray, w0: np.ndarray, env_kwargs: Mapping[str, Any], eval_freq: int,
+        run_dir: Path, save: Any, normalize_obs: Any, step_offset: int, t0: float,
+    ) -> None:  # fmt: skip
+        super().__init__(verbose=0)
+        self.x0, self.w0, self.env_kwargs = x0, w0, dict(env_kwargs)
+        self.eval_freq = eval_freq
+        self.run_dir = run_dir
+        self.save = save
+        self.normalize_obs = normalize_obs
+        self.step_offset = step_offset
+        self.t0 = t0
+        self.curve: list[dict[str, Any]] = []
+        self.best: tuple[float, float] | None = None
+        self._last = -1
+
+    def evaluate(self) -> dict[str, Any]:
+        """One evaluation now; appended to the curve (and ``eval_curve.json``)."""
+        res = evaluate_starts(
+            RawObsPolicy(self.model, self.normalize_obs), self.x0, self.w0, self.env_kwargs
+        )
+        rec = {
+            "timesteps": int(self.model.num_timesteps),
+            "env_steps": int(self.model.num_timesteps) + self.step_offset,
+            "wall_time": time.perf_counter() - self.t0,
+            "rms_error_median": res["rms_error_median"],
+            "rms_error_mean": res["rms_error_mean"],
+            "success_rate": res["success_rate"],
+            "terminated_rate": res["terminated_rate"],
+            "mean_return": res["mean_return"],
+        }
+        self.curve.append(rec)
+        self._last = int(self.model.num_timesteps)
+        for key in ("rms_error_median", "success_rate", "terminated_rate", "mean_return"):
+            if math.isfinite(rec[key]):
+                self.logger.record(f"eval/{key}", rec[key])
+        score = (rec["success_rate"], -rec["rms_error_median"])
+        if self.best is None or score > self.best:
+            self.best = score
+            self.save(self.run_dir / "best_model.zip")
+        (self.run_dir / "eval_curve.json").write_text(json.dumps(self.curve, indent=1))
+        return rec
+
+    def _on_training_start(self) -> None:
+        if self._last < 0:
+            self.evaluate()
+
+    def _on_step(self) -> bool:
+        if self.model.num_timesteps - self._last >= self.eval_freq:
+            self.evaluate()
+        return True
+
+
+class TqdmCallback(BaseCallback):
+    """A plain ``tqdm`` progress bar (SB3's own needs ``rich``, not a dependency here)."""
+
+    def __init__(self) -> None:
+        super().__init__(verbose=0)
+        self.pbar: Any = None
+
+    def _on_training_start(self) -> None:
+        total = self.locals["total_timesteps"] - self.model.num_timesteps
+        self.pbar = tqdm(total=total, unit="step", dynamic_ncols=True, file=sys.stderr)
+
+    def _on_step(self) -> bool:
+        self.pbar.update(self.training_env.num_envs)
+        return True
+
+    def _on_training_end(self) -> None:
+        self.pbar.close()
+
+
+# ---------------------------------------------------------------------------------- training
+def _build_model(
+    algo: str, hp: Mapping[str, Any], venv: VecEnv, seed: int, tb_dir: str | None
+) -> BaseAlgorithm:
+    kwargs = {k: v for k, v in hp.items() if k not in _META_KEYS}
+    if "learning_rate" in kwargs:
+        kwargs["learning_rate"] = _schedule(kwargs["learning_rate"], "learning_rate")
+    if "clip_range" in kwargs:
+        kwargs["clip_range"] = _schedule(kwargs["clip_range"], "clip_range")
+    if isinstance(kwargs.get("train_freq"), list):
+        kwargs["train_freq"] = tuple(kwargs["train_freq"])
+    kwargs["policy_kwargs"] = policy_kwargs_from_json(kwargs.get("policy_kwargs") or {})
+    noise = hp.get("noise_type")
+    if noise is not None:
+        if noise != "normal":
+            raise ValueError(f"noise_type must be 'normal', got {noise!r}")
+        std = float(hp.get("noise_std", 0.1))
+        kwargs["action_noise"] = NormalActionNoise(np.zeros(1), np.full(1, std))
+    return ALGOS[algo](
+        "MlpPolicy", venv, seed=seed, device="cpu", tensorboard_log=tb_dir, verbose=0, **kwargs
+    )
+
+
+def train(opts: TrainOptions, argv: Sequence[str] | None = None) -> TrainResult:
+    """Train (and/or clone) one agent into ``opts.out``; see the module docstring."""
+    th.set_num_threads(opts.threads)
+    out = Path(opts.out)
+    if (out / "model.zip").exists():
+        raise ValueError(f"{out} already holds a model.zip; choose another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    cfg = dict(opts.config)
+    bc_over = cfg.pop("bc", None) or {}
+    hp, sources = load_hyperparams(opts.algo, cfg)
+    bc_cfg = load_bc_config(bc_over)
+    if opts.dagger is not None:
+        bc_cfg = BCConfig.from_dict({**asdict(bc_cfg), "dagger_iterations": opts.dagger})
+    n_envs = int(opts.n_envs or hp.get("n_envs", 1))
+    timesteps = int(hp["n_timesteps"] if opts.timesteps is None else opts.timesteps)
+    train_kwargs = dict(hp.get("env_kwargs") or {})
+    eval_kwargs = {k: v for k, v in train_kwargs.items() if k != "episode_duration"}
+    if opts.eval_duration != 30.0:
+        eval_kwargs["episode_duration"] = opts.eval_duration
+    if opts.prefill and "learning_starts" not in cfg:
+        hp["learning_starts"] = 0
+        sources["learning_starts"] = "ours: expert-prefilled runs learn from the first step"
+
+    t0 = time.perf_counter()
+    base = PendubotSB3VecEnv(n_envs, full_info=True, **train_kwargs)
+    venv: VecEnv = VecMonitor(base, str(out / "monitor.csv"), info_keywords=MONITOR_INFO_KEYS)
+    norm = _normalize_arg(hp.get("normalize"))
+    if norm is not None:
+        venv = VecNormalize(
+            venv, gamma=float(hp.get("gamma", 0.99)), norm_obs=norm["norm_obs"],
+            norm_reward=norm["norm_reward"],
+        )  # fmt: skip
+    tb_dir = str(out / "tb") if opts.tensorboard else None
+    model = _build_model(opts.algo, hp, venv, opts.seed, tb_dir)
+    vn = venv if isinstance(venv, VecNormalize) else None
+    normalize_obs = vn.normalize_obs if vn is not None and vn.norm_obs else None
+
+    expert_steps = 0
+    bc_logs: list[dict[str, float]] = []
+    data = None
+    if opts.bc:
+        data, bc_logs = dagger(model, bc_cfg, seed=opts.seed, env_kwargs=train_kwargs,
+                               vec_normalize=vn)  # fmt: skip
+        expert_steps += data.env_steps
+    if opts.prefill:
+        assert isinstance(model, OffPolicyAlgorithm)
+        if data is None or len(data) < opts.prefill:
+            dt = float(train_kwargs.get("dt", 0.01))
+            expert = make_bc_expert(bc_cfg, dt=dt, tau_max=float(base.batch.config.tau_max))
+            steps = math.ceil(opts.prefill / bc_cfg.n_envs)
+            data = collect_transitions(
+                expert, n_envs=bc_cfg.n_envs, steps_per_env=steps, seed=opts.seed + 500_000,
+                env_kwargs=train_kwargs, action_noise=bc_cfg.action_noise,
+            )  # fmt: skip
+            expert_steps += data.env_steps
+        prefill_replay_buffer(model, _head(data, opts.prefill))
+    bc_time = time.perf_counter() - t0
+
+    def save(path: Path) -> Path:
+        extra = {"method": opts.method_name, "seed": opts.seed, "rl_env_steps":
+                 int(model.num_timesteps), "expert_env_steps": expert_steps}  # fmt: skip
+        return save_agent(
+            model, path, algo=opts.algo, env_kwargs=train_kwargs,
+            obs_rms=vn.obs_rms if vn is not None and vn.norm_obs else None,
+            clip_obs=vn.clip_obs if vn is not None else 10.0,
+            epsilon=vn.epsilon if vn is not None else 1e-8, extra=extra,
+        )  # fmt: skip
+
+    x0, w0 = eval_starts(opts.eval_episodes, eval_kwargs)
+    eval_freq = opts.eval_freq or max(1, timesteps // 20)
+    cb = TrackingEvalCallback(
+        x0=x0, w0=w0, env_kwargs=eval_kwargs, eval_freq=eval_freq, run_dir=out, save=save,
+        normalize_obs=normalize_obs, step_offset=expert_steps, t0=t0,
+    )  # fmt: skip
+    _write_config(out, opts, hp, sources, bc_cfg, bc_logs, n_envs, timesteps, argv,
+                  train_kwargs, eval_kwargs, x0, w0)  # fmt: skip
+    if timesteps > 0:
+        callbacks: list[BaseCallback] = [cb]
+        if opts.progress_bar:
+            callbacks.append(TqdmCallback())
+        model.learn(timesteps, callback=CallbackList(callbacks), tb_log_name="run")
+    else:
+        model.set_logger(Logger(folder=None, output_formats=[]))
+        cb.init_callback(model)
+    final = cb.evaluate()
+    wall = time.perf_counter() - t0
+    model_path = save(out / "model.zip")
+    if vn is not None:
+        vn.save(str(out / "vecnormalize.pkl"))
+    result = TrainResult(
+        run_dir=out, model_path=model_path, rl_env_steps=int(model.num_timesteps),
+        expert_env_steps=expert_steps, wall_time=wall, bc_wall_time=bc_time,
+        final_eval=final, eval_curve=cb.curve,
+    )  # fmt: skip
+    summary = {k: v for k, v in asdict(result).items() if k not in ("run_dir", "model_path")}
+    summary["model_path"] = str(model_path)
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    venv.close()
+    return result
+
+
+def _head(data: Any, n: int) -> Any:
+    """The first ``n`` transitions (all if fewer)."""
+    if len(data) <= n:
+        return data
+    fields = ("obs", "next_obs", "actions", "labels", "rewards", "dones", "timeouts")
+    kw = {f: getattr(data, f)[:n] for f in fields}
+    return type(data)(**kw, env_steps=data.env_steps, n_envs=data.n_envs)
+
+
+def _write_config(
+    out: Path, opts: TrainOptions, hp: Mapping[str, Any], sources: Mapping[str, str],
+    bc_cfg: BCConfig, bc_logs: list[dict[str, float]], n_envs: int, timesteps: int,
+    argv: Sequence[str] | None, train_kwargs: Mapping[str, Any], eval_kwargs: Mapping[str, Any],
+    x0: np.ndarray, w0: np.ndarray,
+) -> None:  # fmt: skip
+    config = {
+        "algo": opts.algo,
+        "method": opts.method_name,
+        "seed": opts.seed,
+        "timesteps": timesteps,
+        "n_envs": n_envs,
+        "bc": opts.bc,
+        "prefill": opts.prefill,
+        "hyperparams": dict(hp),
+        "sources": dict(sources),
+        "bc_config": asdict(bc_cfg) if (opts.bc or opts.prefill) else None,
+        "bc_log": bc_logs,
+        "threads": opts.threads,
+        "command": ["pendubot", "train", *(argv or [])],
+        "versions": {
+            "pendubot": pendubot_env.__version__,
+            "stable_baselines3": stable_baselines3.__version__,
+            "torch": th.__version__,
+            "numpy": np.__version__,
+            "python": platform.python_version(),
+        },
+    }
+    (out / "config.json").write_text(json.dumps(config, indent=1))
+    spec = {
+        "env_id": ENV_ID,
+        "train_env_kwargs": env_kwargs_to_json(train_kwargs),
+        "eval_env_kwargs": env_kwargs_to_json(eval_kwargs),
+        "eval_seeds": [EVAL_SEED, EVAL_SEED + len(x0) - 1],
+        "eval_x0": x0.tolist(),
+        "eval_w0": w0.tolist(),
+    }
+    (out / "env_spec.json").write_text(json.dumps(spec, indent=1))
+
+
+# ------------------------------------------------------------------------------------- CLI
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``pendubot train``."""
+    parser.add_argument("--algo", required=True, choices=sorted(ALGOS))
+    parser.add_argument("--timesteps", type=int, default=None,
+                        help="RL env-steps (default: n_timesteps of the hyperparameters; "
+                             "0 with --bc: behaviour cloning alone)")  # fmt: skip
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--n-envs", type=int, default=None, dest="n_envs")
+    parser.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        help="JSON file overriding hyperparameters (and 'bc' settings)",
+    )
+    parser.add_argument(
+        "--out", type=Path, default=None, help="run directory (default runs/METHOD_sSEED)"
+    )
+    parser.add_argument("--bc", action="store_true", help="initialise by behaviour cloning")
+    parser.add_argument("--dagger", type=int, default=None, help="DAgger rounds after BC")
+    parser.add_argument(
+        "--prefill",
+        type=int,
+        default=0,
+        help="SAC/TD3: expert transitions written into the replay buffer",
+    )
+    parser.add_argument("--eval-freq", type=int, default=None, dest="eval_freq")
+    parser.add_argument("--eval-episodes", type=int, default=8, dest="eval_episodes")
+    parser.add_argument(
+        "--eval-duration",
+        type=float,
+        default=30.0,
+        dest="eval_duration",
+        help="evaluation episode length, s (default 30)",
+    )
+    parser.add_argument("--tensorboard", action="store_true", help="TensorBoard logs in OUT/tb")
+    parser.add_argument("--no-progress", action="store_false", dest="progress_bar")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Entry point of ``pendubot train``."""
+    config = {} if args.config is None else _read_json(args.config)
+    probe = TrainOptions(algo=args.algo, out=Path("."), timesteps=args.timesteps, bc=args.bc,
+                         prefill=args.prefill)  # fmt: skip
+    out = args.out or Path("runs") / f"{probe.method_name}_s{args.seed}"
+    opts = TrainOptions(
+        algo=args.algo, out=out, timesteps=args.timesteps, seed=args.seed, n_envs=args.n_envs,
+        config=config, bc=args.bc, dagger=args.dagger, prefill=args.prefill,
+        eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
+        eval_duration=args.eval_duration,
+        tensorboard=args.tensorboard, progress_bar=args.progress_bar, threads=args.threads,
+    )  # fmt: skip
+    res = train(opts, sys.argv[2:] if len(sys.argv) > 2 else None)
+    ev = res.final_eval
+    print(
+        f"{opts.method_name}: {res.rl_env_steps} RL env-steps + {res.expert_env_steps} expert "
+        f"env-steps in {res.wall_time:.1f} s; held-out eval: success {ev['success_rate']:.2f}, "
+        f"median steady-state RMS {ev['rms_error_median']:.3g} rad -> {res.model_path}"
+    )
+    return 0

@@ -1,0 +1,156 @@
+"""``pendubot train``: tiny-budget smoke runs, the run directory, seeded determinism, options.
+
+Budgets are a few hundred env-steps: these tests check the plumbing, never learning."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch as th
+
+from agents.cli import main
+from agents.sb3_models import load_agent
+from agents.train import HYPERPARAMS_DIR, TrainOptions, load_bc_config, load_hyperparams, train
+
+TINY = {
+    "ppo": {"n_steps": 64, "batch_size": 64, "n_epochs": 1,
+            "policy_kwargs": {"net_arch": [8, 8]}, "env_kwargs": {"episode_duration": 0.5}},
+    "sac": {"learning_starts": 50, "buffer_size": 1000, "batch_size": 32, "gradient_steps": 1,
+            "policy_kwargs": {"net_arch": [8, 8]}, "env_kwargs": {"episode_duration": 0.5}},
+    "td3": {"learning_starts": 50, "buffer_size": 1000, "batch_size": 32, "gradient_steps": 1,
+            "policy_kwargs": {"net_arch": [8, 8]}, "env_kwargs": {"episode_duration": 0.5}},
+}  # fmt: skip
+TINY_BC = {"n_envs": 2, "steps_per_env": 50, "epochs": 2}
+
+
+def _opts(tmp_path: Path, algo: str, name: str, **kw) -> TrainOptions:
+    cfg = dict(TINY[algo])
+    cfg["bc"] = TINY_BC
+    base = {"timesteps": 256, "n_envs": 2 if algo == "ppo" else 1, "eval_episodes": 1,
+            "eval_freq": 128, "eval_duration": 0.5, "progress_bar": False}  # fmt: skip
+    base.update(kw)
+    return TrainOptions(algo=algo, out=tmp_path / name, config=cfg, **base)
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac", "td3"])
+def test_smoke_training_writes_a_complete_run_directory(tmp_path, algo):
+    res = train(_opts(tmp_path, algo, algo))
+    run = res.run_dir
+    for name in ("model.zip", "best_model.zip", "config.json", "env_spec.json",
+                 "eval_curve.json", "monitor.csv", "summary.json"):  # fmt: skip
+        assert (run / name).is_file(), name
+    assert res.rl_env_steps >= 256
+    config = json.loads((run / "config.json").read_text())
+    assert config["algo"] == algo and config["method"] == algo
+    # every hyperparameter has a recorded source
+    assert set(config["hyperparams"]) <= set(config["sources"])
+    spec = json.loads((run / "env_spec.json").read_text())
+    assert spec["env_id"] == "PendubotTrack-v0"
+    assert spec["train_env_kwargs"] == {"episode_duration": 0.5}
+    curve = json.loads((run / "eval_curve.json").read_text())
+    steps = [c["env_steps"] for c in curve]
+    assert steps[0] == 0 and steps == sorted(steps) and len(steps) >= 3
+    # the monitor records the env's info keys at each episode end
+    header = (run / "monitor.csv").read_text().splitlines()[1]
+    assert "tracking_error" in header and "termination_reason" in header
+    agent = load_agent(algo, run / "model.zip")
+    assert agent.metadata["extra"]["rl_env_steps"] == res.rl_env_steps
+    a = agent.predict(np.array([1.5, 0.1, 0, 0, 0, 1], np.float32))[0]
+    assert a.shape == (1,) and abs(float(a[0])) <= 1.0
+
+
+def test_ppo_saves_vecnormalize_with_the_run(tmp_path):
+    res = train(_opts(tmp_path, "ppo", "p"))
+    # the shipped PPO entry normalises rewards only: no obs statistics in the model
+    assert (res.run_dir / "vecnormalize.pkl").is_file()
+    assert load_agent("ppo", res.model_path).metadata["obs_normalization"] is None
+
+
+def test_obs_normalisation_statistics_travel_with_the_model(tmp_path):
+    opts = _opts(tmp_path, "ppo", "n")
+    cfg = dict(opts.config, normalize={"norm_obs": True, "norm_reward": False})
+    res = train(TrainOptions(**{**opts.__dict__, "config": cfg}))
+    norm = load_agent("ppo", res.model_path).metadata["obs_normalization"]
+    assert norm is not None and len(norm["mean"]) == 6
+    # statistics of visited states: q1 is near pi/2 on average
+    assert abs(norm["mean"][0] - np.pi / 2) < 0.5
+
+
+def test_bc_alone_and_bc_plus_ppo(tmp_path):
+    bc = train(_opts(tmp_path, "ppo", "bc", timesteps=0, bc=True))
+    assert bc.rl_env_steps == 0 and bc.expert_env_steps == 2 * 50
+    assert json.loads((bc.run_dir / "config.json").read_text())["method"] == "bc"
+    assert len(bc.eval_curve) == 1 and bc.eval_curve[0]["env_steps"] == 100
+    ft = train(_opts(tmp_path, "ppo", "ft", bc=True))
+    assert ft.eval_curve[0]["env_steps"] == 100  # the curve counts the expert's env-steps
+    assert load_agent("auto", ft.model_path).metadata["extra"]["method"] == "bc+ppo"
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_prefill(tmp_path, algo):
+    opts = _opts(tmp_path, algo, "pf", prefill=100)
+    cfg = {k: v for k, v in opts.config.items() if k != "learning_starts"}
+    res = train(TrainOptions(**{**opts.__dict__, "config": cfg}))
+    cfg = json.loads((res.run_dir / "config.json").read_text())
+    assert cfg["method"] == f"{algo}+prefill" and cfg["hyperparams"]["learning_starts"] == 0
+    assert res.expert_env_steps == 100
+
+
+def _params(model_path: Path) -> list[th.Tensor]:
+    return [p.detach().clone() for p in load_agent("auto", model_path).model.policy.parameters()]
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_training_is_deterministic_given_the_seed(tmp_path, algo):
+    a = train(_opts(tmp_path, algo, "a", seed=3))
+    b = train(_opts(tmp_path, algo, "b", seed=3))
+    c = train(_opts(tmp_path, algo, "c", seed=4))
+    pa, pb, pc = _params(a.model_path), _params(b.model_path), _params(c.model_path)
+    assert all(th.equal(x, y) for x, y in zip(pa, pb, strict=True))
+    assert not all(th.equal(x, y) for x, y in zip(pa, pc, strict=True))
+    assert a.eval_curve[-1]["mean_return"] == b.eval_curve[-1]["mean_return"]
+
+
+def test_cli_train(tmp_path, capsys):
+    cfg = tmp_path / "cfg.json"
+    cfg.write_text(json.dumps({**TINY["ppo"], "bc": TINY_BC}))
+    out = tmp_path / "cli"
+    rc = main(["train", "--algo", "ppo", "--timesteps", "128", "--n-envs", "2", "--seed", "1",
+               "--config", str(cfg), "--out", str(out), "--eval-episodes", "1", "--eval-duration",
+               "0.5", "--no-progress"])  # fmt: skip
+    assert rc == 0
+    assert "held-out eval" in capsys.readouterr().out
+    assert (out / "model.zip").is_file()
+    with pytest.raises(ValueError, match=r"already holds a model\.zip"):
+        main(["train", "--algo", "ppo", "--config", str(cfg), "--out", str(out)])
+
+
+def test_hyperparameter_files_cite_a_source_for_every_value():
+    for algo in ("ppo", "sac", "td3"):
+        hp, sources = load_hyperparams(algo)
+        assert set(hp) == set(sources), algo
+        assert all(s.startswith(("Zoo", "ours", "SB3")) for s in sources.values()), algo
+    bc = json.loads((HYPERPARAMS_DIR / "bc.json").read_text())
+    assert set(bc["bc"]) <= {k.replace("*", "") for k in bc["sources"]} | {
+        k for k in bc["bc"] if k.startswith("expert_")
+    }
+    assert load_bc_config().expert_discretisation == "implicit"
+
+
+def test_bad_options_are_clear_errors(tmp_path):
+    with pytest.raises(ValueError, match="unknown ppo hyperparameter"):
+        load_hyperparams("ppo", {"learning_rat": 1e-3})
+    with pytest.raises(ValueError, match="algo must be one of"):
+        TrainOptions(algo="dqn", out=tmp_path)
+    with pytest.raises(ValueError, match="prefill needs an off-policy"):
+        TrainOptions(algo="ppo", out=tmp_path, prefill=10)
+    with pytest.raises(ValueError, match="only makes sense with bc"):
+        TrainOptions(algo="ppo", out=tmp_path, timesteps=0)
+    with pytest.raises(ValueError, match="seed"):
+        TrainOptions(algo="ppo", out=tmp_path, seed=-1)
+    with pytest.raises(ValueError, match="normalize"):
+        train(TrainOptions(algo="ppo", out=tmp_path / "x", timesteps=64,
+                           config={"normalize": "yes"}, progress_bar=False))  # fmt: skip
