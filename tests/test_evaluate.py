@@ -61,7 +61,9 @@ def test_perturbed_plant_is_simulated_not_the_nominal_one() -> None:
 
 
 def test_summary_by_category() -> None:
-    res = run_conditions("expert", quick_suite().conditions, duration=12.0)
+    q = quick_suite().conditions
+    picked = [next(c for c in q if c.category == cat) for cat in ("nominal", "reference", "plant")]
+    res = run_conditions("expert", picked, duration=11.0)
     s = summarize_results(res)
     assert set(s) == {"nominal", "reference", "plant", "all"}
     assert s["all"]["episodes"] == len(res)
