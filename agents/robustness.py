@@ -792,6 +792,7 @@ def _plot(res: SweepResult, axis: Axis, path: Path) -> None:
         term = ~np.isfinite(rms)
         if term.any():
             ax.plot(xs[term], np.full(term.sum(), top), "x", color=line.get_color(), ms=9)
+    ax.plot([], [], "x", color="k", ms=9, label="terminated")
     ax.axhline(res.config.success_rms, color="k", ls="--", lw=1, label="threshold")
     nominal = axis.nominal * (1000 if axis.kind in ("delay", "lag") else 1)
     ax.axvline(nominal, color="0.6", ls=":", lw=1)
@@ -802,7 +803,6 @@ def _plot(res: SweepResult, axis: Axis, path: Path) -> None:
     ax.set_ylabel("worst steady-state RMS error [rad]")
     ax.set_title(f"{axis.name}: {AXIS_KINDS[axis.kind]}", fontsize=9)
     ax.legend(fontsize=7, loc="best")
-    ax.text(0.01, 0.99, "x: terminated", transform=ax.transAxes, va="top", fontsize=7)
     fig.savefig(path, dpi=120)
     plt.close(fig)
 

@@ -81,12 +81,16 @@ def _nonneg_array(value: ArrayLike, name: str) -> FloatArray:
 
 
 def _rows(arr: FloatArray, n: int, name: str, tail: tuple[int, ...] = ()) -> FloatArray:
-    """``arr`` broadcast to ``(n, *tail)`` (a scalar, a ``tail`` vector or one row per row)."""
-    try:
-        return np.broadcast_to(arr, (n, *tail)).astype(np.float64)
-    except ValueError:
-        shapes = " or ".join(str(s) for s in ((), tail, (n, *tail)) if s or s == ())
-        raise ValueError(f"{name} must have shape {shapes}, got {arr.shape}") from None
+    """``arr`` if it broadcasts as a scalar, a ``tail`` vector or one row per row of ``n``.
+
+    Returned as is (arithmetic broadcasts it); a ``ValueError`` otherwise.
+    """
+    if arr.ndim == 0 or arr.shape == tail or arr.shape == (n, *tail):
+        return arr
+    if arr.shape == (n, 1) and tail:
+        return arr
+    shapes = " or ".join(str(s) for s in ((), tail, (n, *tail)))
+    raise ValueError(f"{name} must have shape {shapes}, got {arr.shape}")
 
 
 def _range_arg(value: object, name: str, low: float, high: float) -> tuple[float, float]:
@@ -336,6 +340,7 @@ class _SeededWrapper(gym.Wrapper[NDArray[np.float32], NDArray[np.float32], Any, 
             if not hasattr(env.unwrapped, attr):
                 raise TypeError(f"env.unwrapped must be a PendubotTrack env (no {attr!r})")
         super().__init__(env)
+        self._base: Any = env.unwrapped  # cached: .unwrapped walks the whole wrapper chain
         self.rng: np.random.Generator | None = None
 
     def _seed(self, seed: int | None) -> np.random.Generator:
@@ -343,7 +348,7 @@ class _SeededWrapper(gym.Wrapper[NDArray[np.float32], NDArray[np.float32], Any, 
         if seed is not None:
             self.rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(self._TAG,)))
         elif self.rng is None:
-            base = self.env.unwrapped.np_random
+            base = self._base.np_random
             try:
                 self.rng = base.spawn(1)[0]
             except (TypeError, AttributeError, ValueError):  # a Generator without a SeedSequence
@@ -352,11 +357,11 @@ class _SeededWrapper(gym.Wrapper[NDArray[np.float32], NDArray[np.float32], Any, 
 
     @property
     def _dt(self) -> float:
-        return float(self.env.unwrapped.dt)  # type: ignore[attr-defined]
+        return float(self._base.dt)
 
     @property
     def _tau_max(self) -> float:
-        return float(self.env.unwrapped.tau_max)  # type: ignore[attr-defined]
+        return float(self._base.tau_max)
 
 
 class ObservationNoise(_SeededWrapper):
@@ -733,7 +738,7 @@ class ReferenceVariation(_SeededWrapper):
             raise ValueError(f"options[{key!r}] cannot be combined with ReferenceVariation")
         rng = self._seed(seed)
         u = rng.random(3)
-        base: ExosystemParams = self.env.unwrapped.exo  # type: ignore[attr-defined]
+        base: ExosystemParams = self._base.exo
         changes = {}
         if self.alpha is not None:
             changes["alpha"] = self.alpha[0] + (self.alpha[1] - self.alpha[0]) * u[0]

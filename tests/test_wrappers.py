@@ -8,6 +8,8 @@ import warnings
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.integrate import quad
 
 from pendubot_env import ExosystemParams, PendubotParams, PendubotTrackEnv
@@ -287,3 +289,36 @@ def test_errors_leave_the_stack_usable():
         env.reset(seed=1.5)
     env.reset(seed=0)
     assert np.all(np.isfinite(env.step(np.ones(1, dtype=np.float32))[0]))
+
+
+levels = st.one_of(
+    st.floats(min_value=0.0, max_value=1.0), st.floats(allow_nan=True), st.integers(-2, 5)
+)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    std=levels, tnoise=levels, lag=levels, delay=st.one_of(st.integers(-1, 5), st.floats(0, 2)),
+    amp=levels, seed=st.integers(0, 2**32), actions=st.lists(st.floats(-3, 3), max_size=30),
+)  # fmt: skip
+def test_random_stack_levels_work_or_raise_and_stay_finite(
+    std, tnoise, lag, delay, amp, seed, actions
+):
+    try:
+        env = InputDelay(
+            ActuatorLag(
+                TorqueNoise(TorquePulses(ObservationNoise(make_env(), std), 2.0, amp), tnoise),
+                lag,
+            ),
+            delay,
+        )
+    except (TypeError, ValueError):
+        return
+    obs, _ = env.reset(seed=seed)
+    assert env.observation_space.contains(obs)
+    for a in actions:
+        obs, reward, terminated, truncated, info = env.step(np.array([a]))
+        assert env.observation_space.contains(obs) and math.isfinite(reward)
+        assert abs(info["torque"]) <= 4.0
+        if terminated or truncated:
+            env.reset()
