@@ -707,7 +707,7 @@ def _level(axis: Axis, v: float) -> str:
     if axis.kind in ("delay", "lag"):
         return f"{1000 * v:g} ms"
     if axis.kind == "phase":
-        return f"{v / math.pi:.2g} pi"
+        return f"{v / math.pi:.3g} pi"
     return f"{v:g}"
 
 
