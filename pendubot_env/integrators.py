@@ -158,6 +158,13 @@ def rk4_soa_kernel(
     whose angles leave ``|q| <= SINCOS_MAX_ARG`` at any stage is recomputed from its
     initial state by :func:`rk4_kernel`, so every row equals :func:`rk4_kernel` bit for bit.
     The inputs must not alias each other.
+
+    Notes
+    -----
+    No fast-math flags: ``contract`` (fused multiply-adds) makes this kernel about 20 %
+    faster, but LLVM fuses the scalar and the SIMD code differently, and the batched env
+    would then drift from the single env by an ulp now and then, which the chaotic falling
+    Pendubot amplifies. Bit-identity is kept instead (``docs/performance.md``).
     """
     m = q1.shape[0]
     x10, x20, x30, x40 = q1.copy(), q2.copy(), dq1.copy(), dq2.copy()

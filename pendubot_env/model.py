@@ -96,11 +96,11 @@ def accel_core(
         + fc1 * np.sign(dq1)
     )
     h2 = th3 * s2 * dq1 * dq1 + th5 * c12 + mu2 * dq2 + fc2 * np.sign(dq2)
-    det = d11 * d22 - d12 * d12
+    inv_det = 1.0 / (d11 * d22 - d12 * d12)  # one division per evaluation
     r1 = tau - h1
     r2 = -h2
-    ddq1 = (d22 * r1 - d12 * r2) / det
-    ddq2 = (d11 * r2 - d12 * r1) / det
+    ddq1 = (d22 * r1 - d12 * r2) * inv_det
+    ddq2 = (d11 * r2 - d12 * r1) * inv_det
     return ddq1, ddq2
 
 
