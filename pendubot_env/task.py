@@ -17,9 +17,18 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from pendubot_env._pcg64 import next_double
+from pendubot_env._trig import sincos
 from pendubot_env.integrators import rk4_kernel, rk4_soa_kernel
 
 __all__ = [
+    "OUT_ERROR",
+    "OUT_REFERENCE",
+    "OUT_REWARD",
+    "OUT_R_TORQUE",
+    "OUT_R_TRACK",
+    "OUT_TIME",
+    "OUT_TORQUE",
     "TERMINATION_REASONS",
     "VELOCITY_BOUND",
     "clip_observation",
@@ -132,7 +141,7 @@ def task_finish(
         :data:`TERMINATION_REASONS`) and the truncation flag.
     """
     at = alpha * k * dt
-    ct, st = math.cos(at), math.sin(at)
+    st, ct = sincos(at)  # inline polynomial, within 1 ulp of the C library
     w1 = ct * w01 + st * w02
     w2 = -st * w01 + ct * w02
     code = 0
@@ -190,7 +199,7 @@ def task_step(
 @numba.njit(cache=True)
 def task_batch_reset(
     rows: NDArray[np.int64],
-    u: NDArray[np.float64],
+    rng: NDArray[np.uint64],
     x: NDArray[np.float64],
     w0: NDArray[np.float64],
     angle_range: float,
@@ -199,18 +208,39 @@ def task_batch_reset(
     phase_hi: float,
     amplitude: float,
 ) -> None:
-    """In place: ``x[:, rows]`` and ``w0[:, rows]`` from the uniforms ``u`` (len(rows), 5).
+    """In place: new random starts ``x[:, rows]`` and ``w0[:, rows]``.
 
-    ``x`` has shape (4, N) (structure of arrays), ``w0`` shape (2, N).
+    Each row draws five uniforms from its own generator, whose ``PCG64`` state is row ``i``
+    of ``rng`` (see :mod:`pendubot_env._pcg64`), exactly as the single env's
+    ``np_random.random(5)``. ``x`` has shape (4, N) (structure of arrays), ``w0`` (2, N).
     """
     for j in range(rows.shape[0]):
-        i = rows[j]
-        s = initial_state(
-            u[j, 0], u[j, 1], u[j, 2], u[j, 3], u[j, 4],
-            angle_range, velocity_range, phase_lo, phase_hi, amplitude,
-        )  # fmt: skip
-        x[0, i], x[1, i], x[2, i], x[3, i] = s[0], s[1], s[2], s[3]
-        w0[0, i], w0[1, i] = s[4], s[5]
+        _reset_row(rows[j], rng, x, w0, angle_range, velocity_range, phase_lo, phase_hi, amplitude)
+
+
+@numba.njit(cache=True, inline="always")
+def _reset_row(
+    i: int,
+    rng: NDArray[np.uint64],
+    x: NDArray[np.float64],
+    w0: NDArray[np.float64],
+    angle_range: float,
+    velocity_range: float,
+    phase_lo: float,
+    phase_hi: float,
+    amplitude: float,
+) -> None:
+    u0, u1, u2 = next_double(rng, i), next_double(rng, i), next_double(rng, i)
+    u3, u4 = next_double(rng, i), next_double(rng, i)
+    s = initial_state(
+        u0, u1, u2, u3, u4, angle_range, velocity_range, phase_lo, phase_hi, amplitude
+    )
+    x[0, i], x[1, i], x[2, i], x[3, i] = s[0], s[1], s[2], s[3]
+    w0[0, i], w0[1, i] = s[4], s[5]
+
+
+#: Rows of the ``out`` array of :func:`task_batch_step`.
+OUT_REWARD, OUT_TORQUE, OUT_ERROR, OUT_R_TRACK, OUT_R_TORQUE, OUT_REFERENCE, OUT_TIME = range(7)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -219,15 +249,16 @@ def task_batch_step(
     w0: NDArray[np.float64],
     w: NDArray[np.float64],
     k: NDArray[np.int64],
+    code: NDArray[np.int8],
     action: NDArray[np.float64],
     resetting: NDArray[np.bool_],
-    y: NDArray[np.float64],
-    tau: NDArray[np.float64],
+    rng: NDArray[np.uint64],
+    work: NDArray[np.float64],
     obs: NDArray[np.float32],
-    reward: NDArray[np.float64],
-    terms: NDArray[np.float64],
-    code: NDArray[np.int8],
-    truncated: NDArray[np.bool_],
+    out: NDArray[np.float64],
+    state_out: NDArray[np.float64],
+    exo_out: NDArray[np.float64],
+    flags: NDArray[np.bool_],
     tau_max: float,
     h: float,
     n: int,
@@ -239,39 +270,52 @@ def task_batch_step(
     q1_bound: float,
     q2_bound: float,
     max_steps: int,
+    angle_range: float,
+    velocity_range: float,
+    phase_lo: float,
+    phase_hi: float,
+    amplitude: float,
 ) -> None:
-    """In place: one env step of every row, :func:`task_step` row by row.
+    """In place: one env step of every row (:func:`task_step` row by row), resets included.
 
-    Rows with ``resetting[i]`` were just reset by the caller (``x``, ``w0`` hold the new
-    episode's start): they are not stepped, their step count is set to 0 and their outputs
-    are those of ``reset`` (reward 0, not done).
+    Rows with ``resetting[i]`` start a new episode instead (Gymnasium's next-step
+    autoreset): five uniforms from the row's generator (as :func:`task_batch_reset`), step
+    count 0 and the outputs of ``reset`` (torque and reward 0, not done). Every output of the
+    step is written here, once, into arrays the caller hands out as they are.
 
     Parameters
     ----------
     x : ndarray, shape (4, N)
         Plant states (rows ``q1, q2, dq1, dq2``), updated.
     w0, w : ndarray, shape (2, N)
-        Exosystem state at the start of the episode, and now (updated).
+        Exosystem state at the start of each episode (updated on reset), and now (updated).
     k : ndarray of int64, shape (N,)
         Step counts, updated.
-    action : ndarray, shape (N,)
-        Finite, unclipped actions.
-    resetting : ndarray of bool, shape (N,)
-    y : ndarray, shape (4, N)
-        Work space.
-    tau, reward : ndarray, shape (N,)
-        Out: applied torque (N m) and reward.
-    obs : ndarray of float32, shape (N, 6)
-        Out: observations.
-    terms : ndarray, shape (3, N)
-        Out: tracking error, tracking reward, torque reward.
     code : ndarray of int8, shape (N,)
         Out: termination code (index into :data:`TERMINATION_REASONS`).
-    truncated : ndarray of bool, shape (N,)
-        Out.
+    action : ndarray, shape (N,)
+        Finite, unclipped actions (clipped in place).
+    resetting : ndarray of bool, shape (N,)
+    rng : ndarray of uint64, shape (N, 4)
+        The sub-envs' ``PCG64`` states, advanced by the resets.
+    work : ndarray, shape (5, N)
+        Work space (the integrated states and the torques).
+    obs : ndarray of float32, shape (N, 6)
+        Out: observations.
+    out : ndarray, shape (7, N)
+        Out: reward, torque (N m), tracking error, tracking reward, torque reward,
+        reference ``w2`` and time (s), in the order of the ``OUT_*`` constants.
+    state_out, exo_out : ndarray, shape (N, 4) and (N, 2)
+        Out: ``x`` and ``w`` after the step, one row per sub-env.
+    flags : ndarray of bool, shape (2, N)
+        Out: terminated, truncated.
     """
     m = x.shape[1]
+    y, tau = work[:4], work[4]
     for i in range(m):
+        if resetting[i]:
+            _reset_row(i, rng, x, w0, angle_range, velocity_range, phase_lo, phase_hi, amplitude)
+    for i in range(m):  # branch-free: vectorised
         a = action[i]
         a = -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
         action[i] = a
@@ -294,10 +338,17 @@ def task_batch_step(
             x[0, i], x[1, i], x[2, i], x[3, i] = s[0], s[1], s[2], s[3]
             w[0, i], w[1, i] = s[4], s[5]
             e, rt, rq, c, tr = s[6], s[7], s[8], s[9], s[10]
-        o = clip_observation(x[0, i], x[1, i], x[2, i], x[3, i])
+        q1, q2, dq1, dq2 = x[0, i], x[1, i], x[2, i], x[3, i]
+        o = clip_observation(q1, q2, dq1, dq2)
         obs[i, 0], obs[i, 1], obs[i, 2], obs[i, 3] = o[0], o[1], o[2], o[3]
         obs[i, 4], obs[i, 5] = w[0, i], w[1, i]
-        reward[i] = rt + rq
-        terms[0, i], terms[1, i], terms[2, i] = e, rt, rq
+        state_out[i, 0], state_out[i, 1], state_out[i, 2], state_out[i, 3] = q1, q2, dq1, dq2
+        exo_out[i, 0], exo_out[i, 1] = w[0, i], w[1, i]
+        out[0, i] = rt + rq
+        out[1, i] = tau[i]
+        out[2, i], out[3, i], out[4, i] = e, rt, rq
+        out[5, i] = w[1, i]
+        out[6, i] = k[i] * dt
         code[i] = c
-        truncated[i] = tr
+        flags[0, i] = c != 0
+        flags[1, i] = tr

@@ -26,9 +26,17 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
+from pendubot_env._pcg64 import load_states, store_states
 from pendubot_env._validation import check_reset_options
 from pendubot_env.env import PendubotTrackEnv
 from pendubot_env.task import (
+    OUT_ERROR,
+    OUT_R_TORQUE,
+    OUT_R_TRACK,
+    OUT_REFERENCE,
+    OUT_REWARD,
+    OUT_TIME,
+    OUT_TORQUE,
     TERMINATION_REASONS,
     clip_observation,
     task_batch_reset,
@@ -38,6 +46,7 @@ from pendubot_env.task import (
 __all__ = ["PendubotBatch", "PendubotTrackVectorEnv"]
 
 _REASONS = np.array(TERMINATION_REASONS, dtype=object)
+_EMPTY_REASONS = np.full(65536, "", dtype=object)
 _OPTION_KEYS = frozenset({"state", "exo_state", "reset_mask"})
 _INFO_KEYS = (
     "state",
@@ -84,8 +93,25 @@ class PendubotBatch:
         Exosystem state at the start of each episode, and now.
     k : ndarray of int64, shape (N,)
         Steps since each sub-env's reset.
+    code : ndarray of int8, shape (N,)
+        Termination code of the last step (index into ``TERMINATION_REASONS``).
     obs : ndarray of float32, shape (N, 6)
-        The current observations (overwritten by every step and reset).
+        The current observations.
+    reward, tau : ndarray, shape (N,)
+        Reward and torque (N m) of the last step.
+    terms : ndarray, shape (3, N)
+        Tracking error, tracking reward, torque reward of the last step.
+    truncated : ndarray of bool, shape (N,)
+
+    Notes
+    -----
+    Every :meth:`step` writes its outputs into newly allocated arrays (``obs``, ``reward``,
+    ...), so the arrays of an earlier step that a caller kept are never overwritten; the
+    step's ``info`` arrays are those very arrays (no copies on the hot path).
+
+    The sub-envs' generators are ``numpy.random.Generator`` objects, as for the single env;
+    their ``PCG64`` states are mirrored in a ``uint64`` array that the compiled kernels
+    advance (:mod:`pendubot_env._pcg64`), and :attr:`generators` writes them back first.
     """
 
     def __init__(self, num_envs: int, **env_kwargs: Any) -> None:
@@ -111,23 +137,56 @@ class PendubotBatch:
         self.w0[1] = c.exo.amplitude
         self.w = self.w0.copy()
         self.k = np.zeros(n, dtype=np.int64)
-        self.obs = np.zeros((n, 6), dtype=np.float32)
-        self.tau = np.zeros(n)
-        self.reward = np.zeros(n)
-        self.terms = np.zeros((3, n))  # tracking error, tracking reward, torque reward
         self.code = np.zeros(n, dtype=np.int8)
-        self.truncated = np.zeros(n, dtype=np.bool_)
-        self._y = np.zeros((4, n))
+        self._work = np.zeros((5, n))
         self._no_reset = np.zeros(n, dtype=np.bool_)
-        self.generators: list[np.random.Generator | None] = [None] * n
+        self._rng = np.zeros((n, 4), dtype=np.uint64)
+        self._generators: list[np.random.Generator | None] = [None] * n
+        self._unseeded = n  # number of sub-envs without a generator yet
+        self._rng_dirty = False
         self.seeds: list[int | None] = [None] * n
+        self._new_outputs()
+
+    def _new_outputs(self) -> None:
+        n = self.num_envs
+        self.obs = np.zeros((n, 6), dtype=np.float32)
+        self._out = out = np.zeros((7, n))
+        self.reward, self.tau, self.terms = out[OUT_REWARD], out[OUT_TORQUE], out[OUT_ERROR:5]
+        self._state_out = np.zeros((n, 4))
+        self._exo_out = np.zeros((n, 2))
+        self._flags = np.zeros((2, n), dtype=np.bool_)
+        self.truncated = self._flags[1]
+
+    def _copy_outputs(self) -> None:
+        # before an in-place update of some rows: the arrays handed out stay untouched
+        self.obs = self.obs.copy()
+        self._out = out = self._out.copy()
+        self.reward, self.tau, self.terms = out[OUT_REWARD], out[OUT_TORQUE], out[OUT_ERROR:5]
+        self._state_out = self._state_out.copy()
+        self._exo_out = self._exo_out.copy()
+        self._flags = self._flags.copy()
+        self.truncated = self._flags[1]
 
     # ------------------------------------------------------------------ seeding
+    @property
+    def generators(self) -> list[np.random.Generator | None]:
+        """Each sub-env's generator (``None`` before its first reset), brought up to date."""
+        if self._rng_dirty:
+            rows = [i for i, g in enumerate(self._generators) if g is not None]
+            store_states(self._generators, rows, self._rng)  # type: ignore[arg-type]
+            self._rng_dirty = False
+        return self._generators
+
     def seed_rows(self, rows: NDArray[np.int64], seeds: Sequence[int | None]) -> None:
         """Give each sub-env in ``rows`` a generator as ``Env.reset(seed=...)`` does."""
+        gens = self.generators
+        new = []
         for i, s in zip(rows.tolist(), seeds, strict=True):
-            if s is not None or self.generators[i] is None:
-                self.generators[i], self.seeds[i] = seeding.np_random(s)
+            if s is not None or gens[i] is None:
+                self._unseeded -= gens[i] is None
+                gens[i], self.seeds[i] = seeding.np_random(s)
+                new.append(i)
+        load_states(gens, new, self._rng)  # type: ignore[arg-type]
 
     # ------------------------------------------------------------------ reset / step
     def reset_rows(
@@ -142,24 +201,26 @@ class PendubotBatch:
         override the random start, as the single env's reset options do (the uniforms are
         drawn all the same, as there).
         """
-        gens = self.generators
-        for i in rows.tolist():
-            if gens[i] is None:
-                gens[i], self.seeds[i] = seeding.np_random(None)
-        u = np.array([gens[i].random(5) for i in rows.tolist()]).reshape(-1, 5)
-        task_batch_reset(rows, u, self.x, self.w0, *self._reset_args)
+        rows = np.asarray(rows, dtype=np.int64)
+        if self._unseeded:
+            self.seed_rows(rows, [None] * len(rows))
+        task_batch_reset(rows, self._rng, self.x, self.w0, *self._reset_args)
+        self._rng_dirty = True
         if state is not None:
             self.x[:, rows] = state.T
         if exo_state is not None:
             self.w0[:, rows] = exo_state.T
         self.w[:, rows] = self.w0[:, rows]
         self.k[rows] = 0
-        self.tau[rows] = 0.0
-        self.reward[rows] = 0.0
-        self.terms[0, rows] = self.x[1, rows] - self.w[1, rows]
-        self.terms[1:, rows] = 0.0
         self.code[rows] = 0
-        self.truncated[rows] = False
+        self._copy_outputs()
+        out = self._out
+        out[:, rows] = 0.0
+        out[OUT_ERROR, rows] = self.x[1, rows] - self.w[1, rows]
+        out[OUT_REFERENCE, rows] = self.w[1, rows]
+        self._state_out[rows] = self.x[:, rows].T
+        self._exo_out[rows] = self.w[:, rows].T
+        self._flags[:, rows] = False
         _observe_rows(rows, self.x, self.w, self.obs)
 
     def check_actions(self, actions: Any) -> NDArray[np.float64]:
@@ -173,54 +234,83 @@ class PendubotBatch:
         if a.shape != (self.num_envs, 1):
             raise ValueError(f"actions must have shape ({self.num_envs}, 1), got shape {a.shape}")
         a = a.reshape(self.num_envs)
-        if not np.all(np.isfinite(a)):
+        if not np.isfinite(a.sum()) and not np.all(np.isfinite(a)):
             raise ValueError("actions must be finite (no NaN or inf)")
         return a
 
     def step(
         self, actions: NDArray[np.float64], resetting: NDArray[np.bool_] | None = None
     ) -> None:
-        """One step of every sub-env; rows in ``resetting`` were just reset and stay put.
+        """One step of every sub-env; rows in ``resetting`` start a new episode instead.
 
-        ``actions`` is the output of :meth:`check_actions` (clipped in place).
+        ``actions`` is the output of :meth:`check_actions` (clipped in place). A resetting
+        row draws its start from its generator (no reset options) and ignores its action.
         """
+        if resetting is None:
+            resetting = self._no_reset
+        elif self._unseeded and resetting.any():
+            rows = np.flatnonzero(resetting)
+            self.seed_rows(rows, [None] * len(rows))
+        n = self.num_envs
+        self.obs = np.empty((n, 6), dtype=np.float32)
+        self._out = out = np.empty((7, n))
+        self.reward, self.tau, self.terms = out[OUT_REWARD], out[OUT_TORQUE], out[OUT_ERROR:5]
+        self._state_out = np.empty((n, 4))
+        self._exo_out = np.empty((n, 2))
+        self._flags = np.empty((2, n), dtype=np.bool_)
+        self.truncated = self._flags[1]
         task_batch_step(
-            self.x, self.w0, self.w, self.k, actions,
-            self._no_reset if resetting is None else resetting,
-            self._y, self.tau, self.obs, self.reward, self.terms, self.code, self.truncated,
-            *self._step_args,
+            self.x, self.w0, self.w, self.k, self.code, actions, resetting, self._rng,
+            self._work, self.obs, out, self._state_out, self._exo_out, self._flags,
+            *self._step_args, *self._reset_args,
         )  # fmt: skip
+        self._rng_dirty = True
 
-    def info(self, mask: NDArray[np.bool_] | None = None) -> dict[str, Any]:
+    def info(self, mask: NDArray[np.bool_] | None = None, copy: bool = True) -> dict[str, Any]:
         """The single env's info keys as arrays, with ``_key`` masks (``SyncVectorEnv``).
 
-        Rows outside ``mask`` hold zeros (``None`` for ``termination_reason``).
+        Rows outside ``mask`` hold zeros (``None`` for ``termination_reason``). With
+        ``copy=False`` the arrays are the batch's output arrays themselves (fresh at every
+        :meth:`step`); call it at most once per step.
         """
-        c = self.config
+        out = self._out
+        if copy:
+            out = out.copy()
         info: dict[str, Any] = {
-            "state": self.x.T.copy(),
-            "exo_state": self.w.T.copy(),
-            "reference": self.w[1].copy(),
-            "tracking_error": self.terms[0].copy(),
-            "torque": self.tau.copy(),
-            "time": self.k * c.dt,
-            "reward_tracking": self.terms[1].copy(),
-            "reward_torque": self.terms[2].copy(),
-            "termination_reason": _REASONS[self.code],
+            "state": self._state_out.copy() if copy else self._state_out,
+            "exo_state": self._exo_out.copy() if copy else self._exo_out,
+            "reference": out[OUT_REFERENCE],
+            "tracking_error": out[OUT_ERROR],
+            "torque": out[OUT_TORQUE],
+            "time": out[OUT_TIME],
+            "reward_tracking": out[OUT_R_TRACK],
+            "reward_torque": out[OUT_R_TORQUE],
+            "termination_reason": _reasons(self.code),
         }
         if mask is not None and not mask.all():
             off = ~mask
             for key in _INFO_KEYS:
                 info[key][off] = None if key == "termination_reason" else 0
-        m = np.ones(self.num_envs, dtype=np.bool_) if mask is None else mask
-        for key in _INFO_KEYS:
-            info[f"_{key}"] = m.copy()
+        masks = np.empty((len(_INFO_KEYS), self.num_envs), dtype=np.bool_)
+        masks[:] = True if mask is None else mask
+        for j, key in enumerate(_INFO_KEYS):
+            info[f"_{key}"] = masks[j]
         return info
 
     @property
     def terminated(self) -> NDArray[np.bool_]:
         """Termination flags of the last step (a new array)."""
         return self.code != 0
+
+
+def _reasons(code: NDArray[np.int8]) -> NDArray[Any]:
+    """``info["termination_reason"]``: an object array of str (mostly ``""``)."""
+    n = code.shape[0]
+    out = _EMPTY_REASONS[:n].copy() if n <= _EMPTY_REASONS.shape[0] else np.full(n, "", object)
+    nz = np.flatnonzero(code)
+    if nz.size:
+        out[nz] = _REASONS[code[nz]]
+    return out
 
 
 class PendubotTrackVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], Any]):
@@ -340,14 +430,10 @@ class PendubotTrackVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32],
         """Step every sub-env (those done at the last step are reset instead)."""
         b = self.batch
         a = b.check_actions(actions)
-        resetting = self._autoreset
-        if resetting.any():
-            b.reset_rows(np.flatnonzero(resetting))
-        b.step(a, resetting)
-        terminated = b.code != 0
-        truncated = b.truncated.copy()
+        b.step(a, self._autoreset)
+        terminated, truncated = b._flags
         self._autoreset = terminated | truncated
-        return b.obs.copy(), b.reward.copy(), terminated, truncated, b.info()
+        return b.obs, b.reward, terminated, truncated, b.info(copy=False)
 
     def render(self) -> tuple[NDArray[np.uint8], ...] | None:
         """One ``rgb_array`` frame per sub-env, or ``None`` without a render mode."""

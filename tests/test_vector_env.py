@@ -204,3 +204,18 @@ def test_soa_kernel_is_bit_identical_to_the_scalar_kernel_even_out_of_range(para
     for i in range(64):
         ref = rk4_kernel(*x[i], tau[i], 0.0025, 4, params.coefficients)
         assert tuple(c[i] for c in cols) == ref
+
+
+def test_generators_stay_in_step_with_the_single_envs_through_autoresets():
+    """The compiled PCG64 draws advance each sub-env's generator exactly as the single env's."""
+    vec, sync = make_pair(3)
+    vec.reset(seed=7)
+    sync.reset(seed=7)
+    rng = np.random.default_rng(2)
+    resets = 0
+    for _ in range(150):
+        a = rng.uniform(-1.5, 1.5, (3, 1)).astype(np.float32)
+        resets += int(np.sum(vec.step(a)[2])) + 0 * len(sync.step(a))
+    assert resets >= 2
+    for g_vec, g_sync in zip(vec.unwrapped.np_random, sync.unwrapped.np_random, strict=True):
+        assert g_vec.bit_generator.state == g_sync.bit_generator.state
