@@ -26,6 +26,7 @@ from controllers.super_twisting import (
     _st_explicit,
     _st_implicit,
     first_order_smc,
+    super_twisting_explicit_batch,
 )
 from pendubot_env._validation import as_float_array, check_positive
 from pendubot_env.params import PendubotParams
@@ -133,6 +134,17 @@ class SuperTwistingExpert:
                 f"first_order_gain must be finite and non-zero, got {first_order_gain}"
             )
         self.first_order_gain = k
+        self._fast: tuple[Any, ...] | None = None
+        if law == "super_twisting" and discretisation == "explicit":
+            n1 = self.manifold.pi1_coefficients.shape[0]
+            _, th2, th3, _, _ = self.manifold.params.theta
+            g = self.gains
+            self._fast = (
+                np.ascontiguousarray(self.manifold._stack[:, :n1]),
+                np.ascontiguousarray(self.manifold._stack[:, n1 : 2 * n1]),
+                th2, th3, self.manifold.alpha, g.k1, g.k2, g.k3, self.dt,
+                self.st_gains.M1, self.st_gains.M2, self.tau_max,
+            )  # fmt: skip
 
     def __repr__(self) -> str:
         return (
@@ -226,9 +238,22 @@ class SuperTwistingExpert:
             if es.size != n:
                 raise ValueError(f"episode_start must have {n} entries, got shape {es.shape}")
             u1[es.reshape(n).astype(bool)] = 0.0
-        tau, u1_next, _ = self.control(obs[:, :4], obs[:, 4:6], u1)
-        action = np.clip(tau / self.tau_max, -1.0, 1.0).astype(np.float32).reshape(n, 1)
-        new_state = np.asarray(u1_next, dtype=np.float64).reshape(n, 1)
+        if (
+            self._fast is not None
+            and isinstance(observation, np.ndarray)
+            and observation.dtype in (np.float32, np.float64)
+        ):
+            # the default law (explicit super-twisting): one compiled pass over the batch
+            action = np.empty((n, 1), dtype=np.float32)
+            super_twisting_explicit_batch(  # type: ignore[call-arg]
+                np.ascontiguousarray(observation.reshape(n, -1)),
+                u1, *self._fast, action,
+            )  # fmt: skip
+            new_state = u1.reshape(n, 1)
+        else:
+            tau, u1_next, _ = self.control(obs[:, :4], obs[:, 4:6], u1)
+            action = np.clip(tau / self.tau_max, -1.0, 1.0).astype(np.float32).reshape(n, 1)
+            new_state = np.asarray(u1_next, dtype=np.float64).reshape(n, 1)
         if unbatched:
             return action.reshape(1), new_state
         return action, new_state

@@ -17,7 +17,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -35,6 +37,7 @@ __all__ = [
     "first_order_smc",
     "g4_bounds",
     "super_twisting_explicit",
+    "super_twisting_explicit_batch",
     "super_twisting_gain_conditions",
     "super_twisting_implicit",
 ]
@@ -223,6 +226,73 @@ def _st_explicit(
     tau = -M1 * np.sqrt(np.abs(sigma)) * s + u1
     u1_next = np.clip(u1 - M2 * s * dt, -tau_max, tau_max)
     return np.clip(tau, -tau_max, tau_max), u1_next
+
+
+@numba.njit(cache=True, error_model="numpy")
+def super_twisting_explicit_batch(
+    obs: NDArray[np.floating[Any]],
+    u1: NDArray[np.float64],
+    c0: NDArray[np.float64],
+    c1: NDArray[np.float64],
+    th2: float,
+    th3: float,
+    alpha: float,
+    k1: float,
+    k2: float,
+    k3: float,
+    dt: float,
+    M1: float,
+    M2: float,
+    tau_max: float,
+    action: NDArray[np.float32],
+) -> None:
+    r"""Compiled :meth:`SlidingSurface.sigma` and :func:`super_twisting_explicit` for a batch.
+
+    The same equations as the numpy path, row by row: the regular form (eq. (14)),
+    ``x'_3 = dq1 + c(q2) dq2``; the manifold ``pi'(w)`` (eqs. (21)-(24)) from the
+    coefficients ``c0`` of ``pi'_1`` and ``c1`` of ``L_s pi'_1`` (``C[i, j]`` multiplies
+    ``w1**i w2**j``); ``sigma = e4 + k2 e2 + k1 e1 + k3 e3`` (eq. (36)); then one explicit
+    super-twisting sample (eqs. (9)-(10)). Rounding differs from the numpy path at the ulp
+    level only (another order of the polynomial sums).
+
+    Parameters
+    ----------
+    obs : ndarray of float32 or float64, shape (N, 6+)
+        ``(q1, q2, dq1, dq2, w1, w2, ...)``.
+    u1 : ndarray, shape (N,)
+        Super-twisting integral, N m; replaced by its next value.
+    action : ndarray of float32, shape (N, 1)
+        Out: ``tau / tau_max`` in [-1, 1].
+    """
+    n1 = c0.shape[0]
+    for r in range(obs.shape[0]):
+        q1, q2 = float(obs[r, 0]), float(obs[r, 1])
+        dq1, dq2 = float(obs[r, 2]), float(obs[r, 3])
+        w1, w2 = float(obs[r, 4]), float(obs[r, 5])
+        xr3 = dq1 + th2 / (th2 + th3 * math.cos(q2)) * dq2
+        pi1 = 0.0
+        l1 = 0.0
+        p1 = 1.0
+        for i in range(n1):
+            a0 = 0.0
+            a1 = 0.0
+            p2 = 1.0
+            for j in range(n1 - i):
+                a0 += c0[i, j] * p2
+                a1 += c1[i, j] * p2
+                p2 *= w2
+            pi1 += a0 * p1
+            l1 += a1 * p1
+            p1 *= w1
+        pi4 = -alpha * w1
+        pi3 = l1 + th2 / (th2 + th3 * math.cos(w2)) * pi4
+        sigma = (dq2 - pi4) + k2 * (q2 - w2) + k1 * (q1 - pi1) + k3 * (xr3 - pi3)
+        sg = 1.0 if sigma > 0.0 else (-1.0 if sigma < 0.0 else 0.0)
+        u = u1[r]
+        tau = -M1 * math.sqrt(abs(sigma)) * sg + u
+        u1[r] = min(max(u - M2 * sg * dt, -tau_max), tau_max)
+        tau = min(max(tau, -tau_max), tau_max)
+        action[r, 0] = min(max(tau / tau_max, -1.0), 1.0)
 
 
 def super_twisting_implicit(
