@@ -8,6 +8,7 @@ calls ``policy.predict(obs (N, 6), state, episode_start, deterministic)`` (SB3's
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -15,10 +16,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents.rollout import Policy, Trajectory
+from pendubot_env._validation import check_positive
+from pendubot_env.integrators import DEFAULT_SUBSTEPS
 from pendubot_env.task import TERMINATION_REASONS
 from pendubot_env.vector import PendubotBatch
 
-__all__ = ["BatchedRollout", "batched_closed_loop"]
+__all__ = ["MAX_SUBSTEP", "BatchedRollout", "batched_closed_loop"]
+
+#: Largest RK4 substep of :func:`batched_closed_loop` with ``substeps=None``, s: the env's
+#: default substep (``dt = 0.01`` over 4 substeps), whose error stays below 1e-6 rad over
+#: 2 s near upright (``tests/test_integrators.py``).
+MAX_SUBSTEP = 0.0025
 
 FloatArray = NDArray[np.float64]
 
@@ -109,8 +117,14 @@ def batched_closed_loop(
         Initial exosystem states.
     duration : float
         Simulated time, s; ``round(duration / dt)`` steps.
-    dt, params, exo, substeps, tau_max
+    dt, params, exo, tau_max
         As for :class:`pendubot_env.env.PendubotTrackEnv` (validated there).
+    substeps : int or None
+        RK4 substeps per control period. ``None`` (the default) takes
+        ``min(4, ceil(dt / MAX_SUBSTEP))``: the env's default 4 for ``dt >= 0.01``, and
+        fewer for a shorter period, whose substeps are then still no longer than 2.5 ms
+        (1 at ``dt = 0.001``; see ``docs/performance.md`` for the accuracy). Pass
+        ``substeps=4`` to reproduce an env built with its defaults at any ``dt``.
     record : bool
         Keep the time series; False keeps only the summary (for region-of-attraction maps).
     tail : float
@@ -119,8 +133,10 @@ def batched_closed_loop(
     x0 = np.asarray(x0, dtype=np.float64)
     n = x0.shape[0] if x0.ndim == 2 else -1
     kwargs: dict[str, Any] = {"dt": dt, "episode_duration": duration, "params": params, "exo": exo}
-    if substeps is not None:
-        kwargs["substeps"] = substeps
+    if substeps is None:
+        dt_checked = check_positive(dt, "dt")
+        substeps = min(DEFAULT_SUBSTEPS, max(1, math.ceil(dt_checked / MAX_SUBSTEP - 1e-9)))
+    kwargs["substeps"] = substeps
     if tau_max is not None:
         kwargs["tau_max"] = tau_max
     if n < 1:
@@ -147,30 +163,35 @@ def batched_closed_loop(
     sq_tail = np.zeros(n)
     policy_state: Any = None
     episode_start = np.ones(n, dtype=np.bool_)
+    no_start = np.zeros(n, dtype=np.bool_)
+    frozen = np.zeros(0, dtype=np.int64)  # rows that have terminated, frozen from then on
     for k in range(steps):
+        # b.obs is a fresh array at every step: no copy needed
         action, policy_state = policy.predict(
-            b.obs.copy(), state=policy_state, episode_start=episode_start,
-            deterministic=deterministic,
-        )  # fmt: skip
-        episode_start = np.zeros(n, dtype=np.bool_)
+            b.obs, state=policy_state, episode_start=episode_start, deterministic=deterministic
+        )
+        episode_start = no_start
         a = b.check_actions(np.asarray(action).reshape(n, 1))
-        if done.any():
-            xs, ws, ks, obs = b.x.copy(), b.w.copy(), b.k.copy(), b.obs.copy()
+        if frozen.size:
+            xs, ws, ks, obs = b.x[:, frozen], b.w[:, frozen], b.k[frozen], b.obs[frozen]
         b.step(a)
-        if done.any():  # freeze the rows that had terminated
-            b.x[:, done], b.w[:, done], b.k[done], b.obs[done] = (
-                xs[:, done], ws[:, done], ks[done], obs[done],
-            )  # fmt: skip
-            b.tau[done] = 0.0
-            b.reward[done] = 0.0
-        new = (b.code != 0) & ~done
-        reason[new] = b.code[new]
-        t_done[new] = (k + 1) * cfg.dt
-        live = ~done
-        err[live] = b.terms[0, live]
+        if frozen.size:  # freeze the rows that had terminated
+            b.x[:, frozen], b.w[:, frozen], b.k[frozen], b.obs[frozen] = xs, ws, ks, obs
+            b.tau[frozen] = 0.0
+            b.reward[frozen] = 0.0
+            new = (b.code != 0) & ~done
+            live = ~done
+            err[live] = b.terms[0, live]
+        else:
+            new = b.code != 0
+            err = b.terms[0].copy()
+        if new.any():
+            reason[new] = b.code[new]
+            t_done[new] = (k + 1) * cfg.dt
+            done |= new
+            frozen = np.flatnonzero(done)
         if k >= steps - k_tail:
             sq_tail += err * err
-        done |= new
         if record:
             states[:, k + 1], exos[:, k + 1] = b.x.T, b.w.T
             torques[:, k], rewards[:, k] = b.tau, b.reward
