@@ -1,7 +1,9 @@
 """Batched PendubotTrack-v0: env-steps/s against SyncVectorEnv, SB3 VecEnv, compile costs.
 
 Prints one table. Random actions are pre-generated; resets (autoresets) are included in
-the timing. Run on one core: ``taskset -c 0 python benchmarks/bench_vector.py``.
+the timing. Run on one core: ``taskset -c 0 python benchmarks/bench_vector.py``. Rates are
+given by wall clock and by process CPU time (on a shared virtual machine the hypervisor
+steals CPU time, which inflates the wall-clock figures; the steal share is printed).
 
     python benchmarks/bench_vector.py [--seconds 1.0] [--skip-expert]
 """
@@ -30,16 +32,33 @@ t2 = time.perf_counter(); print(t1 - t0, t2 - t1)
 """
 
 
-def rate(step, actions, seconds: float) -> float:
+def rate(step, actions, seconds: float) -> tuple[float, float]:
+    """Env-steps/s by wall clock and by process CPU time (the latter excludes time the
+    hypervisor steals from a virtual CPU, which is large on shared cloud machines)."""
     step(actions[0])
-    n, t0 = 0, time.perf_counter()
+    n, t0, c0 = 0, time.perf_counter(), time.process_time()
     while True:
         for a in actions:
             step(a)
         n += len(actions)
         if time.perf_counter() - t0 > seconds:
             break
-    return n * actions.shape[1] / (time.perf_counter() - t0)
+    m = n * actions.shape[1]
+    return m / (time.perf_counter() - t0), m / (time.process_time() - c0)
+
+
+def steal_fraction() -> float | None:
+    """Share of this CPU's time stolen by the hypervisor so far (Linux /proc/stat)."""
+    try:
+        cpu = sorted(os.sched_getaffinity(0))[0]
+        with open("/proc/stat") as f:
+            for line in f:
+                if line.startswith(f"cpu{cpu} "):
+                    v = [int(x) for x in line.split()[1:]]
+                    return v[7] / sum(v[:8])
+    except (AttributeError, OSError, IndexError, ValueError):
+        return None
+    return None
 
 
 def compile_times(cache_dir: str | None) -> tuple[float, float]:
@@ -59,7 +78,7 @@ def main() -> None:
     parser.add_argument("--skip-expert", action="store_true")
     args = parser.parse_args()
     rng = np.random.default_rng(0)
-    rows: list[tuple[str, str]] = []
+    rows: list[tuple[str, str, str]] = []
     try:
         cores = sorted(os.sched_getaffinity(0))
     except AttributeError:
@@ -68,37 +87,45 @@ def main() -> None:
         env = gym.make_vec("PendubotTrack-v0", num_envs=n, vectorization_mode="vector_entry_point")
         env.reset(seed=0)
         acts = rng.uniform(-1, 1, (max(2, 20000 // n), n, 1)).astype(np.float32)
-        r = rate(env.step, acts, args.seconds)
-        rows.append((f"batched VectorEnv N={n}", f"{r:,.0f}"))
+        r, rc = rate(env.step, acts, args.seconds)
+        rows.append((f"batched VectorEnv N={n}", f"{r:,.0f}", f"{rc:,.0f}"))
         if n == 4096:
             r_batched = r
+    env = gym.make_vec(
+        "PendubotTrack-v0", num_envs=4096, vectorization_mode="vector_entry_point", substeps=1
+    )
+    env.reset(seed=0)
+    acts = rng.uniform(-1, 1, (5, 4096, 1)).astype(np.float32)
+    r, rc = rate(env.step, acts, args.seconds)
+    rows.append(("batched N=4096, substeps=1 (NOT default)", f"{r:,.0f}", f"{rc:,.0f}"))
     sync = gym.make_vec("PendubotTrack-v0", num_envs=4096, vectorization_mode="sync")
     sync.reset(seed=0)
     acts = rng.uniform(-1, 1, (3, 4096, 1)).astype(np.float32)
-    r_sync = rate(sync.step, acts, args.seconds)
-    rows.append(("SyncVectorEnv N=4096", f"{r_sync:,.0f}"))
-    rows.append(("ratio batched / Sync at N=4096", f"{r_batched / r_sync:,.1f}x"))
+    r_sync, rc = rate(sync.step, acts, args.seconds)
+    rows.append(("SyncVectorEnv N=4096", f"{r_sync:,.0f}", f"{rc:,.0f}"))
+    rows.append(("ratio batched / Sync at N=4096 (wall)", f"{r_batched / r_sync:,.1f}x", ""))
 
     from agents.vec_env import PendubotSB3VecEnv
 
     sb3 = PendubotSB3VecEnv(4096)
     sb3.reset()
     acts = rng.uniform(-1, 1, (10, 4096, 1)).astype(np.float32)
-    rows.append(("SB3 VecEnv N=4096", f"{rate(sb3.step, acts, args.seconds):,.0f}"))
+    r, rc = rate(sb3.step, acts, args.seconds)
+    rows.append(("SB3 VecEnv N=4096", f"{r:,.0f}", f"{rc:,.0f}"))
 
     with tempfile.TemporaryDirectory() as d:
         imp_c, first_c = compile_times(d)
         imp_w, first_w = compile_times(d)
-    rows.append(("import vector env, cold cache (s)", f"{imp_c:.3f}"))
-    rows.append(("first reset+step, cold cache (s)", f"{first_c:.3f}"))
-    rows.append(("import vector env, warm cache (s)", f"{imp_w:.3f}"))
-    rows.append(("first reset+step, warm cache (s)", f"{first_w:.3f}"))
+    rows.append(("import vector env, cold cache (s)", f"{imp_c:.3f}", ""))
+    rows.append(("first reset+step, cold cache (s)", f"{first_c:.3f}", ""))
+    rows.append(("import vector env, warm cache (s)", f"{imp_w:.3f}", ""))
+    rows.append(("first reset+step, warm cache (s)", f"{first_w:.3f}", ""))
 
     if not args.skip_expert:
         try:
             from controllers.policy import SuperTwistingExpert
         except ImportError:
-            rows.append(("expert 41x41 x 10 s, dt=0.001", "controllers not available"))
+            rows.append(("expert 41x41 x 10 s, dt=0.001", "controllers not available", ""))
         else:
             from agents.batch_rollout import batched_closed_loop
 
@@ -107,17 +134,20 @@ def main() -> None:
             x0 = np.c_[q1.ravel(), q2.ravel(), np.zeros((1681, 2))]
             w0 = np.tile([0.0, 1.0], (1681, 1))
             expert = SuperTwistingExpert(dt=0.001)
-            t0 = time.perf_counter()
+            batched_closed_loop(expert, x0[:2], w0[:2], duration=0.01, dt=0.001, record=False)
+            t0, c0 = time.perf_counter(), time.process_time()
             res = batched_closed_loop(expert, x0, w0, duration=10.0, dt=0.001, record=False)
-            t = time.perf_counter() - t0
-            rows.append(
-                ("expert 41x41 x 10 s, dt=0.001 (s)", f"{t:.2f} ({int(res.terminated.sum())} fell)")
-            )
+            t, c = time.perf_counter() - t0, time.process_time() - c0
+            fell = int(res.terminated.sum())
+            rows.append((f"expert 41x41 x 10 s, dt=0.001 (s; {fell} fell)", f"{t:.2f}", f"{c:.2f}"))
 
+    steal = steal_fraction()
     print(f"cores: {cores} (run under taskset -c 0 for one core)")
-    print(f"{'measurement':<40}{'env-steps/s or value':>28}")
-    for name, val in rows:
-        print(f"{name:<40}{val:>28}")
+    if steal is not None:
+        print(f"hypervisor steal on this CPU since boot: {100 * steal:.0f}%")
+    print(f"{'measurement':<46}{'wall: env-steps/s or value':>28}{'CPU time':>16}")
+    for name, val, cpu in rows:
+        print(f"{name:<46}{val:>28}{cpu:>16}")
 
 
 if __name__ == "__main__":
