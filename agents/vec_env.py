@@ -85,27 +85,27 @@ class PendubotSB3VecEnv(VecEnv):
         b = self.batch
         b.step(self._actions)
         self._actions = None
-        terminated = b.code != 0
-        truncated = b.truncated.copy()
+        terminated, truncated = b._flags
         dones = terminated | truncated
         rewards = b.reward.astype(np.float32)
+        time_limit = (truncated & ~terminated).tolist()
         if self.full_info:
             full = b.info()
             keys = [k for k in full if not k.startswith("_")]
             infos: list[dict[str, Any]] = [
                 {k: _item(full[k][i]) for k in keys} for i in range(self.num_envs)
             ]
+            for i in range(self.num_envs):
+                infos[i]["TimeLimit.truncated"] = time_limit[i]
         else:
-            infos = [{} for _ in range(self.num_envs)]
-        for i in range(self.num_envs):
-            infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+            infos = [{"TimeLimit.truncated": t} for t in time_limit]
         if dones.any():
             rows = np.flatnonzero(dones)
             final = b.obs[rows].copy()
             for j, i in enumerate(rows.tolist()):
                 infos[i]["terminal_observation"] = final[j]
             b.reset_rows(rows)
-        return b.obs.copy(), rewards, dones, infos
+        return b.obs, rewards, dones, infos  # a fresh array at every step
 
     def close(self) -> None:
         """Nothing to release."""
