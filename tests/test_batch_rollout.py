@@ -61,3 +61,17 @@ def test_batched_closed_loop_equals_single_env_loop():
     np.testing.assert_allclose(
         summary.rms_error_tail[:-1], np.sqrt(np.mean(e**2, axis=1)), rtol=1e-12
     )
+
+
+def test_default_substeps_follow_the_period():
+    """substeps=None: the env's 4 at dt = 0.01, one 1 ms step at dt = 0.001."""
+    x0 = UP + np.array([[0.02, -0.01, 0.0, 0.0], [-0.03, 0.02, 0.1, 0.0]])
+    w0 = np.tile([0.0, 0.01], (2, 1))
+    policy = VectorLQR()
+    kw = {"duration": 0.3, "exo": {"amplitude": 0.01}}
+    for dt, n, other in ((0.01, 4, 1), (0.001, 1, 4)):
+        auto = batched_closed_loop(policy, x0, w0, dt=dt, **kw)
+        same = batched_closed_loop(policy, x0, w0, dt=dt, substeps=n, **kw)
+        diff = batched_closed_loop(policy, x0, w0, dt=dt, substeps=other, **kw)
+        np.testing.assert_array_equal(auto.state, same.state)
+        assert not np.array_equal(auto.state, diff.state)

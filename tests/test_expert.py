@@ -203,3 +203,28 @@ def test_controllers_do_not_import_gymnasium_or_the_env() -> None:
                 assert not any(name == f or name.startswith(f + ".") for f in forbidden), (
                     f"{path.name} imports {name}"
                 )
+
+
+def test_compiled_default_law_equals_the_numpy_path() -> None:
+    """predict's compiled explicit super-twisting pass against control() (numpy)."""
+    rng = np.random.default_rng(5)
+    n = 400
+    obs = np.c_[
+        np.pi / 2 + rng.uniform(-0.02, 0.02, (n, 1)),
+        rng.uniform(-0.02, 0.02, (n, 1)),
+        rng.uniform(-0.05, 0.05, (n, 2)),
+        rng.uniform(-0.01, 0.01, (n, 2)),
+    ].astype(np.float32)
+    u1 = rng.uniform(-0.5, 0.5, (n, 1))
+    start = rng.random(n) < 0.25
+    for manifold in ("paper", "computed"):
+        expert = SuperTwistingExpert(dt=0.001, manifold=manifold)
+        assert expert._fast is not None
+        action, state = expert.predict(obs, u1, start)
+        u = np.where(start, 0.0, u1[:, 0])
+        tau, u_next, _ = expert.control(obs[:, :4], obs[:, 4:6], u)
+        ref = np.clip(tau / expert.tau_max, -1, 1).astype(np.float32)
+        # same equations, other summation order of the manifold polynomial: ulp level
+        np.testing.assert_allclose(action[:, 0], ref, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(state[:, 0], u_next, rtol=0, atol=1e-12)
+        assert np.mean(np.abs(action) < 1) > 0.1  # not everything saturated
