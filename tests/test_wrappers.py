@@ -146,15 +146,15 @@ def test_torque_noise_statistics():
 
 
 def test_torque_pulses_times_amplitudes_and_durations():
-    dt, rate, dur = 0.01, 2.0, 0.05
-    # a very heavy weightless arm: 400 pulses of up to 1 N m move it by far less than a rad
+    dt, rate, dur = 0.01, 4.0, 0.05
+    # a very heavy weightless arm: 300 pulses of up to 1 N m move it by far less than a rad
     heavy = PendubotTrackEnv(
         params=WEIGHTLESS.replace(I1=1e4, I2=1e4), dt=dt, episode_duration=300.0
     )
     env = TorquePulses(heavy, rate=rate, amplitude=(0.5, 1.0), duration=dur)
     env.reset(seed=5, options={"state": (math.pi / 2, 0.0, 0.0, 0.0)})
     pulses = []
-    for _ in range(20000):  # 200 s; the zero action keeps the pulse torques unsaturated
+    for _ in range(10000):  # 100 s; the zero action keeps the pulse torques unsaturated
         _, _, terminated, truncated, info = env.step(np.zeros(1, dtype=np.float32))
         pulses.append(info["pulse_torque"])
         np.testing.assert_allclose(info["torque"], info["pulse_torque"], atol=1e-12)
@@ -164,9 +164,9 @@ def test_torque_pulses_times_amplitudes_and_durations():
     starts = np.flatnonzero(on & ~np.r_[False, on[:-1]])
     ends = np.flatnonzero(on & ~np.r_[on[1:], False])
     lengths = ends - starts + 1
-    # the pulse lasts round(0.05 / 0.01) = 5 periods; two may run back to back (then 10)
-    assert set(lengths.tolist()) <= {5, 10, 15}
-    # Poisson starts at rate 2/s over the off-time: within 5 sigma of the mean
+    # a pulse lasts round(0.05 / 0.01) = 5 periods; pulses may run back to back (10, 15, ...)
+    assert np.all(lengths % 5 == 0)
+    # Poisson starts at rate 4/s over the off-time: within 5 sigma of the mean
     off_time = (~on).sum() * dt
     n_pulses = on.sum() / 5
     expected = rate * off_time
