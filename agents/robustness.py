@@ -786,18 +786,21 @@ def _plot(res: SweepResult, axis: Axis, path: Path) -> None:
     ]
     top = max([res.config.success_rms * 10, *finite_all]) * 2.0
     bottom = max(min([res.config.success_rms / 100, *finite_all]) / 2.0, 1e-6)
-    for p in res.policies:
+    # terminations are crosses above the curves, one row per policy so that none hides another
+    lift = 1.25
+    for i, p in enumerate(res.policies):
         rms = np.array([r["rms_worst"] for r in res.level_rows(p, axis.name)])
         (line,) = ax.plot(xs, np.where(np.isfinite(rms), rms, np.nan), "o-", label=policy_label(p))
         term = ~np.isfinite(rms)
         if term.any():
-            ax.plot(xs[term], np.full(term.sum(), top), "x", color=line.get_color(), ms=9)
+            y = top * lift**i
+            ax.plot(xs[term], np.full(term.sum(), y), "x", color=line.get_color(), ms=8)
     ax.plot([], [], "x", color="k", ms=9, label="terminated")
     ax.axhline(res.config.success_rms, color="k", ls="--", lw=1, label="threshold")
     nominal = axis.nominal * (1000 if axis.kind in ("delay", "lag") else 1)
     ax.axvline(nominal, color="0.6", ls=":", lw=1)
     ax.set_yscale("log")
-    ax.set_ylim(bottom, top * 1.5)
+    ax.set_ylim(bottom, top * lift ** len(res.policies))
     unit = "ms" if axis.kind in ("delay", "lag") else axis.unit
     ax.set_xlabel(f"{axis.name} [{unit}]")
     ax.set_ylabel("worst steady-state RMS error [rad]")
