@@ -25,12 +25,12 @@ EXPECTED = {"01_environment.ipynb", "02_paper_reproduction.ipynb", "03_rl_vs_exp
 CELL_TIMEOUT = 600
 
 
-def test_the_notebooks_are_there():
+def test_the_notebooks_are_there() -> None:
     assert {p.name for p in NOTEBOOKS} >= EXPECTED
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
-def test_committed_without_outputs(path):
+def test_committed_without_outputs(path: Path) -> None:
     nb = nbformat.read(path, as_version=4)
     nbformat.validate(nb)
     assert nb.metadata["kernelspec"]["name"] == "python3"
@@ -44,7 +44,7 @@ def test_committed_without_outputs(path):
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
-def test_runs_in_quick_mode(path, tmp_path):
+def test_runs_in_quick_mode(path: Path, tmp_path: Path) -> None:
     nb = nbformat.read(path, as_version=4)
     # the switch must be documented where a reader starts: the first cell
     assert "PENDUBOT_NOTEBOOK_QUICK" in nb.cells[0].source
