@@ -210,7 +210,7 @@ def compare(
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``pendubot compare``."""
     parser.add_argument(
-        "--policy", nargs="+", default=None,
+        "--policy", nargs="+", action="extend", default=None, metavar="NAME",
         help="policies (default: every controller and every shipped agent)",
     )  # fmt: skip
     parser.add_argument("--out", type=Path, default=Path("pendubot_compare"), help="output dir")

@@ -234,7 +234,7 @@ def run_maps(
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``pendubot roa``."""
     parser.add_argument(
-        "--policy", nargs="+", default=None,
+        "--policy", nargs="+", action="extend", default=None, metavar="NAME",
         help="policies to map (default: every controller; see pendubot evaluate --help)",
     )  # fmt: skip
     parser.add_argument("--grid", type=int, default=41, help="points per axis (41)")

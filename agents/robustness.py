@@ -851,9 +851,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``pendubot robustness``."""
     parser.add_argument(
         "--policy",
-        action="append",
+        nargs="+",
+        action="extend",
         metavar="NAME",
-        help="policy to test (repeatable): a controller name, ALGO:PATH or shipped:NAME "
+        help="policies to test (--policy a b or --policy a --policy b): a controller name, "
+        "ALGO:PATH or shipped:NAME "
         "(default: every controller and every shipped agent)",
     )
     parser.add_argument(

@@ -112,3 +112,12 @@ def test_cli_roa(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
 def test_cli_roa_bad_tail(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["roa", "--policy", "zero", "--grid", "3", "--duration", "1"]) == 2
     assert "tail must be shorter" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("command", ["compare", "roa", "robustness"])
+def test_policy_option_is_the_same_everywhere(command: str) -> None:
+    """``--policy a b`` and ``--policy a --policy b`` both work, for every subcommand."""
+    from agents.cli import build_parser
+
+    args = build_parser().parse_args([command, "--policy", "expert", "zero", "--policy", "x"])
+    assert args.policy == ["expert", "zero", "x"]
