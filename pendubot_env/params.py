@@ -94,6 +94,28 @@ class PendubotParams:
             raise ValueError(f"lc1 must be in [0, l1] = [0, {self.l1}], got {self.lc1}")
         if self.lc2 > self.l2:
             raise ValueError(f"lc2 must be in [0, l2] = [0, {self.l2}], got {self.lc2}")
+        # det D(q2) = theta1 theta2 - (theta2 + theta3 cos q2)^2 + 2 theta2 theta3 cos q2 is
+        # smallest at cos^2 q2 = 1, where (written without cancellation) it equals
+        # m2 lc2^2 (m1 lc1^2 + I1) + I2 (m1 lc1^2 + m2 l1^2 + I1) > 0. The kernels compute it
+        # with cancellation, so refuse parameters for which it is below float64's resolution.
+        m1, m2, l1, lc1, lc2 = self.m1, self.m2, self.l1, self.lc1, self.lc2
+        a = m1 * lc1 * lc1 + self.I1
+        det_min = m2 * lc2 * lc2 * a + self.I2 * (a + m2 * l1 * l1)
+        th1 = a + m2 * (l1 * l1 + lc2 * lc2) + self.I2
+        th2 = m2 * lc2 * lc2 + self.I2
+        gravity = (m1 * lc1 + m2 * l1) * self.g
+        if not all(math.isfinite(v) for v in (det_min, th1 * th2, gravity, m2 * l1 * lc2)):
+            raise ValueError(
+                "m1, m2, l1, lc1, lc2, I1, I2, g: the model's coefficients (theta) overflow "
+                "float64; use SI values of physical size"
+            )
+        rel = det_min / (th1 * th2)
+        if not rel >= 1e-9:
+            raise ValueError(
+                f"m1, m2, l1, lc1, lc2, I1, I2 make the mass matrix numerically singular: "
+                f"min det D / (D11 D22) = {rel:.3g} must be >= 1e-9 (an inertia or a mass "
+                f"many orders of magnitude larger than the others?)"
+            )
 
     @cached_property
     def theta(self) -> tuple[float, float, float, float, float]:

@@ -184,7 +184,8 @@ class ActuatorLagProcess:
             )
         self.dt = check_positive(dt, "dt")
         T = self.time_constant
-        with np.errstate(divide="ignore", invalid="ignore"):
+        # a subnormal T overflows dt / T to inf: exp(-inf) = 0, the no-lag limit, as wanted
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             decay = np.where(T > 0.0, np.exp(-self.dt / np.where(T > 0, T, 1.0)), 0.0)
             mean = np.where(T > 0.0, T / self.dt * (1.0 - decay), 0.0)
         self._decay, self._mean = decay, mean

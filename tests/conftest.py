@@ -10,8 +10,19 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, settings
 
 from pendubot_env import PendubotParams
+
+# Property-based tests: "default" keeps CI short; HYPOTHESIS_PROFILE=thorough runs 25x more
+# examples per property (for a search before a release, not for CI).
+settings.register_profile(
+    "default", max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
+settings.register_profile(
+    "thorough", max_examples=2000, deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
 
 @pytest.fixture

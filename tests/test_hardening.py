@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pendubot_env import ExosystemParams, PendubotParams, PendubotTrackEnv
@@ -24,7 +24,9 @@ FIELDS = tuple(f.name for f in dataclasses.fields(PendubotParams))
 # Few examples per property: each builds an env (about 1 ms) and steps it; the properties are
 # cheap to state broadly, so 60-100 draws cover the strategies' corners (hypothesis shrinks
 # towards them first).
-SETTINGS = settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# examples per property: the profile loaded in conftest.py (80, or 2000 with
+# HYPOTHESIS_PROFILE=thorough)
+SETTINGS = settings()
 
 any_float = st.floats(allow_nan=True, allow_infinity=True, width=64)
 finite_float = st.floats(allow_nan=False, allow_infinity=False, min_value=-1e300, max_value=1e300)

@@ -80,3 +80,30 @@ def test_exosystem_params_validation():
         ExosystemParams(amplitude=2.0)
     with pytest.raises(ValueError, match="alpha must be finite"):
         ExosystemParams(alpha=math.nan)
+
+
+def test_numerically_singular_mass_matrix_is_refused() -> None:
+    """An inertia 1e14 times the others leaves det D below float64's resolution (found by
+    hypothesis: the kernels then divided by an exact zero)."""
+    with pytest.raises(ValueError, match="numerically singular"):
+        PendubotParams(I2=1.26e14)
+    with pytest.raises(ValueError, match="numerically singular"):
+        PendubotParams(m2=1e12, I2=1e-3, I1=1e-3)
+
+
+def test_closed_form_of_the_smallest_determinant() -> None:
+    """The check's cancellation-free det D at cos^2 q2 = 1 equals det of the model's mass
+    matrix there, and det D is smallest there (scanned over q2), to 1e-12 relative."""
+    import numpy as np
+
+    from pendubot_env.model import mass_matrix
+
+    p = PendubotParams().scaled(m1=1.7, I2=3.0, lc2=0.9)
+    a = p.m1 * p.lc1**2 + p.I1
+    closed = p.m2 * p.lc2**2 * a + p.I2 * (a + p.m2 * p.l1**2)
+    q2 = np.linspace(-np.pi, np.pi, 721)
+    dets = np.linalg.det(mass_matrix(q2, p))
+    assert dets.shape == (721,)
+    assert dets.min() == pytest.approx(closed, rel=1e-12)
+    assert dets[0] == pytest.approx(closed, rel=1e-12)  # q2 = -pi
+    assert dets[360] == pytest.approx(closed, rel=1e-12)  # q2 = 0

@@ -296,7 +296,7 @@ levels = st.one_of(
 )
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=max(60, settings().max_examples // 2), deadline=None)
 @given(
     std=levels, tnoise=levels, lag=levels, delay=st.one_of(st.integers(-1, 5), st.floats(0, 2)),
     amp=levels, seed=st.integers(0, 2**32), actions=st.lists(st.floats(-3, 3), max_size=30),
