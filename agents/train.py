@@ -14,7 +14,7 @@ overrides any of them, and its optional ``"bc"`` object overrides
 ==================  ============================================================
 ``model.zip``       the final model, with ``pendubot.json`` metadata inside
                     (:func:`agents.sb3_models.save_agent`)
-``best_model.zip``  the model at the best evaluation (success rate, then RMS)
+``best_model.zip``  the model at the best evaluation (success rate, RMS, return)
 ``config.json``     algorithm, method, seed, resolved hyperparameters and their
                     sources, BC settings, versions, the command line
 ``env_spec.json``   env id, training and evaluation env kwargs, evaluation starts
@@ -305,7 +305,8 @@ def evaluate_starts(
 
 
 class TrackingEvalCallback(BaseCallback):
-    """Evaluate on the held-out starts every ``eval_freq`` env-steps; keep the best model.
+    """Evaluate on the held-out starts every ``eval_freq`` env-steps; keep the best model
+    (highest success rate, then lowest median RMS, then highest return).
 
     The SB3 ``EvalCallback`` only records the return; this one scores tracking with the
     package's metrics and logs ``eval/rms_error_median``, ``eval/success_rate``,
@@ -325,7 +326,7 @@ class TrackingEvalCallback(BaseCallback):
         self.step_offset = step_offset
         self.t0 = t0
         self.curve: list[dict[str, Any]] = []
-        self.best: tuple[float, float] | None = None
+        self.best: tuple[float, float, float] | None = None
         self._last = -1
 
     def evaluate(self) -> dict[str, Any]:
@@ -348,7 +349,9 @@ class TrackingEvalCallback(BaseCallback):
         for key in ("rms_error_median", "success_rate", "terminated_rate", "mean_return"):
             if math.isfinite(rec[key]):
                 self.logger.record(f"eval/{key}", rec[key])
-        score = (rec["success_rate"], -rec["rms_error_median"])
+        # success rate, then RMS, then return (which still ranks runs where every start fails)
+        rms = rec["rms_error_median"]
+        score = (rec["success_rate"], -rms if math.isfinite(rms) else -math.inf, rec["mean_return"])
         if self.best is None or score > self.best:
             self.best = score
             self.save(self.run_dir / "best_model.zip")
