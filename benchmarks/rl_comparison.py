@@ -45,21 +45,30 @@ from agents.suite import default_suite
 from agents.train import TrainOptions, eval_starts, evaluate_starts, train
 
 #: Budget of each method: algorithm, RL env-steps, expert guidance. Sized so that the whole
-#: benchmark (5 methods x 3 seeds) fits in about an hour on the shared 2-core machine.
+#: benchmark (6 methods x 3 seeds) fits in about an hour on the shared 2-core machine (two
+#: processes, one per core, each with one torch thread).
 BUDGETS: dict[str, dict[str, Any]] = {
     "ppo": {"algo": "ppo", "timesteps": 200_000},
     "sac": {"algo": "sac", "timesteps": 30_000},
     "td3": {"algo": "td3", "timesteps": 30_000},
     "bc": {"algo": "ppo", "timesteps": 0, "bc": True},
     "bc+ppo": {"algo": "ppo", "timesteps": 50_000, "bc": True},
+    "bc+dagger": {"algo": "ppo", "timesteps": 0, "bc": True, "dagger": 2},
+    # five times PPO's budget, one seed (--jobs ppo-1M:0): does PPO get there with more?
+    "ppo-1M": {"algo": "ppo", "timesteps": 1_000_000},
 }
 #: BC settings of the benchmark (overrides of agents/hyperparams/bc.json).
 BC_OVERRIDES = {"epochs": 50}
-#: Fine-tuning after BC: a smaller step size so that the first updates, made with a critic
-#: fitted only to the expert's returns, do not undo the cloning.
+#: Fine-tuning after BC: 0.4x the PPO step size, so that the first updates, made with a
+#: critic fitted only to the expert's returns, move the cloned policy less (docs/rl.md: it
+#: still degrades it).
 FINETUNE_OVERRIDES = {"learning_rate": 1e-4}
-METHOD_ORDER = ("ppo", "sac", "td3", "bc", "bc+ppo")
+METHOD_ORDER = ("ppo", "sac", "td3", "bc", "bc+ppo", "bc+dagger", "ppo-1M")
+#: The methods run by default (every seed); the others are run with --jobs.
+DEFAULT_METHODS = ("ppo", "sac", "td3", "bc", "bc+ppo", "bc+dagger")
 N_EVAL = 8  # held-out starts for the learning curves
+#: The table scores each run's final model (its best held-out checkpoint is in the run dir).
+EVALUATED_MODEL = "model.zip"
 #: Held-out evaluation episodes of 20 s, as the suite's (metrics over [10, 20] s): a third
 #: cheaper than the env's 30 s, evaluation being a large share of the off-policy runs' time.
 EVAL_DURATION = 20.0
@@ -121,10 +130,11 @@ def run_job(out: Path, method: str, seed: int, scale: float = 1.0) -> dict[str, 
         shutil.rmtree(run)
     res = train(TrainOptions(
         algo=b["algo"], out=run, timesteps=steps, seed=seed, config=config,
-        bc=bool(b.get("bc", False)), eval_freq=max(1, steps // 10) if steps else None,
+        bc=bool(b.get("bc", False)), dagger=b.get("dagger"),
+        eval_freq=max(1, steps // 10) if steps else None,
         eval_episodes=N_EVAL, eval_duration=EVAL_DURATION, progress_bar=False, method=method,
     ))  # fmt: skip
-    model = run / "best_model.zip"
+    model = run / EVALUATED_MODEL
     t0 = time.perf_counter()
     suite = default_suite()
     results = run_suite(f"{b['algo']}:{model}", suite)
@@ -150,11 +160,38 @@ def run_job(out: Path, method: str, seed: int, scale: float = 1.0) -> dict[str, 
     return job
 
 
+def rescore(out: Path) -> None:
+    """Score the final model of finished jobs that were scored on another file (the first
+    runs of this benchmark scored ``best_model.zip``); the old scores stay in the job."""
+    for path in sorted((out / "runs").glob("*/job.json")):
+        job = json.loads(path.read_text())
+        if Path(job["evaluated_model"]).name == EVALUATED_MODEL:
+            continue
+        model = path.parent / EVALUATED_MODEL
+        t0 = time.perf_counter()
+        results = run_suite(f"{job['algo']}:{model}", default_suite())
+        job["suite_checkpoint"] = {"model": job["evaluated_model"], "suite": job["suite"]}
+        job["suite"] = _suite_summary(results)
+        job["evaluated_model"] = str(model)
+        job["suite_wall_time"] = time.perf_counter() - t0
+        path.write_text(json.dumps(job, indent=1, default=float))
+        nom = job["suite"]["nominal"]
+        print(f"rescored {path.parent.name}: nominal success {nom['success_rate']:.2f}, "
+              f"RMS {nom['rms_error_median']:.3g}", flush=True)  # fmt: skip
+
+
 def expert_reference(out: Path) -> dict[str, Any]:
     """The expert on the suite and on the held-out evaluation starts (cached)."""
     path = out / "expert.json"
     if path.is_file():
-        return json.loads(path.read_text())
+        ref = json.loads(path.read_text())
+        if "heldout_mean_return" not in ref:  # written by an earlier version of this script
+            x0, w0 = eval_starts(N_EVAL, {})
+            expert = make_bc_expert(BCConfig(), dt=0.01, tau_max=4.0)
+            held = evaluate_starts(expert, x0, w0, {"episode_duration": EVAL_DURATION})
+            ref["heldout_mean_return"] = held["mean_return"]
+            path.write_text(json.dumps(ref, indent=1, default=float))
+        return dict(ref)
     t0 = time.perf_counter()
     suite = default_suite()
     results = run_suite("expert", suite)
@@ -164,6 +201,7 @@ def expert_reference(out: Path) -> dict[str, Any]:
     ref = {
         "suite": _suite_summary(results),
         "heldout_rms_error_median": held["rms_error_median"],
+        "heldout_mean_return": held["mean_return"],
         "suite_wall_time": time.perf_counter() - t0,
     }
     path.write_text(json.dumps(ref, indent=1, default=float))
@@ -237,58 +275,134 @@ def report(out: Path, jobs: list[dict[str, Any]], expert: dict[str, Any]) -> str
     table = "\n".join(lines)
     (out / "table.md").write_text(table + "\n")
     (out / "results.json").write_text(json.dumps(summary, indent=1, default=float))
-    _plot(out, by, ref_held)
+    _plot(out, by, expert)
     return table
 
 
-def _plot(out: Path, by: dict[str, list[dict[str, Any]]], ref_held: float) -> None:
+def _plot(out: Path, by: dict[str, list[dict[str, Any]]], expert: dict[str, Any]) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 4.5))
-    colours = dict(zip(METHOD_ORDER, ["C0", "C1", "C2", "C3", "C4"], strict=True))
+    ref_held = float(expert["heldout_rms_error_median"])
+    fig, axes = plt.subplots(1, 3, figsize=(16, 4.5))
+    keys = ("rms_error_median", "success_rate", "mean_return")
+    colours = {m: f"C{i}" for i, m in enumerate(METHOD_ORDER)}
     for m in METHOD_ORDER:
         for k, e in enumerate(sorted(by.get(m, []), key=lambda e: e["seed"])):
-            steps = np.array([r["env_steps"] for r in e["eval_curve"]], float)
-            rms = np.array([r["rms_error_median"] for r in e["eval_curve"]], float)
-            succ = np.array([r["success_rate"] for r in e["eval_curve"]], float)
-            rms = np.where(np.isfinite(rms), rms, np.nan)
+            steps = np.maximum(np.array([r["env_steps"] for r in e["eval_curve"]], float), 1)
             label = m if k == 0 else None
             marker = "o" if len(steps) == 1 else None
-            ax.plot(np.maximum(steps, 1), rms, color=colours[m], alpha=0.8, label=label,
-                    marker=marker)  # fmt: skip
-            ax2.plot(np.maximum(steps, 1), succ, color=colours[m], alpha=0.8, label=label,
-                     marker=marker)  # fmt: skip
-    for a in (ax, ax2):
-        a.set_xscale("log")
-        a.set_xlabel("env-steps (expert data included)")
-        a.grid(True, which="both", alpha=0.3)
+            for ax, key in zip(axes, keys, strict=True):
+                y = np.array([r[key] for r in e["eval_curve"]], float)
+                y = np.where(np.isfinite(y), y, np.nan)
+                ax.plot(steps, y, color=colours[m], alpha=0.8, label=label, marker=marker)
+    for ax in axes:
+        ax.set_xscale("log")
+        ax.set_xlabel("env-steps (expert data included)")
+        ax.grid(True, which="both", alpha=0.3)
+    ax = axes[0]
     ax.axhline(ref_held, color="k", ls="--", label="expert")
     ax.axhline(5 * ref_held, color="k", ls=":", label="5x expert")
     ax.set_yscale("log")
-    ax.set_ylabel("median steady-state RMS error (rad), held-out starts")
-    ax.set_title("tracking error (gaps: every start terminated)")
-    ax2.set_ylabel("success rate, held-out starts")
-    ax2.set_ylim(-0.05, 1.05)
-    ax2.set_title("success rate")
-    ax.legend(fontsize=8)
+    ax.set_ylabel("median steady-state RMS error (rad)")
+    ax.set_title("tracking error, held-out starts (no point: every start fell)")
+    axes[1].set_ylabel("success rate")
+    axes[1].set_ylim(-0.05, 1.05)
+    axes[1].set_title("success rate, held-out starts")
+    if "heldout_mean_return" in expert:
+        axes[2].axhline(float(expert["heldout_mean_return"]), color="k", ls="--", label="expert")
+    axes[2].set_yscale("log")
+    axes[2].set_ylabel("mean return of a 20 s episode")
+    axes[2].set_title("return, held-out starts")
+    axes[0].legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(out / "learning_curves.png", dpi=120)
+    fig.savefig(out / "learning_curves.png", dpi=110)
     plt.close(fig)
+
+
+def _finite(obj: Any) -> Any:
+    """``inf``/``nan`` -> None, recursively (strict JSON; ``null`` = no steady state)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+#: Shipped file name of each method's agent (agents/shipped/).
+SHIP_FILES = {"ppo": "ppo.zip", "sac": "sac.zip", "td3": "td3.zip", "bc": "bc.zip",
+              "bc+ppo": "bc_ppo.zip", "bc+dagger": "bc_dagger.zip",
+              "ppo-1M": "ppo_1m.zip"}  # fmt: skip
+
+
+def ship(out: Path, jobs: list[dict[str, Any]], dest: Path) -> dict[str, Any]:
+    """Copy each method's best seed (nominal success, then nominal RMS on the suite) to
+    ``dest`` and write ``dest/manifest.json`` with its config and measured metrics."""
+    dest.mkdir(parents=True, exist_ok=True)
+    manifest: dict[str, Any] = {
+        "note": "Best seed of each method of benchmarks/rl_comparison.py, selected by the "
+                "suite's nominal success rate, then its nominal RMS error. Metrics: "
+                "agents.suite.default_suite (version below) through agents.evaluate.run_suite.",
+        "command": "python benchmarks/rl_comparison.py --out benchmarks/results/rl_comparison"
+                   " && python benchmarks/rl_comparison.py --out "
+                   "benchmarks/results/rl_comparison --report --ship",
+        "agents": {},
+    }  # fmt: skip
+    for m in METHOD_ORDER:
+        entries = [j for j in jobs if j["method"] == m]
+        if not entries:
+            continue
+
+        def key(j: dict[str, Any]) -> tuple[float, float]:
+            nom = j["suite"]["nominal"]
+            return (nom["success_rate"], -float(nom["rms_error_median"]))
+
+        best = max(entries, key=key)
+        src = Path(best["evaluated_model"])
+        shutil.copyfile(src, dest / SHIP_FILES[m])
+        run_cfg = json.loads((src.parent / "config.json").read_text())
+        manifest["agents"][m] = {
+            "file": SHIP_FILES[m],
+            "algo": best["algo"],
+            "seed": best["seed"],
+            "env_steps": best["env_steps"],
+            "rl_env_steps": best["rl_env_steps"],
+            "expert_env_steps": best["expert_env_steps"],
+            "train_wall_time_s": round(float(best["train_wall_time"]), 1),
+            "suite_version": best["suite_version"],
+            "metrics": best["suite"],
+            "hyperparams": run_cfg["hyperparams"],
+            "bc_config": run_cfg["bc_config"],
+        }
+    text = json.dumps(_finite(manifest), indent=1, allow_nan=False)
+    (dest / "manifest.json").write_text(text + "\n")
+    return manifest
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/rl_comparison"))
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    parser.add_argument("--methods", nargs="+", default=list(METHOD_ORDER),
+    parser.add_argument("--methods", nargs="+", default=list(DEFAULT_METHODS),
                         choices=list(METHOD_ORDER))  # fmt: skip
     parser.add_argument("--jobs", nargs="+", default=None,
                         help="explicit METHOD:SEED jobs (default: every method x seed, "
                              "seed-major)")  # fmt: skip
     parser.add_argument("--report", action="store_true", help="only aggregate finished jobs")
+    parser.add_argument(
+        "--rescore",
+        action="store_true",
+        help="score the final model of jobs scored on another checkpoint",
+    )
+    parser.add_argument(
+        "--ship",
+        action="store_true",
+        help="copy each method's best seed to agents/shipped/ (manifest.json)",
+    )
     parser.add_argument(
         "--reverse",
         action="store_true",
@@ -315,9 +429,15 @@ def main(argv: list[str] | None = None) -> int:
     if not args.report:
         for m, s in todo:
             run_job(out, m, s, args.scale)
+    if args.rescore:
+        rescore(out)
     jobs = [json.loads(p.read_text()) for p in sorted((out / "runs").glob("*/job.json"))]
     table = report(out, jobs, expert)
     print(table)
+    if args.ship:
+        dest = Path(__file__).resolve().parents[1] / "agents" / "shipped"
+        manifest = ship(out, jobs, dest)
+        print(f"shipped {sorted(manifest['agents'])} to {dest}")
     print(f"\ntotal wall time of this process: {time.perf_counter() - t0:.0f} s")
     return 0
 
