@@ -214,6 +214,7 @@ def test_check_compatible(saved):
 
 def test_shipped_agents_load_and_act():
     shipped = shipped_agents()
+    assert {"ppo", "sac", "td3", "bc", "bc+ppo", "bc+dagger"} <= set(shipped)
     for name, path in shipped.items():
         assert path.is_file(), name
         agent = load_agent("auto", path)
