@@ -195,6 +195,13 @@ def batched_closed_loop(
         if record:
             states[:, k + 1], exos[:, k + 1] = b.x.T, b.w.T
             torques[:, k], rewards[:, k] = b.tau, b.reward
+        if frozen.size == n:  # every row has terminated: the rest would only repeat it
+            if record:
+                states[:, k + 2 :] = states[:, k + 1 : k + 2]
+                exos[:, k + 2 :] = exos[:, k + 1 : k + 2]
+                torques[:, k + 1 :] = 0.0
+                rewards[:, k + 1 :] = 0.0
+            break
     rms = np.where(done, np.nan, np.sqrt(sq_tail / k_tail))
     reasons = np.array(TERMINATION_REASONS, dtype=object)[reason]
     if not record:

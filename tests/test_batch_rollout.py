@@ -75,3 +75,22 @@ def test_default_substeps_follow_the_period():
         diff = batched_closed_loop(policy, x0, w0, dt=dt, substeps=other, **kw)
         np.testing.assert_array_equal(auto.state, same.state)
         assert not np.array_equal(auto.state, diff.state)
+
+
+def test_stopping_early_when_every_row_terminated_changes_nothing() -> None:
+    """Once every row has terminated the loop stops; the recorded arrays must equal those of
+    the same row in a batch that keeps running (another row keeps it going)."""
+    from agents.policies import make_policy
+
+    falls = [2.6, -1.2, 0.0, 0.0]  # far outside the expert's basin
+    stays = [1.3, 0.2, 0.0, 0.0]  # the paper's start
+    w0 = np.array([[0.0, 1.0], [0.0, 1.0]])
+    alone = batched_closed_loop(make_policy("expert"), np.array([falls]), w0[:1], duration=5.0)
+    pair = batched_closed_loop(make_policy("expert"), np.array([falls, stays]), w0, duration=5.0)
+    assert alone.terminated[0] and pair.terminated[0] and not pair.terminated[1]
+    assert alone.termination_time[0] < 5.0
+    for name in ("state", "exo_state", "torque", "reward"):
+        np.testing.assert_array_equal(getattr(alone, name)[0], getattr(pair, name)[0], name)
+    assert alone.termination_time[0] == pair.termination_time[0]
+    assert alone.termination_reason[0] == pair.termination_reason[0]
+    assert alone.final_error[0] == pair.final_error[0]
