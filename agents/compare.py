@@ -65,12 +65,12 @@ def summary_row(policy: str, results: Sequence[EpisodeResult], seconds: float) -
 
 
 def _plot_tracking(trajs: dict[str, Any], path: Path) -> None:
-    import matplotlib
+    # the object-oriented API draws off-screen without switching the process's backend,
+    # so notebooks keep plotting inline
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True, layout="constrained")
+    fig = Figure(figsize=(9, 6), layout="constrained")
+    ax1, ax2 = fig.subplots(2, 1, sharex=True)
     for name, tr in trajs.items():
         if tr is None:
             continue
@@ -88,14 +88,12 @@ def _plot_tracking(trajs: dict[str, Any], path: Path) -> None:
     ax2.set_ylabel("torque (N m)")
     ax2.set_xlabel("time (s)")
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def _plot_bars(rows: list[dict[str, Any]], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # the object-oriented API draws off-screen without switching the process's backend,
+    # so notebooks keep plotting inline
+    from matplotlib.figure import Figure
 
     panels = [
         ("success_nominal", "success rate, nominal", False),
@@ -105,7 +103,8 @@ def _plot_bars(rows: list[dict[str, Any]], path: Path) -> None:
         ("torque_tv_per_s", "torque TV per second (N m/s)", True),
         ("roa_fraction", "region of attraction (share of grid)", False),
     ]
-    fig, axes = plt.subplots(2, 3, figsize=(13, 6.5), layout="constrained")
+    fig = Figure(figsize=(13, 6.5), layout="constrained")
+    axes = fig.subplots(2, 3)
     labels = [r["policy"] for r in rows]
     for ax, (key, title, log) in zip(axes.ravel(), panels, strict=True):
         vals = np.array([float(r.get(key, math.nan)) for r in rows])
@@ -122,7 +121,6 @@ def _plot_bars(rows: list[dict[str, Any]], path: Path) -> None:
         ax.set_title(title, fontsize=9)
         ax.set_xticks(range(len(rows)), labels, rotation=45, ha="right", fontsize=7)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def _write_csv(path: Path, rows: list[dict[str, Any]], columns: Sequence[str]) -> None:

@@ -75,13 +75,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def write_figure(traj: dict[str, Any], path: Path, title: str) -> None:
     """The four panels of the paper's Fig. 2 (matplotlib, Agg backend)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # the object-oriented API draws off-screen without switching the process's backend,
+    # so notebooks keep plotting inline
+    from matplotlib.figure import Figure
 
     t, x, w = traj["t"], traj["x"], traj["w"]
-    fig, axes = plt.subplots(2, 2, figsize=(11, 7.5))
+    fig = Figure(figsize=(11, 7.5))
+    axes = fig.subplots(2, 2)
     ax = axes[0, 0]
     ax.plot(t, np.degrees(w[:, 1]), "r--", lw=1.5, label="reference $w_2$")
     ax.plot(t, np.degrees(x[:, 1]), "b", lw=1.0, label="output $q_2$")
@@ -102,7 +102,6 @@ def write_figure(traj: dict[str, Any], path: Path, title: str) -> None:
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def run(args: argparse.Namespace) -> int:

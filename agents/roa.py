@@ -165,18 +165,15 @@ def plot_maps(
 ) -> None:
     """One panel per map: log10 tail RMS error, terminated starts grey, the converged set's
     boundary drawn, ``mark`` (e.g. the paper's initial angles) as a star."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # the object-oriented API draws off-screen without switching the process's backend,
+    # so notebooks keep plotting inline
+    from matplotlib.figure import Figure
 
     k = len(maps)
     cols = min(k, 4)
     rows = math.ceil(k / cols)
-    fig, axes = plt.subplots(
-        rows, cols, figsize=(3.8 * cols + 1.0, 3.4 * rows + 0.4), squeeze=False,
-        layout="constrained",
-    )  # fmt: skip
+    fig = Figure(figsize=(3.8 * cols + 1.0, 3.4 * rows + 0.4), layout="constrained")
+    axes = fig.subplots(rows, cols, squeeze=False)
     im: Any = None
     for ax, m in zip(axes.ravel(), maps, strict=False):
         val = np.log10(np.clip(m.rms_tail, 1e-6, None))
@@ -204,7 +201,6 @@ def plot_maps(
         fontsize=9,
     )
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def run_maps(

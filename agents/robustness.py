@@ -771,14 +771,14 @@ def _markdown(res: SweepResult) -> str:
 
 
 def _plot(res: SweepResult, axis: Axis, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # the object-oriented API draws off-screen without switching the process's backend,
+    # so notebooks keep plotting inline
+    from matplotlib.figure import Figure
 
     from agents.policies import policy_label
 
-    fig, ax = plt.subplots(figsize=(6.4, 4.0), constrained_layout=True)
+    fig = Figure(figsize=(6.4, 4.0), layout="constrained")
+    ax = fig.subplots()
     levels = np.array(axis.levels)
     xs = levels * 1000 if axis.kind in ("delay", "lag") else levels
     finite_all = [
@@ -807,7 +807,6 @@ def _plot(res: SweepResult, axis: Axis, path: Path) -> None:
     ax.set_title(f"{axis.name}: {AXIS_KINDS[axis.kind]}", fontsize=9)
     ax.legend(fontsize=7, loc="best")
     fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 def write_outputs(res: SweepResult, out: Path) -> list[Path]:
