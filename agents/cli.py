@@ -23,7 +23,16 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
-def build_parser() -> argparse.ArgumentParser:
+#: subcommands whose module needs the ``rl`` extra (stable-baselines3, torch)
+_NEEDS_RL = frozenset({"train"})
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser; only ``command``'s module is imported (none for ``None``).
+
+    Importing every subcommand would make ``pendubot reproduce`` pay for torch and fail on
+    an install without the ``rl`` extra.
+    """
     parser = argparse.ArgumentParser(
         prog="pendubot",
         description="Pendubot output tracking: the super-twisting expert, baselines and RL agents.",
@@ -31,13 +40,34 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, (module, help_text) in SUBCOMMANDS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
-        importlib.import_module(module).add_arguments(p)
+        if name == command:
+            importlib.import_module(module).add_arguments(p)
     return parser
+
+
+def _command(argv: Sequence[str]) -> str | None:
+    for arg in argv:
+        if not arg.startswith("-"):
+            return arg if arg in SUBCOMMANDS else None
+    return None
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``pendubot`` console script."""
-    args = build_parser().parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    command = _command(argv)
+    try:
+        parser = build_parser(command)
+    except ImportError as exc:
+        if command in _NEEDS_RL:
+            print(
+                f"pendubot {command}: error: needs the RL extra "
+                f"(pip install 'pendubot[rl]'): {exc}",
+                file=sys.stderr,
+            )
+            return 2
+        raise
+    args = parser.parse_args(argv)
     module = importlib.import_module(SUBCOMMANDS[args.command][0])
     return int(module.run(args))
 

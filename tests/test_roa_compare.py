@@ -119,5 +119,30 @@ def test_policy_option_is_the_same_everywhere(command: str) -> None:
     """``--policy a b`` and ``--policy a --policy b`` both work, for every subcommand."""
     from agents.cli import build_parser
 
-    args = build_parser().parse_args([command, "--policy", "expert", "zero", "--policy", "x"])
+    args = build_parser(command).parse_args(
+        [command, "--policy", "expert", "zero", "--policy", "x"]
+    )
     assert args.policy == ["expert", "zero", "x"]
+
+
+def test_cli_imports_only_the_command_it_runs() -> None:
+    """``pendubot reproduce`` must not import torch or SB3 (they are the optional ``rl``
+    extra, and slow to import): the parser imports the chosen subcommand's module only."""
+    import subprocess
+    import sys
+
+    probe = (
+        "import sys\n"
+        "from agents.cli import build_parser\n"
+        "build_parser('reproduce').parse_args(['reproduce'])\n"
+        "print('torch' in sys.modules, 'stable_baselines3' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                         check=True)  # fmt: skip
+    assert out.stdout.split() == ["False", "False"]
+    help_out = subprocess.run(
+        [sys.executable, "-m", "agents.cli", "--help"], capture_output=True, text=True,
+        check=True,
+    )  # fmt: skip
+    for name in ("reproduce", "evaluate", "compare", "roa", "robustness", "train"):
+        assert name in help_out.stdout
