@@ -48,7 +48,7 @@ from controllers.linear_regulator import (
 from controllers.manifold import PAPER_ALPHA, ZeroOutputManifold, make_manifold
 from controllers.regular_form import _regular_drift, from_regular
 from controllers.super_twisting import SlidingSurface
-from pendubot_env._validation import as_float_array, as_state, check_positive
+from pendubot_env._validation import as_observation, as_state, as_state_and_exo, check_positive
 from pendubot_env.params import PendubotParams
 
 __all__ = [
@@ -122,18 +122,7 @@ class TorqueLawPolicy(abc.ABC):
         ndarray, shape (...)
             ``clip(k(x, w), -tau_max, tau_max)``.
         """
-        xa = as_state(x, "x")
-        wa = as_state(w, "w", size=2)
-        if xa.ndim > 2 or wa.ndim > 2:
-            raise ValueError(
-                f"x and w must have shape (4,)/(N, 4) and (2,)/(N, 2), got {xa.shape}, {wa.shape}"
-            )
-        try:
-            np.broadcast_shapes(xa.shape[:-1], wa.shape[:-1])
-        except ValueError:
-            raise ValueError(
-                f"x and w must have the same batch size, got {xa.shape} and {wa.shape}"
-            ) from None
+        xa, wa = as_state_and_exo(x, w)
         return np.clip(self.torque(xa, wa), -self.tau_max, self.tau_max)
 
     def predict(
@@ -160,16 +149,7 @@ class TorqueLawPolicy(abc.ABC):
             The ``state`` argument, unchanged.
         """
         del episode_start, deterministic
-        if isinstance(observation, dict):
-            raise TypeError("observation must be an array, not a dict")
-        obs = as_float_array(observation, "observation")
-        if obs.ndim not in (1, 2) or obs.shape[-1] < 6:
-            raise ValueError(
-                f"observation must have shape (6,) or (N, 6) (extra columns allowed), "
-                f"got {obs.shape}"
-            )
-        unbatched = obs.ndim == 1
-        obs = obs.reshape(-1, obs.shape[-1])
+        obs, unbatched = as_observation(observation)
         tau = self.control(obs[:, :4], obs[:, 4:6])
         action = np.clip(tau / self.tau_max, -1.0, 1.0).astype(np.float32).reshape(-1, 1)
         return (action.reshape(1) if unbatched else action), state

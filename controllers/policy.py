@@ -28,7 +28,7 @@ from controllers.super_twisting import (
     first_order_smc,
     super_twisting_explicit_batch,
 )
-from pendubot_env._validation import as_float_array, check_positive
+from pendubot_env._validation import as_float_array, as_observation, check_positive
 from pendubot_env.params import PendubotParams
 
 __all__ = ["LAWS", "SuperTwistingExpert"]
@@ -221,16 +221,7 @@ class SuperTwistingExpert:
             ``u1`` for the next call.
         """
         del deterministic
-        if isinstance(observation, dict):
-            raise TypeError("observation must be an array, not a dict")
-        obs = as_float_array(observation, "observation")
-        unbatched = obs.ndim == 1
-        if obs.ndim not in (1, 2) or obs.shape[-1] < 6:
-            raise ValueError(
-                f"observation must have shape (6,) or (N, 6) (extra columns allowed), "
-                f"got {obs.shape}"
-            )
-        obs = obs.reshape(-1, obs.shape[-1])
+        obs, unbatched = as_observation(observation)
         n = obs.shape[0]
         u1 = self._state_arg(state, n)
         if episode_start is not None:

@@ -26,7 +26,12 @@ from numpy.typing import ArrayLike, NDArray
 from controllers.gains import SlidingGains
 from controllers.manifold import ZeroOutputManifold
 from controllers.regular_form import _regular_drift, _to_regular, g4
-from pendubot_env._validation import as_float_array, as_state, check_positive, check_real
+from pendubot_env._validation import (
+    as_float_array,
+    as_state_and_exo,
+    check_positive,
+    check_real,
+)
 from pendubot_env.params import PendubotParams
 
 __all__ = [
@@ -146,18 +151,7 @@ class SlidingSurface:
     def _errors_and_rates(
         self, x: ArrayLike, w: ArrayLike, *, rates: bool
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        x = as_state(x, "x")
-        w = as_state(w, "w", size=2)
-        if x.ndim > 2 or w.ndim > 2:
-            raise ValueError(
-                f"x and w must have shape (4,)/(N, 4) and (2,)/(N, 2), got {x.shape}, {w.shape}"
-            )
-        try:
-            np.broadcast_shapes(x.shape[:-1], w.shape[:-1])
-        except ValueError:
-            raise ValueError(
-                f"x and w must have the same batch size, got {x.shape} and {w.shape}"
-            ) from None
+        x, w = as_state_and_exo(x, w)
         xr = _to_regular(x, self.params)
         pi, dpi = self.manifold._evaluate(w)
         e = xr - pi

@@ -11,7 +11,9 @@ from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "as_float_array",
+    "as_observation",
     "as_state",
+    "as_state_and_exo",
     "check_int",
     "check_mapping",
     "check_positive",
@@ -38,6 +40,37 @@ def as_state(value: ArrayLike, name: str, size: int = 4) -> NDArray[np.float64]:
     if arr.ndim == 0 or arr.shape[-1] != size:
         raise ValueError(f"{name} must have shape ({size},) or (..., {size}), got {arr.shape}")
     return arr
+
+
+def as_state_and_exo(x: ArrayLike, w: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Plant states ``x`` (4,)/(N, 4) and exosystem states ``w`` (2,)/(N, 2), finite float64,
+    with batch sizes that broadcast against each other."""
+    xa = as_state(x, "x")
+    wa = as_state(w, "w", size=2)
+    if xa.ndim > 2 or wa.ndim > 2:
+        raise ValueError(
+            f"x and w must have shape (4,)/(N, 4) and (2,)/(N, 2), got {xa.shape}, {wa.shape}"
+        )
+    try:
+        np.broadcast_shapes(xa.shape[:-1], wa.shape[:-1])
+    except ValueError:
+        raise ValueError(
+            f"x and w must have the same batch size, got {xa.shape} and {wa.shape}"
+        ) from None
+    return xa, wa
+
+
+def as_observation(observation: object) -> tuple[NDArray[np.float64], bool]:
+    """Observations ``(q1, q2, dq1, dq2, w1, w2, ...)`` of shape (6+,) or (N, 6+) as a finite
+    float64 array of shape (N, 6+), and whether the input was a single observation."""
+    if isinstance(observation, dict):
+        raise TypeError("observation must be an array, not a dict")
+    obs = as_float_array(observation, "observation")  # type: ignore[arg-type]
+    if obs.ndim not in (1, 2) or obs.shape[-1] < 6:
+        raise ValueError(
+            f"observation must have shape (6,) or (N, 6) (extra columns allowed), got {obs.shape}"
+        )
+    return obs.reshape(-1, obs.shape[-1]), obs.ndim == 1
 
 
 def check_real(value: object, name: str) -> float:
