@@ -51,7 +51,7 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from pendubot_env._validation import as_float_array, check_positive, check_seed
+from pendubot_env._validation import as_float_array, check_int, check_positive, check_seed
 from pendubot_env.params import ExosystemParams, PendubotParams
 
 __all__ = [
@@ -520,11 +520,7 @@ class InputDelay(_ActionWrapper):
 
     def __init__(self, env: gym.Env[Any, Any], steps: int) -> None:
         super().__init__(env)
-        if isinstance(steps, bool) or not isinstance(steps, int | np.integer):
-            raise TypeError(f"steps must be an integer >= 0, got {type(steps).__name__}")
-        if steps < 0:
-            raise ValueError(f"steps must be an integer >= 0, got {steps}")
-        self.steps = int(steps)
+        self.steps = check_int(steps, "steps", minimum=0)
         self._process = InputDelayProcess(self.steps)
 
     def _reset_state(self) -> None:
