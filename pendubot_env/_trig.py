@@ -2,15 +2,24 @@
 
 Numba calls the C library for ``math.sin`` and ``math.cos``; such a call cannot be
 vectorised by LLVM, and with 16 evaluations of the dynamics per control period (4 RK4
-substeps) those calls are most of the cost of a batched step. :func:`sincos_reduced` is the
-same algorithm as musl/fdlibm (Cody-Waite reduction by pi/2, then the minimax polynomials of
-``__sin`` and ``__cos`` on [-pi/4, pi/4]) written as plain arithmetic, so that a loop over
-a batch compiles to SIMD code. It differs from the C library's ``sin`` and ``cos`` by at most
-1 ulp for ``|x| <= SINCOS_MAX_ARG`` (``tests/test_trig.py``).
+substeps) those calls would be most of the cost of a batched step. :func:`sincos_reduced`
+is the algorithm of musl/fdlibm (Cody-Waite reduction by pi/2, then the minimax polynomials
+of ``__sin`` and ``__cos`` on [-pi/4, pi/4]) written as plain arithmetic with explicit fused
+multiply-adds (:func:`pendubot_env._simd.fma`), so that a loop over a batch compiles to SIMD
+code. It differs from the C library's ``sin`` and ``cos`` by at most 1 ulp for
+``|x| <= SINCOS_MAX_ARG`` (``tests/test_trig.py``).
 
 :func:`sincos` is the checked version used by the scalar kernels: beyond
 ``SINCOS_MAX_ARG`` it falls back to the C library. Both give bit-identical results inside
 that range, which is what makes the single and the batched environment agree exactly.
+
+:func:`sincos_shift` gives ``sin(q + d)`` and ``cos(q + d)`` from ``sin q``, ``cos q`` and a
+small ``d`` (``|d| <= SHIFT_MAX_ARG``) by the addition theorems, with Taylor polynomials for
+``sin d`` and ``cos d - 1``: the RK4 stages evaluate the dynamics at angles ``q + c h dq``
+close to the substep's ``q``, and the shift costs half of a full evaluation. Its absolute
+error is about an ulp of 1 whatever ``|q|`` (the angle ``q + d`` is never rounded), so it is
+as accurate as ``sin(q + d)`` with a rounded sum ``q + d``, and more accurate for large ``q``.
+:func:`sincos_shift_checked` falls back to :func:`sincos` of ``q + d`` for a larger ``d``.
 """
 
 from __future__ import annotations
@@ -19,7 +28,16 @@ import math
 
 import numba
 
-__all__ = ["SINCOS_MAX_ARG", "sincos", "sincos_reduced"]
+from pendubot_env._simd import fma
+
+__all__ = [
+    "SHIFT_MAX_ARG",
+    "SINCOS_MAX_ARG",
+    "sincos",
+    "sincos_reduced",
+    "sincos_shift",
+    "sincos_shift_checked",
+]
 
 #: Largest ``|x|`` for which :func:`sincos_reduced` is used (its error grows slowly with
 #: ``|x|``: 1 ulp against the C library up to here, 2 ulp at ``2**19``).
@@ -52,18 +70,19 @@ def sincos_reduced(x: float) -> tuple[float, float]:
     detect the rows it must recompute with :func:`sincos`.
     """
     fn = (x * _INVPIO2 + _TOINT) - _TOINT  # nearest integer to x / (pi/2)
-    r = (x - fn * _PIO2_1) - fn * _PIO2_2
-    r = r - fn * _PIO2_2T
+    r = fma(-fn, _PIO2_1, x)  # fn * _PIO2_1 is exact for |fn| < 2**20
+    r = fma(-fn, _PIO2_2, r)
+    r = fma(-fn, _PIO2_2T, r)
     z = r * r
     w = z * z
     # musl __sin(r, 0, 0)
-    pr = _S2 + z * (_S3 + z * _S4) + z * w * (_S5 + z * _S6)
-    s = r + z * r * (_S1 + z * pr)
+    pr = fma(z * w, fma(z, _S6, _S5), fma(z, fma(z, _S4, _S3), _S2))
+    s = fma(z * r, fma(z, pr, _S1), r)
     # musl __cos(r, 0)
-    qr = z * (_C1 + z * (_C2 + z * _C3)) + w * w * (_C4 + z * (_C5 + z * _C6))
+    qr = fma(w * w, fma(z, fma(z, _C6, _C5), _C4), z * fma(z, fma(z, _C3, _C2), _C1))
     hz = 0.5 * z
     c0 = 1.0 - hz
-    c = c0 + (((1.0 - c0) - hz) + z * qr)
+    c = c0 + fma(z, qr, (1.0 - c0) - hz)
     n = int(fn) & 3 if abs(fn) < 4.0e18 else 0  # NaN compares False: n = 0, result NaN
     odd = (n & 1) == 1
     sin_x = c if odd else s
@@ -80,3 +99,35 @@ def sincos(x: float) -> tuple[float, float]:
     if abs(x) <= SINCOS_MAX_ARG:
         return sincos_reduced(x)
     return math.sin(x), math.cos(x)
+
+
+#: Largest ``|d|`` for which :func:`sincos_shift` is used (its Taylor polynomials of degree
+#: 11 and 12 are accurate to well below an ulp up to here).
+SHIFT_MAX_ARG = 0.25
+
+_T3, _T5, _T7, _T9, _T11 = -1 / 6, 1 / 120, -1 / 5040, 1 / 362880, -1 / 39916800
+_T4, _T6, _T8, _T10, _T12 = 1 / 24, -1 / 720, 1 / 40320, -1 / 3628800, 1 / 479001600
+
+
+@numba.njit(cache=True, inline="always")
+def sincos_shift(s: float, c: float, d: float) -> tuple[float, float]:
+    """``(sin(q + d), cos(q + d))`` from ``s = sin q``, ``c = cos q``; branch-free.
+
+    For ``|d| <= SHIFT_MAX_ARG``; outside (and for NaN) both values are NaN, as for
+    :func:`sincos_reduced`.
+    """
+    z = d * d
+    sin_d = fma(d * z, fma(z, fma(z, fma(z, fma(z, _T11, _T9), _T7), _T5), _T3), d)
+    cos_d1 = fma(z * z, fma(z, fma(z, fma(z, fma(z, _T12, _T10), _T8), _T6), _T4), -0.5 * z)
+    sin_x = s + fma(s, cos_d1, c * sin_d)
+    cos_x = c + fma(c, cos_d1, -(s * sin_d))
+    inside = abs(d) <= SHIFT_MAX_ARG
+    return (sin_x if inside else math.nan), (cos_x if inside else math.nan)
+
+
+@numba.njit(cache=True, inline="always")
+def sincos_shift_checked(s: float, c: float, q: float, d: float) -> tuple[float, float]:
+    """:func:`sincos_shift`, or :func:`sincos` of ``q + d`` beyond ``SHIFT_MAX_ARG``."""
+    if abs(d) <= SHIFT_MAX_ARG:
+        return sincos_shift(s, c, d)
+    return sincos(q + d)

@@ -17,7 +17,8 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from pendubot_env._trig import sincos, sincos_reduced
+from pendubot_env._simd import fma, prefer_wide_vectors
+from pendubot_env._trig import sincos, sincos_reduced, sincos_shift, sincos_shift_checked
 from pendubot_env._validation import as_float_array, as_state, check_int, check_positive
 from pendubot_env.model import accel_core
 from pendubot_env.params import PendubotParams
@@ -39,30 +40,34 @@ _accel = numba.njit(cache=True, inline="always")(accel_core)
 
 
 @numba.njit(cache=True, inline="always")
-def _deriv(
-    q1: float, q2: float, dq1: float, dq2: float, tau: float, coeffs: tuple[float, ...]
+def _accel_sc(
+    s1: float,
+    c1: float,
+    s2: float,
+    c2: float,
+    dq1: float,
+    dq2: float,
+    tau: float,
+    coeffs: tuple[float, ...],
 ) -> tuple[float, float]:
-    """Accelerations at one state; trigonometry by :func:`~pendubot_env._trig.sincos`."""
-    s1, c1 = sincos(q1)
-    s2, c2 = sincos(q2)
-    return _accel(c1, c1 * c2 - s1 * s2, s2, c2, dq1, dq2, tau, coeffs)
+    """Accelerations from the sines and cosines of ``q1`` and ``q2``."""
+    return _accel(c1, fma(c1, c2, -(s1 * s2)), s2, c2, dq1, dq2, tau, coeffs)
 
 
 @numba.njit(cache=True, inline="always")
-def _deriv_reduced(
-    q1: float, q2: float, dq1: float, dq2: float, tau: float, coeffs: tuple[float, ...]
-) -> tuple[float, float]:
-    """:func:`_deriv` without the range check (valid for ``|q1|, |q2| <= SINCOS_MAX_ARG``)."""
-    s1, c1 = sincos_reduced(q1)
-    s2, c2 = sincos_reduced(q2)
-    return _accel(c1, c1 * c2 - s1 * s2, s2, c2, dq1, dq2, tau, coeffs)
+def _shift_reduced(s: float, c: float, q: float, d: float) -> tuple[float, float]:
+    return sincos_shift(s, c, d)
 
 
-def _make_rk4_substep(deriv: Any) -> Any:
-    """One classical RK4 step of size ``h``, compiled around the derivative ``deriv``.
+def _make_rk4_substep(trig: Any, shift: Any) -> Any:
+    """One classical RK4 step of size ``h``, compiled around the trigonometry ``trig, shift``.
 
-    The formula is written once; the checked and the range-reduced variants differ only in
-    the sine and cosine, which agree bit for bit inside ``SINCOS_MAX_ARG``.
+    The formula is written once. The sines and cosines of the substep's angles ``q`` come
+    from ``trig`` (:func:`~pendubot_env._trig.sincos` or its branch-free
+    :func:`~pendubot_env._trig.sincos_reduced`); those of the stage angles ``q + c h k``
+    from ``shift`` (the addition theorems, :func:`~pendubot_env._trig.sincos_shift_checked`
+    or the branch-free :func:`~pendubot_env._trig.sincos_shift`). The checked and the
+    branch-free variants agree bit for bit wherever the branch-free one is not NaN.
     """
 
     def substep(
@@ -74,40 +79,39 @@ def _make_rk4_substep(deriv: Any) -> Any:
         h: float,
         coeffs: tuple[float, ...],
     ) -> tuple[float, float, float, float]:
-        a1, b1 = deriv(q1, q2, dq1, dq2, tau, coeffs)
-        p1, p2, v1, v2 = dq1, dq2, a1, b1
-        a2, b2 = deriv(
-            q1 + 0.5 * h * p1,
-            q2 + 0.5 * h * p2,
-            dq1 + 0.5 * h * v1,
-            dq2 + 0.5 * h * v2,
-            tau,
-            coeffs,
-        )
-        r1, r2 = dq1 + 0.5 * h * v1, dq2 + 0.5 * h * v2
-        a3, b3 = deriv(
-            q1 + 0.5 * h * r1,
-            q2 + 0.5 * h * r2,
-            dq1 + 0.5 * h * a2,
-            dq2 + 0.5 * h * b2,
-            tau,
-            coeffs,
-        )
-        s1, s2 = dq1 + 0.5 * h * a2, dq2 + 0.5 * h * b2
-        a4, b4 = deriv(q1 + h * s1, q2 + h * s2, dq1 + h * a3, dq2 + h * b3, tau, coeffs)
-        t1, t2 = dq1 + h * a3, dq2 + h * b3
+        hh = 0.5 * h
+        s1, c1 = trig(q1)
+        s2, c2 = trig(q2)
+        # stage 1 at (q, dq)
+        a1, b1 = _accel_sc(s1, c1, s2, c2, dq1, dq2, tau, coeffs)
+        # stage 2 at (q + h/2 dq, dq + h/2 k1)
+        u1, v1 = shift(s1, c1, q1, hh * dq1)
+        u2, v2 = shift(s2, c2, q2, hh * dq2)
+        r1, r2 = fma(hh, a1, dq1), fma(hh, b1, dq2)
+        a2, b2 = _accel_sc(u1, v1, u2, v2, r1, r2, tau, coeffs)
+        # stage 3 at (q + h/2 r, dq + h/2 k2)
+        u1, v1 = shift(s1, c1, q1, hh * r1)
+        u2, v2 = shift(s2, c2, q2, hh * r2)
+        p1, p2 = fma(hh, a2, dq1), fma(hh, b2, dq2)
+        a3, b3 = _accel_sc(u1, v1, u2, v2, p1, p2, tau, coeffs)
+        # stage 4 at (q + h p, dq + h k3)
+        u1, v1 = shift(s1, c1, q1, h * p1)
+        u2, v2 = shift(s2, c2, q2, h * p2)
+        t1, t2 = fma(h, a3, dq1), fma(h, b3, dq2)
+        a4, b4 = _accel_sc(u1, v1, u2, v2, t1, t2, tau, coeffs)
+        h6 = h / 6.0
         return (
-            q1 + h / 6.0 * (p1 + 2.0 * r1 + 2.0 * s1 + t1),
-            q2 + h / 6.0 * (p2 + 2.0 * r2 + 2.0 * s2 + t2),
-            dq1 + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
-            dq2 + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4),
+            fma(h6, (dq1 + t1) + 2.0 * (r1 + p1), q1),
+            fma(h6, (dq2 + t2) + 2.0 * (r2 + p2), q2),
+            fma(h6, (a1 + a4) + 2.0 * (a2 + a3), dq1),
+            fma(h6, (b1 + b4) + 2.0 * (b2 + b3), dq2),
         )
 
     return numba.njit(inline="always")(substep)
 
 
-_rk4_substep = _make_rk4_substep(_deriv)
-_rk4_substep_reduced = _make_rk4_substep(_deriv_reduced)
+_rk4_substep = _make_rk4_substep(sincos, sincos_shift_checked)
+_rk4_substep_reduced = _make_rk4_substep(sincos_reduced, _shift_reduced)
 
 
 @numba.njit(cache=True)
@@ -142,45 +146,50 @@ def rk4_batch_kernel(
 
 @numba.njit(cache=True, error_model="numpy")
 def rk4_soa_kernel(
-    q1: NDArray[np.float64],
-    q2: NDArray[np.float64],
-    dq1: NDArray[np.float64],
-    dq2: NDArray[np.float64],
+    x: NDArray[np.float64],
     tau: NDArray[np.float64],
     h: float,
     n: int,
     coeffs: tuple[float, ...],
+    out: NDArray[np.float64],
 ) -> None:
-    """In place, on separate arrays of shape (N,): the batch of :func:`rk4_kernel` calls.
+    """The batch of :func:`rk4_kernel` calls on a structure of arrays, into ``out``.
 
-    The substeps are the outer loop and the states the inner one, so that LLVM vectorises
-    the inner loop (with the branch-free :func:`~pendubot_env._trig.sincos_reduced`). A row
-    whose angles leave ``|q| <= SINCOS_MAX_ARG`` at any stage is recomputed from its
-    initial state by :func:`rk4_kernel`, so every row equals :func:`rk4_kernel` bit for bit.
-    The inputs must not alias each other.
+    ``x`` and ``out`` have shape (4, N) (rows ``q1, q2, dq1, dq2``), ``tau`` shape (N,);
+    ``out`` must not overlap ``x`` or ``tau``. The substeps are the outer loop and the
+    states the inner one, so that LLVM vectorises the inner loop (with 512-bit vectors where
+    the CPU has them, :func:`~pendubot_env._simd.prefer_wide_vectors`). A row that
+    leaves the range of the branch-free trigonometry at any stage (``|q| > SINCOS_MAX_ARG``,
+    or a stage increment ``|c h dq| > SHIFT_MAX_ARG``), or that overflows, is recomputed
+    from ``x`` by :func:`rk4_kernel`, so every row equals :func:`rk4_kernel` bit for bit.
 
     Notes
     -----
-    No fast-math flags: ``contract`` (fused multiply-adds) makes this kernel about 20 %
-    faster, but LLVM fuses the scalar and the SIMD code differently, and the batched env
-    would then drift from the single env by an ulp now and then, which the chaotic falling
-    Pendubot amplifies. Bit-identity is kept instead (``docs/performance.md``).
+    No fast-math flags: the products and sums that are fused are fused in the source
+    (:func:`~pendubot_env._simd.fma`), which rounds the same in the scalar and the SIMD
+    code. Letting LLVM contract them (``fastmath={"contract"}``) fuses the two differently,
+    and the batched env would then drift from the single env by an ulp now and then, which
+    the chaotic falling Pendubot amplifies (``docs/performance.md``).
     """
-    m = q1.shape[0]
-    x10, x20, x30, x40 = q1.copy(), q2.copy(), dq1.copy(), dq2.copy()
+    prefer_wide_vectors()
+    m = x.shape[1]
+    x1, x2, x3, x4 = x[0], x[1], x[2], x[3]
+    y1, y2, y3, y4 = out[0], out[1], out[2], out[3]
+    for i in range(m):
+        y1[i], y2[i], y3[i], y4[i] = x1[i], x2[i], x3[i], x4[i]
     for _ in range(n):
         for i in range(m):
-            a, b, c, d = _rk4_substep_reduced(q1[i], q2[i], dq1[i], dq2[i], tau[i], h, coeffs)
-            q1[i] = a
-            q2[i] = b
-            dq1[i] = c
-            dq2[i] = d
-    # sincos_reduced gives NaN outside its range: such rows (and rows that overflowed) are
-    # recomputed by the checked scalar kernel.
+            a, b, c, d = _rk4_substep_reduced(y1[i], y2[i], y3[i], y4[i], tau[i], h, coeffs)
+            y1[i] = a
+            y2[i] = b
+            y3[i] = c
+            y4[i] = d
+    # the branch-free trigonometry gives NaN outside its range: such rows (and rows that
+    # overflowed) are recomputed by the checked scalar kernel
     for i in range(m):
-        if not math.isfinite(q1[i] + q2[i] + dq1[i] + dq2[i]):
-            q1[i], q2[i], dq1[i], dq2[i] = rk4_kernel(
-                x10[i], x20[i], x30[i], x40[i], tau[i], h, n, coeffs
+        if not math.isfinite(y1[i] + y2[i] + y3[i] + y4[i]):
+            y1[i], y2[i], y3[i], y4[i] = rk4_kernel(
+                x1[i], x2[i], x3[i], x4[i], tau[i], h, n, coeffs
             )
 
 

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from pendubot_env._simd import fma
 from pendubot_env._validation import as_float_array, as_state
 from pendubot_env.params import PendubotParams
 
@@ -81,26 +82,26 @@ def accel_core(
     Notes
     -----
     Written with arithmetic only (the trigonometric values are the caller's), so that it is
-    valid for scalars, for broadcasting numpy arrays and inside numba-compiled kernels.
+    valid for scalars, for broadcasting numpy arrays and inside numba-compiled kernels. The
+    products that are summed go through :func:`pendubot_env._simd.fma`: fused (one
+    rounding) in the kernels, ``a * b + c`` in numpy, which differ by an ulp or so.
     """
     th1, th2, th3, th4, th5, mu1, mu2, fc1, fc2 = coeffs
-    d11 = th1 + 2.0 * th3 * c2
-    d12 = th2 + th3 * c2
-    d22 = th2
+    u = th3 * c2
+    d11 = th1 + 2.0 * u  # D11 = theta1 + 2 theta3 cos q2
+    d12 = th2 + u  # D12 = theta2 + theta3 cos q2, D22 = theta2
+    # det D = D11 D22 - D12^2 = theta2 (theta1 - theta2) - (theta3 cos q2)^2, without the
+    # cancellation of the two products
+    inv_det = 1.0 / fma(-u, u, th2 * (th1 - th2))  # one division per evaluation
     # h = C + G + F  (Section II)
-    h1 = (
-        -th3 * s2 * (2.0 * dq1 * dq2 + dq2 * dq2)
-        + th4 * c1
-        + th5 * c12
-        + mu1 * dq1
-        + fc1 * np.sign(dq1)
-    )
-    h2 = th3 * s2 * dq1 * dq1 + th5 * c12 + mu2 * dq2 + fc2 * np.sign(dq2)
-    inv_det = 1.0 / (d11 * d22 - d12 * d12)  # one division per evaluation
+    g = th5 * c12
+    v = th3 * s2
+    h1 = fma(-v, dq2 * fma(2.0, dq1, dq2), fma(th4, c1, g)) + fma(mu1, dq1, fc1 * np.sign(dq1))
+    h2 = fma(v, dq1 * dq1, g) + fma(mu2, dq2, fc2 * np.sign(dq2))
+    # D^-1 (tau - h1, -h2) by Cramer's rule
     r1 = tau - h1
-    r2 = -h2
-    ddq1 = (d22 * r1 - d12 * r2) * inv_det
-    ddq2 = (d11 * r2 - d12 * r1) * inv_det
+    ddq1 = fma(th2, r1, d12 * h2) * inv_det
+    ddq2 = -fma(d11, h2, d12 * r1) * inv_det
     return ddq1, ddq2
 
 

@@ -17,8 +17,10 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from pendubot_env._exp import exp_inline
 from pendubot_env._pcg64 import next_double
-from pendubot_env._trig import sincos
+from pendubot_env._simd import fma, prefer_wide_vectors
+from pendubot_env._trig import SINCOS_MAX_ARG, sincos, sincos_reduced
 from pendubot_env.integrators import rk4_kernel, rk4_soa_kernel
 
 __all__ = [
@@ -96,6 +98,38 @@ def initial_state(
 
 
 @numba.njit(cache=True, inline="always")
+def _plant_outcome(
+    q1: float,
+    q2: float,
+    dq1: float,
+    dq2: float,
+    y1: float,
+    y2: float,
+    y3: float,
+    y4: float,
+    q1_bound: float,
+    q2_bound: float,
+) -> tuple[float, float, float, float, int]:
+    """The new state (the previous one if the integration is not finite) and the code."""
+    finite = math.isfinite(y1 + y2 + y3 + y4)
+    n1, n2, n3, n4 = (y1, y2, y3, y4) if finite else (q1, q2, dq1, dq2)
+    code = 1 if abs(n2) >= q2_bound else (2 if abs(n1 - HALF_PI) >= q1_bound else 0)
+    return n1, n2, n3, n4, code if finite else 3
+
+
+@numba.njit(cache=True, inline="always")
+def _exo_outcome(
+    q2: float, w01: float, w02: float, st: float, ct: float, code: int, tracking_scale: float
+) -> tuple[float, float, float, float]:
+    """Exosystem state from ``(sin, cos)(alpha t)``, the tracking error and its reward."""
+    w1 = fma(ct, w01, st * w02)
+    w2 = fma(-st, w01, ct * w02)
+    e = q2 - w2
+    r_track = 0.0 if code == 3 else exp_inline(-abs(e) / tracking_scale)
+    return w1, w2, e, r_track
+
+
+@numba.njit(cache=True, inline="always")
 def task_finish(
     q1: float,
     q2: float,
@@ -140,24 +174,12 @@ def task_finish(
         the tracking error, the two reward terms, the termination code (an index into
         :data:`TERMINATION_REASONS`) and the truncation flag.
     """
-    at = alpha * k * dt
-    st, ct = sincos(at)  # inline polynomial, within 1 ulp of the C library
-    w1 = ct * w01 + st * w02
-    w2 = -st * w01 + ct * w02
-    code = 0
-    if not math.isfinite(y1 + y2 + y3 + y4):
-        code = 3  # keep the last finite state for the observation
-    else:
-        q1, q2, dq1, dq2 = y1, y2, y3, y4
-        if abs(q2) >= q2_bound:
-            code = 1
-        elif abs(q1 - HALF_PI) >= q1_bound:
-            code = 2
-    e = q2 - w2
-    r_track = 0.0 if code == 3 else math.exp(-abs(e) / tracking_scale)
+    n1, n2, n3, n4, code = _plant_outcome(q1, q2, dq1, dq2, y1, y2, y3, y4, q1_bound, q2_bound)
+    st, ct = sincos(alpha * k * dt)  # inline polynomial, within 1 ulp of the C library
+    w1, w2, e, r_track = _exo_outcome(n2, w01, w02, st, ct, code, tracking_scale)
     r_torque = -torque_weight * a * a
     truncated = code == 0 and k >= max_steps
-    return q1, q2, dq1, dq2, w1, w2, e, r_track, r_torque, code, truncated
+    return n1, n2, n3, n4, w1, w2, e, r_track, r_torque, code, truncated
 
 
 @numba.njit(cache=True)
@@ -254,6 +276,7 @@ def task_batch_step(
     resetting: NDArray[np.bool_],
     rng: NDArray[np.uint64],
     work: NDArray[np.float64],
+    scratch: NDArray[np.float64],
     obs: NDArray[np.float32],
     out: NDArray[np.float64],
     state_out: NDArray[np.float64],
@@ -300,6 +323,8 @@ def task_batch_step(
         The sub-envs' ``PCG64`` states, advanced by the resets.
     work : ndarray, shape (5, N)
         Work space (the integrated states and the torques).
+    scratch : ndarray, shape (4 N,)
+        Work space (exosystem, tracking error and reward of each row, interleaved).
     obs : ndarray of float32, shape (N, 6)
         Out: observations.
     out : ndarray, shape (7, N)
@@ -310,6 +335,7 @@ def task_batch_step(
     flags : ndarray of bool, shape (2, N)
         Out: terminated, truncated.
     """
+    prefer_wide_vectors()
     m = x.shape[1]
     y, tau = work[:4], work[4]
     for i in range(m):
@@ -320,35 +346,89 @@ def task_batch_step(
         a = -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
         action[i] = a
         tau[i] = 0.0 if resetting[i] else tau_max * a
-        y[0, i], y[1, i], y[2, i], y[3, i] = x[0, i], x[1, i], x[2, i], x[3, i]
-    rk4_soa_kernel(y[0], y[1], y[2], y[3], tau, h, n, coeffs)
+    rk4_soa_kernel(x, tau, h, n, coeffs, y)
+    kmax = 0
     for i in range(m):
-        if resetting[i]:
-            k[i] = 0
-            w[0, i], w[1, i] = w0[0, i], w0[1, i]
-            e = x[1, i] - w[1, i]
-            rt, rq, c, tr = 0.0, 0.0, 0, False
-        else:
-            k[i] += 1
-            s = task_finish(
-                x[0, i], x[1, i], x[2, i], x[3, i], y[0, i], y[1, i], y[2, i], y[3, i],
-                w0[0, i], w0[1, i], k[i], action[i],
-                alpha, dt, tracking_scale, torque_weight, q1_bound, q2_bound, max_steps,
-            )  # fmt: skip
-            x[0, i], x[1, i], x[2, i], x[3, i] = s[0], s[1], s[2], s[3]
-            w[0, i], w[1, i] = s[4], s[5]
-            e, rt, rq, c, tr = s[6], s[7], s[8], s[9], s[10]
-        q1, q2, dq1, dq2 = x[0, i], x[1, i], x[2, i], x[3, i]
-        o = clip_observation(q1, q2, dq1, dq2)
-        obs[i, 0], obs[i, 1], obs[i, 2], obs[i, 3] = o[0], o[1], o[2], o[3]
-        obs[i, 4], obs[i, 5] = w[0, i], w[1, i]
-        state_out[i, 0], state_out[i, 1], state_out[i, 2], state_out[i, 3] = q1, q2, dq1, dq2
-        exo_out[i, 0], exo_out[i, 1] = w[0, i], w[1, i]
-        out[0, i] = rt + rq
-        out[1, i] = tau[i]
-        out[2, i], out[3, i], out[4, i] = e, rt, rq
-        out[5, i] = w[1, i]
-        out[6, i] = k[i] * dt
+        kmax = max(kmax, k[i])
+    wide = not abs(alpha * (kmax + 1) * dt) <= SINCOS_MAX_ARG  # fixed below
+    # one-dimensional views and flat arrays: separate pointers with constant strides, which
+    # LLVM's dependence analysis can reason about
+    x1, x2, x3, x4 = x[0], x[1], x[2], x[3]
+    y1, y2, y3, y4 = y[0], y[1], y[2], y[3]
+    w01, w02, w1, w2 = w0[0], w0[1], w[0], w[1]
+    o_rew, o_tau, o_err, o_rt, o_rq, o_ref, o_time = (
+        out[0],
+        out[1],
+        out[2],
+        out[3],
+        out[4],
+        out[5],
+        out[6],
+    )
+    terminated, truncated = flags[0], flags[1]
+    ob = obs.reshape(6 * m)
+    so = state_out.reshape(4 * m)
+    eo = exo_out.reshape(2 * m)
+    # The sine, cosine and exponential in a loop of their own, vectorised: LLVM vectorises
+    # a loop only if it can rule out overlaps between what it writes and what it reads at
+    # little cost, so this loop writes one array (interleaved), and the loop after it, which
+    # writes the many outputs, stays scalar but does no transcendental arithmetic.
+    sc = scratch
+    for i in range(m):
+        kk = 0 if resetting[i] else k[i] + 1
+        fin = math.isfinite(y1[i] + y2[i] + y3[i] + y4[i])
+        n2 = y2[i] if fin else x2[i]
+        st, ct = sincos_reduced(alpha * kk * dt)
+        v1, v2, e, rt = _exo_outcome(n2, w01[i], w02[i], st, ct, 0 if fin else 3, tracking_scale)
+        j = 4 * i
+        sc[j], sc[j + 1], sc[j + 2], sc[j + 3] = v1, v2, e, rt
+    for i in range(m):  # scalar: selects and stores
+        rs = resetting[i]
+        kk = 0 if rs else k[i] + 1
+        q1, q2, dq1, dq2 = x1[i], x2[i], x3[i], x4[i]
+        a1, a2 = w01[i], w02[i]
+        n1, n2, n3, n4, c = _plant_outcome(
+            q1, q2, dq1, dq2, y1[i], y2[i], y3[i], y4[i], q1_bound, q2_bound
+        )
+        j = 4 * i
+        v1, v2, e, rt = sc[j], sc[j + 1], sc[j + 2], sc[j + 3]
+        rq = -torque_weight * action[i] * action[i]
+        tr = (c == 0) & (kk >= max_steps)
+        # a resetting row reports its new start, as reset() does
+        n1, n2, n3, n4 = (q1, q2, dq1, dq2) if rs else (n1, n2, n3, n4)
+        v1, v2 = (a1, a2) if rs else (v1, v2)
+        e = q2 - a2 if rs else e
+        rt, rq = (0.0, 0.0) if rs else (rt, rq)
+        c = 0 if rs else c
+        tr = False if rs else tr
+        k[i] = kk
+        x1[i], x2[i], x3[i], x4[i] = n1, n2, n3, n4
+        w1[i], w2[i] = v1, v2
+        o = clip_observation(n1, n2, n3, n4)
+        j = 6 * i
+        ob[j], ob[j + 1], ob[j + 2], ob[j + 3] = o[0], o[1], o[2], o[3]
+        ob[j + 4], ob[j + 5] = v1, v2
+        j = 4 * i
+        so[j], so[j + 1], so[j + 2], so[j + 3] = n1, n2, n3, n4
+        eo[2 * i], eo[2 * i + 1] = v1, v2
+        o_rew[i] = rt + rq
+        o_tau[i] = tau[i]
+        o_err[i], o_rt[i], o_rq[i] = e, rt, rq
+        o_ref[i] = v2
+        o_time[i] = kk * dt
         code[i] = c
-        flags[0, i] = c != 0
-        flags[1, i] = tr
+        terminated[i] = c != 0
+        truncated[i] = tr
+    if wide:  # |alpha t| beyond the branch-free sine's range: the checked one
+        for i in range(m):
+            at = alpha * k[i] * dt
+            if not resetting[i] and not abs(at) <= SINCOS_MAX_ARG:
+                st, ct = sincos(at)
+                w1, w2, e, rt = _exo_outcome(
+                    x[1, i], w0[0, i], w0[1, i], st, ct, code[i], tracking_scale
+                )
+                w[0, i], w[1, i] = w1, w2
+                obs[i, 4], obs[i, 5] = w1, w2
+                exo_out[i, 0], exo_out[i, 1] = w1, w2
+                out[0, i] = rt + out[4, i]
+                out[2, i], out[3, i], out[5, i] = e, rt, w2

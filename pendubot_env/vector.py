@@ -139,6 +139,7 @@ class PendubotBatch:
         self.k = np.zeros(n, dtype=np.int64)
         self.code = np.zeros(n, dtype=np.int8)
         self._work = np.zeros((5, n))
+        self._scratch = np.zeros(4 * n)
         self._no_reset = np.zeros(n, dtype=np.bool_)
         self._rng = np.zeros((n, 4), dtype=np.uint64)
         self._generators: list[np.random.Generator | None] = [None] * n
@@ -261,7 +262,7 @@ class PendubotBatch:
         self.truncated = self._flags[1]
         task_batch_step(
             self.x, self.w0, self.w, self.k, self.code, actions, resetting, self._rng,
-            self._work, self.obs, out, self._state_out, self._exo_out, self._flags,
+            self._work, self._scratch, self.obs, out, self._state_out, self._exo_out, self._flags,
             *self._step_args, *self._reset_args,
         )  # fmt: skip
         self._rng_dirty = True

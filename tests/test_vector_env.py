@@ -199,11 +199,11 @@ def test_soa_kernel_is_bit_identical_to_the_scalar_kernel_even_out_of_range(para
     x = np.c_[rng.uniform(-3, 3, (64, 2)), rng.uniform(-5, 5, (64, 2))]
     x[0, 0] = 5000.0  # beyond SINCOS_MAX_ARG: recomputed by the scalar kernel
     tau = rng.uniform(-4, 4, 64)
-    cols = [x[:, j].copy() for j in range(4)]
-    rk4_soa_kernel(*cols, tau, 0.0025, 4, params.coefficients)
+    out = np.empty((4, 64))
+    rk4_soa_kernel(np.ascontiguousarray(x.T), tau, 0.0025, 4, params.coefficients, out)
     for i in range(64):
         ref = rk4_kernel(*x[i], tau[i], 0.0025, 4, params.coefficients)
-        assert tuple(c[i] for c in cols) == ref
+        assert tuple(out[:, i]) == ref
 
 
 def test_generators_stay_in_step_with_the_single_envs_through_autoresets():

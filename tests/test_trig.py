@@ -1,0 +1,178 @@
+"""The inline arithmetic of the kernels: fused multiply-add, sine/cosine shift, exponential.
+
+References are independent of the code under test: exact rational arithmetic for the fused
+multiply-add, 80-bit ``long double`` numpy for the shifted sine and cosine, and the C
+library (numpy) for the exponential.
+"""
+
+import os
+from fractions import Fraction
+
+import numba
+import numpy as np
+
+from pendubot_env._exp import exp_inline
+from pendubot_env._simd import float_from_bits, fma, prefer_wide_vectors, wide_vectors_enabled
+from pendubot_env._trig import (
+    SHIFT_MAX_ARG,
+    SINCOS_MAX_ARG,
+    sincos,
+    sincos_reduced,
+    sincos_shift,
+    sincos_shift_checked,
+)
+from pendubot_env.env import PendubotTrackEnv
+from pendubot_env.integrators import rk4_kernel, rk4_soa_kernel
+from pendubot_env.vector import PendubotBatch
+
+LONG_DOUBLE_IS_WIDER = np.finfo(np.longdouble).nmant >= 63
+
+
+@numba.njit
+def _fma_batch(a, b, c, out):
+    for i in range(a.shape[0]):
+        out[i] = fma(a[i], b[i], c[i])
+
+
+@numba.njit
+def _shift_batch(q, d, s_out, c_out):
+    for i in range(q.shape[0]):
+        s, c = sincos_reduced(q[i])
+        s_out[i], c_out[i] = sincos_shift(s, c, d[i])
+
+
+@numba.njit
+def _exp_batch(x, out):
+    for i in range(x.shape[0]):
+        out[i] = exp_inline(x[i])
+
+
+@numba.njit
+def _bits(b):
+    return float_from_bits(b)
+
+
+def test_compiled_fma_rounds_once():
+    """Against the exactly rounded a*b + c (Fraction arithmetic, then one rounding)."""
+    rng = np.random.default_rng(0)
+    a, b = rng.uniform(-2, 2, (2, 2000))
+    c = -a * b * (1 + rng.uniform(-1e-8, 1e-8, 2000))  # cancellation: where fusing matters
+    got = np.empty(2000)
+    _fma_batch(a, b, c, got)
+    exact = [
+        float(Fraction(x) * Fraction(y) + Fraction(z)) for x, y, z in zip(a, b, c, strict=True)
+    ]
+    np.testing.assert_array_equal(got, exact)
+    assert not np.array_equal(got, a * b + c)  # the test can tell fused from unfused
+    assert fma(np.float64(3.0), 2.0, 1.0) == 7.0  # Python: a * b + c
+
+
+def test_float_from_bits_builds_powers_of_two():
+    for k in (-1022, -1, 0, 1, 1023):
+        assert _bits((k + 1023) << 52) == 2.0**k
+    assert _bits(0) == 0.0
+
+
+def test_shift_is_as_accurate_as_a_direct_sine_of_the_exact_angle():
+    """Absolute error <= 2 * 2**-53 against sin/cos of the exact sum q + d (long double).
+
+    Where ``long double`` is no wider than ``double``, the reference is numpy's sine of the
+    rounded sum, whose own error is up to half an ulp of ``q``.
+    """
+    rng = np.random.default_rng(1)
+    q = np.r_[rng.uniform(-10, 10, 50000), rng.uniform(-SINCOS_MAX_ARG, SINCOS_MAX_ARG, 50000)]
+    d = rng.uniform(-SHIFT_MAX_ARG, SHIFT_MAX_ARG, q.size)
+    s, c = np.empty_like(q), np.empty_like(q)
+    _shift_batch(q, d, s, c)
+    angle = q.astype(np.longdouble) + d.astype(np.longdouble)
+    bound = 2 * 2.0**-53 + (0 if LONG_DOUBLE_IS_WIDER else 0.5 * np.spacing(np.abs(q)))
+    for got, ref in ((s, np.sin(angle)), (c, np.cos(angle))):
+        err = np.abs(got.astype(np.longdouble) - ref)
+        assert np.all(err <= bound)
+
+
+def test_shift_is_nan_outside_its_range_and_the_checked_one_falls_back():
+    s, c = sincos_reduced(1.0)
+    assert np.all(np.isnan(sincos_shift(s, c, 1.01 * SHIFT_MAX_ARG)))
+    assert np.all(np.isnan(sincos_shift(s, c, np.nan)))
+    assert sincos_shift_checked(s, c, 1.0, 0.5) == sincos(1.5)
+    inside = sincos_shift_checked(s, c, 1.0, 0.1)
+    assert inside == sincos_shift(s, c, 0.1)
+    np.testing.assert_allclose(inside, (np.sin(1.1), np.cos(1.1)), rtol=0, atol=3e-16)
+
+
+def test_exp_inline_is_within_one_ulp_of_the_c_library():
+    rng = np.random.default_rng(2)
+    x = np.r_[
+        rng.uniform(-745.2, 709.8, 100000),
+        rng.uniform(-1, 1, 50000),
+        rng.uniform(-745.2, -708, 50000),  # subnormal results
+        [0.0, -0.0, 1e-300, -1e-300, 709.78, -745.13, -20.0, 20.0],
+    ]
+    got = np.empty_like(x)
+    _exp_batch(x, got)
+    ref = np.exp(x)
+    positive = ref > 0
+    assert np.max(np.abs(got - ref)[positive] / np.spacing(ref[positive])) <= 1.0
+    np.testing.assert_array_equal(got[~positive], 0.0)
+
+
+def test_exp_inline_special_values():
+    x = np.array([np.inf, -np.inf, np.nan, 709.79, 800.0, -745.14, -1e308, 1e308])
+    got = np.empty_like(x)
+    _exp_batch(x, got)
+    with np.errstate(over="ignore"):
+        np.testing.assert_array_equal(got, np.exp(x))
+
+
+def test_wide_vectors_follow_the_cpu_and_reach_the_machine_code():
+    """The function attribute set by prefer_wide_vectors gives 512-bit code (or none)."""
+    import llvmlite.binding as llvm
+
+    has_avx512 = bool(llvm.get_host_cpu_features().get("avx512f", False))
+    wanted = has_avx512 and os.environ.get("PENDUBOT_VECTOR_WIDTH", "512") != "256"
+    assert wide_vectors_enabled() == wanted
+
+    @numba.njit(error_model="numpy")
+    def scale(x, out):
+        prefer_wide_vectors()
+        for i in range(x.shape[0]):
+            out[i] = fma(x[i], 3.0, 1.0)
+
+    x = np.arange(64.0)
+    out = np.empty(64)
+    scale(x, out)
+    np.testing.assert_array_equal(out, 3 * x + 1)
+    asm = next(iter(scale.inspect_asm().values()))
+    assert ("zmm" in asm) == wanted
+
+
+def test_fast_rows_leave_the_shift_range_and_still_match_the_scalar_kernel(params):
+    """|h/2 dq| > SHIFT_MAX_ARG makes the SIMD loop give NaN: the row is recomputed."""
+    h = 0.0025
+    x = np.array([[1.5, 0.1, 0.0, 0.0], [1.5, 0.1, 2.1 * SHIFT_MAX_ARG / h, -300.0]])
+    tau = np.array([1.0, -1.0])
+    out = np.empty((4, 2))
+    rk4_soa_kernel(np.ascontiguousarray(x.T), tau, h, 4, params.coefficients, out)
+    for i in range(2):
+        assert tuple(out[:, i]) == rk4_kernel(*x[i], tau[i], h, 4, params.coefficients)
+    assert np.all(np.isfinite(out))
+
+
+def test_exosystem_beyond_the_branch_free_sine_range_matches_the_single_env():
+    """alpha k dt > SINCOS_MAX_ARG takes the checked sine in the batch, as in the single env."""
+    k0 = int(1.5 * SINCOS_MAX_ARG / (0.3 * 0.01))  # default alpha 0.3, dt 0.01
+    kwargs = {"episode_duration": 1e9}
+    batch = PendubotBatch(2, **kwargs)
+    batch.reset_rows(np.arange(2))
+    batch.k[:] = [k0, 10]
+    x0, w00 = batch.x.copy(), batch.w0.copy()
+    batch.step(np.array([0.25, -0.5]))
+    for i, (k, a) in enumerate(((k0, 0.25), (10, -0.5))):
+        env = PendubotTrackEnv(**kwargs)
+        env.reset(options={"state": x0[:, i], "exo_state": w00[:, i]})
+        env._k = k
+        obs, reward, *_ = env.step(np.array([a], dtype=np.float32))
+        np.testing.assert_array_equal(batch.obs[i], obs)
+        assert batch.reward[i] == reward
+    assert np.all(np.isfinite(batch.obs))
