@@ -12,6 +12,7 @@ No gymnasium and no random numbers here: the envs draw the uniforms and pass the
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numba
 import numpy as np
@@ -125,8 +126,8 @@ def _exo_outcome(
     w1 = fma(ct, w01, st * w02)
     w2 = fma(-st, w01, ct * w02)
     e = q2 - w2
-    r_track = 0.0 if code == 3 else exp_inline(-abs(e) / tracking_scale)
-    return w1, w2, e, r_track
+    r_track = exp_inline(-abs(e) / tracking_scale)  # before the select, which then vectorises
+    return w1, w2, e, (0.0 if code == 3 else r_track)
 
 
 @numba.njit(cache=True, inline="always")
@@ -261,6 +262,104 @@ def _reset_row(
     w0[0, i], w0[1, i] = s[4], s[5]
 
 
+# The loops of task_batch_step after the integration, one function each (see there). Every
+# array is one-dimensional; the flat ones (obs, state_out, exo_out) are interleaved rows.
+# Loads are made before the selects: a load inside a conditional keeps a loop scalar.
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _rows_exo(
+    resetting: Any, k: Any, x2: Any, y1: Any, y2: Any, y3: Any, y4: Any, w01: Any,
+    w02: Any, s_w1: Any, s_w2: Any, s_e: Any, s_rt: Any,
+    alpha: float, dt: float, tracking_scale: float,
+) -> None:  # fmt: skip
+    """Exosystem, tracking error and tracking reward of every row (resets: discarded)."""
+    prefer_wide_vectors()
+    for i in range(k.shape[0]):
+        ki, qa, qb = k[i], y2[i], x2[i]
+        kk = 0 if resetting[i] else ki + 1
+        fin = math.isfinite(y1[i] + qa + y3[i] + y4[i])
+        n2 = qa if fin else qb
+        st, ct = sincos_reduced(alpha * kk * dt)
+        v1, v2, e, rt = _exo_outcome(n2, w01[i], w02[i], st, ct, 0 if fin else 3, tracking_scale)
+        s_w1[i], s_w2[i], s_e[i], s_rt[i] = v1, v2, e, rt
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _rows_state(
+    resetting: Any, k: Any, code: Any, x1: Any, x2: Any, x3: Any, x4: Any,
+    y1: Any, y2: Any, y3: Any, y4: Any, q1_bound: float, q2_bound: float,
+) -> None:  # fmt: skip
+    """New state, step count and code; a resetting row keeps its start, 0 and 0."""
+    prefer_wide_vectors()
+    for i in range(k.shape[0]):
+        rs, ki = resetting[i], k[i]
+        q1, q2, dq1, dq2 = x1[i], x2[i], x3[i], x4[i]
+        n1, n2, n3, n4, c = _plant_outcome(
+            q1, q2, dq1, dq2, y1[i], y2[i], y3[i], y4[i], q1_bound, q2_bound
+        )
+        x1[i], x2[i], x3[i], x4[i] = (q1, q2, dq1, dq2) if rs else (n1, n2, n3, n4)
+        k[i] = 0 if rs else ki + 1
+        code[i] = 0 if rs else c
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _rows_observe(
+    resetting: Any, w01: Any, w02: Any, s_w1: Any, s_w2: Any, x1: Any, x2: Any,
+    x3: Any, x4: Any, w1: Any, w2: Any, ob: Any, so: Any, eo: Any,
+) -> None:  # fmt: skip
+    """Exosystem state, observation and the state and exo_state info (after _rows_state)."""
+    prefer_wide_vectors()
+    for i in range(x1.shape[0]):
+        rs = resetting[i]
+        a1, a2, s1, s2 = w01[i], w02[i], s_w1[i], s_w2[i]
+        v1 = a1 if rs else s1
+        v2 = a2 if rs else s2
+        w1[i], w2[i] = v1, v2
+        n1, n2, n3, n4 = x1[i], x2[i], x3[i], x4[i]
+        o = clip_observation(n1, n2, n3, n4)
+        j = 6 * i
+        ob[j], ob[j + 1], ob[j + 2], ob[j + 3] = o[0], o[1], o[2], o[3]
+        ob[j + 4], ob[j + 5] = v1, v2
+        j = 4 * i
+        so[j], so[j + 1], so[j + 2], so[j + 3] = n1, n2, n3, n4
+        eo[2 * i], eo[2 * i + 1] = v1, v2
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _rows_reward(
+    resetting: Any, action: Any, x2: Any, w02: Any, s_w2: Any, s_e: Any, s_rt: Any,
+    o_rew: Any, o_err: Any, o_rt: Any, o_rq: Any, o_ref: Any, torque_weight: float,
+) -> None:  # fmt: skip
+    """Reward, its two terms, tracking error and reference (after _rows_state)."""
+    prefer_wide_vectors()
+    for i in range(x2.shape[0]):
+        rs = resetting[i]
+        a, q2, a2 = action[i], x2[i], w02[i]
+        s2, s3, s4 = s_w2[i], s_e[i], s_rt[i]
+        e = q2 - a2 if rs else s3
+        rt = 0.0 if rs else s4
+        rq = 0.0 if rs else -torque_weight * a * a
+        o_rew[i] = rt + rq
+        o_err[i], o_rt[i], o_rq[i] = e, rt, rq
+        o_ref[i] = a2 if rs else s2
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _rows_flags(
+    resetting: Any, code: Any, k: Any, tau: Any, o_tau: Any, o_time: Any,
+    terminated: Any, truncated: Any, dt: float, max_steps: int,
+) -> None:  # fmt: skip
+    """Torque, time, terminated and truncated (after _rows_state)."""
+    prefer_wide_vectors()
+    for i in range(k.shape[0]):
+        c, ki, rs = code[i], k[i], resetting[i]
+        o_tau[i] = tau[i]
+        o_time[i] = ki * dt
+        terminated[i] = c != 0
+        truncated[i] = (c == 0) & (ki >= max_steps) & (not rs)
+
+
 #: Rows of the ``out`` array of :func:`task_batch_step`.
 OUT_REWARD, OUT_TORQUE, OUT_ERROR, OUT_R_TRACK, OUT_R_TORQUE, OUT_REFERENCE, OUT_TIME = range(7)
 
@@ -323,8 +422,8 @@ def task_batch_step(
         The sub-envs' ``PCG64`` states, advanced by the resets.
     work : ndarray, shape (5, N)
         Work space (the integrated states and the torques).
-    scratch : ndarray, shape (4 N,)
-        Work space (exosystem, tracking error and reward of each row, interleaved).
+    scratch : ndarray, shape (4, N)
+        Work space (exosystem state, tracking error and tracking reward of each row).
     obs : ndarray of float32, shape (N, 6)
         Out: observations.
     out : ndarray, shape (7, N)
@@ -349,76 +448,33 @@ def task_batch_step(
     rk4_soa_kernel(x, tau, h, n, coeffs, y)
     kmax = 0
     for i in range(m):
-        kmax = max(kmax, k[i])
+        ki = k[i]
+        kmax = ki if ki > kmax else kmax
     wide = not abs(alpha * (kmax + 1) * dt) <= SINCOS_MAX_ARG  # fixed below
-    # one-dimensional views and flat arrays: separate pointers with constant strides, which
-    # LLVM's dependence analysis can reason about
+    # The rest runs in loops that LLVM vectorises. It does so only for a loop whose
+    # arrays it can tell apart at little cost (a runtime check per pair of arrays written
+    # and read), and only in a function of its own, not in this one, where all the rows of
+    # x, y and out derive from the same few arrays. Hence the separate functions on
+    # one-dimensional arrays, each writing a few; the sine, cosine and exponential first go
+    # to a scratch array.
     x1, x2, x3, x4 = x[0], x[1], x[2], x[3]
     y1, y2, y3, y4 = y[0], y[1], y[2], y[3]
-    w01, w02, w1, w2 = w0[0], w0[1], w[0], w[1]
-    o_rew, o_tau, o_err, o_rt, o_rq, o_ref, o_time = (
-        out[0],
-        out[1],
-        out[2],
-        out[3],
-        out[4],
-        out[5],
-        out[6],
-    )
-    terminated, truncated = flags[0], flags[1]
-    ob = obs.reshape(6 * m)
-    so = state_out.reshape(4 * m)
-    eo = exo_out.reshape(2 * m)
-    # The sine, cosine and exponential in a loop of their own, vectorised: LLVM vectorises
-    # a loop only if it can rule out overlaps between what it writes and what it reads at
-    # little cost, so this loop writes one array (interleaved), and the loop after it, which
-    # writes the many outputs, stays scalar but does no transcendental arithmetic.
-    sc = scratch
-    for i in range(m):
-        kk = 0 if resetting[i] else k[i] + 1
-        fin = math.isfinite(y1[i] + y2[i] + y3[i] + y4[i])
-        n2 = y2[i] if fin else x2[i]
-        st, ct = sincos_reduced(alpha * kk * dt)
-        v1, v2, e, rt = _exo_outcome(n2, w01[i], w02[i], st, ct, 0 if fin else 3, tracking_scale)
-        j = 4 * i
-        sc[j], sc[j + 1], sc[j + 2], sc[j + 3] = v1, v2, e, rt
-    for i in range(m):  # scalar: selects and stores
-        rs = resetting[i]
-        kk = 0 if rs else k[i] + 1
-        q1, q2, dq1, dq2 = x1[i], x2[i], x3[i], x4[i]
-        a1, a2 = w01[i], w02[i]
-        n1, n2, n3, n4, c = _plant_outcome(
-            q1, q2, dq1, dq2, y1[i], y2[i], y3[i], y4[i], q1_bound, q2_bound
-        )
-        j = 4 * i
-        v1, v2, e, rt = sc[j], sc[j + 1], sc[j + 2], sc[j + 3]
-        rq = -torque_weight * action[i] * action[i]
-        tr = (c == 0) & (kk >= max_steps)
-        # a resetting row reports its new start, as reset() does
-        n1, n2, n3, n4 = (q1, q2, dq1, dq2) if rs else (n1, n2, n3, n4)
-        v1, v2 = (a1, a2) if rs else (v1, v2)
-        e = q2 - a2 if rs else e
-        rt, rq = (0.0, 0.0) if rs else (rt, rq)
-        c = 0 if rs else c
-        tr = False if rs else tr
-        k[i] = kk
-        x1[i], x2[i], x3[i], x4[i] = n1, n2, n3, n4
-        w1[i], w2[i] = v1, v2
-        o = clip_observation(n1, n2, n3, n4)
-        j = 6 * i
-        ob[j], ob[j + 1], ob[j + 2], ob[j + 3] = o[0], o[1], o[2], o[3]
-        ob[j + 4], ob[j + 5] = v1, v2
-        j = 4 * i
-        so[j], so[j + 1], so[j + 2], so[j + 3] = n1, n2, n3, n4
-        eo[2 * i], eo[2 * i + 1] = v1, v2
-        o_rew[i] = rt + rq
-        o_tau[i] = tau[i]
-        o_err[i], o_rt[i], o_rq[i] = e, rt, rq
-        o_ref[i] = v2
-        o_time[i] = kk * dt
-        code[i] = c
-        terminated[i] = c != 0
-        truncated[i] = tr
+    w01, w02 = w0[0], w0[1]
+    s_w1, s_w2, s_e, s_rt = scratch[0], scratch[1], scratch[2], scratch[3]
+    _rows_exo(
+        resetting, k, x2, y1, y2, y3, y4, w01, w02, s_w1, s_w2, s_e, s_rt,
+        alpha, dt, tracking_scale,
+    )  # fmt: skip
+    _rows_state(resetting, k, code, x1, x2, x3, x4, y1, y2, y3, y4, q1_bound, q2_bound)
+    _rows_observe(
+        resetting, w01, w02, s_w1, s_w2, x1, x2, x3, x4, w[0], w[1],
+        obs.reshape(6 * m), state_out.reshape(4 * m), exo_out.reshape(2 * m),
+    )  # fmt: skip
+    _rows_reward(
+        resetting, action, x2, w02, s_w2, s_e, s_rt,
+        out[0], out[2], out[3], out[4], out[5], torque_weight,
+    )  # fmt: skip
+    _rows_flags(resetting, code, k, tau, out[1], out[6], flags[0], flags[1], dt, max_steps)
     if wide:  # |alpha t| beyond the branch-free sine's range: the checked one
         for i in range(m):
             at = alpha * k[i] * dt

@@ -16,6 +16,8 @@ vector env (next-step autoreset) and the SB3 ``VecEnv`` of :mod:`agents.vec_env`
 
 from __future__ import annotations
 
+import math
+import sys
 from collections.abc import Sequence
 from typing import Any
 
@@ -70,6 +72,28 @@ def _observe_rows(
         o = clip_observation(x[0, i], x[1, i], x[2, i], x[3, i])
         obs[i, 0], obs[i, 1], obs[i, 2], obs[i, 3] = o[0], o[1], o[2], o[3]
         obs[i, 4], obs[i, 5] = w[0, i], w[1, i]
+
+
+@numba.njit(cache=True)
+def _nonzero_rows(code: Any) -> NDArray[np.int64]:
+    """``np.flatnonzero(code)``, compiled (numpy's is slow on int8)."""
+    return np.flatnonzero(code)
+
+
+_FAST_ACTION_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _actions_f64(actions: Any) -> tuple[NDArray[np.float64], bool]:
+    """Column ``actions[:, 0]`` as a new float64 array, and whether all are finite."""
+    n = actions.shape[0]
+    out = np.empty(n)
+    bad = 0  # an integer sum, which vectorises (a float or bool reduction does not)
+    for i in range(n):
+        v = np.float64(actions[i, 0])
+        out[i] = v
+        bad += 0 if math.isfinite(v) else 1
+    return out, bad == 0
 
 
 class PendubotBatch:
@@ -139,13 +163,15 @@ class PendubotBatch:
         self.k = np.zeros(n, dtype=np.int64)
         self.code = np.zeros(n, dtype=np.int8)
         self._work = np.zeros((5, n))
-        self._scratch = np.zeros(4 * n)
+        self._scratch = np.zeros((4, n))
         self._no_reset = np.zeros(n, dtype=np.bool_)
         self._rng = np.zeros((n, 4), dtype=np.uint64)
         self._generators: list[np.random.Generator | None] = [None] * n
         self._unseeded = n  # number of sub-envs without a generator yet
         self._rng_dirty = False
         self.seeds: list[int | None] = [None] * n
+        self._reason_array: NDArray[Any] | None = None
+        self._reason_rows = np.zeros(0, dtype=np.intp)
         self._new_outputs()
 
     def _new_outputs(self) -> None:
@@ -226,16 +252,26 @@ class PendubotBatch:
 
     def check_actions(self, actions: Any) -> NDArray[np.float64]:
         """The actions as a fresh float64 array of shape (N,); ``ValueError`` if invalid."""
-        try:
-            a = np.array(actions, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"actions must be a float array of shape ({self.num_envs}, 1)"
-            ) from None
-        if a.shape != (self.num_envs, 1):
-            raise ValueError(f"actions must have shape ({self.num_envs}, 1), got shape {a.shape}")
-        a = a.reshape(self.num_envs)
-        if not np.isfinite(a.sum()) and not np.all(np.isfinite(a)):
+        if (
+            isinstance(actions, np.ndarray)
+            and actions.dtype in _FAST_ACTION_DTYPES
+            and actions.shape == (self.num_envs, 1)
+        ):
+            a, finite = _actions_f64(actions)  # one compiled pass instead of three
+        else:
+            try:
+                a = np.array(actions, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise ValueError(
+                    f"actions must be a float array of shape ({self.num_envs}, 1)"
+                ) from None
+            if a.shape != (self.num_envs, 1):
+                raise ValueError(
+                    f"actions must have shape ({self.num_envs}, 1), got shape {a.shape}"
+                )
+            a = a.reshape(self.num_envs)
+            finite = bool(np.all(np.isfinite(a)))
+        if not finite:
             raise ValueError("actions must be finite (no NaN or inf)")
         return a
 
@@ -286,7 +322,7 @@ class PendubotBatch:
             "time": out[OUT_TIME],
             "reward_tracking": out[OUT_R_TRACK],
             "reward_torque": out[OUT_R_TORQUE],
-            "termination_reason": _reasons(self.code),
+            "termination_reason": self._termination_reasons(),
         }
         if mask is not None and not mask.all():
             off = ~mask
@@ -298,20 +334,43 @@ class PendubotBatch:
             info[f"_{key}"] = masks[j]
         return info
 
+    def _termination_reasons(self) -> NDArray[Any]:
+        # The array of the last step is refilled if no one holds it (or a view of it) any
+        # more: then only this attribute and getrefcount's argument refer to it.
+        reuse = None
+        if self._reason_array is not None and sys.getrefcount(self._reason_array) == 2:
+            reuse = (self._reason_array, self._reason_rows)
+        self._reason_array, self._reason_rows = _reasons(self.code, reuse)
+        return self._reason_array
+
     @property
     def terminated(self) -> NDArray[np.bool_]:
         """Termination flags of the last step (a new array)."""
         return self.code != 0
 
 
-def _reasons(code: NDArray[np.int8]) -> NDArray[Any]:
-    """``info["termination_reason"]``: an object array of str (mostly ``""``)."""
+def _reasons(
+    code: NDArray[np.int8], reuse: tuple[NDArray[Any], NDArray[np.intp]] | None = None
+) -> tuple[NDArray[Any], NDArray[np.intp]]:
+    """``info["termination_reason"]``: an object array of str (mostly ``""``), and its rows
+    that are not ``""``.
+
+    ``reuse``, an earlier result that nobody else holds any more, is refilled in place:
+    an object array costs about 10 ns per element to make and to free, as much as a tenth
+    of a batched step.
+    """
     n = code.shape[0]
-    out = _EMPTY_REASONS[:n].copy() if n <= _EMPTY_REASONS.shape[0] else np.full(n, "", object)
-    nz = np.flatnonzero(code)
+    if reuse is not None:
+        out, rows = reuse
+        out[rows] = ""
+    elif n <= _EMPTY_REASONS.shape[0]:
+        out = _EMPTY_REASONS[:n].copy()
+    else:
+        out = np.full(n, "", object)
+    nz = _nonzero_rows(code)
     if nz.size:
         out[nz] = _REASONS[code[nz]]
-    return out
+    return out, nz
 
 
 class PendubotTrackVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], Any]):

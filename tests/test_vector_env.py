@@ -1,5 +1,7 @@
 """The batched PendubotTrack-v0 against Gymnasium's SyncVectorEnv over the single env."""
 
+import weakref
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -139,9 +141,26 @@ def test_invalid_reset_options(options, match):
         vec.reset(options=options)
 
 
+def _one_bad(value, dtype):
+    a = np.zeros((N, 1), dtype)
+    a[N // 2, 0] = value
+    return a
+
+
 @pytest.mark.parametrize(
     "actions",
-    [np.full((N, 1), np.nan), np.zeros((N,)), np.zeros((N + 1, 1)), np.zeros((N, 2)), "a", None],
+    [
+        np.full((N, 1), np.nan),
+        _one_bad(np.nan, np.float32),  # the compiled fast path for float32 and float64
+        _one_bad(np.inf, np.float32),
+        _one_bad(-np.inf, np.float64),
+        np.array([[0.0]] * (N - 1) + [[np.nan]], dtype=object),  # the generic path
+        np.zeros((N,)),
+        np.zeros((N + 1, 1)),
+        np.zeros((N, 2)),
+        "a",
+        None,
+    ],
 )
 def test_invalid_actions_raise_value_error(actions):
     vec = PendubotTrackVectorEnv(N)
@@ -219,3 +238,30 @@ def test_generators_stay_in_step_with_the_single_envs_through_autoresets():
     assert resets >= 2
     for g_vec, g_sync in zip(vec.unwrapped.np_random, sync.unwrapped.np_random, strict=True):
         assert g_vec.bit_generator.state == g_sync.bit_generator.state
+
+
+def test_termination_reasons_kept_by_the_caller_are_never_overwritten():
+    """The batch refills last step's reason array only when nobody holds it or a view."""
+    vec = PendubotTrackVectorEnv(8)
+    vec.reset(seed=0)
+    push = np.full((8, 1), 1.0, np.float32)  # every sub-env falls within ~1 s
+    kept, views, snapshots = [], [], []
+    for t in range(200):
+        info = vec.step(push)[-1]
+        reasons = info["termination_reason"]
+        if t % 3 == 0:
+            kept.append(reasons)
+            snapshots.append(list(reasons))
+        elif t % 3 == 1:
+            views.append((reasons[2:], list(reasons[2:])))
+        del info, reasons
+    assert any(s != [""] * 8 for s in snapshots)  # terminations happened
+    for arr, snap in zip(kept, snapshots, strict=True):
+        assert list(arr) == snap
+    for view, snap in views:
+        assert list(view) == snap
+    # an array nobody kept is refilled in place: the same object comes back
+    first = vec.step(push)[-1]["termination_reason"]
+    ref = weakref.ref(first)
+    del first
+    assert vec.step(push)[-1]["termination_reason"] is ref()
