@@ -185,12 +185,17 @@ def rk4_soa_kernel(
             y3[i] = c
             y4[i] = d
     # the branch-free trigonometry gives NaN outside its range: such rows (and rows that
-    # overflowed) are recomputed by the checked scalar kernel
+    # overflowed) are recomputed by the checked scalar kernel; they are counted first, in
+    # a loop that vectorises (an integer sum)
+    bad = 0
     for i in range(m):
-        if not math.isfinite(y1[i] + y2[i] + y3[i] + y4[i]):
-            y1[i], y2[i], y3[i], y4[i] = rk4_kernel(
-                x1[i], x2[i], x3[i], x4[i], tau[i], h, n, coeffs
-            )
+        bad += 0 if math.isfinite(y1[i] + y2[i] + y3[i] + y4[i]) else 1
+    if bad:
+        for i in range(m):
+            if not math.isfinite(y1[i] + y2[i] + y3[i] + y4[i]):
+                y1[i], y2[i], y3[i], y4[i] = rk4_kernel(
+                    x1[i], x2[i], x3[i], x4[i], tau[i], h, n, coeffs
+                )
 
 
 def rk4_step(
