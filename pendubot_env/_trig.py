@@ -101,12 +101,13 @@ def sincos(x: float) -> tuple[float, float]:
     return math.sin(x), math.cos(x)
 
 
-#: Largest ``|d|`` for which :func:`sincos_shift` is used (its Taylor polynomials of degree
-#: 11 and 12 are accurate to well below an ulp up to here).
-SHIFT_MAX_ARG = 0.25
+#: Largest ``|d|`` for which :func:`sincos_shift` is used: its Taylor polynomials of degree
+#: 9 and 10 leave out terms below 3e-18 up to here. (An RK4 stage of the env's default 2.5 ms
+#: substep moves an angle by ``h dq``: this is 50 rad/s; faster rows take the checked path.)
+SHIFT_MAX_ARG = 0.125
 
-_T3, _T5, _T7, _T9, _T11 = -1 / 6, 1 / 120, -1 / 5040, 1 / 362880, -1 / 39916800
-_T4, _T6, _T8, _T10, _T12 = 1 / 24, -1 / 720, 1 / 40320, -1 / 3628800, 1 / 479001600
+_T3, _T5, _T7, _T9 = -1 / 6, 1 / 120, -1 / 5040, 1 / 362880
+_T4, _T6, _T8, _T10 = 1 / 24, -1 / 720, 1 / 40320, -1 / 3628800
 
 
 @numba.njit(cache=True, inline="always")
@@ -117,8 +118,8 @@ def sincos_shift(s: float, c: float, d: float) -> tuple[float, float]:
     :func:`sincos_reduced`.
     """
     z = d * d
-    sin_d = fma(d * z, fma(z, fma(z, fma(z, fma(z, _T11, _T9), _T7), _T5), _T3), d)
-    cos_d1 = fma(z * z, fma(z, fma(z, fma(z, fma(z, _T12, _T10), _T8), _T6), _T4), -0.5 * z)
+    sin_d = fma(d * z, fma(z, fma(z, fma(z, _T9, _T7), _T5), _T3), d)
+    cos_d1 = fma(z * z, fma(z, fma(z, fma(z, _T10, _T8), _T6), _T4), -0.5 * z)
     sin_x = s + fma(s, cos_d1, c * sin_d)
     cos_x = c + fma(c, cos_d1, -(s * sin_d))
     inside = abs(d) <= SHIFT_MAX_ARG

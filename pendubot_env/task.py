@@ -88,13 +88,14 @@ def initial_state(
     """
     a, v = angle_range, velocity_range
     phase = phase_lo + (phase_hi - phase_lo) * u4
+    sp, cp = sincos(phase)
     return (
         HALF_PI + a * (2.0 * u0 - 1.0),
         a * (2.0 * u1 - 1.0),
         v * (2.0 * u2 - 1.0),
         v * (2.0 * u3 - 1.0),
-        amplitude * math.sin(phase),
-        amplitude * math.cos(phase),
+        amplitude * sp,
+        amplitude * cp,
     )
 
 
