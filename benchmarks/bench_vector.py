@@ -1,11 +1,13 @@
 """Batched PendubotTrack-v0: env-steps/s against SyncVectorEnv, SB3 VecEnv, compile costs.
 
 Prints one table. Random actions are pre-generated; resets (autoresets) are included in
-the timing. Run on one core: ``taskset -c 0 python benchmarks/bench_vector.py``. Rates are
-given by wall clock and by process CPU time (on a shared virtual machine the hypervisor
-steals CPU time, which inflates the wall-clock figures; the steal share is printed).
+the timing. Run on one core: ``taskset -c 0 python benchmarks/bench_vector.py``. Each rate
+is measured over five windows: the median by wall clock, the median and the best by process
+CPU time (on a shared virtual machine the hypervisor steals CPU time, which inflates the
+wall-clock figures, and the neighbours' load changes from second to second; the steal share
+is printed).
 
-    python benchmarks/bench_vector.py [--seconds 1.0] [--skip-expert]
+    python benchmarks/bench_vector.py [--seconds 0.5] [--skip-expert]
 """
 
 from __future__ import annotations
@@ -32,19 +34,25 @@ t2 = time.perf_counter(); print(t1 - t0, t2 - t1)
 """
 
 
-def rate(step, actions, seconds: float) -> tuple[float, float]:
-    """Env-steps/s by wall clock and by process CPU time (the latter excludes time the
-    hypervisor steals from a virtual CPU, which is large on shared cloud machines)."""
+def rate(step, actions, seconds: float, windows: int = 5) -> tuple[float, float, float]:
+    """Env-steps/s over ``windows`` runs of ``seconds`` each: median by wall clock, median
+    and best by process CPU time (the latter excludes time the hypervisor steals from a
+    virtual CPU, which is large on shared cloud machines; the best window is the one least
+    disturbed by the machine's neighbours, as ``timeit`` takes the minimum)."""
     step(actions[0])
-    n, t0, c0 = 0, time.perf_counter(), time.process_time()
-    while True:
-        for a in actions:
-            step(a)
-        n += len(actions)
-        if time.perf_counter() - t0 > seconds:
-            break
-    m = n * actions.shape[1]
-    return m / (time.perf_counter() - t0), m / (time.process_time() - c0)
+    walls, cpus = [], []
+    for _ in range(windows):
+        n, t0, c0 = 0, time.perf_counter(), time.process_time()
+        while True:
+            for a in actions:
+                step(a)
+            n += len(actions)
+            if time.perf_counter() - t0 > seconds:
+                break
+        m = n * actions.shape[1]
+        walls.append(m / (time.perf_counter() - t0))
+        cpus.append(m / (time.process_time() - c0))
+    return float(np.median(walls)), float(np.median(cpus)), max(cpus)
 
 
 def steal_fraction() -> float | None:
@@ -74,11 +82,13 @@ def compile_times(cache_dir: str | None) -> tuple[float, float]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=1.0, help="time per measurement")
+    parser.add_argument(
+        "--seconds", type=float, default=0.5, help="time per window (5 windows per measurement)"
+    )
     parser.add_argument("--skip-expert", action="store_true")
     args = parser.parse_args()
     rng = np.random.default_rng(0)
-    rows: list[tuple[str, str, str]] = []
+    rows: list[tuple[str, str, str, str]] = []
     try:
         cores = sorted(os.sched_getaffinity(0))
     except AttributeError:
@@ -87,8 +97,8 @@ def main() -> None:
         env = gym.make_vec("PendubotTrack-v0", num_envs=n, vectorization_mode="vector_entry_point")
         env.reset(seed=0)
         acts = rng.uniform(-1, 1, (max(2, 20000 // n), n, 1)).astype(np.float32)
-        r, rc = rate(env.step, acts, args.seconds)
-        rows.append((f"batched VectorEnv N={n}", f"{r:,.0f}", f"{rc:,.0f}"))
+        r, rc, best = rate(env.step, acts, args.seconds)
+        rows.append((f"batched VectorEnv N={n}", f"{r:,.0f}", f"{rc:,.0f}", f"{best:,.0f}"))
         if n == 4096:
             r_batched = r
     env = gym.make_vec(
@@ -96,36 +106,38 @@ def main() -> None:
     )
     env.reset(seed=0)
     acts = rng.uniform(-1, 1, (5, 4096, 1)).astype(np.float32)
-    r, rc = rate(env.step, acts, args.seconds)
-    rows.append(("batched N=4096, substeps=1 (NOT default)", f"{r:,.0f}", f"{rc:,.0f}"))
+    r, rc, best = rate(env.step, acts, args.seconds)
+    rows.append(
+        ("batched N=4096, substeps=1 (NOT default)", f"{r:,.0f}", f"{rc:,.0f}", f"{best:,.0f}")
+    )
     sync = gym.make_vec("PendubotTrack-v0", num_envs=4096, vectorization_mode="sync")
     sync.reset(seed=0)
     acts = rng.uniform(-1, 1, (3, 4096, 1)).astype(np.float32)
-    r_sync, rc = rate(sync.step, acts, args.seconds)
-    rows.append(("SyncVectorEnv N=4096", f"{r_sync:,.0f}", f"{rc:,.0f}"))
-    rows.append(("ratio batched / Sync at N=4096 (wall)", f"{r_batched / r_sync:,.1f}x", ""))
+    r_sync, rc, best = rate(sync.step, acts, args.seconds, windows=3)
+    rows.append(("SyncVectorEnv N=4096", f"{r_sync:,.0f}", f"{rc:,.0f}", f"{best:,.0f}"))
+    rows.append(("ratio batched / Sync at N=4096 (wall)", f"{r_batched / r_sync:,.1f}x", "", ""))
 
     from agents.vec_env import PendubotSB3VecEnv
 
     sb3 = PendubotSB3VecEnv(4096)
     sb3.reset()
     acts = rng.uniform(-1, 1, (10, 4096, 1)).astype(np.float32)
-    r, rc = rate(sb3.step, acts, args.seconds)
-    rows.append(("SB3 VecEnv N=4096", f"{r:,.0f}", f"{rc:,.0f}"))
+    r, rc, best = rate(sb3.step, acts, args.seconds)
+    rows.append(("SB3 VecEnv N=4096", f"{r:,.0f}", f"{rc:,.0f}", f"{best:,.0f}"))
 
     with tempfile.TemporaryDirectory() as d:
         imp_c, first_c = compile_times(d)
         imp_w, first_w = compile_times(d)
-    rows.append(("import vector env, cold cache (s)", f"{imp_c:.3f}", ""))
-    rows.append(("first reset+step, cold cache (s)", f"{first_c:.3f}", ""))
-    rows.append(("import vector env, warm cache (s)", f"{imp_w:.3f}", ""))
-    rows.append(("first reset+step, warm cache (s)", f"{first_w:.3f}", ""))
+    rows.append(("import vector env, cold cache (s)", f"{imp_c:.3f}", "", ""))
+    rows.append(("first reset+step, cold cache (s)", f"{first_c:.3f}", "", ""))
+    rows.append(("import vector env, warm cache (s)", f"{imp_w:.3f}", "", ""))
+    rows.append(("first reset+step, warm cache (s)", f"{first_w:.3f}", "", ""))
 
     if not args.skip_expert:
         try:
             from controllers.policy import SuperTwistingExpert
         except ImportError:
-            rows.append(("expert 41x41 x 10 s, dt=0.001", "controllers not available", ""))
+            rows.append(("expert 41x41 x 10 s, dt=0.001", "controllers not available", "", ""))
         else:
             from agents.batch_rollout import batched_closed_loop
 
@@ -139,15 +151,17 @@ def main() -> None:
             res = batched_closed_loop(expert, x0, w0, duration=10.0, dt=0.001, record=False)
             t, c = time.perf_counter() - t0, time.process_time() - c0
             fell = int(res.terminated.sum())
-            rows.append((f"expert 41x41 x 10 s, dt=0.001 (s; {fell} fell)", f"{t:.2f}", f"{c:.2f}"))
+            rows.append(
+                (f"expert 41x41 x 10 s, dt=0.001 (s; {fell} fell)", f"{t:.2f}", f"{c:.2f}", "")
+            )
 
     steal = steal_fraction()
     print(f"cores: {cores} (run under taskset -c 0 for one core)")
     if steal is not None:
         print(f"hypervisor steal on this CPU since boot: {100 * steal:.0f}%")
-    print(f"{'measurement':<46}{'wall: env-steps/s or value':>28}{'CPU time':>16}")
-    for name, val, cpu in rows:
-        print(f"{name:<46}{val:>28}{cpu:>16}")
+    print(f"{'measurement':<44}{'wall (median)':>16}{'CPU (median)':>14}{'CPU (best)':>14}")
+    for name, val, cpu, best in rows:
+        print(f"{name:<44}{val:>16}{cpu:>14}{best:>14}")
 
 
 if __name__ == "__main__":
