@@ -82,29 +82,43 @@ def _make_rk4_substep(trig: Any, shift: Any) -> Any:
         hh = 0.5 * h
         s1, c1 = trig(q1)
         s2, c2 = trig(q2)
-        # stage 1 at (q, dq)
-        a1, b1 = _accel_sc(s1, c1, s2, c2, dq1, dq2, tau, coeffs)
+        # stage 1 at (q, dq); the weighted sums of the stages' slopes are accumulated as
+        # they come (fewer live values than summing at the end: fewer register spills)
+        a, b = _accel_sc(s1, c1, s2, c2, dq1, dq2, tau, coeffs)
+        sq1, sq2, sv1, sv2 = dq1, dq2, a, b
         # stage 2 at (q + h/2 dq, dq + h/2 k1)
         u1, v1 = shift(s1, c1, q1, hh * dq1)
         u2, v2 = shift(s2, c2, q2, hh * dq2)
-        r1, r2 = fma(hh, a1, dq1), fma(hh, b1, dq2)
-        a2, b2 = _accel_sc(u1, v1, u2, v2, r1, r2, tau, coeffs)
+        r1, r2 = fma(hh, a, dq1), fma(hh, b, dq2)
+        a, b = _accel_sc(u1, v1, u2, v2, r1, r2, tau, coeffs)
+        sq1, sq2, sv1, sv2 = (
+            fma(2.0, r1, sq1),
+            fma(2.0, r2, sq2),
+            fma(2.0, a, sv1),
+            fma(2.0, b, sv2),
+        )
         # stage 3 at (q + h/2 r, dq + h/2 k2)
         u1, v1 = shift(s1, c1, q1, hh * r1)
         u2, v2 = shift(s2, c2, q2, hh * r2)
-        p1, p2 = fma(hh, a2, dq1), fma(hh, b2, dq2)
-        a3, b3 = _accel_sc(u1, v1, u2, v2, p1, p2, tau, coeffs)
-        # stage 4 at (q + h p, dq + h k3)
-        u1, v1 = shift(s1, c1, q1, h * p1)
-        u2, v2 = shift(s2, c2, q2, h * p2)
-        t1, t2 = fma(h, a3, dq1), fma(h, b3, dq2)
-        a4, b4 = _accel_sc(u1, v1, u2, v2, t1, t2, tau, coeffs)
+        r1, r2 = fma(hh, a, dq1), fma(hh, b, dq2)
+        a, b = _accel_sc(u1, v1, u2, v2, r1, r2, tau, coeffs)
+        sq1, sq2, sv1, sv2 = (
+            fma(2.0, r1, sq1),
+            fma(2.0, r2, sq2),
+            fma(2.0, a, sv1),
+            fma(2.0, b, sv2),
+        )
+        # stage 4 at (q + h r, dq + h k3)
+        u1, v1 = shift(s1, c1, q1, h * r1)
+        u2, v2 = shift(s2, c2, q2, h * r2)
+        r1, r2 = fma(h, a, dq1), fma(h, b, dq2)
+        a, b = _accel_sc(u1, v1, u2, v2, r1, r2, tau, coeffs)
         h6 = h / 6.0
         return (
-            fma(h6, (dq1 + t1) + 2.0 * (r1 + p1), q1),
-            fma(h6, (dq2 + t2) + 2.0 * (r2 + p2), q2),
-            fma(h6, (a1 + a4) + 2.0 * (a2 + a3), dq1),
-            fma(h6, (b1 + b4) + 2.0 * (b2 + b3), dq2),
+            fma(h6, sq1 + r1, q1),
+            fma(h6, sq2 + r2, q2),
+            fma(h6, sv1 + a, dq1),
+            fma(h6, sv2 + b, dq2),
         )
 
     return numba.njit(inline="always")(substep)
