@@ -17,7 +17,6 @@ vector env (next-step autoreset) and the SB3 ``VecEnv`` of :mod:`agents.vec_env`
 from __future__ import annotations
 
 import math
-import sys
 from collections.abc import Sequence
 from typing import Any
 
@@ -170,8 +169,6 @@ class PendubotBatch:
         self._unseeded = n  # number of sub-envs without a generator yet
         self._rng_dirty = False
         self.seeds: list[int | None] = [None] * n
-        self._reason_array: NDArray[Any] | None = None
-        self._reason_rows = np.zeros(0, dtype=np.intp)
         self._new_outputs()
 
     def _new_outputs(self) -> None:
@@ -322,7 +319,7 @@ class PendubotBatch:
             "time": out[OUT_TIME],
             "reward_tracking": out[OUT_R_TRACK],
             "reward_torque": out[OUT_R_TORQUE],
-            "termination_reason": self._termination_reasons(),
+            "termination_reason": _reasons(self.code),
         }
         if mask is not None and not mask.all():
             off = ~mask
@@ -334,43 +331,25 @@ class PendubotBatch:
             info[f"_{key}"] = masks[j]
         return info
 
-    def _termination_reasons(self) -> NDArray[Any]:
-        # The array of the last step is refilled if no one holds it (or a view of it) any
-        # more: then only this attribute and getrefcount's argument refer to it.
-        reuse = None
-        if self._reason_array is not None and sys.getrefcount(self._reason_array) == 2:
-            reuse = (self._reason_array, self._reason_rows)
-        self._reason_array, self._reason_rows = _reasons(self.code, reuse)
-        return self._reason_array
-
     @property
     def terminated(self) -> NDArray[np.bool_]:
         """Termination flags of the last step (a new array)."""
         return self.code != 0
 
 
-def _reasons(
-    code: NDArray[np.int8], reuse: tuple[NDArray[Any], NDArray[np.intp]] | None = None
-) -> tuple[NDArray[Any], NDArray[np.intp]]:
-    """``info["termination_reason"]``: an object array of str (mostly ``""``), and its rows
-    that are not ``""``.
+def _reasons(code: NDArray[np.int8]) -> NDArray[Any]:
+    """``info["termination_reason"]``: a new object array of str (mostly ``""``).
 
-    ``reuse``, an earlier result that nobody else holds any more, is refilled in place:
-    an object array costs about 10 ns per element to make and to free, as much as a tenth
-    of a batched step.
+    A fresh array every step, as ``SyncVectorEnv`` gives (about 10 ns per element to make
+    and to free; refilling last step's array when nobody holds it would save most of that,
+    but not safely: a caller may have changed it in place before letting it go).
     """
     n = code.shape[0]
-    if reuse is not None:
-        out, rows = reuse
-        out[rows] = ""
-    elif n <= _EMPTY_REASONS.shape[0]:
-        out = _EMPTY_REASONS[:n].copy()
-    else:
-        out = np.full(n, "", object)
+    out = _EMPTY_REASONS[:n].copy() if n <= _EMPTY_REASONS.shape[0] else np.full(n, "", object)
     nz = _nonzero_rows(code)
     if nz.size:
         out[nz] = _REASONS[code[nz]]
-    return out, nz
+    return out
 
 
 class PendubotTrackVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], Any]):

@@ -1,7 +1,5 @@
 """The batched PendubotTrack-v0 against Gymnasium's SyncVectorEnv over the single env."""
 
-import weakref
-
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -240,8 +238,8 @@ def test_generators_stay_in_step_with_the_single_envs_through_autoresets():
         assert g_vec.bit_generator.state == g_sync.bit_generator.state
 
 
-def test_termination_reasons_kept_by_the_caller_are_never_overwritten():
-    """The batch refills last step's reason array only when nobody holds it or a view."""
+def test_termination_reasons_are_a_new_array_every_step():
+    """Arrays (and views) a caller keeps, or changes in place, never leak into later steps."""
     vec = PendubotTrackVectorEnv(8)
     vec.reset(seed=0)
     push = np.full((8, 1), 1.0, np.float32)  # every sub-env falls within ~1 s
@@ -249,19 +247,18 @@ def test_termination_reasons_kept_by_the_caller_are_never_overwritten():
     for t in range(200):
         info = vec.step(push)[-1]
         reasons = info["termination_reason"]
+        assert reasons.dtype == object
         if t % 3 == 0:
             kept.append(reasons)
             snapshots.append(list(reasons))
         elif t % 3 == 1:
             views.append((reasons[2:], list(reasons[2:])))
+        else:
+            reasons[:] = "scribbled"  # then dropped: must not show up later
         del info, reasons
     assert any(s != [""] * 8 for s in snapshots)  # terminations happened
     for arr, snap in zip(kept, snapshots, strict=True):
         assert list(arr) == snap
     for view, snap in views:
         assert list(view) == snap
-    # an array nobody kept is refilled in place: the same object comes back
-    first = vec.step(push)[-1]["termination_reason"]
-    ref = weakref.ref(first)
-    del first
-    assert vec.step(push)[-1]["termination_reason"] is ref()
+    assert "scribbled" not in {r for snap in snapshots for r in snap}
