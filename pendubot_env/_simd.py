@@ -12,7 +12,7 @@ Three small LLVM-level tools that numba does not expose, written as numba intrin
   without a libm call).
 * :func:`prefer_wide_vectors`, called first in a compiled kernel, asks LLVM for 512-bit
   vectors in that function when the CPU has AVX-512. LLVM defaults to 256-bit vectors on
-  such CPUs (``prefer-vector-width=256``); the RK4 loop runs about 1.4x faster with 512-bit
+  such CPUs (``prefer-vector-width=256``); the RK4 loop runs 1.3x-1.5x faster with 512-bit
   ones (``docs/performance.md``). It sets the function attribute
   ``"prefer-vector-width"="512"`` on the kernel alone, never the process-wide CPU features,
   and it changes only the speed: the lanes compute the same IEEE operations either way.

@@ -23,6 +23,7 @@ from pendubot_env._trig import (
 )
 from pendubot_env.env import PendubotTrackEnv
 from pendubot_env.integrators import rk4_kernel, rk4_soa_kernel
+from pendubot_env.params import PendubotParams
 from pendubot_env.vector import PendubotBatch
 
 LONG_DOUBLE_IS_WIDER = np.finfo(np.longdouble).nmant >= 63
@@ -176,3 +177,40 @@ def test_exosystem_beyond_the_branch_free_sine_range_matches_the_single_env():
         np.testing.assert_array_equal(batch.obs[i], obs)
         assert batch.reward[i] == reward
     assert np.all(np.isfinite(batch.obs))
+
+
+def test_vector_width_256_keeps_llvm_default_and_the_same_results(tmp_path):
+    """PENDUBOT_VECTOR_WIDTH=256 (fresh numba cache): no zmm code, and the very same states
+    as this process's kernel (512-bit where the CPU has AVX-512)."""
+    import subprocess
+    import sys
+
+    script = (
+        "import numpy as np\n"
+        "from pendubot_env._simd import wide_vectors_enabled\n"
+        "from pendubot_env.integrators import rk4_soa_kernel\n"
+        "from pendubot_env.params import PendubotParams\n"
+        "rng = np.random.default_rng(4)\n"
+        "x = np.vstack([1.5 + 0.3 * rng.standard_normal(64), 0.3 * rng.standard_normal(64),\n"
+        "               rng.standard_normal((2, 64))])\n"
+        "tau = rng.uniform(-4, 4, 64)\n"
+        "out = np.empty((4, 64))\n"
+        "rk4_soa_kernel(x, tau, 0.0025, 4, PendubotParams().coefficients, out)\n"
+        "asm = next(iter(rk4_soa_kernel.inspect_asm().values()))\n"
+        "print(int(wide_vectors_enabled()), int('zmm' in asm), out.tobytes().hex())\n"
+    )
+    env = dict(os.environ, PENDUBOT_VECTOR_WIDTH="256", NUMBA_CACHE_DIR=str(tmp_path))
+    run = subprocess.run(
+        [sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True
+    )
+    wide, zmm, states = run.stdout.split()
+    assert (wide, zmm) == ("0", "0")
+    rng = np.random.default_rng(4)
+    x = np.vstack(
+        [1.5 + 0.3 * rng.standard_normal(64), 0.3 * rng.standard_normal(64),
+         rng.standard_normal((2, 64))]
+    )  # fmt: skip
+    tau = rng.uniform(-4, 4, 64)
+    out = np.empty((4, 64))
+    rk4_soa_kernel(x, tau, 0.0025, 4, PendubotParams().coefficients, out)
+    assert out.tobytes().hex() == states  # the lanes compute the same arithmetic
