@@ -70,6 +70,41 @@ def _make_rk4_substep(trig: Any, shift: Any) -> Any:
     branch-free variants agree bit for bit wherever the branch-free one is not NaN.
     """
 
+    def stage(
+        s1: float,
+        c1: float,
+        s2: float,
+        c2: float,
+        q1: float,
+        q2: float,
+        dq1: float,
+        dq2: float,
+        tau: float,
+        coeffs: tuple[float, ...],
+        ch: float,
+        weight: float,
+        prev: tuple[float, float, float, float],
+        sums: tuple[float, float, float, float],
+    ) -> tuple[tuple[float, float, float, float], tuple[float, float, float, float]]:
+        # the stage at (q + ch r, dq + ch k) from the previous stage's velocities r and
+        # accelerations k; its slopes are added to the weighted sums as they come (fewer
+        # live values than summing at the end: fewer register spills)
+        r1, r2, a, b = prev
+        u1, v1 = shift(s1, c1, q1, ch * r1)
+        u2, v2 = shift(s2, c2, q2, ch * r2)
+        p1, p2 = fma(ch, a, dq1), fma(ch, b, dq2)
+        a, b = _accel_sc(u1, v1, u2, v2, p1, p2, tau, coeffs)
+        sq1, sq2, sv1, sv2 = sums
+        sums = (
+            fma(weight, p1, sq1),
+            fma(weight, p2, sq2),
+            fma(weight, a, sv1),
+            fma(weight, b, sv2),
+        )
+        return (p1, p2, a, b), sums
+
+    stage_jit = numba.njit(inline="always")(stage)
+
     def substep(
         q1: float,
         q2: float,
@@ -82,43 +117,19 @@ def _make_rk4_substep(trig: Any, shift: Any) -> Any:
         hh = 0.5 * h
         s1, c1 = trig(q1)
         s2, c2 = trig(q2)
-        # stage 1 at (q, dq); the weighted sums of the stages' slopes are accumulated as
-        # they come (fewer live values than summing at the end: fewer register spills)
-        a, b = _accel_sc(s1, c1, s2, c2, dq1, dq2, tau, coeffs)
-        sq1, sq2, sv1, sv2 = dq1, dq2, a, b
-        # stage 2 at (q + h/2 dq, dq + h/2 k1)
-        u1, v1 = shift(s1, c1, q1, hh * dq1)
-        u2, v2 = shift(s2, c2, q2, hh * dq2)
-        r1, r2 = fma(hh, a, dq1), fma(hh, b, dq2)
-        a, b = _accel_sc(u1, v1, u2, v2, r1, r2, tau, coeffs)
-        sq1, sq2, sv1, sv2 = (
-            fma(2.0, r1, sq1),
-            fma(2.0, r2, sq2),
-            fma(2.0, a, sv1),
-            fma(2.0, b, sv2),
-        )
-        # stage 3 at (q + h/2 r, dq + h/2 k2)
-        u1, v1 = shift(s1, c1, q1, hh * r1)
-        u2, v2 = shift(s2, c2, q2, hh * r2)
-        r1, r2 = fma(hh, a, dq1), fma(hh, b, dq2)
-        a, b = _accel_sc(u1, v1, u2, v2, r1, r2, tau, coeffs)
-        sq1, sq2, sv1, sv2 = (
-            fma(2.0, r1, sq1),
-            fma(2.0, r2, sq2),
-            fma(2.0, a, sv1),
-            fma(2.0, b, sv2),
-        )
-        # stage 4 at (q + h r, dq + h k3)
-        u1, v1 = shift(s1, c1, q1, h * r1)
-        u2, v2 = shift(s2, c2, q2, h * r2)
-        r1, r2 = fma(h, a, dq1), fma(h, b, dq2)
-        a, b = _accel_sc(u1, v1, u2, v2, r1, r2, tau, coeffs)
+        a, b = _accel_sc(s1, c1, s2, c2, dq1, dq2, tau, coeffs)  # stage 1 at (q, dq)
+        k = (dq1, dq2, a, b)
+        sums = k
+        # stages 2 and 3 at h/2 with weight 2, stage 4 at h with weight 1
+        k, sums = stage_jit(s1, c1, s2, c2, q1, q2, dq1, dq2, tau, coeffs, hh, 2.0, k, sums)
+        k, sums = stage_jit(s1, c1, s2, c2, q1, q2, dq1, dq2, tau, coeffs, hh, 2.0, k, sums)
+        k, sums = stage_jit(s1, c1, s2, c2, q1, q2, dq1, dq2, tau, coeffs, h, 1.0, k, sums)
         h6 = h / 6.0
         return (
-            fma(h6, sq1 + r1, q1),
-            fma(h6, sq2 + r2, q2),
-            fma(h6, sv1 + a, dq1),
-            fma(h6, sv2 + b, dq2),
+            fma(h6, sums[0], q1),
+            fma(h6, sums[1], q2),
+            fma(h6, sums[2], dq1),
+            fma(h6, sums[3], dq2),
         )
 
     return numba.njit(inline="always")(substep)
