@@ -171,14 +171,16 @@ class PendubotBatch:
         self.seeds: list[int | None] = [None] * n
         self._new_outputs()
 
-    def _new_outputs(self) -> None:
+    def _new_outputs(self, alloc: Any = np.zeros) -> None:
+        # the arrays a step (or a reset) writes and hands out; ``alloc`` is np.zeros or,
+        # for a step that writes every element, np.empty
         n = self.num_envs
-        self.obs = np.zeros((n, 6), dtype=np.float32)
-        self._out = out = np.zeros((7, n))
+        self.obs = alloc((n, 6), dtype=np.float32)
+        self._out = out = alloc((7, n))
         self.reward, self.tau, self.terms = out[OUT_REWARD], out[OUT_TORQUE], out[OUT_ERROR:5]
-        self._state_out = np.zeros((n, 4))
-        self._exo_out = np.zeros((n, 2))
-        self._flags = np.zeros((2, n), dtype=np.bool_)
+        self._state_out = alloc((n, 4))
+        self._exo_out = alloc((n, 2))
+        self._flags = alloc((2, n), dtype=np.bool_)
         self.truncated = self._flags[1]
 
     def _copy_outputs(self) -> None:
@@ -285,18 +287,11 @@ class PendubotBatch:
         elif self._unseeded and resetting.any():
             rows = np.flatnonzero(resetting)
             self.seed_rows(rows, [None] * len(rows))
-        n = self.num_envs
-        self.obs = np.empty((n, 6), dtype=np.float32)
-        self._out = out = np.empty((7, n))
-        self.reward, self.tau, self.terms = out[OUT_REWARD], out[OUT_TORQUE], out[OUT_ERROR:5]
-        self._state_out = np.empty((n, 4))
-        self._exo_out = np.empty((n, 2))
-        self._flags = np.empty((2, n), dtype=np.bool_)
-        self.truncated = self._flags[1]
+        self._new_outputs(np.empty)
         task_batch_step(
             self.x, self.w0, self.w, self.k, self.code, actions, resetting, self._rng,
-            self._work, self._scratch, self.obs, out, self._state_out, self._exo_out, self._flags,
-            *self._step_args, *self._reset_args,
+            self._work, self._scratch, self.obs, self._out, self._state_out, self._exo_out,
+            self._flags, *self._step_args, *self._reset_args,
         )  # fmt: skip
         self._rng_dirty = True
 
