@@ -100,6 +100,12 @@ def initial_state(
 
 
 @numba.njit(cache=True, inline="always")
+def _integration_finite(y1: float, y2: float, y3: float, y4: float) -> bool:
+    """Whether the integrated state can be kept (else code 3 and the last finite state)."""
+    return math.isfinite(y1 + y2 + y3 + y4)
+
+
+@numba.njit(cache=True, inline="always")
 def _plant_outcome(
     q1: float,
     q2: float,
@@ -113,7 +119,7 @@ def _plant_outcome(
     q2_bound: float,
 ) -> tuple[float, float, float, float, int]:
     """The new state (the previous one if the integration is not finite) and the code."""
-    finite = math.isfinite(y1 + y2 + y3 + y4)
+    finite = _integration_finite(y1, y2, y3, y4)
     n1, n2, n3, n4 = (y1, y2, y3, y4) if finite else (q1, q2, dq1, dq2)
     code = 1 if abs(n2) >= q2_bound else (2 if abs(n1 - HALF_PI) >= q1_bound else 0)
     return n1, n2, n3, n4, code if finite else 3
@@ -279,7 +285,7 @@ def _rows_exo(
     for i in range(k.shape[0]):
         ki, qa, qb = k[i], y2[i], x2[i]
         kk = 0 if resetting[i] else ki + 1
-        fin = math.isfinite(y1[i] + qa + y3[i] + y4[i])
+        fin = _integration_finite(y1[i], qa, y3[i], y4[i])  # as in _plant_outcome
         n2 = qa if fin else qb
         st, ct = sincos_reduced(alpha * kk * dt)
         v1, v2, e, rt = _exo_outcome(n2, w01[i], w02[i], st, ct, 0 if fin else 3, tracking_scale)
