@@ -21,10 +21,11 @@ from numpy.typing import NDArray
 from pendubot_env._exp import exp_inline
 from pendubot_env._pcg64 import next_double
 from pendubot_env._simd import fma, prefer_wide_vectors
-from pendubot_env._trig import SINCOS_MAX_ARG, sincos, sincos_reduced
+from pendubot_env._trig import sincos
 from pendubot_env.integrators import rk4_kernel, rk4_soa_kernel
 
 __all__ = [
+    "EXO_TABLE_MAX",
     "OUT_ERROR",
     "OUT_REFERENCE",
     "OUT_REWARD",
@@ -35,6 +36,7 @@ __all__ = [
     "TERMINATION_REASONS",
     "VELOCITY_BOUND",
     "clip_observation",
+    "exo_table",
     "initial_state",
     "task_batch_reset",
     "task_batch_step",
@@ -274,20 +276,51 @@ def _reset_row(
 # Loads are made before the selects: a load inside a conditional keeps a loop scalar.
 
 
+#: Largest number of entries of an :func:`exo_table` (a sub-env's step count beyond it
+#: takes the computed sine).
+EXO_TABLE_MAX = 1 << 16
+
+
+@numba.njit(cache=True)
+def exo_table(alpha: float, dt: float, length: int) -> NDArray[np.float64]:
+    """``(sin, cos)(alpha k dt)`` for ``k = 0 .. length - 1``, shape (2, length).
+
+    The very values :func:`task_finish` computes (:func:`sincos` of the same expression):
+    the batched step looks them up by step count instead of evaluating a sine per row.
+    """
+    table = np.empty((2, length))
+    for j in range(length):
+        table[0, j], table[1, j] = sincos(alpha * j * dt)
+    return table
+
+
 @numba.njit(cache=True, error_model="numpy")
 def _rows_exo(
     resetting: Any, k: Any, x2: Any, y1: Any, y2: Any, y3: Any, y4: Any, w01: Any,
-    w02: Any, s_w1: Any, s_w2: Any, s_e: Any, s_rt: Any,
-    alpha: float, dt: float, tracking_scale: float,
+    w02: Any, s_w1: Any, s_w2: Any, s_e: Any, s_rt: Any, tab_s: Any, tab_c: Any,
+    tracking_scale: float,
 ) -> None:  # fmt: skip
-    """Exosystem, tracking error and tracking reward of every row (resets: discarded)."""
+    """Exosystem, tracking error and tracking reward of every row (resets: discarded).
+
+    The sine and cosine of ``alpha k dt`` come from the table ``tab_s, tab_c``; a row
+    whose step count is past the table's end gets its last entry here, and is fixed by
+    the caller.
+    """
     prefer_wide_vectors()
-    for i in range(k.shape[0]):
-        ki, qa, qb = k[i], y2[i], x2[i]
+    m, last = k.shape[0], tab_s.shape[0] - 1
+    # the lookups go to arrays allocated here, which LLVM knows alias nothing: a loop with
+    # indirect loads vectorises only without run-time alias checks
+    st_row, ct_row = np.empty(m), np.empty(m)
+    for i in range(m):
+        ki = k[i]
         kk = 0 if resetting[i] else ki + 1
+        j = kk if kk < last else last
+        st_row[i], ct_row[i] = tab_s[j], tab_c[j]
+    for i in range(m):
+        qa, qb = y2[i], x2[i]
         fin = _integration_finite(y1[i], qa, y3[i], y4[i])  # as in _plant_outcome
         n2 = qa if fin else qb
-        st, ct = sincos_reduced(alpha * kk * dt)
+        st, ct = st_row[i], ct_row[i]
         v1, v2, e, rt = _exo_outcome(n2, w01[i], w02[i], st, ct, 0 if fin else 3, tracking_scale)
         s_w1[i], s_w2[i], s_e[i], s_rt[i] = v1, v2, e, rt
 
@@ -388,6 +421,7 @@ def task_batch_step(
     state_out: NDArray[np.float64],
     exo_out: NDArray[np.float64],
     flags: NDArray[np.bool_],
+    exo_tab: NDArray[np.float64],
     tau_max: float,
     h: float,
     n: int,
@@ -440,6 +474,8 @@ def task_batch_step(
         Out: ``x`` and ``w`` after the step, one row per sub-env.
     flags : ndarray of bool, shape (2, N)
         Out: terminated, truncated.
+    exo_tab : ndarray, shape (2, L)
+        :func:`exo_table` of ``alpha, dt`` (any length ``L >= 1``).
     """
     prefer_wide_vectors()
     m = x.shape[1]
@@ -457,7 +493,8 @@ def task_batch_step(
     for i in range(m):
         ki = k[i]
         kmax = ki if ki > kmax else kmax
-    wide = not abs(alpha * (kmax + 1) * dt) <= SINCOS_MAX_ARG  # fixed below
+    last = exo_tab.shape[1] - 1
+    beyond = kmax + 1 > last  # some row may be past the table's end: fixed below
     # The rest runs in loops that LLVM vectorises. It does so only for a loop whose
     # arrays it can tell apart at little cost (a runtime check per pair of arrays written
     # and read), and only in a function of its own, not in this one, where all the rows of
@@ -470,7 +507,7 @@ def task_batch_step(
     s_w1, s_w2, s_e, s_rt = scratch[0], scratch[1], scratch[2], scratch[3]
     _rows_exo(
         resetting, k, x2, y1, y2, y3, y4, w01, w02, s_w1, s_w2, s_e, s_rt,
-        alpha, dt, tracking_scale,
+        exo_tab[0], exo_tab[1], tracking_scale,
     )  # fmt: skip
     _rows_state(resetting, k, code, x1, x2, x3, x4, y1, y2, y3, y4, q1_bound, q2_bound)
     _rows_observe(
@@ -482,11 +519,10 @@ def task_batch_step(
         out[0], out[2], out[3], out[4], out[5], torque_weight,
     )  # fmt: skip
     _rows_flags(resetting, code, k, tau, out[1], out[6], flags[0], flags[1], dt, max_steps)
-    if wide:  # |alpha t| beyond the branch-free sine's range: the checked one
+    if beyond:  # the rows past the table's end: the sine computed
         for i in range(m):
-            at = alpha * k[i] * dt
-            if not resetting[i] and not abs(at) <= SINCOS_MAX_ARG:
-                st, ct = sincos(at)
+            if not resetting[i] and k[i] > last:
+                st, ct = sincos(alpha * k[i] * dt)
                 w1, w2, e, rt = _exo_outcome(
                     x[1, i], w0[0, i], w0[1, i], st, ct, code[i], tracking_scale
                 )

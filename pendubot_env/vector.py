@@ -31,6 +31,7 @@ from pendubot_env._pcg64 import load_states, store_states
 from pendubot_env._validation import check_reset_options
 from pendubot_env.env import PendubotTrackEnv
 from pendubot_env.task import (
+    EXO_TABLE_MAX,
     OUT_ERROR,
     OUT_R_TORQUE,
     OUT_R_TRACK,
@@ -40,6 +41,7 @@ from pendubot_env.task import (
     OUT_TORQUE,
     TERMINATION_REASONS,
     clip_observation,
+    exo_table,
     task_batch_reset,
     task_batch_step,
 )
@@ -154,6 +156,8 @@ class PendubotBatch:
         self._reset_args = (
             c.init_angle_range, c.init_velocity_range, *c.phase_range, c.exo.amplitude,
         )  # fmt: skip
+        # (sin, cos)(alpha k dt) for every step count of an episode (at most 1 MiB)
+        self._exo_table = exo_table(c._alpha, c.dt, min(c.max_episode_steps, EXO_TABLE_MAX) + 1)
         self.x = np.zeros((4, n))
         self.x[0] = 0.5 * np.pi
         self.w0 = np.zeros((2, n))
@@ -291,7 +295,7 @@ class PendubotBatch:
         task_batch_step(
             self.x, self.w0, self.w, self.k, self.code, actions, resetting, self._rng,
             self._work, self._scratch, self.obs, self._out, self._state_out, self._exo_out,
-            self._flags, *self._step_args, *self._reset_args,
+            self._flags, self._exo_table, *self._step_args, *self._reset_args,
         )  # fmt: skip
         self._rng_dirty = True
 

@@ -10,6 +10,7 @@ from fractions import Fraction
 
 import numba
 import numpy as np
+import pytest
 
 from pendubot_env._exp import exp_inline
 from pendubot_env._simd import float_from_bits, fma, prefer_wide_vectors, wide_vectors_enabled
@@ -160,16 +161,27 @@ def test_fast_rows_leave_the_shift_range_and_still_match_the_scalar_kernel(param
     assert np.all(np.isfinite(out))
 
 
-def test_exosystem_beyond_the_branch_free_sine_range_matches_the_single_env():
-    """alpha k dt > SINCOS_MAX_ARG takes the checked sine in the batch, as in the single env."""
-    k0 = int(1.5 * SINCOS_MAX_ARG / (0.3 * 0.01))  # default alpha 0.3, dt 0.01
-    kwargs = {"episode_duration": 1e9}
+@pytest.mark.parametrize(
+    ("duration", "k_far", "k_near"),
+    [
+        # alpha k dt > SINCOS_MAX_ARG (default alpha 0.3, dt 0.01), past the capped table
+        (1e9, int(1.5 * SINCOS_MAX_ARG / (0.3 * 0.01)), 10),
+        # a 5-step episode (table of 6 entries) stepped on past its end without a reset
+        (0.05, 7, 5),
+    ],
+)
+def test_exosystem_past_the_table_matches_the_single_env(duration, k_far, k_near):
+    """A step count past the batch's (sin, cos)(alpha k dt) table takes the computed sine,
+    the checked one beyond SINCOS_MAX_ARG, as in the single env; the row still in the
+    table (its last entry, for the short episode) is looked up."""
+    kwargs = {"episode_duration": duration}
     batch = PendubotBatch(2, **kwargs)
+    assert batch._exo_table.shape[1] - 1 < k_far + 1
     batch.reset_rows(np.arange(2))
-    batch.k[:] = [k0, 10]
+    batch.k[:] = [k_far, k_near - 1]
     x0, w00 = batch.x.copy(), batch.w0.copy()
     batch.step(np.array([0.25, -0.5]))
-    for i, (k, a) in enumerate(((k0, 0.25), (10, -0.5))):
+    for i, (k, a) in enumerate(((k_far, 0.25), (k_near - 1, -0.5))):
         env = PendubotTrackEnv(**kwargs)
         env.reset(options={"state": x0[:, i], "exo_state": w00[:, i]})
         env._k = k
