@@ -20,6 +20,12 @@ Three small LLVM-level tools that numba does not expose, written as numba intrin
   on disk; delete the caches, see ``docs/performance.md``) to keep LLVM's default.
 
 With ``NUMBA_DISABLE_JIT=1`` the three run as plain Python.
+
+:class:`NoAliasCompiler` is a numba compiler pipeline (``njit(pipeline_class=...)``) that
+declares the function's array arguments ``noalias`` to LLVM, as numba itself does for its
+parallel loops: a loop that reads and writes many arrays then vectorises without run-time
+overlap checks (LLVM gives up past a handful of array pairs). A function compiled with it
+must never be called with overlapping array arguments.
 """
 
 from __future__ import annotations
@@ -32,9 +38,16 @@ from typing import Any
 import numba
 from llvmlite import ir
 from numba.core import cgutils, types
+from numba.core.compiler import Compiler
 from numba.extending import intrinsic, overload
 
-__all__ = ["float_from_bits", "fma", "prefer_wide_vectors", "wide_vectors_enabled"]
+__all__ = [
+    "NoAliasCompiler",
+    "float_from_bits",
+    "fma",
+    "prefer_wide_vectors",
+    "wide_vectors_enabled",
+]
 
 
 def fma(a: Any, b: Any, c: Any) -> Any:
@@ -138,3 +151,27 @@ if numba.config.DISABLE_JIT:  # type: ignore[attr-defined]
 else:
     float_from_bits = _float_from_bits_jit
     prefer_wide_vectors = _prefer_wide_vectors_jit
+
+
+class NoAliasCompiler(Compiler):
+    """numba's compiler with the ``noalias`` flag set (see the module notes).
+
+    Numba's array arguments are passed to LLVM as pointers; with the flag each one gets the
+    ``noalias`` attribute: the memory read or written through one argument is accessed
+    through no other during the call. The caller guarantees it. Only the speed differs:
+    the same IEEE operations run in the same order per element.
+    """
+
+    def __init__(
+        self,
+        typingctx: Any,
+        targetctx: Any,
+        library: Any,
+        args: Any,
+        return_type: Any,
+        flags: Any,
+        locals: Any,
+    ) -> None:
+        flags = flags.copy()
+        flags.noalias = True
+        super().__init__(typingctx, targetctx, library, args, return_type, flags, locals)

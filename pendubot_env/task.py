@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from pendubot_env._exp import exp_inline
 from pendubot_env._pcg64 import next_double
-from pendubot_env._simd import fma, prefer_wide_vectors
+from pendubot_env._simd import NoAliasCompiler, fma, prefer_wide_vectors
 from pendubot_env._trig import sincos
 from pendubot_env.integrators import rk4_kernel, rk4_soa_kernel
 
@@ -271,11 +271,6 @@ def _reset_row(
     w0[0, i], w0[1, i] = s[4], s[5]
 
 
-# The loops of task_batch_step after the integration, one function each (see there). Every
-# array is one-dimensional; the flat ones (obs, state_out, exo_out) are interleaved rows.
-# Loads are made before the selects: a load inside a conditional keeps a loop scalar.
-
-
 #: Largest number of entries of an :func:`exo_table` (a sub-env's step count beyond it
 #: takes the computed sine).
 EXO_TABLE_MAX = 1 << 16
@@ -294,110 +289,66 @@ def exo_table(alpha: float, dt: float, length: int) -> NDArray[np.float64]:
     return table
 
 
-@numba.njit(cache=True, error_model="numpy")
-def _rows_exo(
-    resetting: Any, k: Any, x2: Any, y1: Any, y2: Any, y3: Any, y4: Any, w01: Any,
-    w02: Any, s_w1: Any, s_w2: Any, s_e: Any, s_rt: Any, tab_s: Any, tab_c: Any,
-    tracking_scale: float,
+@numba.njit(cache=True, error_model="numpy", pipeline_class=NoAliasCompiler)
+def _rows_finish(
+    resetting: Any, k: Any, code: Any, x1: Any, x2: Any, x3: Any, x4: Any,
+    y1: Any, y2: Any, y3: Any, y4: Any, w01: Any, w02: Any, tab_s: Any, tab_c: Any,
+    action: Any, tau: Any, w1: Any, w2: Any, ob: Any, so: Any, eo: Any,
+    o_rew: Any, o_tau: Any, o_err: Any, o_rt: Any, o_rq: Any, o_ref: Any, o_time: Any,
+    terminated: Any, truncated: Any, tracking_scale: float, torque_weight: float,
+    q1_bound: float, q2_bound: float, dt: float, max_steps: int,
 ) -> None:  # fmt: skip
-    """Exosystem, tracking error and tracking reward of every row (resets: discarded).
+    """Everything after the integration, row by row: :func:`task_finish` on every row.
 
-    The sine and cosine of ``alpha k dt`` come from the table ``tab_s, tab_c``; a row
-    whose step count is past the table's end gets its last entry here, and is fixed by
-    the caller.
+    A resetting row keeps its new start, step count 0, code 0, and gets the outputs of a
+    reset (torque and reward 0, not done). The sine and cosine of ``alpha k dt`` come from
+    the table ``tab_s, tab_c`` (:func:`exo_table`); a row whose step count is past the
+    table's end gets its last entry here and is fixed by the caller.
+
+    Every array is one-dimensional (``ob``, ``so``, ``eo`` are the flattened observation,
+    state and exosystem rows), and none overlaps another: the function is compiled with
+    :class:`~pendubot_env._simd.NoAliasCompiler`, which lets LLVM vectorise this one loop
+    over some thirty arrays (with run-time overlap checks it gives up past a handful).
     """
     prefer_wide_vectors()
-    m, last = k.shape[0], tab_s.shape[0] - 1
-    # the lookups go to arrays allocated here, which LLVM knows alias nothing: a loop with
-    # indirect loads vectorises only without run-time alias checks
-    st_row, ct_row = np.empty(m), np.empty(m)
-    for i in range(m):
-        ki = k[i]
-        kk = 0 if resetting[i] else ki + 1
-        j = kk if kk < last else last
-        st_row[i], ct_row[i] = tab_s[j], tab_c[j]
-    for i in range(m):
-        qa, qb = y2[i], x2[i]
-        fin = _integration_finite(y1[i], qa, y3[i], y4[i])  # as in _plant_outcome
-        n2 = qa if fin else qb
-        st, ct = st_row[i], ct_row[i]
-        v1, v2, e, rt = _exo_outcome(n2, w01[i], w02[i], st, ct, 0 if fin else 3, tracking_scale)
-        s_w1[i], s_w2[i], s_e[i], s_rt[i] = v1, v2, e, rt
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _rows_state(
-    resetting: Any, k: Any, code: Any, x1: Any, x2: Any, x3: Any, x4: Any,
-    y1: Any, y2: Any, y3: Any, y4: Any, q1_bound: float, q2_bound: float,
-) -> None:  # fmt: skip
-    """New state, step count and code; a resetting row keeps its start, 0 and 0."""
-    prefer_wide_vectors()
+    last = tab_s.shape[0] - 1
     for i in range(k.shape[0]):
         rs, ki = resetting[i], k[i]
+        kk = 0 if rs else ki + 1
+        j = kk if kk < last else last
+        st, ct = tab_s[j], tab_c[j]
         q1, q2, dq1, dq2 = x1[i], x2[i], x3[i], x4[i]
         n1, n2, n3, n4, c = _plant_outcome(
             q1, q2, dq1, dq2, y1[i], y2[i], y3[i], y4[i], q1_bound, q2_bound
         )
-        x1[i], x2[i], x3[i], x4[i] = (q1, q2, dq1, dq2) if rs else (n1, n2, n3, n4)
-        k[i] = 0 if rs else ki + 1
-        code[i] = 0 if rs else c
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _rows_observe(
-    resetting: Any, w01: Any, w02: Any, s_w1: Any, s_w2: Any, x1: Any, x2: Any,
-    x3: Any, x4: Any, w1: Any, w2: Any, ob: Any, so: Any, eo: Any,
-) -> None:  # fmt: skip
-    """Exosystem state, observation and the state and exo_state info (after _rows_state)."""
-    prefer_wide_vectors()
-    for i in range(x1.shape[0]):
-        rs = resetting[i]
-        a1, a2, s1, s2 = w01[i], w02[i], s_w1[i], s_w2[i]
-        v1 = a1 if rs else s1
-        v2 = a2 if rs else s2
-        w1[i], w2[i] = v1, v2
-        n1, n2, n3, n4 = x1[i], x2[i], x3[i], x4[i]
-        o = clip_observation(n1, n2, n3, n4)
-        j = 6 * i
-        ob[j], ob[j + 1], ob[j + 2], ob[j + 3] = o[0], o[1], o[2], o[3]
-        ob[j + 4], ob[j + 5] = v1, v2
-        j = 4 * i
-        so[j], so[j + 1], so[j + 2], so[j + 3] = n1, n2, n3, n4
-        eo[2 * i], eo[2 * i + 1] = v1, v2
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _rows_reward(
-    resetting: Any, action: Any, x2: Any, w02: Any, s_w2: Any, s_e: Any, s_rt: Any,
-    o_rew: Any, o_err: Any, o_rt: Any, o_rq: Any, o_ref: Any, torque_weight: float,
-) -> None:  # fmt: skip
-    """Reward, its two terms, tracking error and reference (after _rows_state)."""
-    prefer_wide_vectors()
-    for i in range(x2.shape[0]):
-        rs = resetting[i]
-        a, q2, a2 = action[i], x2[i], w02[i]
-        s2, s3, s4 = s_w2[i], s_e[i], s_rt[i]
-        e = q2 - a2 if rs else s3
-        rt = 0.0 if rs else s4
+        a1, a2 = w01[i], w02[i]
+        v1, v2, e, rt = _exo_outcome(n2, a1, a2, st, ct, c, tracking_scale)
+        # a resetting row: its start (drawn before the integration), as after a reset
+        n1, n2, n3, n4 = (q1, q2, dq1, dq2) if rs else (n1, n2, n3, n4)
+        c = 0 if rs else c
+        v1 = a1 if rs else v1
+        v2 = a2 if rs else v2
+        e = n2 - a2 if rs else e
+        rt = 0.0 if rs else rt
+        a = action[i]
         rq = 0.0 if rs else -torque_weight * a * a
+        x1[i], x2[i], x3[i], x4[i] = n1, n2, n3, n4
+        k[i] = kk
+        code[i] = c
+        w1[i], w2[i] = v1, v2
+        o = clip_observation(n1, n2, n3, n4)
+        j6 = 6 * i
+        ob[j6], ob[j6 + 1], ob[j6 + 2], ob[j6 + 3] = o[0], o[1], o[2], o[3]
+        ob[j6 + 4], ob[j6 + 5] = v1, v2
+        j4 = 4 * i
+        so[j4], so[j4 + 1], so[j4 + 2], so[j4 + 3] = n1, n2, n3, n4
+        eo[2 * i], eo[2 * i + 1] = v1, v2
         o_rew[i] = rt + rq
-        o_err[i], o_rt[i], o_rq[i] = e, rt, rq
-        o_ref[i] = a2 if rs else s2
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _rows_flags(
-    resetting: Any, code: Any, k: Any, tau: Any, o_tau: Any, o_time: Any,
-    terminated: Any, truncated: Any, dt: float, max_steps: int,
-) -> None:  # fmt: skip
-    """Torque, time, terminated and truncated (after _rows_state)."""
-    prefer_wide_vectors()
-    for i in range(k.shape[0]):
-        c, ki, rs = code[i], k[i], resetting[i]
+        o_err[i], o_rt[i], o_rq[i], o_ref[i] = e, rt, rq, v2
         o_tau[i] = tau[i]
-        o_time[i] = ki * dt
+        o_time[i] = kk * dt
         terminated[i] = c != 0
-        truncated[i] = (c == 0) & (ki >= max_steps) & (not rs)
+        truncated[i] = (c == 0) & (kk >= max_steps) & (not rs)
 
 
 #: Rows of the ``out`` array of :func:`task_batch_step`.
@@ -495,30 +446,15 @@ def task_batch_step(
         kmax = ki if ki > kmax else kmax
     last = exo_tab.shape[1] - 1
     beyond = kmax + 1 > last  # some row may be past the table's end: fixed below
-    # The rest runs in loops that LLVM vectorises. It does so only for a loop whose
-    # arrays it can tell apart at little cost (a runtime check per pair of arrays written
-    # and read), and only in a function of its own, not in this one, where all the rows of
-    # x, y and out derive from the same few arrays. Hence the separate functions on
-    # one-dimensional arrays, each writing a few; the sine, cosine and exponential first go
-    # to a scratch array.
-    x1, x2, x3, x4 = x[0], x[1], x[2], x[3]
-    y1, y2, y3, y4 = y[0], y[1], y[2], y[3]
-    w01, w02 = w0[0], w0[1]
-    s_w1, s_w2, s_e, s_rt = scratch[0], scratch[1], scratch[2], scratch[3]
-    _rows_exo(
-        resetting, k, x2, y1, y2, y3, y4, w01, w02, s_w1, s_w2, s_e, s_rt,
-        exo_tab[0], exo_tab[1], tracking_scale,
-    )  # fmt: skip
-    _rows_state(resetting, k, code, x1, x2, x3, x4, y1, y2, y3, y4, q1_bound, q2_bound)
-    _rows_observe(
-        resetting, w01, w02, s_w1, s_w2, x1, x2, x3, x4, w[0], w[1],
+    # the rest in one loop that LLVM vectorises (see _rows_finish)
+    _rows_finish(
+        resetting, k, code, x[0], x[1], x[2], x[3], y[0], y[1], y[2], y[3], w0[0], w0[1],
+        exo_tab[0], exo_tab[1], action, tau, w[0], w[1],
         obs.reshape(6 * m), state_out.reshape(4 * m), exo_out.reshape(2 * m),
+        out[OUT_REWARD], out[OUT_TORQUE], out[OUT_ERROR], out[OUT_R_TRACK], out[OUT_R_TORQUE],
+        out[OUT_REFERENCE], out[OUT_TIME], flags[0], flags[1],
+        tracking_scale, torque_weight, q1_bound, q2_bound, dt, max_steps,
     )  # fmt: skip
-    _rows_reward(
-        resetting, action, x2, w02, s_w2, s_e, s_rt,
-        out[0], out[2], out[3], out[4], out[5], torque_weight,
-    )  # fmt: skip
-    _rows_flags(resetting, code, k, tau, out[1], out[6], flags[0], flags[1], dt, max_steps)
     if beyond:  # the rows past the table's end: the sine computed
         for i in range(m):
             if not resetting[i] and k[i] > last:

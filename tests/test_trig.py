@@ -13,7 +13,13 @@ import numpy as np
 import pytest
 
 from pendubot_env._exp import exp_inline
-from pendubot_env._simd import float_from_bits, fma, prefer_wide_vectors, wide_vectors_enabled
+from pendubot_env._simd import (
+    NoAliasCompiler,
+    float_from_bits,
+    fma,
+    prefer_wide_vectors,
+    wide_vectors_enabled,
+)
 from pendubot_env._trig import (
     SHIFT_MAX_ARG,
     SINCOS_MAX_ARG,
@@ -147,6 +153,34 @@ def test_wide_vectors_follow_the_cpu_and_reach_the_machine_code():
     np.testing.assert_array_equal(out, 3 * x + 1)
     asm = next(iter(scale.inspect_asm().values()))
     assert ("zmm" in asm) == wanted
+
+
+def test_noalias_compiler_drops_the_run_time_overlap_checks():
+    """NoAliasCompiler marks the array arguments noalias: LLVM vectorises the loop without
+    the run-time overlap checks ("vector.memcheck") that the default pipeline needs, which
+    it gives up on past a handful of array pairs (the case of _rows_finish); the results
+    are the same."""
+
+    def body(a0, a1, a2, a3, b0, b1, b2, b3):
+        for i in range(a0.shape[0]):
+            s = a0[i] + a1[i] + a2[i] + a3[i]
+            b0[i], b1[i], b2[i], b3[i] = s, s * a1[i], s * a2[i], s * a3[i]
+
+    plain = numba.njit(error_model="numpy")(body)
+    noalias = numba.njit(error_model="numpy", pipeline_class=NoAliasCompiler)(body)
+    a = np.random.default_rng(0).standard_normal((4, 100))
+    outs = []
+    for f in (plain, noalias):
+        b = np.empty((4, 100))
+        f(*a, *b)
+        outs.append(b)
+    np.testing.assert_array_equal(outs[0], outs[1])
+    np.testing.assert_array_equal(outs[1][1], (((a[0] + a[1]) + a[2]) + a[3]) * a[1])
+    ir_plain = next(iter(plain.inspect_llvm().values()))
+    ir_noalias = next(iter(noalias.inspect_llvm().values()))
+    assert "vector.memcheck" in ir_plain
+    assert "vector.memcheck" not in ir_noalias
+    assert "x double>" in ir_noalias  # vectorised all the same
 
 
 def test_fast_rows_leave_the_shift_range_and_still_match_the_scalar_kernel(params):
