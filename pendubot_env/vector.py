@@ -17,6 +17,7 @@ vector env (next-step autoreset) and the SB3 ``VecEnv`` of :mod:`agents.vec_env`
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Sequence
 from typing import Any
 
@@ -75,10 +76,25 @@ def _observe_rows(
         obs[i, 4], obs[i, 5] = w[0, i], w[1, i]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _nonzero_rows(code: Any) -> NDArray[np.int64]:
-    """``np.flatnonzero(code)``, compiled (numpy's is slow on int8)."""
-    return np.flatnonzero(code)
+    """``np.flatnonzero(code)`` for int8 codes, mostly zero: eight codes at a time."""
+    n = code.shape[0]
+    out = np.empty(n, np.int64)
+    c = 0
+    nw = n // 8
+    words = code[: 8 * nw].view(np.uint64)  # all-zero groups of eight are skipped
+    for w in range(nw):
+        if words[w] != 0:
+            for i in range(8 * w, 8 * w + 8):
+                if code[i] != 0:
+                    out[c] = i
+                    c += 1
+    for i in range(8 * nw, n):
+        if code[i] != 0:
+            out[c] = i
+            c += 1
+    return out[:c]
 
 
 _FAST_ACTION_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
@@ -169,6 +185,7 @@ class PendubotBatch:
         self._scratch = np.zeros((4, n))
         self._no_reset = np.zeros(n, dtype=np.bool_)
         self._rng = np.zeros((n, 4), dtype=np.uint64)
+        self._reason_arrays = _ReasonArrays()
         self._generators: list[np.random.Generator | None] = [None] * n
         self._unseeded = n  # number of sub-envs without a generator yet
         self._rng_dirty = False
@@ -304,7 +321,9 @@ class PendubotBatch:
 
         Rows outside ``mask`` hold zeros (``None`` for ``termination_reason``). With
         ``copy=False`` the arrays are the batch's output arrays themselves (fresh at every
-        :meth:`step`); call it at most once per step.
+        :meth:`step`), and ``termination_reason`` is a read-only array that is refilled
+        once nobody holds it any more (:class:`_ReasonArrays`); call it at most once per
+        step.
         """
         out = self._out
         if copy:
@@ -318,7 +337,11 @@ class PendubotBatch:
             "time": out[OUT_TIME],
             "reward_tracking": out[OUT_R_TRACK],
             "reward_torque": out[OUT_R_TORQUE],
-            "termination_reason": _reasons(self.code),
+            "termination_reason": (
+                self._reason_arrays.get(self.code)
+                if not copy and (mask is None or mask.all())
+                else _reasons(self.code)
+            ),
         }
         if mask is not None and not mask.all():
             off = ~mask
@@ -337,18 +360,62 @@ class PendubotBatch:
 
 
 def _reasons(code: NDArray[np.int8]) -> NDArray[Any]:
-    """``info["termination_reason"]``: a new object array of str (mostly ``""``).
-
-    A fresh array every step, as ``SyncVectorEnv`` gives (about 10 ns per element to make
-    and to free; refilling last step's array when nobody holds it would save most of that,
-    but not safely: a caller may have changed it in place before letting it go).
-    """
+    """``info["termination_reason"]``: a new (writable) object array of str."""
     n = code.shape[0]
     out = _EMPTY_REASONS[:n].copy() if n <= _EMPTY_REASONS.shape[0] else np.full(n, "", object)
     nz = _nonzero_rows(code)
     if nz.size:
         out[nz] = _REASONS[code[nz]]
     return out
+
+
+class _ReasonArrays:
+    """Read-only ``termination_reason`` arrays, refilled once nobody holds them any more.
+
+    Making and freeing an object array of ``N`` str costs about 8 ns per element (every
+    element is reference-counted), most of the info dict of a step. This keeps a few
+    arrays and hands out a read-only view of one: an array whose view and base are
+    referenced by nothing but this pool (so no caller kept it, the info dict it was in, or
+    a view of it) gets the new reasons written into the rows that change; otherwise a new
+    array is made. A caller cannot change one in place (``ValueError``, its base is
+    read-only too), so what a later step hands out never shows a caller's edit. The
+    reference counts to compare with are measured when an array is made, in the same way.
+    """
+
+    _SIZE = 3  # a loop that keeps the last step's info needs two
+
+    def __init__(self) -> None:
+        # [base, view, rows that hold a reason, refcount of base, refcount of view]
+        self._pool: list[list[Any]] = []
+        self.made = 0  # arrays made so far (the others were refilled)
+
+    def get(self, code: NDArray[np.int8]) -> NDArray[Any]:
+        nz = _nonzero_rows(code)
+        for entry in self._pool:
+            base, view = entry[0], entry[1]
+            if (
+                sys.getrefcount(view) == entry[4]
+                and sys.getrefcount(base) == entry[3]
+                and not base.flags.writeable
+            ):
+                base.flags.writeable = True
+                # put, with object-array values: a third of the time of base[rows] = ...
+                base.put(entry[2], _REASONS[:1])
+                if nz.size:
+                    base.put(nz, _REASONS.take(code[nz]))
+                base.flags.writeable = False
+                entry[2] = nz
+                return view
+        base = _reasons(code)
+        self.made += 1
+        base.flags.writeable = False
+        view = base.view()
+        entry = [base, view, nz, 0, 0]
+        if len(self._pool) >= self._SIZE:
+            self._pool.pop(0)  # the oldest stays with whoever holds it
+        self._pool.append(entry)
+        entry[3], entry[4] = sys.getrefcount(base), sys.getrefcount(view)
+        return view
 
 
 class PendubotTrackVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], Any]):

@@ -9,6 +9,7 @@ import pendubot_env  # noqa: F401
 from pendubot_env._trig import SINCOS_MAX_ARG, sincos, sincos_reduced
 from pendubot_env.env import PendubotTrackEnv
 from pendubot_env.integrators import rk4_kernel, rk4_soa_kernel
+from pendubot_env.task import TERMINATION_REASONS
 from pendubot_env.vector import PendubotTrackVectorEnv
 
 N = 6
@@ -238,27 +239,51 @@ def test_generators_stay_in_step_with_the_single_envs_through_autoresets():
         assert g_vec.bit_generator.state == g_sync.bit_generator.state
 
 
-def test_termination_reasons_are_a_new_array_every_step():
-    """Arrays (and views) a caller keeps, or changes in place, never leak into later steps."""
+def test_termination_reasons_kept_by_a_caller_never_change():
+    """Arrays (and views, and info dicts) a caller keeps never change in later steps; an
+    array nobody holds is refilled; none can be changed in place."""
     vec = PendubotTrackVectorEnv(8)
     vec.reset(seed=0)
     push = np.full((8, 1), 1.0, np.float32)  # every sub-env falls within ~1 s
-    kept, views, snapshots = [], [], []
+    kept, views, dicts, snapshots = [], [], [], []
     for t in range(200):
         info = vec.step(push)[-1]
         reasons = info["termination_reason"]
-        assert reasons.dtype == object
-        if t % 3 == 0:
+        assert reasons.dtype == object and not reasons.flags.writeable
+        # the reasons of this step, from the codes the kernel wrote
+        assert list(reasons) == [TERMINATION_REASONS[c] for c in vec.batch.code]
+        if t % 4 == 0:
             kept.append(reasons)
             snapshots.append(list(reasons))
-        elif t % 3 == 1:
+        elif t % 4 == 1:
             views.append((reasons[2:], list(reasons[2:])))
+        elif t % 4 == 2:
+            dicts.append((info, list(reasons)))
         else:
-            reasons[:] = "scribbled"  # then dropped: must not show up later
+            with pytest.raises(ValueError):
+                reasons[:] = "scribbled"
+            with pytest.raises(ValueError):
+                reasons.flags.writeable = True
         del info, reasons
     assert any(s != [""] * 8 for s in snapshots)  # terminations happened
     for arr, snap in zip(kept, snapshots, strict=True):
         assert list(arr) == snap
     for view, snap in views:
         assert list(view) == snap
-    assert "scribbled" not in {r for snap in snapshots for r in snap}
+    for info, snap in dicts:
+        assert list(info["termination_reason"]) == snap
+    assert vec.batch._reason_arrays.made >= 150  # one for each array a caller kept
+
+
+def test_termination_reasons_are_reused_in_a_plain_loop():
+    """A loop that keeps only the last step's info gets a refilled array, not a new one."""
+    vec = PendubotTrackVectorEnv(8)
+    vec.reset(seed=0)
+    push = np.full((8, 1), 1.0, np.float32)
+    seen = set()
+    for _ in range(150):
+        *_, info = vec.step(push)
+        seen.update(info["termination_reason"])
+        assert list(info["termination_reason"]) == [TERMINATION_REASONS[c] for c in vec.batch.code]
+    assert vec.batch._reason_arrays.made <= 3
+    assert seen > {""}  # reasons were written and cleared again
