@@ -63,6 +63,7 @@ _INFO_KEYS = (
     "reward_torque",
     "termination_reason",
 )
+_MASK_KEYS = tuple(f"_{key}" for key in _INFO_KEYS)
 
 
 @numba.njit(cache=True)
@@ -186,6 +187,9 @@ class PendubotBatch:
         self._no_reset = np.zeros(n, dtype=np.bool_)
         self._rng = np.zeros((n, 4), dtype=np.uint64)
         self._reason_arrays = _ReasonArrays()
+        all_rows = np.ones(n, dtype=np.bool_)
+        all_rows.flags.writeable = False
+        self._all_rows = (all_rows,) * len(_INFO_KEYS)
         self._generators: list[np.random.Generator | None] = [None] * n
         self._unseeded = n  # number of sub-envs without a generator yet
         self._rng_dirty = False
@@ -323,7 +327,8 @@ class PendubotBatch:
         ``copy=False`` the arrays are the batch's output arrays themselves (fresh at every
         :meth:`step`), and ``termination_reason`` is a read-only array that is refilled
         once nobody holds it any more (:class:`_ReasonArrays`); call it at most once per
-        step.
+        step. Without a ``mask`` (or an all-True one) the ``_key`` masks are one read-only
+        all-True array.
         """
         out = self._out
         if copy:
@@ -347,10 +352,14 @@ class PendubotBatch:
             off = ~mask
             for key in _INFO_KEYS:
                 info[key][off] = None if key == "termination_reason" else 0
-        masks = np.empty((len(_INFO_KEYS), self.num_envs), dtype=np.bool_)
-        masks[:] = True if mask is None else mask
-        for j, key in enumerate(_INFO_KEYS):
-            info[f"_{key}"] = masks[j]
+        if mask is None or mask.all():
+            # every row has every key: one read-only all-True array, shared by the keys and
+            # the steps (nobody can change it)
+            info.update(zip(_MASK_KEYS, self._all_rows, strict=True))
+        else:
+            masks = np.empty((len(_INFO_KEYS), self.num_envs), dtype=np.bool_)
+            masks[:] = mask
+            info.update(zip(_MASK_KEYS, masks, strict=True))
         return info
 
     @property
@@ -398,12 +407,12 @@ class _ReasonArrays:
                 and sys.getrefcount(base) == entry[3]
                 and not base.flags.writeable
             ):
-                base.flags.writeable = True
-                # put, with object-array values: a third of the time of base[rows] = ...
-                base.put(entry[2], _REASONS[:1])
-                if nz.size:
+                if entry[2].size or nz.size:
+                    base.flags.writeable = True
+                    # put, with object-array values: a third of the time of base[rows] = ...
+                    base.put(entry[2], _REASONS[:1])
                     base.put(nz, _REASONS.take(code[nz]))
-                base.flags.writeable = False
+                    base.flags.writeable = False
                 entry[2] = nz
                 return view
         base = _reasons(code)

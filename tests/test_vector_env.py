@@ -287,3 +287,26 @@ def test_termination_reasons_are_reused_in_a_plain_loop():
         assert list(info["termination_reason"]) == [TERMINATION_REASONS[c] for c in vec.batch.code]
     assert vec.batch._reason_arrays.made <= 3
     assert seen > {""}  # reasons were written and cleared again
+
+
+def test_info_masks_are_read_only_all_true_after_a_step_and_fresh_after_a_masked_reset():
+    """Every key of a step's info has its `_key` mask: all True and read-only (one array
+    for all keys and steps). A partial reset's masks are new arrays equal to the mask."""
+    vec = PendubotTrackVectorEnv(4)
+    vec.reset(seed=0)
+    info = vec.step(np.zeros((4, 1), np.float32))[-1]
+    keys = [k for k in info if not k.startswith("_")]
+    assert len(keys) == 9
+    for key in keys:
+        m = info[f"_{key}"]
+        assert m.dtype == np.bool_ and m.shape == (4,) and m.all()
+        with pytest.raises(ValueError):
+            m[0] = False
+    mask = np.array([True, False, True, False])
+    _, info = vec.reset(options={"reset_mask": mask})
+    for key in keys:
+        np.testing.assert_array_equal(info[f"_{key}"], mask)
+        assert info[f"_{key}"].flags.writeable
+    assert list(info["termination_reason"]) == ["", None, "", None]
+    info = vec.step(np.zeros((4, 1), np.float32))[-1]
+    assert all(info[f"_{key}"].all() for key in keys)
