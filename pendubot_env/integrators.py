@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from pendubot_env._simd import fma, prefer_wide_vectors
 from pendubot_env._trig import sincos, sincos_reduced, sincos_shift, sincos_shift_checked
 from pendubot_env._validation import as_float_array, as_state, check_int, check_positive
-from pendubot_env.model import accel_core
+from pendubot_env.model import accel_core, has_friction
 from pendubot_env.params import PendubotParams
 
 __all__ = [
@@ -49,9 +49,10 @@ def _accel_sc(
     dq2: float,
     tau: float,
     coeffs: tuple[float, ...],
+    with_friction: bool,
 ) -> tuple[float, float]:
     """Accelerations from the sines and cosines of ``q1`` and ``q2``."""
-    return _accel(c1, fma(c1, c2, -(s1 * s2)), s2, c2, dq1, dq2, tau, coeffs)
+    return _accel(c1, fma(c1, c2, -(s1 * s2)), s2, c2, dq1, dq2, tau, coeffs, with_friction)
 
 
 @numba.njit(cache=True, inline="always")
@@ -59,7 +60,7 @@ def _shift_reduced(s: float, c: float, q: float, d: float) -> tuple[float, float
     return sincos_shift(s, c, d)
 
 
-def _make_rk4_substep(trig: Any, shift: Any) -> Any:
+def _make_rk4_substep(trig: Any, shift: Any, with_friction: bool) -> Any:
     """One classical RK4 step of size ``h``, compiled around the trigonometry ``trig, shift``.
 
     The formula is written once. The sines and cosines of the substep's angles ``q`` come
@@ -68,6 +69,8 @@ def _make_rk4_substep(trig: Any, shift: Any) -> Any:
     from ``shift`` (the addition theorems, :func:`~pendubot_env._trig.sincos_shift_checked`
     or the branch-free :func:`~pendubot_env._trig.sincos_shift`). The checked and the
     branch-free variants agree bit for bit wherever the branch-free one is not NaN.
+    ``with_friction=False`` compiles the dynamics without the friction terms, for
+    coefficients whose friction is zero (:func:`~pendubot_env.model.has_friction`).
     """
 
     def stage(
@@ -93,7 +96,7 @@ def _make_rk4_substep(trig: Any, shift: Any) -> Any:
         u1, v1 = shift(s1, c1, q1, ch * r1)
         u2, v2 = shift(s2, c2, q2, ch * r2)
         p1, p2 = fma(ch, a, dq1), fma(ch, b, dq2)
-        a, b = _accel_sc(u1, v1, u2, v2, p1, p2, tau, coeffs)
+        a, b = _accel_sc(u1, v1, u2, v2, p1, p2, tau, coeffs, with_friction)
         sq1, sq2, sv1, sv2 = sums
         sums = (
             fma(weight, p1, sq1),
@@ -117,7 +120,7 @@ def _make_rk4_substep(trig: Any, shift: Any) -> Any:
         hh = 0.5 * h
         s1, c1 = trig(q1)
         s2, c2 = trig(q2)
-        a, b = _accel_sc(s1, c1, s2, c2, dq1, dq2, tau, coeffs)  # stage 1 at (q, dq)
+        a, b = _accel_sc(s1, c1, s2, c2, dq1, dq2, tau, coeffs, with_friction)  # stage 1
         k = (dq1, dq2, a, b)
         sums = k
         # stages 2 and 3 at h/2 with weight 2, stage 4 at h with weight 1
@@ -135,8 +138,11 @@ def _make_rk4_substep(trig: Any, shift: Any) -> Any:
     return numba.njit(inline="always")(substep)
 
 
-_rk4_substep = _make_rk4_substep(sincos, sincos_shift_checked)
-_rk4_substep_reduced = _make_rk4_substep(sincos_reduced, _shift_reduced)
+_rk4_substep = _make_rk4_substep(sincos, sincos_shift_checked, True)
+_rk4_substep_nf = _make_rk4_substep(sincos, sincos_shift_checked, False)
+_rk4_substep_reduced = _make_rk4_substep(sincos_reduced, _shift_reduced, True)
+_rk4_substep_reduced_nf = _make_rk4_substep(sincos_reduced, _shift_reduced, False)
+_has_friction = numba.njit(cache=True, inline="always")(has_friction)
 
 
 @numba.njit(cache=True)
@@ -151,8 +157,12 @@ def rk4_kernel(
     coeffs: tuple[float, ...],
 ) -> tuple[float, float, float, float]:
     """``n`` classical RK4 steps of size ``h`` with constant torque ``tau`` (scalar state)."""
-    for _ in range(n):
-        q1, q2, dq1, dq2 = _rk4_substep(q1, q2, dq1, dq2, tau, h, coeffs)
+    if _has_friction(coeffs):
+        for _ in range(n):
+            q1, q2, dq1, dq2 = _rk4_substep(q1, q2, dq1, dq2, tau, h, coeffs)
+    else:  # the same steps without the friction terms' operations
+        for _ in range(n):
+            q1, q2, dq1, dq2 = _rk4_substep_nf(q1, q2, dq1, dq2, tau, h, coeffs)
     return q1, q2, dq1, dq2
 
 
@@ -202,13 +212,16 @@ def rk4_soa_kernel(
     y1, y2, y3, y4 = out[0], out[1], out[2], out[3]
     for i in range(m):
         y1[i], y2[i], y3[i], y4[i] = x1[i], x2[i], x3[i], x4[i]
-    for _ in range(n):
-        for i in range(m):
-            a, b, c, d = _rk4_substep_reduced(y1[i], y2[i], y3[i], y4[i], tau[i], h, coeffs)
-            y1[i] = a
-            y2[i] = b
-            y3[i] = c
-            y4[i] = d
+    if _has_friction(coeffs):
+        for _ in range(n):
+            for i in range(m):
+                a, b, c, d = _rk4_substep_reduced(y1[i], y2[i], y3[i], y4[i], tau[i], h, coeffs)
+                y1[i], y2[i], y3[i], y4[i] = a, b, c, d
+    else:  # as in rk4_kernel: the loop without the friction terms
+        for _ in range(n):
+            for i in range(m):
+                a, b, c, d = _rk4_substep_reduced_nf(y1[i], y2[i], y3[i], y4[i], tau[i], h, coeffs)
+                y1[i], y2[i], y3[i], y4[i] = a, b, c, d
     # the branch-free trigonometry gives NaN outside its range: such rows (and rows that
     # overflowed) are recomputed by the checked scalar kernel; they are counted first, in
     # a loop that vectorises (an integer sum)

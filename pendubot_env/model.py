@@ -37,6 +37,7 @@ __all__ = [
     "forward_dynamics",
     "friction",
     "gravity",
+    "has_friction",
     "jacobian",
     "kinetic_energy",
     "mass_matrix",
@@ -56,6 +57,7 @@ def accel_core(
     dq2: Any,
     tau: Any,
     coeffs: tuple[float, ...],
+    with_friction: bool = True,
 ) -> tuple[Any, Any]:
     r"""Joint accelerations from the equations of motion: the single source of the physics.
 
@@ -73,6 +75,10 @@ def accel_core(
     coeffs : tuple of float
         :attr:`PendubotParams.coefficients`:
         ``(theta1, ..., theta5, mu1, mu2, coulomb1, coulomb2)``.
+    with_friction : bool
+        ``False`` leaves the friction terms out, for the compiled kernels when all four
+        friction coefficients are zero (:func:`has_friction`): the same accelerations
+        (up to the sign of an exactly zero ``h_i``) without the terms' dozen operations.
 
     Returns
     -------
@@ -96,13 +102,22 @@ def accel_core(
     # h = C + G + F  (Section II)
     g = th5 * c12
     v = th3 * s2
-    h1 = fma(-v, dq2 * fma(2.0, dq1, dq2), fma(th4, c1, g)) + fma(mu1, dq1, fc1 * np.sign(dq1))
-    h2 = fma(v, dq1 * dq1, g) + fma(mu2, dq2, fc2 * np.sign(dq2))
+    h1 = fma(-v, dq2 * fma(2.0, dq1, dq2), fma(th4, c1, g))
+    h2 = fma(v, dq1 * dq1, g)
+    if with_friction:  # F = mu dq + coulomb sign(dq)
+        h1 = h1 + fma(mu1, dq1, fc1 * np.sign(dq1))
+        h2 = h2 + fma(mu2, dq2, fc2 * np.sign(dq2))
     # D^-1 (tau - h1, -h2) by Cramer's rule
     r1 = tau - h1
     ddq1 = fma(th2, r1, d12 * h2) * inv_det
     ddq2 = -fma(d11, h2, d12 * r1) * inv_det
     return ddq1, ddq2
+
+
+def has_friction(coeffs: tuple[float, ...]) -> bool:
+    """Whether any of the friction coefficients in ``coeffs`` (see :func:`accel_core`) is
+    nonzero."""
+    return coeffs[5] != 0.0 or coeffs[6] != 0.0 or coeffs[7] != 0.0 or coeffs[8] != 0.0
 
 
 def mass_matrix(q2: ArrayLike, params: PendubotParams) -> FloatArray:
