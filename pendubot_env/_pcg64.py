@@ -18,9 +18,13 @@ generators stay the source of truth whenever Python code looks at them.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numba
 import numpy as np
+from llvmlite import ir
+from numba.core import types
+from numba.extending import intrinsic, overload
 from numpy.typing import NDArray
 
 __all__ = ["load_states", "next_double", "random_uniforms", "store_states"]
@@ -38,9 +42,8 @@ _ZERO = np.uint64(0)
 _TWO_M53 = 1.0 / 9007199254740992.0
 
 
-@numba.njit(cache=True, inline="always")
 def _mulhi(a: np.uint64, b: np.uint64) -> np.uint64:
-    """High 64 bits of the 128-bit product ``a * b``."""
+    """High 64 bits of the 128-bit product ``a * b`` (compiled: one 64x64 -> 128 multiply)."""
     a0, a1 = a & _U32, a >> _S32
     b0, b1 = b & _U32, b >> _S32
     p00 = a0 * b0
@@ -48,6 +51,30 @@ def _mulhi(a: np.uint64, b: np.uint64) -> np.uint64:
     p10 = a1 * b0
     mid = (p00 >> _S32) + (p01 & _U32) + (p10 & _U32)
     return a1 * b1 + (p01 >> _S32) + (p10 >> _S32) + (mid >> _S32)
+
+
+@intrinsic
+def _mulhi_u64(typingctx: Any, a: Any, b: Any) -> Any:
+    # LLVM's i128 product, which x86-64 computes with a single mul / mulx instruction
+    sig = types.uint64(types.uint64, types.uint64)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        i128 = ir.IntType(128)
+        p = builder.mul(builder.zext(args[0], i128), builder.zext(args[1], i128))
+        return builder.trunc(builder.lshr(p, ir.Constant(i128, 64)), ir.IntType(64))
+
+    return sig, codegen
+
+
+@overload(_mulhi, inline="always")
+def _mulhi_overload(a: Any, b: Any) -> Any:
+    if isinstance(a, types.Integer) and isinstance(b, types.Integer):
+
+        def impl(a: Any, b: Any) -> Any:  # pragma: no cover - compiled
+            return _mulhi_u64(np.uint64(a), np.uint64(b))  # type: ignore[call-arg]
+
+        return impl
+    return None
 
 
 @numba.njit(cache=True, inline="always")

@@ -310,3 +310,35 @@ def test_info_masks_are_read_only_all_true_after_a_step_and_fresh_after_a_masked
     assert list(info["termination_reason"]) == ["", None, "", None]
     info = vec.step(np.zeros((4, 1), np.float32))[-1]
     assert all(info[f"_{key}"].all() for key in keys)
+
+
+def test_pcg64_kernel_draws_equal_numpy_generator():
+    """The compiled PCG64 (128-bit LCG with the i128 high product) reproduces
+    Generator.random exactly, across many states, and _mulhi the exact high word."""
+    import numba
+
+    from pendubot_env._pcg64 import _mulhi, load_states, random_uniforms, store_states
+
+    @numba.njit
+    def mulhi(a, b):
+        return _mulhi(a, b)
+
+    rng = np.random.default_rng(11)
+    a = rng.integers(0, 2**64, 500, dtype=np.uint64, endpoint=False)
+    b = rng.integers(0, 2**64, 500, dtype=np.uint64, endpoint=False)
+    a[:3], b[:3] = [0, 2**64 - 1, 2**64 - 1], [2**64 - 1, 2**64 - 1, 1]
+    for x, y in zip(a.tolist(), b.tolist(), strict=True):
+        assert int(mulhi(np.uint64(x), np.uint64(y))) == (x * y) >> 64
+        assert int(_mulhi(np.uint64(x), np.uint64(y))) == (x * y) >> 64  # Python version
+    gens = [np.random.default_rng(s) for s in range(20)]
+    states = np.zeros((20, 4), dtype=np.uint64)
+    load_states(gens, range(20), states)
+    out = np.empty(257)
+    for i in range(20):
+        random_uniforms(states, i, out)
+        np.testing.assert_array_equal(out, np.random.default_rng(i).random(257))
+    store_states(gens, range(20), states)
+    for i, g in enumerate(gens):
+        ref = np.random.default_rng(i)
+        ref.random(257)
+        assert g.bit_generator.state == ref.bit_generator.state
