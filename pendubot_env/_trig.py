@@ -16,7 +16,9 @@ that range, which is what makes the single and the batched environment agree exa
 :func:`sincos_shift` gives ``sin(q + d)`` and ``cos(q + d)`` from ``sin q``, ``cos q`` and a
 small ``d`` (``|d| <= SHIFT_MAX_ARG``) by the addition theorems, with Taylor polynomials for
 ``sin d`` and ``cos d - 1``: the RK4 stages evaluate the dynamics at angles ``q + c h dq``
-close to the substep's ``q``, and the shift costs half of a full evaluation. Its absolute
+close to the substep's ``q``, and the shift costs half of a full evaluation; the kernels
+also carry the sines from one substep to the next with it (an angle moves by ``h dq`` in a
+substep), so that a control period evaluates one full sine and cosine per angle. Its absolute
 error is about an ulp of 1 whatever ``|q|`` (the angle ``q + d`` is never rounded), so it is
 as accurate as ``sin(q + d)`` with a rounded sum ``q + d``, and more accurate for large ``q``.
 :func:`sincos_shift_checked` falls back to :func:`sincos` of ``q + d`` for a larger ``d``.

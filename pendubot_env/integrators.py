@@ -17,8 +17,14 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from pendubot_env._simd import fma, prefer_wide_vectors
-from pendubot_env._trig import sincos, sincos_reduced, sincos_shift, sincos_shift_checked
+from pendubot_env._simd import NoAliasCompiler, fma, prefer_wide_vectors
+from pendubot_env._trig import (
+    SHIFT_MAX_ARG,
+    sincos,
+    sincos_reduced,
+    sincos_shift,
+    sincos_shift_checked,
+)
 from pendubot_env._validation import as_float_array, as_state, check_int, check_positive
 from pendubot_env.model import accel_core, has_friction
 from pendubot_env.params import PendubotParams
@@ -60,15 +66,15 @@ def _shift_reduced(s: float, c: float, q: float, d: float) -> tuple[float, float
     return sincos_shift(s, c, d)
 
 
-def _make_rk4_substep(trig: Any, shift: Any, with_friction: bool) -> Any:
-    """One classical RK4 step of size ``h``, compiled around the trigonometry ``trig, shift``.
+def _make_rk4_substep(shift: Any, with_friction: bool) -> Any:
+    """One classical RK4 step of size ``h``, compiled around the trigonometry ``shift``.
 
-    The formula is written once. The sines and cosines of the substep's angles ``q`` come
-    from ``trig`` (:func:`~pendubot_env._trig.sincos` or its branch-free
-    :func:`~pendubot_env._trig.sincos_reduced`); those of the stage angles ``q + c h k``
-    from ``shift`` (the addition theorems, :func:`~pendubot_env._trig.sincos_shift_checked`
-    or the branch-free :func:`~pendubot_env._trig.sincos_shift`). The checked and the
-    branch-free variants agree bit for bit wherever the branch-free one is not NaN.
+    The formula is written once. The sines and cosines of the substep's angles ``q`` are
+    the caller's (a full evaluation for the first substep of a control period, then
+    :func:`_carry`); those of the stage angles ``q + c h k`` come from ``shift`` (the
+    addition theorems, :func:`~pendubot_env._trig.sincos_shift_checked` or the branch-free
+    :func:`~pendubot_env._trig.sincos_shift`). The checked and the branch-free variants
+    agree bit for bit wherever the branch-free one is not NaN.
     ``with_friction=False`` compiles the dynamics without the friction terms, for
     coefficients whose friction is zero (:func:`~pendubot_env.model.has_friction`).
     """
@@ -113,13 +119,16 @@ def _make_rk4_substep(trig: Any, shift: Any, with_friction: bool) -> Any:
         q2: float,
         dq1: float,
         dq2: float,
+        s1: float,
+        c1: float,
+        s2: float,
+        c2: float,
         tau: float,
         h: float,
         coeffs: tuple[float, ...],
     ) -> tuple[float, float, float, float]:
+        # s1, c1, s2, c2: the sines and cosines of q1 and q2 (see _carry)
         hh = 0.5 * h
-        s1, c1 = trig(q1)
-        s2, c2 = trig(q2)
         a, b = _accel_sc(s1, c1, s2, c2, dq1, dq2, tau, coeffs, with_friction)  # stage 1
         k = (dq1, dq2, a, b)
         sums = k
@@ -138,11 +147,27 @@ def _make_rk4_substep(trig: Any, shift: Any, with_friction: bool) -> Any:
     return numba.njit(inline="always")(substep)
 
 
-_rk4_substep = _make_rk4_substep(sincos, sincos_shift_checked, True)
-_rk4_substep_nf = _make_rk4_substep(sincos, sincos_shift_checked, False)
-_rk4_substep_reduced = _make_rk4_substep(sincos_reduced, _shift_reduced, True)
-_rk4_substep_reduced_nf = _make_rk4_substep(sincos_reduced, _shift_reduced, False)
+_rk4_substep = _make_rk4_substep(sincos_shift_checked, True)
+_rk4_substep_nf = _make_rk4_substep(sincos_shift_checked, False)
+_rk4_substep_reduced = _make_rk4_substep(_shift_reduced, True)
+_rk4_substep_reduced_nf = _make_rk4_substep(_shift_reduced, False)
 _has_friction = numba.njit(cache=True, inline="always")(has_friction)
+
+
+@numba.njit(cache=True, inline="always")
+def _carry(s: float, c: float, q: float, q_next: float) -> tuple[float, float]:
+    """``(sin, cos)(q_next)`` from those of ``q``: the next substep's, by the addition
+    theorems (a full evaluation beyond ``SHIFT_MAX_ARG``)."""
+    d = q_next - q
+    if abs(d) <= SHIFT_MAX_ARG:
+        return sincos_shift(s, c, d)
+    return sincos(q_next)
+
+
+@numba.njit(cache=True, inline="always")
+def _carry_reduced(s: float, c: float, q: float, q_next: float) -> tuple[float, float]:
+    """:func:`_carry`, branch-free: NaN beyond ``SHIFT_MAX_ARG``."""
+    return sincos_shift(s, c, q_next - q)
 
 
 @numba.njit(cache=True)
@@ -156,13 +181,23 @@ def rk4_kernel(
     n: int,
     coeffs: tuple[float, ...],
 ) -> tuple[float, float, float, float]:
-    """``n`` classical RK4 steps of size ``h`` with constant torque ``tau`` (scalar state)."""
-    if _has_friction(coeffs):
-        for _ in range(n):
-            q1, q2, dq1, dq2 = _rk4_substep(q1, q2, dq1, dq2, tau, h, coeffs)
-    else:  # the same steps without the friction terms' operations
-        for _ in range(n):
-            q1, q2, dq1, dq2 = _rk4_substep_nf(q1, q2, dq1, dq2, tau, h, coeffs)
+    """``n`` classical RK4 steps of size ``h`` with constant torque ``tau`` (scalar state).
+
+    The sines and cosines of the angles are evaluated at the start, then carried from
+    substep to substep by the addition theorems (:func:`_carry`).
+    """
+    friction = _has_friction(coeffs)
+    s1, c1 = sincos(q1)
+    s2, c2 = sincos(q2)
+    for j in range(n):
+        if friction:
+            y = _rk4_substep(q1, q2, dq1, dq2, s1, c1, s2, c2, tau, h, coeffs)
+        else:  # the same step without the friction terms' operations
+            y = _rk4_substep_nf(q1, q2, dq1, dq2, s1, c1, s2, c2, tau, h, coeffs)
+        if j < n - 1:
+            s1, c1 = _carry(s1, c1, q1, y[0])
+            s2, c2 = _carry(s2, c2, q2, y[1])
+        q1, q2, dq1, dq2 = y
     return q1, q2, dq1, dq2
 
 
@@ -177,6 +212,44 @@ def rk4_batch_kernel(
         x[i, 1] = q2
         x[i, 2] = dq1
         x[i, 3] = dq2
+
+
+def _make_rk4_rows(substep: Any) -> Any:
+    """The batch loops of :func:`rk4_soa_kernel` around one branch-free substep."""
+
+    def rk4_rows(
+        y1: Any, y2: Any, y3: Any, y4: Any, tau: Any, s1: Any, c1: Any, s2: Any, c2: Any,
+        h: float, n: int, coeffs: tuple[float, ...],
+    ) -> None:  # fmt: skip
+        # in place: n substeps of every row of y; s1, c1, s2, c2 are work space for the
+        # carried sines and cosines. One-dimensional, non-overlapping arrays (compiled
+        # with NoAliasCompiler: with eight arrays written, LLVM's run-time overlap checks
+        # would be too many for it to vectorise the loops)
+        prefer_wide_vectors()
+        m = y1.shape[0]
+        for i in range(m):
+            s1[i], c1[i] = sincos_reduced(y1[i])
+            s2[i], c2[i] = sincos_reduced(y2[i])
+        for _ in range(n - 1):
+            for i in range(m):
+                q1, q2 = y1[i], y2[i]
+                a1, b1, a2, b2 = s1[i], c1[i], s2[i], c2[i]
+                y = substep(q1, q2, y3[i], y4[i], a1, b1, a2, b2, tau[i], h, coeffs)
+                s1[i], c1[i] = _carry_reduced(a1, b1, q1, y[0])
+                s2[i], c2[i] = _carry_reduced(a2, b2, q2, y[1])
+                y1[i], y2[i], y3[i], y4[i] = y
+        if n >= 1:  # the last substep: no sines to carry
+            for i in range(m):
+                y = substep(
+                    y1[i], y2[i], y3[i], y4[i], s1[i], c1[i], s2[i], c2[i], tau[i], h, coeffs
+                )
+                y1[i], y2[i], y3[i], y4[i] = y
+
+    return numba.njit(cache=True, error_model="numpy", pipeline_class=NoAliasCompiler)(rk4_rows)
+
+
+_rk4_rows = _make_rk4_rows(_rk4_substep_reduced)
+_rk4_rows_nf = _make_rk4_rows(_rk4_substep_reduced_nf)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -195,7 +268,8 @@ def rk4_soa_kernel(
     states the inner one, so that LLVM vectorises the inner loop (with 512-bit vectors where
     the CPU has them, :func:`~pendubot_env._simd.prefer_wide_vectors`). A row that
     leaves the range of the branch-free trigonometry at any stage (``|q| > SINCOS_MAX_ARG``,
-    or a stage increment ``|c h dq| > SHIFT_MAX_ARG``), or that overflows, is recomputed
+    a stage increment ``|c h dq| > SHIFT_MAX_ARG``, or a substep's angle increment beyond
+    it, :func:`_carry`), or that overflows, is recomputed
     from ``x`` by :func:`rk4_kernel`, so every row equals :func:`rk4_kernel` bit for bit.
 
     Notes
@@ -212,16 +286,11 @@ def rk4_soa_kernel(
     y1, y2, y3, y4 = out[0], out[1], out[2], out[3]
     for i in range(m):
         y1[i], y2[i], y3[i], y4[i] = x1[i], x2[i], x3[i], x4[i]
+    sc = np.empty((4, m))
     if _has_friction(coeffs):
-        for _ in range(n):
-            for i in range(m):
-                a, b, c, d = _rk4_substep_reduced(y1[i], y2[i], y3[i], y4[i], tau[i], h, coeffs)
-                y1[i], y2[i], y3[i], y4[i] = a, b, c, d
-    else:  # as in rk4_kernel: the loop without the friction terms
-        for _ in range(n):
-            for i in range(m):
-                a, b, c, d = _rk4_substep_reduced_nf(y1[i], y2[i], y3[i], y4[i], tau[i], h, coeffs)
-                y1[i], y2[i], y3[i], y4[i] = a, b, c, d
+        _rk4_rows(y1, y2, y3, y4, tau, sc[0], sc[1], sc[2], sc[3], h, n, coeffs)
+    else:  # as in rk4_kernel: the loops without the friction terms
+        _rk4_rows_nf(y1, y2, y3, y4, tau, sc[0], sc[1], sc[2], sc[3], h, n, coeffs)
     # the branch-free trigonometry gives NaN outside its range: such rows (and rows that
     # overflowed) are recomputed by the checked scalar kernel; they are counted first, in
     # a loop that vectorises (an integer sum)

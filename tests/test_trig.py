@@ -109,6 +109,36 @@ def test_shift_is_nan_outside_its_range_and_the_checked_one_falls_back():
     np.testing.assert_allclose(inside, (np.sin(1.1), np.cos(1.1)), rtol=0, atol=3e-16)
 
 
+def test_carried_sines_over_a_control_period_stay_within_a_few_ulp():
+    """rk4_kernel evaluates sin/cos of the angles once per control period and carries
+    them through the substeps by the addition theorems (_carry): after three carries
+    (the env's 4 substeps) they are within 4 * 2**-53 of the sine of the angle reached
+    (long double; 1.8 * 2**-53 seen here, a fresh evaluation is within about 1); the
+    checked carry falls back to a full evaluation beyond
+    SHIFT_MAX_ARG, which the branch-free one marks NaN."""
+    from pendubot_env.integrators import _carry, _carry_reduced
+
+    rng = np.random.default_rng(5)
+    q0 = rng.uniform(-10, 10, 3000)
+    steps = rng.uniform(-SHIFT_MAX_ARG, SHIFT_MAX_ARG, (3, q0.size))
+    worst = 0.0
+    for i in range(q0.size):
+        q = q0[i]
+        s, c = sincos(q)
+        for d in steps[:, i]:
+            q_next = q + d  # rounded, as the substep's new angle is
+            s, c = _carry(s, c, q, q_next)
+            q = q_next
+        ref = np.longdouble(q)
+        worst = max(worst, float(abs(s - np.sin(ref))), float(abs(c - np.cos(ref))))
+    bound = 4 * 2.0**-53 if LONG_DOUBLE_IS_WIDER else 6 * 2.0**-53
+    assert worst <= bound, worst
+    s, c = sincos(1.0)
+    assert _carry(s, c, 1.0, 1.5) == sincos(1.5)
+    assert np.all(np.isnan(_carry_reduced(s, c, 1.0, 1.5)))
+    assert _carry(s, c, 1.0, 1.1) == _carry_reduced(s, c, 1.0, 1.1)
+
+
 def test_exp_inline_is_within_one_ulp_of_the_c_library():
     rng = np.random.default_rng(2)
     x = np.r_[
