@@ -53,7 +53,7 @@ def main() -> None:
             restore()
             task_batch_step(
                 b.x, b.w0, b.w, b.k, b.code, action.copy(), resetting, b._rng, b._work,
-                b._scratch, b.obs, b._out, b._state_out, b._exo_out, b._flags, b._exo_table,
+                b.obs, b._out, b._state_out, b._exo_out, b._flags, b._exo_table,
                 *args, *b._reset_args,
             )  # fmt: skip
 

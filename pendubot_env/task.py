@@ -366,7 +366,6 @@ def task_batch_step(
     resetting: NDArray[np.bool_],
     rng: NDArray[np.uint64],
     work: NDArray[np.float64],
-    scratch: NDArray[np.float64],
     obs: NDArray[np.float32],
     out: NDArray[np.float64],
     state_out: NDArray[np.float64],
@@ -414,8 +413,6 @@ def task_batch_step(
         The sub-envs' ``PCG64`` states, advanced by the resets.
     work : ndarray, shape (5, N)
         Work space (the integrated states and the torques).
-    scratch : ndarray, shape (4, N)
-        Work space (exosystem state, tracking error and tracking reward of each row).
     obs : ndarray of float32, shape (N, 6)
         Out: observations.
     out : ndarray, shape (7, N)

@@ -183,7 +183,6 @@ class PendubotBatch:
         self.k = np.zeros(n, dtype=np.int64)
         self.code = np.zeros(n, dtype=np.int8)
         self._work = np.zeros((5, n))
-        self._scratch = np.zeros((4, n))
         self._no_reset = np.zeros(n, dtype=np.bool_)
         self._rng = np.zeros((n, 4), dtype=np.uint64)
         self._reason_arrays = _ReasonArrays()
@@ -315,7 +314,7 @@ class PendubotBatch:
         self._new_outputs(np.empty)
         task_batch_step(
             self.x, self.w0, self.w, self.k, self.code, actions, resetting, self._rng,
-            self._work, self._scratch, self.obs, self._out, self._state_out, self._exo_out,
+            self._work, self.obs, self._out, self._state_out, self._exo_out,
             self._flags, self._exo_table, *self._step_args, *self._reset_args,
         )  # fmt: skip
         self._rng_dirty = True
