@@ -218,18 +218,21 @@ def _make_rk4_rows(substep: Any) -> Any:
     """The batch loops of :func:`rk4_soa_kernel` around one branch-free substep."""
 
     def rk4_rows(
-        y1: Any, y2: Any, y3: Any, y4: Any, tau: Any, s1: Any, c1: Any, s2: Any, c2: Any,
-        h: float, n: int, coeffs: tuple[float, ...],
-    ) -> None:  # fmt: skip
-        # in place: n substeps of every row of y; s1, c1, s2, c2 are work space for the
-        # carried sines and cosines. One-dimensional, non-overlapping arrays (compiled
-        # with NoAliasCompiler: with eight arrays written, LLVM's run-time overlap checks
-        # would be too many for it to vectorise the loops)
+        x1: Any, x2: Any, x3: Any, x4: Any, tau: Any, y1: Any, y2: Any, y3: Any, y4: Any,
+        s1: Any, c1: Any, s2: Any, c2: Any, h: float, n: int, coeffs: tuple[float, ...],
+    ) -> int:  # fmt: skip
+        # y = n substeps from x, row by row; s1, c1, s2, c2 are work space for the carried
+        # sines and cosines. Returns the number of rows of y that are not finite. All
+        # one-dimensional, non-overlapping arrays (compiled with NoAliasCompiler: with
+        # eight arrays written, LLVM's run-time overlap checks would be too many for it to
+        # vectorise the loops)
         prefer_wide_vectors()
-        m = y1.shape[0]
+        m = x1.shape[0]
         for i in range(m):
-            s1[i], c1[i] = sincos_reduced(y1[i])
-            s2[i], c2[i] = sincos_reduced(y2[i])
+            q1, q2 = x1[i], x2[i]
+            y1[i], y2[i], y3[i], y4[i] = q1, q2, x3[i], x4[i]
+            s1[i], c1[i] = sincos_reduced(q1)
+            s2[i], c2[i] = sincos_reduced(q2)
         for _ in range(n - 1):
             for i in range(m):
                 q1, q2 = y1[i], y2[i]
@@ -238,12 +241,18 @@ def _make_rk4_rows(substep: Any) -> Any:
                 s1[i], c1[i] = _carry_reduced(a1, b1, q1, y[0])
                 s2[i], c2[i] = _carry_reduced(a2, b2, q2, y[1])
                 y1[i], y2[i], y3[i], y4[i] = y
+        bad = 0  # an integer sum: the loop still vectorises
         if n >= 1:  # the last substep: no sines to carry
             for i in range(m):
                 y = substep(
                     y1[i], y2[i], y3[i], y4[i], s1[i], c1[i], s2[i], c2[i], tau[i], h, coeffs
                 )
                 y1[i], y2[i], y3[i], y4[i] = y
+                bad += 0 if math.isfinite(y[0] + y[1] + y[2] + y[3]) else 1
+        else:
+            for i in range(m):
+                bad += 0 if math.isfinite(y1[i] + y2[i] + y3[i] + y4[i]) else 1
+        return bad
 
     return numba.njit(cache=True, error_model="numpy", pipeline_class=NoAliasCompiler)(rk4_rows)
 
@@ -284,19 +293,17 @@ def rk4_soa_kernel(
     m = x.shape[1]
     x1, x2, x3, x4 = x[0], x[1], x[2], x[3]
     y1, y2, y3, y4 = out[0], out[1], out[2], out[3]
-    for i in range(m):
-        y1[i], y2[i], y3[i], y4[i] = x1[i], x2[i], x3[i], x4[i]
     sc = np.empty((4, m))
-    if _has_friction(coeffs):
-        _rk4_rows(y1, y2, y3, y4, tau, sc[0], sc[1], sc[2], sc[3], h, n, coeffs)
-    else:  # as in rk4_kernel: the loops without the friction terms
-        _rk4_rows_nf(y1, y2, y3, y4, tau, sc[0], sc[1], sc[2], sc[3], h, n, coeffs)
     # the branch-free trigonometry gives NaN outside its range: such rows (and rows that
-    # overflowed) are recomputed by the checked scalar kernel; they are counted first, in
-    # a loop that vectorises (an integer sum)
-    bad = 0
-    for i in range(m):
-        bad += 0 if math.isfinite(y1[i] + y2[i] + y3[i] + y4[i]) else 1
+    # overflowed) are counted by the loops, and recomputed by the checked scalar kernel
+    if _has_friction(coeffs):
+        bad = _rk4_rows(
+            x1, x2, x3, x4, tau, y1, y2, y3, y4, sc[0], sc[1], sc[2], sc[3], h, n, coeffs
+        )
+    else:  # as in rk4_kernel: the loops without the friction terms
+        bad = _rk4_rows_nf(
+            x1, x2, x3, x4, tau, y1, y2, y3, y4, sc[0], sc[1], sc[2], sc[3], h, n, coeffs
+        )
     if bad:
         for i in range(m):
             if not math.isfinite(y1[i] + y2[i] + y3[i] + y4[i]):
