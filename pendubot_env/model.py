@@ -94,7 +94,7 @@ def accel_core(
     """
     th1, th2, th3, th4, th5, mu1, mu2, fc1, fc2 = coeffs
     u = th3 * c2
-    d11 = th1 + 2.0 * u  # D11 = theta1 + 2 theta3 cos q2
+    d11 = fma(2.0, u, th1)  # D11 = theta1 + 2 theta3 cos q2 (2u is exact: as th1 + 2u)
     d12 = th2 + u  # D12 = theta2 + theta3 cos q2, D22 = theta2
     # det D = D11 D22 - D12^2 = theta2 (theta1 - theta2) - (theta3 cos q2)^2, without the
     # cancellation of the two products
