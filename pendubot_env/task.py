@@ -462,5 +462,5 @@ def task_batch_step(
                 w[0, i], w[1, i] = w1, w2
                 obs[i, 4], obs[i, 5] = w1, w2
                 exo_out[i, 0], exo_out[i, 1] = w1, w2
-                out[0, i] = rt + out[4, i]
-                out[2, i], out[3, i], out[5, i] = e, rt, w2
+                out[OUT_REWARD, i] = rt + out[OUT_R_TORQUE, i]
+                out[OUT_ERROR, i], out[OUT_R_TRACK, i], out[OUT_REFERENCE, i] = e, rt, w2
