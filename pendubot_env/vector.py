@@ -186,9 +186,8 @@ class PendubotBatch:
         self._no_reset = np.zeros(n, dtype=np.bool_)
         self._rng = np.zeros((n, 4), dtype=np.uint64)
         self._reason_arrays = _ReasonArrays()
-        all_rows = np.ones(n, dtype=np.bool_)
-        all_rows.flags.writeable = False
-        self._all_rows = (all_rows,) * len(_INFO_KEYS)
+        self._all_rows = np.ones(n, dtype=np.bool_)
+        self._all_rows.flags.writeable = False
         self._generators: list[np.random.Generator | None] = [None] * n
         self._unseeded = n  # number of sub-envs without a generator yet
         self._rng_dirty = False
@@ -354,7 +353,7 @@ class PendubotBatch:
         if mask is None or mask.all():
             # every row has every key: one read-only all-True array, shared by the keys and
             # the steps (nobody can change it)
-            info.update(zip(_MASK_KEYS, self._all_rows, strict=True))
+            info.update(dict.fromkeys(_MASK_KEYS, self._all_rows))
         else:
             masks = np.empty((len(_INFO_KEYS), self.num_envs), dtype=np.bool_)
             masks[:] = mask
@@ -367,11 +366,15 @@ class PendubotBatch:
         return self.code != 0
 
 
-def _reasons(code: NDArray[np.int8]) -> NDArray[Any]:
-    """``info["termination_reason"]``: a new (writable) object array of str."""
+def _reasons(code: NDArray[np.int8], nz: NDArray[np.int64] | None = None) -> NDArray[Any]:
+    """``info["termination_reason"]``: a new (writable) object array of str.
+
+    ``nz``: ``_nonzero_rows(code)`` if the caller has it already.
+    """
     n = code.shape[0]
     out = _EMPTY_REASONS[:n].copy() if n <= _EMPTY_REASONS.shape[0] else np.full(n, "", object)
-    nz = _nonzero_rows(code)
+    if nz is None:
+        nz = _nonzero_rows(code)
     if nz.size:
         out[nz] = _REASONS[code[nz]]
     return out
@@ -414,7 +417,7 @@ class _ReasonArrays:
                     base.flags.writeable = False
                 entry[2] = nz
                 return view
-        base = _reasons(code)
+        base = _reasons(code, nz)
         self.made += 1
         base.flags.writeable = False
         view = base.view()
