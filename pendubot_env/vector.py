@@ -29,7 +29,7 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from pendubot_env._pcg64 import load_states, store_states
-from pendubot_env._validation import check_reset_options
+from pendubot_env._validation import check_int, check_reset_options
 from pendubot_env.env import PendubotTrackEnv
 from pendubot_env.task import (
     EXO_TABLE_MAX,
@@ -157,15 +157,12 @@ class PendubotBatch:
     """
 
     def __init__(self, num_envs: int, **env_kwargs: Any) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer):
-            raise TypeError(f"num_envs must be an integer, got {type(num_envs).__name__}")
-        if num_envs < 1:
-            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        num_envs = check_int(num_envs, "num_envs")
         if "render_mode" in env_kwargs:
             raise TypeError("PendubotBatch does not render; render_mode is not accepted")
         self.config = PendubotTrackEnv(**env_kwargs)
         c = self.config
-        n = self.num_envs = int(num_envs)
+        n = self.num_envs = num_envs
         self._step_args = (
             c.tau_max, c._h, c.substeps, c._coeffs, c._alpha, c.dt, c.tracking_scale,
             c.torque_weight, c.q1_bound, c.q2_bound, c.max_episode_steps,
