@@ -1,14 +1,28 @@
-"""Closed loops of a batch of Pendubots under one vectorised policy, on the batched kernel.
+"""The batched closed loop: one driver for every simulation of many Pendubots under a policy.
 
-:func:`batched_closed_loop` advances N plants with :class:`pendubot_env.vector.PendubotBatch`
-(the single env's kernels, so row ``i`` equals a single-env rollout from the same start) and
-calls ``policy.predict(obs (N, 6), state, episode_start, deterministic)`` (SB3's
-``PolicyPredictor`` protocol) once per control period. Terminated rows are frozen.
+:func:`run_closed_loop` advances N plants, held as :class:`Segment` s of
+:class:`pendubot_env.batch.PendubotBatch` rows (the single env's kernel, so row ``i`` equals a
+single-env episode from the same start), and asks the policy for all of them once per control
+period. Two interfaces:
+
+* a policy with SB3's ``predict(obs (N, 6) float32, state, episode_start, deterministic)``
+  (``PolicyPredictor``): the expert, the baselines and SB3 models alike;
+* a controller with the expert's float64 interface ``control(x (N, 4), w (N, 2), u1 (N,))
+  -> (tau N m, u1 next, sigma)`` (``use_control=True``): the exact state instead of the
+  float32 observation, for the controller studies.
+
+Terminated rows are frozen (``freeze=True``) or keep being integrated. :func:`batched_closed_loop`
+is the common case (one plant, one set of starts); the ROA maps, the evaluation suites, the
+training's held-out checks, the robustness sweep (several plants and signal-path
+perturbations, as segments) and :func:`agents.expert.simulate_closed_loop` all call
+:func:`run_closed_loop`.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -16,12 +30,21 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents.rollout import Policy, Trajectory
-from pendubot_env._validation import check_positive
+from pendubot_env.batch import PendubotBatch
+from pendubot_env.env import task_spec
 from pendubot_env.integrators import DEFAULT_SUBSTEPS
-from pendubot_env.task import TERMINATION_REASONS
-from pendubot_env.vector import PendubotBatch
+from pendubot_env.reference import TERMINATION_REASONS
+from pendubot_env.validation import check_int, check_positive
 
-__all__ = ["MAX_SUBSTEP", "BatchedRollout", "batched_closed_loop"]
+__all__ = [
+    "MAX_SUBSTEP",
+    "BatchedRollout",
+    "ClosedLoopResult",
+    "Segment",
+    "batched_closed_loop",
+    "run_closed_loop",
+    "start_batch",
+]
 
 #: Largest RK4 substep of :func:`batched_closed_loop` with ``substeps=None``, s: the env's
 #: default substep (``dt = 0.01`` over 4 substeps), whose error stays below 1e-6 rad over
@@ -89,6 +112,236 @@ class BatchedRollout:
         )
 
 
+@dataclass
+class Segment:
+    """Rows of the closed loop that share one plant, and their signal-path perturbations.
+
+    Attributes
+    ----------
+    batch : PendubotBatch
+        The rows, reset to their starts.
+    observe : callable, optional
+        ``obs (n, 6) float32 -> obs``: what the policy sees instead (e.g. measurement noise).
+    actuate : callable, optional
+        ``action (n,) float64 -> action``: what reaches the plant instead (delay, lag, torque
+        noise, pulses), in units of ``tau_max``.
+    """
+
+    batch: PendubotBatch
+    observe: Callable[[NDArray[np.float32]], NDArray[np.float32]] | None = None
+    actuate: Callable[[FloatArray], FloatArray] | None = None
+
+
+@dataclass(frozen=True)
+class ClosedLoopResult:
+    """What :func:`run_closed_loop` measured, rows in segment order.
+
+    Attributes
+    ----------
+    dt : float
+    steps : int
+        Control periods simulated (``T``).
+    terminated : ndarray of bool, shape (N,)
+    termination_step : ndarray of int, shape (N,)
+        Steps until termination (-1 for a row that ran to the end).
+    termination_reason : ndarray of object (str), shape (N,)
+    final_error : ndarray, shape (N,)
+        ``q2 - w2`` at the end (at termination for frozen rows), rad.
+    window_rms, window_max : ndarray, shape (N,)
+        RMS and largest ``|q2 - w2|`` over the samples ``k >= window_from`` (sample ``k`` is
+        the error after ``k`` steps; a frozen row repeats its last error).
+    state : ndarray, shape (N, T + 1, 4) or None
+        The float64 states at the samples (``record=True``); frozen rows keep theirs.
+    exo_state : ndarray, shape (N, T + 1, 2) or None
+    torque, reward : ndarray, shape (N, T) or None
+        Zero after a frozen row's termination.
+    sigma : ndarray, shape (N, T) or None
+        The controller's sliding variable at each control sample (``use_control=True``).
+    """
+
+    dt: float
+    steps: int
+    terminated: NDArray[np.bool_]
+    termination_step: NDArray[np.int64]
+    termination_reason: NDArray[Any]
+    final_error: FloatArray
+    window_rms: FloatArray
+    window_max: FloatArray
+    state: FloatArray | None = None
+    exo_state: FloatArray | None = None
+    torque: FloatArray | None = None
+    reward: FloatArray | None = None
+    sigma: FloatArray | None = None
+
+
+def start_batch(
+    x0: Any,
+    w0: Any,
+    *,
+    duration: float,
+    dt: float = 0.01,
+    params: Any = None,
+    exo: Any = None,
+    substeps: int | None = None,
+    tau_max: float | None = None,
+) -> PendubotBatch:
+    """A batch of ``len(x0)`` rows of one task, started at ``x0`` (N, 4) and ``w0`` (N, 2).
+
+    The arguments are those of :class:`pendubot_env.env.PendubotTrackEnv` (validated by
+    :func:`~pendubot_env.env.task_spec`), with ``episode_duration = duration``; for
+    ``substeps=None`` see :func:`batched_closed_loop`.
+    """
+    x0 = np.asarray(x0, dtype=np.float64)
+    if x0.ndim != 2 or x0.shape[0] < 1:
+        raise ValueError(f"x0 must have shape (N, 4), got {x0.shape}")
+    n = x0.shape[0]
+    if substeps is None:
+        dt_checked = check_positive(dt, "dt")
+        substeps = min(DEFAULT_SUBSTEPS, max(1, math.ceil(dt_checked / MAX_SUBSTEP - 1e-9)))
+    config, plant, exo_p = task_spec(
+        params=params, exo=exo, dt=dt, substeps=substeps, tau_max=tau_max,
+        episode_duration=duration,
+    )  # fmt: skip
+    b = PendubotBatch(n, config, plant, exo_p)
+    rows = np.arange(n)
+    b.seed_rows(rows, [0] * n)  # the draws are overridden by x0, w0
+    b.reset_rows(
+        rows, config.check_start_state(x0, (n,), "x0"), config.check_exo_state(w0, (n,), "w0")
+    )
+    return b
+
+
+def run_closed_loop(
+    policy: Any,
+    segments: Sequence[Segment],
+    steps: int,
+    *,
+    use_control: bool = False,
+    freeze: bool = True,
+    record: bool = True,
+    window_from: int = 0,
+    deterministic: bool = True,
+    progress: Any = None,
+) -> ClosedLoopResult:
+    """Simulate the rows of ``segments`` in lock step under one policy for ``steps`` periods.
+
+    Parameters
+    ----------
+    policy
+        SB3's ``predict`` protocol, or with ``use_control=True`` the expert's
+        ``control(x, w, u1) -> (tau, u1, sigma)`` (float64 state, torque in N m).
+    segments : sequence of Segment
+        All with the same ``dt``; the policy sees their rows concatenated.
+    steps : int
+        Control periods (>= 1).
+    freeze : bool
+        Keep a terminated row's state, observation and error from its termination on, with
+        torque and reward 0 (the episode is over); False keeps integrating it.
+    record : bool
+        Keep the time series (False: only the summary, for large maps).
+    window_from : int
+        First sample of the error window (see :class:`ClosedLoopResult`).
+    progress : tqdm-like, optional
+        ``update(n)`` is called with the steps done.
+    """
+    steps = check_int(steps, "steps")
+    if not segments:
+        raise ValueError("segments must not be empty")
+    dts = {seg.batch.config.dt for seg in segments}
+    if len(dts) != 1:
+        raise ValueError(f"segments must share one dt, got {sorted(dts)}")
+    dt = dts.pop()
+    sizes = [seg.batch.num_envs for seg in segments]
+    bounds = np.cumsum([0, *sizes])
+    rows = [slice(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
+    n = int(bounds[-1])
+
+    def gather(get: Callable[[PendubotBatch], Any], axis: int = 0) -> Any:
+        return np.concatenate([get(seg.batch) for seg in segments], axis=axis)
+
+    err = gather(lambda b: b.tracking_error.copy())
+    sq, mx, cnt = np.zeros(n), np.zeros(n), 0
+    if window_from <= 0:
+        sq += err * err
+        mx = np.maximum(mx, np.abs(err))
+        cnt += 1
+    if record:
+        states = np.empty((n, steps + 1, 4))
+        exos = np.empty((n, steps + 1, 2))
+        torques = np.zeros((n, steps))
+        rewards = np.zeros((n, steps))
+        states[:, 0] = gather(lambda b: b.s[:4].T)
+        exos[:, 0] = gather(lambda b: b.exo_state.T)
+    sigmas = np.zeros((n, steps)) if use_control and record else None
+    done = np.zeros(n, dtype=np.bool_)
+    t_done = np.full(n, -1, dtype=np.int64)
+    code = np.zeros(n, dtype=np.int64)
+    policy_state: Any = None
+    u1 = np.zeros(n)
+    episode_start = np.ones(n, dtype=np.bool_)
+    obs = np.empty((n, 6), dtype=np.float32)
+    tau_max = gather(lambda b: np.full(b.num_envs, b.params.tau_max))
+    k = 0
+    for k in range(steps):
+        if use_control:
+            x = gather(lambda b: b.s[:4].T)
+            w = gather(lambda b: b.exo_state.T)
+            tau, u1, sigma = policy.control(x, w, u1)
+            action = np.asarray(tau, dtype=np.float64).reshape(n) / tau_max
+            if sigmas is not None:
+                sigmas[:, k] = sigma
+        else:
+            for seg, r in zip(segments, rows, strict=True):
+                o = seg.batch.obs
+                obs[r] = o if seg.observe is None else seg.observe(o)
+            act, policy_state = policy.predict(
+                obs, state=policy_state, episode_start=episode_start, deterministic=deterministic
+            )
+            episode_start = np.zeros(n, dtype=np.bool_)
+            action = np.array(act, dtype=np.float64).reshape(n)
+        if freeze:
+            action[done] = 0.0  # whatever the policy made of a frozen row's last state
+        if not np.all(np.isfinite(action)):
+            raise ValueError("the policy returned a non-finite action for a running episode")
+        for seg, r in zip(segments, rows, strict=True):
+            b, a = seg.batch, action[r].copy()
+            if seg.actuate is not None:
+                a = seg.actuate(a)
+            b.step(a, frozen=done[r] if freeze else None)
+        err = gather(lambda b: b.tracking_error.copy())
+        new = gather(lambda b: b.code) != 0
+        new &= ~done
+        if new.any():
+            code[new] = gather(lambda b: b.code)[new]
+            t_done[new] = k + 1
+            done |= new
+        if k + 1 >= window_from:
+            sq += err * err
+            mx = np.maximum(mx, np.abs(err))
+            cnt += 1
+        if record:
+            states[:, k + 1] = gather(lambda b: b.s[:4].T)
+            exos[:, k + 1] = gather(lambda b: b.exo_state.T)
+            torques[:, k] = gather(lambda b: b.tau)
+            rewards[:, k] = gather(lambda b: b.reward)
+        if progress is not None and (k + 1) % 100 == 0:
+            progress.update(100)
+        if freeze and done.all():  # the rest would only repeat the frozen rows
+            break
+    if progress is not None:
+        progress.update(steps - (k + 1) // 100 * 100)
+    if record and k + 1 < steps:  # stopped early: the frozen rows' samples repeat
+        states[:, k + 2 :] = states[:, k + 1 : k + 2]
+        exos[:, k + 2 :] = exos[:, k + 1 : k + 2]
+    rms = np.sqrt(sq / max(cnt, 1))
+    reasons = np.array(TERMINATION_REASONS, dtype=object)[code]
+    if not record:
+        return ClosedLoopResult(dt, steps, done, t_done, reasons, err, rms, mx)
+    return ClosedLoopResult(
+        dt, steps, done, t_done, reasons, err, rms, mx, states, exos, torques, rewards, sigmas
+    )
+
+
 def batched_closed_loop(
     policy: Policy,
     x0: Any,
@@ -130,83 +383,22 @@ def batched_closed_loop(
     tail : float
         Window of :attr:`BatchedRollout.rms_error_tail`, s.
     """
-    x0 = np.asarray(x0, dtype=np.float64)
-    n = x0.shape[0] if x0.ndim == 2 else -1
-    kwargs: dict[str, Any] = {"dt": dt, "episode_duration": duration, "params": params, "exo": exo}
-    if substeps is None:
-        dt_checked = check_positive(dt, "dt")
-        substeps = min(DEFAULT_SUBSTEPS, max(1, math.ceil(dt_checked / MAX_SUBSTEP - 1e-9)))
-    kwargs["substeps"] = substeps
-    if tau_max is not None:
-        kwargs["tau_max"] = tau_max
-    if n < 1:
-        raise ValueError(f"x0 must have shape (N, 4), got {x0.shape}")
-    b = PendubotBatch(n, **kwargs)
-    cfg = b.config
-    rows = np.arange(n)
-    b.seed_rows(rows, [0] * n)  # draws are overridden by x0, w0
-    b.reset_rows(
-        rows, cfg._check_state_option(x0, (n,)), cfg._check_exo_option(np.asarray(w0), (n,))
-    )
-    steps = cfg.max_episode_steps
-    k_tail = max(1, min(steps, round(tail / cfg.dt)))
-    if record:
-        states = np.empty((n, steps + 1, 4))
-        exos = np.empty((n, steps + 1, 2))
-        torques = np.zeros((n, steps))
-        rewards = np.zeros((n, steps))
-        states[:, 0], exos[:, 0] = b.x.T, b.w.T
-    done = np.zeros(n, dtype=np.bool_)
-    t_done = np.full(n, np.nan)
-    reason = np.full(n, 0, dtype=np.int8)
-    err = b.x[1] - b.w[1]
-    sq_tail = np.zeros(n)
-    policy_state: Any = None
-    episode_start = np.ones(n, dtype=np.bool_)
-    no_start = np.zeros(n, dtype=np.bool_)
-    frozen = np.zeros(0, dtype=np.int64)  # rows that have terminated, frozen from then on
-    for k in range(steps):
-        # b.obs is a fresh array at every step: no copy needed
-        action, policy_state = policy.predict(
-            b.obs, state=policy_state, episode_start=episode_start, deterministic=deterministic
-        )
-        episode_start = no_start
-        a = b.check_actions(np.asarray(action).reshape(n, 1))
-        if frozen.size:
-            xs, ws, ks, obs = b.x[:, frozen], b.w[:, frozen], b.k[frozen], b.obs[frozen]
-        b.step(a)
-        if frozen.size:  # freeze the rows that had terminated
-            b.x[:, frozen], b.w[:, frozen], b.k[frozen], b.obs[frozen] = xs, ws, ks, obs
-            b.tau[frozen] = 0.0
-            b.reward[frozen] = 0.0
-            new = (b.code != 0) & ~done
-            live = ~done
-            err[live] = b.terms[0, live]
-        else:
-            new = b.code != 0
-            err = b.terms[0].copy()
-        if new.any():
-            reason[new] = b.code[new]
-            t_done[new] = (k + 1) * cfg.dt
-            done |= new
-            frozen = np.flatnonzero(done)
-        if k >= steps - k_tail:
-            sq_tail += err * err
-        if record:
-            states[:, k + 1], exos[:, k + 1] = b.x.T, b.w.T
-            torques[:, k], rewards[:, k] = b.tau, b.reward
-        if frozen.size == n:  # every row has terminated: the rest would only repeat it
-            if record:
-                states[:, k + 2 :] = states[:, k + 1 : k + 2]
-                exos[:, k + 2 :] = exos[:, k + 1 : k + 2]
-                torques[:, k + 1 :] = 0.0
-                rewards[:, k + 1 :] = 0.0
-            break
-    rms = np.where(done, np.nan, np.sqrt(sq_tail / k_tail))
-    reasons = np.array(TERMINATION_REASONS, dtype=object)[reason]
-    if not record:
-        return BatchedRollout(cfg.dt, cfg.tau_max, done, t_done, reasons, err, rms)
-    return BatchedRollout(
-        cfg.dt, cfg.tau_max, done, t_done, reasons, err, rms,
-        np.arange(steps + 1, dtype=np.float64) * cfg.dt, states, exos, torques, rewards,
+    b = start_batch(
+        x0, w0, duration=duration, dt=dt, params=params, exo=exo, substeps=substeps,
+        tau_max=tau_max,
     )  # fmt: skip
+    steps = b.config.max_episode_steps
+    k_tail = max(1, min(steps, round(tail / b.config.dt)))
+    res = run_closed_loop(
+        policy, [Segment(b)], steps, record=record, window_from=steps - k_tail + 1,
+        deterministic=deterministic,
+    )  # fmt: skip
+    t_done = np.where(res.terminated, res.termination_step * b.config.dt, np.nan)
+    rms = np.where(res.terminated, np.nan, res.window_rms)
+    summary = (b.config.dt, b.params.tau_max, res.terminated, t_done, res.termination_reason)
+    if not record:
+        return BatchedRollout(*summary, res.final_error, rms)
+    time = np.arange(steps + 1, dtype=np.float64) * b.config.dt
+    return BatchedRollout(
+        *summary, res.final_error, rms, time, res.state, res.exo_state, res.torque, res.reward
+    )

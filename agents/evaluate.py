@@ -28,9 +28,9 @@ from agents.metrics import METRIC_NAMES, MetricsConfig, compute_metrics, config_
 from agents.policies import available_policies, describe_policy, make_policy, policy_label
 from agents.rollout import Trajectory
 from agents.suite import Condition, Suite
-from pendubot_env._validation import check_int, check_positive
 from pendubot_env.env import PendubotTrackEnv
 from pendubot_env.params import ExosystemParams, PendubotParams
+from pendubot_env.validation import check_int, check_positive
 
 __all__ = [
     "EpisodeResult",

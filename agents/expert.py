@@ -4,8 +4,8 @@
   period and torque limit are read from the environment (they must match).
 * :func:`rollout_env` runs one episode of ``PendubotTrack-v0`` through the expert's
   ``predict`` and records the float64 trajectory from ``info``.
-* :func:`simulate_closed_loop` runs the same loop without the env (RK4 kernels of
-  :mod:`pendubot_env.integrators`, exact exosystem), batched over initial conditions.
+* :func:`simulate_closed_loop` runs the same loop without the env, batched over initial
+  conditions, on the float64 state (:func:`agents.batch_rollout.run_closed_loop`).
 * :func:`tracking_metrics` computes the metrics of ``pendubot reproduce``.
 """
 
@@ -17,13 +17,13 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from agents.batch_rollout import Segment, run_closed_loop, start_batch
 from agents.metrics import convergence_time, total_variation_per_second
 from agents.rollout import rollout
 from controllers.policy import SuperTwistingExpert
-from pendubot_env._validation import as_state, check_int, check_positive
-from pendubot_env.exosystem import exo_propagate
-from pendubot_env.integrators import DEFAULT_SUBSTEPS, rk4_batch_kernel
+from pendubot_env.integrators import DEFAULT_SUBSTEPS
 from pendubot_env.params import PendubotParams
+from pendubot_env.validation import as_state, check_int, check_positive
 
 __all__ = [
     "PAPER_EXO_STATE",
@@ -131,14 +131,14 @@ def simulate_closed_loop(
     x0 = as_state(x0, "x0")
     w0 = as_state(w0, "w0", size=2)
     unbatched = x0.ndim == 1 and w0.ndim == 1
-    x2, w2 = np.atleast_2d(x0), np.atleast_2d(w0)
     if x0.ndim > 2 or w0.ndim > 2:
         raise ValueError(
             f"x0 and w0 must be (4,)/(N, 4) and (2,)/(N, 2), got {x0.shape}, {w0.shape}"
         )
+    x2, w2 = np.atleast_2d(x0), np.atleast_2d(w0)
     n = max(x2.shape[0], w2.shape[0])
     try:
-        xb = np.array(np.broadcast_to(x2, (n, 4)), dtype=np.float64, order="C")
+        xb = np.array(np.broadcast_to(x2, (n, 4)), dtype=np.float64)
         wb = np.array(np.broadcast_to(w2, (n, 2)), dtype=np.float64)
     except ValueError:
         raise ValueError(f"x0 and w0 batch sizes differ: {x0.shape}, {w0.shape}") from None
@@ -146,26 +146,23 @@ def simulate_closed_loop(
     substeps = check_int(substeps, "substeps")
     plant = PendubotParams() if plant is None else plant
     a = expert.alpha if alpha is None else check_positive(alpha, "alpha")
-    dt = expert.dt
-    k_steps = max(1, round(duration / dt))
-    t = np.arange(k_steps) * dt
-    xs = np.empty((k_steps, n, 4))
-    ws = exo_propagate(wb[None, :, :], a, t[:, None])
-    taus = np.empty((k_steps, n))
-    sigmas = np.empty((k_steps, n))
-    u1 = np.zeros(n)
-    coeffs = plant.coefficients
-    h = dt / substeps
-    for k in range(k_steps):
-        xs[k] = xb
-        tau, u1, sigma = expert.control(xb, ws[k], u1)
-        taus[k] = tau
-        sigmas[k] = sigma
-        rk4_batch_kernel(xb, np.ascontiguousarray(tau, dtype=np.float64), h, substeps, coeffs)
-        if not np.all(np.isfinite(xb)):
-            bad = ~np.isfinite(xb).all(axis=1)
-            xb[bad] = np.nan_to_num(xb[bad])
-    out = {"t": t, "x": xs, "w": ws, "tau": taus, "sigma": sigmas}
+    k_steps = max(1, round(duration / expert.dt))
+    # the task without its bounds: a start anywhere in the admissible region is kept
+    # integrating (the loop runs unfrozen), as the controller studies need
+    b = start_batch(
+        xb, wb, duration=duration, dt=expert.dt, params=plant.replace(tau_max=expert.tau_max),
+        exo={"alpha": a}, substeps=substeps,
+    )  # fmt: skip
+    res = run_closed_loop(expert, [Segment(b)], k_steps, use_control=True, freeze=False)
+    assert res.state is not None and res.exo_state is not None and res.torque is not None
+    t: FloatArray = np.arange(k_steps, dtype=np.float64) * float(expert.dt)
+    out: dict[str, FloatArray] = {
+        "t": t,
+        "x": res.state[:, :k_steps].transpose(1, 0, 2),
+        "w": res.exo_state[:, :k_steps].transpose(1, 0, 2),
+        "tau": res.torque.T,
+        "sigma": res.sigma.T if res.sigma is not None else np.zeros((k_steps, n)),
+    }
     if unbatched:
         out = {k: (v if k == "t" else v[:, 0]) for k, v in out.items()}
     return out

@@ -43,8 +43,8 @@ from agents.rollout import Policy
 from agents.sb3_models import deterministic_action
 from agents.vec_env import PendubotSB3VecEnv
 from controllers.policy import SuperTwistingExpert
-from pendubot_env._validation import check_int, check_positive
 from pendubot_env.params import PendubotParams
+from pendubot_env.validation import check_int, check_positive
 
 __all__ = [
     "BCConfig",

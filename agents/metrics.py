@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from agents.rollout import Trajectory
-from pendubot_env._validation import check_positive
+from pendubot_env.validation import check_positive
 
 __all__ = [
     "METRIC_NAMES",

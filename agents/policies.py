@@ -32,8 +32,8 @@ from agents.rollout import Policy
 from controllers.baselines import BlockControl, LinearRegulator, NonlinearRegulator, ZeroTorque
 from controllers.manifold import PAPER_ALPHA
 from controllers.policy import SuperTwistingExpert
-from pendubot_env._validation import check_positive
 from pendubot_env.params import PendubotParams
+from pendubot_env.validation import check_positive
 
 __all__ = [
     "POLICY_NAMES",

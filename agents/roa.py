@@ -26,8 +26,8 @@ from numpy.typing import NDArray
 
 from agents.batch_rollout import batched_closed_loop
 from agents.policies import available_policies, make_policy, policy_label
-from pendubot_env._validation import check_int, check_positive
 from pendubot_env.params import ExosystemParams, PendubotParams
+from pendubot_env.validation import check_int, check_positive
 
 __all__ = ["DEFAULT_Q1_RANGE", "DEFAULT_Q2_RANGE", "RoaMap", "region_of_attraction"]
 

@@ -26,7 +26,7 @@ Outputs (``--out``, default ``./pendubot_robustness``):
 Simulation: all the episodes of one policy run in lock step, one ``predict`` call per control
 period for all of them (the policy's call is what costs: about 0.5 ms for the expert, against
 a few microseconds per batched plant step). Episodes that share a plant are rows of one
-:class:`pendubot_env.vector.PendubotBatch` (the single env's kernels: a row equals a single-env
+:class:`pendubot_env.batch.PendubotBatch` (the single env's kernel: a row equals a single-env
 episode); the signal-path perturbations are the array processes of
 :mod:`pendubot_env.wrappers`, so the sweep and the Gymnasium wrappers share their semantics,
 with one level per row. Every policy sees the same noise and pulse realisations (one seeded
@@ -55,12 +55,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from agents.batch_rollout import Segment, run_closed_loop, start_batch
 from agents.rollout import Policy
-from pendubot_env._validation import check_int, check_mapping, check_positive, check_real
+from pendubot_env.batch import PendubotBatch
 from pendubot_env.env import OBS_HIGH, OBS_LOW, PendubotTrackEnv
 from pendubot_env.params import ExosystemParams, PendubotParams
-from pendubot_env.task import TERMINATION_REASONS
-from pendubot_env.vector import PendubotBatch
+from pendubot_env.validation import check_int, check_mapping, check_positive, check_real
 from pendubot_env.wrappers import (
     ActuatorLagProcess,
     InputDelayProcess,
@@ -406,7 +406,7 @@ def _build_groups(cfg: SweepConfig, nominal: PendubotParams) -> list[_Group]:
     groups: list[_Group] = []
     for ai, axis in enumerate(cfg.axes):
         rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, ai]))
-        common: dict[str, Any] = {"dt": cfg.dt, "episode_duration": cfg.duration}
+        common: dict[str, Any] = {"dt": cfg.dt, "duration": cfg.duration, "substeps": 4}
         if axis.kind in _PLANT_KINDS:
             for level in axis.levels:
                 params, exo, key = nominal, ExosystemParams(), None
@@ -418,8 +418,7 @@ def _build_groups(cfg: SweepConfig, nominal: PendubotParams) -> list[_Group]:
                     exo = ExosystemParams(alpha=level)
                     if axis.kind == "alpha_known" and level != ExosystemParams().alpha:
                         key = level  # the policy is designed for this alpha
-                b = PendubotBatch(n_ic, params=params, exo=exo, **common)
-                _reset(b, x0, w0)
+                b = start_batch(x0, w0, params=params, exo=exo, **common)
                 groups.append(_Group(axis, np.full(n_ic, level), b, key, params.tau_max, rng=rng))
             continue
         levels = np.repeat(np.array(axis.levels), n_ic)
@@ -429,8 +428,7 @@ def _build_groups(cfg: SweepConfig, nominal: PendubotParams) -> list[_Group]:
             ws = ws / np.linalg.norm(ws, axis=1, keepdims=True) * levels[:, None]
         elif axis.kind == "phase":
             ws = np.stack([np.sin(levels), np.cos(levels)], axis=1)
-        b = PendubotBatch(n, params=nominal, **common)
-        _reset(b, xs, ws)
+        b = start_batch(xs, ws, params=nominal, **common)
         g = _Group(axis, levels, b, None, nominal.tau_max, rng=rng)
         r = cfg.velocity_noise_ratio
         if axis.kind == "obs_noise":
@@ -456,14 +454,6 @@ def _build_groups(cfg: SweepConfig, nominal: PendubotParams) -> list[_Group]:
     return groups
 
 
-def _reset(b: PendubotBatch, x0: FloatArray, w0: FloatArray) -> None:
-    n = b.num_envs
-    rows = np.arange(n)
-    b.seed_rows(rows, [0] * n)  # the draws are overridden by x0, w0
-    cfg = b.config
-    b.reset_rows(rows, cfg._check_state_option(x0, (n,)), cfg._check_exo_option(w0, (n,)))
-
-
 class _RowSplitPolicy:
     """Several policies acting on disjoint rows of one batch, behind one ``predict``."""
 
@@ -487,48 +477,18 @@ class _RowSplitPolicy:
         return actions, tuple(new_states)
 
 
-@dataclass(frozen=True)
-class _Outcome:
-    """Per-row results of one policy's lock-step run."""
+def _segment(g: _Group) -> Segment:
+    """The group's rows with its signal-path perturbations, for the closed-loop driver."""
+    observe = actuate = None
+    if g.obs_noise is not None:
+        noise = g.obs_noise
 
-    terminated: NDArray[np.bool_]
-    termination_reason: NDArray[Any]
-    rms: FloatArray  # inf where terminated
-    max_error: FloatArray
+        def observe(o: NDArray[np.float32]) -> NDArray[np.float32]:
+            return np.clip(noise.apply(o, g.rng), OBS_LOW, OBS_HIGH).astype(np.float32)
 
+    if any(p is not None for p in (g.delay, g.lag, g.torque_noise, g.pulses)):
 
-def _simulate(policy: Policy, groups: list[_Group], cfg: SweepConfig, progress: Any) -> _Outcome:
-    n = sum(g.n for g in groups)
-    steps = max(1, round(cfg.duration / cfg.dt))
-    k0 = round(cfg.window_start / cfg.dt)  # first sample of the steady-state window
-    done = np.zeros(n, dtype=np.bool_)
-    reason = np.zeros(n, dtype=np.int8)
-    sq, mx, cnt = np.zeros(n), np.zeros(n), 0
-    obs = np.zeros((n, 6), dtype=np.float32)
-    err = np.concatenate([g.batch.x[1] - g.batch.w[1] for g in groups])
-    if k0 == 0:
-        sq += err * err
-        mx = np.maximum(mx, np.abs(err))
-        cnt += 1
-    state: Any = None
-    episode_start = np.ones(n, dtype=np.bool_)
-    for k in range(steps):
-        for g in groups:
-            o = g.batch.obs
-            if g.obs_noise is not None:
-                o = np.clip(g.obs_noise.apply(o, g.rng), OBS_LOW, OBS_HIGH).astype(np.float32)
-            obs[g.rows] = o
-        action, state = policy.predict(
-            obs, state=state, episode_start=episode_start, deterministic=True
-        )
-        episode_start = np.zeros(n, dtype=np.bool_)
-        action = np.array(action, dtype=np.float64).reshape(n)
-        action[done] = 0.0  # frozen rows: whatever the policy made of their last state
-        if not np.all(np.isfinite(action)):
-            raise ValueError("the policy returned a non-finite action for a running episode")
-        any_done = bool(done.any())
-        for g in groups:
-            a = action[g.rows]  # a copy, float64, contiguous: what PendubotBatch.step takes
+        def actuate(a: FloatArray) -> FloatArray:
             if g.delay is not None:
                 a = g.delay.apply(a)
             if g.lag is not None:
@@ -537,33 +497,9 @@ def _simulate(policy: Policy, groups: list[_Group], cfg: SweepConfig, progress: 
                 a = a + g.torque_noise.sample(g.n, g.rng) / g.tau_max
             if g.pulses is not None:
                 a = a + g.pulses.sample(g.n, g.rng) / g.tau_max
-            b = g.batch
-            d = done[g.rows] if any_done else None
-            if d is None or not d.any():
-                b.step(a)
-                new = b.code != 0
-                err[g.rows] = b.terms[0]
-            else:  # keep terminated rows frozen (as agents.batch_rollout does)
-                xs, ws, ks, os_ = b.x.copy(), b.w.copy(), b.k.copy(), b.obs.copy()
-                b.step(a)
-                b.x[:, d], b.w[:, d], b.k[d], b.obs[d] = xs[:, d], ws[:, d], ks[d], os_[d]
-                new = (b.code != 0) & ~d
-                err[g.rows] = np.where(d, err[g.rows], b.terms[0])
-            if new.any():
-                reason[g.rows[new]] = b.code[new]
-        done |= reason != 0
-        if k + 1 >= k0:
-            sq += err * err
-            mx = np.maximum(mx, np.abs(err))
-            cnt += 1
-        if progress is not None and (k + 1) % 100 == 0:
-            progress.update(100)
-    if progress is not None:
-        progress.update(steps % 100)
-    rms = np.where(done, np.inf, np.sqrt(sq / max(cnt, 1)))
-    max_err = np.where(done, np.inf, mx)
-    reasons = np.array(TERMINATION_REASONS, dtype=object)[reason]
-    return _Outcome(done, reasons, rms, max_err)
+            return a
+
+    return Segment(g.batch, observe, actuate)
 
 
 @dataclass(frozen=True)
@@ -662,14 +598,20 @@ def run_sweep(
         if bar is not None:
             bar.set_postfix_str(name)
         policy = _RowSplitPolicy([designs[k] for k in keys], row_sets, n)
-        out = _simulate(policy, groups, config, bar)
+        steps = max(1, round(config.duration / config.dt))
+        out = run_closed_loop(
+            policy, [_segment(g) for g in groups], steps, record=False,
+            window_from=round(config.window_start / config.dt), progress=bar,
+        )  # fmt: skip
+        rms_all = np.where(out.terminated, np.inf, out.window_rms)
+        max_all = np.where(out.terminated, np.inf, out.window_max)
         for axis in config.axes:
             axis_groups = [g for g in groups if g.axis is axis]
             idx = np.concatenate([g.rows for g in axis_groups])
             lv = np.concatenate([g.levels for g in axis_groups])
             for level in axis.levels:
                 sel = idx[lv == level]
-                rms, mxe, term = out.rms[sel], out.max_error[sel], out.terminated[sel]
+                rms, mxe, term = rms_all[sel], max_all[sel], out.terminated[sel]
                 finite = rms[np.isfinite(rms)]
                 rows.append(
                     {

@@ -35,9 +35,9 @@ from typing import Any
 import numpy as np
 
 from pendubot_env import ENV_ID
-from pendubot_env._validation import check_positive
 from pendubot_env.env import PendubotTrackEnv
 from pendubot_env.params import ExosystemParams, PendubotParams
+from pendubot_env.validation import check_positive
 
 __all__ = ["SUITE_VERSION", "Condition", "Suite", "default_suite", "quick_suite"]
 

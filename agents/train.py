@@ -76,8 +76,8 @@ from agents.sb3_models import (
 )
 from agents.vec_env import PendubotSB3VecEnv
 from pendubot_env import ENV_ID
-from pendubot_env._validation import check_int, check_positive
 from pendubot_env.env import PendubotTrackEnv
+from pendubot_env.validation import check_int, check_positive
 
 __all__ = [
     "EVAL_SEED",
@@ -458,7 +458,7 @@ def train(opts: TrainOptions, argv: Sequence[str] | None = None) -> TrainResult:
         assert isinstance(model, OffPolicyAlgorithm)
         if data is None or len(data) < opts.prefill:
             dt = float(train_kwargs.get("dt", 0.01))
-            expert = make_bc_expert(bc_cfg, dt=dt, tau_max=float(base.batch.config.tau_max))
+            expert = make_bc_expert(bc_cfg, dt=dt, tau_max=float(base.batch.params.tau_max))
             steps = math.ceil(opts.prefill / bc_cfg.n_envs)
             data = collect_transitions(
                 expert, n_envs=bc_cfg.n_envs, steps_per_env=steps, seed=opts.seed + 500_000,

@@ -17,7 +17,8 @@ from numpy.typing import NDArray
 from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
-from pendubot_env.vector import PendubotBatch
+from pendubot_env.batch import PendubotBatch
+from pendubot_env.env import PendubotTrackEnv, task_spec
 
 __all__ = ["PendubotSB3VecEnv"]
 
@@ -44,10 +45,14 @@ class PendubotSB3VecEnv(VecEnv):
     """
 
     def __init__(self, num_envs: int, *, full_info: bool = False, **env_kwargs: Any) -> None:
-        self.batch = PendubotBatch(num_envs, **env_kwargs)
-        cfg = self.batch.config
-        super().__init__(self.batch.num_envs, cfg.observation_space, cfg.action_space)
+        config, params, exo = task_spec(**env_kwargs)
+        self.batch = PendubotBatch(num_envs, config, params, exo)
+        #: A single env of the same task: what ``get_attr`` and ``env_method`` address.
+        self.template = PendubotTrackEnv(**env_kwargs)
+        t = self.template
+        super().__init__(self.batch.num_envs, t.observation_space, t.action_space)
         self.full_info = bool(full_info)
+        self._needs_reset = True
         self._actions: NDArray[np.float64] | None = None
         self._rows = np.arange(self.num_envs)
 
@@ -64,10 +69,11 @@ class PendubotSB3VecEnv(VecEnv):
                 raise ValueError(f"unknown reset option(s) {sorted(unknown)}")
             n = (self.num_envs,)
             if opts.get("state") is not None:
-                state = b.config._check_state_option(np.broadcast_to(opts["state"], (*n, 4)), n)
+                state = b.config.check_start_state(np.broadcast_to(opts["state"], (*n, 4)), n)
             if opts.get("exo_state") is not None:
-                exo = b.config._check_exo_option(np.broadcast_to(opts["exo_state"], (*n, 2)), n)
+                exo = b.config.check_exo_state(np.broadcast_to(opts["exo_state"], (*n, 2)), n)
         b.reset_rows(self._rows, state, exo)
+        self._needs_reset = False
         self.reset_infos = [{} for _ in range(self.num_envs)]
         self._reset_seeds()
         self._reset_options()
@@ -82,19 +88,17 @@ class PendubotSB3VecEnv(VecEnv):
         """Step all sub-envs and reset the finished ones at once (SB3 semantics)."""
         if self._actions is None:
             raise RuntimeError("step_wait() called without step_async()")
+        if self._needs_reset:
+            raise RuntimeError("step() called before reset()")
         b = self.batch
         b.step(self._actions)
         self._actions = None
-        terminated, truncated = b._flags
+        terminated, truncated = b.terminated, b.truncated
         dones = terminated | truncated
         rewards = b.reward.astype(np.float32)
         time_limit = (truncated & ~terminated).tolist()
         if self.full_info:
-            full = b.info()
-            keys = [k for k in full if not k.startswith("_")]
-            infos: list[dict[str, Any]] = [
-                {k: _item(full[k][i]) for k in keys} for i in range(self.num_envs)
-            ]
+            infos: list[dict[str, Any]] = [b.info_row(i) for i in range(self.num_envs)]
             for i in range(self.num_envs):
                 infos[i]["TimeLimit.truncated"] = time_limit[i]
         else:
@@ -118,8 +122,8 @@ class PendubotSB3VecEnv(VecEnv):
         return list(self._seeds)
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        """Attribute of the (shared) configuration env, once per selected sub-env."""
-        value = getattr(self.batch.config, attr_name)
+        """Attribute of the (shared) template env, once per selected sub-env."""
+        value = getattr(self.template, attr_name)
         return [value for _ in self._get_indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
@@ -136,8 +140,8 @@ class PendubotSB3VecEnv(VecEnv):
         indices: VecEnvIndices = None,
         **method_kwargs: Any,
     ) -> list[Any]:
-        """Call a method of the configuration env (e.g. ``"get_wrapper_attr"``) per sub-env."""
-        fn = getattr(self.batch.config, method_name)
+        """Call a method of the template env (e.g. ``"get_wrapper_attr"``) per sub-env."""
+        fn = getattr(self.template, method_name)
         return [fn(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
 
     def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
@@ -154,7 +158,3 @@ class PendubotSB3VecEnv(VecEnv):
         if isinstance(indices, int):
             return [indices]
         return indices
-
-
-def _item(value: Any) -> Any:
-    return value.item() if isinstance(value, np.generic) else value

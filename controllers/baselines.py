@@ -46,10 +46,10 @@ from controllers.linear_regulator import (
     lqr_gain,
 )
 from controllers.manifold import PAPER_ALPHA, ZeroOutputManifold, make_manifold
-from controllers.regular_form import _regular_drift, from_regular
+from controllers.regular_form import from_regular, regular_drift_unchecked
 from controllers.super_twisting import SlidingSurface
-from pendubot_env._validation import as_observation, as_state, as_state_and_exo, check_positive
 from pendubot_env.params import PendubotParams
+from pendubot_env.validation import as_observation, as_state, as_state_and_exo, check_positive
 
 __all__ = [
     "BlockControl",
@@ -256,8 +256,8 @@ class NonlinearRegulator(TorqueLawPolicy):
     def steady_state(self, w: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """``x_ss(w)`` (shape (..., 4), rad and rad/s) and ``c(w)`` (shape (...), N m)."""
         wa = as_state(w, "w", size=2)
-        pi, dpi = self.manifold._evaluate(wa)
-        f, g = _regular_drift(pi, self.params)
+        pi, dpi = self.manifold.evaluate_unchecked(wa)
+        f, g = regular_drift_unchecked(pi, self.params)
         c = (dpi[..., 3] - f[..., 3]) / g
         return from_regular(pi, self.params), c
 

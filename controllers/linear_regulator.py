@@ -25,10 +25,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from pendubot_env._validation import as_float_array, as_state
 from pendubot_env.exosystem import exo_matrix
 from pendubot_env.model import equilibria, jacobian
 from pendubot_env.params import PendubotParams
+from pendubot_env.validation import as_float_array, as_state
 
 __all__ = [
     "DEFAULT_LQR_WEIGHTS",

@@ -31,8 +31,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from controllers.regular_form import regular_drift
-from pendubot_env._validation import as_state, check_int, check_positive
 from pendubot_env.params import PendubotParams
+from pendubot_env.validation import as_state, check_int, check_positive
 
 __all__ = [
     "MANIFOLD_NAMES",
@@ -247,7 +247,7 @@ class ZeroOutputManifold:
     name: str = "custom"
     _l1: FloatArray = field(init=False, repr=False)
     _l2: FloatArray = field(init=False, repr=False)
-    _stack: FloatArray = field(init=False, repr=False)
+    coefficient_stack: FloatArray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         c = np.array(self.pi1_coefficients, dtype=np.float64)
@@ -273,7 +273,7 @@ class ZeroOutputManifold:
         # (n+1, 3(n+1)): pi1, L_s pi1, L_s^2 pi1 side by side, evaluated with one matmul
         stack = np.concatenate([c, l1, l2], axis=1)
         stack.setflags(write=False)
-        object.__setattr__(self, "_stack", stack)
+        object.__setattr__(self, "coefficient_stack", stack)
 
     @property
     def order(self) -> int:
@@ -302,10 +302,10 @@ class ZeroOutputManifold:
             ``L_s pi'_2 = pi'_4``, ``L_s pi'_4 = -alpha^2 w2`` and
             ``L_s pi'_3 = L_s^2 pi'_1 + c'(w2) alpha^2 w1^2 - c(w2) alpha^2 w2``.
         """
-        return self._evaluate(as_state(w, "w", size=2))
+        return self.evaluate_unchecked(as_state(w, "w", size=2))
 
-    def _evaluate(self, w: FloatArray) -> tuple[FloatArray, FloatArray]:
-        # unchecked kernel of evaluate (w already validated)
+    def evaluate_unchecked(self, w: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """:meth:`evaluate` without the argument checks, for callers that validated ``w``."""
         w1, w2 = w[..., 0], w[..., 1]
         a = self.alpha
         _, th2, th3, _, _ = self.params.theta
@@ -317,7 +317,9 @@ class ZeroOutputManifold:
         k = np.arange(n1)
         p1 = w1[..., None] ** k
         p2 = w2[..., None] ** k
-        vals = ((p1 @ self._stack).reshape((*w1.shape, 3, n1)) * p2[..., None, :]).sum(axis=-1)
+        vals = ((p1 @ self.coefficient_stack).reshape((*w1.shape, 3, n1)) * p2[..., None, :]).sum(
+            axis=-1
+        )
         pi1, l1, l2 = vals[..., 0], vals[..., 1], vals[..., 2]
         pi4 = -a * w1
         pi = np.stack([pi1, w2, l1 + c * pi4, pi4], axis=-1)

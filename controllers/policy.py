@@ -23,13 +23,13 @@ from controllers.manifold import PAPER_ALPHA, ZeroOutputManifold, make_manifold
 from controllers.super_twisting import (
     SlidingSurface,
     SuperTwistingGains,
-    _st_explicit,
-    _st_implicit,
     first_order_smc,
+    st_explicit_unchecked,
+    st_implicit_unchecked,
     super_twisting_explicit_batch,
 )
-from pendubot_env._validation import as_float_array, as_observation, check_positive
 from pendubot_env.params import PendubotParams
+from pendubot_env.validation import as_float_array, as_observation, check_positive
 
 __all__ = ["LAWS", "SuperTwistingExpert"]
 
@@ -140,8 +140,8 @@ class SuperTwistingExpert:
             _, th2, th3, _, _ = self.manifold.params.theta
             g = self.gains
             self._fast = (
-                np.ascontiguousarray(self.manifold._stack[:, :n1]),
-                np.ascontiguousarray(self.manifold._stack[:, n1 : 2 * n1]),
+                np.ascontiguousarray(self.manifold.coefficient_stack[:, :n1]),
+                np.ascontiguousarray(self.manifold.coefficient_stack[:, n1 : 2 * n1]),
                 th2, th3, self.manifold.alpha, g.k1, g.k2, g.k3, self.dt,
                 self.st_gains.M1, self.st_gains.M2, self.tau_max,
             )  # fmt: skip
@@ -185,10 +185,10 @@ class SuperTwistingExpert:
         M1, M2 = self.st_gains.M1, self.st_gains.M2
         if self.discretisation == "explicit":
             sigma = self.surface.sigma(x, w)
-            tau, u1n = _st_explicit(sigma, u1, self.dt, M1, M2, self.tau_max)
+            tau, u1n = st_explicit_unchecked(sigma, u1, self.dt, M1, M2, self.tau_max)
             return tau, u1n, sigma
         sigma, a, g = self.surface.sigma_dynamics(x, w)
-        tau, u1n = _st_implicit(sigma, a, g, u1, self.dt, M1, M2, self.tau_max)
+        tau, u1n = st_implicit_unchecked(sigma, a, g, u1, self.dt, M1, M2, self.tau_max)
         return tau, u1n, sigma
 
     # ------------------------------------------------------------------- SB3 edge

@@ -22,9 +22,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from pendubot_env._validation import as_state
 from pendubot_env.model import accel_core
 from pendubot_env.params import PendubotParams
+from pendubot_env.validation import as_state
 
 __all__ = [
     "c_ratio",
@@ -107,11 +107,11 @@ def to_regular(x: ArrayLike, params: PendubotParams) -> FloatArray:
     ndarray, shape like ``x``
         ``(x'1, x'2, x'3, x'4) = (q1, q2, dq1 + c(q2) dq2, dq2)``.
     """
-    return _to_regular(as_state(x, "x"), _check_params(params))
+    return to_regular_unchecked(as_state(x, "x"), _check_params(params))
 
 
-def _to_regular(x: FloatArray, params: PendubotParams) -> FloatArray:
-    # unchecked kernel of to_regular (inputs already validated)
+def to_regular_unchecked(x: FloatArray, params: PendubotParams) -> FloatArray:
+    """:func:`to_regular` without the argument checks (inputs already validated)."""
     _, th2, th3, _, _ = params.theta
     out = np.array(x, dtype=np.float64, copy=True)
     out[..., 2] = x[..., 2] + th2 / (th2 + th3 * np.cos(x[..., 1])) * x[..., 3]
@@ -154,11 +154,13 @@ def regular_drift(xr: ArrayLike, params: PendubotParams) -> tuple[FloatArray, Fl
     depend on the torque, by the choice of ``c`` (it equals ``-h2 / D21`` with ``h2`` the
     elbow row of ``C + G + F``).
     """
-    return _regular_drift(as_state(xr, "xr"), _check_params(params))
+    return regular_drift_unchecked(as_state(xr, "xr"), _check_params(params))
 
 
-def _regular_drift(xr: FloatArray, params: PendubotParams) -> tuple[FloatArray, FloatArray]:
-    # unchecked kernel of regular_drift (inputs already validated)
+def regular_drift_unchecked(
+    xr: FloatArray, params: PendubotParams
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`regular_drift` without the argument checks (inputs already validated)."""
     th1, th2, th3, _, _ = params.theta
     q1, q2, x3, x4 = xr[..., 0], xr[..., 1], xr[..., 2], xr[..., 3]
     s2, c2 = np.sin(q2), np.cos(q2)

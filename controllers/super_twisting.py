@@ -25,14 +25,14 @@ from numpy.typing import ArrayLike, NDArray
 
 from controllers.gains import SlidingGains
 from controllers.manifold import ZeroOutputManifold
-from controllers.regular_form import _regular_drift, _to_regular, g4
-from pendubot_env._validation import (
+from controllers.regular_form import g4, regular_drift_unchecked, to_regular_unchecked
+from pendubot_env.params import PendubotParams
+from pendubot_env.validation import (
     as_float_array,
     as_state_and_exo,
     check_positive,
     check_real,
 )
-from pendubot_env.params import PendubotParams
 
 __all__ = [
     "DISCRETISATIONS",
@@ -152,12 +152,12 @@ class SlidingSurface:
         self, x: ArrayLike, w: ArrayLike, *, rates: bool
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
         x, w = as_state_and_exo(x, w)
-        xr = _to_regular(x, self.params)
-        pi, dpi = self.manifold._evaluate(w)
+        xr = to_regular_unchecked(x, self.params)
+        pi, dpi = self.manifold.evaluate_unchecked(w)
         e = xr - pi
         if not rates:
             return e, e, e
-        f, g = _regular_drift(xr, self.params)
+        f, g = regular_drift_unchecked(xr, self.params)
         return e, f - dpi, g
 
 
@@ -209,13 +209,13 @@ def super_twisting_explicit(
     dt = check_positive(dt, "dt")
     tau_max = check_positive(tau_max, "tau_max")
     _check_st(gains)
-    return _st_explicit(sigma, u1, dt, gains.M1, gains.M2, tau_max)
+    return st_explicit_unchecked(sigma, u1, dt, gains.M1, gains.M2, tau_max)
 
 
-def _st_explicit(
+def st_explicit_unchecked(
     sigma: FloatArray, u1: FloatArray, dt: float, M1: float, M2: float, tau_max: float
 ) -> tuple[FloatArray, FloatArray]:
-    # unchecked kernel of super_twisting_explicit
+    """:func:`super_twisting_explicit` without the argument checks."""
     s = np.sign(sigma)
     tau = -M1 * np.sqrt(np.abs(sigma)) * s + u1
     u1_next = np.clip(u1 - M2 * s * dt, -tau_max, tau_max)
@@ -349,10 +349,10 @@ def super_twisting_implicit(
     h = check_positive(dt, "dt")
     tau_max = check_positive(tau_max, "tau_max")
     _check_st(gains)
-    return _st_implicit(sigma, a, g, u1, h, gains.M1, gains.M2, tau_max)
+    return st_implicit_unchecked(sigma, a, g, u1, h, gains.M1, gains.M2, tau_max)
 
 
-def _st_implicit(
+def st_implicit_unchecked(
     sigma: FloatArray,
     a: FloatArray,
     g: FloatArray,
@@ -362,7 +362,7 @@ def _st_implicit(
     M2: float,
     tau_max: float,
 ) -> tuple[FloatArray, FloatArray]:
-    # unchecked kernel of super_twisting_implicit
+    """:func:`super_twisting_implicit` without the argument checks."""
     tiny = 1e-12
     k1 = np.maximum(g * M1, tiny)
     k2 = np.maximum(g * M2, tiny)

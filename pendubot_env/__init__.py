@@ -1,25 +1,79 @@
 """Pendubot output-tracking environment and its model.
 
-Importing this package registers ``PendubotTrack-v0`` with Gymnasium, so that
-``gymnasium.make("PendubotTrack-v0")`` works after ``import pendubot_env``.
+``import pendubot_env`` registers ``PendubotTrack-v0`` with Gymnasium, so that
+``gymnasium.make("PendubotTrack-v0")`` works after it. The package does not import Gymnasium
+itself: the pure model (:mod:`pendubot_env.model`, :mod:`pendubot_env.params`, ...) serves the
+controllers without it. If Gymnasium is imported already, the ids are registered at once;
+otherwise right after Gymnasium's own import (a one-shot import hook).
+
+The env classes are imported on first use: ``pendubot_env.PendubotTrackEnv``.
 """
 
-import gymnasium as gym
+from __future__ import annotations
 
-from pendubot_env.env import PendubotTrackEnv
+import importlib.abc
+import importlib.util
+import sys
+from collections.abc import Sequence
+from importlib.machinery import ModuleSpec
+from types import ModuleType
+from typing import Any
+
 from pendubot_env.params import ExosystemParams, PendubotParams
 
-__all__ = ["ENV_ID", "ExosystemParams", "PendubotParams", "PendubotTrackEnv"]
+__all__ = ["ENV_ID", "ExosystemParams", "PendubotParams", "PendubotTrackEnv", "register_envs"]
 __version__ = "0.1.0"
 
 #: The registered id of the tracking task.
 ENV_ID = "PendubotTrack-v0"
 
-if ENV_ID not in gym.registry:
-    gym.register(
-        id=ENV_ID,
-        entry_point="pendubot_env.env:PendubotTrackEnv",
-        vector_entry_point="pendubot_env.vector:PendubotTrackVectorEnv",
-        # Truncation after 30 s of simulated time is done by the env itself, for any dt.
-        max_episode_steps=None,
-    )
+
+def register_envs() -> None:
+    """Register ``PendubotTrack-v0`` with Gymnasium (imports it; idempotent)."""
+    import gymnasium as gym
+
+    if ENV_ID not in gym.registry:
+        gym.register(
+            id=ENV_ID,
+            entry_point="pendubot_env.env:PendubotTrackEnv",
+            vector_entry_point="pendubot_env.vector:PendubotTrackVectorEnv",
+            # Truncation after 30 s of simulated time is done by the env itself, for any dt.
+            max_episode_steps=None,
+        )
+
+
+class _RegisterAfterGymnasium(importlib.abc.MetaPathFinder):
+    """Finds nothing itself: wraps the loader of ``gymnasium`` to register our ids after it."""
+
+    def find_spec(
+        self, fullname: str, path: Sequence[str] | None, target: ModuleType | None = None
+    ) -> ModuleSpec | None:
+        if fullname != "gymnasium":
+            return None
+        sys.meta_path.remove(self)
+        spec = importlib.util.find_spec(fullname)
+        if spec is None or spec.loader is None:
+            return spec
+        loader = spec.loader
+        exec_module = loader.exec_module
+
+        def exec_then_register(module: ModuleType) -> None:
+            exec_module(module)
+            register_envs()
+
+        loader.exec_module = exec_then_register  # type: ignore[method-assign]
+        return spec
+
+
+if "gymnasium" in sys.modules:
+    register_envs()
+elif not any(isinstance(f, _RegisterAfterGymnasium) for f in sys.meta_path):
+    sys.meta_path.insert(0, _RegisterAfterGymnasium())
+
+
+def __getattr__(name: str) -> Any:
+    if name == "PendubotTrackEnv":
+        from pendubot_env.env import PendubotTrackEnv
+
+        return PendubotTrackEnv
+    raise AttributeError(f"module 'pendubot_env' has no attribute {name!r}")

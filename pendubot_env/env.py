@@ -11,26 +11,14 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from pendubot_env._validation import (
-    as_state,
-    check_int,
-    check_positive,
-    check_reset_options,
-    check_seed,
-)
-from pendubot_env.integrators import DEFAULT_SUBSTEPS
+from pendubot_env._kernels.task import OUT_CODE, OUT_REWARD, OUT_TRUNCATED
+from pendubot_env.batch import PendubotBatch
+from pendubot_env.config import HALF_PI, VELOCITY_BOUND, TaskConfig
 from pendubot_env.params import ExosystemParams, PendubotParams
-from pendubot_env.task import (
-    TERMINATION_REASONS,
-    VELOCITY_BOUND,
-    clip_observation,
-    initial_state,
-    task_step,
-)
+from pendubot_env.validation import check_positive, check_reset_options, check_seed
 
-__all__ = ["OBS_HIGH", "OBS_LOW", "PendubotTrackEnv"]
+__all__ = ["OBS_HIGH", "OBS_LOW", "PendubotTrackEnv", "as_exo", "as_params", "task_spec"]
 
-HALF_PI = 0.5 * math.pi
 #: Finite bounds of the observation ``(q1, q2, dq1, dq2, w1, w2)``; observations are clipped
 #: to them (the true state is in ``info["state"]``).
 OBS_LOW = np.array(
@@ -44,36 +32,96 @@ OBS_HIGH = np.array(
 _OPTION_KEYS = frozenset({"state", "exo_state", "params", "exo"})
 
 
-def _params_arg(
-    value: PendubotParams | Mapping[str, float] | None, name: str = "params"
+def as_params(
+    value: PendubotParams | Mapping[str, float] | None,
+    base: PendubotParams | None = None,
+    name: str = "params",
 ) -> PendubotParams:
-    """A :class:`PendubotParams` from itself, a (partial) dict of its fields, or None."""
+    """A :class:`PendubotParams` from itself, a (partial) dict of its fields, or None.
+
+    A dict changes the fields it names and keeps the others from ``base`` (the paper's
+    Pendubot if None); ``None`` gives ``base``. Errors name ``name``.
+    """
+    base = PendubotParams() if base is None else base
     if value is None:
-        return PendubotParams()
+        return base
     if isinstance(value, PendubotParams):
         return value
     if isinstance(value, Mapping):
         try:
-            return PendubotParams.from_dict(value, complete=False)
+            return PendubotParams.from_dict({**base.to_dict(), **_checked_keys(value, base)})
         except (TypeError, ValueError) as err:
             raise type(err)(f"{name}: {err}") from None
     raise TypeError(f"{name} must be a PendubotParams or a dict, got {type(value).__name__}")
 
 
-def _exo_arg(
-    value: ExosystemParams | Mapping[str, float] | None, name: str = "exo"
+def as_exo(
+    value: ExosystemParams | Mapping[str, float] | None,
+    base: ExosystemParams | None = None,
+    name: str = "exo",
 ) -> ExosystemParams:
-    """An :class:`ExosystemParams` from itself, a (partial) dict of its fields, or None."""
+    """An :class:`ExosystemParams` from itself, a (partial) dict, or None (as :func:`as_params`)."""
+    base = ExosystemParams() if base is None else base
     if value is None:
-        return ExosystemParams()
+        return base
     if isinstance(value, ExosystemParams):
         return value
     if isinstance(value, Mapping):
         try:
-            return ExosystemParams.from_dict(value, complete=False)
+            return ExosystemParams.from_dict({**base.to_dict(), **_checked_keys(value, base)})
         except (TypeError, ValueError) as err:
             raise type(err)(f"{name}: {err}") from None
     raise TypeError(f"{name} must be an ExosystemParams or a dict, got {type(value).__name__}")
+
+
+def _checked_keys(value: Mapping[Any, Any], base: Any) -> dict[str, Any]:
+    allowed = tuple(base.to_dict())
+    bad = [k for k in value if not isinstance(k, str)]
+    if bad:
+        raise TypeError(f"keys must be strings, got {bad!r}")
+    unknown = sorted(set(value) - set(allowed))
+    if unknown:
+        raise ValueError(f"unknown key(s) {unknown}; allowed: {sorted(allowed)}")
+    return dict(value)
+
+
+def task_spec(
+    *,
+    params: PendubotParams | Mapping[str, float] | None = None,
+    exo: ExosystemParams | Mapping[str, float] | None = None,
+    dt: float = 0.01,
+    substeps: int = 4,
+    tau_max: float | None = None,
+    episode_duration: float = 30.0,
+    tracking_scale: float = 0.1,
+    torque_weight: float = 0.01,
+    init_angle_range: float = 0.2,
+    init_velocity_range: float = 0.1,
+    phase_range: tuple[float, float] = (0.0, 2.0 * math.pi),
+    q1_bound: float = HALF_PI,
+    q2_bound: float = HALF_PI,
+) -> tuple[TaskConfig, PendubotParams, ExosystemParams]:
+    """The env's keyword arguments as ``(TaskConfig, plant, exosystem)``, validated.
+
+    ``tau_max``, if given, replaces the plant's ``params.tau_max``. An unknown keyword is a
+    ``TypeError``; see :class:`PendubotTrackEnv`, "Arguments".
+    """
+    plant = as_params(params)
+    if tau_max is not None:
+        plant = plant.replace(tau_max=check_positive(tau_max, "tau_max"))
+    config = TaskConfig(
+        dt=dt,
+        substeps=substeps,
+        episode_duration=episode_duration,
+        tracking_scale=tracking_scale,
+        torque_weight=torque_weight,
+        init_angle_range=init_angle_range,
+        init_velocity_range=init_velocity_range,
+        phase_range=phase_range,
+        q1_bound=q1_bound,
+        q2_bound=q2_bound,
+    )
+    return config, plant, as_exo(exo)
 
 
 class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
@@ -91,7 +139,9 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     The dynamics are those of :mod:`pendubot_env.model`, integrated by classical RK4 with
     ``substeps`` steps per control period ``dt``, the torque held over the period. The
-    exosystem is propagated exactly (closed form) from its initial state.
+    exosystem is propagated exactly (closed form) from its initial state. The task is
+    specified by the plain-numpy functions of :mod:`pendubot_env.reference`; the env runs
+    the compiled kernel that the tests check against them.
 
     ## Action Space
 
@@ -131,9 +181,10 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     ``sigma = tracking_scale`` (default 0.1 rad) and ``lambda = torque_weight`` (default
     0.01). The two terms are in ``info["reward_tracking"]`` and ``info["reward_torque"]``.
-    The Laplacian kernel keeps a gradient near ``e = 0`` (unlike a Gaussian), and being
-    non-negative the tracking term rewards staying in the admissible region; there is no
-    extra termination penalty.
+    The Laplacian kernel keeps a gradient near ``e = 0`` (unlike a Gaussian). The tracking
+    term depends on ``q2`` alone, the elbow angle *relative to link 1*, and a termination
+    carries no penalty: the reward can be earned while the whole arm falls, which is what
+    RL agents trained on this version learn to do.
 
     ## Starting State
 
@@ -192,7 +243,11 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ## Version History
 
     * v0: initial version. Added later without changing any default behaviour: the reset
-      options ``params`` and ``exo``; ``reset`` checks ``seed`` (None or an int >= 0).
+      options ``params`` and ``exo``; ``reset`` checks ``seed`` (None or an int >= 0). A
+      partial ``params`` or ``exo`` dict (of the constructor or of ``reset``) fills the
+      missing fields from the env's own plant and exosystem, no longer from the paper's
+      defaults. The task's code moved to :mod:`pendubot_env.reference` (specification) and
+      one compiled kernel; results changed at the rounding level only.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}  # noqa: RUF012
@@ -204,7 +259,7 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         params: PendubotParams | Mapping[str, float] | None = None,
         exo: ExosystemParams | Mapping[str, float] | None = None,
         dt: float = 0.01,
-        substeps: int = DEFAULT_SUBSTEPS,
+        substeps: int = 4,
         tau_max: float | None = None,
         episode_duration: float = 30.0,
         tracking_scale: float = 0.1,
@@ -221,58 +276,32 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
                 f"got {render_mode!r}"
             )
         self.render_mode = render_mode
-        self.params = _params_arg(params)
-        if tau_max is not None:
-            self.params = self.params.replace(tau_max=check_positive(tau_max, "tau_max"))
-        self.tau_max = self.params.tau_max
-        self.exo = _exo_arg(exo)
-        self.dt = check_positive(dt, "dt")
-        self.substeps = check_int(substeps, "substeps")
-        self.episode_duration = check_positive(episode_duration, "episode_duration")
-        self.max_episode_steps = max(1, round(self.episode_duration / self.dt))
-        self.tracking_scale = check_positive(tracking_scale, "tracking_scale")
-        self.torque_weight = check_positive(torque_weight, "torque_weight", strict=False)
-        self.init_angle_range = check_positive(init_angle_range, "init_angle_range", strict=False)
-        self.init_velocity_range = check_positive(
-            init_velocity_range, "init_velocity_range", strict=False
-        )
-        if self.init_angle_range >= HALF_PI:
-            raise ValueError(f"init_angle_range must be in [0, pi/2), got {init_angle_range}")
-        try:
-            lo, hi = (float(v) for v in phase_range)
-        except (TypeError, ValueError):
-            raise TypeError("phase_range must be a pair of floats (low, high)") from None
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
-            raise ValueError(f"phase_range must be finite with low <= high, got {phase_range}")
-        self.phase_range = (lo, hi)
-        self.q1_bound = check_positive(q1_bound, "q1_bound")
-        self.q2_bound = check_positive(q2_bound, "q2_bound")
-        if self.q1_bound > math.pi:
-            raise ValueError(f"q1_bound must be in (0, pi], got {q1_bound}")
-        if self.q2_bound > HALF_PI:
-            raise ValueError(
-                f"q2_bound must be in (0, pi/2] (the paper's admissible region), got {q2_bound}"
-            )
-        if self.init_angle_range >= min(self.q1_bound, self.q2_bound):
-            raise ValueError("init_angle_range must be smaller than q1_bound and q2_bound")
-
+        #: The task (time step, episode length, reward weights, bounds, start).
+        self.config: TaskConfig
+        self.config, self.params, self.exo = task_spec(
+            params=params, exo=exo, dt=dt, substeps=substeps, tau_max=tau_max,
+            episode_duration=episode_duration, tracking_scale=tracking_scale,
+            torque_weight=torque_weight, init_angle_range=init_angle_range,
+            init_velocity_range=init_velocity_range, phase_range=phase_range,
+            q1_bound=q1_bound, q2_bound=q2_bound,
+        )  # fmt: skip
+        c = self.config
+        self.dt, self.substeps, self.max_episode_steps = c.dt, c.substeps, c.max_episode_steps
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         self.observation_space = spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32)
-
-        self._h = self.dt / self.substeps
         #: The plant and exosystem of the current episode (the constructor's unless the
         #: last reset passed ``options["params"]`` / ``options["exo"]``).
         self.episode_params: PendubotParams = self.params
         self.episode_exo: ExosystemParams = self.exo
-        self._coeffs = self.params.coefficients
-        self._alpha = self.exo.alpha
-        self._x = (HALF_PI, 0.0, 0.0, 0.0)
-        self._w0 = (0.0, self.exo.amplitude)
-        self._w = self._w0
-        self._k = 0
-        self._tau = 0.0
+        self._batch = PendubotBatch(1, c, self.params, self.exo)
+        self._row = np.zeros(1, dtype=np.int64)
         self._needs_reset = True
         self._renderer: Any = None
+
+    @property
+    def tau_max(self) -> float:
+        """Torque limit of the current episode, N m."""
+        return self.episode_params.tau_max
 
     # ------------------------------------------------------------------ API
     def reset(
@@ -282,39 +311,24 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         # everything is checked before anything changes: a reset that raises has no effect
         seed = check_seed(seed)
         opts = check_reset_options(options, _OPTION_KEYS)
-        params = self.params
-        if opts.get("params") is not None:
-            params = _params_arg(opts["params"], "options['params']")
-        exo = self.exo if opts.get("exo") is None else _exo_arg(opts["exo"], "options['exo']")
-        x = None if opts.get("state") is None else self._check_state_option(opts["state"], ())
+        params = as_params(opts.get("params"), self.params, "options['params']")
+        exo = as_exo(opts.get("exo"), self.exo, "options['exo']")
+        x = None if opts.get("state") is None else self.config.check_start_state(opts["state"])
         w = None
         if opts.get("exo_state") is not None:
-            w = self._check_exo_option(opts["exo_state"], ())
+            w = self.config.check_exo_state(opts["exo_state"])
         super().reset(seed=seed)
-        self.episode_params, self.episode_exo = params, exo
-        self._coeffs, self.tau_max, self._alpha = params.coefficients, params.tau_max, exo.alpha
-        # one draw for all five random numbers (each Generator call costs about 1 us)
-        u = self.np_random.random(5).tolist()
-        start = initial_state(  # type: ignore[call-arg]
-            *u, self.init_angle_range, self.init_velocity_range, *self.phase_range,
-            exo.amplitude,
-        )  # fmt: skip
-        if x is None:
-            self._x = start[:4]
-        else:
-            self._x = (float(x[0]), float(x[1]), float(x[2]), float(x[3]))
-        if w is None:
-            self._w0 = start[4:]
-        else:
-            self._w0 = (float(w[0]), float(w[1]))
-        self._w = self._w0
-        self._k = 0
-        self._tau = 0.0
+        b = self._batch
+        if (params, exo) != (self.episode_params, self.episode_exo):
+            b.set_task(params, exo)
+            self.episode_params, self.episode_exo = params, exo
+        # one draw for all five random numbers, exactly as a vector env's sub-env does
+        u = self.np_random.random((1, 5))
+        b.start_rows(self._row, u, None if x is None else x[None], None if w is None else w[None])
         self._needs_reset = False
         if self.render_mode == "human":
             self.render()
-        q2, w2 = self._x[1], self._w[1]
-        return self._obs(), self._info(q2 - w2, 0.0, 0.0, "")
+        return b.obs[0], self._info()
 
     def step(
         self, action: NDArray[np.float32]
@@ -322,31 +336,15 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         """Apply ``tau = tau_max * clip(action, -1, 1)`` for one control period ``dt``."""
         if self._needs_reset:
             raise RuntimeError("step() called before reset() or after the episode ended")
-        a = self._action_value(action)
-        w01, w02 = self._w0
-        q1, q2, dq1, dq2, w1, w2, e, r_track, r_torque, code, truncated = task_step(
-            *self._x, w01, w02, self._k, a, self.tau_max, self._h, self.substeps,
-            self._coeffs, self._alpha, self.dt, self.tracking_scale, self.torque_weight,
-            self.q1_bound, self.q2_bound, self.max_episode_steps,
-        )  # fmt: skip
-        self._k += 1
-        self._x = (q1, q2, dq1, dq2)
-        self._w = (w1, w2)
-        a = -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
-        self._tau = self.tau_max * a
-        reason = TERMINATION_REASONS[code]
-        terminated = code != 0
-        if terminated or truncated:
-            self._needs_reset = True
+        b = self._batch
+        b.step(np.array([self._action_value(action)]))
+        out = b.out[:, 0]
+        terminated = bool(out[OUT_CODE] != 0.0)
+        truncated = bool(out[OUT_TRUNCATED] != 0.0)
+        self._needs_reset = terminated or truncated
         if self.render_mode == "human":
             self.render()
-        return (
-            self._obs(),
-            r_track + r_torque,
-            terminated,
-            truncated,
-            self._info(e, r_track, r_torque, reason),
-        )
+        return b.obs[0], float(out[OUT_REWARD]), terminated, truncated, self._info()
 
     def render(self) -> NDArray[np.uint8] | None:
         """Draw both links and the reference direction of link 2 (pygame, imported lazily)."""
@@ -362,7 +360,8 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self._renderer = PendubotRenderer(
                 self.params, human=self.render_mode == "human", fps=self.metadata["render_fps"]
             )
-        return self._renderer.draw(self._x, self._w[1], self._k * self.dt, self._tau)
+        x = tuple(self._batch.s[:4, 0].tolist())
+        return self._renderer.draw(x, self.exo_state[1], self.time, self._torque)
 
     def close(self) -> None:
         """Close the pygame window, if any."""
@@ -374,17 +373,21 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     @property
     def state(self) -> NDArray[np.float64]:
         """Current plant state ``(q1, q2, dq1, dq2)`` (float64 copy)."""
-        return np.array(self._x)
+        return self._batch.s[:4, 0].copy()
 
     @property
     def exo_state(self) -> NDArray[np.float64]:
         """Current exosystem state ``(w1, w2)`` (float64 copy)."""
-        return np.array(self._w)
+        return self._batch.exo_state[:, 0].copy()
 
     @property
     def time(self) -> float:
         """Simulated time since reset, s."""
-        return self._k * self.dt
+        return int(self._batch.k[0]) * self.dt
+
+    @property
+    def _torque(self) -> float:
+        return float(self._batch.tau[0])
 
     @staticmethod
     def _action_value(action: Any) -> float:
@@ -406,45 +409,5 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             raise ValueError(f"action must be finite, got {a}")
         return a
 
-    def _check_state_option(self, value: Any, batch: tuple[int, ...]) -> NDArray[np.float64]:
-        """``options["state"]`` of shape ``(*batch, 4)``, validated (shared with the vector env)."""
-        x = as_state(value, "options['state']")
-        if x.shape != (*batch, 4):
-            raise ValueError(f"options['state'] must have shape {(*batch, 4)}, got {x.shape}")
-        if np.any(np.abs(x[..., 1]) >= self.q2_bound) or np.any(
-            np.abs(x[..., 0] - HALF_PI) >= self.q1_bound
-        ):
-            raise ValueError(
-                "options['state'] must start inside the non-terminal region "
-                f"|q2| < {self.q2_bound:.4g}, |q1 - pi/2| < {self.q1_bound:.4g}; got {x}"
-            )
-        if np.any(np.abs(x[..., 2:]) > VELOCITY_BOUND):
-            raise ValueError(f"options['state'] velocities must be within +-{VELOCITY_BOUND} rad/s")
-        return x
-
-    def _check_exo_option(self, value: Any, batch: tuple[int, ...]) -> NDArray[np.float64]:
-        """``options["exo_state"]`` of shape ``(*batch, 2)``, validated (shared)."""
-        w = as_state(value, "options['exo_state']", size=2)
-        if w.shape != (*batch, 2):
-            raise ValueError(f"options['exo_state'] must have shape {(*batch, 2)}, got {w.shape}")
-        if np.any(np.hypot(w[..., 0], w[..., 1]) >= HALF_PI):
-            raise ValueError(
-                f"options['exo_state'] must have norm (the reference amplitude) < pi/2, got {w}"
-            )
-        return w
-
-    def _obs(self) -> NDArray[np.float32]:
-        return np.array((*clip_observation(*self._x), *self._w), dtype=np.float32)
-
-    def _info(self, e: float, r_track: float, r_torque: float, reason: str) -> dict[str, Any]:
-        return {
-            "state": np.array(self._x),  # float64 copies
-            "exo_state": np.array(self._w),
-            "reference": self._w[1],
-            "tracking_error": e,
-            "torque": self._tau,
-            "time": self._k * self.dt,
-            "reward_tracking": r_track,
-            "reward_torque": r_torque,
-            "termination_reason": reason,
-        }
+    def _info(self) -> dict[str, Any]:
+        return self._batch.info_row(0)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from pendubot_env._validation import as_float_array, as_state, check_positive
+from pendubot_env.validation import as_float_array, as_state, check_positive
 
 __all__ = [
     "exo_initial_state",

@@ -25,9 +25,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from pendubot_env._simd import fma
-from pendubot_env._validation import as_float_array, as_state
+from pendubot_env._kernels.fma import fma
 from pendubot_env.params import PendubotParams
+from pendubot_env.validation import as_float_array, as_state
 
 __all__ = [
     "accel_core",
@@ -37,7 +37,6 @@ __all__ = [
     "forward_dynamics",
     "friction",
     "gravity",
-    "has_friction",
     "jacobian",
     "kinetic_energy",
     "mass_matrix",
@@ -57,7 +56,6 @@ def accel_core(
     dq2: Any,
     tau: Any,
     coeffs: tuple[float, ...],
-    with_friction: bool = True,
 ) -> tuple[Any, Any]:
     r"""Joint accelerations from the equations of motion: the single source of the physics.
 
@@ -75,10 +73,6 @@ def accel_core(
     coeffs : tuple of float
         :attr:`PendubotParams.coefficients`:
         ``(theta1, ..., theta5, mu1, mu2, coulomb1, coulomb2)``.
-    with_friction : bool
-        ``False`` leaves the friction terms out, for the compiled kernels when all four
-        friction coefficients are zero (:func:`has_friction`): the same accelerations
-        (up to the sign of an exactly zero ``h_i``) without the terms' dozen operations.
 
     Returns
     -------
@@ -89,7 +83,7 @@ def accel_core(
     -----
     Written with arithmetic only (the trigonometric values are the caller's), so that it is
     valid for scalars, for broadcasting numpy arrays and inside numba-compiled kernels. The
-    products that are summed go through :func:`pendubot_env._simd.fma`: fused (one
+    products that are summed go through :func:`pendubot_env._kernels.fma.fma`: fused (one
     rounding) in the kernels, ``a * b + c`` in numpy, which differ by an ulp or so.
     """
     th1, th2, th3, th4, th5, mu1, mu2, fc1, fc2 = coeffs
@@ -104,20 +98,15 @@ def accel_core(
     v = th3 * s2
     h1 = fma(-v, dq2 * fma(2.0, dq1, dq2), fma(th4, c1, g))
     h2 = fma(v, dq1 * dq1, g)
-    if with_friction:  # F = mu dq + coulomb sign(dq)
-        h1 = h1 + fma(mu1, dq1, fc1 * np.sign(dq1))
-        h2 = h2 + fma(mu2, dq2, fc2 * np.sign(dq2))
+    # F = mu dq + coulomb sign(dq), the sign as a difference of comparisons (a select in the
+    # compiled loops, where np.sign is a call that stops them from being vectorised)
+    h1 = h1 + fma(mu1, dq1, fc1 * (1.0 * (dq1 > 0.0) - 1.0 * (dq1 < 0.0)))
+    h2 = h2 + fma(mu2, dq2, fc2 * (1.0 * (dq2 > 0.0) - 1.0 * (dq2 < 0.0)))
     # D^-1 (tau - h1, -h2) by Cramer's rule
     r1 = tau - h1
     ddq1 = fma(th2, r1, d12 * h2) * inv_det
     ddq2 = -fma(d11, h2, d12 * r1) * inv_det
     return ddq1, ddq2
-
-
-def has_friction(coeffs: tuple[float, ...]) -> bool:
-    """Whether any of the friction coefficients in ``coeffs`` (see :func:`accel_core`) is
-    nonzero."""
-    return coeffs[5] != 0.0 or coeffs[6] != 0.0 or coeffs[7] != 0.0 or coeffs[8] != 0.0
 
 
 def mass_matrix(q2: ArrayLike, params: PendubotParams) -> FloatArray:

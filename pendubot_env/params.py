@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass
 from functools import cached_property
 
-from pendubot_env._validation import check_mapping, check_real
+from pendubot_env.validation import check_mapping, check_real
 
 __all__ = ["ExosystemParams", "PendubotParams"]
 

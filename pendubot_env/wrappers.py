@@ -51,8 +51,8 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from pendubot_env._validation import as_float_array, check_int, check_positive, check_seed
 from pendubot_env.params import ExosystemParams, PendubotParams
+from pendubot_env.validation import as_float_array, check_int, check_positive, check_seed
 
 __all__ = [
     "ActuatorLag",

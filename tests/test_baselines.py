@@ -49,11 +49,21 @@ def test_nonlinear_regulator_keeps_the_model_on_its_manifold() -> None:
 
 def test_nonlinear_regulator_feedback_sign_is_stabilising() -> None:
     """With the LQR feedback the closed loop converges to the manifold from the paper's case:
-    tail RMS error below 1e-3 rad at dt = 0.01 (measured 4.2e-4; what is left comes from the
-    sampling and the manifold's approximation). A wrong sign of K or c(w) makes it fall."""
-    out = batched_closed_loop(NonlinearRegulator(), PAPER_X0, PAPER_W0, duration=15.0, tail=5.0)
-    assert not out.terminated[0]
-    assert out.rms_error_tail[0] < 1e-3
+    median tail RMS error below 1e-3 rad at dt = 0.01. A wrong sign of K or c(w) makes it fall.
+
+    The median is over 21 starts within 1e-9 rad of the paper's: this closed loop amplifies a
+    1e-14 perturbation about 1000x per second over its first seconds, and the excursion near
+    t = 11 s that follows sets the tail RMS, so one start measures the rounding of the last
+    bits (3.2e-4 to 1.07e-3 over these starts, median 5.6e-4; what is left comes from the
+    sampling and the manifold's approximation)."""
+    n = 21
+    x0 = np.tile(PAPER_X0, (n, 1))
+    x0[:, 1] += np.linspace(-1e-9, 1e-9, n)
+    out = batched_closed_loop(
+        NonlinearRegulator(), x0, np.tile(PAPER_W0, (n, 1)), duration=15.0, tail=5.0
+    )
+    assert not out.terminated.any()
+    assert np.median(out.rms_error_tail) < 1e-3
 
 
 def test_block_control_gives_exponential_decay_of_sigma() -> None:

@@ -18,7 +18,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pendubot_env import ExosystemParams, PendubotParams, PendubotTrackEnv
-from pendubot_env._validation import check_mapping, check_seed
+from pendubot_env.validation import check_mapping, check_seed
 
 FIELDS = tuple(f.name for f in dataclasses.fields(PendubotParams))
 # Few examples per property: each builds an env (about 1 ms) and steps it; the properties are
@@ -72,7 +72,7 @@ def test_random_actions_work_or_raise_value_error_and_change_nothing(action):
     else:
         _assert_finite_step(out, env)
         arr = np.asarray(action, dtype=np.float64).reshape(-1)
-        assert env.unwrapped._tau == pytest.approx(4.0 * np.clip(arr[0], -1.0, 1.0))
+        assert out[-1]["torque"] == pytest.approx(4.0 * np.clip(arr[0], -1.0, 1.0))
 
 
 @SETTINGS
@@ -227,8 +227,8 @@ def test_params_and_exo_options_last_one_episode():
     assert env.episode_exo == ExosystemParams(alpha=1.0, amplitude=0.5)
     # the random start uses the episode's amplitude
     assert np.hypot(*env.exo_state) == pytest.approx(0.5, rel=1e-12)
-    env.step(np.ones(1, dtype=np.float32))
-    assert env.unwrapped._tau == pytest.approx(2.0)  # tau_max of the episode
+    info = env.step(np.ones(1, dtype=np.float32))[-1]
+    assert info["torque"] == pytest.approx(2.0)  # tau_max of the episode
     env.reset(seed=0)
     assert env.episode_params == PendubotParams() and env.tau_max == 4.0
     assert np.hypot(*env.exo_state) == pytest.approx(1.0, rel=1e-12)

@@ -6,7 +6,7 @@ from scipy.integrate import solve_ivp
 
 from pendubot_env import PendubotParams
 from pendubot_env.integrators import DEFAULT_SUBSTEPS, rk4_step
-from pendubot_env.model import accel_core, equilibria, forward_dynamics, has_friction, jacobian
+from pendubot_env.model import equilibria, forward_dynamics, jacobian
 
 DT = 0.01  # the env's default control period
 UP = np.array([np.pi / 2, 0.0, 0.0, 0.0])
@@ -136,12 +136,10 @@ def numpy_rk4(x, tau, dt, p, n=DEFAULT_SUBSTEPS):
     [{}, {"mu1": 0.05}, {"mu2": 0.05}, {"coulomb1": 0.05}, {"coulomb2": 0.05}],
 )
 def test_kernels_apply_each_friction_term(friction, rng):
-    """The kernels compile the dynamics without the friction terms when all four
-    coefficients are zero; each single nonzero one must still take the full dynamics.
-    Against numpy RK4 on forward_dynamics: 1e-12 (rounding of 16 evaluations, fused and
-    unfused products and the inline sine; the friction terms move the state by ~1e-5)."""
+    """Each friction term reaches the compiled kernel. Against numpy RK4 on
+    forward_dynamics: 1e-12 (rounding of 16 evaluations, fused and unfused products and the
+    inline sine; the friction terms move the state by ~1e-5)."""
     p = PendubotParams(**friction)
-    assert has_friction(p.coefficients) == bool(friction)
     X = UP + rng.uniform(-0.5, 0.5, (64, 4)) * [1.0, 1.0, 10.0, 10.0]
     tau = rng.uniform(-2, 2, 64)
     got = rk4_step(X, tau, DT, p)
@@ -151,15 +149,3 @@ def test_kernels_apply_each_friction_term(friction, rng):
         assert np.abs(got - rk4_step(X, tau, DT, PendubotParams())).max() > 1e-7
     for i in range(0, 64, 9):  # the scalar kernel (the single env's) agrees bit for bit
         np.testing.assert_array_equal(rk4_step(X[i], tau[i], DT, p), got[i])
-
-
-def test_accel_without_friction_terms_equals_zero_friction():
-    """accel_core(with_friction=False) is accel_core with zero friction coefficients."""
-    rng = np.random.default_rng(3)
-    c = PendubotParams().coefficients
-    args = [np.cos(rng.uniform(-3, 3, 1000)) for _ in range(4)]
-    dq = rng.uniform(-20, 20, (2, 1000))
-    tau = rng.uniform(-4, 4, 1000)
-    a = accel_core(*args, *dq, tau, c)
-    b = accel_core(*args, *dq, tau, c, with_friction=False)
-    np.testing.assert_array_equal(a, b)

@@ -124,7 +124,7 @@ def test_upright_linearisation_is_unstable_with_input_on_the_shoulder(params):
     A, B = M.jacobian(M.equilibria(params)["up-up"], 0.0, params)
     eig = np.linalg.eigvals(A)
     assert np.max(eig.real) > 1.0  # the upright position is open-loop unstable
-    # B = D^-1 (1, 0): link 2 is accelerated the opposite way (g4 < 0, CONTROLLER.md)
+    # B = D^-1 (1, 0): link 2 is accelerated the opposite way (g4 < 0: the paper's regular form)
     assert B[2, 0] > 0 and B[3, 0] < 0
     # controllable from the shoulder torque
     ctrb = np.hstack([np.linalg.matrix_power(A, k) @ B for k in range(4)])

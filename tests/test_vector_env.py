@@ -6,10 +6,8 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 import pendubot_env  # noqa: F401
-from pendubot_env._trig import SINCOS_MAX_ARG, sincos, sincos_reduced
 from pendubot_env.env import PendubotTrackEnv
-from pendubot_env.integrators import rk4_kernel, rk4_soa_kernel
-from pendubot_env.task import TERMINATION_REASONS
+from pendubot_env.reference import TERMINATION_REASONS
 from pendubot_env.vector import PendubotTrackVectorEnv
 
 N = 6
@@ -200,30 +198,6 @@ def test_rgb_array_render_gives_one_frame_per_env():
     vec.close()
 
 
-def test_reduced_sincos_matches_the_c_library_within_one_ulp():
-    rng = np.random.default_rng(0)
-    x = np.r_[rng.uniform(-10, 10, 20000), rng.uniform(-SINCOS_MAX_ARG, SINCOS_MAX_ARG, 20000)]
-    x = np.r_[x, 0.0, -0.0, np.pi, np.pi / 2, -np.pi / 4, 1e-300]
-    s, c = np.array([sincos_reduced(v) for v in x]).T
-    for got, ref in ((s, np.sin(x)), (c, np.cos(x))):
-        ulp = np.spacing(np.abs(ref))
-        assert np.max(np.abs(got - ref) / ulp) <= 1.0
-    assert np.all(np.isnan(sincos_reduced(2 * SINCOS_MAX_ARG)))
-    assert sincos(1e7) == (np.sin(1e7), np.cos(1e7))  # checked version falls back
-
-
-def test_soa_kernel_is_bit_identical_to_the_scalar_kernel_even_out_of_range(params):
-    rng = np.random.default_rng(3)
-    x = np.c_[rng.uniform(-3, 3, (64, 2)), rng.uniform(-5, 5, (64, 2))]
-    x[0, 0] = 5000.0  # beyond SINCOS_MAX_ARG: recomputed by the scalar kernel
-    tau = rng.uniform(-4, 4, 64)
-    out = np.empty((4, 64))
-    rk4_soa_kernel(np.ascontiguousarray(x.T), tau, 0.0025, 4, params.coefficients, out)
-    for i in range(64):
-        ref = rk4_kernel(*x[i], tau[i], 0.0025, 4, params.coefficients)
-        assert tuple(out[:, i]) == ref
-
-
 def test_generators_stay_in_step_with_the_single_envs_through_autoresets():
     """The compiled PCG64 draws advance each sub-env's generator exactly as the single env's."""
     vec, sync = make_pair(3)
@@ -239,59 +213,9 @@ def test_generators_stay_in_step_with_the_single_envs_through_autoresets():
         assert g_vec.bit_generator.state == g_sync.bit_generator.state
 
 
-def test_termination_reasons_kept_by_a_caller_never_change():
-    """Arrays (and views, and info dicts) a caller keeps never change in later steps; an
-    array nobody holds is refilled; none can be changed in place."""
-    vec = PendubotTrackVectorEnv(8)
-    vec.reset(seed=0)
-    push = np.full((8, 1), 1.0, np.float32)  # every sub-env falls within ~1 s
-    kept, views, dicts, snapshots = [], [], [], []
-    for t in range(200):
-        info = vec.step(push)[-1]
-        reasons = info["termination_reason"]
-        assert reasons.dtype == object and not reasons.flags.writeable
-        # the reasons of this step, from the codes the kernel wrote
-        assert list(reasons) == [TERMINATION_REASONS[c] for c in vec.batch.code]
-        if t % 4 == 0:
-            kept.append(reasons)
-            snapshots.append(list(reasons))
-        elif t % 4 == 1:
-            views.append((reasons[2:], list(reasons[2:])))
-        elif t % 4 == 2:
-            dicts.append((info, list(reasons)))
-        else:
-            with pytest.raises(ValueError):
-                reasons[:] = "scribbled"
-            with pytest.raises(ValueError):
-                reasons.flags.writeable = True
-        del info, reasons
-    assert any(s != [""] * 8 for s in snapshots)  # terminations happened
-    for arr, snap in zip(kept, snapshots, strict=True):
-        assert list(arr) == snap
-    for view, snap in views:
-        assert list(view) == snap
-    for info, snap in dicts:
-        assert list(info["termination_reason"]) == snap
-    assert vec.batch._reason_arrays.made >= 150  # one for each array a caller kept
-
-
-def test_termination_reasons_are_reused_in_a_plain_loop():
-    """A loop that keeps only the last step's info gets a refilled array, not a new one."""
-    vec = PendubotTrackVectorEnv(8)
-    vec.reset(seed=0)
-    push = np.full((8, 1), 1.0, np.float32)
-    seen = set()
-    for _ in range(150):
-        *_, info = vec.step(push)
-        seen.update(info["termination_reason"])
-        assert list(info["termination_reason"]) == [TERMINATION_REASONS[c] for c in vec.batch.code]
-    assert vec.batch._reason_arrays.made <= 3
-    assert seen > {""}  # reasons were written and cleared again
-
-
-def test_info_masks_are_read_only_all_true_after_a_step_and_fresh_after_a_masked_reset():
-    """Every key of a step's info has its `_key` mask: all True and read-only (one array
-    for all keys and steps). A partial reset's masks are new arrays equal to the mask."""
+def test_info_masks_are_all_true_after_a_step_and_the_mask_after_a_masked_reset():
+    """Every key of a step's info has its `_key` mask, a writable array as
+    SyncVectorEnv's: all True after a step, the reset mask after a partial reset."""
     vec = PendubotTrackVectorEnv(4)
     vec.reset(seed=0)
     info = vec.step(np.zeros((4, 1), np.float32))[-1]
@@ -299,9 +223,7 @@ def test_info_masks_are_read_only_all_true_after_a_step_and_fresh_after_a_masked
     assert len(keys) == 9
     for key in keys:
         m = info[f"_{key}"]
-        assert m.dtype == np.bool_ and m.shape == (4,) and m.all()
-        with pytest.raises(ValueError):
-            m[0] = False
+        assert m.dtype == np.bool_ and m.shape == (4,) and m.all() and m.flags.writeable
     mask = np.array([True, False, True, False])
     _, info = vec.reset(options={"reset_mask": mask})
     for key in keys:
@@ -312,33 +234,24 @@ def test_info_masks_are_read_only_all_true_after_a_step_and_fresh_after_a_masked
     assert all(info[f"_{key}"].all() for key in keys)
 
 
-def test_pcg64_kernel_draws_equal_numpy_generator():
-    """The compiled PCG64 (128-bit LCG with the i128 high product) reproduces
-    Generator.random exactly, across many states, and _mulhi the exact high word."""
-    import numba
+def test_info_arrays_kept_by_a_caller_never_change():
+    """Every step hands out new arrays: what a caller kept stays as it was."""
+    vec = PendubotTrackVectorEnv(8, init_angle_range=0.5)
+    vec.reset(seed=3)
+    kept = []
+    for _ in range(300):
+        obs, reward, _, _, info = vec.step(np.ones((8, 1), np.float32))
+        kept.append(
+            (obs, reward, info, obs.copy(), reward.copy(), list(info["termination_reason"]))
+        )
+        assert list(info["termination_reason"]) == [TERMINATION_REASONS[c] for c in vec.batch.code]
+    for obs, reward, info, obs0, reward0, reasons in kept:
+        np.testing.assert_array_equal(obs, obs0)
+        np.testing.assert_array_equal(reward, reward0)
+        assert list(info["termination_reason"]) == reasons
 
-    from pendubot_env._pcg64 import _mulhi, load_states, random_uniforms, store_states
 
-    @numba.njit
-    def mulhi(a, b):
-        return _mulhi(a, b)
-
-    rng = np.random.default_rng(11)
-    a = rng.integers(0, 2**64, 500, dtype=np.uint64, endpoint=False)
-    b = rng.integers(0, 2**64, 500, dtype=np.uint64, endpoint=False)
-    a[:3], b[:3] = [0, 2**64 - 1, 2**64 - 1], [2**64 - 1, 2**64 - 1, 1]
-    for x, y in zip(a.tolist(), b.tolist(), strict=True):
-        assert int(mulhi(np.uint64(x), np.uint64(y))) == (x * y) >> 64
-        assert int(_mulhi(np.uint64(x), np.uint64(y))) == (x * y) >> 64  # Python version
-    gens = [np.random.default_rng(s) for s in range(20)]
-    states = np.zeros((20, 4), dtype=np.uint64)
-    load_states(gens, range(20), states)
-    out = np.empty(257)
-    for i in range(20):
-        random_uniforms(states, i, out)
-        np.testing.assert_array_equal(out, np.random.default_rng(i).random(257))
-    store_states(gens, range(20), states)
-    for i, g in enumerate(gens):
-        ref = np.random.default_rng(i)
-        ref.random(257)
-        assert g.bit_generator.state == ref.bit_generator.state
+def test_step_before_reset_raises_like_the_single_env():
+    vec = PendubotTrackVectorEnv(2)
+    with pytest.raises(RuntimeError, match="before reset"):
+        vec.step(np.zeros((2, 1), np.float32))

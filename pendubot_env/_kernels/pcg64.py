@@ -27,7 +27,7 @@ from numba.core import types
 from numba.extending import intrinsic, overload
 from numpy.typing import NDArray
 
-__all__ = ["load_states", "next_double", "random_uniforms", "store_states"]
+__all__ = ["load_states", "next_double", "store_states"]
 
 _MASK64 = (1 << 64) - 1
 _MULT_HI = np.uint64(2549297995355413924)
@@ -77,7 +77,7 @@ def _mulhi_overload(a: Any, b: Any) -> Any:
     return None
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, forceinline=True)
 def next_double(s: NDArray[np.uint64], i: int) -> float:
     """Advance row ``i`` of ``s`` (``state_hi, state_lo, inc_hi, inc_lo``); next uniform."""
     hi, lo = s[i, 0], s[i, 1]
@@ -93,11 +93,22 @@ def next_double(s: NDArray[np.uint64], i: int) -> float:
     return float(out >> _S11) * _TWO_M53
 
 
-@numba.njit(cache=True)
-def random_uniforms(s: NDArray[np.uint64], i: int, out: NDArray[np.float64]) -> None:
-    """Fill ``out`` with the next ``len(out)`` values of ``generator_i.random()``."""
-    for j in range(out.shape[0]):
-        out[j] = next_double(s, i)
+def _next_double_py(s: NDArray[np.uint64], i: int) -> float:
+    """:func:`next_double` in Python integers, for ``NUMBA_DISABLE_JIT=1`` (numpy's uint64
+    scalars warn on the wrap-around that the compiled code relies on)."""
+    state = (int(s[i, 0]) << 64) | int(s[i, 1])
+    inc = (int(s[i, 2]) << 64) | int(s[i, 3])
+    mult = (int(_MULT_HI) << 64) | int(_MULT_LO)
+    state = (state * mult + inc) & ((1 << 128) - 1)
+    hi, lo = state >> 64, state & _MASK64
+    s[i, 0], s[i, 1] = hi, lo
+    x, rot = hi ^ lo, hi >> 58
+    out = ((x >> rot) | (x << ((-rot) & 63))) & _MASK64
+    return float(out >> 11) * _TWO_M53
+
+
+if numba.config.DISABLE_JIT:  # type: ignore[attr-defined]
+    next_double = _next_double_py  # noqa: F811
 
 
 def load_states(

@@ -5,7 +5,7 @@ vectorised by LLVM, and with 16 evaluations of the dynamics per control period (
 substeps) those calls would be most of the cost of a batched step. :func:`sincos_reduced`
 is the algorithm of musl/fdlibm (Cody-Waite reduction by pi/2, then the minimax polynomials
 of ``__sin`` and ``__cos`` on [-pi/4, pi/4]) written as plain arithmetic with explicit fused
-multiply-adds (:func:`pendubot_env._simd.fma`), so that a loop over a batch compiles to SIMD
+multiply-adds (:func:`pendubot_env._kernels.fma.fma`), so that a loop over a batch compiles to SIMD
 code. It differs from the C library's ``sin`` and ``cos`` by at most 1 ulp for
 ``|x| <= SINCOS_MAX_ARG`` (``tests/test_trig.py``).
 
@@ -30,7 +30,7 @@ import math
 
 import numba
 
-from pendubot_env._simd import fma
+from pendubot_env._kernels.fma import fma
 
 __all__ = [
     "SHIFT_MAX_ARG",
@@ -64,7 +64,7 @@ _C5 = 2.08757232129817482790e-09
 _C6 = -1.13596475577881948265e-11
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, forceinline=True)
 def sincos_reduced(x: float) -> tuple[float, float]:
     """``(sin x, cos x)`` for ``|x| <= SINCOS_MAX_ARG``, branch-free (see the module notes).
 
@@ -112,7 +112,7 @@ _T3, _T5, _T7, _T9 = -1 / 6, 1 / 120, -1 / 5040, 1 / 362880
 _T4, _T6, _T8, _T10 = 1 / 24, -1 / 720, 1 / 40320, -1 / 3628800
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, forceinline=True)
 def sincos_shift(s: float, c: float, d: float) -> tuple[float, float]:
     """``(sin(q + d), cos(q + d))`` from ``s = sin q``, ``c = cos q``; branch-free.
 
@@ -128,7 +128,7 @@ def sincos_shift(s: float, c: float, d: float) -> tuple[float, float]:
     return (sin_x if inside else math.nan), (cos_x if inside else math.nan)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, forceinline=True)
 def sincos_shift_checked(s: float, c: float, q: float, d: float) -> tuple[float, float]:
     """:func:`sincos_shift`, or :func:`sincos` of ``q + d`` beyond ``SHIFT_MAX_ARG``."""
     if abs(d) <= SHIFT_MAX_ARG:

@@ -14,7 +14,7 @@ import math
 
 import numba
 
-from pendubot_env._simd import float_from_bits, fma
+from pendubot_env._kernels.fma import float_from_bits, fma
 
 __all__ = ["exp_inline"]
 
@@ -32,7 +32,7 @@ _UNDERFLOW = -7.45133219101941108420e02  # exp(x) is 0 below
 _TWO_M1000 = 9.33263618503218878990e-302  # 2**-1000
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, forceinline=True)
 def exp_inline(x: float) -> float:
     """``exp(x)`` for every float64 ``x`` (inf above 709.78, 0 below -745.13, NaN for NaN)."""
     # clamp (NaN to -746 too) so that k stays in range; the ends are fixed below

@@ -1,0 +1,307 @@
+"""``N`` tracking tasks advanced together by the compiled kernel: the core of every fast path.
+
+:class:`PendubotBatch` holds the state of ``N`` episodes of one task
+(:class:`~pendubot_env.config.TaskConfig`, plant and exosystem) and steps them with
+:func:`pendubot_env._kernels.task.batch_step`, which implements
+:func:`pendubot_env.reference.step` row by row. It has no autoreset policy and no Gymnasium:
+the single env (a batch of one), the Gymnasium vector env (next-step autoreset), the SB3
+``VecEnv`` (same-step autoreset) and the batched closed-loop driver are thin layers over it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from pendubot_env._kernels import task as _task
+from pendubot_env._kernels.pcg64 import load_states, store_states
+from pendubot_env.config import HALF_PI, TaskConfig
+from pendubot_env.params import ExosystemParams, PendubotParams
+from pendubot_env.reference import TERMINATION_REASONS
+from pendubot_env.validation import check_int
+
+__all__ = ["INFO_KEYS", "PendubotBatch"]
+
+#: The keys of the env's ``info``, in order.
+INFO_KEYS = (
+    "state",
+    "exo_state",
+    "reference",
+    "tracking_error",
+    "torque",
+    "time",
+    "reward_tracking",
+    "reward_torque",
+    "termination_reason",
+)
+_REASONS = np.array(TERMINATION_REASONS, dtype=object)
+# the outputs of a frozen row's step: no torque, no reward
+_FROZEN_ZERO = [_task.OUT_TORQUE, _task.OUT_REWARD, _task.OUT_R_TRACK, _task.OUT_R_TORQUE]
+_OUT_OF_INFO = {
+    "reference": _task.OUT_W2,
+    "tracking_error": _task.OUT_ERROR,
+    "torque": _task.OUT_TORQUE,
+    "time": _task.OUT_TIME,
+    "reward_tracking": _task.OUT_R_TRACK,
+    "reward_torque": _task.OUT_R_TORQUE,
+}
+
+
+class PendubotBatch:
+    """``num_envs`` independent episodes of one tracking task.
+
+    Parameters
+    ----------
+    num_envs : int
+        Number of rows (>= 1).
+    config : TaskConfig
+    params : PendubotParams
+        The plant of every row (its ``tau_max`` is the torque limit).
+    exo : ExosystemParams
+
+    Attributes
+    ----------
+    s : ndarray, shape (6, N)
+        Per column: the plant state ``q1, q2, dq1, dq2`` and the exosystem's start
+        ``w1(0), w2(0)`` of the episode.
+    k : ndarray of int64, shape (N,)
+        Steps since each row's reset.
+    obs : ndarray of float32, shape (N, 6)
+        The current observations (a new array after every step or reset).
+    out : ndarray, shape (OUT_SIZE, N)
+        The last step's outputs (rows: :mod:`pendubot_env._kernels.task`'s ``OUT_*``); a new
+        array after every step or reset, so arrays handed out are never overwritten.
+
+    Notes
+    -----
+    Each row owns a ``numpy.random.Generator`` (as a ``SyncVectorEnv`` sub-env does); the
+    kernels advance a mirror of their ``PCG64`` states, which :attr:`generators` writes back.
+    """
+
+    def __init__(
+        self,
+        num_envs: int,
+        config: TaskConfig,
+        params: PendubotParams,
+        exo: ExosystemParams,
+    ) -> None:
+        n = self.num_envs = check_int(num_envs, "num_envs")
+        if not isinstance(config, TaskConfig):
+            raise TypeError(f"config must be a TaskConfig, got {type(config).__name__}")
+        self.config = config
+        self.set_task(params, exo)
+        self.s = np.zeros((6, n))
+        self.s[0] = HALF_PI
+        self.s[5] = exo.amplitude
+        self.k = np.zeros(n, dtype=np.int64)
+        self._rng = np.zeros((n, 4), dtype=np.uint64)
+        self._generators: list[np.random.Generator | None] = [None] * n
+        self._rng_dirty = False
+        self.seeds: list[int | None] = [None] * n
+        self._no_reset = np.zeros(n, dtype=np.bool_)
+        self._all_rows = np.arange(n)
+        self.obs = np.zeros((n, 6), dtype=np.float32)
+        self.out = np.zeros((_task.OUT_SIZE, n))
+        _task.batch_observe(self._all_rows, self.s, self.k, self._rec, self.obs, self.out)
+
+    def set_task(self, params: PendubotParams, exo: ExosystemParams) -> None:
+        """The plant and exosystem of the next steps (the rows' states are kept)."""
+        self._rec = self.config.kernel_record(params, exo)
+        self.params, self.exo = params, exo
+
+    # ------------------------------------------------------------------ seeding
+    @property
+    def generators(self) -> list[np.random.Generator | None]:
+        """Each row's generator (``None`` before its first reset), brought up to date."""
+        if self._rng_dirty:
+            rows = [i for i, g in enumerate(self._generators) if g is not None]
+            store_states(self._generators, rows, self._rng)  # type: ignore[arg-type]
+            self._rng_dirty = False
+        return self._generators
+
+    def seed_rows(self, rows: NDArray[np.int64], seeds: Sequence[int | None]) -> None:
+        """Give each row in ``rows`` a generator as ``Env.reset(seed=...)`` does: a new one
+        for an int seed, and for ``None`` a fresh random one only if it has none yet."""
+        gens = self.generators
+        new = []
+        for i, seed in zip(np.asarray(rows).tolist(), seeds, strict=True):
+            if seed is not None or gens[i] is None:
+                # as gymnasium.utils.seeding.np_random: PCG64 from a SeedSequence
+                seq = np.random.SeedSequence(seed)
+                gens[i] = np.random.Generator(np.random.PCG64(seq))
+                self.seeds[i] = int(seq.entropy)  # type: ignore[arg-type]
+                new.append(i)
+        load_states(gens, new, self._rng)  # type: ignore[arg-type]
+
+    # ------------------------------------------------------------------ reset / step
+    def reset_rows(
+        self,
+        rows: NDArray[np.int64],
+        state: NDArray[np.float64] | None = None,
+        exo_state: NDArray[np.float64] | None = None,
+    ) -> None:
+        """New episodes in ``rows``: five uniforms from each row's generator.
+
+        ``state`` (len(rows), 4) and ``exo_state`` (len(rows), 2), already checked
+        (:meth:`TaskConfig.check_start_state`), override the random start; the uniforms
+        are drawn all the same, as by the single env.
+        """
+        rows = np.asarray(rows, dtype=np.int64)
+        gens = self.generators
+        unseeded = [i for i in rows.tolist() if gens[i] is None]
+        if unseeded:
+            self.seed_rows(np.array(unseeded, dtype=np.int64), [None] * len(unseeded))
+        _task.batch_reset(rows, self.s, self._rng, self._rec)
+        self._rng_dirty = True
+        self._finish_reset(rows, state, exo_state)
+
+    def start_rows(
+        self,
+        rows: NDArray[np.int64],
+        uniforms: NDArray[np.float64],
+        state: NDArray[np.float64] | None = None,
+        exo_state: NDArray[np.float64] | None = None,
+    ) -> None:
+        """:meth:`reset_rows` with the five uniforms per row given (len(rows), 5)."""
+        rows = np.asarray(rows, dtype=np.int64)
+        _task.batch_start(rows, self.s, np.asarray(uniforms, dtype=np.float64), self._rec)
+        self._finish_reset(rows, state, exo_state)
+
+    def _finish_reset(self, rows: NDArray[np.int64], state: Any, exo_state: Any) -> None:
+        if state is not None:
+            self.s[:4, rows] = np.asarray(state).T
+        if exo_state is not None:
+            self.s[4:, rows] = np.asarray(exo_state).T
+        self.k[rows] = 0
+        self.obs, self.out = self.obs.copy(), self.out.copy()  # keep handed-out arrays
+        _task.batch_observe(rows, self.s, self.k, self._rec, self.obs, self.out)
+
+    def check_actions(self, actions: Any) -> NDArray[np.float64]:
+        """The actions as a new float64 array of shape (N,); ``ValueError`` if invalid.
+
+        ``actions`` must have shape (N, 1) (as the vector env's action space) and be finite.
+        """
+        try:
+            a = np.array(actions, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"actions must be a float array of shape ({self.num_envs}, 1)"
+            ) from None
+        if a.shape != (self.num_envs, 1):
+            raise ValueError(f"actions must have shape ({self.num_envs}, 1), got shape {a.shape}")
+        a = a.reshape(self.num_envs)
+        if not np.isfinite(a).all():
+            raise ValueError("actions must be finite (no NaN or inf)")
+        return a
+
+    def step(
+        self,
+        actions: NDArray[np.float64],
+        resetting: NDArray[np.bool_] | None = None,
+        frozen: NDArray[np.bool_] | None = None,
+    ) -> None:
+        """One control period of every row; rows in ``resetting`` start a new episode instead.
+
+        ``actions`` (N,) is the output of :meth:`check_actions`. A resetting row draws its
+        start from its generator and ignores its action (Gymnasium's next-step autoreset).
+        Rows in ``frozen`` (an episode that is over, for the closed-loop driver) keep their
+        state, step count, observation and tracking error, with torque and reward 0.
+        """
+        if frozen is not None and frozen.any():
+            keep_s, keep_k, keep_obs = self.s[:, frozen], self.k[frozen], self.obs[frozen]
+            keep_out = self.out[:, frozen]
+            keep_out[_FROZEN_ZERO] = 0.0
+            self.step(actions, resetting)
+            self.s[:, frozen], self.k[frozen], self.obs[frozen] = keep_s, keep_k, keep_obs
+            self.out[:, frozen] = keep_out
+            return
+        if resetting is None:
+            resetting = self._no_reset
+        elif resetting.any():
+            gens = self.generators
+            unseeded = [i for i in np.flatnonzero(resetting).tolist() if gens[i] is None]
+            if unseeded:
+                self.seed_rows(np.array(unseeded, dtype=np.int64), [None] * len(unseeded))
+        n = self.num_envs
+        self.obs = np.empty((n, 6), dtype=np.float32)
+        self.out = np.empty((_task.OUT_SIZE, n))
+        _task.batch_step(
+            self.s, self.k, self._rng, self._rec, actions, resetting, self.obs, self.out
+        )
+        self._rng_dirty = True
+
+    # ------------------------------------------------------------------ outputs
+    @property
+    def reward(self) -> NDArray[np.float64]:
+        """Rewards of the last step (a view of :attr:`out`)."""
+        return self.out[_task.OUT_REWARD]
+
+    @property
+    def tau(self) -> NDArray[np.float64]:
+        """Torques applied over the last step, N m (a view of :attr:`out`)."""
+        return self.out[_task.OUT_TORQUE]
+
+    @property
+    def code(self) -> NDArray[np.int8]:
+        """Termination codes of the last step (index into ``TERMINATION_REASONS``)."""
+        return self.out[_task.OUT_CODE].astype(np.int8)
+
+    @property
+    def terminated(self) -> NDArray[np.bool_]:
+        """Termination flags of the last step (a new array)."""
+        return self.out[_task.OUT_CODE] != 0.0
+
+    @property
+    def truncated(self) -> NDArray[np.bool_]:
+        """Truncation flags of the last step (a new array)."""
+        return self.out[_task.OUT_TRUNCATED] != 0.0
+
+    @property
+    def exo_state(self) -> NDArray[np.float64]:
+        """The exosystem state now, shape (2, N) (a view of :attr:`out`)."""
+        return self.out[_task.OUT_W1 : _task.OUT_W2 + 1]
+
+    @property
+    def tracking_error(self) -> NDArray[np.float64]:
+        """``q2 - w2`` after the last step, rad (a view of :attr:`out`)."""
+        return self.out[_task.OUT_ERROR]
+
+    def info_row(self, i: int) -> dict[str, Any]:
+        """The single env's ``info`` of row ``i``: float64 copies and Python floats."""
+        out = self.out[:, i]
+        info: dict[str, Any] = {
+            "state": self.s[:4, i].copy(),
+            "exo_state": out[_task.OUT_W1 : _task.OUT_W2 + 1].copy(),
+        }
+        for key, row in _OUT_OF_INFO.items():
+            info[key] = float(out[row])
+        info["termination_reason"] = TERMINATION_REASONS[int(out[_task.OUT_CODE])]
+        return info
+
+    def info(self, mask: NDArray[np.bool_] | None = None) -> dict[str, Any]:
+        """The single env's info keys as new arrays, with ``SyncVectorEnv``'s ``_key`` masks.
+
+        Rows outside ``mask`` hold zeros (``None`` for ``termination_reason``).
+        """
+        out = self.out
+        info: dict[str, Any] = {
+            "state": self.s[:4].T.copy(),
+            "exo_state": out[_task.OUT_W1 : _task.OUT_W2 + 1].T.copy(),
+        }
+        for key, row in _OUT_OF_INFO.items():
+            info[key] = out[row].copy()
+        info["termination_reason"] = _REASONS[out[_task.OUT_CODE].astype(np.intp)]
+        full = mask is None or bool(mask.all())
+        if not full:
+            assert mask is not None
+            off = ~mask
+            for key in INFO_KEYS:
+                info[key][off] = None if key == "termination_reason" else 0
+        masks = np.empty((len(INFO_KEYS), self.num_envs), dtype=np.bool_)
+        masks[:] = True if full else mask
+        for key, m in zip(INFO_KEYS, masks, strict=True):
+            info[f"_{key}"] = m
+        return info

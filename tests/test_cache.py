@@ -1,0 +1,56 @@
+"""numba's on-disk cache follows every kernel source (``pendubot_env/_kernels/cache.py``).
+
+A copy of the package is compiled into an empty cache, then its ``accel_core`` (in
+``model.py``, inlined into the kernel of ``_kernels/task.py``) is edited: the next run must
+compute with the edited dynamics, and a run after it must load that from the cache. With
+numba's own per-file stamps the kernel in ``task.py`` would keep the old dynamics.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pendubot_env
+
+CODE = (
+    "from pendubot_env.integrators import rk4_step\n"
+    "from pendubot_env.params import PendubotParams\n"
+    "print(repr(float(rk4_step([1.4, 0.1, 0.0, 0.0], 0.5, 0.01, PendubotParams())[3])))\n"
+)
+
+
+def _run(root: Path, cache: Path) -> tuple[float, str]:
+    env = {**os.environ, "PYTHONPATH": str(root), "NUMBA_CACHE_DIR": str(cache)}
+    env["NUMBA_DEBUG_CACHE"] = "1"
+    env.pop("NUMBA_DISABLE_JIT", None)
+    out = subprocess.run(
+        [sys.executable, "-c", CODE], env=env, capture_output=True, text=True, check=True,
+        cwd=root,
+    )  # fmt: skip
+    return float(out.stdout.strip().splitlines()[-1]), out.stdout
+
+
+def test_an_edited_accel_core_takes_effect_and_is_cached_again(tmp_path):
+    src = Path(pendubot_env.__file__).resolve().parent
+    root = tmp_path / "pkg"
+    shutil.copytree(src, root / "pendubot_env", ignore=shutil.ignore_patterns("__pycache__"))
+    cache = tmp_path / "cache"
+    before, log = _run(root, cache)
+    assert "data saved" in log  # compiled into the empty cache
+    again, log = _run(root, cache)
+    assert again == before and "data loaded" in log and "data saved" not in log
+
+    model = root / "pendubot_env" / "model.py"
+    text = model.read_text()
+    line = "    ddq2 = -fma(d11, h2, d12 * r1) * inv_det\n"
+    assert line in text  # the test edits the line that defines ddq2
+    model.write_text(text.replace(line, line + "    ddq2 = 2.0 * ddq2\n"))
+    edited, log = _run(root, cache)
+    assert edited != before and "data saved" in log  # compiled again, with the edit
+    assert abs(edited - before) > 1e-3 * abs(before)
+    cached, log = _run(root, cache)
+    assert cached == edited and "data saved" not in log

@@ -1,0 +1,217 @@
+"""Every fast path against the executable specification, :mod:`pendubot_env.reference`.
+
+The single env, the Gymnasium vector env, the SB3 ``VecEnv`` and the batched closed loop all
+run the compiled kernel. Here each of them is run for a long stretch of random actions with
+resets, on several plants, and **every step** is recomputed by the plain-numpy reference from
+the state the fast path was in before it (teacher forcing: the falling Pendubot is chaotic,
+so two correct implementations drift apart from the last bit on; one step from the same state
+must agree). A reset is recomputed from the same five uniforms, drawn from a copy of the
+sub-env's generator.
+
+Tolerances, stated once:
+
+* ``STATE_TOL``: the kernel fuses products (one rounding), evaluates sine, cosine and the
+  exponential by polynomials (<= 1 ulp) and the RK4 stages' sines by the addition theorems
+  (<= 2 ulp absolute), and sums the slopes in another order than numpy's ``np.sin`` and
+  ``a * b + c``. Over the 16 evaluations of a control period that is ~1e-15 relative; with
+  velocities up to 40 rad/s and accelerations up to ~1e4 rad/s^2 near the bounds, we allow
+  1e-11 absolute plus 1e-11 relative (the largest seen over 5000 steps on three plants is
+  3.6e-15 absolute).
+* ``OBS_TOL``: the observation is float32; a 1e-13 difference can round either way, so one
+  float32 ulp of a value up to 40: 4e-6.
+* A termination code may differ only for a state within ``STATE_TOL`` of a bound.
+
+If you change the task, change :mod:`pendubot_env.reference` first: these tests then fail at
+the kernel site to follow (:func:`pendubot_env._kernels.task.batch_step`).
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+
+import pendubot_env  # noqa: F401
+from pendubot_env import reference as R  # noqa: N812 (the spec, read as R.step)
+from pendubot_env.config import HALF_PI
+from pendubot_env.env import PendubotTrackEnv, task_spec
+from pendubot_env.vector import PendubotTrackVectorEnv
+
+STATE_TOL = 1e-11
+OBS_TOL = 4e-6
+
+#: The plants and tasks every fast path is checked on.
+PLANTS = {
+    "default": {},
+    "friction": {"params": {"mu1": 0.05, "mu2": 0.02, "coulomb1": 0.03, "coulomb2": 0.01}},
+    "weak-motor": {"tau_max": 2.0, "exo": {"alpha": 0.7, "amplitude": 0.5}},
+    "coarse": {"dt": 0.02, "substeps": 2, "episode_duration": 1.0, "init_angle_range": 0.4},
+    "fine": {"dt": 0.005, "substeps": 1, "torque_weight": 0.1, "tracking_scale": 0.3},
+}
+
+
+def _near_bound(x, config):
+    d2 = abs(abs(x[1]) - config.q2_bound)
+    d1 = abs(abs(x[0] - HALF_PI) - config.q1_bound)
+    return min(d1, d2) < STATE_TOL * 10
+
+
+def check_step(before, action, got, spec, where, reward_rtol=1e-9):
+    """``got``: (state after, obs, reward, r_track, r_torque, code, truncated) of one row.
+
+    ``reward_rtol``: 1e-9 for a float64 reward, 1e-7 for SB3's float32 one (half an ulp)."""
+    config, params, exo = spec
+    ref = R.step(before, np.float64(action), config, params, exo)
+    x, obs, reward, r_track, r_torque, code, truncated = got
+    np.testing.assert_allclose(x, ref.state.x, rtol=STATE_TOL, atol=STATE_TOL, err_msg=where)
+    np.testing.assert_allclose(obs, ref.observation, rtol=0, atol=OBS_TOL, err_msg=where)
+    np.testing.assert_allclose(
+        [r_track, r_torque], [ref.terms["tracking"], ref.terms["torque"]],
+        rtol=1e-9, atol=1e-10, err_msg=where,
+    )  # fmt: skip
+    np.testing.assert_allclose(reward, ref.reward, rtol=reward_rtol, atol=1e-10, err_msg=where)
+    if code != int(ref.code):
+        assert _near_bound(ref.state.x, config), f"{where}: code {code} != {int(ref.code)}"
+    else:
+        assert bool(truncated) == bool(ref.truncated), where
+
+
+def check_start(u, x, w0, spec, where):
+    config, _, exo = spec
+    ref = R.initial(u, config, exo)
+    np.testing.assert_allclose(x, ref.x, rtol=0, atol=1e-15, err_msg=where)
+    np.testing.assert_allclose(w0, ref.w0, rtol=0, atol=1e-15, err_msg=where)
+
+
+@pytest.mark.parametrize("plant", list(PLANTS))
+def test_single_env_follows_the_reference(plant):
+    kwargs = PLANTS[plant]
+    spec = task_spec(**kwargs)
+    env = PendubotTrackEnv(**kwargs)
+    rng = np.random.default_rng(7)
+    steps = resets = 0
+    seed = 0
+    while steps < 1500:
+        gen = copy.deepcopy(env.np_random) if resets else np.random.default_rng(seed)
+        obs, info = env.reset(seed=None if resets else seed)
+        u = gen.random(5)
+        check_start(u, info["state"], env._batch.s[4:, 0], spec, f"reset {resets}")
+        resets += 1
+        state = R.TaskState(info["state"], env._batch.s[4:, 0].copy(), np.int64(0))
+        done = False
+        while not done:
+            a = rng.uniform(-1.5, 1.5)
+            obs, reward, term, trunc, info = env.step(np.array([a], np.float32))
+            code = R.TERMINATION_REASONS.index(info["termination_reason"])
+            got = (info["state"], obs, reward, info["reward_tracking"], info["reward_torque"],
+                   code, trunc)  # fmt: skip
+            check_step(state, np.float32(a), got, spec, f"{plant} step {steps}")
+            state = R.TaskState(info["state"], state.w0, state.k + 1)
+            steps += 1
+            done = term or trunc
+    assert resets >= 3  # the run crossed several episodes
+
+
+@pytest.mark.parametrize("plant", list(PLANTS))
+def test_vector_env_follows_the_reference_through_autoresets(plant):
+    kwargs = PLANTS[plant]
+    spec = task_spec(**kwargs)
+    n = 16
+    vec = PendubotTrackVectorEnv(n, **kwargs)
+    gens = [np.random.default_rng(100 + i) for i in range(n)]
+    obs, info = vec.reset(seed=100)
+    for i in range(n):
+        check_start(gens[i].random(5), info["state"][i], vec.batch.s[4:, i], spec, f"row {i}")
+    rng = np.random.default_rng(8)
+    autoreset = np.zeros(n, dtype=bool)
+    resets = 0
+    for t in range(400):
+        s_before, k_before = vec.batch.s.copy(), vec.batch.k.copy()
+        a = rng.uniform(-1.5, 1.5, (n, 1)).astype(np.float32)
+        obs, reward, term, trunc, info = vec.step(a)
+        for i in range(n):
+            if autoreset[i]:  # next-step autoreset: a start from the row's generator
+                check_start(gens[i].random(5), info["state"][i], vec.batch.s[4:, i], spec,
+                            f"autoreset row {i} step {t}")  # fmt: skip
+                assert reward[i] == 0.0 and not term[i] and not trunc[i]
+                resets += 1
+                continue
+            before = R.TaskState(s_before[:4, i], s_before[4:, i], k_before[i])
+            code = R.TERMINATION_REASONS.index(info["termination_reason"][i])
+            got = (info["state"][i], obs[i], reward[i], info["reward_tracking"][i],
+                   info["reward_torque"][i], code, trunc[i])  # fmt: skip
+            check_step(before, a[i, 0], got, spec, f"{plant} row {i} step {t}")
+        autoreset = term | trunc
+    assert resets >= 1
+
+
+def test_sb3_vec_env_follows_the_reference_through_same_step_resets():
+    from agents.vec_env import PendubotSB3VecEnv
+
+    for plant in ("default", "coarse"):
+        kwargs = PLANTS[plant]
+        spec = task_spec(**kwargs)
+        n = 8
+        venv = PendubotSB3VecEnv(n, full_info=True, **kwargs)
+        venv.seed(5)
+        venv.reset()
+        rng = np.random.default_rng(9)
+        resets = 0
+        for t in range(300):
+            s_before, k_before = venv.batch.s.copy(), venv.batch.k.copy()
+            gens = [copy.deepcopy(g) for g in venv.batch.generators]
+            a = rng.uniform(-1.5, 1.5, (n, 1)).astype(np.float32)
+            obs, reward, dones, infos = venv.step(a)
+            for i in range(n):
+                before = R.TaskState(s_before[:4, i], s_before[4:, i], k_before[i])
+                inf = infos[i]
+                last = inf["terminal_observation"] if dones[i] else obs[i]
+                code = R.TERMINATION_REASONS.index(inf["termination_reason"])
+                trunc = inf["TimeLimit.truncated"]
+                got = (inf["state"], last, reward[i], inf["reward_tracking"],
+                       inf["reward_torque"], code, trunc)  # fmt: skip
+                check_step(before, a[i, 0], got, spec, f"{plant} row {i} step {t}", 1e-7)
+                if dones[i]:  # same-step reset: the row's next start
+                    check_start(gens[i].random(5), venv.batch.s[:4, i], venv.batch.s[4:, i],
+                                spec, f"reset row {i} step {t}")  # fmt: skip
+                    resets += 1
+        assert resets >= 1, plant
+
+
+@pytest.mark.parametrize("policy_name", ["expert", "linear-regulator"])
+@pytest.mark.parametrize("plant", ["default", "shoulder-friction", "weak-motor"])
+def test_batched_closed_loop_follows_the_reference(policy_name, plant):
+    """Each recorded period of the driver is one reference step from the recorded state
+    under the recorded torque; a frozen row stays put after its termination. (The elbow
+    friction of the "friction" plant makes every row fall under these nominal-model
+    controllers, so the closed loop takes friction at the shoulder only.)"""
+    from agents.batch_rollout import Segment, run_closed_loop, start_batch
+    from agents.policies import make_policy
+
+    plants = {**PLANTS, "shoulder-friction": {"params": {"mu1": 0.05, "coulomb1": 0.03}}}
+    kwargs = {k: v for k, v in plants[plant].items() if k in ("params", "exo", "tau_max")}
+    rng = np.random.default_rng(10)
+    n = 24
+    x0 = np.column_stack([HALF_PI + rng.uniform(-0.4, 0.4, n), rng.uniform(-0.8, 0.8, n),
+                          rng.uniform(-1, 1, (n, 2))])  # fmt: skip
+    w0 = np.column_stack([np.zeros(n), np.full(n, 0.8)])
+    b = start_batch(x0, w0, duration=4.0, substeps=4, **kwargs)
+    spec = (b.config, b.params, b.exo)
+    policy = make_policy(policy_name, tau_max=b.params.tau_max)
+    res = run_closed_loop(policy, [Segment(b)], b.config.max_episode_steps)
+    assert res.state is not None and res.torque is not None and res.exo_state is not None
+    assert res.terminated.any() and not res.terminated.all()  # both kinds of rows
+    for i in range(n):
+        end = res.termination_step[i] if res.terminated[i] else res.steps
+        for k in range(end):
+            before = R.TaskState(res.state[i, k], w0[i], np.int64(k))
+            a = res.torque[i, k] / b.params.tau_max
+            ref = R.step(before, a, *spec)
+            np.testing.assert_allclose(res.state[i, k + 1], ref.state.x, rtol=STATE_TOL,
+                                       atol=STATE_TOL, err_msg=f"row {i} step {k}")  # fmt: skip
+            np.testing.assert_allclose(res.exo_state[i, k + 1], R.exosystem(ref.state, *spec[::2]),
+                                       rtol=0, atol=1e-14)  # fmt: skip
+        if res.terminated[i]:
+            assert (res.state[i, end:] == res.state[i, end]).all()
+            assert (res.torque[i, end:] == 0.0).all()
