@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import gymnasium as gym
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -301,3 +302,23 @@ def test_validation_helpers():
     assert check_mapping({"a": 1}, "x", ("a", "b")) == {"a": 1}
     with pytest.raises(ValueError, match=r"missing key\(s\) \['b'\]"):
         check_mapping({"a": 1}, "x", ("a", "b"), complete=True)
+
+
+def test_a_partial_params_dict_keeps_the_env_plant_fields_it_does_not_name():
+    """Regression: the missing fields of options['params'] came from the paper's defaults,
+    so a constructor tau_max of 2 N m became 4 N m in that episode, and a constructor
+    m1 = 1.5, mu1 = 0.05 became the paper's 0.829 and 0."""
+    env = gym.make("PendubotTrack-v0", tau_max=2.0).unwrapped
+    env.reset(seed=0, options={"params": {"m2": 0.5}})
+    assert env.episode_params.tau_max == 2.0 and env.episode_params.m2 == 0.5
+    info = env.step(np.ones(1, dtype=np.float32))[-1]
+    assert info["torque"] == pytest.approx(2.0)
+    env = PendubotTrackEnv(params=PendubotParams(m1=1.5, mu1=0.05))
+    env.reset(seed=0, options={"params": {"m2": 0.5}})
+    p = env.episode_params
+    assert (p.m1, p.mu1, p.m2) == (1.5, 0.05, 0.5)
+    env.reset(seed=0, options={"exo": {"amplitude": 0.5}})
+    assert env.episode_exo == env.exo.replace(amplitude=0.5)
+    exo_env = PendubotTrackEnv(exo={"alpha": 0.7})
+    exo_env.reset(seed=0, options={"exo": {"amplitude": 0.5}})
+    assert (exo_env.episode_exo.alpha, exo_env.episode_exo.amplitude) == (0.7, 0.5)
