@@ -3,6 +3,10 @@
 Each subcommand lives in its own module and is imported only when it runs, so that
 ``pendubot --help`` stays fast and a subcommand's heavy imports (torch, matplotlib) are paid
 only by that subcommand.
+
+Errors end as one line on stderr with the exit codes of :mod:`agents.outputs`: a user error
+(:class:`agents.outputs.UsageError`) exits 2 before any work, an output that cannot be
+written 3, an interrupt (Ctrl-C) 130; ``docs/cli.md`` has the details.
 """
 
 from __future__ import annotations
@@ -10,7 +14,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
 from collections.abc import Sequence
+from typing import Any, TextIO
+
+from agents.outputs import EXIT_INTERRUPTED, EXIT_OUTPUT, EXIT_USAGE, UsageError
 
 #: subcommand -> module providing ``add_arguments(parser)`` and ``run(args) -> int``
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
@@ -37,12 +45,36 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         prog="pendubot",
         description="Pendubot output tracking: the super-twisting expert, baselines and RL agents.",
     )
+    parser.add_argument("--version", action="version", version=f"pendubot {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, (module, help_text) in SUBCOMMANDS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
         if name == command:
             importlib.import_module(module).add_arguments(p)
     return parser
+
+
+def _version() -> str:
+    """The package version, read without importing the env (numba) or the agents (torch)."""
+    from importlib import metadata
+
+    try:
+        return metadata.version("pendubot")
+    except metadata.PackageNotFoundError:  # pragma: no cover - running from a bare checkout
+        return "unknown"
+
+
+def _one_line_warnings(command: str) -> None:
+    """Show warnings as ``pendubot COMMAND: warning: ...`` (one line, no source line)."""
+
+    def show(
+        message: Warning | str, category: type[Warning], filename: str, lineno: int,
+        file: TextIO | None = None, line: str | None = None,
+    ) -> None:  # fmt: skip
+        del category, filename, lineno, line
+        print(f"pendubot {command}: warning: {message}", file=file or sys.stderr)
+
+    warnings.showwarning = show
 
 
 def _command(argv: Sequence[str]) -> str | None:
@@ -68,8 +100,23 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
         raise
     args = parser.parse_args(argv)
-    module = importlib.import_module(SUBCOMMANDS[args.command][0])
-    return int(module.run(args))
+    name = str(args.command)
+    shown = warnings.showwarning
+    _one_line_warnings(name)
+    try:
+        module: Any = importlib.import_module(SUBCOMMANDS[name][0])
+        return int(module.run(args))
+    except UsageError as exc:
+        print(f"pendubot {name}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print(f"pendubot {name}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except OSError as exc:
+        print(f"pendubot {name}: error: {exc}", file=sys.stderr)
+        return EXIT_OUTPUT
+    finally:
+        warnings.showwarning = shown
 
 
 if __name__ == "__main__":

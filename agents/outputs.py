@@ -1,0 +1,458 @@
+"""Output files of the ``pendubot`` commands: atomic writes, run directories, exit codes.
+
+Every file a command writes goes through this module, so that a file is either absent or
+complete, whatever happens to the process (an interrupt, a full disk, a file-size limit):
+
+* :func:`atomic_path` yields a temporary file in the *same* directory as the target (names
+  start with :data:`TMP_PREFIX`) and ``os.replace``\\ s it onto the target only once the
+  writer returned; on any exception the temporary file is removed. A reader thus sees the
+  previous file or the new one, never a part of it. :func:`atomic_write_text`,
+  :func:`write_json` and :func:`write_csv` are built on it, and so are the model zips of
+  :func:`agents.sb3_models.save_agent`.
+* :class:`OutputDir` is a command's output directory. Its constructor checks the path before
+  any computation (not a file, not under a file, writable, empty unless ``overwrite``);
+  entering it creates the directory and writes the run's manifest
+  (:data:`MANIFEST_NAME`), which lists every file of the run *before* it is written. With
+  ``overwrite`` the files that the previous run's manifest lists are removed first, so one
+  directory never mixes two runs. Leaving it records the run's status (``complete``,
+  ``interrupted`` or ``failed``), or removes the directory again if the run failed before
+  writing anything.
+* JSON is strict everywhere (:func:`json_safe`): non-finite floats become ``null``.
+
+Exit codes of the command line: :data:`EXIT_OK`, :data:`EXIT_FAILED`, :data:`EXIT_USAGE`,
+:data:`EXIT_OUTPUT`, :data:`EXIT_INTERRUPTED` (``docs/cli.md``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import datetime
+import io
+import json
+import math
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator, Mapping, Sequence
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "EXIT_FAILED",
+    "EXIT_INTERRUPTED",
+    "EXIT_OK",
+    "EXIT_OUTPUT",
+    "EXIT_USAGE",
+    "MANIFEST_NAME",
+    "TMP_PREFIX",
+    "OutputDir",
+    "UsageError",
+    "atomic_path",
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "check_output_file",
+    "dumps_json",
+    "json_safe",
+    "write_csv",
+    "write_json",
+]
+
+#: The command did what was asked.
+EXIT_OK = 0
+#: The command ran and wrote its outputs, but the result is a failure (``reproduce``: the
+#: episode left the admissible region).
+EXIT_FAILED = 1
+#: A user error (bad option, missing or malformed input file, unusable output path): one
+#: line on stderr, nothing computed, nothing written.
+EXIT_USAGE = 2
+#: An output could not be written (disk full, file-size limit, permissions changed during
+#: the run): one line on stderr; the files already written are complete, none is partial.
+EXIT_OUTPUT = 3
+#: Interrupted (SIGINT, Ctrl-C): 128 + 2, the shell's convention.
+EXIT_INTERRUPTED = 130
+
+#: The manifest of a run, inside its output directory.
+MANIFEST_NAME = "run_manifest.json"
+#: Prefix of the temporary files of :func:`atomic_path`.
+TMP_PREFIX = ".pendubot-tmp-"
+
+
+class UsageError(ValueError):
+    """A user mistake that the command line reports as one line with :data:`EXIT_USAGE`."""
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+_FILE_MODE = 0o666 & ~_umask()
+
+
+# ------------------------------------------------------------------------------ JSON
+def json_safe(obj: Any) -> Any:
+    """``obj`` with non-finite floats replaced by ``None`` and numpy scalars and arrays made
+    plain Python (tuples become lists, mapping keys strings).
+
+    Parameters
+    ----------
+    obj : any
+        Nested dicts, lists, tuples, numbers, strings, numpy scalars or arrays, ``Path``.
+
+    Returns
+    -------
+    any
+        Data that ``json.dumps(..., allow_nan=False)`` accepts.
+    """
+    if isinstance(obj, Mapping):
+        return {str(k): json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return json_safe(obj.tolist())
+    if isinstance(obj, np.generic):
+        return json_safe(obj.item())
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def dumps_json(data: Any, *, indent: int | None = 2) -> str:
+    """Strict JSON text of ``data`` (:func:`json_safe`: no ``Infinity``, no ``NaN``)."""
+    return json.dumps(json_safe(data), indent=indent, allow_nan=False)
+
+
+# --------------------------------------------------------------------- atomic writes
+@contextlib.contextmanager
+def atomic_path(path: str | Path) -> Iterator[Path]:
+    """A temporary path next to ``path``, moved onto ``path`` when the block succeeds.
+
+    The temporary file is created in ``path``'s directory (so that ``os.replace`` is an
+    atomic rename on the same file system) with ``path``'s suffix (writers that pick the
+    format from it, like matplotlib and ``np.savez``, keep working). If the block raises,
+    or the process is interrupted, the temporary file is removed and ``path`` is left as it
+    was.
+
+    Parameters
+    ----------
+    path : str or Path
+        The final file; its directory must exist.
+
+    Yields
+    ------
+    Path
+        Where to write.
+    """
+    path = Path(path)
+    fd, name = tempfile.mkstemp(prefix=TMP_PREFIX + path.stem + ".", suffix=path.suffix,
+                                dir=path.parent)  # fmt: skip
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        yield tmp
+        with open(tmp, "rb+") as fh:  # the data is on disk before the rename makes it visible
+            os.fsync(fh.fileno())
+        os.chmod(tmp, _FILE_MODE)
+        os.replace(tmp, path)
+    except OSError as err:
+        tmp.unlink(missing_ok=True)
+        # name the file: a write() error (EFBIG, ENOSPC) has no file name of its own
+        raise OSError(err.errno, f"could not write {path}: {err.strerror or err}") from err
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically (:func:`atomic_path`); return ``path``."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
+    return path
+
+
+def atomic_write_text(path: str | Path, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically (:func:`atomic_path`); return ``path``."""
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def write_json(path: str | Path, data: Any, *, indent: int | None = 2) -> Path:
+    """Write ``data`` as strict JSON (:func:`dumps_json`) to ``path`` atomically."""
+    return atomic_write_text(path, dumps_json(data, indent=indent) + "\n")
+
+
+def write_csv(path: str | Path, rows: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> Path:
+    """Write ``rows`` (dicts; missing keys empty, others ignored) as CSV atomically."""
+    buf = io.StringIO(newline="")
+    w = csv.DictWriter(buf, fieldnames=list(columns), extrasaction="ignore")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: r.get(k, "") for k in columns})
+    return atomic_write_text(path, buf.getvalue())
+
+
+# --------------------------------------------------------------------- path checks
+def _nearest_existing(path: Path) -> Path:
+    p = path
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    return p
+
+
+def _check_creatable(path: Path, what: str) -> None:
+    """``path`` (absent) can be created: its nearest existing ancestor is a writable dir."""
+    anc = _nearest_existing(path.parent if path.parent != path else path)
+    if not anc.is_dir():
+        raise UsageError(f"{what} {path}: {anc} is not a directory")
+    if not os.access(anc, os.W_OK | os.X_OK):
+        raise UsageError(f"{what} {path}: {anc} is not writable")
+
+
+def check_output_file(path: str | Path, *, what: str = "output file") -> Path:
+    """Check, without writing anything, that ``path`` can be written as a file.
+
+    Parameters
+    ----------
+    path : str or Path
+    what : str
+        Names the option in the message (e.g. ``"--json"``).
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    UsageError
+        ``path`` is a directory, lies under a file, or its directory is not writable.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise UsageError(f"{what} {path} is a directory, not a file")
+    if path.exists():
+        if not os.access(path.parent, os.W_OK | os.X_OK):
+            raise UsageError(f"{what} {path}: {path.parent} is not writable")
+        return path
+    _check_creatable(path, what)
+    return path
+
+
+def _is_ours(name: str) -> bool:
+    return name == MANIFEST_NAME or name.startswith(TMP_PREFIX)
+
+
+class OutputDir:
+    """The output directory of one command run (see the module docstring).
+
+    Parameters
+    ----------
+    path : str or Path
+        The directory; created (with its parents) when the run is entered.
+    command : str
+        The command name, recorded in the manifest and used in messages.
+    overwrite : bool
+        Replace a previous run in ``path``: the files its manifest lists are removed when
+        the run is entered. Without it a non-empty ``path`` is a :class:`UsageError`.
+    argv : sequence of str, optional
+        The command line, recorded in the manifest.
+
+    Raises
+    ------
+    UsageError
+        From the constructor, before anything is computed: ``path`` is a file or lies under
+        a file; it (or the ancestor it would be created in) is not writable; it is not empty
+        and ``overwrite`` is false; or, with ``overwrite``, it holds files and no manifest
+        (files that no pendubot run claims, which are never deleted).
+
+    Examples
+    --------
+    >>> out = OutputDir(tmp / "run", command="compare")   # checks only  # doctest: +SKIP
+    >>> rows = compute()                                                 # doctest: +SKIP
+    >>> with out:                                                        # doctest: +SKIP
+    ...     out.write_text("summary.md", table)
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        command: str,
+        overwrite: bool = False,
+        argv: Sequence[str] | None = None,
+    ) -> None:
+        self.path = Path(path)
+        self.command = command
+        self.overwrite = bool(overwrite)
+        self.argv = list(argv or [])
+        self.files: list[str] = []
+        self.status = "new"
+        self._created: list[Path] = []
+        self._stale: list[str] = []
+        self.check()
+
+    # -- checks (no side effects)
+    def check(self) -> None:
+        """Re-run the constructor's checks (nothing is written)."""
+        p = self.path
+        if p.exists() and not p.is_dir():
+            raise UsageError(f"--out {p} is a file, not a directory")
+        if not p.exists():
+            _check_creatable(p, "--out")
+            return
+        if not os.access(p, os.W_OK | os.X_OK):
+            raise UsageError(f"--out {p} is not writable")
+        entries = sorted(e.name for e in p.iterdir())
+        if not entries:
+            return
+        manifest = p / MANIFEST_NAME
+        if not self.overwrite:
+            prev = _read_manifest(manifest)
+            what = (
+                f"a previous {prev.get('command', '?')} run ({prev.get('status', '?')})"
+                if prev else f"{len(entries)} file(s)"
+            )  # fmt: skip
+            raise UsageError(
+                f"--out {p} already holds {what}; pass --overwrite to replace it, "
+                "or choose another --out"
+            )
+        prev = _read_manifest(manifest)
+        if prev is None:
+            raise UsageError(
+                f"--out {p} holds {len(entries)} file(s) but no {MANIFEST_NAME}, so it is not a "
+                "pendubot run that --overwrite may replace; empty it or choose another --out"
+            )
+        listed = prev.get("files", [])
+        self._stale = [f for f in listed if _inside(f) and f != MANIFEST_NAME]
+        self._stale += [e for e in entries if e.startswith(TMP_PREFIX)]
+
+    # -- the run
+    def __enter__(self) -> OutputDir:
+        missing = []
+        p = self.path
+        while not p.exists() and p != p.parent:
+            missing.append(p)
+            p = p.parent
+        self.path.mkdir(parents=True, exist_ok=True)
+        self._created = missing  # innermost first
+        for name in self._stale:
+            target = self.path / name
+            if target.is_dir() and not target.is_symlink():
+                shutil.rmtree(target)
+            else:
+                target.unlink(missing_ok=True)
+        self.status = "running"
+        self._started = _now()
+        self._write_manifest()
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        if exc_type is None:
+            self.status = "complete"
+        elif issubclass(exc_type, KeyboardInterrupt):
+            self.status = "interrupted"
+        else:
+            self.status = "failed"
+        if exc_type is not None and not self.files:
+            self.discard()
+            return
+        # a failing disk may refuse the manifest too: the files stay complete either way
+        with contextlib.suppress(OSError):
+            self._write_manifest()
+
+    def discard(self) -> None:
+        """Remove the manifest and the directories this run created, if nothing else is in
+        them (a run that failed before its first file leaves nothing behind)."""
+        (self.path / MANIFEST_NAME).unlink(missing_ok=True)
+        for d in self._created:
+            with contextlib.suppress(OSError):
+                d.rmdir()
+
+    def mark(self, status: str) -> None:
+        """Set the status recorded in the manifest (e.g. ``"interrupted"``) and write it."""
+        self.status = status
+        self._write_manifest()
+
+    def _write_manifest(self) -> None:
+        data = {
+            "command": self.command,
+            "argv": self.argv,
+            "status": self.status,
+            "started": getattr(self, "_started", None),
+            "updated": _now(),
+            "files": self.files,
+        }
+        write_json(self.path / MANIFEST_NAME, data, indent=1)
+
+    def register(self, name: str) -> Path:
+        """Record ``name`` (relative to the directory) in the manifest; return its path.
+
+        Registered before the file is written, so that a later ``--overwrite`` also removes
+        a file whose writing was cut short.
+        """
+        if not _inside(name) or _is_ours(Path(name).name):
+            raise ValueError(f"bad output name {name!r}")
+        if name not in self.files:
+            self.files.append(name)
+            self._write_manifest()
+        return self.path / name
+
+    @contextlib.contextmanager
+    def file(self, name: str) -> Iterator[Path]:
+        """:func:`atomic_path` for ``name`` inside the directory, registered first."""
+        target = self.register(name)
+        with atomic_path(target) as tmp:
+            yield tmp
+
+    def write_text(self, name: str, text: str) -> Path:
+        """Write ``text`` to ``name`` atomically."""
+        with self.file(name) as tmp:
+            tmp.write_text(text, encoding="utf-8")
+        return self.path / name
+
+    def write_json(self, name: str, data: Any, *, indent: int | None = 2) -> Path:
+        """Write ``data`` as strict JSON to ``name`` atomically."""
+        return self.write_text(name, dumps_json(data, indent=indent) + "\n")
+
+    def write_csv(
+        self, name: str, rows: Sequence[Mapping[str, Any]], columns: Sequence[str]
+    ) -> Path:
+        """Write ``rows`` as CSV to ``name`` atomically (see :func:`write_csv`)."""
+        target = self.register(name)
+        return write_csv(target, rows, columns)
+
+    def savefig(self, name: str, fig: Any, *, dpi: int = 110) -> Path:
+        """``fig.savefig`` (a matplotlib ``Figure``) to ``name`` atomically."""
+        with self.file(name) as tmp:
+            fig.savefig(tmp, dpi=dpi)
+        return self.path / name
+
+
+def _inside(name: object) -> bool:
+    """``name`` is a relative path that stays inside its directory."""
+    if not isinstance(name, str) or not name or os.path.isabs(name):
+        return False
+    return ".." not in Path(name).parts
+
+
+def _read_manifest(path: Path) -> dict[str, Any] | None:
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def _now() -> str:
+    return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
