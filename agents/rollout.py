@@ -17,6 +17,8 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
+from agents.outputs import atomic_path
+
 __all__ = ["Policy", "Trajectory", "rollout"]
 
 FloatArray = NDArray[np.float64]
@@ -107,7 +109,11 @@ class Trajectory:
             "reward": self.reward,
         }
         arrays.update({f"extra_{k}": v for k, v in self.extras.items()})
-        np.savez_compressed(path, **arrays)
+        target = Path(path)
+        if target.suffix != ".npz":  # as numpy names it
+            target = target.with_name(target.name + ".npz")
+        with atomic_path(target) as tmp:
+            np.savez_compressed(tmp, **arrays)
 
     @classmethod
     def load(cls, path: str | Path) -> Trajectory:

@@ -38,6 +38,7 @@ from stable_baselines3.common.buffers import ReplayBuffer, RolloutBuffer
 from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
 
 import pendubot_env
+from agents.outputs import atomic_path
 from pendubot_env import ENV_ID
 from pendubot_env.env import OBS_HIGH, OBS_LOW
 from pendubot_env.params import ExosystemParams, PendubotParams
@@ -159,7 +160,11 @@ def save_agent(
     epsilon: float = 1e-8,
     extra: Mapping[str, Any] | None = None,
 ) -> Path:
-    """Save ``model`` as an SB3 zip and add the ``pendubot.json`` metadata to it.
+    """Save ``model`` as an SB3 zip and add the ``pendubot.json`` metadata to it, atomically.
+
+    The zip is written to a temporary file in the target's directory and moved onto
+    ``path`` once the metadata is in (:func:`agents.outputs.atomic_path`): ``path`` holds the
+    previous complete file or the new one, never a model without its metadata.
 
     Parameters
     ----------
@@ -190,7 +195,6 @@ def save_agent(
     if path.suffix != ".zip":
         path = path.with_name(path.name + ".zip")
     path.parent.mkdir(parents=True, exist_ok=True)
-    model.save(path)
     norm = None
     if obs_rms is not None:
         norm = {
@@ -211,8 +215,13 @@ def save_agent(
         "obs_normalization": norm,
         "extra": dict(extra or {}),
     }
-    with zipfile.ZipFile(path, "a", compression=zipfile.ZIP_DEFLATED) as archive:
-        archive.writestr(METADATA_NAME, json.dumps(meta, indent=1, allow_nan=False))
+    text = json.dumps(meta, indent=1, allow_nan=False)
+    # the SB3 zip and its metadata go to a temporary file that replaces ``path`` only when
+    # both are complete: an interrupt never leaves a model that load_agent rejects
+    with atomic_path(path) as tmp:
+        model.save(tmp)
+        with zipfile.ZipFile(tmp, "a", compression=zipfile.ZIP_DEFLATED) as archive:
+            archive.writestr(METADATA_NAME, text)
     return path
 
 
@@ -460,6 +469,9 @@ class SB3Agent:
         obs = np.asarray(observation)
         if obs.ndim not in (1, 2) or obs.shape[-1] != len(OBS_LOW):
             raise ValueError(f"observation must have shape (6,) or (N, 6), got {obs.shape}")
+        if not np.all(np.isfinite(obs)):
+            # as the expert does: a NaN observation would otherwise give a NaN action
+            raise ValueError(f"observation must be finite (no NaN or inf), got {obs!r}")
         x = self.normalize_obs(obs)
         if deterministic:
             action = deterministic_action(self.model, x)
@@ -467,12 +479,22 @@ class SB3Agent:
             action, _ = self.model.predict(x, episode_start=episode_start, deterministic=False)
         return np.asarray(action, dtype=np.float32), state
 
-    def check_compatible(self, dt: float, tau_max: float) -> None:
-        """Raise ``ValueError`` if the agent was trained with another ``dt`` or ``tau_max``."""
+    def check_compatible(self, dt: float, tau_max: float | None = None) -> None:
+        """Raise ``ValueError`` if the agent was trained with another ``dt`` or ``tau_max``.
+
+        Parameters
+        ----------
+        dt : float
+            The control period the agent will run at, s.
+        tau_max : float, optional
+            The torque limit, N m; ``None`` checks ``dt`` only.
+        """
         kw = self.env_kwargs
         trained_dt = float(kw.get("dt", 0.01))
         if not math.isclose(trained_dt, float(dt), rel_tol=1e-9):
             raise ValueError(f"agent {self.path} was trained at dt = {trained_dt}, not {dt}")
+        if tau_max is None:
+            return
         trained_tau = kw.get("tau_max")
         if trained_tau is None:
             params = kw.get("params") or {}
