@@ -224,6 +224,8 @@ class SuperTwistingExpert:
         obs, unbatched = as_observation(observation)
         n = obs.shape[0]
         u1 = self._state_arg(state, n)
+        if n == 0:  # an empty batch: nothing to act on (the compiled pass needs rows)
+            return np.zeros((0, 1), dtype=np.float32), np.zeros((0, 1))
         if episode_start is not None:
             es = np.asarray(episode_start)
             if es.size != n:
