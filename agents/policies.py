@@ -25,7 +25,9 @@ zero                  zero torque
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable
+import re
+import warnings
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from agents.rollout import Policy
@@ -39,9 +41,12 @@ __all__ = [
     "POLICY_NAMES",
     "SB3_ALGOS",
     "available_policies",
+    "check_distinct",
     "describe_policy",
+    "file_stem",
     "make_policy",
     "policy_label",
+    "policy_labels",
 ]
 
 _Factory = Callable[[PendubotParams, float, float, float], Policy]
@@ -107,6 +112,22 @@ def _shipped() -> dict[str, Path]:
     return dict(shipped_agents())
 
 
+def _shipped_name(rest: str) -> str | None:
+    """The manifest name of a shipped agent given by name or by file name.
+
+    ``shipped:ppo-1M`` and ``shipped:ppo_1m`` (the file ``ppo_1m.zip``, with or without
+    ``.zip``) are the same agent; names are matched exactly, file names case-insensitively.
+    """
+    shipped = _shipped()
+    if rest in shipped:
+        return rest
+    stem = rest[:-4] if rest.lower().endswith(".zip") else rest
+    for name, path in shipped.items():
+        if path.stem.lower() == stem.lower():
+            return name
+    return None
+
+
 def _split(name: str) -> tuple[str, str]:
     if not isinstance(name, str):
         raise TypeError(f"policy name must be a str, got {type(name).__name__}")
@@ -124,14 +145,102 @@ def _split(name: str) -> tuple[str, str]:
 
 
 def policy_label(name: str) -> str:
-    """A short label for tables and plots (``"ppo:runs/x/model.zip"`` -> ``"ppo (x)"``)."""
+    """A short label for tables and plots (``"ppo:runs/x/model.zip"`` -> ``"ppo (x)"``).
+
+    Two SB3 files in directories of the same name get the same short label: label a list of
+    policies with :func:`policy_labels`, which makes the labels unique.
+    """
     kind, rest = _split(name)
     if kind == "controller":
         return name
     if kind == "shipped":
-        return f"{rest} (shipped)"
+        return f"{_shipped_name(rest) or rest} (shipped)"
     parent = Path(rest).parent.name or Path(rest).stem
     return f"{kind} ({parent})"
+
+
+def _identity(name: str) -> tuple[str, str]:
+    """What a policy name designates: the controller, the shipped agent or the resolved
+    model file (``DIR`` means ``DIR/model.zip``, ``X`` means ``X.zip`` as in loading)."""
+    kind, rest = _split(name)
+    if kind == "controller":
+        return kind, rest
+    if kind == "shipped":
+        return kind, _shipped_name(rest) or rest
+    p = Path(rest).expanduser()
+    if p.is_dir():
+        p = p / "model.zip"
+    elif not p.exists() and p.suffix != ".zip" and p.with_name(p.name + ".zip").exists():
+        p = p.with_name(p.name + ".zip")
+    return "file", str(p.resolve())
+
+
+def check_distinct(names: Sequence[str]) -> list[str]:
+    """Check that ``names`` are valid and designate distinct policies; return them as a list.
+
+    Raises
+    ------
+    ValueError
+        An unknown name, no name at all, or two names for the same policy (the same name
+        twice, ``ppo:DIR`` and ``ppo:DIR/model.zip``, ``shipped:ppo-1M`` and
+        ``shipped:ppo_1m``, ...): their results would overwrite each other.
+    TypeError
+        A name that is not a str, or ``names`` given as one str.
+    """
+    if isinstance(names, str):
+        raise TypeError("policies must be a sequence of names, not one str")
+    names = list(names)
+    if not names:
+        raise ValueError("no policy given")
+    seen: dict[tuple[str, str], str] = {}
+    for n in names:
+        key = _identity(n)
+        if key in seen:
+            same = "twice" if seen[key] == n else f"as {seen[key]!r} and {n!r}"
+            raise ValueError(f"policy {n!r} is given {same}; give each policy once")
+        seen[key] = n
+    return names
+
+
+def policy_labels(names: Sequence[str]) -> list[str]:
+    """Unique labels for ``names`` (distinct policies, see :func:`check_distinct`).
+
+    Each is :func:`policy_label`; SB3 files whose short labels collide are labelled with as
+    many trailing path components as it takes to tell them apart (``ppo (a/cli)``,
+    ``ppo (b/cli)``), and, failing that, numbered.
+    """
+    names = check_distinct(names)
+    labels = [policy_label(n) for n in names]
+    for _ in range(64):
+        dup = {lab for lab in labels if labels.count(lab) > 1}
+        if not dup:
+            return labels
+        for i, n in enumerate(names):
+            if labels[i] in dup:
+                labels[i] = _longer_label(n, labels[i])
+    counts: dict[str, int] = {}
+    out = []
+    for lab in labels:
+        counts[lab] = counts.get(lab, 0) + 1
+        out.append(lab if counts[lab] == 1 else f"{lab} #{counts[lab]}")
+    return out
+
+
+def _longer_label(name: str, label: str) -> str:
+    kind = _split(name)[0]
+    if kind in ("controller", "shipped"):
+        return label
+    parts = Path(_identity(name)[1]).parent.parts
+    shown = label[len(kind) + 2 : -1].count("/") + 1
+    if shown >= len(parts):
+        return label
+    return f"{kind} ({'/'.join(parts[-(shown + 1) :]).lstrip('/')})"
+
+
+def file_stem(label: str) -> str:
+    """``label`` as a file-name stem: runs of characters other than letters, digits, ``.``,
+    ``-``, ``+`` become ``_`` (``"ppo (a/cli)"`` -> ``"ppo_a_cli"``)."""
+    return re.sub(r"[^A-Za-z0-9.+-]+", "_", label).strip("_") or "policy"
 
 
 def describe_policy(name: str) -> str:
@@ -140,7 +249,7 @@ def describe_policy(name: str) -> str:
     if kind == "controller":
         return _REGISTRY[name][0]
     if kind == "shipped":
-        return f"shipped RL agent {rest!r}"
+        return f"shipped RL agent {_shipped_name(rest) or rest!r}"
     return f"stable-baselines3 {kind.upper()} model {rest}"
 
 
@@ -214,10 +323,28 @@ def make_policy(
         return _REGISTRY[name][1](params, alpha, dt, tau_max)
     if kind == "shipped":
         shipped = _shipped()
-        if rest not in shipped:
+        canonical = _shipped_name(rest)
+        if canonical is None:
+            files = sorted(p.stem for p in shipped.values())
             raise ValueError(
                 f"unknown shipped agent {rest!r}; shipped agents: {sorted(shipped) or 'none'}"
+                + (f" (or by file name: {files})" if files else "")
             )
         # the algorithm is recorded in the file's metadata
-        return _load_sb3("auto", str(Path(shipped[rest])))
-    return _load_sb3(kind, rest)
+        agent = _load_sb3("auto", str(Path(shipped[canonical])))
+    else:
+        agent = _load_sb3(kind, rest)
+    _warn_if_incompatible(agent, dt)
+    return agent
+
+
+def _warn_if_incompatible(agent: Policy, dt: float) -> None:
+    """A ``UserWarning`` if the SB3 agent was trained at another control period."""
+    check = getattr(agent, "check_compatible", None)
+    if check is None:
+        return
+    try:
+        check(dt)
+    except ValueError as err:
+        # stacklevel 1: one location, so Python shows the warning once per process
+        warnings.warn(f"{err}: its actions may not transfer", UserWarning, stacklevel=1)
