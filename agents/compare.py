@@ -15,14 +15,17 @@ suite.json          the suite's definition and version, the metrics' thresholds,
 tracking.png        tracking error and torque over time in the paper's case, every policy
 metrics.png         bar charts of the summary
 roa_*.png, .npz     region-of-attraction maps (one per policy and ``roa_all.png``)
+run_manifest.json   the files of this run and its status (:class:`agents.outputs.OutputDir`)
 ==================  ===========================================================================
+
+``--out`` must be empty, or hold a previous run and ``--overwrite`` be given: the previous
+run's files are then removed first, so that the directory never mixes two runs.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
-import csv
 import math
 import platform
 import time
@@ -32,9 +35,17 @@ from typing import Any
 
 import numpy as np
 
-from agents.evaluate import EpisodeResult, format_table, run_suite, summarize_results, write_json
+from agents.evaluate import EpisodeResult, format_table, run_suite, summarize_results
 from agents.metrics import METRIC_NAMES, MetricsConfig, config_dict
-from agents.policies import available_policies, describe_policy, policy_label
+from agents.outputs import OutputDir, UsageError, atomic_path
+from agents.policies import (
+    available_policies,
+    check_distinct,
+    describe_policy,
+    make_policy,
+    policy_label,
+    policy_labels,
+)
 from agents.suite import Suite, default_suite, quick_suite
 
 __all__ = ["SUMMARY_COLUMNS", "compare", "summary_row"]
@@ -47,12 +58,17 @@ SUMMARY_COLUMNS = (
 )  # fmt: skip
 
 
-def summary_row(policy: str, results: Sequence[EpisodeResult], seconds: float) -> dict[str, Any]:
+def summary_row(
+    policy: str, results: Sequence[EpisodeResult], seconds: float, label: str | None = None
+) -> dict[str, Any]:
     """One summary row: success rate per category; medians (means for the effort and the
-    saturation share) of the other metrics over the *nominal* category's finite values."""
+    saturation share) of the other metrics over the *nominal* category's finite values.
+
+    ``label`` is the row's ``policy`` column (default :func:`agents.policies.policy_label`).
+    """
     s = summarize_results(results)
     nom = s.get("nominal", s["all"])
-    row: dict[str, Any] = {"policy": policy_label(policy)}
+    row: dict[str, Any] = {"policy": policy_label(policy) if label is None else label}
     for cat in ("nominal", "reference", "plant"):
         row[f"success_{cat}"] = s[cat]["success_rate"] if cat in s else math.nan
     for key in ("rms_error", "max_error", "convergence_time", "peak_torque",
@@ -64,7 +80,7 @@ def summary_row(policy: str, results: Sequence[EpisodeResult], seconds: float) -
     return row
 
 
-def _plot_tracking(trajs: dict[str, Any], path: Path) -> None:
+def _plot_tracking(trajs: dict[str, Any], labels: dict[str, str], path: Path) -> None:
     # the object-oriented API draws off-screen without switching the process's backend,
     # so notebooks keep plotting inline
     from matplotlib.figure import Figure
@@ -75,19 +91,20 @@ def _plot_tracking(trajs: dict[str, Any], path: Path) -> None:
         if tr is None:
             continue
         e = tr.tracking_error
-        ax1.semilogy(tr.time, np.maximum(np.abs(e), 1e-7), lw=0.9, label=policy_label(name))
+        ax1.semilogy(tr.time, np.maximum(np.abs(e), 1e-7), lw=0.9, label=labels[name])
         # a chattering torque (first-order sliding mode) is drawn faint, behind the others
         chatter = tr.torque.size > 1 and np.mean(np.abs(np.diff(tr.torque))) / tr.dt > 10.0
         ax2.plot(
             tr.time[:-1], tr.torque, lw=0.5 if chatter else 0.9, alpha=0.3 if chatter else 1.0,
-            zorder=1 if chatter else 2, label=policy_label(name),
+            zorder=1 if chatter else 2, label=labels[name],
         )  # fmt: skip
     ax1.set_ylabel("|q2 - r| (rad)")
     ax1.set_title("The paper's case: x0 = (1.3, 0.2, 0, 0), w0 = (0, 1)")
     ax1.legend(fontsize=7, ncol=2)
     ax2.set_ylabel("torque (N m)")
     ax2.set_xlabel("time (s)")
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
 
 
 def _plot_bars(rows: list[dict[str, Any]], path: Path) -> None:
@@ -120,15 +137,8 @@ def _plot_bars(rows: list[dict[str, Any]], path: Path) -> None:
             ax.set_yscale("log")
         ax.set_title(title, fontsize=9)
         ax.set_xticks(range(len(rows)), labels, rotation=45, ha="right", fontsize=7)
-    fig.savefig(path, dpi=110)
-
-
-def _write_csv(path: Path, rows: list[dict[str, Any]], columns: Sequence[str]) -> None:
-    with path.open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(columns), extrasaction="ignore")
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: r.get(k, "") for k in columns})
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
 
 
 def _versions() -> dict[str, str]:
@@ -149,14 +159,24 @@ def compare(
     out: Path,
     grid: int = 41,
     progress: bool = True,
+    overwrite: bool = False,
 ) -> list[dict[str, Any]]:
     """Run ``policies`` on ``suite``, write the files of the module docstring, return the
-    summary rows."""
+    summary rows.
+
+    ``out`` and the policies are checked before anything is computed: ``out`` must be empty
+    unless ``overwrite`` (:class:`agents.outputs.OutputDir`), the policies distinct
+    (:func:`agents.policies.check_distinct`); every file is written atomically.
+    """
     from tqdm import tqdm
 
-    from agents.roa import run_maps
+    from agents.roa import check_grid, run_maps, write_maps
 
-    out.mkdir(parents=True, exist_ok=True)
+    policies = check_distinct(policies)
+    if grid:
+        check_grid(grid)
+    target = OutputDir(out, command="compare", overwrite=overwrite)
+    labels = dict(zip(policies, policy_labels(policies), strict=True))
     all_rows: list[dict[str, Any]] = []
     summary: list[dict[str, Any]] = []
     paper_trajs: dict[str, Any] = {}
@@ -167,21 +187,19 @@ def compare(
             t0 = time.perf_counter()
             res = run_suite(name, suite, keep_trajectories=True, progress=bar)
             seconds = time.perf_counter() - t0
-            all_rows += [r.row() for r in res]
+            all_rows += [{**r.row(), "policy": labels[name]} for r in res]
             paper_trajs[name] = next(
                 (r.trajectory for r in res if r.condition.name == "nominal/paper"), None
             )
-            summary.append(summary_row(name, res, seconds))
+            summary.append(summary_row(name, res, seconds, labels[name]))
+    maps = []
     if grid:
         maps = run_maps(
-            policies, grid=grid, out=out, duration=10.0, dt=suite.dt, w0=(0.0, 1.0),
+            policies, grid=grid, out=None, duration=10.0, dt=suite.dt, w0=(0.0, 1.0),
             progress=progress,
         )  # fmt: skip
         for row, m in zip(summary, maps, strict=True):
             row["roa_fraction"] = m.fraction
-    _write_csv(out / "results.csv", all_rows, ["policy", "condition", "category", "group",
-               "alpha", "amplitude", *METRIC_NAMES])  # fmt: skip
-    _write_csv(out / "summary.csv", summary, SUMMARY_COLUMNS)
     header = (
         f"Benchmark suite v{suite.version}: {n} episodes of {suite.duration:g} s at dt = "
         f"{suite.dt:g} s per policy. Success = not terminated and RMS error over "
@@ -189,19 +207,28 @@ def compare(
         f"{MetricsConfig().success_rms:g} rad. Error, convergence, torque and chattering "
         "columns: medians over the nominal episodes (effort, saturation: means)."
     )
-    (out / "summary.md").write_text(header + "\n\n" + format_table(summary, SUMMARY_COLUMNS) + "\n")
-    write_json(
-        out / "suite.json",
-        {
-            **suite.to_dict(),
-            "policies": {p: describe_policy(p) for p in policies},
-            "metrics_config": config_dict(MetricsConfig()),
-            "roa": {"grid": grid, "duration": 10.0, "w0": [0.0, 1.0]},
-            "versions": _versions(),
-        },
-    )
-    _plot_tracking(paper_trajs, out / "tracking.png")
-    _plot_bars(summary, out / "metrics.png")
+    with target:
+        target.write_csv("results.csv", all_rows, ["policy", "condition", "category", "group",
+                         "alpha", "amplitude", *METRIC_NAMES])  # fmt: skip
+        target.write_csv("summary.csv", summary, SUMMARY_COLUMNS)
+        target.write_text(
+            "summary.md", header + "\n\n" + format_table(summary, SUMMARY_COLUMNS) + "\n"
+        )
+        target.write_json(
+            "suite.json",
+            {
+                **suite.to_dict(),
+                "policies": {p: describe_policy(p) for p in policies},
+                "labels": labels,
+                "metrics_config": config_dict(MetricsConfig()),
+                "roa": {"grid": grid, "duration": 10.0, "w0": [0.0, 1.0]},
+                "versions": _versions(),
+            },
+        )
+        _plot_tracking(paper_trajs, labels, target.register("tracking.png"))
+        _plot_bars(summary, target.register("metrics.png"))
+        if maps:
+            write_maps(maps, target)
     return summary
 
 
@@ -219,6 +246,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--quick", action="store_true",
         help="one condition per group and a 21x21 grid (smoke runs; not comparable)",
     )  # fmt: skip
+    parser.add_argument(
+        "--overwrite", action="store_true",
+        help="replace a previous run in --out (the files of its manifest)",
+    )  # fmt: skip
 
 
 def run(args: argparse.Namespace) -> int:
@@ -227,18 +258,22 @@ def run(args: argparse.Namespace) -> int:
     policies = args.policy or available_policies()
     suite = quick_suite() if args.quick else default_suite()
     grid = min(args.grid, 21) if args.quick else args.grid
-    if grid < 0 or grid == 1:
-        raise SystemExit("pendubot compare: error: --grid must be 0 or >= 2")
     try:
-        summary = compare(policies, suite=suite, out=args.out, grid=grid)
-    except (ValueError, TypeError, FileNotFoundError) as exc:
-        import sys
+        if grid < 0 or grid == 1:
+            raise ValueError("--grid must be 0 or >= 2")
+        if grid:
+            from agents.roa import check_grid
 
-        print(f"pendubot compare: error: {exc}", file=sys.stderr)
-        return 2
+            check_grid(grid)
+        policies = check_distinct(policies)
+        OutputDir(args.out, command="compare", overwrite=args.overwrite)
+        for name in policies:  # an unknown name or a bad model file: now, not after the work
+            make_policy(name, dt=suite.dt)
+    except (ValueError, TypeError, FileNotFoundError) as exc:
+        raise UsageError(str(exc)) from None
+    compare(policies, suite=suite, out=args.out, grid=grid, overwrite=args.overwrite)
     print()
     print((args.out / "summary.md").read_text())
     print(f"wrote {args.out}/ (summary.md, summary.csv, results.csv, suite.json, tracking.png, "
           f"metrics.png, roa_*.png) in {time.perf_counter() - t0:.1f} s")  # fmt: skip
-    del summary
     return 0

@@ -12,9 +12,7 @@ expert, the baselines and SB3 agents go through exactly the same code.
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import sys
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -23,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from agents import outputs
 from agents.batch_rollout import batched_closed_loop
 from agents.metrics import METRIC_NAMES, MetricsConfig, compute_metrics, config_dict, summarize
 from agents.policies import available_policies, describe_policy, make_policy, policy_label
@@ -33,13 +32,57 @@ from pendubot_env.env import PendubotTrackEnv
 from pendubot_env.params import ExosystemParams, PendubotParams
 
 __all__ = [
+    "BYTES_PER_SAMPLE",
+    "MAX_SAMPLES",
     "EpisodeResult",
+    "check_size",
     "evaluate_episodes",
     "format_table",
     "run_conditions",
     "run_suite",
     "summarize_results",
 ]
+
+
+#: Most episodes x control periods one run may simulate (about 2.5 GB of trajectories).
+MAX_SAMPLES = 20_000_000
+#: Memory of one recorded control period of one episode (state, reference, torque,
+#: reward in float64, and the metrics' copies), bytes.
+BYTES_PER_SAMPLE = 128
+
+
+def check_size(episodes: int, duration: float, dt: float) -> int:
+    """Check that ``episodes`` episodes of ``duration`` s at ``dt`` fit the limit.
+
+    Parameters
+    ----------
+    episodes : int
+    duration, dt : float
+        Episode length and control period, s (> 0; ``dt <= duration``).
+
+    Returns
+    -------
+    int
+        Control periods per episode.
+
+    Raises
+    ------
+    ValueError
+        ``dt > duration`` (an episode without a single control period), or more than
+        :data:`MAX_SAMPLES` episode-steps, with the estimated memory.
+    """
+    if dt > duration:
+        raise ValueError(f"dt = {dt:g} s is longer than the episode ({duration:g} s)")
+    steps = max(1, round(duration / dt))
+    total = episodes * steps
+    if total > MAX_SAMPLES:
+        gb = total * BYTES_PER_SAMPLE / 1e9
+        raise ValueError(
+            f"{episodes} episode(s) of {steps} control periods ({duration:g} s at dt = {dt:g} s) "
+            f"are {total:.3g} steps, about {gb:.3g} GB of trajectories; the limit is "
+            f"{MAX_SAMPLES:.3g} steps (fewer episodes or a larger dt)"
+        )
+    return steps
 
 
 @dataclass(frozen=True)
@@ -113,6 +156,7 @@ def run_conditions(
     """
     duration = check_positive(duration, "duration")
     dt = check_positive(dt, "dt")
+    check_size(len(conditions), duration, dt)
     cfg = config or MetricsConfig()
     groups: dict[tuple[PendubotParams, float], list[int]] = {}
     for i, c in enumerate(conditions):
@@ -176,6 +220,7 @@ def evaluate_episodes(
     """
     episodes = check_int(episodes, "episodes", minimum=1)
     seed = check_int(seed, "seed", minimum=0)
+    check_size(episodes, check_positive(duration, "duration"), check_positive(dt, "dt"))
     plant = PendubotParams() if plant is None else plant
     exo = ExosystemParams() if exo is None else exo
     env = PendubotTrackEnv(params=plant, exo=exo, dt=dt)
@@ -238,22 +283,11 @@ def format_table(rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> str:
     return "\n".join(lines)
 
 
-def _json_safe(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {k: _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, np.generic):
-        return _json_safe(obj.item())
-    return obj
-
-
 def write_json(path: Path, data: Any) -> None:
-    """Write ``data`` as JSON (non-finite floats as ``null``), creating parent directories."""
+    """Write ``data`` as strict JSON (non-finite floats as ``null``) atomically, creating
+    parent directories (:func:`agents.outputs.write_json`)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(_json_safe(data), indent=2) + "\n")
+    outputs.write_json(path, data)
 
 
 # -------------------------------------------------------------------------- CLI
@@ -278,12 +312,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """``pendubot evaluate``: per-episode and summary metrics of one policy."""
+    from agents.policies import make_policy
+
     t0 = time.perf_counter()
     try:
-        results = evaluate_episodes(args.policy, episodes=args.episodes, seed=args.seed, dt=args.dt)
+        if args.json is not None:
+            outputs.check_output_file(args.json, what="--json")
+        check_int(args.episodes, "--episodes", minimum=1)
+        dt = check_positive(args.dt, "--dt")
+        window = MetricsConfig().window_start
+        if dt > 30.0 - window:
+            raise ValueError(
+                f"--dt {dt:g} leaves no control period in the metrics' steady-state window "
+                f"[{window:g}, 30] s (dt <= {30.0 - window:g} s)"
+            )
+        check_size(args.episodes, 30.0, dt)
+        make_policy(args.policy, dt=dt)  # an unknown name or a bad model file: now, not later
+        results = evaluate_episodes(args.policy, episodes=args.episodes, seed=args.seed, dt=dt)
     except (ValueError, TypeError, FileNotFoundError) as exc:
-        print(f"pendubot evaluate: error: {exc}", file=sys.stderr)
-        return 2
+        raise outputs.UsageError(str(exc)) from None
     elapsed = time.perf_counter() - t0
     rows = [r.row() for r in results]
     summary = summarize_results(results)["all"]

@@ -8,7 +8,12 @@ amplitude 1 rad) for 30 s with the super-twisting expert, and writes into ``--ou
   ``sigma`` over the first 5 s;
 * ``metrics.json`` — see :func:`agents.expert.tracking_metrics`, plus ``gains``,
   ``manifold``, ``dt``, ``discretisation`` and ``termination_reason``;
-* ``trajectory.npz`` — the recorded arrays ``t``, ``x``, ``w``, ``tau``, ``sigma`` (float64).
+* ``trajectory.npz`` — the recorded arrays ``t``, ``x``, ``w``, ``tau``, ``sigma`` (float64);
+* ``run_manifest.json`` — the files of the run and its status.
+
+``--out`` must be empty unless ``--overwrite`` is given (:class:`agents.outputs.OutputDir`);
+every file is written atomically. ``--dt`` must leave at least one control period in the
+metrics' window [10, 30] s and at most :data:`MAX_STEPS` control periods.
 
 Example::
 
@@ -19,17 +24,41 @@ Example::
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from agents.outputs import OutputDir, UsageError, atomic_path, dumps_json
 from controllers.gains import GAIN_NAMES
 from controllers.manifold import MANIFOLD_NAMES
 
-__all__ = ["add_arguments", "run", "write_figure"]
+__all__ = ["MAX_STEPS", "add_arguments", "check_dt", "run", "write_figure"]
+
+#: The scenario's length and the start of its metrics window, s.
+DURATION, WINDOW_START = 30.0, 10.0
+#: Most control periods of one reproduction (dt >= 1.5e-5 s); each is recorded.
+MAX_STEPS = 2_000_000
+#: Memory of one recorded control period (t, x, w, tau, sigma and the env's info), bytes.
+BYTES_PER_STEP = 400
+
+
+def check_dt(dt: float) -> float:
+    """``dt`` if the scenario can run at it; ``ValueError`` with the limit otherwise."""
+    if dt > DURATION - WINDOW_START:
+        raise ValueError(
+            f"--dt {dt:g} leaves no control period in the metrics' window "
+            f"[{WINDOW_START:g}, {DURATION:g}] s (dt <= {DURATION - WINDOW_START:g} s)"
+        )
+    steps = round(DURATION / dt)
+    if steps > MAX_STEPS:
+        raise ValueError(
+            f"--dt {dt:g} is {steps:.3g} control periods (about "
+            f"{steps * BYTES_PER_STEP / 1e9:.3g} GB recorded); the limit is {MAX_STEPS:,} "
+            f"(dt >= {DURATION / MAX_STEPS:.2g} s)"
+        )
+    return dt
 
 
 def _positive_float(text: str) -> float:
@@ -71,6 +100,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=Path("pendubot_reproduce"),
         help="output directory (default ./pendubot_reproduce)",
     )
+    parser.add_argument(
+        "--overwrite", action="store_true",
+        help="replace a previous run in --out (the files of its manifest)",
+    )  # fmt: skip
 
 
 def write_figure(traj: dict[str, Any], path: Path, title: str) -> None:
@@ -101,7 +134,8 @@ def write_figure(traj: dict[str, Any], path: Path, title: str) -> None:
         a.grid(True, alpha=0.3)
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -122,8 +156,11 @@ def run(args: argparse.Namespace) -> int:
     )
     from pendubot_env.params import ExosystemParams
 
-    out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        check_dt(args.dt)
+        out = OutputDir(args.out, command="reproduce", overwrite=args.overwrite)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
     env = gym.make("PendubotTrack-v0", dt=args.dt, exo=ExosystemParams(alpha=0.3, amplitude=1.0))
     try:
         expert = make_expert(
@@ -150,11 +187,13 @@ def run(args: argparse.Namespace) -> int:
         f"Super-twisting output regulator: manifold={args.manifold}, gains={args.gains}, "
         f"dt={args.dt:g} s, {args.discretisation}"
     )
-    write_figure(traj, out / "fig2.png", title)
-    text = json.dumps(metrics, indent=2, allow_nan=True)
-    (out / "metrics.json").write_text(text + "\n")
+    text = dumps_json(metrics)
     arrays: dict[str, Any] = {k: traj[k] for k in ("t", "x", "w", "tau", "sigma")}
-    np.savez(out / "trajectory.npz", **arrays)
+    with out:
+        write_figure(traj, out.register("fig2.png"), title)
+        out.write_text("metrics.json", text + "\n")
+        with out.file("trajectory.npz") as tmp:
+            np.savez(tmp, **arrays)
     print(text)
-    print(f"wrote {out / 'fig2.png'} and {out / 'metrics.json'}")
+    print(f"wrote {out.path / 'fig2.png'} and {out.path / 'metrics.json'}")
     return 0 if traj["termination_reason"] == "" else 1

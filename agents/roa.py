@@ -25,15 +25,38 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents.batch_rollout import batched_closed_loop
-from agents.policies import available_policies, make_policy, policy_label
+from agents.outputs import OutputDir, UsageError, atomic_path
+from agents.policies import (
+    available_policies,
+    check_distinct,
+    file_stem,
+    make_policy,
+    policy_label,
+    policy_labels,
+)
 from pendubot_env._validation import check_int, check_positive
 from pendubot_env.params import ExosystemParams, PendubotParams
 
-__all__ = ["DEFAULT_Q1_RANGE", "DEFAULT_Q2_RANGE", "RoaMap", "region_of_attraction"]
+__all__ = [
+    "BYTES_PER_START",
+    "DEFAULT_Q1_RANGE",
+    "DEFAULT_Q2_RANGE",
+    "MAX_GRID",
+    "RoaMap",
+    "plot_maps",
+    "region_of_attraction",
+    "run_maps",
+    "write_maps",
+]
 
 #: Default grid: the whole admissible box of ``PendubotTrack-v0`` less a 0.1 rad margin.
 DEFAULT_Q1_RANGE = (0.1, math.pi - 0.1)
 DEFAULT_Q2_RANGE = (-math.pi / 2 + 0.1, math.pi / 2 - 0.1)
+#: Largest grid (points per axis): 250,000 starts, a few minutes per policy.
+MAX_GRID = 500
+#: Memory of one start in the batched simulation (state, reference, policy state, tail
+#: error, flags and the batch's work arrays), bytes, for the limit's message.
+BYTES_PER_START = 1000
 
 
 @dataclass(frozen=True)
@@ -75,12 +98,31 @@ class RoaMap:
         return float(self.converged.mean())
 
     def save(self, path: str | Path) -> None:
-        """Write the map to an ``.npz`` file."""
+        """Write the map to an ``.npz`` file (atomically; ``.npz`` is appended if missing)."""
+        path = Path(path)
+        if path.suffix != ".npz":
+            path = path.with_name(path.name + ".npz")
+        with atomic_path(path) as tmp:
+            self._savez(tmp)
+
+    def _savez(self, path: Path) -> None:
         np.savez_compressed(
             path, policy=self.policy, q1=self.q1, q2=self.q2, w0=np.array(self.w0),
             converged=self.converged, terminated=self.terminated, rms_tail=self.rms_tail,
             duration=self.duration, dt=self.dt, tail=self.tail, threshold=self.threshold,
         )  # fmt: skip
+
+
+def check_grid(grid: int) -> int:
+    """``grid`` as an int in ``[2, MAX_GRID]``; ``ValueError`` (with the size) otherwise."""
+    grid = check_int(grid, "grid", minimum=2)
+    if grid > MAX_GRID:
+        n = grid * grid
+        raise ValueError(
+            f"grid = {grid} is {n:.3g} starts (about {n * BYTES_PER_START / 1e9:.3g} GB); the "
+            f"limit is grid <= {MAX_GRID} ({MAX_GRID**2:,} starts)"
+        )
+    return grid
 
 
 def region_of_attraction(
@@ -120,7 +162,7 @@ def region_of_attraction(
     plant : PendubotParams, optional
         The plant (default: the paper's); the controller keeps the nominal model.
     """
-    grid = check_int(grid, "grid", minimum=2)
+    grid = check_grid(grid)
     duration = check_positive(duration, "duration")
     tail = check_positive(tail, "tail")
     threshold = check_positive(threshold, "threshold")
@@ -161,10 +203,14 @@ def region_of_attraction(
 
 
 def plot_maps(
-    maps: Sequence[RoaMap], path: str | Path, *, mark: tuple[float, float] | None
-) -> None:
+    maps: Sequence[RoaMap], path: str | Path, *, mark: tuple[float, float] | None,
+    labels: Sequence[str] | None = None,
+) -> None:  # fmt: skip
     """One panel per map: log10 tail RMS error, terminated starts grey, the converged set's
-    boundary drawn, ``mark`` (e.g. the paper's initial angles) as a star."""
+    boundary drawn, ``mark`` (e.g. the paper's initial angles) as a star.
+
+    ``labels`` titles the panels (default :func:`agents.policies.policy_label`); the PNG is
+    written atomically."""
     # the object-oriented API draws off-screen without switching the process's backend,
     # so notebooks keep plotting inline
     from matplotlib.figure import Figure
@@ -175,7 +221,8 @@ def plot_maps(
     fig = Figure(figsize=(3.8 * cols + 1.0, 3.4 * rows + 0.4), layout="constrained")
     axes = fig.subplots(rows, cols, squeeze=False)
     im: Any = None
-    for ax, m in zip(axes.ravel(), maps, strict=False):
+    names = list(labels) if labels is not None else [policy_label(m.policy) for m in maps]
+    for ax, m, label in zip(axes.ravel(), maps, names, strict=False):
         val = np.log10(np.clip(m.rms_tail, 1e-6, None))
         val = np.where(m.terminated, np.nan, val)
         extent = (m.q1[0], m.q1[-1], m.q2[0], m.q2[-1])
@@ -187,7 +234,7 @@ def plot_maps(
             ax.contour(m.q1, m.q2, m.converged.astype(float), levels=[0.5], colors="w")
         if mark is not None:
             ax.plot(*mark, marker="*", color="r", ms=10)
-        ax.set_title(f"{policy_label(m.policy)}: {100 * m.fraction:.0f}% converge", fontsize=9)
+        ax.set_title(f"{label}: {100 * m.fraction:.0f}% converge", fontsize=9)
         ax.set_xlabel("q1(0) (rad)")
         ax.set_ylabel("q2(0) (rad)")
     for ax in axes.ravel()[k:]:
@@ -200,16 +247,26 @@ def plot_maps(
         f"({m0.tail:g} s) RMS < {m0.threshold:g} rad; grey = terminated",
         fontsize=9,
     )
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
 
 
 def run_maps(
     policies: Sequence[str], *, grid: int, out: Path | None, duration: float, dt: float,
     w0: tuple[float, float], tail: float = 2.0, threshold: float = 0.05, progress: bool = True,
+    overwrite: bool = False,
 ) -> list[RoaMap]:  # fmt: skip
-    """Compute (with a progress bar) and optionally save the maps of several policies."""
+    """Compute (with a progress bar) and optionally save the maps of several policies.
+
+    ``out`` is checked before anything is computed (:class:`agents.outputs.OutputDir`: it
+    must be empty unless ``overwrite``); the maps are written by :func:`write_maps`.
+    Duplicate policies are a ``ValueError`` (:func:`agents.policies.check_distinct`).
+    """
     from tqdm import tqdm
 
+    policies = check_distinct(policies)
+    check_grid(grid)
+    target = None if out is None else OutputDir(out, command="roa", overwrite=overwrite)
     maps = []
     for name in tqdm(policies, desc="region of attraction", unit="policy", disable=not progress):
         maps.append(
@@ -217,14 +274,28 @@ def run_maps(
                 name, grid=grid, duration=duration, dt=dt, w0=w0, tail=tail, threshold=threshold
             )
         )
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        for m in maps:
-            safe = policy_label(m.policy).replace(" ", "_").replace("(", "").replace(")", "")
-            m.save(out / f"roa_{safe}.npz")
-            plot_maps([m], out / f"roa_{safe}.png", mark=(1.3, 0.2))
-        plot_maps(maps, out / "roa_all.png", mark=(1.3, 0.2))
+    if target is not None:
+        with target:
+            write_maps(maps, target)
     return maps
+
+
+def write_maps(maps: Sequence[RoaMap], out: OutputDir) -> list[str]:
+    """Write ``roa_<label>.npz`` and ``.png`` per map and ``roa_all.png`` into ``out`` (an
+    entered :class:`agents.outputs.OutputDir`); return the file names.
+
+    The labels are :func:`agents.policies.policy_labels` (unique), so no map overwrites
+    another.
+    """
+    labels = policy_labels([m.policy for m in maps])
+    names = []
+    for m, label in zip(maps, labels, strict=True):
+        stem = f"roa_{file_stem(label)}"
+        m.save(out.register(f"{stem}.npz"))
+        plot_maps([m], out.register(f"{stem}.png"), mark=(1.3, 0.2), labels=[label])
+        names += [f"{stem}.npz", f"{stem}.png"]
+    plot_maps(maps, out.register("roa_all.png"), mark=(1.3, 0.2), labels=labels)
+    return [*names, "roa_all.png"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -247,32 +318,46 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="initial exosystem state (default 0 1: the paper's phase)",
     )  # fmt: skip
     parser.add_argument("--out", type=Path, default=Path("pendubot_roa"), help="output dir")
+    parser.add_argument(
+        "--overwrite", action="store_true",
+        help="replace a previous run in --out (the files of its manifest)",
+    )  # fmt: skip
 
 
 def run(args: argparse.Namespace) -> int:
     """``pendubot roa``: maps, a table of converged fractions and run times."""
-    import sys
-
     from agents.evaluate import format_table
 
     names = args.policy or available_policies(include_shipped=False)
     try:
-        maps = run_maps(
-            names, grid=args.grid, out=args.out, duration=args.duration, dt=args.dt,
-            w0=tuple(args.w0), tail=args.tail, threshold=args.threshold,
+        names = check_distinct(names)
+        check_grid(args.grid)
+        out = OutputDir(args.out, command="roa", overwrite=args.overwrite)
+        # every option is checked on a 2x2 grid of the first policy before the real work
+        for name in names:
+            make_policy(name, dt=check_positive(args.dt, "dt"))
+        region_of_attraction(
+            names[0], grid=2, duration=args.duration, dt=args.dt, w0=tuple(args.w0),
+            tail=args.tail, threshold=args.threshold,
         )  # fmt: skip
     except (ValueError, TypeError, FileNotFoundError) as exc:
-        print(f"pendubot roa: error: {exc}", file=sys.stderr)
-        return 2
+        raise UsageError(str(exc)) from None
+    maps = run_maps(
+        names, grid=args.grid, out=None, duration=args.duration, dt=args.dt,
+        w0=tuple(args.w0), tail=args.tail, threshold=args.threshold,
+    )  # fmt: skip
+    labels = policy_labels(names)
     rows = [
-        {"policy": policy_label(m.policy), "converged": m.fraction,
+        {"policy": label, "converged": m.fraction,
          "terminated": float(m.terminated.mean()), "seconds": m.seconds}
-        for m in maps
+        for m, label in zip(maps, labels, strict=True)
     ]  # fmt: skip
     table = format_table(rows, ["policy", "converged", "terminated", "seconds"])
     print(f"\n{args.grid}x{args.grid} starts (q1, q2, 0, 0), w0 = {tuple(args.w0)}, "
           f"{args.duration:g} s at dt = {args.dt:g} s\n")  # fmt: skip
     print(table)
-    (args.out / "roa.md").write_text(table + "\n")
+    with out:
+        write_maps(maps, out)
+        out.write_text("roa.md", table + "\n")
     print(f"\nwrote {args.out}/roa_*.png, roa_*.npz, roa.md")
     return 0

@@ -21,7 +21,12 @@ Outputs (``--out``, default ``./pendubot_robustness``):
 * ``scores.csv`` — one row per (policy, axis): score, passing levels;
 * ``<axis>.png`` — worst steady-state RMS error versus level, one line per policy, a cross
   where an episode terminated, the threshold dashed;
-* ``sweep.json`` — the sweep's definition (versioned: :data:`SWEEP_VERSION`) and timings.
+* ``sweep.json`` — the sweep's definition (versioned: :data:`SWEEP_VERSION`) and timings;
+* ``run_manifest.json`` — the files of the run and its status.
+
+``--out`` must be empty unless ``--overwrite`` is given, which first removes the files of the
+previous run's manifest (:class:`agents.outputs.OutputDir`); every file is written
+atomically.
 
 Simulation: all the episodes of one policy run in lock step, one ``predict`` call per control
 period for all of them (the policy's call is what costs: about 0.5 ms for the expert, against
@@ -42,7 +47,6 @@ Example::
 from __future__ import annotations
 
 import argparse
-import csv
 import itertools
 import json
 import math
@@ -55,6 +59,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from agents.outputs import OutputDir, UsageError, atomic_path
 from agents.rollout import Policy
 from pendubot_env._validation import check_int, check_mapping, check_positive, check_real
 from pendubot_env.env import OBS_HIGH, OBS_LOW, PendubotTrackEnv
@@ -355,6 +360,8 @@ def load_sweep(path: str | Path) -> SweepConfig:
         data = json.loads(p.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise ValueError(f"sweep file {p} is not valid JSON (truncated?): {err}") from None
+    except OSError as err:
+        raise ValueError(f"sweep file {p} cannot be read: {err.strerror or err}") from None
     if isinstance(data, dict) and "sweep" in data:
         data = data["sweep"]
     try:
@@ -621,10 +628,11 @@ def run_sweep(
     progress : bool
         Show a tqdm progress bar over the simulated control periods.
     """
-    from agents.policies import POLICY_NAMES, make_policy
+    from agents.policies import POLICY_NAMES, check_distinct, make_policy
 
     if isinstance(policies, str) or not policies:
         raise ValueError("policies must be a non-empty sequence of policy names")
+    policies = check_distinct(policies)
     if not isinstance(config, SweepConfig):
         raise TypeError(f"config must be a SweepConfig, got {type(config).__name__}")
     nominal = PendubotParams()
@@ -712,11 +720,12 @@ def _level(axis: Axis, v: float) -> str:
 
 
 def _markdown(res: SweepResult) -> str:
-    from agents.policies import policy_label
+    from agents.policies import policy_labels
 
     cfg = res.config
     scores = res.scores()
-    labels = [policy_label(p) for p in res.policies]
+    labels = policy_labels(res.policies)
+    label_of = dict(zip(res.policies, labels, strict=True))
     lines = [
         "# Robustness sweep",
         "",
@@ -762,7 +771,7 @@ def _markdown(res: SweepResult) -> str:
     lines += [
         "Run time per policy, s wall (CPU): "
         + ", ".join(
-            f"{policy_label(p)} {res.seconds[p]:.1f} ({res.cpu_seconds.get(p, math.nan):.1f})"
+            f"{label_of[p]} {res.seconds[p]:.1f} ({res.cpu_seconds.get(p, math.nan):.1f})"
             for p in res.policies
         ),
         "",
@@ -775,8 +784,9 @@ def _plot(res: SweepResult, axis: Axis, path: Path) -> None:
     # so notebooks keep plotting inline
     from matplotlib.figure import Figure
 
-    from agents.policies import policy_label
+    from agents.policies import policy_labels
 
+    labels = policy_labels(res.policies)
     fig = Figure(figsize=(6.4, 4.0), layout="constrained")
     ax = fig.subplots()
     levels = np.array(axis.levels)
@@ -790,7 +800,7 @@ def _plot(res: SweepResult, axis: Axis, path: Path) -> None:
     lift = 1.25
     for i, p in enumerate(res.policies):
         rms = np.array([r["rms_worst"] for r in res.level_rows(p, axis.name)])
-        (line,) = ax.plot(xs, np.where(np.isfinite(rms), rms, np.nan), "o-", label=policy_label(p))
+        (line,) = ax.plot(xs, np.where(np.isfinite(rms), rms, np.nan), "o-", label=labels[i])
         term = ~np.isfinite(rms)
         if term.any():
             y = top * lift**i
@@ -806,40 +816,47 @@ def _plot(res: SweepResult, axis: Axis, path: Path) -> None:
     ax.set_ylabel("worst steady-state RMS error [rad]")
     ax.set_title(f"{axis.name}: {AXIS_KINDS[axis.kind]}", fontsize=9)
     ax.legend(fontsize=7, loc="best")
-    fig.savefig(path, dpi=120)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120)
 
 
-def write_outputs(res: SweepResult, out: Path) -> list[Path]:
-    """Write the markdown, CSV, JSON and PNG outputs into ``out``; return their paths."""
-    out.mkdir(parents=True, exist_ok=True)
-    paths = []
-    md = out / "robustness.md"
-    md.write_text(_markdown(res))
-    paths.append(md)
-    with (out / "robustness.csv").open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(res.rows[0]))
-        w.writeheader()
-        w.writerows(res.rows)
-    paths.append(out / "robustness.csv")
+def write_outputs(
+    res: SweepResult, out: Path | OutputDir, *, overwrite: bool = False
+) -> list[Path]:
+    """Write the markdown, CSV, JSON and PNG outputs into ``out``; return their paths.
+
+    ``out`` is a directory (checked and entered here as an :class:`agents.outputs.OutputDir`:
+    empty unless ``overwrite``) or an entered ``OutputDir``. Every file is written
+    atomically.
+    """
+    if not isinstance(out, OutputDir):
+        with OutputDir(out, command="robustness", overwrite=overwrite) as target:
+            return write_outputs(res, target)
+    from agents.policies import policy_labels
+
+    paths = [out.write_text("robustness.md", _markdown(res))]
+    cols = list(res.rows[0])
+    paths.append(out.write_csv("robustness.csv", res.rows, cols))
     scores = res.scores()
-    with (out / "scores.csv").open("w", newline="") as f:
-        w2 = csv.writer(f)
-        w2.writerow(["policy", "axis", "score", "levels_tracked", "levels"])
-        for p in res.policies:
-            for a in res.config.axes:
-                s = scores[(p, a.name)]
-                w2.writerow([p, a.name, f"{s:.4f}", round(s * len(a.levels)), len(a.levels)])
-    paths.append(out / "scores.csv")
+    labels = dict(zip(res.policies, policy_labels(res.policies), strict=True))
+    score_rows = [
+        {"policy": p, "axis": a.name, "score": f"{scores[(p, a.name)]:.4f}",
+         "levels_tracked": round(scores[(p, a.name)] * len(a.levels)), "levels": len(a.levels)}
+        for p in res.policies
+        for a in res.config.axes
+    ]  # fmt: skip
+    score_cols = ["policy", "axis", "score", "levels_tracked", "levels"]
+    paths.append(out.write_csv("scores.csv", score_rows, score_cols))
     meta = {
         "sweep": res.config.to_dict(),
         "policies": list(res.policies),
+        "labels": labels,
         "seconds": res.seconds,
         "cpu_seconds": res.cpu_seconds,
     }
-    (out / "sweep.json").write_text(json.dumps(meta, indent=2))
-    paths.append(out / "sweep.json")
+    paths.append(out.write_json("sweep.json", meta))
     for axis in res.config.axes:
-        png = out / f"{axis.name}.png"
+        png = out.register(f"{axis.name}.png")
         _plot(res, axis, png)
         paths.append(png)
     return paths
@@ -869,20 +886,35 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="a sweep definition (JSON, e.g. a previous run's sweep.json) instead of the default",
     )  # fmt: skip
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--overwrite", action="store_true",
+        help="replace a previous run in --out (the files of its manifest)",
+    )  # fmt: skip
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run ``pendubot robustness``; print the score table and the output paths."""
-    from agents.policies import available_policies
+    """Run ``pendubot robustness``; print the score table and the output paths.
 
-    if args.quick and args.sweep is not None:
-        raise SystemExit("pendubot robustness: --quick and --sweep are exclusive")
-    config = QUICK_SWEEP if args.quick else DEFAULT_SWEEP
-    if args.sweep is not None:
-        config = load_sweep(args.sweep)
-    policies = args.policy or available_policies()
+    The options, the sweep file, the policies and ``--out`` are checked before the sweep
+    runs: a problem is one line and exit code 2.
+    """
+    from agents.policies import available_policies, check_distinct, make_policy
+
+    try:
+        if args.quick and args.sweep is not None:
+            raise ValueError("--quick and --sweep are exclusive")
+        config = QUICK_SWEEP if args.quick else DEFAULT_SWEEP
+        if args.sweep is not None:
+            config = load_sweep(args.sweep)
+        policies = check_distinct(args.policy or available_policies())
+        for name in policies:
+            make_policy(name, dt=config.dt)
+        out = OutputDir(args.out, command="robustness", overwrite=args.overwrite)
+    except (ValueError, TypeError, FileNotFoundError) as exc:
+        raise UsageError(str(exc)) from None
     res = run_sweep(policies, config, progress=not args.no_progress)
-    paths = write_outputs(res, args.out)
+    with out:
+        paths = write_outputs(res, out)
     text = (args.out / "robustness.md").read_text()
     print(text.split("## Worst")[0].rstrip())
     print(

@@ -33,10 +33,12 @@ and scores with :mod:`agents.metrics`, like every other policy of the package.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib.util
 import inspect
 import json
 import math
+import os
 import platform
 import sys
 import time
@@ -51,6 +53,7 @@ import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.logger import Logger
+from stable_baselines3.common.monitor import ResultsWriter
 from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.utils import LinearSchedule
@@ -68,6 +71,7 @@ from agents.imitation import (
     prefill_replay_buffer,
 )
 from agents.metrics import MetricsConfig, compute_metrics, summarize
+from agents.outputs import EXIT_INTERRUPTED, TMP_PREFIX, OutputDir, UsageError, write_json
 from agents.sb3_models import (
     ALGOS,
     env_kwargs_to_json,
@@ -84,7 +88,9 @@ __all__ = [
     "HYPERPARAMS_DIR",
     "TrainOptions",
     "TrainResult",
+    "TrainingInterrupted",
     "add_arguments",
+    "effective_timesteps",
     "load_bc_config",
     "load_hyperparams",
     "run",
@@ -109,8 +115,10 @@ def _read_json(path: Path) -> dict[str, Any]:
         data = json.loads(Path(path).read_text())
     except FileNotFoundError:
         raise FileNotFoundError(f"config file not found: {path}") from None
-    except json.JSONDecodeError as err:
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise ValueError(f"{path} is not valid JSON: {err}") from None
+    except OSError as err:
+        raise ValueError(f"cannot read {path}: {err.strerror or err}") from None
     if not isinstance(data, dict):
         raise ValueError(f"{path} must hold a JSON object, got {type(data).__name__}")
     return data
@@ -180,7 +188,7 @@ class TrainOptions:
     ----------
     algo : {"ppo", "sac", "td3"}
     out : Path
-        Run directory (created; an existing ``model.zip`` there is an error).
+        Run directory (created; it must be empty unless ``overwrite``).
     timesteps : int or None
         RL env-steps (None: the hyperparameters' ``n_timesteps``; 0 with ``bc``: BC alone).
     seed : int
@@ -206,6 +214,9 @@ class TrainOptions:
         ``torch.set_num_threads`` (default 1).
     method : str or None
         Name recorded in the metadata (default: algo, "bc+algo" or "bc").
+    overwrite : bool
+        Replace a previous run in ``out`` (the files its manifest lists; see
+        :class:`agents.outputs.OutputDir`). Without it a non-empty ``out`` is an error.
     """
 
     algo: str
@@ -224,6 +235,7 @@ class TrainOptions:
     progress_bar: bool = True
     threads: int = 1
     method: str | None = None
+    overwrite: bool = False
 
     def __post_init__(self) -> None:
         if self.algo not in ALGOS:
@@ -238,6 +250,8 @@ class TrainOptions:
             check_int(self.n_envs, "n_envs")
         if self.dagger is not None:
             check_int(self.dagger, "dagger", minimum=0)
+            if not self.bc:
+                raise ValueError("dagger needs bc (--dagger N refines a --bc policy)")
         check_int(self.prefill, "prefill", minimum=0)
         if self.prefill and self.algo == "ppo":
             raise ValueError("prefill needs an off-policy algorithm (sac or td3)")
@@ -264,7 +278,11 @@ class TrainOptions:
 
 @dataclass(frozen=True)
 class TrainResult:
-    """What :func:`train` returns (also written to ``RUN/summary.json``)."""
+    """What :func:`train` returns (also written to ``RUN/summary.json``).
+
+    ``interrupted`` is true for a run stopped by Ctrl-C (:class:`TrainingInterrupted`):
+    ``final_eval`` is then the last evaluation made (empty if none was), not a new one.
+    """
 
     run_dir: Path
     model_path: Path
@@ -274,6 +292,7 @@ class TrainResult:
     bc_wall_time: float
     final_eval: dict[str, Any]
     eval_curve: list[dict[str, Any]]
+    interrupted: bool = False
 
 
 # ------------------------------------------------------------------------------- evaluation
@@ -316,6 +335,7 @@ class TrackingEvalCallback(BaseCallback):
     def __init__(
         self, *, x0: np.ndarray, w0: np.ndarray, env_kwargs: Mapping[str, Any], eval_freq: int,
         run_dir: Path, save: Any, normalize_obs: Any, step_offset: int, t0: float,
+        write_json: Any = None,
     ) -> None:  # fmt: skip
         super().__init__(verbose=0)
         self.x0, self.w0, self.env_kwargs = x0, w0, dict(env_kwargs)
@@ -325,6 +345,7 @@ class TrackingEvalCallback(BaseCallback):
         self.normalize_obs = normalize_obs
         self.step_offset = step_offset
         self.t0 = t0
+        self.write_json = write_json
         self.curve: list[dict[str, Any]] = []
         self.best: tuple[float, float, float] | None = None
         self._last = -1
@@ -355,7 +376,10 @@ class TrackingEvalCallback(BaseCallback):
         if self.best is None or score > self.best:
             self.best = score
             self.save(self.run_dir / "best_model.zip")
-        (self.run_dir / "eval_curve.json").write_text(json.dumps(self.curve, indent=1))
+        if self.write_json is not None:
+            self.write_json("eval_curve.json", self.curve, indent=1)
+        else:
+            write_json(self.run_dir / "eval_curve.json", self.curve, indent=1)
         return rec
 
     def _on_training_start(self) -> None:
@@ -410,19 +434,66 @@ def _build_model(
     )
 
 
+class TrainingInterrupted(KeyboardInterrupt):
+    """Raised by :func:`train` on ``KeyboardInterrupt`` (SIGINT, Ctrl-C), *after* the model
+    trained so far, ``vecnormalize.pkl``, ``monitor.csv`` and a ``summary.json`` marked
+    ``"interrupted": true`` were written.
+
+    A ``KeyboardInterrupt``, so that an interrupted script still stops; ``result`` holds
+    what was saved.
+    """
+
+    def __init__(self, result: TrainResult) -> None:
+        super().__init__(f"training interrupted after {result.rl_env_steps} RL env-steps")
+        self.result = result
+
+
+def effective_timesteps(algo: str, timesteps: int, n_envs: int, hp: Mapping[str, Any]) -> int:
+    """The env-steps ``model.learn(timesteps)`` really runs.
+
+    PPO collects whole rollouts of ``n_steps`` per env, so it runs ``timesteps`` rounded up
+    to a multiple of ``n_steps * n_envs``; the off-policy algorithms round up to a multiple of
+    ``n_envs``.
+    """
+    if timesteps <= 0:
+        return 0
+    unit = n_envs * int(hp.get("n_steps", 2048)) if algo == "ppo" else n_envs
+    return -(-timesteps // unit) * unit
+
+
+def _setup_error(err: BaseException, what: str) -> UsageError:
+    return UsageError(f"{what}: {err}")
+
+
 def train(opts: TrainOptions, argv: Sequence[str] | None = None) -> TrainResult:
-    """Train (and/or clone) one agent into ``opts.out``; see the module docstring."""
+    """Train (and/or clone) one agent into ``opts.out``; see the module docstring.
+
+    Everything the run needs (the output directory, the hyperparameters, the BC settings,
+    the env and the SB3 model) is checked and built before the first file is written; a
+    problem is a :class:`agents.outputs.UsageError` (a ``ValueError``) and leaves nothing
+    behind. Every file is written atomically (:mod:`agents.outputs`).
+
+    Raises
+    ------
+    UsageError
+        A bad option, hyperparameter or output directory (not empty without
+        ``opts.overwrite``: see :class:`agents.outputs.OutputDir`).
+    TrainingInterrupted
+        On ``KeyboardInterrupt``, once the model so far and the summary are saved.
+    """
     th.set_num_threads(opts.threads)
-    out = Path(opts.out)
-    if (out / "model.zip").exists():
-        raise ValueError(f"{out} already holds a model.zip; choose another --out")
-    out.mkdir(parents=True, exist_ok=True)
+    out_dir = OutputDir(opts.out, command="train", overwrite=opts.overwrite,
+                        argv=["train", *(argv or [])])  # fmt: skip
+    out = out_dir.path
     cfg = dict(opts.config)
     bc_over = cfg.pop("bc", None) or {}
-    hp, sources = load_hyperparams(opts.algo, cfg)
-    bc_cfg = load_bc_config(bc_over)
-    if opts.dagger is not None:
-        bc_cfg = BCConfig.from_dict({**asdict(bc_cfg), "dagger_iterations": opts.dagger})
+    try:
+        hp, sources = load_hyperparams(opts.algo, cfg)
+        bc_cfg = load_bc_config(bc_over)
+        if opts.dagger is not None:
+            bc_cfg = BCConfig.from_dict({**asdict(bc_cfg), "dagger_iterations": opts.dagger})
+    except (ValueError, TypeError) as err:
+        raise UsageError(str(err)) from None
     n_envs = int(opts.n_envs or hp.get("n_envs", 1))
     timesteps = int(hp["n_timesteps"] if opts.timesteps is None else opts.timesteps)
     train_kwargs = dict(hp.get("env_kwargs") or {})
@@ -434,43 +505,44 @@ def train(opts: TrainOptions, argv: Sequence[str] | None = None) -> TrainResult:
         sources["learning_starts"] = "ours: expert-prefilled runs learn from the first step"
 
     t0 = time.perf_counter()
-    base = PendubotSB3VecEnv(n_envs, full_info=True, **train_kwargs)
-    venv: VecEnv = VecMonitor(base, str(out / "monitor.csv"), info_keywords=MONITOR_INFO_KEYS)
-    norm = _normalize_arg(hp.get("normalize"))
-    if norm is not None:
-        venv = VecNormalize(
-            venv, gamma=float(hp.get("gamma", 0.99)), norm_obs=norm["norm_obs"],
-            norm_reward=norm["norm_reward"],
-        )  # fmt: skip
-    tb_dir = str(out / "tb") if opts.tensorboard else None
-    model = _build_model(opts.algo, hp, venv, opts.seed, tb_dir)
+    try:
+        base = PendubotSB3VecEnv(n_envs, full_info=True, **train_kwargs)
+        eval_env = PendubotTrackEnv(**eval_kwargs)
+        eval_env.close()
+    except (ValueError, TypeError) as err:
+        raise _setup_error(err, "env_kwargs") from None
+    # the monitor file is attached once the run directory exists (below)
+    venv: VecEnv = VecMonitor(base, None, info_keywords=MONITOR_INFO_KEYS)
+    monitor = venv
+    try:
+        norm = _normalize_arg(hp.get("normalize"))
+        if norm is not None:
+            venv = VecNormalize(
+                venv, gamma=float(hp.get("gamma", 0.99)), norm_obs=norm["norm_obs"],
+                norm_reward=norm["norm_reward"],
+            )  # fmt: skip
+        tb_dir = str(out / "tb") if opts.tensorboard else None
+        model = _build_model(opts.algo, hp, venv, opts.seed, tb_dir)
+    except (ValueError, TypeError, AssertionError) as err:
+        venv.close()
+        raise _setup_error(err, f"invalid {opts.algo} hyperparameters") from None
     vn = venv if isinstance(venv, VecNormalize) else None
     normalize_obs = vn.normalize_obs if vn is not None and vn.norm_obs else None
+    effective = effective_timesteps(opts.algo, timesteps, n_envs, hp)
+    if effective > timesteps > 0:
+        print(
+            f"pendubot train: note: {opts.algo} runs whole rollouts: {effective} env-steps "
+            f"instead of {timesteps}", file=sys.stderr,
+        )  # fmt: skip
+    eval_freq = opts.eval_freq or max(n_envs, effective // 20)
 
     expert_steps = 0
-    bc_logs: list[dict[str, float]] = []
-    data = None
-    if opts.bc:
-        data, bc_logs = dagger(model, bc_cfg, seed=opts.seed, env_kwargs=train_kwargs,
-                               vec_normalize=vn)  # fmt: skip
-        expert_steps += data.env_steps
-    if opts.prefill:
-        assert isinstance(model, OffPolicyAlgorithm)
-        if data is None or len(data) < opts.prefill:
-            dt = float(train_kwargs.get("dt", 0.01))
-            expert = make_bc_expert(bc_cfg, dt=dt, tau_max=float(base.batch.config.tau_max))
-            steps = math.ceil(opts.prefill / bc_cfg.n_envs)
-            data = collect_transitions(
-                expert, n_envs=bc_cfg.n_envs, steps_per_env=steps, seed=opts.seed + 500_000,
-                env_kwargs=train_kwargs, action_noise=bc_cfg.action_noise,
-            )  # fmt: skip
-            expert_steps += data.env_steps
-        prefill_replay_buffer(model, _head(data, opts.prefill))
-    bc_time = time.perf_counter() - t0
+    curve: list[dict[str, Any]] = []
 
     def save(path: Path) -> Path:
         extra = {"method": opts.method_name, "seed": opts.seed, "rl_env_steps":
                  int(model.num_timesteps), "expert_env_steps": expert_steps}  # fmt: skip
+        out_dir.register(path.name)
         return save_agent(
             model, path, algo=opts.algo, env_kwargs=train_kwargs,
             obs_rms=vn.obs_rms if vn is not None and vn.norm_obs else None,
@@ -478,36 +550,88 @@ def train(opts: TrainOptions, argv: Sequence[str] | None = None) -> TrainResult:
             epsilon=vn.epsilon if vn is not None else 1e-8, extra=extra,
         )  # fmt: skip
 
-    x0, w0 = eval_starts(opts.eval_episodes, eval_kwargs)
-    eval_freq = opts.eval_freq or max(1, timesteps // 20)
-    cb = TrackingEvalCallback(
-        x0=x0, w0=w0, env_kwargs=eval_kwargs, eval_freq=eval_freq, run_dir=out, save=save,
-        normalize_obs=normalize_obs, step_offset=expert_steps, t0=t0,
-    )  # fmt: skip
-    _write_config(out, opts, hp, sources, bc_cfg, bc_logs, n_envs, timesteps, argv,
-                  train_kwargs, eval_kwargs, x0, w0)  # fmt: skip
-    if timesteps > 0:
-        callbacks: list[BaseCallback] = [cb]
-        if opts.progress_bar:
-            callbacks.append(TqdmCallback())
-        model.learn(timesteps, callback=CallbackList(callbacks), tb_log_name="run")
-    else:
-        model.set_logger(Logger(folder=None, output_formats=[]))
-        cb.init_callback(model)
-    final = cb.evaluate()
-    wall = time.perf_counter() - t0
-    model_path = save(out / "model.zip")
-    if vn is not None:
-        vn.save(str(out / "vecnormalize.pkl"))
-    result = TrainResult(
-        run_dir=out, model_path=model_path, rl_env_steps=int(model.num_timesteps),
-        expert_env_steps=expert_steps, wall_time=wall, bc_wall_time=bc_time,
-        final_eval=final, eval_curve=cb.curve,
-    )  # fmt: skip
-    summary = {k: v for k, v in asdict(result).items() if k not in ("run_dir", "model_path")}
-    summary["model_path"] = str(model_path)
-    (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    venv.close()
+    with out_dir:
+        monitor_tmp = out / (TMP_PREFIX + "monitor.csv")
+        out_dir.register("monitor.csv")
+        assert isinstance(monitor, VecMonitor)
+        monitor.results_writer = ResultsWriter(
+            str(monitor_tmp), header={"t_start": monitor.t_start, "env_id": ENV_ID},
+            extra_keys=MONITOR_INFO_KEYS,
+        )  # fmt: skip
+        if opts.tensorboard:
+            out_dir.register("tb")
+        interrupted = False
+        bc_time = 0.0
+        cb: TrackingEvalCallback | None = None
+        try:
+            try:
+                bc_logs: list[dict[str, float]] = []
+                data = None
+                x0, w0 = eval_starts(opts.eval_episodes, eval_kwargs)
+                _write_config(out_dir, opts, hp, sources, bc_cfg, bc_logs, n_envs, timesteps,
+                              argv, train_kwargs, eval_kwargs, x0, w0)  # fmt: skip
+                if opts.bc:
+                    data, bc_logs = dagger(model, bc_cfg, seed=opts.seed,
+                                           env_kwargs=train_kwargs, vec_normalize=vn)  # fmt: skip
+                    expert_steps += data.env_steps
+                    _write_config(out_dir, opts, hp, sources, bc_cfg, bc_logs, n_envs,
+                                  timesteps, argv, train_kwargs, eval_kwargs, x0, w0)  # fmt: skip
+                if opts.prefill:
+                    assert isinstance(model, OffPolicyAlgorithm)
+                    if data is None or len(data) < opts.prefill:
+                        dt = float(train_kwargs.get("dt", 0.01))
+                        tau_max = float(base.batch.config.tau_max)
+                        expert = make_bc_expert(bc_cfg, dt=dt, tau_max=tau_max)
+                        steps = math.ceil(opts.prefill / bc_cfg.n_envs)
+                        data = collect_transitions(
+                            expert, n_envs=bc_cfg.n_envs, steps_per_env=steps,
+                            seed=opts.seed + 500_000, env_kwargs=train_kwargs,
+                            action_noise=bc_cfg.action_noise,
+                        )  # fmt: skip
+                        expert_steps += data.env_steps
+                    prefill_replay_buffer(model, _head(data, opts.prefill))
+                bc_time = time.perf_counter() - t0
+                cb = TrackingEvalCallback(
+                    x0=x0, w0=w0, env_kwargs=eval_kwargs, eval_freq=eval_freq, run_dir=out,
+                    save=save, normalize_obs=normalize_obs, step_offset=expert_steps, t0=t0,
+                    write_json=out_dir.write_json,
+                )  # fmt: skip
+                curve = cb.curve
+                if timesteps > 0:
+                    callbacks: list[BaseCallback] = [cb]
+                    if opts.progress_bar:
+                        callbacks.append(TqdmCallback())
+                    model.learn(timesteps, callback=CallbackList(callbacks), tb_log_name="run")
+                else:
+                    model.set_logger(Logger(folder=None, output_formats=[]))
+                    cb.init_callback(model)
+            except KeyboardInterrupt:
+                interrupted = True
+            final = cb.evaluate() if cb is not None and not interrupted else None
+            if final is None and curve:
+                final = curve[-1]
+            wall = time.perf_counter() - t0
+            model_path = save(out / "model.zip")
+            if vn is not None:
+                with out_dir.file("vecnormalize.pkl") as tmp:
+                    vn.save(str(tmp))
+            venv.close()  # closes the monitor file
+            os.replace(monitor_tmp, out / "monitor.csv")
+        except BaseException:
+            with contextlib.suppress(Exception):
+                venv.close()
+            monitor_tmp.unlink(missing_ok=True)
+            raise
+        result = TrainResult(
+            run_dir=out, model_path=model_path, rl_env_steps=int(model.num_timesteps),
+            expert_env_steps=expert_steps, wall_time=wall, bc_wall_time=bc_time,
+            final_eval=final or {}, eval_curve=curve, interrupted=interrupted,
+        )  # fmt: skip
+        summary = {k: v for k, v in asdict(result).items() if k not in ("run_dir", "model_path")}
+        summary["model_path"] = str(model_path)
+        out_dir.write_json("summary.json", summary, indent=1)
+        if interrupted:
+            raise TrainingInterrupted(result)
     return result
 
 
@@ -521,7 +645,7 @@ def _head(data: Any, n: int) -> Any:
 
 
 def _write_config(
-    out: Path, opts: TrainOptions, hp: Mapping[str, Any], sources: Mapping[str, str],
+    out: OutputDir, opts: TrainOptions, hp: Mapping[str, Any], sources: Mapping[str, str],
     bc_cfg: BCConfig, bc_logs: list[dict[str, float]], n_envs: int, timesteps: int,
     argv: Sequence[str] | None, train_kwargs: Mapping[str, Any], eval_kwargs: Mapping[str, Any],
     x0: np.ndarray, w0: np.ndarray,
@@ -548,7 +672,7 @@ def _write_config(
             "python": platform.python_version(),
         },
     }
-    (out / "config.json").write_text(json.dumps(config, indent=1))
+    out.write_json("config.json", config, indent=1)
     spec = {
         "env_id": ENV_ID,
         "train_env_kwargs": env_kwargs_to_json(train_kwargs),
@@ -557,7 +681,7 @@ def _write_config(
         "eval_x0": x0.tolist(),
         "eval_w0": w0.tolist(),
     }
-    (out / "env_spec.json").write_text(json.dumps(spec, indent=1))
+    out.write_json("env_spec.json", spec, indent=1)
 
 
 # ------------------------------------------------------------------------------------- CLI
@@ -598,22 +722,42 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tensorboard", action="store_true", help="TensorBoard logs in OUT/tb")
     parser.add_argument("--no-progress", action="store_false", dest="progress_bar")
     parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    parser.add_argument(
+        "--overwrite", action="store_true",
+        help="replace a previous run in --out (the files of its manifest)",
+    )  # fmt: skip
 
 
 def run(args: argparse.Namespace) -> int:
-    """Entry point of ``pendubot train``."""
-    config = {} if args.config is None else _read_json(args.config)
-    probe = TrainOptions(algo=args.algo, out=Path("."), timesteps=args.timesteps, bc=args.bc,
-                         prefill=args.prefill)  # fmt: skip
-    out = args.out or Path("runs") / f"{probe.method_name}_s{args.seed}"
-    opts = TrainOptions(
-        algo=args.algo, out=out, timesteps=args.timesteps, seed=args.seed, n_envs=args.n_envs,
-        config=config, bc=args.bc, dagger=args.dagger, prefill=args.prefill,
-        eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
-        eval_duration=args.eval_duration,
-        tensorboard=args.tensorboard, progress_bar=args.progress_bar, threads=args.threads,
-    )  # fmt: skip
-    res = train(opts, sys.argv[2:] if len(sys.argv) > 2 else None)
+    """Entry point of ``pendubot train``.
+
+    Returns 0; on Ctrl-C the model so far is saved and the exit code is
+    :data:`agents.outputs.EXIT_INTERRUPTED` (one line on stderr says what was saved).
+    """
+    try:
+        config = {} if args.config is None else _read_json(args.config)
+        probe = TrainOptions(algo=args.algo, out=Path("."), timesteps=args.timesteps,
+                             bc=args.bc, prefill=args.prefill)  # fmt: skip
+        out = args.out or Path("runs") / f"{probe.method_name}_s{args.seed}"
+        opts = TrainOptions(
+            algo=args.algo, out=out, timesteps=args.timesteps, seed=args.seed,
+            n_envs=args.n_envs, config=config, bc=args.bc, dagger=args.dagger,
+            prefill=args.prefill, eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
+            eval_duration=args.eval_duration, tensorboard=args.tensorboard,
+            progress_bar=args.progress_bar, threads=args.threads, overwrite=args.overwrite,
+        )  # fmt: skip
+    except (ValueError, TypeError, FileNotFoundError) as exc:
+        raise UsageError(str(exc)) from None
+    try:
+        res = train(opts, sys.argv[2:] if len(sys.argv) > 2 else None)
+    except TrainingInterrupted as exc:
+        r = exc.result
+        print(
+            f"pendubot train: interrupted after {r.rl_env_steps} RL env-steps; saved the model "
+            f"so far to {r.model_path} and {r.run_dir / 'summary.json'} (interrupted)",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
     ev = res.final_eval
     print(
         f"{opts.method_name}: {res.rl_env_steps} RL env-steps + {res.expert_env_steps} expert "

@@ -124,8 +124,9 @@ def test_cli_train(tmp_path, capsys):
     assert rc == 0
     assert "held-out eval" in capsys.readouterr().out
     assert (out / "model.zip").is_file()
-    with pytest.raises(ValueError, match=r"already holds a model\.zip"):
-        main(["train", "--algo", "ppo", "--config", str(cfg), "--out", str(out)])
+    capsys.readouterr()
+    assert main(["train", "--algo", "ppo", "--config", str(cfg), "--out", str(out)]) == 2
+    assert "already holds a previous train run" in capsys.readouterr().err
 
 
 def test_hyperparameter_files_cite_a_source_for_every_value():
