@@ -1,0 +1,275 @@
+"""Fault injection for the ``pendubot`` command line, through ``subprocess`` (issue #16).
+
+Each test runs the real CLI (``python -m agents.cli``, with this interpreter and this
+process's environment, so ``PYTHONPATH`` and the installed package are the same) on a tiny
+budget and hurts it: SIGINT during ``train``, a file-size limit (``RLIMIT_FSIZE``, what
+``ulimit -f`` sets) during ``compare`` and ``train``, a rerun into a used directory, an
+unwritable directory, an output path that is a file. Afterwards every file left behind must
+be complete, and a user mistake must be one line on stderr with exit code 2.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import shutil
+import signal
+import subprocess
+import sys
+import time
+import zipfile
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agents.outputs import EXIT_INTERRUPTED, EXIT_OUTPUT, EXIT_USAGE, MANIFEST_NAME, TMP_PREFIX
+
+TINY_PPO = {
+    "n_steps": 64, "batch_size": 64, "n_epochs": 1, "policy_kwargs": {"net_arch": [8, 8]},
+    "env_kwargs": {"episode_duration": 0.5},
+}  # fmt: skip
+TRAIN_FAST = ["--eval-episodes", "1", "--eval-duration", "0.5", "--no-progress", "--n-envs", "2"]
+#: Generous wall-clock limit of one CLI run (the tiny runs take 5-15 s on one core).
+TIMEOUT = 240
+
+
+def _cli(
+    args: Sequence[str], *, cwd: Path, preexec: Callable[[], None] | None = None,
+    env: dict[str, str] | None = None, timeout: float = TIMEOUT,
+) -> subprocess.CompletedProcess[str]:  # fmt: skip
+    return subprocess.run(
+        [sys.executable, "-m", "agents.cli", *args], cwd=cwd, capture_output=True, text=True,
+        timeout=timeout, preexec_fn=preexec, env=env,
+    )  # fmt: skip
+
+
+def _one_line(stderr: str) -> str:
+    """The only non-progress-bar line of stderr (tqdm writes carriage-returned bars)."""
+    lines = [ln for ln in stderr.replace("\r", "\n").splitlines() if ln.strip() and "%|" not in ln]
+    assert len(lines) == 1, stderr
+    return lines[0]
+
+
+def _fsize_limit(nbytes: int) -> Callable[[], None]:
+    def limit() -> None:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (nbytes, nbytes))
+
+    return limit
+
+
+def _sigint_default() -> None:
+    # a shell may start background jobs with SIGINT ignored; Python then never raises
+    # KeyboardInterrupt. Restore the default so that the child installs its handler.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def _assert_complete(directory: Path) -> list[str]:
+    """Every file under ``directory`` is complete for its type; no temporary file is left."""
+    names = []
+    for p in sorted(directory.rglob("*")):
+        if p.is_dir():
+            continue
+        names.append(p.name)
+        assert not p.name.startswith(TMP_PREFIX), f"temporary file left behind: {p}"
+        data = p.read_bytes()
+        if p.suffix == ".json":
+            json.loads(data, parse_constant=_no_constant)
+        elif p.suffix == ".png":
+            assert data.startswith(b"\x89PNG") and data.endswith(b"IEND\xaeB`\x82"), p
+        elif p.suffix == ".npz":
+            with np.load(p) as z:
+                for k in z.files:
+                    assert z[k] is not None  # reads and CRC-checks the member
+        elif p.suffix == ".zip":
+            with zipfile.ZipFile(p) as z:
+                assert z.testzip() is None, p
+                assert "pendubot.json" in z.namelist(), p
+        elif p.suffix in (".csv", ".md"):
+            assert data.endswith(b"\n"), p
+    return names
+
+
+def _no_constant(name: str) -> None:
+    raise AssertionError(f"non-strict JSON constant {name}")
+
+
+@pytest.fixture
+def tiny_config(tmp_path: Path) -> Path:
+    cfg = tmp_path / "tiny.json"
+    cfg.write_text(json.dumps(TINY_PPO))
+    return cfg
+
+
+# ----------------------------------------------------------------------------- SIGINT
+def test_sigint_during_train_saves_a_loadable_model(tmp_path, tiny_config):
+    from agents.sb3_models import load_agent
+
+    out = tmp_path / "run"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "agents.cli", "train", "--algo", "ppo", "--timesteps", "10000000",
+         "--config", str(tiny_config), "--out", str(out), "--eval-freq", "256", *TRAIN_FAST],
+        cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=_sigint_default,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + TIMEOUT
+        # the first evaluation is written when learning starts: interrupt the learning
+        while not (out / "eval_curve.json").exists() and proc.poll() is None:
+            assert time.monotonic() < deadline, "training did not start"
+            time.sleep(0.2)
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGINT)
+        _, stderr = proc.communicate(timeout=TIMEOUT)
+    finally:
+        proc.kill()
+    assert proc.returncode == EXIT_INTERRUPTED, stderr
+    line = _one_line(stderr)
+    assert line.startswith("pendubot train: interrupted") and "model.zip" in line
+    assert "Traceback" not in stderr
+    names = _assert_complete(out)
+    assert {"model.zip", "summary.json", "config.json", "monitor.csv"} <= set(names)
+    agent = load_agent("ppo", out / "model.zip")
+    assert agent.metadata["extra"]["rl_env_steps"] > 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["interrupted"] is True
+    assert summary["rl_env_steps"] == agent.metadata["extra"]["rl_env_steps"]
+    assert json.loads((out / MANIFEST_NAME).read_text())["status"] == "interrupted"
+
+
+# --------------------------------------------------------------------- file-size limits
+def test_file_size_limit_during_compare_leaves_no_partial_file(tmp_path):
+    out = tmp_path / "cmp"
+    # 20 kB: the tables and JSON fit, the plots (30-50 kB) do not
+    res = _cli(["compare", "--quick", "--policy", "zero", "--grid", "3", "--out", str(out)],
+               cwd=tmp_path, preexec=_fsize_limit(20_000))  # fmt: skip
+    assert res.returncode == EXIT_OUTPUT, res.stderr
+    line = _one_line(res.stderr)
+    assert line.startswith("pendubot compare: error:") and "File too large" in line
+    names = _assert_complete(out)
+    assert "summary.md" in names  # written before the limit was hit, and complete
+    manifest = json.loads((out / MANIFEST_NAME).read_text())
+    assert manifest["status"] == "failed"
+
+
+def test_file_size_limit_during_train_leaves_no_partial_file(tmp_path, tiny_config):
+    out = tmp_path / "run"
+    # 12 kB: config.json and env_spec.json fit, best_model.zip (about 20 kB) does not
+    args = ["train", "--algo", "ppo", "--timesteps", "128", "--config", str(tiny_config),
+            "--out", str(out), *TRAIN_FAST]  # fmt: skip
+    res = _cli(args, cwd=tmp_path, preexec=_fsize_limit(12_000))
+    assert res.returncode == EXIT_OUTPUT, res.stderr
+    line = _one_line(res.stderr)
+    assert line.startswith("pendubot train: error:") and "File too large" in line
+    names = _assert_complete(out)
+    assert "config.json" in names and "best_model.zip" not in names
+
+
+# ------------------------------------------------------------------------- reruns
+def test_rerun_into_a_used_directory_is_refused_and_overwrite_removes_stale_files(tmp_path):
+    out = tmp_path / "cmp"
+    base = ["compare", "--quick", "--grid", "3", "--out", str(out)]
+    first = _cli([*base, "--policy", "zero", "linear-regulator"], cwd=tmp_path)
+    assert first.returncode == 0, first.stderr
+    assert (out / "roa_linear-regulator.npz").is_file()
+    before = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
+    again = _cli([*base, "--policy", "zero"], cwd=tmp_path)
+    assert again.returncode == EXIT_USAGE
+    assert "--overwrite" in _one_line(again.stderr)
+    assert {p.name: p.stat().st_mtime_ns for p in out.iterdir()} == before  # untouched
+    third = _cli([*base, "--policy", "zero", "--overwrite"], cwd=tmp_path)
+    assert third.returncode == 0, third.stderr
+    names = set(_assert_complete(out))
+    # the previous run's map of linear-regulator is gone: the directory holds one run
+    assert not any("linear-regulator" in n for n in names), names
+    assert names == set(json.loads((out / MANIFEST_NAME).read_text())["files"]) | {MANIFEST_NAME}
+
+
+def test_train_refuses_a_directory_holding_an_interrupted_run(tmp_path, tiny_config):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "config.json").write_text('{"from": "an interrupted run"}')
+    (out / "best_model.zip").write_bytes(b"previous best model")
+    res = _cli(["train", "--algo", "ppo", "--timesteps", "128", "--config", str(tiny_config),
+                "--out", str(out), *TRAIN_FAST], cwd=tmp_path)  # fmt: skip
+    assert res.returncode == EXIT_USAGE, res.stderr
+    assert "already holds" in _one_line(res.stderr)
+    assert (out / "best_model.zip").read_bytes() == b"previous best model"
+    assert json.loads((out / "config.json").read_text()) == {"from": "an interrupted run"}
+
+
+# ---------------------------------------------------------------- unusable outputs
+#: As root, run the child without the capabilities that bypass permission bits
+#: (``setpriv`` from util-linux), so that a mode-0555 directory is unwritable for it too.
+_NO_DAC = ["setpriv", "--bounding-set", "-dac_override,-dac_read_search",
+           "--inh-caps", "-dac_override,-dac_read_search", "--"]  # fmt: skip
+
+
+def _unprivileged(args: Sequence[str], cwd: Path) -> subprocess.CompletedProcess[str]:
+    prefix = _NO_DAC if os.geteuid() == 0 else []
+    return subprocess.run(
+        [*prefix, sys.executable, "-m", "agents.cli", *args], cwd=cwd, capture_output=True,
+        text=True, timeout=TIMEOUT,
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["evaluate", "--episodes", "1", "--json", "{ro}/x.json"],
+        ["compare", "--quick", "--policy", "zero", "--grid", "3", "--out", "{ro}/cmp"],
+        ["roa", "--policy", "zero", "--grid", "3", "--duration", "3", "--tail", "1",
+         "--out", "{ro}/roa"],
+        ["reproduce", "--dt", "0.01", "--out", "{ro}"],
+    ],
+    ids=["evaluate", "compare", "roa", "reproduce"],
+)  # fmt: skip
+def test_unwritable_directory_is_a_one_line_error_before_any_work(tmp_path, args):
+    if os.geteuid() == 0 and shutil.which("setpriv") is None:
+        pytest.fail("running as root needs setpriv (util-linux) to drop CAP_DAC_OVERRIDE")
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    os.chmod(ro, 0o555)
+    try:
+        t0 = time.perf_counter()
+        res = _unprivileged([a.format(ro=ro) for a in args], cwd=tmp_path)
+        elapsed = time.perf_counter() - t0
+    finally:
+        os.chmod(ro, 0o755)
+    assert res.returncode == EXIT_USAGE, res.stderr
+    assert "not writable" in _one_line(res.stderr)
+    assert list(ro.iterdir()) == []
+    # checked before any simulation: well under the time of one (numba compiles, 30 s runs)
+    assert elapsed < 60, elapsed
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["evaluate", "--episodes", "1", "--json", "{f}"],  # a file: replaced, so use a dir
+        ["evaluate", "--episodes", "1", "--json", "{f}/x.json"],
+        ["compare", "--quick", "--policy", "zero", "--grid", "3", "--out", "{f}"],
+        ["roa", "--policy", "zero", "--grid", "3", "--duration", "3", "--tail", "1",
+         "--out", "{f}"],
+        ["robustness", "--quick", "--policy", "zero", "--no-progress", "--out", "{f}"],
+        ["reproduce", "--out", "{f}/sub"],
+        ["train", "--algo", "ppo", "--timesteps", "128", "--out", "{f}"],
+    ],
+    ids=["evaluate-dir", "evaluate-under-file", "compare", "roa", "robustness", "reproduce",
+         "train"],
+)  # fmt: skip
+def test_output_path_that_is_a_file_is_a_one_line_error(tmp_path, args):
+    f = tmp_path / "a_file"
+    f.write_text("not a directory\n")
+    d = tmp_path / "a_dir"
+    d.mkdir()
+    argv = [a.format(f=d if args[0] == "evaluate" and a == "{f}" else f) for a in args]
+    res = _cli(argv, cwd=tmp_path)
+    assert res.returncode == EXIT_USAGE, res.stderr
+    line = _one_line(res.stderr)
+    assert line.startswith(f"pendubot {args[0]}: error:")
+    assert "not a directory" in line or "is a file" in line or "is a directory" in line
+    assert f.read_text() == "not a directory\n"
+    assert list(d.iterdir()) == []
