@@ -25,7 +25,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.outputs import EXIT_INTERRUPTED, EXIT_OUTPUT, EXIT_USAGE, MANIFEST_NAME, TMP_PREFIX
+# the documented values (docs/cli.md), spelled out so that a change is a visible failure
+EXIT_USAGE, EXIT_OUTPUT, EXIT_INTERRUPTED = 2, 3, 130
+MANIFEST_NAME, TMP_PREFIX = "run_manifest.json", ".pendubot-tmp-"
 
 TINY_PPO = {
     "n_steps": 64, "batch_size": 64, "n_epochs": 1, "policy_kwargs": {"net_arch": [8, 8]},
@@ -101,6 +103,13 @@ def tiny_config(tmp_path: Path) -> Path:
     cfg = tmp_path / "tiny.json"
     cfg.write_text(json.dumps(TINY_PPO))
     return cfg
+
+
+def test_the_documented_constants_are_the_modules():
+    from agents import outputs
+
+    assert (outputs.EXIT_USAGE, outputs.EXIT_OUTPUT, outputs.EXIT_INTERRUPTED) == (2, 3, 130)
+    assert (outputs.MANIFEST_NAME, outputs.TMP_PREFIX) == (MANIFEST_NAME, TMP_PREFIX)
 
 
 # ----------------------------------------------------------------------------- SIGINT
