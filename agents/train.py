@@ -23,7 +23,13 @@ overrides any of them, and its optional ``"bc"`` object overrides
 ``monitor.csv``     SB3 ``VecMonitor`` episodes with the env's info keys
 ``vecnormalize.pkl`` ``VecNormalize`` state for resuming with SB3 (if used)
 ``tb/``             TensorBoard logs (``--tensorboard``; needs ``tensorboard``)
+``summary.json``    steps, wall times, the final evaluation, ``interrupted``
+``run_manifest.json`` the files of the run and its status (:mod:`agents.outputs`)
 ==================  ============================================================
+
+``--out`` must be empty unless ``--overwrite`` is given; every file is written atomically.
+On Ctrl-C the model so far is saved as ``model.zip`` with a ``summary.json`` marked
+interrupted, and the command exits with 130 (``docs/cli.md``).
 
 Evaluation runs on a held-out set of seeded starting states (:data:`EVAL_SEED`, the env's
 default 30 s episodes at the training ``dt``) with :func:`agents.batch_rollout.batched_closed_loop`
