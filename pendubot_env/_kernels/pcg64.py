@@ -108,7 +108,7 @@ def _next_double_py(s: NDArray[np.uint64], i: int) -> float:
 
 
 if numba.config.DISABLE_JIT:  # type: ignore[attr-defined]
-    next_double = _next_double_py  # noqa: F811
+    next_double = _next_double_py  # type: ignore[assignment]
 
 
 def load_states(
