@@ -100,7 +100,7 @@ def main() -> None:
         r, rc, best = rate(env.step, acts, args.seconds)
         rows.append((f"batched VectorEnv N={n}", f"{r:,.0f}", f"{rc:,.0f}", f"{best:,.0f}"))
         if n == 4096:
-            r_batched = r
+            r_batched, rc_batched = r, rc
     env = gym.make_vec(
         "PendubotTrack-v0", num_envs=4096, vectorization_mode="vector_entry_point", substeps=1
     )
@@ -115,7 +115,8 @@ def main() -> None:
     acts = rng.uniform(-1, 1, (3, 4096, 1)).astype(np.float32)
     r_sync, rc, best = rate(sync.step, acts, args.seconds, windows=3)
     rows.append(("SyncVectorEnv N=4096", f"{r_sync:,.0f}", f"{rc:,.0f}", f"{best:,.0f}"))
-    rows.append(("ratio batched / Sync at N=4096 (wall)", f"{r_batched / r_sync:,.1f}x", "", ""))
+    ratio = r_batched / r_sync
+    rows.append(("ratio batched / Sync at N=4096 (wall)", f"{ratio:,.1f}x", "", ""))
 
     from agents.vec_env import PendubotSB3VecEnv
 
@@ -162,6 +163,15 @@ def main() -> None:
     print(f"{'measurement':<44}{'wall (median)':>16}{'CPU (median)':>14}{'CPU (best)':>14}")
     for name, val, cpu, best in rows:
         print(f"{name:<44}{val:>16}{cpu:>14}{best:>14}")
+    print()
+    print("floors (issue #14, one run): N = 4096 >= 8M env-steps/s and >= 200x SyncVectorEnv")
+    for what, value, floor, unit in (
+        ("N = 4096, wall clock", r_batched, 8e6, "env-steps/s"),
+        ("N = 4096, CPU time", rc_batched, 8e6, "env-steps/s"),
+        ("ratio to SyncVectorEnv", ratio, 200.0, "x"),
+    ):
+        met = "met" if value >= floor else "NOT met"
+        print(f"  {what:<26} {value:>14,.1f} {unit:<12} floor {floor:,.0f}: {met}")
 
 
 if __name__ == "__main__":

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from pendubot_env import reference
 from pendubot_env._kernels import task as _task
 from pendubot_env._kernels.pcg64 import load_states, store_states
 from pendubot_env.config import HALF_PI, TaskConfig
@@ -23,7 +24,7 @@ from pendubot_env.params import ExosystemParams, PendubotParams
 from pendubot_env.reference import TERMINATION_REASONS
 from pendubot_env.validation import check_int
 
-__all__ = ["INFO_KEYS", "PendubotBatch"]
+__all__ = ["INFO_KEYS", "PendubotBatch", "integrate"]
 
 #: The keys of the env's ``info``, in order.
 INFO_KEYS = (
@@ -38,6 +39,7 @@ INFO_KEYS = (
     "termination_reason",
 )
 _REASONS = np.array(TERMINATION_REASONS, dtype=object)
+_EMPTY_REASONS = np.full(1 << 16, "", dtype=object)  # copied: cheaper than filling
 # the outputs of a frozen row's step: no torque, no reward
 _FROZEN_ZERO = [_task.OUT_TORQUE, _task.OUT_REWARD, _task.OUT_R_TRACK, _task.OUT_R_TORQUE]
 _OUT_OF_INFO = {
@@ -48,6 +50,21 @@ _OUT_OF_INFO = {
     "reward_tracking": _task.OUT_R_TRACK,
     "reward_torque": _task.OUT_R_TORQUE,
 }
+
+
+def integrate(
+    x: NDArray[np.float64], tau: NDArray[np.float64], rec: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """``substeps`` RK4 steps of the columns ``x[:4]`` under ``tau`` (N m), shape (N, 4).
+
+    The branch-free kernel, and the checked one for the rows it could not do (compiled on
+    the first such row).
+    """
+    y, bad = _task.batch_integrate(x, tau, rec)
+    if bad:
+        rows = np.flatnonzero(~np.isfinite(y.sum(axis=1)))
+        _task.batch_integrate_checked(rows, x, tau, rec, y)
+    return y
 
 
 class PendubotBatch:
@@ -105,7 +122,6 @@ class PendubotBatch:
         self._all_rows = np.arange(n)
         self.obs = np.zeros((n, 6), dtype=np.float32)
         self.out = np.zeros((_task.OUT_SIZE, n))
-        _task.batch_observe(self._all_rows, self.s, self.k, self._rec, self.obs, self.out)
 
     def set_task(self, params: PendubotParams, exo: ExosystemParams) -> None:
         """The plant and exosystem of the next steps (the rows' states are kept)."""
@@ -150,13 +166,7 @@ class PendubotBatch:
         are drawn all the same, as by the single env.
         """
         rows = np.asarray(rows, dtype=np.int64)
-        gens = self.generators
-        unseeded = [i for i in rows.tolist() if gens[i] is None]
-        if unseeded:
-            self.seed_rows(np.array(unseeded, dtype=np.int64), [None] * len(unseeded))
-        _task.batch_reset(rows, self.s, self._rng, self._rec)
-        self._rng_dirty = True
-        self._finish_reset(rows, state, exo_state)
+        self.start_rows(rows, self._draw(rows), state, exo_state)
 
     def start_rows(
         self,
@@ -165,19 +175,41 @@ class PendubotBatch:
         state: NDArray[np.float64] | None = None,
         exo_state: NDArray[np.float64] | None = None,
     ) -> None:
-        """:meth:`reset_rows` with the five uniforms per row given (len(rows), 5)."""
-        rows = np.asarray(rows, dtype=np.int64)
-        _task.batch_start(rows, self.s, np.asarray(uniforms, dtype=np.float64), self._rec)
-        self._finish_reset(rows, state, exo_state)
+        """:meth:`reset_rows` with the five uniforms per row given (len(rows), 5).
 
-    def _finish_reset(self, rows: NDArray[np.int64], state: Any, exo_state: Any) -> None:
+        The start and the outputs of the reset are those of :mod:`pendubot_env.reference`
+        (its ``initial`` and ``observation``), computed here in numpy.
+        """
+        rows = np.asarray(rows, dtype=np.int64)
+        self._start(rows, uniforms)
         if state is not None:
             self.s[:4, rows] = np.asarray(state).T
         if exo_state is not None:
             self.s[4:, rows] = np.asarray(exo_state).T
         self.k[rows] = 0
+        x, w0 = self.s[:4, rows].T, self.s[4:, rows].T
         self.obs, self.out = self.obs.copy(), self.out.copy()  # keep handed-out arrays
-        _task.batch_observe(rows, self.s, self.k, self._rec, self.obs, self.out)
+        start = reference.TaskState(x, w0, self.k[rows])
+        self.obs[rows] = reference.observation(start, self.config, self.exo)
+        self.out[:, rows] = 0.0
+        self.out[_task.OUT_W1, rows], self.out[_task.OUT_W2, rows] = w0[:, 0], w0[:, 1]
+        self.out[_task.OUT_ERROR, rows] = x[:, 1] - w0[:, 1]
+
+    def _start(self, rows: NDArray[np.int64], uniforms: NDArray[np.float64]) -> None:
+        # reference.initial in the columns rows of s
+        start = reference.initial(uniforms, self.config, self.exo)
+        self.s[:4, rows] = start.x.T
+        self.s[4:, rows] = start.w0.T
+
+    def _draw(self, rows: NDArray[np.int64]) -> NDArray[np.float64]:
+        # five uniforms per row from its generator (seeded on first use); the generators
+        # objects are brought up to date lazily, by the generators property
+        gens = self._generators
+        unseeded = [i for i in rows.tolist() if gens[i] is None]
+        if unseeded:
+            self.seed_rows(np.array(unseeded, dtype=np.int64), [None] * len(unseeded))
+        self._rng_dirty = True
+        return _task.draw_uniforms(rows, self._rng)
 
     def check_actions(self, actions: Any) -> NDArray[np.float64]:
         """The actions as a new float64 array of shape (N,); ``ValueError`` if invalid.
@@ -220,18 +252,18 @@ class PendubotBatch:
             return
         if resetting is None:
             resetting = self._no_reset
-        elif resetting.any():
-            gens = self.generators
-            unseeded = [i for i in np.flatnonzero(resetting).tolist() if gens[i] is None]
-            if unseeded:
-                self.seed_rows(np.array(unseeded, dtype=np.int64), [None] * len(unseeded))
+        elif resetting.any():  # next-step autoreset: the new starts, then the step
+            rows = np.flatnonzero(resetting)
+            self._start(rows, self._draw(rows))
+        act = np.empty((2, self.num_envs))  # the clipped actions and the torques, N m
+        np.clip(actions, -1.0, 1.0, out=act[0])
+        np.multiply(act[0], self.params.tau_max, out=act[1])
+        act[1, resetting] = 0.0
+        y = integrate(self.s, act[1], self._rec)
         n = self.num_envs
         self.obs = np.empty((n, 6), dtype=np.float32)
         self.out = np.empty((_task.OUT_SIZE, n))
-        _task.batch_step(
-            self.s, self.k, self._rng, self._rec, actions, resetting, self.obs, self.out
-        )
-        self._rng_dirty = True
+        _task.batch_finish(self.s, self.k, self._rec, y, act, resetting, self.obs, self.out)
 
     # ------------------------------------------------------------------ outputs
     @property
@@ -282,25 +314,32 @@ class PendubotBatch:
         return info
 
     def info(self, mask: NDArray[np.bool_] | None = None) -> dict[str, Any]:
-        """The single env's info keys as new arrays, with ``SyncVectorEnv``'s ``_key`` masks.
+        """The single env's info keys as arrays, with ``SyncVectorEnv``'s ``_key`` masks.
 
-        Rows outside ``mask`` hold zeros (``None`` for ``termination_reason``).
+        Rows outside ``mask`` hold zeros (``None`` for ``termination_reason``). The arrays
+        are the caller's: views of this step's :attr:`out` (a new array at every step) or
+        new arrays, never changed by a later step.
         """
-        out = self.out
+        out = self.out if mask is None else self.out.copy()
+        n = self.num_envs
         info: dict[str, Any] = {
             "state": self.s[:4].T.copy(),
             "exo_state": out[_task.OUT_W1 : _task.OUT_W2 + 1].T.copy(),
         }
         for key, row in _OUT_OF_INFO.items():
-            info[key] = out[row].copy()
-        info["termination_reason"] = _REASONS[out[_task.OUT_CODE].astype(np.intp)]
+            info[key] = out[row]
+        reasons = _EMPTY_REASONS[:n].copy() if n <= _EMPTY_REASONS.size else np.full(n, "", object)
+        done = np.flatnonzero(out[_task.OUT_CODE])
+        if done.size:
+            reasons[done] = _REASONS[out[_task.OUT_CODE, done].astype(np.intp)]
+        info["termination_reason"] = reasons
         full = mask is None or bool(mask.all())
         if not full:
             assert mask is not None
             off = ~mask
             for key in INFO_KEYS:
                 info[key][off] = None if key == "termination_reason" else 0
-        masks = np.empty((len(INFO_KEYS), self.num_envs), dtype=np.bool_)
+        masks = np.empty((len(INFO_KEYS), n), dtype=np.bool_)
         masks[:] = True if full else mask
         for key, m in zip(INFO_KEYS, masks, strict=True):
             info[f"_{key}"] = m

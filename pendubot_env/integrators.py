@@ -1,7 +1,7 @@
 """Fixed-step integration of the Pendubot: classical RK4, torque held over the control period.
 
 :func:`rk4_step` advances any states by one control period with the compiled RK4 of the env
-(:func:`pendubot_env._kernels.task.rk4_rows`, from the single source of the equations,
+(:func:`pendubot_env.batch.integrate`, from the single source of the equations,
 :func:`pendubot_env.model.accel_core`); :func:`pendubot_env.reference.integrate` is the same
 scheme in plain numpy.
 """
@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from pendubot_env._kernels.task import rk4_rows
+from pendubot_env.batch import integrate
 from pendubot_env.config import TaskConfig
 from pendubot_env.params import ExosystemParams, PendubotParams
 from pendubot_env.validation import as_float_array, as_state, check_int, check_positive
@@ -57,9 +57,9 @@ def rk4_step(
     n = check_int(substeps, "substeps")
     if not isinstance(params, PendubotParams):
         raise TypeError(f"params must be a PendubotParams, got {type(params).__name__}")
-    batch = np.ascontiguousarray(np.atleast_2d(x).T)
+    batch = np.ascontiguousarray(np.atleast_2d(x).T)  # (4, N)
     tau_arr = np.ascontiguousarray(
         np.broadcast_to(as_float_array(tau, "tau"), batch.shape[1:]), dtype=np.float64
     )
     rec = TaskConfig(dt=dt, substeps=n).kernel_record(params, ExosystemParams())
-    return rk4_rows(batch, tau_arr, rec).reshape(x.shape)
+    return integrate(batch, tau_arr, rec).reshape(x.shape)

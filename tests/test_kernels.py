@@ -1,5 +1,5 @@
-"""The private kernel arithmetic (``pendubot_env._kernels``): fused multiply-add, bit cast,
-branch-free sine, cosine and exponential, the stage shift and the PCG64 draws.
+"""The private kernel arithmetic (``pendubot_env._kernels``): fused multiply-add, branch-free
+sine and cosine, the stage shift and the PCG64 draws.
 
 Each is checked against an exact or independent reference (Fraction arithmetic, long double,
 the C library, numpy's own Generator), with the error bound stated at the test.
@@ -12,10 +12,8 @@ from fractions import Fraction
 import numba
 import numpy as np
 
-from pendubot_env._kernels.exp import exp_inline
-from pendubot_env._kernels.fma import float_from_bits, fma
+from pendubot_env._kernels.fma import fma
 from pendubot_env._kernels.pcg64 import load_states, next_double, store_states
-from pendubot_env._kernels.task import rk4_rows
 from pendubot_env._kernels.trig import (
     SHIFT_MAX_ARG,
     SINCOS_MAX_ARG,
@@ -24,9 +22,10 @@ from pendubot_env._kernels.trig import (
     sincos_shift,
     sincos_shift_checked,
 )
+from pendubot_env.batch import integrate
 from pendubot_env.config import TaskConfig
 from pendubot_env.params import ExosystemParams, PendubotParams
-from pendubot_env.reference import integrate
+from pendubot_env.reference import integrate as reference_integrate
 
 LONG_DOUBLE_IS_WIDER = np.finfo(np.longdouble).nmant >= 63
 
@@ -41,18 +40,7 @@ def _fma_batch(a, b, c, out):
 def _shift_batch(q, d, s_out, c_out):
     for i in range(q.shape[0]):
         s, c = sincos_reduced(q[i])
-        s_out[i], c_out[i] = sincos_shift(s, c, d[i])
-
-
-@numba.njit
-def _exp_batch(x, out):
-    for i in range(x.shape[0]):
-        out[i] = exp_inline(x[i])
-
-
-@numba.njit
-def _bits(b):
-    return float_from_bits(b)
+        s_out[i], c_out[i] = sincos_shift(s, c, q[i], d[i])
 
 
 def test_compiled_fma_rounds_once():
@@ -68,12 +56,6 @@ def test_compiled_fma_rounds_once():
     np.testing.assert_array_equal(got, exact)
     assert not np.array_equal(got, a * b + c)  # the test can tell fused from unfused
     assert fma(np.float64(3.0), 2.0, 1.0) == 7.0  # Python: a * b + c
-
-
-def test_float_from_bits_builds_powers_of_two():
-    for k in (-1022, -1, 0, 1, 1023):
-        assert _bits((k + 1023) << 52) == 2.0**k
-    assert _bits(0) == 0.0
 
 
 def test_shift_is_as_accurate_as_a_direct_sine_of_the_exact_angle():
@@ -96,36 +78,12 @@ def test_shift_is_as_accurate_as_a_direct_sine_of_the_exact_angle():
 
 def test_shift_is_nan_outside_its_range_and_the_checked_one_falls_back():
     s, c = sincos_reduced(1.0)
-    assert np.all(np.isnan(sincos_shift(s, c, 1.01 * SHIFT_MAX_ARG)))
-    assert np.all(np.isnan(sincos_shift(s, c, np.nan)))
+    assert np.all(np.isnan(sincos_shift(s, c, 1.0, 1.01 * SHIFT_MAX_ARG)))
+    assert np.all(np.isnan(sincos_shift(s, c, 1.0, np.nan)))
     assert sincos_shift_checked(s, c, 1.0, 0.5) == sincos(1.5)
     inside = sincos_shift_checked(s, c, 1.0, 0.1)
-    assert inside == sincos_shift(s, c, 0.1)
+    assert inside == sincos_shift(s, c, 1.0, 0.1)
     np.testing.assert_allclose(inside, (np.sin(1.1), np.cos(1.1)), rtol=0, atol=3e-16)
-
-
-def test_exp_inline_is_within_one_ulp_of_the_c_library():
-    rng = np.random.default_rng(2)
-    x = np.r_[
-        rng.uniform(-745.2, 709.8, 100000),
-        rng.uniform(-1, 1, 50000),
-        rng.uniform(-745.2, -708, 50000),  # subnormal results
-        [0.0, -0.0, 1e-300, -1e-300, 709.78, -745.13, -20.0, 20.0],
-    ]
-    got = np.empty_like(x)
-    _exp_batch(x, got)
-    ref = np.exp(x)
-    positive = ref > 0
-    assert np.max(np.abs(got - ref)[positive] / np.spacing(ref[positive])) <= 1.0
-    np.testing.assert_array_equal(got[~positive], 0.0)
-
-
-def test_exp_inline_special_values():
-    x = np.array([np.inf, -np.inf, np.nan, 709.79, 800.0, -745.14, -1e308, 1e308])
-    got = np.empty_like(x)
-    _exp_batch(x, got)
-    with np.errstate(over="ignore"):
-        np.testing.assert_array_equal(got, np.exp(x))
 
 
 @numba.njit
@@ -170,10 +128,10 @@ def test_fast_rows_leave_the_shift_range_and_are_recomputed():
     rec = TaskConfig(dt=4 * h, substeps=4).kernel_record(p, ExosystemParams())
     x = np.array([[1.5, 0.1, 0.0, 0.0], [1.5, 0.1, 2.1 * SHIFT_MAX_ARG / h, -300.0]])
     tau = np.array([1.0, -1.0])
-    both = rk4_rows(np.ascontiguousarray(x.T), tau, rec)
+    both = integrate(np.ascontiguousarray(x.T), tau, rec)
     assert np.all(np.isfinite(both))
     for i in range(2):
-        alone = rk4_rows(np.ascontiguousarray(x[i : i + 1].T), tau[i : i + 1], rec)
+        alone = integrate(np.ascontiguousarray(x[i : i + 1].T), tau[i : i + 1], rec)
         np.testing.assert_array_equal(alone[0], both[i])
-        ref = integrate(x[i], tau[i], TaskConfig(dt=4 * h, substeps=4), p)
+        ref = reference_integrate(x[i], tau[i], TaskConfig(dt=4 * h, substeps=4), p)
         np.testing.assert_allclose(both[i], ref, rtol=1e-12, atol=1e-9)

@@ -113,11 +113,12 @@ _T4, _T6, _T8, _T10 = 1 / 24, -1 / 720, 1 / 40320, -1 / 3628800
 
 
 @numba.njit(cache=True, forceinline=True)
-def sincos_shift(s: float, c: float, d: float) -> tuple[float, float]:
+def sincos_shift(s: float, c: float, q: float, d: float) -> tuple[float, float]:
     """``(sin(q + d), cos(q + d))`` from ``s = sin q``, ``c = cos q``; branch-free.
 
     For ``|d| <= SHIFT_MAX_ARG``; outside (and for NaN) both values are NaN, as for
-    :func:`sincos_reduced`.
+    :func:`sincos_reduced`. ``q`` itself is not used: it is an argument so that this and
+    :func:`sincos_shift_checked` are interchangeable in the RK4 stages.
     """
     z = d * d
     sin_d = fma(d * z, fma(z, fma(z, fma(z, _T9, _T7), _T5), _T3), d)
@@ -132,5 +133,5 @@ def sincos_shift(s: float, c: float, d: float) -> tuple[float, float]:
 def sincos_shift_checked(s: float, c: float, q: float, d: float) -> tuple[float, float]:
     """:func:`sincos_shift`, or :func:`sincos` of ``q + d`` beyond ``SHIFT_MAX_ARG``."""
     if abs(d) <= SHIFT_MAX_ARG:
-        return sincos_shift(s, c, d)
+        return sincos_shift(s, c, q, d)
     return sincos(q + d)
