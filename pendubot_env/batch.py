@@ -116,6 +116,7 @@ class PendubotBatch:
         self.k = np.zeros(n, dtype=np.int64)
         self._rng = np.zeros((n, 4), dtype=np.uint64)
         self._generators: list[np.random.Generator | None] = [None] * n
+        self._unseeded = n  # rows without a generator yet
         self._rng_dirty = False
         self.seeds: list[int | None] = [None] * n
         self._no_reset = np.zeros(n, dtype=np.bool_)
@@ -145,6 +146,7 @@ class PendubotBatch:
         new = []
         for i, seed in zip(np.asarray(rows).tolist(), seeds, strict=True):
             if seed is not None or gens[i] is None:
+                self._unseeded -= gens[i] is None
                 # as gymnasium.utils.seeding.np_random: PCG64 from a SeedSequence
                 seq = np.random.SeedSequence(seed)
                 gens[i] = np.random.Generator(np.random.PCG64(seq))
@@ -204,10 +206,11 @@ class PendubotBatch:
     def _draw(self, rows: NDArray[np.int64]) -> NDArray[np.float64]:
         # five uniforms per row from its generator (seeded on first use); the generators
         # objects are brought up to date lazily, by the generators property
-        gens = self._generators
-        unseeded = [i for i in rows.tolist() if gens[i] is None]
-        if unseeded:
-            self.seed_rows(np.array(unseeded, dtype=np.int64), [None] * len(unseeded))
+        if self._unseeded:
+            gens = self._generators
+            unseeded = [i for i in rows.tolist() if gens[i] is None]
+            if unseeded:
+                self.seed_rows(np.array(unseeded, dtype=np.int64), [None] * len(unseeded))
         self._rng_dirty = True
         return _task.draw_uniforms(rows, self._rng)
 
@@ -324,7 +327,7 @@ class PendubotBatch:
         n = self.num_envs
         info: dict[str, Any] = {
             "state": self.s[:4].T.copy(),
-            "exo_state": out[_task.OUT_W1 : _task.OUT_W2 + 1].T.copy(),
+            "exo_state": out[_task.OUT_W1 : _task.OUT_W2 + 1].T,  # a view, (N, 2)
         }
         for key, row in _OUT_OF_INFO.items():
             info[key] = out[row]
