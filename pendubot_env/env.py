@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from typing import Any, SupportsFloat
+from typing import Any, SupportsFloat, TypeVar
 
 import gymnasium as gym
 import numpy as np
@@ -15,7 +15,12 @@ from pendubot_env._kernels.task import OUT_CODE, OUT_REWARD, OUT_TRUNCATED
 from pendubot_env.batch import PendubotBatch
 from pendubot_env.config import HALF_PI, VELOCITY_BOUND, TaskConfig
 from pendubot_env.params import ExosystemParams, PendubotParams
-from pendubot_env.validation import check_positive, check_reset_options, check_seed
+from pendubot_env.validation import (
+    check_mapping,
+    check_positive,
+    check_reset_options,
+    check_seed,
+)
 
 __all__ = ["OBS_HIGH", "OBS_LOW", "PendubotTrackEnv", "as_exo", "as_params", "task_spec"]
 
@@ -42,17 +47,7 @@ def as_params(
     A dict changes the fields it names and keeps the others from ``base`` (the paper's
     Pendubot if None); ``None`` gives ``base``. Errors name ``name``.
     """
-    base = PendubotParams() if base is None else base
-    if value is None:
-        return base
-    if isinstance(value, PendubotParams):
-        return value
-    if isinstance(value, Mapping):
-        try:
-            return PendubotParams.from_dict({**base.to_dict(), **_checked_keys(value, base)})
-        except (TypeError, ValueError) as err:
-            raise type(err)(f"{name}: {err}") from None
-    raise TypeError(f"{name} must be a PendubotParams or a dict, got {type(value).__name__}")
+    return _as_params_like(value, PendubotParams() if base is None else base, name)
 
 
 def as_exo(
@@ -61,28 +56,28 @@ def as_exo(
     name: str = "exo",
 ) -> ExosystemParams:
     """An :class:`ExosystemParams` from itself, a (partial) dict, or None (as :func:`as_params`)."""
-    base = ExosystemParams() if base is None else base
+    return _as_params_like(value, ExosystemParams() if base is None else base, name)
+
+
+_P = TypeVar("_P", PendubotParams, ExosystemParams)
+
+
+def _as_params_like(value: Any, base: _P, name: str) -> _P:
+    cls = type(base)
     if value is None:
         return base
-    if isinstance(value, ExosystemParams):
+    if isinstance(value, cls):
         return value
     if isinstance(value, Mapping):
+        changes = check_mapping(value, name, tuple(base.to_dict()))
         try:
-            return ExosystemParams.from_dict({**base.to_dict(), **_checked_keys(value, base)})
+            return cls.from_dict({**base.to_dict(), **changes})
         except (TypeError, ValueError) as err:
             raise type(err)(f"{name}: {err}") from None
-    raise TypeError(f"{name} must be an ExosystemParams or a dict, got {type(value).__name__}")
-
-
-def _checked_keys(value: Mapping[Any, Any], base: Any) -> dict[str, Any]:
-    allowed = tuple(base.to_dict())
-    bad = [k for k in value if not isinstance(k, str)]
-    if bad:
-        raise TypeError(f"keys must be strings, got {bad!r}")
-    unknown = sorted(set(value) - set(allowed))
-    if unknown:
-        raise ValueError(f"unknown key(s) {unknown}; allowed: {sorted(allowed)}")
-    return dict(value)
+    article = "an" if cls.__name__[0] in "AEIOU" else "a"
+    raise TypeError(
+        f"{name} must be {article} {cls.__name__} or a dict, got {type(value).__name__}"
+    )
 
 
 def task_spec(
