@@ -139,12 +139,23 @@ class SuperTwistingExpert:
             n1 = self.manifold.pi1_coefficients.shape[0]
             _, th2, th3, _, _ = self.manifold.params.theta
             g = self.gains
+            constants = (
+                th2,
+                th3,
+                self.manifold.alpha,
+                g.k1,
+                g.k2,
+                g.k3,
+                self.dt,
+                self.st_gains.M1,
+                self.st_gains.M2,
+                self.tau_max,
+            )  # fmt: skip (the order of EXPLICIT_BATCH_CONSTANTS)
             self._fast = (
                 np.ascontiguousarray(self.manifold.coefficient_stack[:, :n1]),
                 np.ascontiguousarray(self.manifold.coefficient_stack[:, n1 : 2 * n1]),
-                th2, th3, self.manifold.alpha, g.k1, g.k2, g.k3, self.dt,
-                self.st_gains.M1, self.st_gains.M2, self.tau_max,
-            )  # fmt: skip
+                np.array(constants, dtype=np.float64),
+            )
 
     def __repr__(self) -> str:
         return (

@@ -36,11 +36,14 @@ from pendubot_env.validation import (
 
 __all__ = [
     "DISCRETISATIONS",
+    "EXPLICIT_BATCH_CONSTANTS",
     "GainConditions",
     "SlidingSurface",
     "SuperTwistingGains",
     "first_order_smc",
     "g4_bounds",
+    "st_explicit_unchecked",
+    "st_implicit_unchecked",
     "super_twisting_explicit",
     "super_twisting_explicit_batch",
     "super_twisting_gain_conditions",
@@ -222,22 +225,18 @@ def st_explicit_unchecked(
     return np.clip(tau, -tau_max, tau_max), u1_next
 
 
+#: The order of :func:`super_twisting_explicit_batch`'s ``constants``.
+EXPLICIT_BATCH_CONSTANTS = ("theta2", "theta3", "alpha", "k1", "k2", "k3", "dt", "M1", "M2",
+                            "tau_max")  # fmt: skip
+
+
 @numba.njit(cache=True, error_model="numpy")
 def super_twisting_explicit_batch(
     obs: NDArray[np.floating[Any]],
     u1: NDArray[np.float64],
     c0: NDArray[np.float64],
     c1: NDArray[np.float64],
-    th2: float,
-    th3: float,
-    alpha: float,
-    k1: float,
-    k2: float,
-    k3: float,
-    dt: float,
-    M1: float,
-    M2: float,
-    tau_max: float,
+    constants: NDArray[np.float64],
     action: NDArray[np.float32],
 ) -> None:
     r"""Compiled :meth:`SlidingSurface.sigma` and :func:`super_twisting_explicit` for a batch.
@@ -255,9 +254,18 @@ def super_twisting_explicit_batch(
         ``(q1, q2, dq1, dq2, w1, w2, ...)``.
     u1 : ndarray, shape (N,)
         Super-twisting integral, N m; replaced by its next value.
+    c0, c1 : ndarray, shape (n, n)
+        The manifold's polynomial coefficients.
+    constants : ndarray, shape (10,)
+        ``(theta2, theta3, alpha, k1, k2, k3, dt, M1, M2, tau_max)``
+        (:data:`EXPLICIT_BATCH_CONSTANTS`).
     action : ndarray of float32, shape (N, 1)
         Out: ``tau / tau_max`` in [-1, 1].
     """
+    th2, th3, alpha, k1, k2, k3 = (
+        constants[0], constants[1], constants[2], constants[3], constants[4], constants[5],
+    )  # fmt: skip
+    dt, M1, M2, tau_max = constants[6], constants[7], constants[8], constants[9]
     n1 = c0.shape[0]
     for r in range(obs.shape[0]):
         q1, q2 = float(obs[r, 0]), float(obs[r, 1])
