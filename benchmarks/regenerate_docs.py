@@ -8,7 +8,8 @@ A generated table stands between two markers in a Markdown file::
 
 This script recomputes every table it knows (:data:`TABLES`) and rewrites what stands
 between its markers; the prose around them is left alone. The tables here are cheap and
-deterministic (the paper's scenario through the expert, seconds each), so ``--check`` can run
+deterministic (the manifold and gains, and the paper's scenario through the expert, seconds
+each), so ``--check`` can run
 in CI: it recomputes them and exits 1, naming the stale tables, when a file differs.
 
     python benchmarks/regenerate_docs.py                 # rewrite the tables
@@ -17,7 +18,7 @@ in CI: it recomputes them and exits 1, naming the stale tables, when a file diff
 
 Not generated yet (still measured by hand, with their command, date and commit next to them):
 the speed tables (``docs/performance.md``, a quiet machine), the RL and robustness tables
-(minutes to hours), the manifold-coefficient and gain tables of ``docs/expert.md``.
+(minutes to hours).
 """
 
 from __future__ import annotations
@@ -111,8 +112,85 @@ def expert_discretisation() -> str:
     return "\n".join(lines)
 
 
+def _num(v: float, sig: int) -> str:
+    """``v`` to ``sig`` significant digits, small numbers as ``-2.5675e-4``, zero as ``0``."""
+    if v == 0.0:
+        return "0"
+    if abs(v) < 1e-2:
+        mant, exp = f"{v:.{sig - 1}e}".split("e")
+        return f"{mant.rstrip('0').rstrip('.')}e{int(exp)}"
+    return f"{v:.{sig}g}"
+
+
+def expert_manifold() -> str:
+    """The zero-output manifold's coefficients: the paper's (Sec. V) and the computed ones."""
+    import math
+
+    from controllers.manifold import PAPER_COEFFICIENTS, PAPER_MONOMIALS, computed_manifold
+
+    def monomial(i: int, j: int) -> str:
+        parts = [f"w{k}" + (f"^{p}" if p > 1 else "") for k, p in ((1, i), (2, j)) if p]
+        return " ".join(parts) or "1"
+
+    order3 = computed_manifold(order=3).paper_order_coefficients()
+    order5 = computed_manifold(order=5).coefficients()
+    lines = [
+        "| coefficient | monomial | paper (Sec. V) | computed, order 3 and 5 (alpha 0.3, "
+        "paper's params) |",
+        "|---|---|---|---|",
+    ]
+    for n, ((i, j), paper, mine) in enumerate(
+        zip(PAPER_MONOMIALS, PAPER_COEFFICIENTS, order3, strict=True)
+    ):
+        cell = f"{mine:.8g} (pi/2)" if abs(mine - math.pi / 2) < 1e-15 else _num(mine, 6)
+        lines.append(f"| a{n} | {monomial(i, j)} | {_num(paper, 5)} | {cell} |")
+    extra = [(k, v) for k, v in order5.items() if sum(k) > 3]
+    extra.sort(key=lambda kv: (-kv[0][1], kv[0][0]))
+    lines.append(
+        "| order 5 only | "
+        + ", ".join(monomial(*k) for k, _ in extra)
+        + " | — | "
+        + ", ".join(_num(v, 6) for _, v in extra)
+        + " |"
+    )
+    return "\n".join(lines)
+
+
+def expert_gains() -> str:
+    """The sliding-surface gains: the paper's and those placed at (-5, -5, -5), with the
+    eigenvalues of eq. (42) on the printed parameters."""
+    import numpy as np
+
+    from controllers.gains import PAPER_GAINS, compute_gains, sliding_closed_loop_matrix
+
+    def eigenvalues(gains: object) -> tuple[str, object]:
+        ev = np.linalg.eigvals(sliding_closed_loop_matrix(gains))  # type: ignore[arg-type]
+        ev = ev[np.lexsort((ev.imag, -ev.real))]
+        cells = []
+        for z in ev:
+            if abs(z.imag) < 1e-3:
+                cells.append(_num(float(z.real), 4))
+            elif z.imag > 0:
+                cells.append(f"{_num(float(z.real), 4)} +- {_num(float(z.imag), 4)}j")
+        return ", ".join(cells), np.real(np.poly(ev))
+
+    lines = [
+        "| | k1 | k2 | k3 | eigenvalues of eq. (42) on the paper's printed parameters |",
+        "|---|---|---|---|---|",
+    ]
+    placed = compute_gains((-5.0, -5.0, -5.0))
+    for name, g in (("paper (Sec. V)", PAPER_GAINS), ("computed, poles (-5, -5, -5)", placed)):
+        ev, poly = eigenvalues(g)
+        if g is placed:
+            ev += " (char. poly " + ", ".join(_num(float(c), 4) for c in poly) + ")"
+        lines.append(f"| {name} | {_num(g.k1, 5)} | {_num(g.k2, 5)} | {_num(g.k3, 5)} | {ev} |")
+    return "\n".join(lines)
+
+
 #: name -> (file relative to the repository, function returning the table)
 TABLES: dict[str, tuple[str, Callable[[], str]]] = {
+    "expert-manifold": ("docs/expert.md", expert_manifold),
+    "expert-gains": ("docs/expert.md", expert_gains),
     "expert-reproduce": ("docs/expert.md", expert_reproduce),
     "expert-discretisation": ("docs/expert.md", expert_discretisation),
 }
