@@ -1,10 +1,13 @@
 """Pendubot output-tracking environment and its model.
 
-``import pendubot_env`` registers ``PendubotTrack-v0`` with Gymnasium, so that
-``gymnasium.make("PendubotTrack-v0")`` works after it. The package does not import Gymnasium
-itself: the pure model (:mod:`pendubot_env.model`, :mod:`pendubot_env.params`, ...) serves the
-controllers without it. If Gymnasium is imported already, the ids are registered at once;
-otherwise right after Gymnasium's own import (a one-shot import hook).
+``import pendubot_env`` registers ``PendubotTrack-v0`` and ``PendubotTrack-v1`` with Gymnasium,
+so that ``gymnasium.make("PendubotTrack-v1")`` works after it. Both ids have the same entry
+points; v1 passes the reward weights :data:`pendubot_env.config.V1_REWARD` as registration
+kwargs (``ENV_KWARGS``), which a keyword argument of ``gym.make`` overrides. The package does
+not import Gymnasium itself: the pure model (:mod:`pendubot_env.model`,
+:mod:`pendubot_env.params`, ...) serves the controllers without it. If Gymnasium is imported
+already, the ids are registered at once; otherwise right after Gymnasium's own import (a
+one-shot import hook).
 
 The env classes are imported on first use: ``pendubot_env.PendubotTrackEnv``.
 """
@@ -19,27 +22,43 @@ from importlib.machinery import ModuleSpec
 from types import ModuleType
 from typing import Any
 
+from pendubot_env.config import V1_REWARD
 from pendubot_env.params import ExosystemParams, PendubotParams
 
-__all__ = ["ENV_ID", "ExosystemParams", "PendubotParams", "PendubotTrackEnv", "register_envs"]
+__all__ = [
+    "ENV_ID",
+    "ENV_ID_V1",
+    "ENV_KWARGS",
+    "ExosystemParams",
+    "PendubotParams",
+    "PendubotTrackEnv",
+    "register_envs",
+]
 __version__ = "0.1.0"
 
-#: The registered id of the tracking task.
+#: The registered id of the tracking task's first version (the reward of issue 15's bug).
 ENV_ID = "PendubotTrack-v0"
+#: The registered id of the tracking task with the reward that encodes the task.
+ENV_ID_V1 = "PendubotTrack-v1"
+#: The registration kwargs of each id: the env's keyword arguments that differ from its
+#: defaults (which are v0's).
+ENV_KWARGS: dict[str, dict[str, float]] = {ENV_ID: {}, ENV_ID_V1: dict(V1_REWARD)}
 
 
 def register_envs() -> None:
-    """Register ``PendubotTrack-v0`` with Gymnasium (imports it; idempotent)."""
+    """Register ``PendubotTrack-v0`` and ``-v1`` with Gymnasium (imports it; idempotent)."""
     import gymnasium as gym
 
-    if ENV_ID not in gym.registry:
-        gym.register(
-            id=ENV_ID,
-            entry_point="pendubot_env.env:PendubotTrackEnv",
-            vector_entry_point="pendubot_env.vector:PendubotTrackVectorEnv",
-            # Truncation after 30 s of simulated time is done by the env itself, for any dt.
-            max_episode_steps=None,
-        )
+    for env_id, kwargs in ENV_KWARGS.items():
+        if env_id not in gym.registry:
+            gym.register(
+                id=env_id,
+                entry_point="pendubot_env.env:PendubotTrackEnv",
+                vector_entry_point="pendubot_env.vector:PendubotTrackVectorEnv",
+                # Truncation after 30 s of simulated time is done by the env itself, for any dt.
+                max_episode_steps=None,
+                kwargs=dict(kwargs),
+            )
 
 
 class _RegisterAfterGymnasium(importlib.abc.MetaPathFinder):

@@ -36,12 +36,21 @@ INFO_KEYS = (
     "time",
     "reward_tracking",
     "reward_torque",
+    "reward_tracking_wide",
+    "reward_posture",
     "termination_reason",
 )
 _REASONS = np.array(TERMINATION_REASONS, dtype=object)
 _EMPTY_REASONS = np.full(1 << 16, "", dtype=object)  # copied: cheaper than filling
 # the outputs of a frozen row's step: no torque, no reward
-_FROZEN_ZERO = [_task.OUT_TORQUE, _task.OUT_REWARD, _task.OUT_R_TRACK, _task.OUT_R_TORQUE]
+_FROZEN_ZERO = [
+    _task.OUT_TORQUE,
+    _task.OUT_REWARD,
+    _task.OUT_R_TRACK,
+    _task.OUT_R_TORQUE,
+    _task.OUT_R_WIDE,
+    _task.OUT_R_POSTURE,
+]
 _OUT_OF_INFO = {
     "reference": _task.OUT_W2,
     "tracking_error": _task.OUT_ERROR,
@@ -49,6 +58,8 @@ _OUT_OF_INFO = {
     "time": _task.OUT_TIME,
     "reward_tracking": _task.OUT_R_TRACK,
     "reward_torque": _task.OUT_R_TORQUE,
+    "reward_tracking_wide": _task.OUT_R_WIDE,
+    "reward_posture": _task.OUT_R_POSTURE,
 }
 
 

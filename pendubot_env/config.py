@@ -33,6 +33,8 @@ __all__ = [
     "REC_MAX_STEPS",
     "REC_PHASE_HI",
     "REC_PHASE_LO",
+    "REC_POSTURE_SCALE",
+    "REC_POSTURE_WEIGHT",
     "REC_Q1_BOUND",
     "REC_Q2_BOUND",
     "REC_SIZE",
@@ -40,7 +42,11 @@ __all__ = [
     "REC_TAU_MAX",
     "REC_TORQUE_WEIGHT",
     "REC_TRACKING_SCALE",
+    "REC_TRACKING_WEIGHT",
+    "REC_TRACKING_WIDE_SCALE",
+    "REC_TRACKING_WIDE_WEIGHT",
     "REC_VELOCITY_RANGE",
+    "V1_REWARD",
     "VELOCITY_BOUND",
     "TaskConfig",
 ]
@@ -66,10 +72,28 @@ VELOCITY_BOUND = 40.0
     REC_VELOCITY_RANGE,
     REC_PHASE_LO,
     REC_PHASE_HI,
+    REC_TRACKING_WEIGHT,
+    REC_TRACKING_WIDE_SCALE,
+    REC_TRACKING_WIDE_WEIGHT,
+    REC_POSTURE_SCALE,
+    REC_POSTURE_WEIGHT,
     REC_COEFFS,
-) = range(16)
-#: Length of the record: the 15 scalars and the 9 coefficients of the dynamics.
+) = range(21)
+#: Length of the record: the 20 scalars and the 9 coefficients of the dynamics.
 REC_SIZE = REC_COEFFS + 9
+
+
+#: The reward weights of ``PendubotTrack-v1`` (the other fields keep the defaults, which are
+#: v0's). The three positive terms weigh 1/3 each, so that the largest reward of a step is 1
+#: (on the reference, link 2 vertical, no torque); the torque weight is v0's 0.01 scaled by
+#: the same 1/3, so the reward is the one the PPO experiments of issue 15 measured (v0's
+#: reward plus the posture and wide tracking terms, each of weight 1), divided by 3.
+V1_REWARD: dict[str, float] = {
+    "tracking_weight": 1.0 / 3.0,
+    "tracking_wide_weight": 1.0 / 3.0,
+    "posture_weight": 1.0 / 3.0,
+    "torque_weight": 0.01 / 3.0,
+}
 
 
 @dataclass(frozen=True)
@@ -88,6 +112,14 @@ class TaskConfig:
         ``sigma`` of the tracking reward ``exp(-|q2 - w2| / sigma)``, rad (> 0).
     torque_weight : float
         ``lambda`` of the torque penalty ``-lambda a^2`` (>= 0).
+    tracking_weight : float
+        Weight of the tracking term (>= 0; 1 in v0).
+    tracking_wide_scale, tracking_wide_weight : float
+        Scale (rad, > 0) and weight (>= 0; 0 in v0) of the wide tracking term
+        ``exp(-|q2 - w2| / tracking_wide_scale)``.
+    posture_scale, posture_weight : float
+        Scale (rad, > 0) and weight (>= 0; 0 in v0) of the posture term
+        ``exp(-|q1 + q2 - pi/2| / posture_scale)``: link 2 vertical.
     init_angle_range, init_velocity_range : float
         Half-widths of the uniform start around upright, rad and rad/s (>= 0; the angle
         range below pi/2 and below both bounds, the velocity range at most
@@ -115,6 +147,11 @@ class TaskConfig:
     phase_range: tuple[float, float] = field(default=(0.0, 2.0 * math.pi))
     q1_bound: float = HALF_PI
     q2_bound: float = HALF_PI
+    tracking_weight: float = 1.0
+    tracking_wide_scale: float = 0.5
+    tracking_wide_weight: float = 0.0
+    posture_scale: float = 0.3
+    posture_weight: float = 0.0
 
     def __post_init__(self) -> None:
         def put(name: str, value: Any) -> None:
@@ -124,7 +161,10 @@ class TaskConfig:
         put("substeps", check_int(self.substeps, "substeps"))
         put("episode_duration", check_positive(self.episode_duration, "episode_duration"))
         put("tracking_scale", check_positive(self.tracking_scale, "tracking_scale"))
-        put("torque_weight", check_positive(self.torque_weight, "torque_weight", strict=False))
+        for name in ("torque_weight", "tracking_weight", "tracking_wide_weight", "posture_weight"):
+            put(name, check_positive(getattr(self, name), name, strict=False))
+        for name in ("tracking_wide_scale", "posture_scale"):
+            put(name, check_positive(getattr(self, name), name))
         a = check_positive(self.init_angle_range, "init_angle_range", strict=False)
         v = check_positive(self.init_velocity_range, "init_velocity_range", strict=False)
         if a >= HALF_PI:
@@ -203,6 +243,11 @@ class TaskConfig:
         rec[REC_ANGLE_RANGE] = self.init_angle_range
         rec[REC_VELOCITY_RANGE] = self.init_velocity_range
         rec[REC_PHASE_LO], rec[REC_PHASE_HI] = self.phase_range
+        rec[REC_TRACKING_WEIGHT] = self.tracking_weight
+        rec[REC_TRACKING_WIDE_SCALE] = self.tracking_wide_scale
+        rec[REC_TRACKING_WIDE_WEIGHT] = self.tracking_wide_weight
+        rec[REC_POSTURE_SCALE] = self.posture_scale
+        rec[REC_POSTURE_WEIGHT] = self.posture_weight
         rec[REC_COEFFS:] = params.coefficients
         rec.flags.writeable = False
         return rec

@@ -1,4 +1,4 @@
-"""``PendubotTrack-v0``: make the Pendubot's second link track a sinusoidal reference."""
+"""``PendubotTrack-v0/v1``: make the Pendubot's second link track a sinusoidal reference."""
 
 from __future__ import annotations
 
@@ -100,6 +100,11 @@ def task_spec(
     phase_range: tuple[float, float] = (0.0, 2.0 * math.pi),
     q1_bound: float = HALF_PI,
     q2_bound: float = HALF_PI,
+    tracking_weight: float = 1.0,
+    tracking_wide_scale: float = 0.5,
+    tracking_wide_weight: float = 0.0,
+    posture_scale: float = 0.3,
+    posture_weight: float = 0.0,
 ) -> tuple[TaskConfig, PendubotParams, ExosystemParams]:
     """The env's keyword arguments as ``(TaskConfig, plant, exosystem)``, validated.
 
@@ -120,6 +125,11 @@ def task_spec(
         phase_range=phase_range,
         q1_bound=q1_bound,
         q2_bound=q2_bound,
+        tracking_weight=tracking_weight,
+        tracking_wide_scale=tracking_wide_scale,
+        tracking_wide_weight=tracking_wide_weight,
+        posture_scale=posture_scale,
+        posture_weight=posture_weight,
     )
     return config, plant, as_exo(exo)
 
@@ -174,17 +184,46 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     ## Rewards
 
-    With the tracking error ``e = q2 - w2`` and the clipped action ``a``:
+    With the tracking error ``e = q2 - w2``, the posture error ``p = q1 + q2 - pi/2`` (the
+    angle of link 2 from the vertical) and the clipped action ``a``:
 
     .. math::
-        r = \exp(-|e| / \sigma) - \lambda a^2, \qquad r \in [-\lambda, 1]
+        r = c_n e^{-|e|/\sigma} + c_w e^{-|e|/\sigma_w} + c_p e^{-|p|/\sigma_p} - \lambda a^2,
+        \qquad r \in [-\lambda, c_n + c_w + c_p]
 
-    ``sigma = tracking_scale`` (default 0.1 rad) and ``lambda = torque_weight`` (default
-    0.01). The two terms are in ``info["reward_tracking"]`` and ``info["reward_torque"]``.
-    The Laplacian kernel keeps a gradient near ``e = 0`` (unlike a Gaussian). The tracking
-    term depends on ``q2`` alone, the elbow angle *relative to link 1*, and a termination
-    carries no penalty: the reward can be earned while the whole arm falls, which is what
-    RL agents trained on this version learn to do.
+    | term          | weight (v0, v1)                    | scale                         |
+    |---------------|------------------------------------|-------------------------------|
+    | tracking      | ``tracking_weight`` (1, 1/3)       | ``tracking_scale`` 0.1 rad    |
+    | wide tracking | ``tracking_wide_weight`` (0, 1/3)  | ``tracking_wide_scale`` 0.5 rad |
+    | posture       | ``posture_weight`` (0, 1/3)        | ``posture_scale`` 0.3 rad     |
+    | torque        | ``torque_weight`` (0.01, 0.01/3)   | -                             |
+
+    The terms are in ``info["reward_tracking"]``, ``info["reward_tracking_wide"]``,
+    ``info["reward_posture"]`` and ``info["reward_torque"]`` (weighted: their sum is the
+    reward); the positive terms are 0 after a non-finite step.
+
+    **v0** (``tracking_weight`` 1, the new terms at weight 0) rewards tracking alone. Its
+    tracking term depends on ``q2`` alone, the elbow angle *relative to link 1*, and a
+    termination carries no penalty: the reward is earned while the whole arm falls (``q2``
+    follows the reference while ``q1`` drops), which is what RL agents trained on v0 learn.
+
+    **v1** encodes the task: the output on the reference *and* the arm up. The posture term
+    rewards link 2 vertical, the family of equilibria on which the zero-dynamics manifold
+    lives (``q1 = pi/2 - q2`` balances link 2 over the elbow for every ``q2``); a falling arm
+    loses it, and it has a gradient far from upright (scale 0.3 rad). The wide kernel
+    (0.5 rad) keeps a tracking gradient where the narrow Laplacian one (0.1 rad, kept for
+    precision) is flat, so that a balancing arm is pulled onto the reference. Each positive
+    term weighs 1/3, so a step's reward is at most 1 (on the reference with link 2 vertical
+    and no torque) and an episode's return at most ``max_episode_steps``. A policy that
+    tracks ``q2`` while the arm falls earns at most 2/3 per step once link 2 is off the
+    vertical, and only until the fall terminates the episode; one that balances without
+    tracking earns at least 1/3 per step for the whole episode
+    (``tests/test_reward_v1.py``). The super-twisting expert earns 0.97-0.99 of the maximum
+    return of a 30-s episode (the loss is its convergence from the random start) and 0.998
+    per step once converged. With PPO's gamma 0.99 (a 1-s horizon, as long as a fall) a
+    perfectly tracking fall is still worth more than a balance 1 rad off the reference, but
+    less than the solution, which earns the most for every discount. This is the reward of
+    the PPO experiments of issue 15 (v0's reward plus the two terms at weight 1) divided by 3.
 
     ## Starting State
 
@@ -229,7 +268,11 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ``gym.make("PendubotTrack-v0", render_mode=None, params=None, exo=None, dt=0.01,
     substeps=4, tau_max=None, episode_duration=30.0, tracking_scale=0.1,
     torque_weight=0.01, init_angle_range=0.2, init_velocity_range=0.1,
-    phase_range=(0, 2 pi), q1_bound=pi/2, q2_bound=pi/2)``
+    phase_range=(0, 2 pi), q1_bound=pi/2, q2_bound=pi/2, tracking_weight=1.0,
+    tracking_wide_scale=0.5, tracking_wide_weight=0.0, posture_scale=0.3,
+    posture_weight=0.0)``; ``"PendubotTrack-v1"`` takes the same arguments with the
+    defaults of v1's reward (:data:`pendubot_env.config.V1_REWARD`, passed as registration
+    kwargs; ``PendubotTrackEnv(**V1_REWARD)`` is the same env).
 
     * ``params``: :class:`PendubotParams` (or a dict of its fields) of the *plant*.
     * ``exo``: :class:`ExosystemParams` (``alpha``, ``amplitude``), or a dict.
@@ -247,7 +290,12 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
       partial ``params`` or ``exo`` dict (of the constructor or of ``reset``) fills the
       missing fields from the env's own plant and exosystem, no longer from the paper's
       defaults. The task's code moved to :mod:`pendubot_env.reference` (specification) and
-      one compiled kernel; results changed at the rounding level only.
+      one compiled kernel; results changed at the rounding level only. The reward weights
+      of v1 became arguments, with defaults that leave v0's rewards bit for bit unchanged.
+    * v1: the reward encodes the task (see Rewards): a posture term (link 2 vertical) and a
+      wide tracking kernel join v0's tracking term, each of weight 1/3, and the torque
+      weight becomes 0.01/3. Dynamics, observations, actions, starts and episode ends are
+      v0's, so the suite metrics (RMS error, success) do not change.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}  # noqa: RUF012
@@ -269,6 +317,11 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         phase_range: tuple[float, float] = (0.0, 2.0 * math.pi),
         q1_bound: float = HALF_PI,
         q2_bound: float = HALF_PI,
+        tracking_weight: float = 1.0,
+        tracking_wide_scale: float = 0.5,
+        tracking_wide_weight: float = 0.0,
+        posture_scale: float = 0.3,
+        posture_weight: float = 0.0,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -283,7 +336,9 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             episode_duration=episode_duration, tracking_scale=tracking_scale,
             torque_weight=torque_weight, init_angle_range=init_angle_range,
             init_velocity_range=init_velocity_range, phase_range=phase_range,
-            q1_bound=q1_bound, q2_bound=q2_bound,
+            q1_bound=q1_bound, q2_bound=q2_bound, tracking_weight=tracking_weight,
+            tracking_wide_scale=tracking_wide_scale, tracking_wide_weight=tracking_wide_weight,
+            posture_scale=posture_scale, posture_weight=posture_weight,
         )  # fmt: skip
         c = self.config
         self.dt, self.substeps, self.max_episode_steps = c.dt, c.substeps, c.max_episode_steps

@@ -1,4 +1,4 @@
-r"""The tracking task as plain numpy: the executable specification of ``PendubotTrack-v0``.
+r"""The tracking task as plain numpy: the executable specification of ``PendubotTrack-v0/v1``.
 
 Pure functions of a :class:`TaskState`, an action and the :class:`~pendubot_env.config.TaskConfig`,
 in the style of Gymnasium's functional environments. Every array may carry leading batch
@@ -14,8 +14,12 @@ One control period (:func:`step`):
 2. the plant is integrated by ``substeps`` classical RK4 steps (:func:`integrate`); a
    non-finite result keeps the previous state and ends the episode (code 3);
 3. the exosystem is propagated exactly: ``w(k dt) = R(alpha k dt) w(0)`` (:func:`exosystem`);
-4. the reward is :math:`\exp(-|q_2 - w_2| / \sigma) - \lambda a^2` (tracking term 0 after a
-   non-finite step) (:func:`reward_terms`);
+4. the reward is the sum of the terms of :func:`reward_terms`: with ``e = q2 - w2`` and the
+   posture error ``p = q1 + q2 - pi/2`` (link 2's angle from the vertical),
+   :math:`c_n e^{-|e|/\sigma} + c_w e^{-|e|/\sigma_w} + c_p e^{-|p|/\sigma_p} - \lambda a^2`
+   (the positive terms 0 after a non-finite step). ``PendubotTrack-v0`` is
+   ``c_n = 1, c_w = c_p = 0``; ``PendubotTrack-v1`` the weights of
+   :data:`pendubot_env.config.V1_REWARD`;
 5. the episode terminates when ``|q2| >= q2_bound`` (code 1) or ``|q1 - pi/2| >= q1_bound``
    (code 2), and is truncated, if it did not terminate, once ``k >= max_episode_steps``.
 """
@@ -149,13 +153,33 @@ def reward_terms(
 ) -> dict[str, FloatArray]:
     """The reward's terms after a step, each bounded (their sum is the reward).
 
-    ``tracking``: ``exp(-|q2 - w2| / tracking_scale)`` in (0, 1], 0 after a non-finite step;
-    ``torque``: ``-torque_weight a^2`` in [-torque_weight, 0] for the clipped action ``a``.
+    With ``e = q2 - w2``, ``p = q1 + q2 - pi/2`` and the clipped action ``a``:
+
+    * ``tracking``: ``tracking_weight exp(-|e| / tracking_scale)`` in [0, tracking_weight];
+    * ``tracking_wide``: ``tracking_wide_weight exp(-|e| / tracking_wide_scale)`` in
+      [0, tracking_wide_weight];
+    * ``posture``: ``posture_weight exp(-|p| / posture_scale)`` in [0, posture_weight]
+      (link 2 vertical);
+    * ``torque``: ``-torque_weight a^2`` in [-torque_weight, 0].
+
+    The three positive terms are 0 after a non-finite step (code 3).
     """
-    e = state.x[..., 1] - exosystem(state, config, exo)[..., 1]
-    tracking = np.where(np.asarray(code) == 3, 0.0, np.exp(-np.abs(e) / config.tracking_scale))
+    x = state.x
+    e = x[..., 1] - exosystem(state, config, exo)[..., 1]
+    p = x[..., 0] + x[..., 1] - HALF_PI
+    bad = np.asarray(code) == 3
+    c = config
+    with np.errstate(all="ignore"):  # a non-finite step is masked below
+        narrow = c.tracking_weight * np.exp(-np.abs(e) / c.tracking_scale)
+        wide = c.tracking_wide_weight * np.exp(-np.abs(e) / c.tracking_wide_scale)
+        posture = c.posture_weight * np.exp(-np.abs(p) / c.posture_scale)
     a = np.asarray(action, dtype=np.float64)
-    return {"tracking": tracking, "torque": -config.torque_weight * a * a}
+    return {
+        "tracking": np.where(bad, 0.0, narrow),
+        "tracking_wide": np.where(bad, 0.0, wide),
+        "posture": np.where(bad, 0.0, posture),
+        "torque": -c.torque_weight * a * a,
+    }
 
 
 def step(
@@ -175,5 +199,6 @@ def step(
     code = termination(x, finite, config)
     terms = reward_terms(new, a, code, config, exo)
     truncated = (code == 0) & (new.k >= config.max_episode_steps)
-    reward = terms["tracking"] + terms["torque"]
+    # in this order, the kernel's: with the v0 weights, 0.0 is added twice, exactly
+    reward = ((terms["tracking"] + terms["tracking_wide"]) + terms["posture"]) + terms["torque"]
     return StepResult(new, observation(new, config, exo), reward, terms, code, truncated, tau)

@@ -34,12 +34,13 @@ import pytest
 
 import pendubot_env  # noqa: F401
 from pendubot_env import reference as R  # noqa: N812 (the spec, read as R.step)
-from pendubot_env.config import HALF_PI
+from pendubot_env.config import HALF_PI, V1_REWARD
 from pendubot_env.env import PendubotTrackEnv, task_spec
 from pendubot_env.vector import PendubotTrackVectorEnv
 
 STATE_TOL = 1e-11
 OBS_TOL = 4e-6
+TERM_KEYS = ("reward_tracking", "reward_tracking_wide", "reward_posture", "reward_torque")
 
 #: The plants and tasks every fast path is checked on.
 PLANTS = {
@@ -48,6 +49,14 @@ PLANTS = {
     "weak-motor": {"tau_max": 2.0, "exo": {"alpha": 0.7, "amplitude": 0.5}},
     "coarse": {"dt": 0.02, "substeps": 2, "episode_duration": 1.0, "init_angle_range": 0.4},
     "fine": {"dt": 0.005, "substeps": 1, "torque_weight": 0.1, "tracking_scale": 0.3},
+    "v1": dict(V1_REWARD),
+    "v1-other-scales": {
+        **V1_REWARD,
+        "posture_scale": 0.1,
+        "tracking_wide_scale": 1.0,
+        "tracking_weight": 0.2,
+        "init_angle_range": 0.4,
+    },
 }
 
 
@@ -58,16 +67,17 @@ def _near_bound(x, config):
 
 
 def check_step(before, action, got, spec, where, reward_rtol=1e-9):
-    """``got``: (state after, obs, reward, r_track, r_torque, code, truncated) of one row.
+    """``got``: (state after, obs, reward, terms, code, truncated) of one row, ``terms`` the
+    info's reward terms (tracking, tracking_wide, posture, torque).
 
     ``reward_rtol``: 1e-9 for a float64 reward, 1e-7 for SB3's float32 one (half an ulp)."""
     config, params, exo = spec
     ref = R.step(before, np.float64(action), config, params, exo)
-    x, obs, reward, r_track, r_torque, code, truncated = got
+    x, obs, reward, terms, code, truncated = got
     np.testing.assert_allclose(x, ref.state.x, rtol=STATE_TOL, atol=STATE_TOL, err_msg=where)
     np.testing.assert_allclose(obs, ref.observation, rtol=0, atol=OBS_TOL, err_msg=where)
     np.testing.assert_allclose(
-        [r_track, r_torque], [ref.terms["tracking"], ref.terms["torque"]],
+        terms, [ref.terms[k] for k in ("tracking", "tracking_wide", "posture", "torque")],
         rtol=1e-9, atol=1e-10, err_msg=where,
     )  # fmt: skip
     np.testing.assert_allclose(reward, ref.reward, rtol=reward_rtol, atol=1e-10, err_msg=where)
@@ -104,8 +114,7 @@ def test_single_env_follows_the_reference(plant):
             a = rng.uniform(-1.5, 1.5)
             obs, reward, term, trunc, info = env.step(np.array([a], np.float32))
             code = R.TERMINATION_REASONS.index(info["termination_reason"])
-            got = (info["state"], obs, reward, info["reward_tracking"], info["reward_torque"],
-                   code, trunc)  # fmt: skip
+            got = (info["state"], obs, reward, [info[k] for k in TERM_KEYS], code, trunc)
             check_step(state, np.float32(a), got, spec, f"{plant} step {steps}")
             state = R.TaskState(info["state"], state.w0, state.k + 1)
             steps += 1
@@ -139,8 +148,8 @@ def test_vector_env_follows_the_reference_through_autoresets(plant):
                 continue
             before = R.TaskState(s_before[:4, i], s_before[4:, i], k_before[i])
             code = R.TERMINATION_REASONS.index(info["termination_reason"][i])
-            got = (info["state"][i], obs[i], reward[i], info["reward_tracking"][i],
-                   info["reward_torque"][i], code, trunc[i])  # fmt: skip
+            got = (info["state"][i], obs[i], reward[i], [info[k][i] for k in TERM_KEYS], code,
+                   trunc[i])  # fmt: skip
             check_step(before, a[i, 0], got, spec, f"{plant} row {i} step {t}")
         autoreset = term | trunc
     assert resets >= 1
@@ -149,7 +158,7 @@ def test_vector_env_follows_the_reference_through_autoresets(plant):
 def test_sb3_vec_env_follows_the_reference_through_same_step_resets():
     from agents.vec_env import PendubotSB3VecEnv
 
-    for plant in ("default", "coarse"):
+    for plant in ("default", "coarse", "v1"):
         kwargs = PLANTS[plant]
         spec = task_spec(**kwargs)
         n = 8
@@ -169,8 +178,7 @@ def test_sb3_vec_env_follows_the_reference_through_same_step_resets():
                 last = inf["terminal_observation"] if dones[i] else obs[i]
                 code = R.TERMINATION_REASONS.index(inf["termination_reason"])
                 trunc = inf["TimeLimit.truncated"]
-                got = (inf["state"], last, reward[i], inf["reward_tracking"],
-                       inf["reward_torque"], code, trunc)  # fmt: skip
+                got = (inf["state"], last, reward[i], [inf[k] for k in TERM_KEYS], code, trunc)
                 check_step(before, a[i, 0], got, spec, f"{plant} row {i} step {t}", 1e-7)
                 if dones[i]:  # same-step reset: the row's next start
                     check_start(gens[i].random(5), venv.batch.s[:4, i], venv.batch.s[4:, i],

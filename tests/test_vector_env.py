@@ -220,7 +220,7 @@ def test_info_masks_are_all_true_after_a_step_and_the_mask_after_a_masked_reset(
     vec.reset(seed=0)
     info = vec.step(np.zeros((4, 1), np.float32))[-1]
     keys = [k for k in info if not k.startswith("_")]
-    assert len(keys) == 9
+    assert len(keys) == 11  # v1 added reward_tracking_wide and reward_posture
     for key in keys:
         m = info[f"_{key}"]
         assert m.dtype == np.bool_ and m.shape == (4,) and m.all() and m.flags.writeable

@@ -33,11 +33,16 @@ from pendubot_env.config import (
     REC_DT,
     REC_H,
     REC_MAX_STEPS,
+    REC_POSTURE_SCALE,
+    REC_POSTURE_WEIGHT,
     REC_Q1_BOUND,
     REC_Q2_BOUND,
     REC_SUBSTEPS,
     REC_TORQUE_WEIGHT,
     REC_TRACKING_SCALE,
+    REC_TRACKING_WEIGHT,
+    REC_TRACKING_WIDE_SCALE,
+    REC_TRACKING_WIDE_WEIGHT,
     VELOCITY_BOUND,
 )
 from pendubot_env.model import accel_core
@@ -46,8 +51,10 @@ __all__ = [
     "OUT_CODE",
     "OUT_ERROR",
     "OUT_REWARD",
+    "OUT_R_POSTURE",
     "OUT_R_TORQUE",
     "OUT_R_TRACK",
+    "OUT_R_WIDE",
     "OUT_SIZE",
     "OUT_TIME",
     "OUT_TORQUE",
@@ -72,8 +79,10 @@ __all__ = [
     OUT_TIME,
     OUT_CODE,
     OUT_TRUNCATED,
-) = range(10)
-OUT_SIZE = 10
+    OUT_R_WIDE,
+    OUT_R_POSTURE,
+) = range(12)
+OUT_SIZE = 12
 
 _Q1_LO = float(np.float32(HALF_PI - math.pi))
 _Q1_HI = float(np.float32(HALF_PI + math.pi))
@@ -207,6 +216,9 @@ def batch_finish(
     alpha, sigma, lam = rec[REC_ALPHA], rec[REC_TRACKING_SCALE], rec[REC_TORQUE_WEIGHT]
     dt, q1b, q2b = rec[REC_DT], rec[REC_Q1_BOUND], rec[REC_Q2_BOUND]
     kmax = int(rec[REC_MAX_STEPS])
+    c_track, c_wide = rec[REC_TRACKING_WEIGHT], rec[REC_TRACKING_WIDE_WEIGHT]
+    c_post = rec[REC_POSTURE_WEIGHT]
+    sigma_wide, sigma_post = rec[REC_TRACKING_WIDE_SCALE], rec[REC_POSTURE_SCALE]
     vb = VELOCITY_BOUND
     for i in range(s.shape[1]):
         rs = resetting[i]
@@ -221,7 +233,10 @@ def batch_finish(
         w1 = fma(ct, s[4, i], st * s[5, i])
         w2 = fma(-st, s[4, i], ct * s[5, i])
         e = q[1] - w2
-        r_track = 0.0 if rs or code == 3 else math.exp(-abs(e) / sigma)
+        off = rs or code == 3
+        r_track = 0.0 if off else c_track * math.exp(-abs(e) / sigma)
+        r_wide = 0.0 if off else c_wide * math.exp(-abs(e) / sigma_wide)
+        r_post = 0.0 if off else c_post * math.exp(-abs(q[0] + q[1] - HALF_PI) / sigma_post)
         a = act[0, i]
         r_torque = 0.0 if rs else -lam * a * a
         s[0, i], s[1, i], s[2, i], s[3, i] = q
@@ -231,11 +246,13 @@ def batch_finish(
         obs[i, 2] = min(max(q[2], -vb), vb)
         obs[i, 3] = min(max(q[3], -vb), vb)
         obs[i, 4], obs[i, 5] = w1, w2
-        out[OUT_REWARD, i] = r_track + r_torque
+        out[OUT_REWARD, i] = ((r_track + r_wide) + r_post) + r_torque
         out[OUT_TORQUE, i] = act[1, i]
         out[OUT_ERROR, i] = e
         out[OUT_R_TRACK, i] = r_track
         out[OUT_R_TORQUE, i] = r_torque
+        out[OUT_R_WIDE, i] = r_wide
+        out[OUT_R_POSTURE, i] = r_post
         out[OUT_W1, i], out[OUT_W2, i] = w1, w2
         out[OUT_TIME, i] = kk * dt
         out[OUT_CODE, i] = code
