@@ -39,7 +39,7 @@ from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
 
 import pendubot_env
 from agents.outputs import atomic_path
-from pendubot_env import ENV_ID
+from pendubot_env import ENV_ID, ENV_KWARGS
 from pendubot_env.env import OBS_HIGH, OBS_LOW
 from pendubot_env.params import ExosystemParams, PendubotParams
 
@@ -159,6 +159,7 @@ def save_agent(
     clip_obs: float = 10.0,
     epsilon: float = 1e-8,
     extra: Mapping[str, Any] | None = None,
+    env_id: str = ENV_ID,
 ) -> Path:
     """Save ``model`` as an SB3 zip and add the ``pendubot.json`` metadata to it, atomically.
 
@@ -182,6 +183,8 @@ def save_agent(
         ``VecNormalize``'s ``clip_obs`` and ``epsilon``.
     extra : mapping, optional
         More JSON-able information (method name, seed, budget, ...), stored under "extra".
+    env_id : str
+        The registered id the model was trained on (a key of ``pendubot_env.ENV_KWARGS``).
 
     Returns
     -------
@@ -189,6 +192,8 @@ def save_agent(
         The written file.
     """
     algo = _check_algo(algo)
+    if env_id not in ENV_KWARGS:
+        raise ValueError(f"env_id must be one of {sorted(ENV_KWARGS)}, got {env_id!r}")
     if not isinstance(model, ALGOS[algo]):
         raise TypeError(f"model is a {type(model).__name__}, not a {ALGOS[algo].__name__}")
     path = Path(path)
@@ -205,7 +210,7 @@ def save_agent(
         }
     meta: dict[str, Any] = {
         "format": METADATA_FORMAT,
-        "env_id": ENV_ID,
+        "env_id": env_id,
         "package_version": pendubot_env.__version__,
         "algo": algo,
         "env_kwargs": env_kwargs_to_json(env_kwargs),
@@ -296,10 +301,10 @@ def _check_metadata(meta: Any, data: Any, p: Path) -> None:
         fmt = meta.get("format") if isinstance(meta, dict) else meta
         raise ValueError(f"{p}: unsupported metadata format {fmt!r}")
     env_id = meta.get("env_id")
-    if env_id != ENV_ID:
+    if env_id not in ENV_KWARGS:
         raise ValueError(
-            f"{p} was trained on env {env_id!r}; this package provides {ENV_ID!r} "
-            "(another env id or version: retrain it on this one)"
+            f"{p} was trained on env {env_id!r}; this package provides {sorted(ENV_KWARGS)} "
+            "(another env id or version: retrain it on one of these)"
         )
     expected = _expected_spaces()
     for key, want in expected.items():
@@ -309,7 +314,7 @@ def _check_metadata(meta: Any, data: Any, p: Path) -> None:
             or got.get("shape") != want["shape"]
             or not (_same(got.get("low"), want["low"]) and _same(got.get("high"), want["high"]))
         ):
-            raise ValueError(f"{p}: {key} {got} does not match {ENV_ID}'s {want}")
+            raise ValueError(f"{p}: {key} {got} does not match {env_id}'s {want}")
         # the SB3 data records the space's shape in plain JSON next to its pickle
         stored = data.get(key, {}) if isinstance(data, dict) else {}
         if isinstance(stored, dict) and stored.get("_shape") not in (None, want["shape"]):

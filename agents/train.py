@@ -1,14 +1,14 @@
-"""``pendubot train``: PPO, SAC or TD3 on ``PendubotTrack-v0``, optionally expert-guided.
+"""``pendubot train``: PPO, SAC or TD3 on ``PendubotTrack-v1`` (or v0), optionally expert-guided.
 
 ::
 
-    pendubot train --algo ppo|sac|td3 [--timesteps N] [--seed S] [--n-envs K]
+    pendubot train --algo ppo|sac|td3 [--env ID] [--timesteps N] [--seed S] [--n-envs K]
                    [--config FILE] [--out DIR] [--bc] [--dagger N] [--prefill N]
                    [--tensorboard] [--no-progress]
 
 The hyperparameters are data: ``agents/hyperparams/{ppo,sac,td3}.json`` hold RL-Zoo-style
-entries for ``PendubotTrack-v0`` with the source of every value; ``--config FILE`` (JSON)
-overrides any of them, and its optional ``"bc"`` object overrides
+entries per env id (``--env``, default ``PendubotTrack-v1``) with the source of every value;
+``--config FILE`` (JSON) overrides any of them, and its optional ``"bc"`` object overrides
 ``agents/hyperparams/bc.json``. The run directory holds:
 
 ==================  ============================================================
@@ -30,6 +30,12 @@ overrides any of them, and its optional ``"bc"`` object overrides
 ``--out`` must be empty unless ``--overwrite`` is given; every file is written atomically.
 On Ctrl-C the model so far is saved as ``model.zip`` with a ``summary.json`` marked
 interrupted, and the command exits with 130 (``docs/cli.md``).
+
+Training runs on the batched :class:`agents.vec_env.PendubotSB3VecEnv` without per-step info
+(the env's info keys only at episode ends, for ``monitor.csv``). For SAC and TD3,
+``train_freq`` and ``gradient_steps`` count env-steps: with ``n_envs`` envs,
+:func:`vec_train_schedule` turns them into vector steps with the same gradient steps per
+transition.
 
 Evaluation runs on a held-out set of seeded starting states (:data:`EVAL_SEED`, the env's
 default 30 s episodes at the training ``dt``) with :func:`agents.batch_rollout.batched_closed_loop`
@@ -85,7 +91,7 @@ from agents.sb3_models import (
     save_agent,
 )
 from agents.vec_env import PendubotSB3VecEnv
-from pendubot_env import ENV_ID
+from pendubot_env import ENV_ID_V1, ENV_KWARGS
 from pendubot_env.env import PendubotTrackEnv
 from pendubot_env.validation import check_int, check_positive
 
@@ -101,6 +107,7 @@ __all__ = [
     "load_hyperparams",
     "run",
     "train",
+    "vec_train_schedule",
 ]
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
@@ -131,16 +138,18 @@ def _read_json(path: Path) -> dict[str, Any]:
 
 
 def load_hyperparams(
-    algo: str, overrides: Mapping[str, Any] | None = None
+    algo: str, overrides: Mapping[str, Any] | None = None, env_id: str = ENV_ID_V1
 ) -> tuple[dict[str, Any], dict[str, str]]:
-    """The ``PendubotTrack-v0`` entry of ``agents/hyperparams/{algo}.json`` with overrides.
+    """The ``env_id`` entry of ``agents/hyperparams/{algo}.json`` with overrides.
 
     Returns the hyperparameters and, per key, where its value comes from (an override's
     source is "--config").
     """
     if algo not in ALGOS:
         raise ValueError(f"algo must be one of {sorted(ALGOS)}, got {algo!r}")
-    entry = _read_json(HYPERPARAMS_DIR / f"{algo}.json")[ENV_ID]
+    if env_id not in ENV_KWARGS:
+        raise ValueError(f"env_id must be one of {sorted(ENV_KWARGS)}, got {env_id!r}")
+    entry = _read_json(HYPERPARAMS_DIR / f"{algo}.json")[env_id]
     hp = dict(entry["hyperparams"])
     sources = dict(entry["sources"])
     for key, value in (overrides or {}).items():
@@ -195,6 +204,9 @@ class TrainOptions:
     algo : {"ppo", "sac", "td3"}
     out : Path
         Run directory (created; it must be empty unless ``overwrite``).
+    env_id : str
+        The env to train on, ``PendubotTrack-v1`` (default) or ``PendubotTrack-v0``: its
+        registration kwargs (the reward) and its hyperparameter entry.
     timesteps : int or None
         RL env-steps (None: the hyperparameters' ``n_timesteps``; 0 with ``bc``: BC alone).
     seed : int
@@ -227,6 +239,7 @@ class TrainOptions:
 
     algo: str
     out: Path
+    env_id: str = ENV_ID_V1
     timesteps: int | None = None
     seed: int = 0
     n_envs: int | None = None
@@ -246,6 +259,8 @@ class TrainOptions:
     def __post_init__(self) -> None:
         if self.algo not in ALGOS:
             raise ValueError(f"algo must be one of {sorted(ALGOS)}, got {self.algo!r}")
+        if self.env_id not in ENV_KWARGS:
+            raise ValueError(f"env_id must be one of {sorted(ENV_KWARGS)}, got {self.env_id!r}")
         if self.timesteps is not None:
             check_int(self.timesteps, "timesteps", minimum=0)
             if self.timesteps == 0 and not self.bc:
@@ -418,15 +433,62 @@ class TqdmCallback(BaseCallback):
 
 
 # ---------------------------------------------------------------------------------- training
+def vec_train_schedule(train_freq: Any, gradient_steps: Any, n_envs: int) -> tuple[Any, Any]:
+    """SAC/TD3's ``(train_freq, gradient_steps)`` per vector step from those per env-step.
+
+    SB3 counts ``train_freq`` in vector steps (``n_envs`` transitions each), so the same
+    numbers with more envs would give ``1/n_envs`` of the gradient steps per transition.
+    An integer ``train_freq`` of ``f`` env-steps becomes ``max(1, round(f / n_envs))`` vector
+    steps and ``gradient_steps`` ``g`` becomes ``max(1, round(g * f' n_envs / f))``, so that
+    ``gradient_steps / (train_freq n_envs)`` stays ``g / f`` (up to the rounding). A
+    ``[n, "episode"]`` frequency, a ``[n, "step"]`` one (scaled as an integer) and
+    ``gradient_steps = -1`` (as many as collected) are handled; ``n_envs = 1`` changes
+    nothing.
+
+    Examples
+    --------
+    >>> vec_train_schedule(8, 8, 1), vec_train_schedule(8, 8, 4), vec_train_schedule(8, 8, 64)
+    ((8, 8), (2, 8), (1, 64))
+    """
+    n = check_int(n_envs, "n_envs")
+    freq, unit = train_freq, None
+    if isinstance(train_freq, list | tuple):
+        if len(train_freq) != 2 or train_freq[1] not in ("step", "episode"):
+            raise ValueError(f"train_freq: must be int or [n, 'step'|'episode'], not {train_freq}")
+        freq, unit = train_freq
+        if unit == "episode":
+            return tuple(train_freq), gradient_steps
+    f = check_int(freq, "train_freq")
+    if n == 1:
+        return (f if unit is None else (f, unit)), gradient_steps
+    f_vec = max(1, round(f / n))
+    g = gradient_steps
+    if g != -1:
+        g = max(1, round(check_int(g, "gradient_steps") * f_vec * n / f))
+    return (f_vec if unit is None else (f_vec, unit)), g
+
+
+def _off_policy_schedule(algo: str, hp: Mapping[str, Any], n_envs: int) -> dict[str, Any]:
+    """SAC/TD3: the ``train_freq`` and ``gradient_steps`` SB3 gets (empty for PPO)."""
+    if algo == "ppo":
+        return {}
+    sig = inspect.signature(ALGOS[algo].__init__).parameters
+    tf = hp.get("train_freq", sig["train_freq"].default)
+    gs = hp.get("gradient_steps", sig["gradient_steps"].default)
+    f, g = vec_train_schedule(tf, gs, n_envs)
+    return {"train_freq": list(f) if isinstance(f, tuple) else f, "gradient_steps": g}
+
+
 def _build_model(
     algo: str, hp: Mapping[str, Any], venv: VecEnv, seed: int, tb_dir: str | None
 ) -> BaseAlgorithm:
     kwargs = {k: v for k, v in hp.items() if k not in _META_KEYS}
+    kwargs.update(_off_policy_schedule(algo, hp, venv.num_envs))
     if "learning_rate" in kwargs:
         kwargs["learning_rate"] = _schedule(kwargs["learning_rate"], "learning_rate")
     if "clip_range" in kwargs:
         kwargs["clip_range"] = _schedule(kwargs["clip_range"], "clip_range")
-    if isinstance(kwargs.get("train_freq"), list):
+    if isinstance(kwargs.get("train_freq"), list | tuple):
         kwargs["train_freq"] = tuple(kwargs["train_freq"])
     kwargs["policy_kwargs"] = policy_kwargs_from_json(kwargs.get("policy_kwargs") or {})
     noise = hp.get("noise_type")
@@ -494,7 +556,7 @@ def train(opts: TrainOptions, argv: Sequence[str] | None = None) -> TrainResult:
     cfg = dict(opts.config)
     bc_over = cfg.pop("bc", None) or {}
     try:
-        hp, sources = load_hyperparams(opts.algo, cfg)
+        hp, sources = load_hyperparams(opts.algo, cfg, opts.env_id)
         bc_cfg = load_bc_config(bc_over)
         if opts.dagger is not None:
             bc_cfg = BCConfig.from_dict({**asdict(bc_cfg), "dagger_iterations": opts.dagger})
@@ -502,7 +564,8 @@ def train(opts: TrainOptions, argv: Sequence[str] | None = None) -> TrainResult:
         raise UsageError(str(err)) from None
     n_envs = int(opts.n_envs or hp.get("n_envs", 1))
     timesteps = int(hp["n_timesteps"] if opts.timesteps is None else opts.timesteps)
-    train_kwargs = dict(hp.get("env_kwargs") or {})
+    # the env id's registration kwargs (v1: its reward), then the entry's and --config's
+    train_kwargs = {**ENV_KWARGS[opts.env_id], **dict(hp.get("env_kwargs") or {})}
     eval_kwargs = {k: v for k, v in train_kwargs.items() if k != "episode_duration"}
     if opts.eval_duration != 30.0:
         eval_kwargs["episode_duration"] = opts.eval_duration
@@ -512,7 +575,8 @@ def train(opts: TrainOptions, argv: Sequence[str] | None = None) -> TrainResult:
 
     t0 = time.perf_counter()
     try:
-        base = PendubotSB3VecEnv(n_envs, full_info=True, **train_kwargs)
+        # no per-step info (10-30x faster at 256 envs); the monitor's keys at episode ends
+        base = PendubotSB3VecEnv(n_envs, full_info=False, episode_info=True, **train_kwargs)
         eval_env = PendubotTrackEnv(**eval_kwargs)
         eval_env.close()
     except (ValueError, TypeError) as err:
@@ -553,7 +617,7 @@ def train(opts: TrainOptions, argv: Sequence[str] | None = None) -> TrainResult:
             model, path, algo=opts.algo, env_kwargs=train_kwargs,
             obs_rms=vn.obs_rms if vn is not None and vn.norm_obs else None,
             clip_obs=vn.clip_obs if vn is not None else 10.0,
-            epsilon=vn.epsilon if vn is not None else 1e-8, extra=extra,
+            epsilon=vn.epsilon if vn is not None else 1e-8, extra=extra, env_id=opts.env_id,
         )  # fmt: skip
 
     with out_dir:
@@ -561,7 +625,7 @@ def train(opts: TrainOptions, argv: Sequence[str] | None = None) -> TrainResult:
         out_dir.register("monitor.csv")
         assert isinstance(monitor, VecMonitor)
         monitor.results_writer = ResultsWriter(
-            str(monitor_tmp), header={"t_start": monitor.t_start, "env_id": ENV_ID},
+            str(monitor_tmp), header={"t_start": monitor.t_start, "env_id": opts.env_id},
             extra_keys=MONITOR_INFO_KEYS,
         )  # fmt: skip
         if opts.tensorboard:
@@ -658,6 +722,7 @@ def _write_config(
 ) -> None:  # fmt: skip
     config = {
         "algo": opts.algo,
+        "env_id": opts.env_id,
         "method": opts.method_name,
         "seed": opts.seed,
         "timesteps": timesteps,
@@ -666,6 +731,8 @@ def _write_config(
         "prefill": opts.prefill,
         "hyperparams": dict(hp),
         "sources": dict(sources),
+        # SAC/TD3: train_freq and gradient_steps per vector step, as SB3 got them
+        "vec_schedule": _off_policy_schedule(opts.algo, hp, n_envs),
         "bc_config": asdict(bc_cfg) if (opts.bc or opts.prefill) else None,
         "bc_log": bc_logs,
         "threads": opts.threads,
@@ -680,7 +747,7 @@ def _write_config(
     }
     out.write_json("config.json", config, indent=1)
     spec = {
-        "env_id": ENV_ID,
+        "env_id": opts.env_id,
         "train_env_kwargs": env_kwargs_to_json(train_kwargs),
         "eval_env_kwargs": env_kwargs_to_json(eval_kwargs),
         "eval_seeds": [EVAL_SEED, EVAL_SEED + len(x0) - 1],
@@ -694,6 +761,8 @@ def _write_config(
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``pendubot train``."""
     parser.add_argument("--algo", required=True, choices=sorted(ALGOS))
+    parser.add_argument("--env", default=ENV_ID_V1, choices=sorted(ENV_KWARGS), dest="env_id",
+                        help=f"env id to train on (default {ENV_ID_V1})")  # fmt: skip
     parser.add_argument("--timesteps", type=int, default=None,
                         help="RL env-steps (default: n_timesteps of the hyperparameters; "
                              "0 with --bc: behaviour cloning alone)")  # fmt: skip
@@ -742,11 +811,12 @@ def run(args: argparse.Namespace) -> int:
     """
     try:
         config = {} if args.config is None else _read_json(args.config)
-        probe = TrainOptions(algo=args.algo, out=Path("."), timesteps=args.timesteps,
+        probe = TrainOptions(algo=args.algo, out=Path("."), env_id=args.env_id,
+                             timesteps=args.timesteps,
                              bc=args.bc, prefill=args.prefill)  # fmt: skip
         out = args.out or Path("runs") / f"{probe.method_name}_s{args.seed}"
         opts = TrainOptions(
-            algo=args.algo, out=out, timesteps=args.timesteps, seed=args.seed,
+            algo=args.algo, out=out, env_id=args.env_id, timesteps=args.timesteps, seed=args.seed,
             n_envs=args.n_envs, config=config, bc=args.bc, dagger=args.dagger,
             prefill=args.prefill, eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
             eval_duration=args.eval_duration, tensorboard=args.tensorboard,

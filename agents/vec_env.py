@@ -1,4 +1,4 @@
-"""Stable-Baselines3 ``VecEnv`` over the batched PendubotTrack-v0 core.
+"""Stable-Baselines3 ``VecEnv`` over the batched PendubotTrack-v0/v1 core.
 
 SB3 does not accept a Gymnasium ``VectorEnv``; :class:`PendubotSB3VecEnv` exposes the same
 compiled batch (:class:`pendubot_env.vector.PendubotBatch`) with SB3's semantics: a sub-env
@@ -35,6 +35,10 @@ class PendubotSB3VecEnv(VecEnv):
         exo_state, reference, tracking_error, torque, time, reward terms,
         termination_reason), as ``DummyVecEnv`` gives them; False (the default) keeps
         only SB3's keys, which is much cheaper for thousands of envs.
+    episode_info : bool
+        With ``full_info`` False: if True, the ``infos[i]`` of a sub-env whose episode ended
+        in this step (and only those) also hold the single env's info keys, which is what
+        ``VecMonitor(info_keywords=...)`` reads, at the cost of the few rows that end.
     **env_kwargs
         The keyword arguments of :class:`pendubot_env.env.PendubotTrackEnv`.
 
@@ -44,7 +48,14 @@ class PendubotSB3VecEnv(VecEnv):
     ``seed + i``; autoreset draws continue each sub-env's own generator.
     """
 
-    def __init__(self, num_envs: int, *, full_info: bool = False, **env_kwargs: Any) -> None:
+    def __init__(
+        self,
+        num_envs: int,
+        *,
+        full_info: bool = False,
+        episode_info: bool = False,
+        **env_kwargs: Any,
+    ) -> None:
         config, params, exo = task_spec(**env_kwargs)
         self.batch = PendubotBatch(num_envs, config, params, exo)
         #: A single env of the same task: what ``get_attr`` and ``env_method`` address.
@@ -52,6 +63,7 @@ class PendubotSB3VecEnv(VecEnv):
         t = self.template
         super().__init__(self.batch.num_envs, t.observation_space, t.action_space)
         self.full_info = bool(full_info)
+        self.episode_info = bool(episode_info)
         self._needs_reset = True
         self._actions: NDArray[np.float64] | None = None
         self._rows = np.arange(self.num_envs)
@@ -107,6 +119,8 @@ class PendubotSB3VecEnv(VecEnv):
             rows = np.flatnonzero(dones)
             final = b.obs[rows].copy()
             for j, i in enumerate(rows.tolist()):
+                if self.episode_info and not self.full_info:
+                    infos[i] = {**b.info_row(i), **infos[i]}
                 infos[i]["terminal_observation"] = final[j]
             b.reset_rows(rows)
         return b.obs, rewards, dones, infos  # a fresh array at every step

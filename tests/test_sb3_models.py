@@ -166,10 +166,14 @@ def _rewrite_metadata(src: Path, dst: Path, **changes) -> None:
 
 def test_other_env_version_is_refused(saved, tmp_path):
     _, path = saved["ppo"]
-    bad = tmp_path / "v1.zip"
-    _rewrite_metadata(path, bad, env_id="PendubotTrack-v1")
-    with pytest.raises(ValueError, match="PendubotTrack-v1"):
+    # v1 exists now (so a v1 model loads); a version the package does not provide is refused
+    bad = tmp_path / "v2.zip"
+    _rewrite_metadata(path, bad, env_id="PendubotTrack-v2")
+    with pytest.raises(ValueError, match="PendubotTrack-v2"):
         load_agent("ppo", bad)
+    v1 = tmp_path / "v1.zip"
+    _rewrite_metadata(path, v1, env_id="PendubotTrack-v1")
+    assert load_agent("ppo", v1).metadata["env_id"] == "PendubotTrack-v1"
 
 
 def test_model_of_another_env_is_refused(tmp_path):

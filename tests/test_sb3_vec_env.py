@@ -36,6 +36,34 @@ def test_identical_to_dummy_vec_env_for_the_same_seeds_and_actions():
     assert n_done >= 10 and n_trunc >= 1
 
 
+def test_episode_info_only_at_episode_ends():
+    """``episode_info``: the single env's info keys at the rows that end (for VecMonitor),
+    the same values as ``full_info`` gives there, and nothing more elsewhere."""
+    kw = {"episode_duration": 0.3}
+    full = PendubotSB3VecEnv(N, full_info=True, **kw)
+    ends = PendubotSB3VecEnv(N, episode_info=True, **kw)
+    full.seed(3)
+    ends.seed(3)
+    full.reset()
+    ends.reset()
+    rng = np.random.default_rng(1)
+    n_done = 0
+    for _ in range(100):
+        a = rng.uniform(-1.2, 1.2, (N, 1)).astype(np.float32)
+        _, _, d1, i1 = full.step(a)
+        _, _, d2, i2 = ends.step(a)
+        np.testing.assert_array_equal(d1, d2)
+        for done, x, y in zip(d2, i1, i2, strict=True):
+            if done:
+                assert set(x) == set(y)
+                for key in x:
+                    np.testing.assert_equal(x[key], y[key])
+                n_done += 1
+            else:
+                assert set(y) == {"TimeLimit.truncated"}
+    assert n_done >= 5
+
+
 def test_vec_env_invariants():
     env = PendubotSB3VecEnv(3)
     obs = env.reset()

@@ -13,7 +13,16 @@ import torch as th
 
 from agents.cli import main
 from agents.sb3_models import load_agent
-from agents.train import HYPERPARAMS_DIR, TrainOptions, load_bc_config, load_hyperparams, train
+from agents.train import (
+    HYPERPARAMS_DIR,
+    TrainOptions,
+    load_bc_config,
+    load_hyperparams,
+    train,
+    vec_train_schedule,
+)
+from pendubot_env import ENV_ID, ENV_ID_V1
+from pendubot_env.config import V1_REWARD
 
 TINY = {
     "ppo": {"n_steps": 64, "batch_size": 64, "n_epochs": 1,
@@ -48,8 +57,9 @@ def test_smoke_training_writes_a_complete_run_directory(tmp_path, algo):
     # every hyperparameter has a recorded source
     assert set(config["hyperparams"]) <= set(config["sources"])
     spec = json.loads((run / "env_spec.json").read_text())
-    assert spec["env_id"] == "PendubotTrack-v0"
-    assert spec["train_env_kwargs"] == {"episode_duration": 0.5}
+    # v1 by default: its reward weights, then the entry's (here --config's) env kwargs
+    assert spec["env_id"] == ENV_ID_V1
+    assert spec["train_env_kwargs"] == {**V1_REWARD, "episode_duration": 0.5}
     curve = json.loads((run / "eval_curve.json").read_text())
     steps = [c["env_steps"] for c in curve]
     assert steps[0] == 0 and steps == sorted(steps) and len(steps) >= 3
@@ -64,9 +74,16 @@ def test_smoke_training_writes_a_complete_run_directory(tmp_path, algo):
 
 def test_ppo_saves_vecnormalize_with_the_run(tmp_path):
     res = train(_opts(tmp_path, "ppo", "p"))
-    # the shipped PPO entry normalises rewards only: no obs statistics in the model
+    # the v1 PPO entry normalises observations and rewards (issue 15: q1's mean is 1.35,
+    # the velocities' std about 2): the obs statistics travel in the model
     assert (res.run_dir / "vecnormalize.pkl").is_file()
-    assert load_agent("ppo", res.model_path).metadata["obs_normalization"] is None
+    assert load_agent("ppo", res.model_path).metadata["obs_normalization"] is not None
+    # the v0 entry normalises rewards only (unchanged): no obs statistics in the model
+    v0 = train(_opts(tmp_path, "ppo", "p0", env_id=ENV_ID))
+    assert load_agent("ppo", v0.model_path).metadata["obs_normalization"] is None
+    spec = json.loads((v0.run_dir / "env_spec.json").read_text())
+    assert spec["env_id"] == ENV_ID and spec["train_env_kwargs"] == {"episode_duration": 0.5}
+    assert load_agent("ppo", v0.model_path).metadata["env_id"] == ENV_ID
 
 
 def test_obs_normalisation_statistics_travel_with_the_model(tmp_path):
@@ -131,14 +148,51 @@ def test_cli_train(tmp_path, capsys):
 
 def test_hyperparameter_files_cite_a_source_for_every_value():
     for algo in ("ppo", "sac", "td3"):
-        hp, sources = load_hyperparams(algo)
-        assert set(hp) == set(sources), algo
-        assert all(s.startswith(("Zoo", "ours", "SB3")) for s in sources.values()), algo
+        for env_id in (ENV_ID, ENV_ID_V1):
+            hp, sources = load_hyperparams(algo, env_id=env_id)
+            assert set(hp) == set(sources), (algo, env_id)
+            assert all(s.startswith(("Zoo", "ours", "SB3")) for s in sources.values()), algo
     bc = json.loads((HYPERPARAMS_DIR / "bc.json").read_text())
     assert set(bc["bc"]) <= {k.replace("*", "") for k in bc["sources"]} | {
         k for k in bc["bc"] if k.startswith("expert_")
     }
     assert load_bc_config().expert_discretisation == "implicit"
+
+
+def test_ppo_defaults_are_the_fast_batched_set_up():
+    """The v1 PPO entry is issue 15's measured set-up: 256 batched envs, rollouts and
+    minibatches scaled to them, obs and reward normalisation, log_std_init -1, 10-s episodes."""
+    hp, _ = load_hyperparams("ppo")
+    assert hp["n_envs"] == 256 and hp["n_steps"] == 64 and hp["batch_size"] == 4096
+    assert (hp["n_epochs"], hp["learning_rate"], hp["gamma"]) == (10, 3e-4, 0.99)
+    assert (hp["gae_lambda"], hp["clip_range"]) == (0.95, 0.2)
+    assert hp["normalize"] == {"norm_obs": True, "norm_reward": True}
+    pk = hp["policy_kwargs"]
+    assert pk["log_std_init"] == -1.0 and pk["activation_fn"] == "tanh"
+    assert pk["net_arch"] == {"pi": [64, 64], "vf": [64, 64]}
+    assert hp["env_kwargs"] == {"episode_duration": 10.0}
+    # a rollout is 4 minibatches
+    assert hp["n_envs"] * hp["n_steps"] == 4 * hp["batch_size"]
+
+
+def test_off_policy_schedule_keeps_gradient_steps_per_transition():
+    assert vec_train_schedule(8, 8, 1) == (8, 8)
+    for n in (2, 4, 8, 16, 64, 256):
+        f, g = vec_train_schedule(8, 8, n)
+        assert f >= 1 and g / (f * n) == pytest.approx(1.0, rel=0.5 / 8)  # rounding of f
+    assert vec_train_schedule(8, 2, 4) == (2, 2)  # 1/4 gradient step per transition
+    assert vec_train_schedule([4, "step"], 4, 2) == ((2, "step"), 4)
+    assert vec_train_schedule([1, "episode"], -1, 8) == ((1, "episode"), -1)
+    assert vec_train_schedule(8, -1, 4) == (2, -1)
+    with pytest.raises(ValueError, match="train_freq"):
+        vec_train_schedule([1, "minute"], 1, 2)
+
+
+def test_sac_with_several_envs_scales_its_schedule(tmp_path):
+    res = train(_opts(tmp_path, "sac", "s4", n_envs=4))
+    cfg = json.loads((res.run_dir / "config.json").read_text())
+    # TINY: train_freq 8 env-steps (the entry's), gradient_steps 1 -> 2 vector steps, 1
+    assert cfg["vec_schedule"] == {"train_freq": 2, "gradient_steps": 1}
 
 
 def test_bad_options_are_clear_errors(tmp_path):
@@ -152,6 +206,8 @@ def test_bad_options_are_clear_errors(tmp_path):
         TrainOptions(algo="ppo", out=tmp_path, timesteps=0)
     with pytest.raises(ValueError, match="seed"):
         TrainOptions(algo="ppo", out=tmp_path, seed=-1)
+    with pytest.raises(ValueError, match="env_id"):
+        TrainOptions(algo="ppo", out=tmp_path, env_id="PendubotTrack-v9")
     with pytest.raises(ValueError, match="normalize"):
         train(TrainOptions(algo="ppo", out=tmp_path / "x", timesteps=64,
                            config={"normalize": "yes"}, progress_bar=False))  # fmt: skip
