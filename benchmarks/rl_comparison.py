@@ -43,6 +43,7 @@ from agents.evaluate import run_suite
 from agents.imitation import BCConfig, make_bc_expert
 from agents.suite import default_suite
 from agents.train import TrainOptions, eval_starts, evaluate_starts, train
+from pendubot_env import ENV_ID
 
 #: Budget of each method: algorithm, RL env-steps, expert guidance. Sized so that the whole
 #: benchmark (6 methods x 3 seeds) fits in about an hour on the shared 2-core machine (two
@@ -129,7 +130,9 @@ def run_job(out: Path, method: str, seed: int, scale: float = 1.0) -> dict[str, 
     if run.exists():  # an interrupted job: start it again
         shutil.rmtree(run)
     res = train(TrainOptions(
-        algo=b["algo"], out=run, timesteps=steps, seed=seed, config=config,
+        # v0, the env and hyperparameter entries this table was measured on (train's default
+        # is v1 since issue 15; the v1 comparison is that issue's item 6)
+        algo=b["algo"], out=run, env_id=ENV_ID, timesteps=steps, seed=seed, config=config,
         bc=bool(b.get("bc", False)), dagger=b.get("dagger"),
         eval_freq=max(1, steps // 10) if steps else None,
         eval_episodes=N_EVAL, eval_duration=EVAL_DURATION, progress_bar=False, method=method,
