@@ -27,40 +27,14 @@ from pendubot_env.validation import check_int
 __all__ = ["INFO_KEYS", "PendubotBatch", "integrate"]
 
 #: The keys of the env's ``info``, in order.
-INFO_KEYS = (
-    "state",
-    "exo_state",
-    "reference",
-    "tracking_error",
-    "torque",
-    "time",
-    "reward_tracking",
-    "reward_torque",
-    "reward_tracking_wide",
-    "reward_posture",
-    "termination_reason",
-)
+INFO_KEYS = ("state", "exo_state", *_task.OUT_INFO, "termination_reason")
 _REASONS = np.array(TERMINATION_REASONS, dtype=object)
 _EMPTY_REASONS = np.full(1 << 16, "", dtype=object)  # copied: cheaper than filling
 # the outputs of a frozen row's step: no torque, no reward
-_FROZEN_ZERO = [
-    _task.OUT_TORQUE,
-    _task.OUT_REWARD,
-    _task.OUT_R_TRACK,
-    _task.OUT_R_TORQUE,
-    _task.OUT_R_WIDE,
-    _task.OUT_R_POSTURE,
+# the outputs of a frozen row's step: no torque, no reward (nor any of its terms)
+_FROZEN_ZERO = [_task.OUT_TORQUE, _task.OUT_REWARD] + [
+    row for key, row in _task.OUT_INFO.items() if key.startswith("reward_")
 ]
-_OUT_OF_INFO = {
-    "reference": _task.OUT_W2,
-    "tracking_error": _task.OUT_ERROR,
-    "torque": _task.OUT_TORQUE,
-    "time": _task.OUT_TIME,
-    "reward_tracking": _task.OUT_R_TRACK,
-    "reward_torque": _task.OUT_R_TORQUE,
-    "reward_tracking_wide": _task.OUT_R_WIDE,
-    "reward_posture": _task.OUT_R_POSTURE,
-}
 
 
 def integrate(
@@ -322,7 +296,7 @@ class PendubotBatch:
             "state": self.s[:4, i].copy(),
             "exo_state": out[_task.OUT_W1 : _task.OUT_W2 + 1].copy(),
         }
-        for key, row in _OUT_OF_INFO.items():
+        for key, row in _task.OUT_INFO.items():
             info[key] = float(out[row])
         info["termination_reason"] = TERMINATION_REASONS[int(out[_task.OUT_CODE])]
         return info
@@ -340,7 +314,7 @@ class PendubotBatch:
             "state": self.s[:4].T.copy(),
             "exo_state": out[_task.OUT_W1 : _task.OUT_W2 + 1].T,  # a view, (N, 2)
         }
-        for key, row in _OUT_OF_INFO.items():
+        for key, row in _task.OUT_INFO.items():
             info[key] = out[row]
         reasons = _EMPTY_REASONS[:n].copy() if n <= _EMPTY_REASONS.size else np.full(n, "", object)
         done = np.flatnonzero(out[_task.OUT_CODE])

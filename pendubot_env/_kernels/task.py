@@ -50,6 +50,7 @@ from pendubot_env.model import accel_core
 __all__ = [
     "OUT_CODE",
     "OUT_ERROR",
+    "OUT_INFO",
     "OUT_REWARD",
     "OUT_R_POSTURE",
     "OUT_R_TORQUE",
@@ -83,6 +84,19 @@ __all__ = [
     OUT_R_POSTURE,
 ) = range(12)
 OUT_SIZE = 12
+
+#: The env's ``info`` keys that are rows of ``out``, in the order of ``info``. A new reward
+#: term gets its ``OUT_*`` row above, its line in :func:`batch_finish` and its entry here.
+OUT_INFO = {
+    "reference": OUT_W2,
+    "tracking_error": OUT_ERROR,
+    "torque": OUT_TORQUE,
+    "time": OUT_TIME,
+    "reward_tracking": OUT_R_TRACK,
+    "reward_torque": OUT_R_TORQUE,
+    "reward_tracking_wide": OUT_R_WIDE,
+    "reward_posture": OUT_R_POSTURE,
+}
 
 _Q1_LO = float(np.float32(HALF_PI - math.pi))
 _Q1_HI = float(np.float32(HALF_PI + math.pi))
