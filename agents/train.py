@@ -638,14 +638,17 @@ def train(opts: TrainOptions, argv: Sequence[str] | None = None) -> TrainResult:
                 bc_logs: list[dict[str, float]] = []
                 data = None
                 x0, w0 = eval_starts(opts.eval_episodes, eval_kwargs)
-                _write_config(out_dir, opts, hp, sources, bc_cfg, bc_logs, n_envs, timesteps,
-                              argv, train_kwargs, eval_kwargs, x0, w0)  # fmt: skip
+                run_config: dict[str, Any] = {
+                    "hp": hp, "sources": sources, "bc_cfg": bc_cfg, "n_envs": n_envs,
+                    "timesteps": timesteps, "argv": argv, "train_kwargs": train_kwargs,
+                    "eval_kwargs": eval_kwargs, "x0": x0, "w0": w0,
+                }  # fmt: skip
+                _write_config(out_dir, opts, bc_logs=bc_logs, **run_config)
                 if opts.bc:
                     data, bc_logs = dagger(model, bc_cfg, seed=opts.seed,
                                            env_kwargs=train_kwargs, vec_normalize=vn)  # fmt: skip
                     expert_steps += data.env_steps
-                    _write_config(out_dir, opts, hp, sources, bc_cfg, bc_logs, n_envs,
-                                  timesteps, argv, train_kwargs, eval_kwargs, x0, w0)  # fmt: skip
+                    _write_config(out_dir, opts, bc_logs=bc_logs, **run_config)
                 if opts.prefill:
                     assert isinstance(model, OffPolicyAlgorithm)
                     if data is None or len(data) < opts.prefill:
@@ -715,7 +718,7 @@ def _head(data: Any, n: int) -> Any:
 
 
 def _write_config(
-    out: OutputDir, opts: TrainOptions, hp: Mapping[str, Any], sources: Mapping[str, str],
+    out: OutputDir, opts: TrainOptions, *, hp: Mapping[str, Any], sources: Mapping[str, str],
     bc_cfg: BCConfig, bc_logs: list[dict[str, float]], n_envs: int, timesteps: int,
     argv: Sequence[str] | None, train_kwargs: Mapping[str, Any], eval_kwargs: Mapping[str, Any],
     x0: np.ndarray, w0: np.ndarray,
