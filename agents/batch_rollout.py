@@ -309,10 +309,10 @@ def run_closed_loop(
                 a = seg.actuate(a)
             b.step(a, frozen=done[r] if freeze else None)
         err = gather(lambda b: b.tracking_error.copy())
-        new = gather(lambda b: b.code) != 0
-        new &= ~done
+        codes = gather(lambda b: b.code)
+        new = (codes != 0) & ~done
         if new.any():
-            code[new] = gather(lambda b: b.code)[new]
+            code[new] = codes[new]
             t_done[new] = k + 1
             done |= new
         if k + 1 >= window_from:

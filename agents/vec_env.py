@@ -18,7 +18,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
 from pendubot_env.batch import PendubotBatch
-from pendubot_env.env import PendubotTrackEnv, task_spec
+from pendubot_env.env import PendubotTrackEnv
 
 __all__ = ["PendubotSB3VecEnv"]
 
@@ -56,10 +56,10 @@ class PendubotSB3VecEnv(VecEnv):
         episode_info: bool = False,
         **env_kwargs: Any,
     ) -> None:
-        config, params, exo = task_spec(**env_kwargs)
-        self.batch = PendubotBatch(num_envs, config, params, exo)
         #: A single env of the same task: what ``get_attr`` and ``env_method`` address.
         self.template = PendubotTrackEnv(**env_kwargs)
+        t = self.template
+        self.batch = PendubotBatch(num_envs, t.config, t.params, t.exo)
         t = self.template
         super().__init__(self.batch.num_envs, t.observation_space, t.action_space)
         self.full_info = bool(full_info)

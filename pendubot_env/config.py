@@ -24,6 +24,8 @@ from pendubot_env.validation import as_state, check_int, check_positive
 
 __all__ = [
     "HALF_PI",
+    "Q1_OBS_HIGH",
+    "Q1_OBS_LOW",
     "REC_ALPHA",
     "REC_AMPLITUDE",
     "REC_ANGLE_RANGE",
@@ -54,6 +56,10 @@ __all__ = [
 HALF_PI = 0.5 * math.pi
 #: Observation clip bound of the joint velocities, rad/s (and the largest start velocity).
 VELOCITY_BOUND = 40.0
+#: Observation clip bounds of ``q1``, rad: pi/2 -+ pi, rounded to float32 (the observation's
+#: dtype), so that clipping in float64 and casting lands exactly on the space's bounds.
+Q1_OBS_LOW = float(np.float32(HALF_PI - math.pi))
+Q1_OBS_HIGH = float(np.float32(HALF_PI + math.pi))
 
 # The layout of TaskConfig.kernel_record: scalars first, then PendubotParams.coefficients.
 (

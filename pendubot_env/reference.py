@@ -31,7 +31,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from pendubot_env.config import HALF_PI, VELOCITY_BOUND, TaskConfig
+from pendubot_env.config import HALF_PI, Q1_OBS_HIGH, Q1_OBS_LOW, VELOCITY_BOUND, TaskConfig
 from pendubot_env.model import accel_core
 from pendubot_env.params import ExosystemParams, PendubotParams
 
@@ -52,10 +52,6 @@ FloatArray = NDArray[np.float64]
 
 #: ``info["termination_reason"]`` for each termination code.
 TERMINATION_REASONS = ("", "q2_bound", "q1_bound", "non_finite")
-
-# float32-representable bounds of q1 in the observation (pi/2 -+ pi rounded to float32)
-_Q1_LO = float(np.float32(HALF_PI - np.pi))
-_Q1_HI = float(np.float32(HALF_PI + np.pi))
 
 
 class TaskState(NamedTuple):
@@ -134,7 +130,7 @@ def observation(state: TaskState, config: TaskConfig, exo: ExosystemParams) -> N
     x = state.x
     vb = VELOCITY_BOUND
     plant = np.stack(
-        [np.clip(x[..., 0], _Q1_LO, _Q1_HI), np.clip(x[..., 1], -np.pi, np.pi),
+        [np.clip(x[..., 0], Q1_OBS_LOW, Q1_OBS_HIGH), np.clip(x[..., 1], -np.pi, np.pi),
          np.clip(x[..., 2], -vb, vb), np.clip(x[..., 3], -vb, vb)], axis=-1,
     )  # fmt: skip
     return np.concatenate([plant, exosystem(state, config, exo)], axis=-1).astype(np.float32)

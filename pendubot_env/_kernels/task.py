@@ -28,6 +28,8 @@ from pendubot_env._kernels.pcg64 import next_double
 from pendubot_env._kernels.trig import sincos, sincos_reduced, sincos_shift, sincos_shift_checked
 from pendubot_env.config import (
     HALF_PI,
+    Q1_OBS_HIGH,
+    Q1_OBS_LOW,
     REC_ALPHA,
     REC_COEFFS,
     REC_DT,
@@ -98,8 +100,6 @@ OUT_INFO = {
     "reward_posture": OUT_R_POSTURE,
 }
 
-_Q1_LO = float(np.float32(HALF_PI - math.pi))
-_Q1_HI = float(np.float32(HALF_PI + math.pi))
 
 _accel = numba.njit(cache=True, forceinline=True)(accel_core)
 
@@ -255,7 +255,7 @@ def batch_finish(
         r_torque = 0.0 if rs else -lam * a * a
         s[0, i], s[1, i], s[2, i], s[3, i] = q
         k[i] = kk
-        obs[i, 0] = min(max(q[0], _Q1_LO), _Q1_HI)
+        obs[i, 0] = min(max(q[0], Q1_OBS_LOW), Q1_OBS_HIGH)
         obs[i, 1] = min(max(q[1], -math.pi), math.pi)
         obs[i, 2] = min(max(q[2], -vb), vb)
         obs[i, 3] = min(max(q[3], -vb), vb)
