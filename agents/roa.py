@@ -1,10 +1,23 @@
-"""Region-of-attraction maps: where in the (q1, q2) plane each controller goes on to track.
+"""Region-of-attraction maps: from which initial states each controller goes on to track.
 
-A grid of initial angles, velocities zero, one reference phase for all (default the paper's,
-``w0 = (0, 1)``: the reference starts at its 1 rad peak), simulated for ``duration`` seconds
-in one batch (:func:`agents.batch_rollout.batched_closed_loop`). A start *converges* when the
-episode is not terminated (``|q2| < pi/2`` and ``|q1 - pi/2| < pi/2`` throughout) and the RMS
-tracking error over the last ``tail`` seconds is below ``threshold``.
+A grid of starts, one reference phase for all (default the paper's, ``w0 = (0, 1)``: the
+reference starts at its 1 rad peak), simulated for ``duration`` seconds in one batch
+(:func:`agents.batch_rollout.run_closed_loop`). Two planes: initial angles ``(q1, q2)`` with
+zero velocities (``plane="angles"``, the default), or initial velocities ``(dq1, dq2)`` at
+fixed angles (``plane="velocities"``, default the paper's ``(1.3, 0.2)``). A start
+*converges* when the episode is not terminated (``|q2| < pi/2`` and ``|q1 - pi/2| < pi/2``
+throughout) and the RMS tracking error over the last ``tail`` seconds is below
+``threshold``. :func:`simulate_starts` does the same for any set of starts (e.g. a uniform
+random sample, whose converged fraction has a binomial confidence interval,
+:func:`wilson_interval`).
+
+The torque limit is the plant's (4 N m by default) or ``tau_max``; ``tau_max = inf`` lifts
+it for the controllers, whose torque laws are in N m. The env's action is ``tau / tau_max``,
+so an unlimited torque is simulated with the limit :data:`UNLIMITED_TORQUE` (``2**40`` N m):
+dividing and multiplying by a power of two is exact, so the torques are the unsaturated
+law's to the last bit, and a run whose torque reached that (none of the study's did) would
+have left the physics long before (its state turns non-finite and the episode terminates).
+SB3 agents act in units of ``tau_max`` and cannot take ``inf``.
 
 The paper (Section I and V) claims that its design enlarges the region of attraction with
 respect to classical output regulation; :func:`region_of_attraction` for ``"expert"`` against
@@ -24,9 +37,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.batch_rollout import batched_closed_loop
+from agents.batch_rollout import Segment, run_closed_loop, start_batch
 from agents.outputs import OutputDir, UsageError, atomic_path
 from agents.policies import (
+    POLICY_NAMES,
     available_policies,
     check_distinct,
     file_stem,
@@ -34,24 +48,42 @@ from agents.policies import (
     policy_label,
     policy_labels,
 )
+from agents.rollout import Policy
 from pendubot_env.params import ExosystemParams, PendubotParams
 from pendubot_env.validation import check_int, check_positive
 
 __all__ = [
     "BYTES_PER_START",
+    "DEFAULT_DQ_RANGE",
     "DEFAULT_Q1_RANGE",
     "DEFAULT_Q2_RANGE",
     "MAX_GRID",
+    "PAPER_ANGLES",
+    "PLANES",
+    "UNLIMITED_TORQUE",
     "RoaMap",
+    "StartOutcome",
+    "check_tau_max",
     "plot_maps",
     "region_of_attraction",
     "run_maps",
+    "simulate_starts",
+    "wilson_interval",
     "write_maps",
 ]
 
 #: Default grid: the whole admissible box of ``PendubotTrack-v0`` less a 0.1 rad margin.
 DEFAULT_Q1_RANGE = (0.1, math.pi - 0.1)
 DEFAULT_Q2_RANGE = (-math.pi / 2 + 0.1, math.pi / 2 - 0.1)
+#: Default axes of the velocity plane, rad/s.
+DEFAULT_DQ_RANGE = (-4.0, 4.0)
+#: The paper's initial angles ``(q1, q2)``, the velocity plane's default.
+PAPER_ANGLES = (1.3, 0.2)
+#: The planes of :func:`region_of_attraction`.
+PLANES = ("angles", "velocities")
+#: The plant's torque limit that stands for ``tau_max = inf``, N m (a power of two, so that
+#: ``tau / tau_max * tau_max`` is exact).
+UNLIMITED_TORQUE = 2.0**40
 #: Largest grid (points per axis): 250,000 starts, a few minutes per policy.
 MAX_GRID = 500
 #: Memory of one start in the batched simulation (state, reference, policy state, tail
@@ -67,7 +99,8 @@ class RoaMap:
     ----------
     policy : str
     q1, q2 : ndarray, shape (G1,), (G2,)
-        Grid axes, rad.
+        Grid axes: ``q1(0)``, ``q2(0)`` (rad) for ``plane="angles"``; ``dq1(0)``, ``dq2(0)``
+        (rad/s) for ``plane="velocities"``.
     w0 : tuple of 2 floats
         Initial exosystem state of every start.
     converged, terminated : ndarray of bool, shape (G2, G1)
@@ -77,6 +110,14 @@ class RoaMap:
     duration, dt, tail, threshold : float
     seconds : float
         Wall time of the simulation.
+    plane : {"angles", "velocities"}
+    fixed : tuple of 2 floats
+        The coordinates held fixed: the velocities ``(0, 0)`` of the angle plane, or the
+        angles of the velocity plane.
+    tau_max : float
+        The torque limit, N m (``inf``: unlimited).
+    peak_torque : ndarray, shape (G2, G1)
+        Largest ``|tau|`` the policy commanded while the start ran, N m.
     """
 
     policy: str
@@ -91,11 +132,20 @@ class RoaMap:
     tail: float
     threshold: float
     seconds: float
+    plane: str = "angles"
+    fixed: tuple[float, float] = (0.0, 0.0)
+    tau_max: float = 4.0
+    peak_torque: NDArray[np.float64] | None = None
 
     @property
     def fraction(self) -> float:
         """Share of the grid that converges."""
         return float(self.converged.mean())
+
+    def interval(self, z: float = 1.96) -> tuple[float, float]:
+        """Wilson interval of :attr:`fraction` (see :func:`wilson_interval`; a grid is not a
+        random sample, so read it as the resolution of the grid, not as a sampling error)."""
+        return wilson_interval(int(self.converged.sum()), self.converged.size, z)
 
     def save(self, path: str | Path) -> None:
         """Write the map to an ``.npz`` file (atomically; ``.npz`` is appended if missing)."""
@@ -110,6 +160,9 @@ class RoaMap:
             path, policy=self.policy, q1=self.q1, q2=self.q2, w0=np.array(self.w0),
             converged=self.converged, terminated=self.terminated, rms_tail=self.rms_tail,
             duration=self.duration, dt=self.dt, tail=self.tail, threshold=self.threshold,
+            plane=self.plane, fixed=np.array(self.fixed), tau_max=self.tau_max,
+            peak_torque=np.full(self.converged.shape, np.nan) if self.peak_torque is None
+            else self.peak_torque,
         )  # fmt: skip
 
 
@@ -125,8 +178,174 @@ def check_grid(grid: int) -> int:
     return grid
 
 
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion ``successes / n`` (default 95 %).
+
+    Parameters
+    ----------
+    successes, n : int
+        ``0 <= successes <= n``, ``n >= 1``.
+    z : float
+        Standard-normal quantile of the two-sided level (1.96: 95 %).
+
+    Returns
+    -------
+    (float, float)
+        Lower and upper bounds, inside ``[0, 1]``.
+    """
+    n = check_int(n, "n")
+    successes = check_int(successes, "successes", minimum=0)
+    if successes > n:
+        raise ValueError(f"successes must be <= n = {n}, got {successes}")
+    z = check_positive(z, "z")
+    p = successes / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1.0 - p) / n + z * z / (4 * n * n)) / denom
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def check_tau_max(tau_max: object, policies: Sequence[str] = ()) -> float | None:
+    """``tau_max`` as a float ``> 0`` (``inf`` allowed), or ``None`` (the plant's limit).
+
+    ``inf`` is refused for a policy that is not one of the controllers
+    (:data:`agents.policies.POLICY_NAMES`): an SB3 agent's action is a fraction of
+    ``tau_max``, so its torque would be infinite. ``ValueError``/``TypeError`` otherwise.
+    """
+    if tau_max is None:
+        return None
+    if isinstance(tau_max, bool) or not isinstance(tau_max, (int, float, np.floating)):
+        raise TypeError(f"tau_max must be a number, got {type(tau_max).__name__}")
+    v = float(tau_max)
+    if math.isnan(v) or v <= 0.0:
+        raise ValueError(f"tau_max must be > 0 (or inf: no limit), got {tau_max}")
+    if math.isinf(v):
+        agents = [p for p in policies if p not in POLICY_NAMES]
+        if agents:
+            raise ValueError(
+                f"tau_max = inf needs a torque law in N m; {agents[0]!r} acts in units of "
+                "tau_max (give a finite --tau-max)"
+            )
+    return v
+
+
+class _PeakTorque:
+    """A policy wrapper that records the largest ``|action|`` per row (``predict`` only)."""
+
+    def __init__(self, policy: Policy, n: int) -> None:
+        self.policy = policy
+        self.peak = np.zeros(n)
+
+    def predict(
+        self, observation: Any, state: Any = None, episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[Any, Any]:  # fmt: skip
+        act, state = self.policy.predict(
+            observation, state=state, episode_start=episode_start, deterministic=deterministic
+        )
+        a = np.abs(np.clip(np.asarray(act, dtype=np.float64).reshape(-1), -1.0, 1.0))
+        np.maximum(self.peak, a, out=self.peak)
+        return act, state
+
+
+@dataclass(frozen=True)
+class StartOutcome:
+    """Result of :func:`simulate_starts` for N starts.
+
+    Attributes
+    ----------
+    converged, terminated : ndarray of bool, shape (N,)
+    rms_tail : ndarray, shape (N,)
+        RMS error over the last ``tail`` s (``nan`` where terminated), rad.
+    peak_torque : ndarray, shape (N,)
+        Largest commanded ``|tau|`` (after the plant's limit) while the row ran, N m.
+    seconds : float
+        Wall time of the simulation.
+    """
+
+    converged: NDArray[np.bool_]
+    terminated: NDArray[np.bool_]
+    rms_tail: NDArray[np.float64]
+    peak_torque: NDArray[np.float64]
+    seconds: float
+
+    @property
+    def fraction(self) -> float:
+        """Share of the starts that converge."""
+        return float(self.converged.mean())
+
+    def interval(self, z: float = 1.96) -> tuple[float, float]:
+        """Wilson interval of :attr:`fraction` (:func:`wilson_interval`)."""
+        return wilson_interval(int(self.converged.sum()), self.converged.size, z)
+
+
+def simulate_starts(
+    policy: str | Policy,
+    x0: Any,
+    w0: Any,
+    *,
+    alpha: float = 0.3,
+    duration: float = 10.0,
+    dt: float = 0.01,
+    tail: float = 2.0,
+    threshold: float = 0.05,
+    plant: PendubotParams | None = None,
+    tau_max: float | None = None,
+) -> StartOutcome:
+    """Run the starts ``x0`` (N, 4), ``w0`` (2,) or (N, 2) under ``policy``; which converge.
+
+    Parameters
+    ----------
+    policy : str or Policy
+        A name accepted by :func:`agents.policies.make_policy` (built for ``dt`` and the
+        torque limit), or a policy object with ``predict``, already built for them (e.g. an
+        expert with other super-twisting gains).
+    x0, w0 : array_like
+        Initial plant and exosystem states; every ``w0`` must have the norm of the first
+        (the exosystem's amplitude).
+    alpha, duration, dt, tail, threshold, plant
+        As for :func:`region_of_attraction`.
+    tau_max : float, optional
+        Torque limit, N m (default the plant's); ``inf`` for none (:func:`check_tau_max`).
+    """
+    duration = check_positive(duration, "duration")
+    tail = check_positive(tail, "tail")
+    threshold = check_positive(threshold, "threshold")
+    if tail >= duration:
+        raise ValueError(f"tail must be shorter than duration ({duration}), got {tail}")
+    plant = PendubotParams() if plant is None else plant
+    limit = check_tau_max(tau_max, [policy] if isinstance(policy, str) else [])
+    if limit is not None:
+        plant = plant.replace(tau_max=UNLIMITED_TORQUE if math.isinf(limit) else limit)
+    x0 = np.asarray(x0, dtype=np.float64)
+    n = x0.shape[0] if x0.ndim == 2 else 0
+    w = np.array(np.broadcast_to(np.asarray(w0, dtype=np.float64), (n, 2)))
+    amp = float(np.hypot(*w[0])) if n else 1.0
+    if n and not np.allclose(np.hypot(w[:, 0], w[:, 1]), amp, rtol=1e-12, atol=0.0):
+        raise ValueError("every w0 must have the same norm (the exosystem's amplitude)")
+    if isinstance(policy, str):
+        pol = make_policy(policy, alpha=alpha, dt=dt, tau_max=plant.tau_max)
+    else:
+        pol = policy
+    b = start_batch(
+        x0, w, duration=duration, dt=dt, params=plant,
+        exo=ExosystemParams(alpha=alpha, amplitude=amp if amp > 0 else 1.0),
+    )  # fmt: skip
+    steps = b.config.max_episode_steps
+    k_tail = max(1, min(steps, round(tail / b.config.dt)))
+    watched = _PeakTorque(pol, n)
+    t0 = time.perf_counter()
+    res = run_closed_loop(
+        watched, [Segment(b)], steps, record=False, window_from=steps - k_tail + 1
+    )
+    seconds = time.perf_counter() - t0
+    rms = np.where(res.terminated, np.nan, res.window_rms)
+    conv = ~res.terminated & (np.nan_to_num(rms, nan=np.inf) < threshold)
+    return StartOutcome(conv, res.terminated, rms, watched.peak * plant.tau_max, seconds)
+
+
 def region_of_attraction(
-    policy: str,
+    policy: str | Policy,
     *,
     grid: int = 41,
     q1_range: tuple[float, float] = DEFAULT_Q1_RANGE,
@@ -138,17 +357,24 @@ def region_of_attraction(
     tail: float = 2.0,
     threshold: float = 0.05,
     plant: PendubotParams | None = None,
+    tau_max: float | None = None,
+    plane: str = "angles",
+    angles: tuple[float, float] = PAPER_ANGLES,
+    dq1_range: tuple[float, float] = DEFAULT_DQ_RANGE,
+    dq2_range: tuple[float, float] = DEFAULT_DQ_RANGE,
+    name: str | None = None,
 ) -> RoaMap:
-    """Map the starts ``(q1, q2, 0, 0)`` from which ``policy`` converges to tracking.
+    """Map the starts from which ``policy`` converges to tracking.
 
     Parameters
     ----------
-    policy : str
-        A name accepted by :func:`agents.policies.make_policy`.
+    policy : str or Policy
+        A name accepted by :func:`agents.policies.make_policy`, or a policy object built
+        for ``dt`` and the torque limit (then ``name`` labels it).
     grid : int
         Points per axis (>= 2); ``grid**2`` starts.
     q1_range, q2_range : (float, float)
-        Closed grid intervals, rad; inside the env's admissible region.
+        Closed grid intervals of ``plane="angles"``, rad; inside the env's admissible region.
     w0 : (float, float)
         Initial exosystem state (default ``(0, 1)``: the paper's phase, reference at its peak).
     alpha : float
@@ -161,62 +387,78 @@ def region_of_attraction(
         Converged if the tail RMS error is below this, rad.
     plant : PendubotParams, optional
         The plant (default: the paper's); the controller keeps the nominal model.
+    tau_max : float, optional
+        Torque limit, N m (default the plant's); ``inf``: none (:func:`check_tau_max`).
+    plane : {"angles", "velocities"}
+        Starts ``(q1, q2, 0, 0)`` over ``q1_range x q2_range``, or ``(angles, dq1, dq2)``
+        over ``dq1_range x dq2_range`` (rad/s).
+    angles : (float, float)
+        The fixed ``(q1, q2)`` of the velocity plane (default the paper's ``(1.3, 0.2)``).
+    name : str, optional
+        The map's policy label (default ``policy`` when it is a name).
     """
     grid = check_grid(grid)
-    duration = check_positive(duration, "duration")
-    tail = check_positive(tail, "tail")
-    threshold = check_positive(threshold, "threshold")
-    if tail >= duration:
-        raise ValueError(f"tail must be shorter than duration ({duration}), got {tail}")
-    for name, (lo, hi), bound in (
-        ("q1_range", q1_range, (0.0, math.pi)),
-        ("q2_range", q2_range, (-math.pi / 2, math.pi / 2)),
-    ):
+    if plane not in PLANES:
+        raise ValueError(f"plane must be one of {PLANES}, got {plane!r}")
+    boxes = {
+        "q1_range": (q1_range, (0.0, math.pi)),
+        "q2_range": (q2_range, (-math.pi / 2, math.pi / 2)),
+        "dq1_range": (dq1_range, (-40.0, 40.0)),
+        "dq2_range": (dq2_range, (-40.0, 40.0)),
+    }
+    for what in ("q1_range", "q2_range") if plane == "angles" else ("dq1_range", "dq2_range"):
+        (lo, hi), bound = boxes[what]
         if not (bound[0] < lo < hi < bound[1]):
             raise ValueError(
-                f"{name} must satisfy {bound[0]:.4f} < lo < hi < {bound[1]:.4f}, got {(lo, hi)}"
+                f"{what} must satisfy {bound[0]:.4f} < lo < hi < {bound[1]:.4f}, got {(lo, hi)}"
             )
-    plant = PendubotParams() if plant is None else plant
-    q1 = np.linspace(q1_range[0], q1_range[1], grid)
-    q2 = np.linspace(q2_range[0], q2_range[1], grid)
-    Q1, Q2 = np.meshgrid(q1, q2)  # (G2, G1)
-    n = Q1.size
-    x0 = np.zeros((n, 4))
-    x0[:, 0], x0[:, 1] = Q1.ravel(), Q2.ravel()
-    w = np.broadcast_to(np.asarray(w0, dtype=np.float64), (n, 2))
-    amp = float(np.hypot(*w[0]))
-    pol = make_policy(policy, alpha=alpha, dt=dt, tau_max=plant.tau_max)
-    t0 = time.perf_counter()
-    out = batched_closed_loop(
-        pol, x0, w, duration=duration, dt=dt, params=plant,
-        exo=ExosystemParams(alpha=alpha, amplitude=amp if amp > 0 else 1.0),
-        tau_max=plant.tau_max, record=False, tail=tail,
+    if plane == "velocities" and not (
+        0.0 < angles[0] < math.pi and -math.pi / 2 < angles[1] < math.pi / 2
+    ):
+        raise ValueError(f"angles must be inside the admissible region, got {angles}")
+    if name is None:
+        if not isinstance(policy, str):
+            raise TypeError("a policy object needs a name= for its map")
+        name = policy
+    ranges = (q1_range, q2_range) if plane == "angles" else (dq1_range, dq2_range)
+    a1 = np.linspace(ranges[0][0], ranges[0][1], grid)
+    a2 = np.linspace(ranges[1][0], ranges[1][1], grid)
+    A1, A2 = np.meshgrid(a1, a2)  # (G2, G1)
+    x0 = np.zeros((A1.size, 4))
+    cols = (0, 1) if plane == "angles" else (2, 3)
+    x0[:, cols[0]], x0[:, cols[1]] = A1.ravel(), A2.ravel()
+    fixed = (0.0, 0.0) if plane == "angles" else (float(angles[0]), float(angles[1]))
+    if plane == "velocities":
+        x0[:, 0], x0[:, 1] = fixed
+    out = simulate_starts(
+        policy, x0, np.asarray(w0, dtype=np.float64), alpha=alpha, duration=duration, dt=dt,
+        tail=tail, threshold=threshold, plant=plant, tau_max=tau_max,
     )  # fmt: skip
-    seconds = time.perf_counter() - t0
-    rms = out.rms_error_tail.reshape(Q1.shape)
-    term = out.terminated.reshape(Q1.shape)
-    conv = ~term & (np.nan_to_num(rms, nan=np.inf) < threshold)
+    limit = (PendubotParams() if plant is None else plant).tau_max if tau_max is None else tau_max
     return RoaMap(
-        policy, q1, q2, (float(w0[0]), float(w0[1])), conv, term, rms,
-        float(duration), float(dt), float(tail), float(threshold), seconds,
+        name, a1, a2, (float(w0[0]), float(w0[1])), out.converged.reshape(A1.shape),
+        out.terminated.reshape(A1.shape), out.rms_tail.reshape(A1.shape),
+        float(duration), float(dt), float(tail), float(threshold), out.seconds,
+        plane, fixed, float(limit), out.peak_torque.reshape(A1.shape),
     )  # fmt: skip
 
 
 def plot_maps(
     maps: Sequence[RoaMap], path: str | Path, *, mark: tuple[float, float] | None,
-    labels: Sequence[str] | None = None,
+    labels: Sequence[str] | None = None, title: str | None = None, cols: int = 4,
 ) -> None:  # fmt: skip
     """One panel per map: log10 tail RMS error, terminated starts grey, the converged set's
     boundary drawn, ``mark`` (e.g. the paper's initial angles) as a star.
 
-    ``labels`` titles the panels (default :func:`agents.policies.policy_label`); the PNG is
+    ``labels`` titles the panels (default :func:`agents.policies.policy_label`), ``title``
+    the figure (default: the first map's conditions), ``cols`` panels per row; the PNG is
     written atomically."""
     # the object-oriented API draws off-screen without switching the process's backend,
     # so notebooks keep plotting inline
     from matplotlib.figure import Figure
 
     k = len(maps)
-    cols = min(k, 4)
+    cols = min(k, check_int(cols, "cols"))
     rows = math.ceil(k / cols)
     fig = Figure(figsize=(3.8 * cols + 1.0, 3.4 * rows + 0.4), layout="constrained")
     axes = fig.subplots(rows, cols, squeeze=False)
@@ -235,18 +477,24 @@ def plot_maps(
         if mark is not None:
             ax.plot(*mark, marker="*", color="r", ms=10)
         ax.set_title(f"{label}: {100 * m.fraction:.0f}% converge", fontsize=9)
-        ax.set_xlabel("q1(0) (rad)")
-        ax.set_ylabel("q2(0) (rad)")
+        if m.plane == "angles":
+            ax.set_xlabel("q1(0) (rad)")
+            ax.set_ylabel("q2(0) (rad)")
+        else:
+            ax.set_xlabel(f"dq1(0) (rad/s), at (q1, q2) = {m.fixed}")
+            ax.set_ylabel("dq2(0) (rad/s)")
     for ax in axes.ravel()[k:]:
         ax.axis("off")
     if im is not None:
         fig.colorbar(im, ax=axes.ravel().tolist(), label="log10 tail RMS error (rad)")
     m0 = maps[0]
-    fig.suptitle(
-        f"Region of attraction: w0 = {m0.w0}, {m0.duration:g} s, converged = tail "
-        f"({m0.tail:g} s) RMS < {m0.threshold:g} rad; grey = terminated",
-        fontsize=9,
-    )
+    limit = "no torque limit" if math.isinf(m0.tau_max) else f"|tau| <= {m0.tau_max:g} N m"
+    if title is None:
+        title = (
+            f"Region of attraction: w0 = {m0.w0}, {limit}, dt {m0.dt:g} s, {m0.duration:g} s, "
+            f"converged = tail ({m0.tail:g} s) RMS < {m0.threshold:g} rad; grey = terminated"
+        )
+    fig.suptitle(title, fontsize=9)
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110)
 
@@ -254,7 +502,7 @@ def plot_maps(
 def run_maps(
     policies: Sequence[str], *, grid: int, out: Path | None, duration: float, dt: float,
     w0: tuple[float, float], tail: float = 2.0, threshold: float = 0.05, progress: bool = True,
-    overwrite: bool = False,
+    overwrite: bool = False, tau_max: float | None = None,
 ) -> list[RoaMap]:  # fmt: skip
     """Compute (with a progress bar) and optionally save the maps of several policies.
 
@@ -266,14 +514,15 @@ def run_maps(
 
     policies = check_distinct(policies)
     check_grid(grid)
+    check_tau_max(tau_max, policies)
     target = None if out is None else OutputDir(out, command="roa", overwrite=overwrite)
     maps = []
     for name in tqdm(policies, desc="region of attraction", unit="policy", disable=not progress):
-        maps.append(
-            region_of_attraction(
-                name, grid=grid, duration=duration, dt=dt, w0=w0, tail=tail, threshold=threshold
-            )
-        )
+        m = region_of_attraction(
+            name, grid=grid, duration=duration, dt=dt, w0=w0, tail=tail, threshold=threshold,
+            tau_max=tau_max,
+        )  # fmt: skip
+        maps.append(m)
     if target is not None:
         with target:
             write_maps(maps, target)
@@ -317,6 +566,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--w0", type=float, nargs=2, default=(0.0, 1.0),
         help="initial exosystem state (default 0 1: the paper's phase)",
     )  # fmt: skip
+    parser.add_argument(
+        "--tau-max", type=float, default=None, metavar="NM",
+        help="torque limit, N m (default the env's 4); inf: no limit (controllers only)",
+    )  # fmt: skip
     parser.add_argument("--out", type=Path, default=Path("pendubot_roa"), help="output dir")
     parser.add_argument(
         "--overwrite", action="store_true",
@@ -332,19 +585,20 @@ def run(args: argparse.Namespace) -> int:
     try:
         names = check_distinct(names)
         check_grid(args.grid)
+        tau_max = check_tau_max(args.tau_max, names)
         out = OutputDir(args.out, command="roa", overwrite=args.overwrite)
         # every option is checked on a 2x2 grid of the first policy before the real work
         for name in names:
             make_policy(name, dt=check_positive(args.dt, "dt"))
         region_of_attraction(
             names[0], grid=2, duration=args.duration, dt=args.dt, w0=tuple(args.w0),
-            tail=args.tail, threshold=args.threshold,
+            tail=args.tail, threshold=args.threshold, tau_max=tau_max,
         )  # fmt: skip
     except (ValueError, TypeError, FileNotFoundError) as exc:
         raise UsageError(str(exc)) from None
     maps = run_maps(
         names, grid=args.grid, out=None, duration=args.duration, dt=args.dt,
-        w0=tuple(args.w0), tail=args.tail, threshold=args.threshold,
+        w0=tuple(args.w0), tail=args.tail, threshold=args.threshold, tau_max=tau_max,
     )  # fmt: skip
     labels = policy_labels(names)
     rows = [
@@ -353,8 +607,10 @@ def run(args: argparse.Namespace) -> int:
         for m, label in zip(maps, labels, strict=True)
     ]  # fmt: skip
     table = format_table(rows, ["policy", "converged", "terminated", "seconds"])
+    limit = "no torque limit" if tau_max is not None and math.isinf(tau_max) else (
+        f"tau_max = {maps[0].tau_max:g} N m")  # fmt: skip
     print(f"\n{args.grid}x{args.grid} starts (q1, q2, 0, 0), w0 = {tuple(args.w0)}, "
-          f"{args.duration:g} s at dt = {args.dt:g} s\n")  # fmt: skip
+          f"{args.duration:g} s at dt = {args.dt:g} s, {limit}\n")  # fmt: skip
     print(table)
     with out:
         write_maps(maps, out)
