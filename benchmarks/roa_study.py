@@ -291,7 +291,10 @@ def plot_grid(rows: list[dict[str, Any]], random: list[dict[str, Any]], path: Pa
         fig.savefig(tmp, dpi=100)
 
 
-def provenance(argv: list[str], wall: float) -> dict[str, Any]:
+def provenance(argv: list[str]) -> dict[str, Any]:
+    """Date, commit (``+dirty`` if tracked files differ from it) and command, taken at the
+    start of the run (the code that runs is the code at that moment)."""
+
     def git(*args: str) -> str:
         try:
             return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True,
@@ -305,8 +308,7 @@ def provenance(argv: list[str], wall: float) -> dict[str, Any]:
     return {
         "date": dt_.datetime.now(dt_.UTC).strftime("%Y-%m-%d"),
         "commit": commit,
-        "command": "python benchmarks/roa_study.py " + " ".join(argv),
-        "wall_seconds": round(wall, 1),
+        "command": " ".join(["python benchmarks/roa_study.py", *argv]),
         "cpu_affinity": sorted(os.sched_getaffinity(0)),
         "load_average": round(os.getloadavg()[0], 2),
     }
@@ -320,6 +322,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     args.out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
+    prov = provenance(argv)
     grid = 5 if args.quick else 41
     fine = (3, 5) if args.quick else (11, 21, 41, 81, 161)
     n_random = 50 if args.quick else 2000
@@ -407,7 +410,7 @@ def main(argv: list[str] | None = None) -> int:
         )  # fmt: skip
     plot_grid(res["grid"], res["random"], args.out / "roa_grid.png")
     plot_oscillation(osc, curves, args.out / "nlr_oscillation.png")
-    res["provenance"] = provenance(argv, time.perf_counter() - t_start)
+    res["provenance"] = {**prov, "wall_seconds": round(time.perf_counter() - t_start, 1)}
     with atomic_path(args.out / "results.json") as tmp:
         tmp.write_text(json.dumps(res, indent=1) + "\n")
     log(f"wrote {args.out}/results.json and 4 figures")
