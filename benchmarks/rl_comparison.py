@@ -41,6 +41,7 @@ import torch as th
 
 from agents.evaluate import run_suite
 from agents.imitation import BCConfig, make_bc_expert
+from agents.learning_curves import CURVES_FILE, shipped_curves_document
 from agents.suite import default_suite
 from agents.train import TrainOptions, eval_starts, evaluate_starts, train
 from pendubot_env import ENV_ID
@@ -344,7 +345,8 @@ SHIP_FILES = {"ppo": "ppo.zip", "sac": "sac.zip", "td3": "td3.zip", "bc": "bc.zi
 
 def ship(out: Path, jobs: list[dict[str, Any]], dest: Path) -> dict[str, Any]:
     """Copy each method's best seed (nominal success, then nominal RMS on the suite) to
-    ``dest`` and write ``dest/manifest.json`` with its config and measured metrics."""
+    ``dest`` and write ``dest/manifest.json`` with its config and measured metrics, and
+    ``dest/curves.json`` with its learning curve (:mod:`agents.learning_curves`)."""
     dest.mkdir(parents=True, exist_ok=True)
     manifest: dict[str, Any] = {
         "note": "Best seed of each method of benchmarks/rl_comparison.py, selected by the "
@@ -383,6 +385,10 @@ def ship(out: Path, jobs: list[dict[str, Any]], dest: Path) -> dict[str, Any]:
         }
     text = json.dumps(_finite(manifest), indent=1, allow_nan=False)
     (dest / "manifest.json").write_text(text + "\n")
+    # their learning curves, package data for agents.learning_curves (report() wrote results)
+    curves = shipped_curves_document(json.loads((out / "results.json").read_text()), manifest)
+    text = json.dumps(_finite(curves), indent=1, allow_nan=False)
+    (dest / CURVES_FILE).write_text(text + "\n")
     return manifest
 
 
