@@ -11,7 +11,8 @@ the expert's super-twisting gains are the paper's ``(M1, M2) = (-1, -1.5)`` scal
 Parts (``results.json`` holds every number, with the date, the commit and the command):
 
 * ``limits``: the (q1, q2) plane at the paper's reference phase, torque limit 4 N m and none,
-  dt 0.01 and 0.001, every policy.
+  dt 0.01 and 0.001, every policy; and, as the fairness check of the gain scaling, block
+  control with its rate and the nonlinear regulator with its LQR gain scaled by 2, 4, 8.
 * ``random``: a uniform random sample of starts in the same box, dt 0.01: the converged
   fraction with a Wilson 95 % interval (a random sample is what the interval is for).
 * ``grid``: the grid fraction against the points per axis (11 ... 161), to show how fine
@@ -58,7 +59,7 @@ from agents.roa import (
     simulate_starts,
 )
 from agents.rollout import Policy
-from controllers.baselines import NonlinearRegulator
+from controllers.baselines import BlockControl, NonlinearRegulator
 from controllers.policy import SuperTwistingExpert
 from controllers.super_twisting import SuperTwistingGains
 from pendubot_env.params import ExosystemParams
@@ -97,6 +98,28 @@ def policies() -> list[tuple[str, Callable[[float, float], str | Policy]]]:
         (expert_label(s), scaled(s)) for s in SCALES
     ]
     out += [(n, named(n)) for n in NAMED]
+    return out
+
+
+def scaled_baselines() -> list[tuple[str, Callable[[float, float], str | Policy]]]:
+    """The fairness check of the gain scaling: block control with its rate ``lambda`` (5 1/s)
+    and the nonlinear regulator with its LQR gain ``K`` scaled by 2, 4, 8 (an LQR gain keeps
+    its stability margin when scaled up), for the (q1, q2) maps and the random sample."""
+
+    def block(s: int) -> Callable[[float, float], str | Policy]:
+        return lambda dt, limit: BlockControl(rate=5.0 * s, tau_max=limit)
+
+    def regulator(s: int) -> Callable[[float, float], str | Policy]:
+        def build(dt: float, limit: float) -> Policy:
+            nl = NonlinearRegulator(tau_max=limit)
+            nl.K = nl.K * s
+            return nl
+
+        return build
+
+    out: list[tuple[str, Callable[[float, float], str | Policy]]] = []
+    out += [(f"block-control rate x{s}", block(s)) for s in SCALES[1:]]
+    out += [(f"nonlinear-regulator K x{s}", regulator(s)) for s in SCALES[1:]]
     return out
 
 
@@ -331,6 +354,7 @@ def main(argv: list[str] | None = None) -> int:
     tail = 1.0 if args.quick else 2.0
     base: dict[str, Any] = {"duration": duration, "tail": tail, "threshold": 0.05}
     pols = policies()
+    extra = scaled_baselines()
     res: dict[str, Any] = {"config": {
         "grid": grid, "duration": duration, "tail": tail, "threshold": 0.05, "alpha": 0.3,
         "q1_range": list(DEFAULT_Q1_RANGE), "q2_range": list(DEFAULT_Q2_RANGE),
@@ -345,7 +369,7 @@ def main(argv: list[str] | None = None) -> int:
     res["limits"] = []
     for dt in dts:
         for tau in (4.0, INF):
-            for label, build in pols:
+            for label, build in pols + extra:
                 m = one_map(label, build, tau_max=tau, dt=dt, grid=grid, w0=PAPER_W0, **base)
                 maps["angles", label, tau, dt] = m
                 res["limits"].append(row(label, m))
@@ -356,7 +380,7 @@ def main(argv: list[str] | None = None) -> int:
     x0[:, 1] = rng.uniform(*DEFAULT_Q2_RANGE, n_random)
     res["random"] = []
     for tau in (4.0, INF):
-        for label, build in pols:
+        for label, build in pols + extra:
             limit = UNLIMITED_TORQUE if math.isinf(tau) else tau
             o = simulate_starts(build(0.01, limit), x0, PAPER_W0, dt=0.01, tau_max=tau, **base)
             res["random"].append({"policy": label, "tau_max": tau_cell(tau), "dt": 0.01,
