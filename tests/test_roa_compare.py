@@ -11,7 +11,15 @@ import pytest
 
 from agents.cli import main
 from agents.compare import SUMMARY_COLUMNS, compare
-from agents.roa import RoaMap, plot_maps, region_of_attraction
+from agents.policies import POLICY_NAMES
+from agents.roa import (
+    RoaMap,
+    check_tau_max,
+    plot_maps,
+    region_of_attraction,
+    simulate_starts,
+    wilson_interval,
+)
 from agents.suite import Suite, quick_suite
 
 
@@ -146,3 +154,101 @@ def test_cli_imports_only_the_command_it_runs() -> None:
     )  # fmt: skip
     for name in ("reproduce", "evaluate", "compare", "roa", "robustness", "train"):
         assert name in help_out.stdout
+
+
+# ------------------------------------------------------------------ issue #18: the ROA study
+def test_tau_max_inf_applies_the_unsaturated_law() -> None:
+    """A start far from the band, where block control asks for more than 4 N m: with the limit
+    lifted the first torque is the law's own value (float32 observation: 1e-5 relative), with
+    4 N m it is cut at 4."""
+    from controllers.baselines import BlockControl
+
+    x0 = np.array([[1.0, -0.5, 0.0, 0.0]])
+    w0 = np.array([0.0, 1.0])
+    tau0 = float(BlockControl().torque(x0, w0[None, :])[0])
+    assert abs(tau0) > 4.0  # the case is worth testing
+    free = simulate_starts("block-control", x0, w0, duration=0.02, tail=0.01, tau_max=np.inf)
+    assert free.peak_torque[0] >= abs(tau0) * (1 - 1e-5)
+    cut = simulate_starts("block-control", x0, w0, duration=0.02, tail=0.01)
+    assert cut.peak_torque[0] == pytest.approx(4.0)
+
+
+def test_tau_max_validation() -> None:
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="tau_max must be > 0"):
+            check_tau_max(bad)
+    with pytest.raises(TypeError):
+        check_tau_max("4")
+    with pytest.raises(ValueError, match="units of tau_max"):
+        check_tau_max(float("inf"), ["expert", "ppo:model.zip"])
+    assert check_tau_max(float("inf"), list(POLICY_NAMES)) == float("inf")
+    assert check_tau_max(None) is None
+
+
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [("-1", "tau_max must be > 0"), ("nan", "tau_max must be > 0"), ("0", "tau_max must be > 0")],
+)
+def test_cli_roa_bad_tau_max_is_exit_2(
+    value: str, message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "o"
+    assert main(["roa", "--policy", "zero", "--tau-max", value, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+    assert not out.exists()  # nothing written
+
+
+def test_cli_roa_inf_for_an_sb3_agent_is_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
+    from agents.sb3_models import shipped_agents
+
+    name = next(iter(shipped_agents()))
+    assert main(["roa", "--policy", f"shipped:{name}", "--tau-max", "inf"]) == 2
+    assert "units of tau_max" in capsys.readouterr().err
+
+
+def test_cli_roa_without_a_torque_limit(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(["roa", "--policy", "block-control", "--grid", "3", "--duration", "3",
+                 "--tau-max", "inf", "--out", str(tmp_path)])  # fmt: skip
+    assert code == 0
+    assert "no torque limit" in capsys.readouterr().out
+    d = np.load(tmp_path / "roa_block-control.npz")
+    assert float(d["tau_max"]) == np.inf
+
+
+def test_wilson_interval_published_values() -> None:
+    """Wilson (1927) 95 % intervals: 5/10 -> [0.2366, 0.7634], 0/10 -> [0, 0.2775]
+    (closed form z^2 / (n + z^2) for the upper bound of 0 successes)."""
+    lo, hi = wilson_interval(5, 10)
+    assert (lo, hi) == pytest.approx((0.2366, 0.7634), abs=1e-4)
+    lo, hi = wilson_interval(0, 10)
+    assert lo == 0.0 and hi == pytest.approx(1.96**2 / (10 + 1.96**2), rel=1e-12)
+    with pytest.raises(ValueError):
+        wilson_interval(11, 10)
+
+
+def test_velocity_plane_starts_at_the_papers_angles() -> None:
+    """The (dq1, dq2) plane: row j, column i is the start (1.3, 0.2, dq1[i], dq2[j]); the
+    centre (zero velocities) is the paper's case, which the expert tracks."""
+    m = region_of_attraction("expert", grid=3, plane="velocities", dq1_range=(-1.0, 1.0),
+                             dq2_range=(-2.0, 2.0), duration=4.0, tail=1.0)  # fmt: skip
+    assert m.plane == "velocities" and m.fixed == (1.3, 0.2)
+    assert m.converged[1, 1]
+    j, i = 2, 0  # dq2 = 2, dq1 = -1
+    one = simulate_starts("expert", [[1.3, 0.2, m.q1[i], m.q2[j]]], (0.0, 1.0), duration=4.0,
+                          tail=1.0)  # fmt: skip
+    assert one.converged[0] == m.converged[j, i]
+    assert one.rms_tail[0] == m.rms_tail[j, i] or (
+        np.isnan(one.rms_tail[0]) and np.isnan(m.rms_tail[j, i])
+    )
+    with pytest.raises(ValueError, match="plane"):
+        region_of_attraction("expert", plane="torques")
+    with pytest.raises(ValueError, match="angles"):
+        region_of_attraction("expert", plane="velocities", angles=(1.3, 2.0))
+
+
+def test_a_policy_object_needs_a_name() -> None:
+    from controllers.policy import SuperTwistingExpert
+
+    with pytest.raises(TypeError, match="name"):
+        region_of_attraction(SuperTwistingExpert(), grid=2)
