@@ -6,28 +6,50 @@ A generated table stands between two markers in a Markdown file::
     | ... the table ... |
     <!-- END GENERATED expert-reproduce -->
 
-This script recomputes every table it knows (:data:`TABLES`) and rewrites what stands
-between its markers; the prose around them is left alone. The tables here are cheap and
-deterministic (the manifold and gains, and the paper's scenario through the expert, seconds
-each), so ``--check`` can run
-in CI: it recomputes them and exits 1, naming the stale tables, when a file differs.
+This script recomputes every table it knows and rewrites what stands between its markers;
+the prose around them is left alone. Two kinds:
+
+* :data:`TABLES`, cheap and deterministic (the manifold and gains, and the paper's scenario
+  through the expert, seconds each): recomputed on every run, so ``--check`` can run in CI;
+  it exits 1, naming the stale tables, when a file differs.
+* :data:`SLOW_TABLES`, measured in minutes to an hour (``pendubot compare``, the robustness
+  sweep, the RL comparison, the region-of-attraction study): rendered from a results file
+  committed under ``benchmarks/results/`` that holds the data with the date, the commit and
+  the command that measured it. The block's first line states them
+  (``*Measured DATE at commit C by `CMD`.*``). ``--slow`` re-measures them (and rewrites the
+  results files); any other run re-renders them from the committed files, and ``--check``
+  checks that each block is the rendering of its file and that its provenance line is
+  well-formed, without measuring anything.
 
     python benchmarks/regenerate_docs.py                 # rewrite the tables
     python benchmarks/regenerate_docs.py --check         # exit 1 if one is stale
     python benchmarks/regenerate_docs.py --only expert-discretisation --root DIR
+    taskset -c 1 python benchmarks/regenerate_docs.py --slow --only roa-limits   # ~15 min
+    taskset -c 1 python benchmarks/regenerate_docs.py --slow --only readme-compare \
+        --only readme-robustness                          # compare + robustness, ~4 min
 
-Not generated yet (still measured by hand, with their command, date and commit next to them):
-the speed tables (``docs/performance.md``, a quiet machine), the RL and robustness tables
-(minutes to hours).
+``--slow`` without ``--only`` re-measures everything, the RL comparison included (an hour).
+Not generated: the speed tables of ``docs/performance.md`` (each states its command, date
+and commit in the prose next to it).
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
+import datetime
+import json
+import math
+import os
 import re
+import subprocess
 import sys
+import tempfile
+import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -112,6 +134,62 @@ def expert_discretisation() -> str:
     return "\n".join(lines)
 
 
+def expert_discretisation_computed() -> str:
+    """``bench_discretisation.py --manifold computed --no-first-order``: both schemes."""
+    from agents.expert import (
+        PAPER_EXO_STATE,
+        PAPER_STATE,
+        simulate_closed_loop,
+        tracking_metrics,
+    )
+    from controllers.policy import SuperTwistingExpert
+
+    lines = [
+        "| dt (s) | explicit RMS e | implicit RMS e | explicit TV/s | implicit TV/s |",
+        "|---|---|---|---|---|",
+    ]
+    for dt in (0.001, 0.002, 0.005, 0.01, 0.02):
+        m = {}
+        for disc in ("explicit", "implicit"):
+            expert = SuperTwistingExpert(manifold="computed", gains="paper", dt=dt,
+                                         discretisation=disc)  # fmt: skip
+            tr = simulate_closed_loop(expert, PAPER_STATE, PAPER_EXO_STATE, 30.0)
+            m[disc] = tracking_metrics(tr["t"], tr["x"], tr["w"], tr["tau"], tr["sigma"])
+        lines.append(
+            f"| {dt:g} | {m['explicit']['rms_error']:.3e} | {m['implicit']['rms_error']:.3e} | "
+            f"{m['explicit']['torque_tv_per_s']:.3f} | {m['implicit']['torque_tv_per_s']:.3f} |"
+        )
+    return "\n".join(lines)
+
+
+def expert_random_starts() -> str:
+    """``bench_random_starts.py``: the env's default starts (seeds 0-199), dt 0.01, 30 s."""
+    import gymnasium as gym
+    import numpy as np
+
+    import pendubot_env  # noqa: F401
+    from agents.expert import make_expert, simulate_closed_loop
+
+    env = gym.make("PendubotTrack-v0", dt=0.01)
+    xs, ws = [], []
+    for s in range(200):
+        _, info = env.reset(seed=s)
+        xs.append(info["state"])
+        ws.append(info["exo_state"])
+    lines = ["| scheme | admissible runs (of 200) | failed seeds |", "|---|---|---|"]
+    for disc in ("explicit", "implicit"):
+        tr = simulate_closed_loop(make_expert(env, discretisation=disc), np.array(xs),
+                                  np.array(ws), 30.0)  # fmt: skip
+        q1, q2 = tr["x"][:, :, 0], tr["x"][:, :, 1]
+        ok = np.all(np.abs(q2) < np.pi / 2, axis=0) & np.all(
+            np.abs(q1 - np.pi / 2) < np.pi / 2, axis=0
+        )
+        failed = ", ".join(str(int(i)) for i in np.flatnonzero(~ok))
+        lines.append(f"| {disc} | {int(ok.sum())} | {failed} |")
+    env.close()
+    return "\n".join(lines)
+
+
 def _num(v: float, sig: int) -> str:
     """``v`` to ``sig`` significant digits, small numbers as ``-2.5675e-4``, zero as ``0``."""
     if v == 0.0:
@@ -163,7 +241,7 @@ def expert_gains() -> str:
 
     from controllers.gains import PAPER_GAINS, compute_gains, sliding_closed_loop_matrix
 
-    def eigenvalues(gains: object) -> tuple[str, object]:
+    def eigenvalues(gains: object) -> tuple[str, Any]:
         ev = np.linalg.eigvals(sliding_closed_loop_matrix(gains))  # type: ignore[arg-type]
         ev = ev[np.lexsort((ev.imag, -ev.real))]
         cells = []
@@ -193,6 +271,456 @@ TABLES: dict[str, tuple[str, Callable[[], str]]] = {
     "expert-gains": ("docs/expert.md", expert_gains),
     "expert-reproduce": ("docs/expert.md", expert_reproduce),
     "expert-discretisation": ("docs/expert.md", expert_discretisation),
+    "expert-discretisation-computed": ("docs/expert.md", expert_discretisation_computed),
+    "expert-random-starts": ("docs/expert.md", expert_random_starts),
+}
+
+
+# ------------------------------------------------------------------------- slow tables
+# A slow table is rendered from a results file committed under benchmarks/results/ that
+# holds its data and its provenance (date, commit, command); ``--slow`` re-measures it
+# (minutes to an hour, a quiet machine), every other run re-renders it from the file, and
+# ``--check`` checks the block's provenance line and that it is the file's rendering.
+
+PROVENANCE = re.compile(
+    r"^\*Measured (\d{4}-\d{2}-\d{2}) at commit ([0-9a-f]{7,40}(?:\+dirty)?) by "
+    r"`([^`\n]+)`(?:; [^*\n]+)?\.\*$"
+)
+
+
+def provenance_line(prov: dict[str, Any]) -> str:
+    """The first line of a slow block: ``*Measured DATE at commit C by `CMD`; NOTE.*``."""
+    note = f"; {prov['note']}" if prov.get("note") else ""
+    if prov.get("wall_seconds") is not None:
+        note += f"; {prov['wall_seconds']:.0f} s wall"
+    return f"*Measured {prov['date']} at commit {prov['commit']} by `{prov['command']}`{note}.*"
+
+
+def _provenance(command: str) -> dict[str, Any]:
+    def git(*args: str) -> str:
+        out = subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True)
+        return out.stdout.strip() if out.returncode == 0 else "unknown"
+
+    commit = git("rev-parse", "--short", "HEAD")
+    if git("status", "--porcelain", "--untracked-files=no"):
+        commit += "+dirty"
+    return {
+        "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d"),
+        "commit": commit,
+        "command": command,
+        "cpu_affinity": sorted(os.sched_getaffinity(0)),
+        "load_average": round(os.getloadavg()[0], 2),
+    }
+
+
+def _cell(v: Any, spec: str = ".3g") -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, str):
+        return v
+    v = float(v)
+    if math.isnan(v):
+        return "-"
+    if math.isinf(v):
+        return "inf"
+    if spec.endswith("g"):  # significant digits, small numbers as 1.98e-4
+        return _num(v, int(spec[1:-1]))
+    return f"{v:{spec}}"
+
+
+def _write_results(root: Path, rel: str, data: dict[str, Any]) -> None:
+    path = root / rel
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(data, indent=1, allow_nan=False) + "\n")
+    tmp.replace(path)
+
+
+# --- the ROA study (benchmarks/roa_study.py, about 15 min on one core)
+ROA_RESULTS = "benchmarks/results/roa_study/results.json"
+
+
+def measure_roa(root: Path) -> None:
+    """Run the ROA study; it writes its results and figures into ``root``."""
+    out = root / "benchmarks/results/roa_study"
+    subprocess.run([sys.executable, str(ROOT / "benchmarks/roa_study.py"), "--out", str(out)],
+                   check=True)  # fmt: skip
+
+
+def _limit(tau: Any) -> str:
+    return "no limit" if tau == "inf" else f"{tau:g} N m"
+
+
+def _ci(r: dict[str, Any]) -> str:
+    lo, hi = r["ci"]
+    return f"{r['fraction']:.3f} [{lo:.3f}, {hi:.3f}]"
+
+
+def roa_limits(res: dict[str, Any]) -> str:
+    """Converged fractions per torque limit and dt (41 x 41 grid) and the random sample's
+    Wilson intervals."""
+    lim = {(r["policy"], r["tau_max"], r["dt"]): r for r in res["limits"]}
+    rnd = {(r["policy"], r["tau_max"]): r for r in res["random"]}
+    labels = list(dict.fromkeys(r["policy"] for r in res["limits"]))
+    n = res["config"]["n_random"]
+    lines = [
+        "| policy | 4 N m, dt 0.01 | 4 N m, dt 0.001 | no limit, dt 0.01 | no limit, dt 0.001 "
+        f"| {n} random starts, 4 N m (95 % CI) | {n} random starts, no limit (95 % CI) "
+        "| largest torque of a converging start, no limit (N m) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for p in labels:
+        cells = [_cell(lim[p, t, d]["fraction"], ".3f") if (p, t, d) in lim else "-"
+                 for t in (4.0, "inf") for d in (0.01, 0.001)]  # fmt: skip
+        peak = lim.get((p, "inf", 0.01), {}).get("peak_torque_converged")
+        cells += [_ci(rnd[p, 4.0]), _ci(rnd[p, "inf"]), _cell(peak, ".3g")]
+        lines.append(f"| {p} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def roa_grid(res: dict[str, Any]) -> str:
+    """The grid fraction against the points per axis."""
+    grids = sorted({r["grid"] for r in res["grid"]})
+    by = {(r["policy"], r["tau_max"], r["grid"]): r["fraction"] for r in res["grid"]}
+    rnd = {(r["policy"], r["tau_max"]): r for r in res["random"]}
+    keys = list(dict.fromkeys((r["policy"], r["tau_max"]) for r in res["grid"]))
+    lines = [
+        "| policy | limit | " + " | ".join(f"{g} x {g}" for g in grids)
+        + f" | {res['config']['n_random']} random starts (95 % CI) |",
+        "|---|---|" + "---|" * (len(grids) + 1),
+    ]  # fmt: skip
+    for p, t in keys:
+        cells = [_cell(by.get((p, t, g)), ".4f") for g in grids]
+        lines.append(f"| {p} | {_limit(t)} | " + " | ".join(cells) + f" | {_ci(rnd[p, t])} |")
+    return "\n".join(lines)
+
+
+def roa_velocities(res: dict[str, Any]) -> str:
+    """The (dq1, dq2) plane at the paper's angles."""
+    by = {(r["policy"], r["tau_max"]): r for r in res["velocities"]}
+    labels = list(dict.fromkeys(r["policy"] for r in res["velocities"]))
+    lines = ["| policy | 4 N m | no limit | largest torque of a converging start, no limit "
+             "(N m) |", "|---|---|---|---|"]  # fmt: skip
+    for p in labels:
+        a, b = by[p, 4.0], by[p, "inf"]
+        lines.append(f"| {p} | {a['fraction']:.3f} | {b['fraction']:.3f} | "
+                     f"{_cell(b['peak_torque_converged'])} |")  # fmt: skip
+    return "\n".join(lines)
+
+
+def roa_phases(res: dict[str, Any]) -> str:
+    """The (q1, q2) plane at the four quarter phases of the reference."""
+    phases = list(dict.fromkeys(r["phase"] for r in res["phases"]))
+    by = {(r["policy"], r["tau_max"], r["phase"]): r["fraction"] for r in res["phases"]}
+    labels = list(dict.fromkeys(r["policy"] for r in res["phases"]))
+    head = [f"w0 phase {ph}, {_limit(t)}" for t in (4.0, "inf") for ph in phases]
+    lines = ["| policy | " + " | ".join(head) + " |", "|---|" + "---|" * len(head)]
+    for p in labels:
+        cells = [_cell(by[p, t, ph], ".3f") for t in (4.0, "inf") for ph in phases]
+        lines.append(f"| {p} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def nlr_oscillation(res: dict[str, Any]) -> str:
+    """The nonlinear regulator's error near t = 11 s in the paper's case."""
+    osc = res["oscillation"]
+    lines = ["| case | max abs e, 8-10 s (rad) | max abs e, 10-13 s (rad) | RMS e, 10-20 s (rad) "
+             "| peak frequency of e, 10-13 s (Hz) |", "|---|---|---|---|---|"]  # fmt: skip
+    for name, r in osc["runs"].items():
+        lines.append(
+            f"| {name} | {r['max_error_8_10']:.3g} | {r['max_error_10_13']:.3g} | "
+            f"{r['rms_error_10_20']:.3g} | {r['peak_frequency_10_13_hz']:.2f} |"
+        )
+    mu = osc["most_unstable"]
+    amp = ", ".join(f"{v:.3g} at dt {k}" for k, v in osc["amplification_9_13"].items())
+    g_lo, g_hi = osc["abs_g4_range"]
+    lines += [
+        "",
+        "| frozen-time linearisation along x_ss(w(t)), fixed LQR gain | value |",
+        "|---|---|",
+        f"| most unstable eigenvalue of A(w) - B(w) K (at t = {mu['t']:.2f} s) | "
+        f"{mu['real']:.3g} +- {mu['imag']:.3g}j 1/s ({mu['hz']:.2f} Hz) |",
+        f"| time per 20 s with an unstable frozen loop | {osc['unstable_time']:.1f} s |",
+        f"| abs g4 at that time / over the period | {osc['abs_g4_at_most_unstable']:.1f} / "
+        f"{g_lo:.1f} to {g_hi:.1f} |",
+        f"| largest gain of the linearised sampled loop over [9, 13] s | {amp} |",
+    ]
+    return "\n".join(lines)
+
+
+# --- pendubot compare (suite v1, every controller and shipped agent, about 1 min)
+COMPARE_RESULTS = "benchmarks/results/compare/summary.json"
+COMPARE_COMMAND = "python -m agents.cli compare --out DIR"
+
+
+def measure_compare(root: Path) -> None:
+    """``pendubot compare`` on every policy; keeps its summary rows."""
+    from agents.cli import main as pendubot
+
+    prov = _provenance(COMPARE_COMMAND)
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        if pendubot(["compare", "--out", str(Path(tmp) / "cmp")]) != 0:
+            raise RuntimeError("pendubot compare failed")
+        with (Path(tmp) / "cmp" / "summary.csv").open() as fh:
+            rows = list(csv.DictReader(fh))
+    prov["wall_seconds"] = round(time.perf_counter() - t0, 1)
+    _write_results(root, COMPARE_RESULTS, {"provenance": prov, "rows": rows})
+
+
+_COMPARE_COLUMNS = (
+    ("success_nominal", "success nominal", ".2f"),
+    ("success_reference", "success reference", ".2f"),
+    ("success_plant", "success plant", ".3f"), ("rms_error", "RMS error (rad)", ".3g"),
+    ("max_error", "max error (rad)", ".3g"), ("convergence_time", "convergence (s)", ".3g"),
+    ("control_effort", "effort (N² m² s)", ".3g"), ("peak_torque", "peak torque (N m)", ".3g"),
+    ("saturation_fraction", "saturation", ".2g"), ("torque_tv_per_s", "TV/s (N m/s)", ".3g"),
+    ("hf_power_share", "HF share", ".2g"), ("roa_fraction", "ROA", ".3f"),
+)  # fmt: skip
+
+
+def _compare_table(rows: list[dict[str, Any]], columns: Any) -> str:
+    lines = ["| policy | " + " | ".join(c[1] for c in columns) + " |",
+             "|---|" + "---|" * len(columns)]  # fmt: skip
+    for r in rows:
+        cells = [_cell(float(r[k]) if r[k] not in ("", None) else None, f) for k, _, f in columns]
+        lines.append(f"| {r['policy']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def compare_controllers(res: dict[str, Any]) -> str:
+    """Every controller on suite v1."""
+    from agents.policies import POLICY_NAMES
+
+    rows = [r for r in res["rows"] if r["policy"] in POLICY_NAMES]
+    return _compare_table(rows, _COMPARE_COLUMNS)
+
+
+def compare_agents(res: dict[str, Any]) -> str:
+    """The shipped RL agents on suite v1."""
+    from agents.policies import POLICY_NAMES
+
+    rows = [r for r in res["rows"] if r["policy"] not in POLICY_NAMES]
+    keep = [c for c in _COMPARE_COLUMNS if c[0] in (
+        "success_nominal", "success_reference", "success_plant", "rms_error",
+        "control_effort", "torque_tv_per_s", "roa_fraction")]  # fmt: skip
+    return _compare_table(rows, keep)
+
+
+def readme_compare(res: dict[str, Any]) -> str:
+    """The README's excerpt of the comparison."""
+    order = ("expert", "nonlinear-regulator", "block-control", "first-order-smc")
+    by = {r["policy"]: r for r in res["rows"]}
+    shown = ("success_nominal", "success_plant", "rms_error", "torque_tv_per_s", "roa_fraction")
+    keep = [c for c in _COMPARE_COLUMNS if c[0] in shown]
+    return _compare_table([by[p] for p in order], keep)
+
+
+# --- pendubot robustness (sweep v1, the controllers, about 2 min)
+ROBUSTNESS_RESULTS = "benchmarks/results/robustness/scores.json"
+ROBUSTNESS_COMMAND = "python -m agents.cli robustness --no-progress --policy CONTROLLERS --out DIR"
+
+
+def measure_robustness(root: Path) -> None:
+    """``pendubot robustness`` on the controllers; keeps the score table."""
+    from agents.cli import main as pendubot
+    from agents.policies import POLICY_NAMES
+
+    prov = _provenance(ROBUSTNESS_COMMAND)
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "rob"
+        argv = ["robustness", "--no-progress", "--policy", *POLICY_NAMES, "--out", str(out)]
+        if pendubot(argv) != 0:
+            raise RuntimeError("pendubot robustness failed")
+        text = (out / "robustness.md").read_text()
+    prov["wall_seconds"] = round(time.perf_counter() - t0, 1)
+    start = text.index("| axis | levels |")
+    table = text[start : text.index("\n\n", start)].splitlines()
+    worst: dict[str, list[str]] = {}  # axis -> its "worst RMS per level" table
+    for m in re.finditer(r"^### (\S+) \(.*?\n\n((?:\|.*\n)+)", text, re.MULTILINE):
+        worst[m.group(1)] = m.group(2).splitlines()
+    _write_results(root, ROBUSTNESS_RESULTS, {"provenance": prov, "table": table,
+                                              "worst_rms": worst})  # fmt: skip
+
+
+def robustness_scores(res: dict[str, Any]) -> str:
+    """Score per axis and policy (the sweep's table)."""
+    return "\n".join(res["table"])
+
+
+def _cells(line: str) -> list[str]:
+    return [c.strip() for c in line.strip().strip("|").split("|")]
+
+
+def robustness_worst(res: dict[str, Any]) -> str:
+    """The expert's and block control's worst steady-state RMS error per level, every axis
+    (``✗``: the level does not track)."""
+    lines = ["| axis | policy | worst steady-state RMS error per level (rad) |", "|---|---|---|"]
+    for axis, tab in res["worst_rms"].items():
+        head = _cells(tab[0])
+        for policy in ("expert", "block-control"):
+            col = head.index(policy)
+            per = [f"{_cells(r)[0]}: {_cells(r)[col]}" for r in tab[2:]]
+            lines.append(f"| {axis} | {policy} | " + ", ".join(per) + " |")
+    return "\n".join(lines)
+
+
+def readme_robustness(res: dict[str, Any]) -> str:
+    """The mean scores, without the zero-torque floor."""
+    head = [c.strip() for c in res["table"][0].strip("|").split("|")][2:]
+    mean = [c.strip().strip("*") for c in res["table"][-1].strip("|").split("|")][2:]
+    keep = [(h, m) for h, m in zip(head, mean, strict=True) if h != "zero"]
+    return "\n".join([
+        "| " + " | ".join(h for h, _ in keep) + " |", "|" + "---|" * len(keep),
+        "| " + " | ".join(m for _, m in keep) + " |",
+    ])  # fmt: skip
+
+
+# --- benchmarks/rl_comparison.py (PendubotTrack-v0, 3 seeds, about an hour)
+RL_RESULTS = "benchmarks/results/rl_comparison/results.json"
+RL_PROVENANCE = "benchmarks/results/rl_comparison/provenance.json"
+RL_COMMAND = "python benchmarks/rl_comparison.py --out benchmarks/results/rl_comparison"
+
+
+def measure_rl(root: Path) -> None:
+    """Re-run the RL comparison (about an hour) and record its provenance."""
+    prov = _provenance(RL_COMMAND)
+    t0 = time.perf_counter()
+    out = root / "benchmarks/results/rl_comparison"
+    script = str(ROOT / "benchmarks/rl_comparison.py")
+    subprocess.run([sys.executable, script, "--out", str(out)], check=True)
+    subprocess.run([sys.executable, script, "--out", str(out), "--report"], check=True)
+    prov["wall_seconds"] = round(time.perf_counter() - t0, 1)
+    _write_results(root, RL_PROVENANCE, prov)
+
+
+def readme_rl(res: dict[str, Any]) -> str:
+    """The README's RL table: mean over the seeds of each method."""
+
+    def mean(jobs: list[dict[str, Any]], cat: str, key: str, finite: bool = False) -> str:
+        v = [j["suite"][cat][key] for j in jobs]
+        fin = [float(x) for x in v if x is not None and math.isfinite(float(x))]
+        if finite and not fin:
+            return "all episodes fall"
+        return _cell(sum(fin) / len(fin) if fin else None, ".2g")  # 9.6e-3, 0.35
+
+    def row(label: str, steps: str, jobs: list[dict[str, Any]]) -> str:
+        cells = [
+            label, steps, mean(jobs, "nominal", "success_rate"),
+            mean(jobs, "nominal", "rms_error_median", True), mean(jobs, "plant", "success_rate"),
+        ]  # fmt: skip
+        return "| " + " | ".join(cells) + " |"
+
+    m = res["methods"]
+    lines = [
+        "| method | env-steps | nominal success | nominal RMS (rad) | perturbed-plant success |",
+        "|---|---|---|---|---|",
+    ]
+    pure = [k for k in ("ppo", "sac", "td3") if k in m]
+    steps = " / ".join(f"{m[k]['jobs'][0]['env_steps'] / 1000:.0f}k" for k in pure)
+    label = " / ".join(k.upper() for k in pure)
+    lines.append(row(label, steps, [j for k in pure for j in m[k]["jobs"]]))
+    names = {"bc": "BC", "bc+ppo": "BC + PPO fine-tuning", "bc+dagger": "BC + DAgger"}
+    for k, label in names.items():
+        if k in m:
+            jobs = m[k]["jobs"]
+            lines.append(row(label, f"{jobs[0]['env_steps'] / 1000:.0f}k", jobs))
+    lines.append(row("expert", "–", [res["expert"]]))
+    return "\n".join(lines)
+
+
+# --- benchmark scripts that print a Markdown table (speed: a quiet machine)
+def script_measure(script: str, args: tuple[str, ...], rel: str) -> Callable[[Path], None]:
+    """Run ``benchmarks/SCRIPT ARGS`` and keep the first Markdown table it prints (and the
+    lines before it, which state the machine) in ``rel`` with the provenance."""
+
+    def measure(root: Path) -> None:
+        command = " ".join(["python", f"benchmarks/{script}", *args])
+        prov = _provenance(command)
+        t0 = time.perf_counter()
+        out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / script), *args],
+                             check=True, capture_output=True, text=True).stdout  # fmt: skip
+        prov["wall_seconds"] = round(time.perf_counter() - t0, 1)
+        lines = out.splitlines()
+        start = next(i for i, ln in enumerate(lines) if ln.startswith("|"))
+        end = next((i for i in range(start, len(lines)) if not lines[i].startswith("|")),
+                   len(lines))  # fmt: skip
+        prov["note"] = "; ".join(ln.strip() for ln in lines[:start] if ln.strip())
+        _write_results(root, rel, {"provenance": prov, "table": lines[start:end]})
+
+    measure.__name__ = f"measure_{Path(script).stem}"
+    return measure
+
+
+def script_table(res: dict[str, Any]) -> str:
+    """The table a benchmark script printed."""
+    return "\n".join(res["table"])
+
+
+COLD_START_RESULTS = "benchmarks/results/bench_cold_start/table.json"
+ROA_TIMING_RESULTS = "benchmarks/results/bench_roa/table.json"
+measure_cold_start = script_measure("bench_cold_start.py", (), COLD_START_RESULTS)
+measure_roa_timing = script_measure("bench_roa.py", (), ROA_TIMING_RESULTS)
+
+
+@dataclass(frozen=True)
+class SlowTable:
+    """A table rendered from a committed results file (``results``, with its provenance in
+    ``provenance`` or under the key ``"provenance"``), re-measured by ``measure``."""
+
+    file: str
+    results: str
+    render: Callable[[dict[str, Any]], str]
+    measure: Callable[[Path], None]
+    provenance: str | None = None
+
+    def load(self, root: Path) -> tuple[dict[str, Any], dict[str, Any]]:
+        path = root / self.results
+        if not path.is_file():
+            raise ValueError(f"{self.results} does not exist (measure it with --slow)")
+        data: dict[str, Any] = json.loads(path.read_text())
+        if self.provenance is not None:
+            prov = json.loads((root / self.provenance).read_text())
+        else:
+            prov = data["provenance"]
+        return data, prov
+
+    def block(self, root: Path) -> str:
+        data, prov = self.load(root)
+        return provenance_line(prov) + "\n\n" + self.render(data)
+
+
+#: name -> the slow tables (``--slow`` re-measures each ``measure`` once)
+SLOW_TABLES: dict[str, SlowTable] = {
+    "roa-limits": SlowTable("docs/comparison.md", ROA_RESULTS, roa_limits, measure_roa),
+    "roa-grid": SlowTable("docs/comparison.md", ROA_RESULTS, roa_grid, measure_roa),
+    "roa-velocities": SlowTable("docs/comparison.md", ROA_RESULTS, roa_velocities, measure_roa),
+    "roa-phases": SlowTable("docs/comparison.md", ROA_RESULTS, roa_phases, measure_roa),
+    "nlr-oscillation": SlowTable("docs/comparison.md", ROA_RESULTS, nlr_oscillation, measure_roa),
+    "compare-controllers": SlowTable(
+        "docs/comparison.md", COMPARE_RESULTS, compare_controllers, measure_compare
+    ),
+    "compare-agents": SlowTable(
+        "docs/comparison.md", COMPARE_RESULTS, compare_agents, measure_compare
+    ),
+    "readme-compare": SlowTable("README.md", COMPARE_RESULTS, readme_compare, measure_compare),
+    "robustness-scores": SlowTable(
+        "docs/robustness.md", ROBUSTNESS_RESULTS, robustness_scores, measure_robustness
+    ),
+    "robustness-worst": SlowTable(
+        "docs/robustness.md", ROBUSTNESS_RESULTS, robustness_worst, measure_robustness
+    ),
+    "readme-robustness": SlowTable(
+        "README.md", ROBUSTNESS_RESULTS, readme_robustness, measure_robustness
+    ),
+    "readme-rl": SlowTable("README.md", RL_RESULTS, readme_rl, measure_rl, RL_PROVENANCE),
+    "roa-timing": SlowTable(
+        "docs/comparison.md", ROA_TIMING_RESULTS, script_table, measure_roa_timing
+    ),
+    "performance-cold-start": SlowTable(
+        "docs/performance.md", COLD_START_RESULTS, script_table, measure_cold_start
+    ),
 }
 
 
@@ -217,13 +745,21 @@ def replace_block(text: str, name: str, table: str) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--check", action="store_true", help="exit 1 if a table is stale")
-    parser.add_argument("--only", action="append", choices=sorted(TABLES), help="these tables")
+    parser.add_argument(
+        "--slow", action="store_true", help="re-measure the slow tables (minutes to an hour)"
+    )
+    parser.add_argument(
+        "--only", action="append", choices=sorted([*TABLES, *SLOW_TABLES]), help="these tables"
+    )
     parser.add_argument("--root", type=Path, default=ROOT, help="the repository (default: this)")
     args = parser.parse_args(argv)
-    names = args.only or list(TABLES)
+    if args.check and args.slow:
+        parser.error("--check measures nothing; it cannot be combined with --slow")
+    names = args.only or [*TABLES, *SLOW_TABLES]
+    where = {n: TABLES[n][0] if n in TABLES else SLOW_TABLES[n].file for n in names}
     files: dict[Path, str] = {}
     for name in names:  # markers first: a missing one is an error before any computing
-        path = args.root / TABLES[name][0]
+        path = args.root / where[name]
         if not path.is_file():
             parser.error(f"{path} does not exist")
         text = files.setdefault(path, path.read_text())
@@ -231,17 +767,41 @@ def main(argv: list[str] | None = None) -> int:
             replace_block(text, name, "")
         except ValueError as exc:
             parser.error(f"{path}: {exc}")
-    stale = []
+    if args.slow:
+        measured: list[Callable[[Path], None]] = []
+        for name in names:
+            if name in SLOW_TABLES and SLOW_TABLES[name].measure not in measured:
+                measured.append(SLOW_TABLES[name].measure)
+                print(f"measuring {name} ({SLOW_TABLES[name].measure.__name__}) ...", flush=True)
+                measured[-1](args.root)
+    if args.slow:  # the files may have been edited while measuring: render into the new text
+        files = {path: path.read_text() for path in files}
+    stale, malformed = [], []
     for name in names:
-        path = args.root / TABLES[name][0]
-        new = replace_block(files[path], name, TABLES[name][1]())
+        path = args.root / where[name]
+        if name in TABLES:
+            table = TABLES[name][1]()
+        else:
+            current = _block(name).search(files[path])
+            assert current is not None
+            first = current.group(2).split("\n", 1)[0]
+            if args.check and not PROVENANCE.match(first):
+                malformed.append(f"{name} ({where[name]}): {first[:80]!r}")
+            try:
+                table = SLOW_TABLES[name].block(args.root)
+            except (ValueError, KeyError, OSError) as exc:
+                parser.error(f"table {name!r}: {exc}")
+        new = replace_block(files[path], name, table)
         if new != files[path]:
-            stale.append(f"{name} ({TABLES[name][0]})")
+            stale.append(f"{name} ({where[name]})")
         files[path] = new
     if args.check:
+        if malformed:
+            print("malformed provenance lines: " + "; ".join(malformed), file=sys.stderr)
         if stale:
             print("stale tables: " + ", ".join(stale), file=sys.stderr)
             print("regenerate: python benchmarks/regenerate_docs.py", file=sys.stderr)
+        if stale or malformed:
             return 1
         print(f"{len(names)} tables up to date")
         return 0

@@ -52,3 +52,75 @@ def test_missing_markers_are_a_one_line_error_before_any_work(tmp_path):
     assert out.returncode == 2
     assert "expected one pair of markers, found 0" in out.stderr
     assert "Traceback" not in out.stderr
+
+
+# ------------------------------------------------------------------------- slow tables
+SLOW = "readme-rl"  # rendered from benchmarks/results/rl_comparison (committed), no measuring
+
+
+def _slow_root(tmp_path: Path) -> Path:
+    """A copy of the README and the results the slow table ``readme-rl`` is rendered from."""
+    shutil.copy(ROOT / "README.md", tmp_path / "README.md")
+    res = tmp_path / "benchmarks" / "results" / "rl_comparison"
+    res.mkdir(parents=True)
+    for name in ("results.json", "provenance.json"):
+        shutil.copy(ROOT / "benchmarks" / "results" / "rl_comparison" / name, res / name)
+    return tmp_path
+
+
+def _run(root: Path, *args: str) -> subprocess.CompletedProcess[str]:
+    cmd = [sys.executable, str(SCRIPT), *args, "--only", SLOW, "--root", str(root)]
+    return subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+
+
+def test_slow_table_is_checked_against_its_results_without_measuring(tmp_path):
+    """The committed block is the rendering of the committed results (--check passes); a
+    hand edit of one of its numbers is stale; a rewrite restores it from the results."""
+    root = _slow_root(tmp_path)
+    assert _run(root, "--check").returncode == 0
+    readme = root / "README.md"
+    text = readme.read_text()
+    row = text.index("| BC + DAgger | ")
+    end = text.index("\n", row)
+    readme.write_text(text[:row] + "| BC + DAgger | 96k | 0.99 | 1e-3 | 0.99 |" + text[end:])
+    stale = _run(root, "--check")
+    assert stale.returncode == 1 and SLOW in stale.stderr and "stale" in stale.stderr
+    fixed = _run(root)
+    assert fixed.returncode == 0
+    assert readme.read_text() == (ROOT / "README.md").read_text()
+
+
+def test_slow_table_needs_a_well_formed_provenance_line(tmp_path):
+    """The block's first line must give the date, the commit and the command."""
+    root = _slow_root(tmp_path)
+    readme = root / "README.md"
+    text = readme.read_text()
+    begin = text.index(f"<!-- BEGIN GENERATED {SLOW}")
+    line = text.index("\n", begin) + 1
+    first_end = text.index("\n", line)
+    assert text[line:first_end].startswith("*Measured 20")
+    bad = text[:line] + "*Measured recently by hand.*" + text[first_end:]
+    readme.write_text(bad)
+    out = _run(root, "--check")
+    assert out.returncode == 1 and "malformed provenance" in out.stderr
+
+
+def test_provenance_format() -> None:
+    sys.path.insert(0, str(SCRIPT.parent))
+    try:
+        import regenerate_docs as rd
+    finally:
+        sys.path.pop(0)
+    prov = {"date": "2026-12-18", "commit": "abc1234+dirty", "command": "python x.py --y",
+            "wall_seconds": 12.3, "note": "load 1.2"}  # fmt: skip
+    line = rd.provenance_line(prov)
+    want = "*Measured 2026-12-18 at commit abc1234+dirty by `python x.py --y`"
+    assert line == want + "; load 1.2; 12 s wall.*"
+    assert rd.PROVENANCE.match(line)
+    assert not rd.PROVENANCE.match(line.replace("2026-12-18", "yesterday"))
+    assert not rd.PROVENANCE.match(line.replace("abc1234", "HEAD"))
+
+
+def test_check_and_slow_are_exclusive(tmp_path):
+    out = _run(_slow_root(tmp_path), "--check", "--slow")
+    assert out.returncode == 2 and "cannot be combined" in out.stderr
