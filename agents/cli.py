@@ -27,7 +27,10 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "compare": ("agents.compare", "every policy on the versioned benchmark suite; tables, plots"),
     "roa": ("agents.roa", "region-of-attraction maps over initial (q1, q2)"),
     "robustness": ("agents.robustness", "robustness sweep: every policy under perturbations"),
-    "train": ("agents.train", "train PPO/SAC/TD3 (optionally expert-guided) on PendubotTrack-v0"),
+    "train": (
+        "agents.train",
+        "train an RL agent (optionally expert-guided) on PendubotTrack-v1/v0",
+    ),
 }
 
 

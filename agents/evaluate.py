@@ -24,7 +24,13 @@ import numpy as np
 from agents import outputs
 from agents.batch_rollout import batched_closed_loop
 from agents.metrics import METRIC_NAMES, MetricsConfig, compute_metrics, config_dict, summarize
-from agents.policies import available_policies, describe_policy, make_policy, policy_label
+from agents.policies import (
+    SB3_ALGOS,
+    available_policies,
+    describe_policy,
+    make_policy,
+    policy_label,
+)
 from agents.rollout import Trajectory
 from agents.suite import Condition, Suite
 from pendubot_env.env import PendubotTrackEnv
@@ -301,8 +307,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``pendubot evaluate``."""
     parser.add_argument(
         "--policy", default="expert",
-        help=f"one of {available_policies(include_shipped=False)}, ALGO:PATH (ppo, sac, td3) "
-        "or shipped:NAME (default: expert)",
+        help=f"one of {available_policies(include_shipped=False)}, ALGO:PATH "
+        f"({', '.join(SB3_ALGOS)}) or shipped:NAME (default: expert)",
     )  # fmt: skip
     parser.add_argument("--episodes", type=int, default=10, help="number of episodes (10)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the first reset (0)")

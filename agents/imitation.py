@@ -9,11 +9,14 @@ three pieces are written here, small and specific to ``PendubotTrack-v0``:
   action (DART, Laskey et al. 2017), so the data covers states slightly off the expert's own
   trajectory.
 * :func:`behaviour_clone` regresses the deterministic action of an SB3 policy on the
-  expert's action (MSE): PPO's Gaussian mean, SAC's squashed mean, TD3's actor (and its
-  target). For PPO it can also fit the value head to the discounted returns of the data, so
-  that fine-tuning does not start with a random critic.
+  expert's action (MSE), reaching the actor as the registry says
+  (:data:`agents.algos.ACTOR_KINDS`): PPO's Gaussian mean, the squashed mean of SAC, TQC and
+  CrossQ, TD3's actor (and its target); RecurrentPPO is not supported. For PPO it can also
+  fit the value head to the discounted returns of the data, so that fine-tuning does not
+  start with a random critic.
 * :func:`dagger` alternates cloning and collecting on the learner's own states.
-* :func:`prefill_replay_buffer` writes expert transitions into a SAC/TD3 replay buffer.
+* :func:`prefill_replay_buffer` writes expert transitions into a SAC/TD3 replay buffer
+  (any off-policy algorithm of the registry).
 
 What a memoryless MLP cannot copy
 ---------------------------------
@@ -34,13 +37,13 @@ from typing import Any
 import numpy as np
 import torch as th
 from numpy.typing import NDArray
-from stable_baselines3 import PPO, SAC, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecNormalize
 
+from agents.algos import AlgoSpec
 from agents.rollout import Policy
-from agents.sb3_models import deterministic_action
+from agents.sb3_models import deterministic_action, spec_of
 from agents.vec_env import PendubotSB3VecEnv
 from controllers.policy import SuperTwistingExpert
 from pendubot_env.params import PendubotParams
@@ -300,15 +303,26 @@ def mc_value_targets(data: Transitions, gamma: float, reward_scale: float = 1.0)
     return g.astype(np.float32)
 
 
+def _bc_spec(model: BaseAlgorithm) -> AlgoSpec:
+    """The registry entry of ``model``, checked to support behaviour cloning."""
+    spec = spec_of(model)
+    if not spec.supports_bc:
+        raise TypeError(
+            f"behaviour cloning does not support {spec.name} ({spec.actor} actor); "
+            "it needs a memoryless actor (agents.algos.ACTOR_KINDS)"
+        )
+    return spec
+
+
 def _predict_deterministic(model: BaseAlgorithm, obs: th.Tensor) -> th.Tensor:
-    """The differentiable deterministic action of the policy, in normalised units."""
-    if isinstance(model, PPO):
-        return model.policy.get_distribution(obs).distribution.mean  # type: ignore[union-attr]
-    if isinstance(model, SAC):
-        return model.actor(obs, deterministic=True)
-    if isinstance(model, TD3):
-        return model.actor(obs)
-    raise TypeError(f"behaviour cloning supports PPO, SAC and TD3, got {type(model).__name__}")
+    """The differentiable deterministic action of the policy, in normalised units, reached
+    as the registry's actor kind says (:data:`agents.algos.ACTOR_KINDS`)."""
+    kind = _bc_spec(model).actor
+    if kind == "gaussian":
+        policy: Any = model.policy
+        return policy.get_distribution(obs).distribution.mean
+    actor: Any = model.actor  # type: ignore[attr-defined]
+    return actor(obs, deterministic=True) if kind == "squashed" else actor(obs)
 
 
 def behaviour_clone(
@@ -327,9 +341,10 @@ def behaviour_clone(
 
     Parameters
     ----------
-    model : PPO, SAC or TD3
-        Trained in place: PPO's whole policy (the value head only if ``value_targets``),
-        SAC's actor, TD3's actor (then copied into ``actor_target``).
+    model : BaseAlgorithm
+        A memoryless algorithm of the registry, trained in place: PPO's whole policy (the
+        value head only if ``value_targets``), the actor of SAC/TQC/CrossQ, TD3's actor
+        (then copied into ``actor_target``).
     data : Transitions
     epochs, batch_size, learning_rate : int, int, float
     seed : int
@@ -355,10 +370,11 @@ def behaviour_clone(
     obs = th.as_tensor(np.asarray(obs_np, np.float32))
     labels = th.as_tensor(data.labels)
     fit_value = value_targets is not None
-    if fit_value and not isinstance(model, PPO):
-        raise ValueError("value_targets are only supported for PPO")
+    kind = _bc_spec(model).actor
+    if fit_value and kind != "gaussian":
+        raise ValueError("value_targets are only supported for PPO (a Gaussian actor-critic)")
     vt = th.as_tensor(np.asarray(value_targets, np.float32)) if fit_value else None
-    if isinstance(model, PPO):
+    if kind == "gaussian":
         params = list(model.policy.parameters())
     else:
         params = list(model.actor.parameters())  # type: ignore[attr-defined]
@@ -389,8 +405,8 @@ def behaviour_clone(
                 sched.step()
         bc_loss, v_loss = tot_bc / m, tot_v / m
     model.policy.set_training_mode(False)
-    if isinstance(model, TD3):
-        model.actor_target.load_state_dict(model.actor.state_dict())
+    if kind == "deterministic":  # TD3: the target actor starts as the cloned actor
+        model.actor_target.load_state_dict(model.actor.state_dict())  # type: ignore[attr-defined]
     out = {"bc_mse": bc_loss, "bc_rmse": math.sqrt(bc_loss)}
     if fit_value:
         out["value_mse"] = v_loss
@@ -403,12 +419,17 @@ class RawObsPolicy:
     def __init__(self, model: BaseAlgorithm, normalize_obs: Any = None) -> None:
         self.model = model
         self.normalize_obs = normalize_obs
+        self.recurrent = spec_of(model).actor == "recurrent"
 
     def predict(
         self, observation: Any, state: Any = None, episode_start: Any = None,
         deterministic: bool = True,
     ) -> tuple[Any, Any]:  # fmt: skip
         obs = observation if self.normalize_obs is None else self.normalize_obs(observation)
+        if self.recurrent:
+            return self.model.predict(
+                obs, state=state, episode_start=episode_start, deterministic=deterministic
+            )
         if deterministic:
             return deterministic_action(self.model, np.asarray(obs, np.float32)), state
         action, _ = self.model.predict(obs, deterministic=False)
@@ -433,6 +454,7 @@ def dagger(
     of ``vec_normalize`` if it normalises rewards; its return statistics are then set from
     the expert data). Returns the aggregated data and one log dict per round.
     """
+    gaussian = _bc_spec(model).actor == "gaussian"
     env_kwargs = dict(env_kwargs)
     dt = float(env_kwargs.get("dt", 0.01))
     tau_max = float(env_kwargs.get("tau_max") or PendubotParams().tau_max)
@@ -454,8 +476,8 @@ def dagger(
         )  # fmt: skip
         data = new if data is None else data.concat(new)
         targets = None
-        if isinstance(model, PPO) and config.value_warmup:
-            g = model.gamma if gamma is None else gamma
+        if gaussian and config.value_warmup:
+            g = float(getattr(model, "gamma")) if gamma is None else gamma  # noqa: B009
             scale = 1.0
             if vec_normalize is not None and vec_normalize.norm_reward:
                 scale = _set_return_stats(vec_normalize, data, g)
@@ -468,9 +490,10 @@ def dagger(
         log["round"] = float(it)
         log["samples"] = float(len(data))
         logs.append(log)
-    if isinstance(model, PPO) and config.log_std is not None:
+    if gaussian and config.log_std is not None:
         with th.no_grad():
-            model.policy.log_std.fill_(float(config.log_std))
+            log_std: Any = model.policy.log_std
+            log_std.fill_(float(config.log_std))
     assert data is not None
     return data, logs
 
@@ -499,8 +522,11 @@ def prefill_replay_buffer(model: OffPolicyAlgorithm, data: Transitions) -> int:
     Timeouts are passed as ``TimeLimit.truncated`` so that SB3's
     ``handle_timeout_termination`` bootstraps them. Returns the number added.
     """
-    if not isinstance(model, SAC | TD3):
-        raise TypeError(f"replay pre-fill needs SAC or TD3, got {type(model).__name__}")
+    if not spec_of(model).replay_buffer:
+        raise TypeError(
+            f"replay pre-fill needs an off-policy algorithm (SAC, TD3, TQC, CrossQ), "
+            f"got {type(model).__name__}"
+        )
     buf = model.replay_buffer
     if buf is None:
         raise ValueError("the model has no replay buffer yet (build it with _setup_model)")

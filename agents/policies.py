@@ -2,7 +2,8 @@
 
 A policy name is one of :data:`POLICY_NAMES` (controllers built here with the controller's
 *nominal* model, whatever the plant) or ``"ALGO:PATH"`` for a stable-baselines3 model file
-(``ppo:runs/ppo/model.zip``, ``sac:...``, ``td3:...``), or ``"shipped:NAME"`` for an agent
+(``ppo:runs/ppo/model.zip``, ``sac:...``, ``tqc:...``: any name of
+:data:`agents.algos.ALGORITHMS`), or ``"shipped:NAME"`` for an agent
 shipped with the package (:func:`agents.sb3_models.shipped_agents`). Everything returned
 satisfies SB3's ``predict`` protocol (:class:`agents.rollout.Policy`) and takes the env's raw
 observation ``(q1, q2, dq1, dq2, w1, w2)``.
@@ -30,6 +31,7 @@ import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from agents.algos import ALGO_NAMES
 from agents.rollout import Policy
 from controllers.baselines import BlockControl, LinearRegulator, NonlinearRegulator, ZeroTorque
 from controllers.manifold import PAPER_ALPHA
@@ -100,8 +102,8 @@ _REGISTRY: dict[str, tuple[str, _Factory]] = {
 
 #: The controllers available by name, in table order.
 POLICY_NAMES: tuple[str, ...] = tuple(_REGISTRY)
-#: Algorithms accepted in ``"ALGO:PATH"``.
-SB3_ALGOS: tuple[str, ...] = ("ppo", "sac", "td3")
+#: Algorithms accepted in ``"ALGO:PATH"`` (the registry, :data:`agents.algos.ALGORITHMS`).
+SB3_ALGOS: tuple[str, ...] = ALGO_NAMES
 
 
 def _shipped() -> dict[str, Path]:

@@ -32,12 +32,12 @@ from typing import Any
 import numpy as np
 import torch as th
 from numpy.typing import NDArray
-from stable_baselines3 import PPO, SAC, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.buffers import ReplayBuffer, RolloutBuffer
 from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
 
 import pendubot_env
+from agents.algos import ALGORITHMS, AlgoSpec, get_algo
 from agents.outputs import atomic_path
 from pendubot_env import ENV_ID, ENV_KWARGS
 from pendubot_env.env import OBS_HIGH, OBS_LOW
@@ -52,10 +52,11 @@ __all__ = [
     "read_metadata",
     "save_agent",
     "shipped_agents",
+    "spec_of",
 ]
 
-#: Algorithm name -> SB3 class.
-ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC, "td3": TD3}
+#: Algorithm name -> SB3 class (from the registry, :data:`agents.algos.ALGORITHMS`).
+ALGOS: dict[str, type[BaseAlgorithm]] = {n: s.sb3_class() for n, s in ALGORITHMS.items()}
 #: Name of the metadata member inside the model zip.
 METADATA_NAME = "pendubot.json"
 #: Version of the metadata layout.
@@ -169,11 +170,12 @@ def save_agent(
 
     Parameters
     ----------
-    model : PPO, SAC or TD3
+    model : BaseAlgorithm
+        An instance of a class of :data:`agents.algos.ALGORITHMS`.
     path : str or Path
         Target file; ``.zip`` is appended if missing (as SB3 does).
-    algo : {"ppo", "sac", "td3"}
-        Must match the class of ``model``.
+    algo : str
+        A name of :data:`agents.algos.ALGORITHMS`; must match the class of ``model``.
     env_kwargs : mapping
         The keyword arguments the training env was built with (``dt``,
         ``episode_duration``, ...); recorded, not interpreted.
@@ -232,9 +234,17 @@ def save_agent(
 
 # ---------------------------------------------------------------------------------- loading
 def _check_algo(algo: str) -> str:
-    if not isinstance(algo, str) or algo.lower() not in ALGOS:
-        raise ValueError(f"algo must be one of {sorted(ALGOS)}, got {algo!r}")
-    return algo.lower()
+    return get_algo(algo).name
+
+
+def spec_of(model: BaseAlgorithm) -> AlgoSpec:
+    """The registry entry of ``model``'s class (``TypeError`` for a class not in it)."""
+    for spec in ALGORITHMS.values():
+        if type(model) is ALGOS[spec.name]:
+            return spec
+    raise TypeError(
+        f"model must be one of {[c.__name__ for c in ALGOS.values()]}, got {type(model).__name__}"
+    )
 
 
 def _resolve_path(path: str | Path) -> Path:
@@ -341,7 +351,7 @@ def _custom_objects(
     cls = ALGOS[algo]
     probe = pendubot_env.PendubotTrackEnv()
     known: dict[str, Any] = {
-        "policy_class": cls.policy_aliases["MlpPolicy"],
+        "policy_class": cls.policy_aliases[ALGORITHMS[algo].policy],
         "policy_kwargs": policy_kwargs_from_json(meta.get("policy_kwargs", {})),
         "observation_space": probe.observation_space,
         "action_space": probe.action_space,
@@ -352,6 +362,8 @@ def _custom_objects(
         "rollout_buffer_class": RolloutBuffer,
         "replay_buffer_class": ReplayBuffer,
         "train_freq": TrainFreq(1, TrainFrequencyUnit.STEP),
+        # TQC stores its (numpy float) target entropy pickled; prediction does not use it
+        "target_entropy": -1.0,
         # prediction needs no replay memory
         "buffer_size": 1,
     }
@@ -370,11 +382,13 @@ def _custom_objects(
 
 
 def deterministic_action(model: BaseAlgorithm, obs: NDArray[np.float32]) -> NDArray[np.float32]:
-    """The deterministic action of an SB3 PPO/SAC/TD3 MLP policy, without ``predict``'s
+    """The deterministic action of a memoryless SB3 MLP policy, without ``predict``'s
     per-call overhead (about a third of the cost for a batch of a few observations).
 
     Equal to ``model.predict(obs, deterministic=True)[0]`` for a ``Box(-1, 1)`` action space
-    (tested): PPO's Gaussian mean clipped to [-1, 1], SAC's squashed mean, TD3's actor.
+    (tested), by the registry's actor kind (:data:`agents.algos.ACTOR_KINDS`): PPO's Gaussian
+    mean clipped to [-1, 1], the squashed mean of SAC, TQC and CrossQ, TD3's actor. A
+    recurrent policy (RecurrentPPO) needs its state: use ``predict``.
 
     Parameters
     ----------
@@ -385,22 +399,37 @@ def deterministic_action(model: BaseAlgorithm, obs: NDArray[np.float32]) -> NDAr
     -------
     ndarray, float32, shape (1,) or (N, 1)
     """
+    kind = spec_of(model).actor
     x = np.asarray(obs, dtype=np.float32)
     unbatched = x.ndim == 1
-    with th.no_grad():
-        t = th.as_tensor(x.reshape(-1, x.shape[-1]))
-        if isinstance(model, PPO):
-            pol = model.policy
-            latent = pol.mlp_extractor.forward_actor(pol.pi_features_extractor(t))
-            a = th.clamp(pol.action_net(latent), -1.0, 1.0)
-            out = a.numpy()
-        elif isinstance(model, SAC | TD3):
-            a = model.actor(t, deterministic=True) if isinstance(model, SAC) else model.actor(t)
-            out = model.policy.unscale_action(a.numpy())  # as predict() does (float rounding)
-        else:
-            raise TypeError(f"model must be PPO, SAC or TD3, got {type(model).__name__}")
+    # evaluation mode, as predict() sets it: CrossQ's batch renormalisation must use its
+    # running statistics, not those of this batch (restored after, mid-training)
+    was_training = bool(model.policy.training)
+    model.policy.set_training_mode(False)
+    try:
+        out = _deterministic(model, kind, x)
+    finally:
+        model.policy.set_training_mode(was_training)
     out = np.asarray(out, dtype=np.float32)
     return out.reshape(-1) if unbatched else out
+
+
+def _deterministic(model: BaseAlgorithm, kind: str, x: NDArray[np.float32]) -> NDArray[Any]:
+    with th.no_grad():
+        t = th.as_tensor(x.reshape(-1, x.shape[-1]))
+        if kind == "gaussian":
+            pol: Any = model.policy
+            latent = pol.mlp_extractor.forward_actor(pol.pi_features_extractor(t))
+            out = th.clamp(pol.action_net(latent), -1.0, 1.0).numpy()
+        elif kind in ("squashed", "deterministic"):
+            actor: Any = model.actor  # type: ignore[attr-defined]
+            a = actor(t, deterministic=True) if kind == "squashed" else actor(t)
+            out = model.policy.unscale_action(a.numpy())  # as predict() does (float rounding)
+        else:
+            raise TypeError(
+                f"{type(model).__name__} is recurrent: its action needs the state (use predict)"
+            )
+    return np.asarray(out)
 
 
 class SB3Agent:
@@ -409,7 +438,7 @@ class SB3Agent:
     Attributes
     ----------
     algo : str
-        "ppo", "sac" or "td3".
+        A name of :data:`agents.algos.ALGORITHMS`.
     model : stable_baselines3.common.base_class.BaseAlgorithm
     metadata : dict
         The ``pendubot.json`` of the file (env kwargs, policy kwargs, extra).
@@ -423,6 +452,7 @@ class SB3Agent:
         self.model = model
         self.metadata = dict(metadata)
         self.path = path
+        self.recurrent = ALGORITHMS[algo].actor == "recurrent"
         norm = self.metadata.get("obs_normalization")
         if norm is None:
             self._mean: FloatArray | None = None
@@ -462,7 +492,9 @@ class SB3Agent:
         observation : array_like, shape (6,) or (N, 6)
             ``(q1, q2, dq1, dq2, w1, w2)`` as the env returns it.
         state, episode_start
-            Passed through (the MLP policies are memoryless; ``state`` is returned as given).
+            Passed through: the MLP policies are memoryless (``state`` is returned as given);
+            a recurrent policy (``ppo_lstm``) returns its new LSTM state, and
+            ``episode_start`` resets it row by row.
         deterministic : bool
             Mean action (True, the default for evaluation) or a sample.
 
@@ -478,7 +510,12 @@ class SB3Agent:
             # as the expert does: a NaN observation would otherwise give a NaN action
             raise ValueError(f"observation must be finite (no NaN or inf), got {obs!r}")
         x = self.normalize_obs(obs)
-        if deterministic:
+        if self.recurrent:
+            # RecurrentPPO: the LSTM's (h, c) is the state SB3 threads through predict
+            action, state = self.model.predict(
+                x, state=state, episode_start=episode_start, deterministic=deterministic
+            )
+        elif deterministic:
             action = deterministic_action(self.model, x)
         else:
             action, _ = self.model.predict(x, episode_start=episode_start, deterministic=False)
@@ -511,12 +548,13 @@ class SB3Agent:
 
 
 def load_agent(algo: str, path: str | Path) -> SB3Agent:
-    """Load a PPO/SAC/TD3 model written by :func:`save_agent`, on CPU, checked.
+    """Load a model written by :func:`save_agent`, on CPU, checked.
 
     Parameters
     ----------
-    algo : {"ppo", "sac", "td3", "auto"}
-        The algorithm the file must hold; "auto" takes it from the metadata.
+    algo : str
+        A name of :data:`agents.algos.ALGORITHMS` (the algorithm the file must hold), or
+        "auto" to take it from the metadata.
     path : str or Path
         The model zip, or a run directory holding ``model.zip``.
 

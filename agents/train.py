@@ -1,15 +1,19 @@
-"""``pendubot train``: PPO, SAC or TD3 on ``PendubotTrack-v1`` (or v0), optionally expert-guided.
+"""``pendubot train``: an RL algorithm on ``PendubotTrack-v1`` (or v0), optionally expert-guided.
 
 ::
 
-    pendubot train --algo ppo|sac|td3 [--env ID] [--timesteps N] [--seed S] [--n-envs K]
+    pendubot train --algo ALGO [--env ID] [--timesteps N] [--seed S] [--n-envs K]
                    [--config FILE] [--out DIR] [--bc] [--dagger N] [--prefill N]
-                   [--tensorboard] [--no-progress]
+                   [--tensorboard] [--quiet]
 
-The hyperparameters are data: ``agents/hyperparams/{ppo,sac,td3}.json`` hold RL-Zoo-style
-entries per env id (``--env``, default ``PendubotTrack-v1``) with the source of every value;
-``--config FILE`` (JSON) overrides any of them, and its optional ``"bc"`` object overrides
-``agents/hyperparams/bc.json``. The run directory holds:
+``ALGO`` is a name of the registry :data:`agents.algos.ALGORITHMS` (``ppo``, ``sac``, ``td3``,
+``tqc``, ``crossq``, ``ppo_lstm``). The hyperparameters are data: ``agents/hyperparams/ALGO.yml``
+holds RL Zoo YAML entries per env id (``--env``, default ``PendubotTrack-v1``), the source of
+every value in its line's comment (:mod:`agents.zoo`); the Zoo's ``rl_zoo3.train`` reads the
+same files. ``--config FILE`` overrides any value: a JSON object, a YAML mapping of
+hyperparameters, or a Zoo YAML file keyed by env id (such as ``pendubot tune --export``
+writes), whose ``--env`` entry is taken. Its optional ``bc`` mapping overrides
+``agents/hyperparams/bc.yml``. The run directory holds:
 
 ==================  ============================================================
 ``model.zip``       the final model, with ``pendubot.json`` metadata inside
@@ -22,7 +26,10 @@ entries per env id (``--env``, default ``PendubotTrack-v1``) with the source of 
                     wall time, median steady-state RMS error, success rate, ...
 ``monitor.csv``     SB3 ``VecMonitor`` episodes with the env's info keys
 ``vecnormalize.pkl`` ``VecNormalize`` state for resuming with SB3 (if used)
-``tb/``             TensorBoard logs (``--tensorboard``; needs ``tensorboard``)
+``tb/``             TensorBoard event files (``--tensorboard``): SB3's training
+                    scalars, ``rollout/ep_rew_mean`` (the episode return) and the
+                    held-out ``eval/*`` (tracking RMS, success and termination
+                    rates, return)
 ``summary.json``    steps, wall times, the final evaluation, ``interrupted``
 ``run_manifest.json`` the files of the run and its status (:mod:`agents.outputs`)
 ==================  ============================================================
@@ -73,6 +80,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 from tqdm import tqdm
 
 import pendubot_env
+from agents.algos import ALGO_NAMES, get_algo
 from agents.batch_rollout import batched_closed_loop
 from agents.imitation import (
     BCConfig,
@@ -91,6 +99,7 @@ from agents.sb3_models import (
     save_agent,
 )
 from agents.vec_env import PendubotSB3VecEnv
+from agents.zoo import parse_entry, read_hyperparams_file
 from pendubot_env import ENV_ID_V1, ENV_KWARGS
 from pendubot_env.env import PendubotTrackEnv
 from pendubot_env.validation import check_int, check_positive
@@ -105,6 +114,7 @@ __all__ = [
     "effective_timesteps",
     "load_bc_config",
     "load_hyperparams",
+    "read_config",
     "run",
     "train",
     "vec_train_schedule",
@@ -137,39 +147,67 @@ def _read_json(path: Path) -> dict[str, Any]:
     return data
 
 
+def read_config(path: Path, env_id: str = ENV_ID_V1) -> dict[str, Any]:
+    """The overrides of a ``--config`` file: JSON, a YAML mapping of hyperparameters, or a Zoo
+    YAML file keyed by env id (its ``env_id`` entry; ``pendubot tune --export`` writes one).
+
+    Zoo values (``policy_kwargs`` as ``"dict(...)"``, ``normalize`` as a string) are parsed
+    as :func:`agents.zoo.parse_entry` does. Raises ``FileNotFoundError`` or ``ValueError``.
+    """
+    path = Path(path)
+    if path.suffix.lower() not in (".yml", ".yaml"):
+        return _read_json(path)
+    entries = read_hyperparams_file(path)
+    env_keys = [k for k in entries if k.startswith("PendubotTrack-")]
+    if env_keys:
+        if env_id not in entries:
+            raise ValueError(f"{path} has entries for {env_keys}, none for {env_id} (--env)")
+        return parse_entry(entries[env_id][0], f"{path}: {env_id}")
+    data = {k: v for k, (v, _) in entries.items()}
+    bc = data.pop("bc", None)
+    out = parse_entry(data, str(path))
+    if bc is not None:
+        out["bc"] = bc
+    return out
+
+
 def load_hyperparams(
     algo: str, overrides: Mapping[str, Any] | None = None, env_id: str = ENV_ID_V1
 ) -> tuple[dict[str, Any], dict[str, str]]:
-    """The ``env_id`` entry of ``agents/hyperparams/{algo}.json`` with overrides.
+    """The ``env_id`` entry of ``agents/hyperparams/ALGO.yml`` (RL Zoo YAML) with overrides.
 
-    Returns the hyperparameters and, per key, where its value comes from (an override's
-    source is "--config").
+    Returns the hyperparameters (``policy_kwargs`` and ``normalize`` as data) and, per key,
+    where its value comes from: the comment on its line, or "--config" for an override.
     """
-    if algo not in ALGOS:
-        raise ValueError(f"algo must be one of {sorted(ALGOS)}, got {algo!r}")
+    spec = get_algo(algo)
     if env_id not in ENV_KWARGS:
         raise ValueError(f"env_id must be one of {sorted(ENV_KWARGS)}, got {env_id!r}")
-    entry = _read_json(HYPERPARAMS_DIR / f"{algo}.json")[env_id]
-    hp = dict(entry["hyperparams"])
-    sources = dict(entry["sources"])
+    path = HYPERPARAMS_DIR / spec.hyperparams
+    entries = read_hyperparams_file(path)
+    if env_id not in entries:
+        raise ValueError(f"{path} has no entry for {env_id}; it has {sorted(entries)}")
+    raw, sources = entries[env_id]
+    hp = parse_entry(raw, f"{path}: {env_id}")
+    sources = dict(sources)
     for key, value in (overrides or {}).items():
         hp[key] = value
         sources[key] = "--config"
-    allowed = set(inspect.signature(ALGOS[algo].__init__).parameters) - {"self", "env", "policy"}
+    params = inspect.signature(ALGOS[spec.name].__init__).parameters
+    allowed = set(params) - {"self", "env", "policy"}
     unknown = set(hp) - allowed - _META_KEYS
     if unknown:
         raise ValueError(
             f"unknown {algo} hyperparameter(s) {sorted(unknown)}; allowed: "
             f"{sorted(allowed | _META_KEYS)}"
         )
-    if hp.get("policy", "MlpPolicy") != "MlpPolicy":
-        raise ValueError(f"policy must be 'MlpPolicy', got {hp['policy']!r}")
+    if hp.get("policy", spec.policy) != spec.policy:
+        raise ValueError(f"{spec.name}'s policy must be {spec.policy!r}, got {hp['policy']!r}")
     return hp, sources
 
 
 def load_bc_config(overrides: Mapping[str, Any] | None = None) -> BCConfig:
-    """``agents/hyperparams/bc.json`` with overrides (unknown keys are errors)."""
-    data = _read_json(HYPERPARAMS_DIR / "bc.json")["bc"]
+    """``agents/hyperparams/bc.yml`` with overrides (unknown keys are errors)."""
+    data = dict(read_hyperparams_file(HYPERPARAMS_DIR / "bc.yml")["bc"][0])
     data.update(overrides or {})
     return BCConfig.from_dict(data)
 
@@ -201,7 +239,8 @@ class TrainOptions:
 
     Parameters
     ----------
-    algo : {"ppo", "sac", "td3"}
+    algo : str
+        A name of :data:`agents.algos.ALGORITHMS`.
     out : Path
         Run directory (created; it must be empty unless ``overwrite``).
     env_id : str
@@ -227,7 +266,10 @@ class TrainOptions:
     eval_duration : float
         Length of an evaluation episode, s (default 30, the env's; the metrics' steady-state
         window starts at 10 s, so shorter runs score ``inf``: for smoke tests only).
-    tensorboard, progress_bar : bool
+    tensorboard : bool
+        Write TensorBoard event files to ``out/tb``.
+    progress_bar : bool
+        A progress bar and one line per evaluation on stderr (``--quiet`` turns both off).
     threads : int
         ``torch.set_num_threads`` (default 1).
     method : str or None
@@ -257,8 +299,7 @@ class TrainOptions:
     overwrite: bool = False
 
     def __post_init__(self) -> None:
-        if self.algo not in ALGOS:
-            raise ValueError(f"algo must be one of {sorted(ALGOS)}, got {self.algo!r}")
+        spec = get_algo(self.algo)
         if self.env_id not in ENV_KWARGS:
             raise ValueError(f"env_id must be one of {sorted(ENV_KWARGS)}, got {self.env_id!r}")
         if self.timesteps is not None:
@@ -274,8 +315,12 @@ class TrainOptions:
             if not self.bc:
                 raise ValueError("dagger needs bc (--dagger N refines a --bc policy)")
         check_int(self.prefill, "prefill", minimum=0)
-        if self.prefill and self.algo == "ppo":
-            raise ValueError("prefill needs an off-policy algorithm (sac or td3)")
+        if self.prefill and not spec.replay_buffer:
+            raise ValueError(
+                f"prefill needs an off-policy algorithm (one with a replay buffer), not {spec.name}"
+            )
+        if self.bc and not spec.supports_bc:
+            raise ValueError(f"--bc does not support {spec.name} (a {spec.actor} actor)")
         if self.eval_freq is not None:
             check_int(self.eval_freq, "eval_freq")
         check_int(self.eval_episodes, "eval_episodes")
@@ -469,8 +514,8 @@ def vec_train_schedule(train_freq: Any, gradient_steps: Any, n_envs: int) -> tup
 
 
 def _off_policy_schedule(algo: str, hp: Mapping[str, Any], n_envs: int) -> dict[str, Any]:
-    """SAC/TD3: the ``train_freq`` and ``gradient_steps`` SB3 gets (empty for PPO)."""
-    if algo == "ppo":
+    """Off-policy: the ``train_freq`` and ``gradient_steps`` SB3 gets (empty on-policy)."""
+    if not get_algo(algo).replay_buffer:
         return {}
     sig = inspect.signature(ALGOS[algo].__init__).parameters
     tf = hp.get("train_freq", sig["train_freq"].default)
@@ -498,8 +543,9 @@ def _build_model(
         std = float(hp.get("noise_std", 0.1))
         kwargs["action_noise"] = NormalActionNoise(np.zeros(1), np.full(1, std))
     return ALGOS[algo](
-        "MlpPolicy", venv, seed=seed, device="cpu", tensorboard_log=tb_dir, verbose=0, **kwargs
-    )
+        get_algo(algo).policy, venv, seed=seed, device="cpu", tensorboard_log=tb_dir, verbose=0,
+        **kwargs,
+    )  # fmt: skip
 
 
 class TrainingInterrupted(KeyboardInterrupt):
@@ -519,13 +565,17 @@ class TrainingInterrupted(KeyboardInterrupt):
 def effective_timesteps(algo: str, timesteps: int, n_envs: int, hp: Mapping[str, Any]) -> int:
     """The env-steps ``model.learn(timesteps)`` really runs.
 
-    PPO collects whole rollouts of ``n_steps`` per env, so it runs ``timesteps`` rounded up
-    to a multiple of ``n_steps * n_envs``; the off-policy algorithms round up to a multiple of
-    ``n_envs``.
+    The on-policy algorithms (PPO, RecurrentPPO) collect whole rollouts of ``n_steps`` per
+    env, so they run ``timesteps`` rounded up to a multiple of ``n_steps * n_envs``; the
+    off-policy ones round up to a multiple of ``n_envs``.
     """
     if timesteps <= 0:
         return 0
-    unit = n_envs * int(hp.get("n_steps", 2048)) if algo == "ppo" else n_envs
+    if get_algo(algo).replay_buffer:
+        unit = n_envs
+    else:
+        default = inspect.signature(ALGOS[algo].__init__).parameters["n_steps"].default
+        unit = n_envs * int(hp.get("n_steps", default))
     return -(-timesteps // unit) * unit
 
 
@@ -763,7 +813,7 @@ def _write_config(
 # ------------------------------------------------------------------------------------- CLI
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``pendubot train``."""
-    parser.add_argument("--algo", required=True, choices=sorted(ALGOS))
+    parser.add_argument("--algo", required=True, choices=ALGO_NAMES)
     parser.add_argument("--env", default=ENV_ID_V1, choices=sorted(ENV_KWARGS), dest="env_id",
                         help=f"env id to train on (default {ENV_ID_V1})")  # fmt: skip
     parser.add_argument("--timesteps", type=int, default=None,
@@ -775,7 +825,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--config",
         type=Path,
         default=None,
-        help="JSON file overriding hyperparameters (and 'bc' settings)",
+        help="JSON or YAML file overriding hyperparameters (and 'bc' settings); a Zoo YAML "
+        "file keyed by env id gives its --env entry",
     )
     parser.add_argument(
         "--out", type=Path, default=None, help="run directory (default runs/METHOD_sSEED)"
@@ -786,7 +837,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--prefill",
         type=int,
         default=0,
-        help="SAC/TD3: expert transitions written into the replay buffer",
+        help="off-policy algorithms: expert transitions written into the replay buffer",
     )
     parser.add_argument("--eval-freq", type=int, default=None, dest="eval_freq")
     parser.add_argument("--eval-episodes", type=int, default=8, dest="eval_episodes")
@@ -813,7 +864,7 @@ def run(args: argparse.Namespace) -> int:
     :data:`agents.outputs.EXIT_INTERRUPTED` (one line on stderr says what was saved).
     """
     try:
-        config = {} if args.config is None else _read_json(args.config)
+        config = {} if args.config is None else read_config(args.config, args.env_id)
         probe = TrainOptions(algo=args.algo, out=Path("."), env_id=args.env_id,
                              timesteps=args.timesteps,
                              bc=args.bc, prefill=args.prefill)  # fmt: skip

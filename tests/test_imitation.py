@@ -164,7 +164,7 @@ def test_prefill_writes_the_transitions(algo, data):
     np.testing.assert_array_equal(buf.rewards[:n, 0], data.rewards)
     np.testing.assert_array_equal(buf.dones[:n, 0], data.dones)
     np.testing.assert_array_equal(buf.timeouts[:n, 0], data.timeouts)
-    with pytest.raises(TypeError, match="SAC or TD3"):
+    with pytest.raises(TypeError, match="off-policy"):
         prefill_replay_buffer(PPO("MlpPolicy", env, n_steps=16, batch_size=16), data)
 
 

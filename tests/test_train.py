@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import torch as th
 
+from agents.algos import ALGO_NAMES
 from agents.cli import main
 from agents.sb3_models import load_agent
 from agents.train import (
@@ -21,6 +22,7 @@ from agents.train import (
     train,
     vec_train_schedule,
 )
+from agents.zoo import read_hyperparams_file
 from pendubot_env import ENV_ID, ENV_ID_V1
 from pendubot_env.config import V1_REWARD
 
@@ -147,16 +149,16 @@ def test_cli_train(tmp_path, capsys):
 
 
 def test_hyperparameter_files_cite_a_source_for_every_value():
-    for algo in ("ppo", "sac", "td3"):
+    for algo in ALGO_NAMES:
         for env_id in (ENV_ID, ENV_ID_V1):
             hp, sources = load_hyperparams(algo, env_id=env_id)
             assert set(hp) == set(sources), (algo, env_id)
             assert all(s.startswith(("Zoo", "ours", "SB3")) for s in sources.values()), algo
-    bc = json.loads((HYPERPARAMS_DIR / "bc.json").read_text())
-    assert set(bc["bc"]) <= {k.replace("*", "") for k in bc["sources"]} | {
-        k for k in bc["bc"] if k.startswith("expert_")
-    }
+    ((bc, sources),) = read_hyperparams_file(HYPERPARAMS_DIR / "bc.yml").values()
+    assert set(bc) == set(sources) and all(sources.values())
     assert load_bc_config().expert_discretisation == "implicit"
+    # the JSON dialect is gone: one format, the Zoo's
+    assert not list(HYPERPARAMS_DIR.glob("*.json"))
 
 
 def test_ppo_defaults_are_the_fast_batched_set_up():

@@ -1,0 +1,39 @@
+# PPO for PendubotTrack, in the RL Zoo's YAML dialect (rl_zoo3 hyperparams/ppo.yml): read by
+# `pendubot train --algo ppo` and by `python -m rl_zoo3.train --algo ppo --conf-file` this file.
+# The comment on each line is the value's source. Zoo = DLR-RM/rl-baselines3-zoo hyperparams/ppo.yml
+# (commit 208b6fd); 'ours' marks a departure or a value the Zoo has no entry for, with the reason.
+PendubotTrack-v0:
+  n_timesteps: 300000  # ours: the budget of benchmarks/rl_comparison.py scale (the Zoo's InvertedDoublePendulumBulletEnv-v0 uses 2e6)
+  n_envs: 8  # Zoo InvertedDoublePendulumBulletEnv-v0 (8)
+  policy: MlpPolicy  # Zoo InvertedDoublePendulumBulletEnv-v0
+  normalize: {norm_obs: false, norm_reward: true}  # Zoo InvertedDoublePendulumBulletEnv-v0 has normalize: true (obs and reward); ours: norm_obs off because the observation is six O(1) physical quantities with fixed bounds and behaviour cloning must see the same inputs as RL
+  n_steps: 512  # Zoo HalfCheetahBulletEnv-v0 (pybullet-defaults, 512) instead of InvertedDoublePendulumBulletEnv-v0's 2048: more updates within a small budget
+  batch_size: 128  # Zoo HalfCheetahBulletEnv-v0 (pybullet-defaults, 128)
+  gamma: 0.99  # Zoo InvertedDoublePendulumBulletEnv-v0 (0.99; a 1 s horizon at dt = 0.01)
+  gae_lambda: 0.95  # Zoo InvertedDoublePendulumBulletEnv-v0 (0.95)
+  n_epochs: 10  # Zoo InvertedDoublePendulumBulletEnv-v0 (10)
+  ent_coef: 0.0  # Zoo InvertedDoublePendulumBulletEnv-v0 (0.0)
+  learning_rate: 0.00025  # Zoo InvertedDoublePendulumBulletEnv-v0 (2.5e-4)
+  clip_range: 0.2  # Zoo InvertedDoublePendulumBulletEnv-v0 (0.2)
+  max_grad_norm: 0.5  # Zoo HalfCheetahBulletEnv-v0 (0.5; also SB3's default)
+  vf_coef: 0.5  # Zoo HalfCheetahBulletEnv-v0 (0.5; also SB3's default)
+  policy_kwargs: "dict(log_std_init=-2.0, ortho_init=False, net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh)"  # Zoo HalfCheetahBulletEnv-v0 (pybullet-defaults) for log_std_init -2 and ortho_init False, a small initial exploration noise for fine control; ours for net_arch and tanh, SB3's MlpPolicy defaults (ours: the Zoo's 256x256 ReLU is slower and not needed for a 6-d observation)
+  env_kwargs: {episode_duration: 10.0}  # ours: 10 s training episodes (the evaluation uses the env's default 30 s): more resets, more starting states per env-step
+
+PendubotTrack-v1:
+  n_timesteps: 3000000  # ours: issue 15 measured 17/17 nominal successes on suite v1 after 3.0M env-steps (67 s on one core); its success was not kept at 4M, and the best held-out checkpoint is kept
+  n_envs: 256  # ours: 256 batched envs (PendubotSB3VecEnv without per-step info), issue 15: 38-50k env-steps/s on one core
+  policy: MlpPolicy  # Zoo InvertedDoublePendulumBulletEnv-v0
+  normalize: {norm_obs: true, norm_reward: true}  # Zoo InvertedDoublePendulumBulletEnv-v0 (normalize: true, obs and reward); issue 15: q1's mean is 1.35 and the velocities' standard deviation about 2, so the observation is not O(1)
+  n_steps: 64  # ours: 64 steps x 256 envs = 16384 transitions per rollout (issue 15's set-up)
+  batch_size: 4096  # ours: 4096, a quarter of the rollout (issue 15's set-up)
+  gamma: 0.99  # Zoo InvertedDoublePendulumBulletEnv-v0 (0.99; a 1 s horizon at dt = 0.01)
+  gae_lambda: 0.95  # Zoo InvertedDoublePendulumBulletEnv-v0 (0.95)
+  n_epochs: 10  # Zoo InvertedDoublePendulumBulletEnv-v0 (10)
+  ent_coef: 0.0  # Zoo InvertedDoublePendulumBulletEnv-v0 (0.0)
+  learning_rate: 0.0003  # SB3's PPO default (3e-4; issue 15's set-up)
+  clip_range: 0.2  # Zoo InvertedDoublePendulumBulletEnv-v0 (0.2)
+  max_grad_norm: 0.5  # SB3's default (0.5)
+  vf_coef: 0.5  # SB3's default (0.5)
+  policy_kwargs: "dict(log_std_init=-1.0, ortho_init=True, net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh)"  # ours: log_std_init -1 (issue 15's set-up: more initial exploration than v0's -2), orthogonal init (SB3's default), 64x64 tanh (SB3's MlpPolicy defaults)
+  env_kwargs: {episode_duration: 10.0}  # ours: 10 s training episodes (the evaluation uses the env's default 30 s): more resets, more starting states per env-step

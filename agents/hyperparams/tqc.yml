@@ -1,0 +1,40 @@
+# TQC (sb3-contrib) for PendubotTrack, in the RL Zoo's YAML dialect (rl_zoo3 hyperparams/tqc.yml):
+# read by `pendubot train --algo tqc` and by `python -m rl_zoo3.train --algo tqc --conf-file`
+# this file. The comment on each line is the value's source. Zoo = rl_zoo3 2.9.2's
+# hyperparams/tqc.yml, whose InvertedDoublePendulumBulletEnv-v0 entry is its pybullet-defaults
+# (HalfCheetahBulletEnv-v0); the values follow sac.yml's wherever the Zoo's SAC and TQC agree,
+# so the two are compared on the same footing. train_freq and gradient_steps count env-steps
+# (see sac.yml).
+PendubotTrack-v0:
+  n_timesteps: 50000  # ours: the budget of sac.yml (the Zoo's InvertedDoublePendulumBulletEnv-v0 uses 5e5)
+  n_envs: 1  # Zoo (no n_envs: 1)
+  policy: MlpPolicy  # Zoo InvertedDoublePendulumBulletEnv-v0
+  normalize: false  # Zoo InvertedDoublePendulumBulletEnv-v0 (none)
+  learning_rate: 0.00073  # Zoo InvertedDoublePendulumBulletEnv-v0 (7.3e-4)
+  buffer_size: 300000  # Zoo InvertedDoublePendulumBulletEnv-v0 (300000)
+  batch_size: 256  # Zoo InvertedDoublePendulumBulletEnv-v0 (256)
+  ent_coef: auto  # Zoo InvertedDoublePendulumBulletEnv-v0 (auto)
+  gamma: 0.98  # Zoo InvertedDoublePendulumBulletEnv-v0 (0.98)
+  train_freq: 8  # Zoo InvertedDoublePendulumBulletEnv-v0 (8)
+  gradient_steps: 8  # Zoo InvertedDoublePendulumBulletEnv-v0 (8)
+  learning_starts: 5000  # ours: 5000 instead of the Zoo's 10000, a tenth of the small budget (as sac.yml)
+  use_sde: true  # Zoo InvertedDoublePendulumBulletEnv-v0 (True)
+  policy_kwargs: "dict(log_std_init=-3.0, net_arch=[64, 64])"  # Zoo InvertedDoublePendulumBulletEnv-v0 for log_std_init -3; ours: net_arch [64, 64] as sac.yml (the Zoo's default 256x256 critics, five of them, are slow on one core)
+  env_kwargs: {episode_duration: 10.0}  # ours: 10 s training episodes (evaluation: the default 30 s)
+
+PendubotTrack-v1:
+  n_timesteps: 50000  # ours: the budget of sac.yml (the Zoo's InvertedDoublePendulumBulletEnv-v0 uses 5e5)
+  n_envs: 1  # Zoo (no n_envs: 1)
+  policy: MlpPolicy  # Zoo InvertedDoublePendulumBulletEnv-v0
+  normalize: false  # Zoo InvertedDoublePendulumBulletEnv-v0 (none)
+  learning_rate: 0.00073  # Zoo InvertedDoublePendulumBulletEnv-v0 (7.3e-4)
+  buffer_size: 300000  # Zoo InvertedDoublePendulumBulletEnv-v0 (300000)
+  batch_size: 256  # Zoo InvertedDoublePendulumBulletEnv-v0 (256)
+  ent_coef: auto  # Zoo InvertedDoublePendulumBulletEnv-v0 (auto)
+  gamma: 0.98  # Zoo InvertedDoublePendulumBulletEnv-v0 (0.98)
+  train_freq: 8  # Zoo InvertedDoublePendulumBulletEnv-v0 (8)
+  gradient_steps: 8  # Zoo InvertedDoublePendulumBulletEnv-v0 (8)
+  learning_starts: 5000  # ours: 5000 instead of the Zoo's 10000, a tenth of the small budget (as sac.yml)
+  use_sde: true  # Zoo InvertedDoublePendulumBulletEnv-v0 (True)
+  policy_kwargs: "dict(log_std_init=-3.0, net_arch=[64, 64])"  # Zoo InvertedDoublePendulumBulletEnv-v0 for log_std_init -3; ours: net_arch [64, 64] as sac.yml (the Zoo's default 256x256 critics, five of them, are slow on one core)
+  env_kwargs: {episode_duration: 10.0}  # ours: 10 s training episodes (evaluation: the default 30 s); the reward is v1's (registration kwargs of PendubotTrack-v1)
