@@ -39,6 +39,7 @@ from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
 import pendubot_env
 from agents.algos import ALGORITHMS, AlgoSpec, get_algo
 from agents.outputs import atomic_path
+from agents.zoo import zoo_run_metadata
 from pendubot_env import ENV_ID, ENV_KWARGS
 from pendubot_env.env import OBS_HIGH, OBS_LOW
 from pendubot_env.params import ExosystemParams, PendubotParams
@@ -261,14 +262,20 @@ def _resolve_path(path: str | Path) -> Path:
 def read_metadata(path: str | Path) -> dict[str, Any]:
     """The ``pendubot.json`` metadata of a model zip (or of ``DIR/model.zip``), checked.
 
+    A model that ``python -m rl_zoo3.train`` wrote (``DIR/ENV.zip`` or ``DIR/best_model.zip``
+    with the Zoo's record ``DIR/ENV/args.yml``) has no ``pendubot.json``: its metadata is
+    built from the Zoo's record (env id, algorithm, env kwargs, ``vecnormalize.pkl``'s
+    observation statistics, read without unpickling code) and the SB3 data's plain-JSON
+    ``policy_kwargs`` (:mod:`agents.zoo`); its spaces are checked by shape.
+
     Raises
     ------
     FileNotFoundError
         If the file does not exist.
     ValueError
         If the file is not a complete zip (truncated, corrupt: every member's CRC is
-        checked), has no metadata (not written by :func:`save_agent`), or was made for
-        another env id, env version or spaces.
+        checked), has no metadata (neither written by :func:`save_agent` nor by the Zoo), or
+        was made for another env id, env version or spaces.
     """
     p = _resolve_path(path)
     try:
@@ -283,19 +290,57 @@ def read_metadata(path: str | Path) -> dict[str, Any]:
                     f"{p} is not a complete SB3 model (truncated, corrupt or not an SB3 zip): "
                     f"missing {sorted(missing)}"
                 )
-            if METADATA_NAME not in names:
-                raise ValueError(
-                    f"{p} has no {METADATA_NAME}: it was not written by pendubot's save_agent "
-                    "(pendubot train), so its env and spaces cannot be checked"
-                )
-            meta = json.loads(archive.read(METADATA_NAME))
             data = json.loads(archive.read("data"))
+            if METADATA_NAME in names:
+                meta = json.loads(archive.read(METADATA_NAME))
+            else:
+                meta = _zoo_metadata(p, data)
     except zipfile.BadZipFile as err:
         raise ValueError(f"{p} is not a valid zip file (truncated or corrupt): {err}") from None
     except (OSError, EOFError, json.JSONDecodeError, UnicodeDecodeError) as err:
         raise ValueError(f"{p} could not be read (truncated or corrupt): {err}") from None
     _check_metadata(meta, data, p)
     return dict(meta)
+
+
+def _policy_kwargs_from_data(data: Mapping[str, Any]) -> dict[str, Any]:
+    """``policy_kwargs`` from the plain-JSON fields SB3 writes next to their pickle."""
+    entry = data.get("policy_kwargs")
+    if not isinstance(entry, dict):
+        return {}
+    out: dict[str, Any] = {}
+    for key, value in entry.items():
+        if key.startswith(":"):
+            continue
+        if key == "activation_fn":
+            names = [n for n, cls in _ACTIVATIONS.items() if isinstance(value, str)
+                     and value.endswith(f".{cls.__name__}'>")]  # fmt: skip
+            if not names:
+                raise ValueError(f"unsupported activation_fn {value!r} in the SB3 data")
+            out[key] = names[0]
+        elif isinstance(value, str) and value.startswith("<"):
+            raise ValueError(f"policy_kwargs {key!r} = {value} cannot be rebuilt without a pickle")
+        else:
+            out[key] = value
+    return out
+
+
+def _zoo_metadata(p: Path, data: Mapping[str, Any]) -> dict[str, Any]:
+    """Metadata for a model that ``python -m rl_zoo3.train`` wrote (:mod:`agents.zoo`)."""
+    zoo = zoo_run_metadata(p, "auto", ENV_KWARGS)
+    if zoo is None:
+        raise ValueError(
+            f"{p} has no {METADATA_NAME}: it was not written by pendubot's save_agent "
+            "(pendubot train), nor is it in an RL Zoo run directory (ENV/args.yml beside it), "
+            "so its env and spaces cannot be checked"
+        )
+    # the spaces: their shapes are checked against the SB3 data's by _check_metadata
+    return {
+        "format": METADATA_FORMAT,
+        **_expected_spaces(),
+        **zoo,
+        "policy_kwargs": _policy_kwargs_from_data(data) or zoo["policy_kwargs"],
+    }
 
 
 def _same(a: Any, b: Any) -> bool:
