@@ -31,11 +31,12 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
         "agents.train",
         "train an RL agent (optionally expert-guided) on PendubotTrack-v1/v0",
     ),
+    "tune": ("agents.tune", "tune an RL agent's hyperparameters with Optuna (one or many workers)"),
 }
 
 
 #: subcommands whose module needs the ``rl`` extra (stable-baselines3, torch)
-_NEEDS_RL = frozenset({"train"})
+_NEEDS_RL = frozenset({"train", "tune"})
 
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:

@@ -61,7 +61,7 @@ import os
 import platform
 import sys
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -401,7 +401,8 @@ class TrackingEvalCallback(BaseCallback):
     def __init__(
         self, *, x0: np.ndarray, w0: np.ndarray, env_kwargs: Mapping[str, Any], eval_freq: int,
         run_dir: Path, save: Any, normalize_obs: Any, step_offset: int, t0: float,
-        write_json: Any = None,
+        write_json: Any = None, on_eval: Callable[[dict[str, Any]], bool] | None = None,
+        log: Callable[[str], None] | None = None,
     ) -> None:  # fmt: skip
         super().__init__(verbose=0)
         self.x0, self.w0, self.env_kwargs = x0, w0, dict(env_kwargs)
@@ -412,6 +413,9 @@ class TrackingEvalCallback(BaseCallback):
         self.step_offset = step_offset
         self.t0 = t0
         self.write_json = write_json
+        self.on_eval = on_eval
+        self.log = log
+        self.stopped = False
         self.curve: list[dict[str, Any]] = []
         self.best: tuple[float, float, float] | None = None
         self._last = -1
@@ -436,6 +440,8 @@ class TrackingEvalCallback(BaseCallback):
         for key in ("rms_error_median", "success_rate", "terminated_rate", "mean_return"):
             if math.isfinite(rec[key]):
                 self.logger.record(f"eval/{key}", rec[key])
+        # written now at this step (as SB3's EvalCallback does), not at the next rollout's end
+        self.logger.dump(int(self.model.num_timesteps))
         # success rate, then RMS, then return (which still ranks runs where every start fails)
         rms = rec["rms_error_median"]
         score = (rec["success_rate"], -rms if math.isfinite(rms) else -math.inf, rec["mean_return"])
@@ -446,6 +452,8 @@ class TrackingEvalCallback(BaseCallback):
             self.write_json("eval_curve.json", self.curve, indent=1)
         else:
             write_json(self.run_dir / "eval_curve.json", self.curve, indent=1)
+        if self.log is not None:
+            self.log(_eval_line(self.curve))
         return rec
 
     def _on_training_start(self) -> None:
@@ -454,12 +462,32 @@ class TrackingEvalCallback(BaseCallback):
 
     def _on_step(self) -> bool:
         if self.model.num_timesteps - self._last >= self.eval_freq:
-            self.evaluate()
+            rec = self.evaluate()
+            if self.on_eval is not None and not self.on_eval(rec):
+                self.stopped = True  # e.g. pendubot tune's pruner: stop this run here
+                return False
         return True
 
 
+def _eval_line(curve: Sequence[Mapping[str, Any]]) -> str:
+    """One line for the latest evaluation: env-steps, RMS, success, env-steps/s since the
+    previous evaluation (training and evaluation time)."""
+    rec = curve[-1]
+    rate = ""
+    if len(curve) > 1:
+        prev = curve[-2]
+        dt = float(rec["wall_time"]) - float(prev["wall_time"])
+        if dt > 0:
+            rate = f", {(rec['env_steps'] - prev['env_steps']) / dt:,.0f} env-steps/s"
+    return (
+        f"eval @ {rec['env_steps']:,} env-steps: RMS {rec['rms_error_median']:.3g} rad, "
+        f"success {rec['success_rate']:.2f}, terminated {rec['terminated_rate']:.2f}{rate}"
+    )
+
+
 class TqdmCallback(BaseCallback):
-    """A plain ``tqdm`` progress bar (SB3's own needs ``rich``, not a dependency here)."""
+    """A plain ``tqdm`` progress bar: the package shows progress with ``tqdm`` everywhere
+    (``pendubot compare``, ``robustness``), and SB3's own bar needs ``rich``."""
 
     def __init__(self) -> None:
         super().__init__(verbose=0)
@@ -583,8 +611,17 @@ def _setup_error(err: BaseException, what: str) -> UsageError:
     return UsageError(f"{what}: {err}")
 
 
-def train(opts: TrainOptions, argv: Sequence[str] | None = None) -> TrainResult:
+def train(
+    opts: TrainOptions,
+    argv: Sequence[str] | None = None,
+    *,
+    on_eval: Callable[[dict[str, Any]], bool] | None = None,
+) -> TrainResult:
     """Train (and/or clone) one agent into ``opts.out``; see the module docstring.
+
+    ``on_eval``, if given, is called with each evaluation's record (an ``eval_curve.json``
+    entry) after the first; returning ``False`` stops the training there (``pendubot tune``
+    prunes trials this way). The run is then saved as at its planned end.
 
     Everything the run needs (the output directory, the hyperparameters, the BC settings,
     the env and the SB3 model) is checked and built before the first file is written; a
@@ -717,7 +754,8 @@ def train(opts: TrainOptions, argv: Sequence[str] | None = None) -> TrainResult:
                 cb = TrackingEvalCallback(
                     x0=x0, w0=w0, env_kwargs=eval_kwargs, eval_freq=eval_freq, run_dir=out,
                     save=save, normalize_obs=normalize_obs, step_offset=expert_steps, t0=t0,
-                    write_json=out_dir.write_json,
+                    write_json=out_dir.write_json, on_eval=on_eval,
+                    log=_tqdm_line if opts.progress_bar else None,
                 )  # fmt: skip
                 curve = cb.curve
                 if timesteps > 0:
@@ -730,7 +768,8 @@ def train(opts: TrainOptions, argv: Sequence[str] | None = None) -> TrainResult:
                     cb.init_callback(model)
             except KeyboardInterrupt:
                 interrupted = True
-            final = cb.evaluate() if cb is not None and not interrupted else None
+            stopped = cb is not None and cb.stopped
+            final = cb.evaluate() if cb is not None and not (interrupted or stopped) else None
             if final is None and curve:
                 final = curve[-1]
             wall = time.perf_counter() - t0
@@ -756,6 +795,11 @@ def train(opts: TrainOptions, argv: Sequence[str] | None = None) -> TrainResult:
         if interrupted:
             raise TrainingInterrupted(result)
     return result
+
+
+def _tqdm_line(line: str) -> None:
+    """A line on stderr above the progress bar (``tqdm.write`` keeps the bar intact)."""
+    tqdm.write(line, file=sys.stderr)
 
 
 def _head(data: Any, n: int) -> Any:
@@ -849,7 +893,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="evaluation episode length, s (default 30)",
     )
     parser.add_argument("--tensorboard", action="store_true", help="TensorBoard logs in OUT/tb")
-    parser.add_argument("--no-progress", action="store_false", dest="progress_bar")
+    parser.add_argument(
+        "--quiet", "--no-progress", action="store_false", dest="progress_bar",
+        help="no progress bar and no per-evaluation lines (the final summary line stays)",
+    )  # fmt: skip
     parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     parser.add_argument(
         "--overwrite", action="store_true",

@@ -1,0 +1,382 @@
+"""``pendubot tune``: hyperparameter search with Optuna, on one machine or many.
+
+::
+
+    pendubot tune --algo ALGO --trials N [--storage URL] [--study NAME] [--timeout S]
+                  [--env ID] [--timesteps N] [--n-envs K] [--evals K] [--eval-episodes E]
+                  [--config FILE] [--pruner median|none] [--sampler-seed S] [--seed S]
+                  [--out DIR] [--export FILE] [--quiet]
+
+Each trial samples hyperparameters (:func:`sample_hyperparams`), trains with
+:func:`agents.train.train` on the batched :class:`agents.vec_env.PendubotSB3VecEnv` into
+``OUT/trial_NNNN`` (a complete run directory), and is scored by the held-out tracking
+evaluation that ``pendubot train`` already runs (:class:`agents.train.TrackingEvalCallback`):
+success rate first, then the median steady-state RMS error (:func:`trial_score`). Each
+evaluation is reported to Optuna at its env-step, and the pruner (Optuna's ``MedianPruner`` by
+default) stops a trial whose evaluation curve falls below the median of the earlier trials'
+at the same step; such a trial is recorded as pruned.
+
+The study lives in an Optuna storage: by default a SQLite file ``OUT/study.db``; ``--storage``
+takes any Optuna RDB URL (``postgresql://user:pass@host/db``, ``mysql+pymysql://...``) or
+``journal:PATH`` (Optuna's journal file). The same command run on several machines against
+one RDB URL and study name makes them workers of one study: Optuna's distributed mode
+(docs/rl.md, "Tuning on several machines"). ``--trials`` counts this worker's trials.
+
+``--export FILE`` writes the best trial as an RL Zoo YAML entry (the entry's defaults with the
+tuned values, each value's source in its comment), which ``pendubot train --config FILE`` and
+``python -m rl_zoo3.train --conf-file FILE`` both read. ``--trials 0 --export FILE`` exports
+from an existing study without running a trial.
+
+Why our own sampler rather than the Zoo's ``rl_zoo3.hyperparams_opt``: the Zoo's ranges are
+for a handful of envs (``n_steps`` up to 2048 per env); here a rollout is ``n_steps`` times
+256 batched envs, so ``n_steps`` and the minibatch count are sampled instead, and the Zoo
+stays an optional extra.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import optuna
+
+from agents.algos import ALGO_NAMES, AlgoSpec, get_algo
+from agents.outputs import UsageError, atomic_write_text
+from agents.train import TrainOptions, load_hyperparams, read_config, train
+from agents.zoo import entry_to_yaml
+from pendubot_env import ENV_ID_V1, ENV_KWARGS
+from pendubot_env.validation import check_int
+
+__all__ = [
+    "add_arguments",
+    "export_best",
+    "open_study",
+    "run",
+    "sample_hyperparams",
+    "trial_score",
+    "tune",
+]
+
+
+def trial_score(record: Mapping[str, Any], eval_episodes: int) -> float:
+    """One evaluation as one number to maximise: success rate, then steady-state RMS.
+
+    ``success_rate - tanh(rms) / (2 E)`` with ``E`` evaluation episodes: success rates differ
+    by at least ``1 / E``, and the RMS term lies in ``[0, 1 / (2 E))``, so the order is
+    lexicographic (success first); an infinite RMS costs ``1 / (2 E)``.
+    """
+    rms = float(record["rms_error_median"])
+    penalty = 1.0 if not math.isfinite(rms) else math.tanh(max(rms, 0.0))
+    return float(record["success_rate"]) - penalty / (2.0 * eval_episodes)
+
+
+# ----------------------------------------------------------------------------- sampling
+def sample_hyperparams(
+    trial: optuna.Trial, spec: AlgoSpec, base: Mapping[str, Any], n_envs: int
+) -> dict[str, Any]:
+    """The hyperparameters trial ``trial`` tries: overrides of the entry ``base``.
+
+    On-policy (PPO, RecurrentPPO): ``n_steps``, the number of minibatches per rollout (hence
+    ``batch_size``), ``learning_rate``, ``gamma``, ``gae_lambda``, ``n_epochs``,
+    ``clip_range``, ``ent_coef``, ``log_std_init`` and the width of the layers. Off-policy:
+    ``learning_rate``, ``batch_size``, ``gamma``, ``tau`` (if the algorithm has one),
+    ``train_freq`` (= ``gradient_steps``) and the width.
+    """
+    pk = dict(base.get("policy_kwargs") or {})
+    out: dict[str, Any] = {
+        "learning_rate": trial.suggest_float("learning_rate", 5e-5, 3e-3, log=True),
+        "gamma": trial.suggest_categorical("gamma", [0.98, 0.99, 0.995]),
+    }
+    width = trial.suggest_categorical("width", [32, 64, 128])
+    if not spec.replay_buffer:
+        n_steps = trial.suggest_categorical("n_steps", [32, 64, 128])
+        minibatches = trial.suggest_categorical("minibatches", [2, 4, 8])
+        out.update(
+            n_steps=n_steps,
+            batch_size=max(1, n_steps * n_envs // minibatches),
+            gae_lambda=trial.suggest_categorical("gae_lambda", [0.9, 0.95, 0.98]),
+            n_epochs=trial.suggest_categorical("n_epochs", [5, 10, 20]),
+            clip_range=trial.suggest_categorical("clip_range", [0.1, 0.2, 0.3]),
+            ent_coef=trial.suggest_float("ent_coef", 1e-8, 1e-2, log=True),
+        )
+        pk["log_std_init"] = trial.suggest_float("log_std_init", -2.5, 0.0)
+        depth = 1 if spec.actor == "recurrent" else 2
+        pk["net_arch"] = {"pi": [width] * depth, "vf": [width] * depth}
+    else:
+        freq = trial.suggest_categorical("train_freq", [1, 4, 8, 16])
+        out.update(
+            batch_size=trial.suggest_categorical("batch_size", [64, 128, 256, 512]),
+            train_freq=freq,
+            gradient_steps=freq,
+        )
+        if "tau" in base or spec.name in ("sac", "td3", "tqc"):
+            out["tau"] = trial.suggest_categorical("tau", [0.005, 0.01, 0.02])
+        pk["net_arch"] = [width, width]
+    out["policy_kwargs"] = pk
+    return out
+
+
+# ------------------------------------------------------------------------------ storage
+def _storage(url: str, out: Path) -> Any:
+    """An Optuna storage for ``url``, connected now: a bad URL is a one-line ``UsageError``."""
+    try:
+        if url.startswith("journal:"):
+            from optuna.storages import JournalStorage
+            from optuna.storages.journal import JournalFileBackend
+
+            path = Path(url[len("journal:") :].removeprefix("//"))
+            path.parent.mkdir(parents=True, exist_ok=True)
+            return JournalStorage(JournalFileBackend(str(path)))
+        kwargs: dict[str, Any] = {}
+        if url.startswith("sqlite:"):
+            # several local workers share one file: wait for its lock instead of failing
+            kwargs = {"connect_args": {"timeout": 120}}
+            target = url.split(":///", 1)[1] if ":///" in url else ""
+            if target and target != ":memory:":
+                Path(target).parent.mkdir(parents=True, exist_ok=True)
+        return _rdb_storage(url, kwargs)
+    except Exception as err:  # SQLAlchemy/driver/OS errors: all mean "this storage won't do"
+        first = (str(err).strip().splitlines() or [type(err).__name__])[0]
+        raise UsageError(f"cannot open storage {url!r}: {type(err).__name__}: {first}") from None
+
+
+#: Errors of workers that create the storage's tables at the same moment (SQLite,
+#: PostgreSQL): the loser retries and finds the tables made.
+_RACES = ("already exists", "duplicate key", "database is locked")
+
+
+def _rdb_storage(url: str, engine_kwargs: dict[str, Any]) -> Any:
+    for attempt in range(10):
+        try:
+            return optuna.storages.RDBStorage(url, engine_kwargs=engine_kwargs)
+        except Exception as err:
+            if attempt == 9 or not any(r in str(err) for r in _RACES):
+                raise
+            time.sleep(0.2 * (attempt + 1))
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
+def open_study(
+    storage: str, study: str, out: Path, *, pruner: optuna.pruners.BasePruner | None = None,
+    sampler_seed: int | None = None,
+) -> optuna.Study:  # fmt: skip
+    """Create or join the study ``study`` in ``storage`` (maximised; TPE sampler)."""
+    return optuna.create_study(
+        storage=_storage(storage, out), study_name=study, direction="maximize",
+        load_if_exists=True, sampler=optuna.samplers.TPESampler(seed=sampler_seed),
+        pruner=pruner if pruner is not None else optuna.pruners.NopPruner(),
+    )  # fmt: skip
+
+
+def _pruner(name: str) -> optuna.pruners.BasePruner:
+    if name == "median":
+        # two complete trials before pruning; never at the first evaluation (an untrained
+        # policy's score says nothing)
+        return optuna.pruners.MedianPruner(n_startup_trials=2, n_warmup_steps=1)
+    if name == "none":
+        return optuna.pruners.NopPruner()
+    raise ValueError(f"pruner must be 'median' or 'none', got {name!r}")
+
+
+# ---------------------------------------------------------------------------- tuning
+def tune(
+    algo: str,
+    *,
+    trials: int,
+    out: Path,
+    storage: str | None = None,
+    study: str | None = None,
+    timeout: float | None = None,
+    env_id: str = ENV_ID_V1,
+    timesteps: int | None = None,
+    n_envs: int | None = None,
+    evals: int = 5,
+    eval_episodes: int = 8,
+    config: Mapping[str, Any] | None = None,
+    pruner: optuna.pruners.BasePruner | str = "median",
+    sampler_seed: int | None = None,
+    seed: int = 0,
+    quiet: bool = False,
+) -> optuna.Study:
+    """Run ``trials`` trials (this worker's) of the study; see the module docstring.
+
+    Everything is checked, and the storage opened, before the first trial. Returns the study.
+    """
+    spec = get_algo(algo)
+    if env_id not in ENV_KWARGS:
+        raise ValueError(f"env_id must be one of {sorted(ENV_KWARGS)}, got {env_id!r}")
+    check_int(trials, "trials", minimum=0)
+    check_int(evals, "evals")
+    check_int(eval_episodes, "eval_episodes")
+    if timeout is not None and not timeout > 0:
+        raise ValueError(f"timeout must be > 0 seconds, got {timeout!r}")
+    base, _ = load_hyperparams(spec.name, dict(config or {}), env_id)
+    envs = int(n_envs or base.get("n_envs", 1))
+    budget = int(timesteps if timesteps is not None else max(1, int(base["n_timesteps"]) // 3))
+    check_int(budget, "timesteps")
+    pr = _pruner(pruner) if isinstance(pruner, str) else pruner
+    out = Path(out)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    url = storage or f"sqlite:///{(out / 'study.db').as_posix()}"
+    name = study or f"pendubot-{spec.name}-{env_id}"
+    st = open_study(url, name, out, pruner=pr, sampler_seed=sampler_seed)
+    st.set_user_attr("algo", spec.name)
+    st.set_user_attr("env_id", env_id)
+
+    def objective(trial: optuna.Trial) -> float:
+        sampled = sample_hyperparams(trial, spec, base, envs)
+        cfg = {**dict(config or {}), **sampled}
+        opts = TrainOptions(
+            algo=spec.name, out=out / f"trial_{trial.number:04d}", env_id=env_id,
+            timesteps=budget, seed=seed, n_envs=envs, config=cfg,
+            eval_freq=max(envs, budget // evals), eval_episodes=eval_episodes,
+            progress_bar=False, method=f"tune:{spec.name}",
+        )  # fmt: skip
+        pruned = False
+        scores: list[float] = []
+
+        def on_eval(rec: dict[str, Any]) -> bool:
+            nonlocal pruned
+            s = trial_score(rec, eval_episodes)
+            scores.append(s)
+            trial.report(s, int(rec["env_steps"]))
+            pruned = trial.should_prune()
+            return not pruned
+
+        res = train(opts, on_eval=on_eval)
+        curve = res.eval_curve
+        best = max(curve, key=lambda r: trial_score(r, eval_episodes))
+        hp = json.loads((res.run_dir / "config.json").read_text())["hyperparams"]
+        trial.set_user_attr("hyperparams", hp)
+        trial.set_user_attr("run_dir", str(res.run_dir))
+        trial.set_user_attr("rl_env_steps", res.rl_env_steps)
+        trial.set_user_attr("wall_time", res.wall_time)
+        trial.set_user_attr(
+            "best_eval",
+            {
+                k: best[k]
+                for k in (
+                    "env_steps",
+                    "success_rate",
+                    "rms_error_median",
+                    "terminated_rate",
+                    "mean_return",
+                )
+            },
+        )
+        if not quiet:
+            steps_s = res.rl_env_steps / max(res.wall_time, 1e-9)
+            state = "pruned" if pruned else "done"
+            score = trial_score(best, eval_episodes)
+            print(
+                f"trial {trial.number}: {state} after {res.rl_env_steps} env-steps "
+                f"({steps_s:.0f} env-steps/s); best eval success {best['success_rate']:.2f}, "
+                f"RMS {best['rms_error_median']:.3g} rad (score {score:.4f})",
+                file=sys.stderr, flush=True,
+            )  # fmt: skip
+        if pruned:
+            raise optuna.TrialPruned()
+        return max(scores) if scores else trial_score(best, eval_episodes)
+
+    if trials:
+        st.optimize(objective, n_trials=trials, timeout=timeout, catch=())
+    return st
+
+
+def export_best(study: optuna.Study, path: Path, *, algo: str, env_id: str) -> Path:
+    """Write the study's best trial as an RL Zoo YAML entry for ``env_id`` (atomically).
+
+    The entry is the file's defaults with the trial's values; each tuned value's comment
+    names the study and trial, the others keep their source.
+    """
+    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    if not done:
+        raise UsageError(f"study {study.study_name!r} has no complete trial to export")
+    best = study.best_trial
+    hp = dict(best.user_attrs["hyperparams"])
+    _, sources = load_hyperparams(algo, None, env_id)
+    default, _ = load_hyperparams(algo, None, env_id)
+    steps = best.user_attrs.get("rl_env_steps")
+    tag = (f"ours: pendubot tune, study {study.study_name}, trial {best.number} "
+           f"(score {best.value:.4f}, {steps} env-steps)")  # fmt: skip
+    out_sources = {k: (sources.get(k, "") if default.get(k) == v else tag) for k, v in hp.items()}
+    header = (
+        f"{algo} for {env_id}: the best trial of pendubot tune study {study.study_name!r}\n"
+        f"(trial {best.number} of {len(study.trials)}). RL Zoo YAML: pendubot train --algo "
+        f"{algo} --config THIS\nand python -m rl_zoo3.train --algo {algo} --conf-file THIS "
+        "both read it."
+    )
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return atomic_write_text(path, entry_to_yaml(env_id, hp, out_sources, header=header))
+
+
+# ---------------------------------------------------------------------------------- CLI
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``pendubot tune``."""
+    parser.add_argument("--algo", required=True, choices=ALGO_NAMES)
+    parser.add_argument("--trials", type=int, required=True,
+                        help="trials this worker runs (0: only --export)")  # fmt: skip
+    parser.add_argument("--storage", default=None,
+                        help="Optuna storage: an RDB URL (sqlite:///F, postgresql://...) or "
+                             "journal:PATH (default sqlite:///OUT/study.db)")  # fmt: skip
+    parser.add_argument("--study", default=None,
+                        help="study name (default pendubot-ALGO-ENV)")  # fmt: skip
+    parser.add_argument("--timeout", type=float, default=None,
+                        help="stop starting trials after this many seconds")  # fmt: skip
+    parser.add_argument("--env", default=ENV_ID_V1, choices=sorted(ENV_KWARGS), dest="env_id")
+    parser.add_argument("--timesteps", type=int, default=None,
+                        help="env-steps per trial (default: a third of n_timesteps)")  # fmt: skip
+    parser.add_argument("--n-envs", type=int, default=None, dest="n_envs")
+    parser.add_argument("--evals", type=int, default=5, help="evaluations per trial (5)")
+    parser.add_argument("--eval-episodes", type=int, default=8, dest="eval_episodes")
+    parser.add_argument("--config", type=Path, default=None,
+                        help="fixed hyperparameter overrides (as train's)")  # fmt: skip
+    parser.add_argument("--pruner", default="median", choices=["median", "none"])
+    parser.add_argument("--sampler-seed", type=int, default=None, dest="sampler_seed")
+    parser.add_argument("--seed", type=int, default=0, help="training seed of every trial")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="trial run directories (default runs/tune_ALGO)")  # fmt: skip
+    parser.add_argument("--export", type=Path, default=None,
+                        help="write the best trial here as an RL Zoo YAML entry")  # fmt: skip
+    parser.add_argument("--quiet", action="store_true", help="no per-trial lines")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Entry point of ``pendubot tune``."""
+    t0 = time.perf_counter()
+    out = args.out or Path("runs") / f"tune_{args.algo}"
+    try:
+        config = {} if args.config is None else read_config(args.config, args.env_id)
+        study = tune(
+            args.algo, trials=args.trials, out=out, storage=args.storage, study=args.study,
+            timeout=args.timeout, env_id=args.env_id, timesteps=args.timesteps,
+            n_envs=args.n_envs, evals=args.evals, eval_episodes=args.eval_episodes,
+            config=config, pruner=args.pruner, sampler_seed=args.sampler_seed, seed=args.seed,
+            quiet=args.quiet,
+        )  # fmt: skip
+    except (ValueError, TypeError, FileNotFoundError) as exc:
+        raise UsageError(str(exc)) from None
+    states = [t.state.name.lower() for t in study.trials]
+    counts = {s: states.count(s) for s in sorted(set(states))}
+    print(
+        f"study {study.study_name}: {len(states)} trials "
+        f"({', '.join(f'{n} {s}' for s, n in counts.items())}) in {time.perf_counter() - t0:.0f} s"
+    )
+    if "complete" in counts:
+        b = study.best_trial
+        ev = b.user_attrs.get("best_eval", {})
+        print(
+            f"best: trial {b.number}, score {b.value:.4f} (success {ev.get('success_rate')}, "
+            f"RMS {ev.get('rms_error_median')}), {b.params}"
+        )
+    if args.export is not None:
+        path = export_best(study, args.export, algo=args.algo, env_id=args.env_id)
+        print(f"wrote {path}")
+    return 0

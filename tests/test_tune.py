@@ -1,0 +1,182 @@
+"""``pendubot tune``: workers sharing one study (SQLite, and a PostgreSQL server started here),
+pruning, storage errors, and the exported best trial read by ``pendubot train`` and the Zoo.
+
+Trials are a few hundred env-steps: these tests check the plumbing, never learning."""
+
+from __future__ import annotations
+
+import glob
+import json
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+import optuna
+import pytest
+from test_zoo import _zoo_train
+
+from agents.cli import main
+from agents.sb3_models import load_agent
+from agents.train import read_config
+from agents.tune import export_best, trial_score, tune
+from pendubot_env import ENV_ID
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = {"n_epochs": 1, "policy_kwargs": {"net_arch": [8, 8]},
+        "env_kwargs": {"episode_duration": 0.5}}  # fmt: skip
+FAST = ["--timesteps", "256", "--n-envs", "2", "--evals", "2", "--eval-episodes", "1"]
+
+
+def _cfg(tmp_path: Path) -> Path:
+    path = tmp_path / "tiny.json"
+    path.write_text(json.dumps(TINY))
+    return path
+
+
+def _worker(tmp_path: Path, storage: str, study: str, trials: int) -> subprocess.Popen[str]:
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"}
+    cmd = [sys.executable, "-m", "agents.cli", "tune", "--algo", "ppo", "--env", ENV_ID,
+           "--trials", str(trials), "--storage", storage, "--study", study, "--out",
+           str(tmp_path / "trials"), "--config", str(_cfg(tmp_path)), "--pruner", "none",
+           *FAST]  # fmt: skip
+    return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)  # fmt: skip
+
+
+def _two_workers_share_one_study(tmp_path: Path, storage: str) -> None:
+    procs = [_worker(tmp_path, storage, "shared", 2) for _ in range(2)]
+    for p in procs:
+        _, err = p.communicate(timeout=600)
+        assert p.returncode == 0, err[-3000:]
+    study = optuna.load_study(study_name="shared", storage=storage)
+    trials = study.trials
+    # four trials, none lost, none run twice: numbers 0..3, each with its own run directory
+    assert sorted(t.number for t in trials) == [0, 1, 2, 3]
+    assert all(t.state == optuna.trial.TrialState.COMPLETE for t in trials)
+    dirs = [t.user_attrs["run_dir"] for t in trials]
+    assert len(set(dirs)) == 4
+    for t in trials:
+        assert Path(t.user_attrs["run_dir"]).name == f"trial_{t.number:04d}"
+        assert (Path(t.user_attrs["run_dir"]) / "model.zip").is_file()
+    assert sorted(p.name for p in (tmp_path / "trials").iterdir()) == [
+        f"trial_{i:04d}" for i in range(4)
+    ]
+
+
+def test_two_workers_share_one_sqlite_study(tmp_path):
+    _two_workers_share_one_study(tmp_path, f"sqlite:///{tmp_path / 'study.db'}")
+
+
+def _postgres_bin() -> Path | None:
+    found = shutil.which("initdb")
+    if found:
+        return Path(found).parent
+    debian = sorted(glob.glob("/usr/lib/postgresql/*/bin/initdb"))  # the Debian package's
+    return Path(debian[-1]).parent if debian else None
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.fixture
+def postgres_url() -> Iterator[str]:
+    """A PostgreSQL server on 127.0.0.1 in a temporary data directory (as ``nobody`` when
+    we are root: initdb refuses root). CI installs the server (.ci/run); elsewhere a machine
+    without one skips, and CI (``CI`` set) fails instead."""
+    bindir = _postgres_bin()
+    if bindir is None:
+        if os.environ.get("CI"):
+            pytest.fail("PostgreSQL's initdb is missing: .ci/run should have installed it")
+        pytest.skip("no PostgreSQL server binaries (initdb) on this machine")
+    # not under pytest's tmp_path: its parents are private to root, and the server runs as
+    # nobody; mkdtemp's directory is private to its owner (nobody, below)
+    base = Path(tempfile.mkdtemp(prefix="pendubot-pg-"))
+    prefix: list[str] = []
+    if os.geteuid() == 0:
+        shutil.chown(base, "nobody")
+        prefix = ["runuser", "-u", "nobody", "--"]
+    data, port = base / "data", _free_port()
+
+    def pg(*args: str) -> None:
+        subprocess.run([*prefix, *args], check=True, capture_output=True, timeout=120)
+
+    pg(str(bindir / "initdb"), "-D", str(data), "-A", "trust", "-U", "postgres", "--no-sync")
+    opts = f"-p {port} -k {base} -c listen_addresses=127.0.0.1 -c fsync=off"
+    pg(str(bindir / "pg_ctl"), "-D", str(data), "-l", str(base / "log"), "-w", "-o", opts,
+       "start")  # fmt: skip
+    try:
+        yield f"postgresql+psycopg2://postgres@127.0.0.1:{port}/postgres"
+    finally:
+        pg(str(bindir / "pg_ctl"), "-D", str(data), "-m", "immediate", "-w", "stop")
+        shutil.rmtree(base, ignore_errors=True)
+
+
+def test_two_workers_share_one_postgresql_study(tmp_path, postgres_url):
+    """The multi-machine set-up of docs/rl.md, with both workers on this machine."""
+    _two_workers_share_one_study(tmp_path, postgres_url)
+
+
+def test_a_pruned_trial_is_recorded_as_pruned(tmp_path):
+    # every score is <= 1, so a threshold of 2 prunes at the first reported evaluation
+    study = tune(
+        "ppo", trials=1, out=tmp_path / "t", env_id=ENV_ID, timesteps=512, n_envs=2,
+        evals=4, eval_episodes=1, config=TINY, pruner=optuna.pruners.ThresholdPruner(lower=2.0),
+        quiet=True,
+    )  # fmt: skip
+    (trial,) = study.trials
+    assert trial.state == optuna.trial.TrialState.PRUNED
+    # one evaluation reported (the one that pruned it), at its env-step, and training stopped
+    assert len(trial.intermediate_values) == 1
+    (step,) = trial.intermediate_values
+    assert 0 < step < 512 and trial.user_attrs["rl_env_steps"] < 512
+    assert (Path(trial.user_attrs["run_dir"]) / "model.zip").is_file()
+    with pytest.raises(ValueError, match="no complete trial"):
+        export_best(study, tmp_path / "x.yml", algo="ppo", env_id=ENV_ID)
+
+
+@pytest.mark.parametrize("url", ["notaurl", "postgresql://u@127.0.0.1:1/db", "mysql://x@y/z"])
+def test_a_bad_storage_url_is_a_one_line_error(tmp_path, capsys, url):
+    out = tmp_path / "never"
+    rc = main(["tune", "--algo", "ppo", "--trials", "1", "--storage", url, "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert err.count("\n") == 1 and err.startswith("pendubot tune: error: cannot open storage")
+    assert not out.exists()
+
+
+def test_the_best_trial_exports_for_train_and_the_zoo(tmp_path, capsys):
+    export = tmp_path / "best.yml"
+    rc = main(["tune", "--algo", "ppo", "--env", ENV_ID, "--trials", "2", "--out",
+               str(tmp_path / "t"), "--config", str(_cfg(tmp_path)), "--export", str(export),
+               "--sampler-seed", "0", *FAST])  # fmt: skip
+    assert rc == 0
+    printed = capsys.readouterr().out
+    assert "2 trials (2 complete)" in printed and f"wrote {export}" in printed
+    study = optuna.load_study(study_name=f"pendubot-ppo-{ENV_ID}",
+                              storage=f"sqlite:///{tmp_path / 't' / 'study.db'}")  # fmt: skip
+    best = study.best_trial
+    assert best.value == max(t.value for t in study.trials)
+    assert best.value == pytest.approx(trial_score(best.user_attrs["best_eval"], 1))
+    # pendubot train reads the entry: the trial's hyperparameters, tuned ones tagged
+    hp = read_config(export, ENV_ID)
+    assert hp == best.user_attrs["hyperparams"]
+    assert hp["learning_rate"] == best.params["learning_rate"]
+    assert f"trial {best.number}" in export.read_text()
+    rc = main(["train", "--algo", "ppo", "--env", ENV_ID, "--config", str(export),
+               "--timesteps", "64", "--n-envs", "2", "--out", str(tmp_path / "tr"),
+               "--eval-episodes", "1", "--eval-duration", "0.5", "--quiet"])  # fmt: skip
+    assert rc == 0
+    cfg = json.loads((tmp_path / "tr" / "config.json").read_text())
+    assert cfg["hyperparams"]["learning_rate"] == best.params["learning_rate"]
+    # ... and so does the Zoo
+    model = _zoo_train(export, tmp_path, n=64)
+    agent = load_agent("ppo", model)
+    assert agent.metadata["policy_kwargs"]["log_std_init"] == best.params["log_std_init"]
