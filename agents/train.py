@@ -438,8 +438,9 @@ class TrackingEvalCallback(BaseCallback):
         self.curve.append(rec)
         self._last = int(self.model.num_timesteps)
         for key in ("rms_error_median", "success_rate", "terminated_rate", "mean_return"):
-            if math.isfinite(rec[key]):
-                self.logger.record(f"eval/{key}", rec[key])
+            # an infinite RMS (no evaluation episode reached the steady-state window) is
+            # logged as it is: TensorBoard stores it, and a missing point would hide it
+            self.logger.record(f"eval/{key}", float(rec[key]))
         # written now at this step (as SB3's EvalCallback does), not at the next rollout's end
         self.logger.dump(int(self.model.num_timesteps))
         # success rate, then RMS, then return (which still ranks runs where every start fails)

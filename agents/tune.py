@@ -12,7 +12,8 @@ Each trial samples hyperparameters (:func:`sample_hyperparams`), trains with
 ``OUT/trial_NNNN`` (a complete run directory), and is scored by the held-out tracking
 evaluation that ``pendubot train`` already runs (:class:`agents.train.TrackingEvalCallback`):
 success rate first, then the median steady-state RMS error (:func:`trial_score`). Each
-evaluation is reported to Optuna at its env-step, and the pruner (Optuna's ``MedianPruner`` by
+evaluation is reported to Optuna at its index (evaluation ``k`` comes after about
+``k * timesteps / evals`` env-steps in every trial), and the pruner (Optuna's ``MedianPruner`` by
 default) stops a trial whose evaluation curve falls below the median of the earlier trials'
 at the same step; such a trial is recorded as pruned.
 
@@ -65,15 +66,23 @@ __all__ = [
 
 
 def trial_score(record: Mapping[str, Any], eval_episodes: int) -> float:
-    """One evaluation as one number to maximise: success rate, then steady-state RMS.
+    """One evaluation as one number to maximise: success rate, then steady-state RMS, then
+    the return (the order in which ``pendubot train`` keeps its best model).
 
-    ``success_rate - tanh(rms) / (2 E)`` with ``E`` evaluation episodes: success rates differ
-    by at least ``1 / E``, and the RMS term lies in ``[0, 1 / (2 E))``, so the order is
-    lexicographic (success first); an infinite RMS costs ``1 / (2 E)``.
+    ``success_rate - t / E`` with ``E`` evaluation episodes and a tie-break ``t`` in
+    ``[0, 1)``: ``tanh(rms) / 2`` (below 1/2) while the median RMS is finite, else
+    ``1/2 + 0.49 (1/2 - atan(mean_return / 1000) / pi)`` (from 1/2 to 0.99: a run whose
+    evaluation episodes end before the steady-state window still ranks by how much return it
+    collects). Success rates differ by at least ``1 / E``, so the order is lexicographic.
     """
     rms = float(record["rms_error_median"])
-    penalty = 1.0 if not math.isfinite(rms) else math.tanh(max(rms, 0.0))
-    return float(record["success_rate"]) - penalty / (2.0 * eval_episodes)
+    if math.isfinite(rms):
+        t = 0.5 * math.tanh(max(rms, 0.0))
+    else:
+        ret = float(record.get("mean_return", -math.inf))
+        r = 0.5 + math.atan(ret / 1000.0) / math.pi if math.isfinite(ret) else 0.0
+        t = 0.5 + 0.49 * (1.0 - r)
+    return float(record["success_rate"]) - t / eval_episodes
 
 
 # ----------------------------------------------------------------------------- sampling
@@ -245,7 +254,10 @@ def tune(
             nonlocal pruned
             s = trial_score(rec, eval_episodes)
             scores.append(s)
-            trial.report(s, int(rec["env_steps"]))
+            # the step is the evaluation's index (1, 2, ...), the same env-steps in every
+            # trial up to a rollout: Optuna's pruners compare trials at equal steps, and
+            # env-steps differ with each trial's n_steps
+            trial.report(s, len(scores))
             pruned = trial.should_prune()
             return not pruned
 

@@ -6,7 +6,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
-from stable_baselines3 import PPO, SAC, TD3
+from stable_baselines3 import PPO, TD3
 
 import pendubot_env  # noqa: F401
 from agents.imitation import (
@@ -19,7 +19,7 @@ from agents.imitation import (
     mc_value_targets,
     prefill_replay_buffer,
 )
-from agents.sb3_models import deterministic_action
+from agents.sb3_models import ALGOS, deterministic_action
 from pendubot_env import ENV_ID
 
 SHORT = {"episode_duration": 0.3}  # 30 steps: a few autoresets within a short collection
@@ -103,13 +103,13 @@ def _synthetic(n=512, seed=0) -> Transitions:
                        np.zeros(n, bool), n, 1)  # fmt: skip
 
 
-@pytest.mark.parametrize("algo", ["ppo", "sac", "td3"])
+@pytest.mark.parametrize("algo", ["ppo", "sac", "td3", "tqc", "crossq"])
 def test_behaviour_clone_fits_a_smooth_target(algo):
     """A smooth target that a 32x32 MLP can represent: 40 epochs of Adam must cut the
     action MSE at least tenfold from the untrained policy's (it typically drops ~100x)."""
     th.manual_seed(0)
     env = gym.make(ENV_ID)
-    cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
+    cls = ALGOS[algo]  # the registry's classes (sb3-contrib's TQC and CrossQ included)
     kw = {"n_steps": 16, "batch_size": 16} if algo == "ppo" else {"buffer_size": 10}
     model = cls("MlpPolicy", env, seed=0, device="cpu",
                 policy_kwargs={"net_arch": [32, 32]}, **kw)  # fmt: skip
@@ -149,10 +149,10 @@ def test_dagger_aggregates_rounds():
     assert th.allclose(model.policy.log_std, th.full_like(model.policy.log_std, -1.5))
 
 
-@pytest.mark.parametrize("algo", ["sac", "td3"])
+@pytest.mark.parametrize("algo", ["sac", "td3", "tqc", "crossq"])
 def test_prefill_writes_the_transitions(algo, data):
     env = gym.make(ENV_ID)
-    cls = SAC if algo == "sac" else TD3
+    cls = ALGOS[algo]
     model = cls("MlpPolicy", env, buffer_size=1000, seed=0, device="cpu")
     n = prefill_replay_buffer(model, data)
     buf = model.replay_buffer
@@ -166,6 +166,14 @@ def test_prefill_writes_the_transitions(algo, data):
     np.testing.assert_array_equal(buf.timeouts[:n, 0], data.timeouts)
     with pytest.raises(TypeError, match="off-policy"):
         prefill_replay_buffer(PPO("MlpPolicy", env, n_steps=16, batch_size=16), data)
+
+
+def test_recurrent_ppo_is_refused_by_behaviour_cloning():
+    env = gym.make(ENV_ID)
+    model = ALGOS["ppo_lstm"]("MlpLstmPolicy", env, n_steps=16, batch_size=16, device="cpu")
+    with pytest.raises(TypeError, match="does not support ppo_lstm"):
+        behaviour_clone(model, _synthetic(64), epochs=1, batch_size=32, learning_rate=1e-3,
+                        seed=0)  # fmt: skip
 
 
 def test_bc_config_validation():

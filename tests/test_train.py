@@ -5,6 +5,7 @@ Budgets are a few hundred env-steps: these tests check the plumbing, never learn
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -213,3 +214,64 @@ def test_bad_options_are_clear_errors(tmp_path):
     with pytest.raises(ValueError, match="normalize"):
         train(TrainOptions(algo="ppo", out=tmp_path / "x", timesteps=64,
                            config={"normalize": "yes"}, progress_bar=False))  # fmt: skip
+
+
+def test_tensorboard_event_file_holds_the_tracking_metrics(tmp_path):
+    """``--tensorboard`` writes the episode return, the held-out tracking RMS, the success
+    and termination rates; TensorBoard's own event reader reads them back, at the env-steps
+    of ``eval_curve.json`` (an untrained policy's RMS is inf: no episode reaches the
+    steady-state window; it is logged as inf)."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    res = train(_opts(tmp_path, "ppo", "tb", tensorboard=True))
+    (events,) = (res.run_dir / "tb").rglob("events.out.tfevents.*")
+    acc = EventAccumulator(str(events.parent))
+    acc.Reload()
+    tags = set(acc.Tags()["scalars"])
+    want = {"rollout/ep_rew_mean", "eval/rms_error_median", "eval/success_rate",
+            "eval/terminated_rate", "eval/mean_return"}  # fmt: skip
+    assert want <= tags, tags
+    curve = json.loads((res.run_dir / "eval_curve.json").read_text())
+    for key in ("rms_error_median", "success_rate", "terminated_rate"):
+        logged = {e.step: e.value for e in acc.Scalars(f"eval/{key}")}
+        expected = {c["timesteps"]: c[key] for c in curve}
+        assert set(logged) == set(expected), key
+        # float32 in the event file; JSON writes inf as null
+        for step, value in logged.items():
+            want = math.inf if expected[step] is None else expected[step]
+            assert value == pytest.approx(want, rel=1e-6), (key, step)
+    assert all(np.isfinite(e.value) for e in acc.Scalars("rollout/ep_rew_mean"))
+
+
+def test_console_output_is_a_bar_and_one_line_per_evaluation_or_nothing(tmp_path, capsys):
+    cfg = tmp_path / "cfg.json"
+    cfg.write_text(json.dumps(TINY["ppo"]))
+    common = [
+        "train",
+        "--algo",
+        "ppo",
+        "--timesteps",
+        "256",
+        "--n-envs",
+        "2",
+        "--config",
+        str(cfg),
+        "--eval-episodes",
+        "1",
+        "--eval-duration",
+        "0.5",
+        "--eval-freq",
+        "128",
+    ]
+    assert main([*common, "--out", str(tmp_path / "loud")]) == 0
+    err = capsys.readouterr().err
+    curve = json.loads((tmp_path / "loud" / "eval_curve.json").read_text())
+    lines = [ln for ln in err.splitlines() if ln.startswith("eval @")]
+    assert len(lines) == len(curve) >= 3
+    assert lines[-1].startswith(f"eval @ {curve[-1]['env_steps']:,} env-steps: RMS ")
+    assert "success" in lines[-1] and "env-steps/s" in lines[-1]
+    assert "step/s" in err or "it/s" in err or "%|" in err  # the tqdm bar
+    assert main([*common, "--out", str(tmp_path / "quiet"), "--quiet"]) == 0
+    captured = capsys.readouterr()
+    assert captured.err == ""
+    assert len(captured.out.splitlines()) == 1  # the final summary

@@ -133,10 +133,9 @@ def test_a_pruned_trial_is_recorded_as_pruned(tmp_path):
     )  # fmt: skip
     (trial,) = study.trials
     assert trial.state == optuna.trial.TrialState.PRUNED
-    # one evaluation reported (the one that pruned it), at its env-step, and training stopped
-    assert len(trial.intermediate_values) == 1
-    (step,) = trial.intermediate_values
-    assert 0 < step < 512 and trial.user_attrs["rl_env_steps"] < 512
+    # one evaluation reported (the one that pruned it), as step 1, and training stopped
+    assert list(trial.intermediate_values) == [1]
+    assert trial.user_attrs["rl_env_steps"] < 512
     assert (Path(trial.user_attrs["run_dir"]) / "model.zip").is_file()
     with pytest.raises(ValueError, match="no complete trial"):
         export_best(study, tmp_path / "x.yml", algo="ppo", env_id=ENV_ID)
@@ -180,3 +179,33 @@ def test_the_best_trial_exports_for_train_and_the_zoo(tmp_path, capsys):
     model = _zoo_train(export, tmp_path, n=64)
     agent = load_agent("ppo", model)
     assert agent.metadata["policy_kwargs"]["log_std_init"] == best.params["log_std_init"]
+
+
+def test_the_score_orders_success_then_rms_then_return():
+    def rec(success, rms, ret=0.0):
+        return {"success_rate": success, "rms_error_median": rms, "mean_return": ret}
+
+    e = 8
+    ordered = [  # worst to best, by hand
+        rec(0.0, float("inf"), -1e9), rec(0.0, float("inf"), 100.0),
+        rec(0.0, float("inf"), 2900.0), rec(0.0, 3.0), rec(0.0, 0.01), rec(1 / 8, float("inf")),
+        rec(1 / 8, 0.5), rec(7 / 8, 0.02), rec(1.0, 50.0), rec(1.0, 0.003),
+    ]  # fmt: skip
+    scores = [trial_score(r, e) for r in ordered]
+    assert scores == sorted(scores) and len(set(scores)) == len(scores)
+    assert scores[-1] < 1.0 and scores[0] > -1.0 / e
+
+
+def test_a_journal_file_storage_holds_the_study(tmp_path):
+    url = f"journal:{tmp_path / 'j' / 'study.log'}"
+    study = tune(
+        "ppo", trials=1, out=tmp_path / "t", storage=url, env_id=ENV_ID, timesteps=128,
+        n_envs=2, evals=1, eval_episodes=1, config=TINY, pruner="none", quiet=True,
+    )  # fmt: skip
+    assert (tmp_path / "j" / "study.log").is_file()
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    again = optuna.load_study(study_name=study.study_name, storage=JournalStorage(
+        JournalFileBackend(str(tmp_path / "j" / "study.log"))))  # fmt: skip
+    assert [t.state for t in again.trials] == [optuna.trial.TrialState.COMPLETE]
