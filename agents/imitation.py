@@ -66,7 +66,7 @@ F32 = NDArray[np.float32]
 
 @dataclass(frozen=True)
 class BCConfig:
-    """Settings of behaviour cloning and DAgger (``agents/hyperparams/bc.json`` holds them).
+    """Settings of behaviour cloning and DAgger (``agents/hyperparams/bc.yml`` holds them).
 
     Parameters
     ----------

@@ -256,7 +256,7 @@ class TrainOptions:
     bc : bool
         Initialise the policy by behaviour cloning of the expert.
     dagger : int or None
-        DAgger rounds after the first cloning (None: ``bc.json``'s).
+        DAgger rounds after the first cloning (None: ``bc.yml``'s).
     prefill : int
         SAC/TD3: expert transitions written into the replay buffer before learning.
     eval_freq : int or None

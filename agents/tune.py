@@ -87,7 +87,10 @@ def trial_score(record: Mapping[str, Any], eval_episodes: int) -> float:
 
 # ----------------------------------------------------------------------------- sampling
 def sample_hyperparams(
-    trial: optuna.Trial, spec: AlgoSpec, base: Mapping[str, Any], n_envs: int
+    trial: optuna.Trial | optuna.trial.FixedTrial,
+    spec: AlgoSpec,
+    base: Mapping[str, Any],
+    n_envs: int,
 ) -> dict[str, Any]:
     """The hyperparameters trial ``trial`` tries: overrides of the entry ``base``.
 
@@ -157,7 +160,7 @@ def _storage(url: str, out: Path) -> Any:
 
 #: Errors of workers that create the storage's tables at the same moment (SQLite,
 #: PostgreSQL): the loser retries and finds the tables made.
-_RACES = ("already exists", "duplicate key", "database is locked")
+_RACES = ("already exists", "duplicate key", "database is locked", "unique constraint")
 
 
 def _rdb_storage(url: str, engine_kwargs: dict[str, Any]) -> Any:
@@ -165,7 +168,7 @@ def _rdb_storage(url: str, engine_kwargs: dict[str, Any]) -> Any:
         try:
             return optuna.storages.RDBStorage(url, engine_kwargs=engine_kwargs)
         except Exception as err:
-            if attempt == 9 or not any(r in str(err) for r in _RACES):
+            if attempt == 9 or not any(r in str(err).lower() for r in _RACES):
                 raise
             time.sleep(0.2 * (attempt + 1))
     raise AssertionError("unreachable")  # pragma: no cover
@@ -294,7 +297,9 @@ def tune(
             )  # fmt: skip
         if pruned:
             raise optuna.TrialPruned()
-        return max(scores) if scores else trial_score(best, eval_episodes)
+        # the best evaluation of the curve (the first, untrained one included): the one
+        # that the trial's best_model.zip holds
+        return trial_score(best, eval_episodes)
 
     if trials:
         st.optimize(objective, n_trials=trials, timeout=timeout, catch=())
@@ -312,12 +317,17 @@ def export_best(study: optuna.Study, path: Path, *, algo: str, env_id: str) -> P
         raise UsageError(f"study {study.study_name!r} has no complete trial to export")
     best = study.best_trial
     hp = dict(best.user_attrs["hyperparams"])
-    _, sources = load_hyperparams(algo, None, env_id)
-    default, _ = load_hyperparams(algo, None, env_id)
+    default, sources = load_hyperparams(algo, None, env_id)
+    # the keys the sampler set (also where a sampled value equals the default's), replayed
+    # from the trial's parameters
+    fixed = optuna.trial.FixedTrial(best.params)
+    tuned = set(sample_hyperparams(fixed, get_algo(algo), default, int(hp.get("n_envs", 1))))
     steps = best.user_attrs.get("rl_env_steps")
     tag = (f"ours: pendubot tune, study {study.study_name}, trial {best.number} "
            f"(score {best.value:.4f}, {steps} env-steps)")  # fmt: skip
-    out_sources = {k: (sources.get(k, "") if default.get(k) == v else tag) for k, v in hp.items()}
+    out_sources = {
+        k: tag if k in tuned or default.get(k) != v else sources.get(k, "") for k, v in hp.items()
+    }
     header = (
         f"{algo} for {env_id}: the best trial of pendubot tune study {study.study_name!r}\n"
         f"(trial {best.number} of {len(study.trials)}). RL Zoo YAML: pendubot train --algo "

@@ -58,7 +58,7 @@ BUDGETS: dict[str, dict[str, Any]] = {
     # five times PPO's budget, one seed (--jobs ppo-1M:0): does PPO get there with more?
     "ppo-1M": {"algo": "ppo", "timesteps": 1_000_000},
 }
-#: BC settings of the benchmark (overrides of agents/hyperparams/bc.json).
+#: BC settings of the benchmark (overrides of agents/hyperparams/bc.yml).
 BC_OVERRIDES = {"epochs": 50}
 #: Fine-tuning after BC: 0.4x the PPO step size, so that the first updates, made with a
 #: critic fitted only to the expert's returns, move the cloned policy less (docs/rl.md: it

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import optuna
 import pytest
-from test_zoo import _zoo_train
+from test_zoo import zoo_train
 
 from agents.cli import main
 from agents.sb3_models import load_agent
@@ -168,7 +168,12 @@ def test_the_best_trial_exports_for_train_and_the_zoo(tmp_path, capsys):
     hp = read_config(export, ENV_ID)
     assert hp == best.user_attrs["hyperparams"]
     assert hp["learning_rate"] == best.params["learning_rate"]
-    assert f"trial {best.number}" in export.read_text()
+    # every sampled key's comment names the trial, also where the value equals the default
+    text = export.read_text()
+    for key in ("learning_rate", "gamma", "n_steps", "batch_size", "clip_range", "n_epochs"):
+        (line,) = [ln for ln in text.splitlines() if ln.startswith(f"  {key}:")]
+        assert f"pendubot tune, study pendubot-ppo-{ENV_ID}, trial {best.number}" in line, line
+    assert "max_grad_norm: 0.5  # Zoo" in text  # not tuned: its source stays
     rc = main(["train", "--algo", "ppo", "--env", ENV_ID, "--config", str(export),
                "--timesteps", "64", "--n-envs", "2", "--out", str(tmp_path / "tr"),
                "--eval-episodes", "1", "--eval-duration", "0.5", "--quiet"])  # fmt: skip
@@ -176,7 +181,7 @@ def test_the_best_trial_exports_for_train_and_the_zoo(tmp_path, capsys):
     cfg = json.loads((tmp_path / "tr" / "config.json").read_text())
     assert cfg["hyperparams"]["learning_rate"] == best.params["learning_rate"]
     # ... and so does the Zoo
-    model = _zoo_train(export, tmp_path, n=64)
+    model = zoo_train(export, tmp_path, n=64)
     agent = load_agent("ppo", model)
     assert agent.metadata["policy_kwargs"]["log_std_init"] == best.params["log_std_init"]
 

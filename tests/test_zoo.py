@@ -33,7 +33,7 @@ from pendubot_env import ENV_ID, ENV_ID_V1
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _zoo_train(conf: Path, cwd: Path, algo: str = "ppo", n: int = 2000) -> Path:
+def zoo_train(conf: Path, cwd: Path, algo: str = "ppo", n: int = 2000) -> Path:
     """``python -m rl_zoo3.train`` as a user runs it; returns the model it saved."""
     env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"}
     cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", algo, "--env", ENV_ID,
@@ -45,8 +45,8 @@ def _zoo_train(conf: Path, cwd: Path, algo: str = "ppo", n: int = 2000) -> Path:
     return model
 
 
-def test_the_zoo_trains_from_our_file_and_its_model_loads_and_evaluates(tmp_path, capsys):
-    model = _zoo_train(HYPERPARAMS_DIR / "ppo.yml", tmp_path)
+def test_thezoo_trains_from_our_file_and_its_model_loads_and_evaluates(tmp_path, capsys):
+    model = zoo_train(HYPERPARAMS_DIR / "ppo.yml", tmp_path)
     agent = load_agent("ppo", model)
     assert agent.metadata["env_id"] == ENV_ID and agent.metadata["algo"] == "ppo"
     # the Zoo used the v0 entry: its policy_kwargs and env_kwargs, reward-only normalisation
