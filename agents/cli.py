@@ -27,12 +27,16 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "compare": ("agents.compare", "every policy on the versioned benchmark suite; tables, plots"),
     "roa": ("agents.roa", "region-of-attraction maps over initial (q1, q2)"),
     "robustness": ("agents.robustness", "robustness sweep: every policy under perturbations"),
-    "train": ("agents.train", "train PPO/SAC/TD3 (optionally expert-guided) on PendubotTrack-v0"),
+    "train": (
+        "agents.train",
+        "train an RL agent (optionally expert-guided) on PendubotTrack-v1/v0",
+    ),
+    "tune": ("agents.tune", "tune an RL agent's hyperparameters with Optuna (one or many workers)"),
 }
 
 
 #: subcommands whose module needs the ``rl`` extra (stable-baselines3, torch)
-_NEEDS_RL = frozenset({"train"})
+_NEEDS_RL = frozenset({"train", "tune"})
 
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
