@@ -1,9 +1,10 @@
 """Pendubot output-tracking environment and its model.
 
-``import pendubot_env`` registers ``PendubotTrack-v0`` and ``PendubotTrack-v1`` with Gymnasium,
-so that ``gymnasium.make("PendubotTrack-v1")`` works after it. Both ids have the same entry
-points; v1 passes the reward weights :data:`pendubot_env.config.V1_REWARD` as registration
-kwargs (``ENV_KWARGS``), which a keyword argument of ``gym.make`` overrides. The package does
+``import pendubot_env`` registers ``PendubotTrack-v0``, ``-v1`` and ``-v2`` with Gymnasium, so
+that ``gymnasium.make("PendubotTrack-v2")`` works after it. The ids have the same entry
+points; v1 and v2 pass their rewards (:data:`pendubot_env.config.V1_REWARD`,
+:data:`~pendubot_env.config.V2_REWARD`) as registration kwargs (``ENV_KWARGS``), which a
+keyword argument of ``gym.make`` overrides. The package does
 not import Gymnasium itself: the pure model (:mod:`pendubot_env.model`,
 :mod:`pendubot_env.params`, ...) serves the controllers without it. If Gymnasium is imported
 already, the ids are registered at once; otherwise right after Gymnasium's own import (a
@@ -22,12 +23,13 @@ from importlib.machinery import ModuleSpec
 from types import ModuleType
 from typing import Any
 
-from pendubot_env.config import V1_REWARD
+from pendubot_env.config import V1_REWARD, V2_REWARD
 from pendubot_env.params import ExosystemParams, PendubotParams
 
 __all__ = [
     "ENV_ID",
     "ENV_ID_V1",
+    "ENV_ID_V2",
     "ENV_KWARGS",
     "ExosystemParams",
     "PendubotParams",
@@ -40,13 +42,21 @@ __version__ = "0.1.0"
 ENV_ID = "PendubotTrack-v0"
 #: The registered id of the tracking task with the reward that encodes the task.
 ENV_ID_V1 = "PendubotTrack-v1"
+#: The registered id whose tracking reward is gated by the posture (the discounted return
+#: ranks a tracking fall below a balance, too).
+ENV_ID_V2 = "PendubotTrack-v2"
 #: The registration kwargs of each id: the env's keyword arguments that differ from its
 #: defaults (which are v0's).
-ENV_KWARGS: dict[str, dict[str, float]] = {ENV_ID: {}, ENV_ID_V1: dict(V1_REWARD)}
+ENV_KWARGS: dict[str, dict[str, float | bool]] = {
+    ENV_ID: {},
+    ENV_ID_V1: dict(V1_REWARD),
+    ENV_ID_V2: dict(V2_REWARD),
+}
 
 
 def register_envs() -> None:
-    """Register ``PendubotTrack-v0`` and ``-v1`` with Gymnasium (imports it; idempotent)."""
+    """Register ``PendubotTrack-v0``, ``-v1`` and ``-v2`` with Gymnasium (imports it;
+    idempotent)."""
     import gymnasium as gym
 
     for env_id, kwargs in ENV_KWARGS.items():

@@ -35,6 +35,7 @@ __all__ = [
     "REC_MAX_STEPS",
     "REC_PHASE_HI",
     "REC_PHASE_LO",
+    "REC_POSTURE_GATE",
     "REC_POSTURE_SCALE",
     "REC_POSTURE_WEIGHT",
     "REC_Q1_BOUND",
@@ -49,6 +50,7 @@ __all__ = [
     "REC_TRACKING_WIDE_WEIGHT",
     "REC_VELOCITY_RANGE",
     "V1_REWARD",
+    "V2_REWARD",
     "VELOCITY_BOUND",
     "TaskConfig",
 ]
@@ -83,9 +85,10 @@ Q1_OBS_HIGH = float(np.float32(HALF_PI + math.pi))
     REC_TRACKING_WIDE_WEIGHT,
     REC_POSTURE_SCALE,
     REC_POSTURE_WEIGHT,
+    REC_POSTURE_GATE,
     REC_COEFFS,
-) = range(21)
-#: Length of the record: the 20 scalars and the 9 coefficients of the dynamics.
+) = range(22)
+#: Length of the record: the 21 scalars and the 9 coefficients of the dynamics.
 REC_SIZE = REC_COEFFS + 9
 
 
@@ -100,6 +103,12 @@ V1_REWARD: dict[str, float] = {
     "posture_weight": 1.0 / 3.0,
     "torque_weight": 0.01 / 3.0,
 }
+
+#: The reward of ``PendubotTrack-v2``: v1's weights, with the tracking terms gated by the
+#: posture kernel (``posture_gate``), so that tracking pays only while link 2 is vertical.
+#: v1's discounted return (gamma 0.99) still ranks a perfectly tracking fall above a
+#: balance 1 rad off the reference; v2's ranks it far below (``tests/test_reward_v2.py``).
+V2_REWARD: dict[str, float | bool] = {**V1_REWARD, "posture_gate": True}
 
 
 @dataclass(frozen=True)
@@ -126,6 +135,10 @@ class TaskConfig:
     posture_scale, posture_weight : float
         Scale (rad, > 0) and weight (>= 0; 0 in v0) of the posture term
         ``exp(-|q1 + q2 - pi/2| / posture_scale)``: link 2 vertical.
+    posture_gate : bool
+        Multiply both tracking terms by the posture kernel ``exp(-|q1 + q2 - pi/2| /
+        posture_scale)`` (True in v2, False in v0 and v1): the output on the reference pays
+        only with link 2 vertical.
     init_angle_range, init_velocity_range : float
         Half-widths of the uniform start around upright, rad and rad/s (>= 0; the angle
         range below pi/2 and below both bounds, the velocity range at most
@@ -158,6 +171,7 @@ class TaskConfig:
     tracking_wide_weight: float = 0.0
     posture_scale: float = 0.3
     posture_weight: float = 0.0
+    posture_gate: bool = False
 
     def __post_init__(self) -> None:
         def put(name: str, value: Any) -> None:
@@ -171,6 +185,9 @@ class TaskConfig:
             put(name, check_positive(getattr(self, name), name, strict=False))
         for name in ("tracking_wide_scale", "posture_scale"):
             put(name, check_positive(getattr(self, name), name))
+        if not isinstance(self.posture_gate, bool | np.bool_):
+            raise TypeError(f"posture_gate must be a bool, got {type(self.posture_gate).__name__}")
+        put("posture_gate", bool(self.posture_gate))
         a = check_positive(self.init_angle_range, "init_angle_range", strict=False)
         v = check_positive(self.init_velocity_range, "init_velocity_range", strict=False)
         if a >= HALF_PI:
@@ -254,6 +271,7 @@ class TaskConfig:
         rec[REC_TRACKING_WIDE_WEIGHT] = self.tracking_wide_weight
         rec[REC_POSTURE_SCALE] = self.posture_scale
         rec[REC_POSTURE_WEIGHT] = self.posture_weight
+        rec[REC_POSTURE_GATE] = 1.0 if self.posture_gate else 0.0
         rec[REC_COEFFS:] = params.coefficients
         rec.flags.writeable = False
         return rec

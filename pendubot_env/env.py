@@ -100,6 +100,7 @@ def task_spec(
     tracking_wide_weight: float = 0.0,
     posture_scale: float = 0.3,
     posture_weight: float = 0.0,
+    posture_gate: bool = False,
 ) -> tuple[TaskConfig, PendubotParams, ExosystemParams]:
     """The env's keyword arguments as ``(TaskConfig, plant, exosystem)``, validated.
 
@@ -125,6 +126,7 @@ def task_spec(
         tracking_wide_weight=tracking_wide_weight,
         posture_scale=posture_scale,
         posture_weight=posture_weight,
+        posture_gate=posture_gate,
     )
     return config, plant, as_exo(exo)
 
@@ -183,10 +185,12 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     angle of link 2 from the vertical) and the clipped action ``a``:
 
     .. math::
-        r = c_n e^{-|e|/\sigma} + c_w e^{-|e|/\sigma_w} + c_p e^{-|p|/\sigma_p} - \lambda a^2,
-        \qquad r \in [-\lambda, c_n + c_w + c_p]
+        r = g \left(c_n e^{-|e|/\sigma} + c_w e^{-|e|/\sigma_w}\right) + c_p k_p - \lambda a^2,
+        \qquad k_p = e^{-|p|/\sigma_p}, \qquad r \in [-\lambda, c_n + c_w + c_p]
 
-    | term          | weight (v0, v1)                    | scale                         |
+    with the gate ``g = k_p`` when ``posture_gate`` (v2), else ``g = 1`` (v0, v1).
+
+    | term          | weight (v0, v1 and v2)             | scale                         |
     |---------------|------------------------------------|-------------------------------|
     | tracking      | ``tracking_weight`` (1, 1/3)       | ``tracking_scale`` 0.1 rad    |
     | wide tracking | ``tracking_wide_weight`` (0, 1/3)  | ``tracking_wide_scale`` 0.5 rad |
@@ -219,6 +223,18 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     perfectly tracking fall is still worth more than a balance 1 rad off the reference, but
     less than the solution, which earns the most for every discount. This is the reward of
     the PPO experiments of issue 15 (v0's reward plus the two terms at weight 1) divided by 3.
+
+    **v2** closes that last gap: the tracking terms are multiplied by the posture kernel
+    (``posture_gate=True``, the weights of v1), so the output on the reference pays only while
+    link 2 is vertical. The reward is still at most 1 per step, and the solution (both
+    kernels at 1) earns it; a balance without tracking earns at least 1/3 per step, a tracking
+    fall only what its posture kernel leaves, and that ranking now holds for the discounted
+    return too: 20 against the balance's 39 with gamma 0.99 on the synthetic trajectories
+    of ``tests/test_reward_v2.py``, where v1 gives the fall 54. PPO trained with
+    v1 fell into a local optimum on one seed of three: the arm balanced 0.3-0.4 rad RMS off
+    the reference for the whole run, earning the 1/3 posture term and part of the wide
+    kernel (issue 15's experiments); gated, the tracking terms are worth learning only
+    together with the balance.
 
     ## Starting State
 
@@ -265,9 +281,10 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     torque_weight=0.01, init_angle_range=0.2, init_velocity_range=0.1,
     phase_range=(0, 2 pi), q1_bound=pi/2, q2_bound=pi/2, tracking_weight=1.0,
     tracking_wide_scale=0.5, tracking_wide_weight=0.0, posture_scale=0.3,
-    posture_weight=0.0)``; ``"PendubotTrack-v1"`` takes the same arguments with the
-    defaults of v1's reward (:data:`pendubot_env.config.V1_REWARD`, passed as registration
-    kwargs; ``PendubotTrackEnv(**V1_REWARD)`` is the same env).
+    posture_weight=0.0, posture_gate=False)``; ``"PendubotTrack-v1"`` and ``"-v2"`` take the
+    same arguments with the defaults of their rewards (:data:`pendubot_env.config.V1_REWARD`,
+    :data:`~pendubot_env.config.V2_REWARD`, passed as registration kwargs;
+    ``PendubotTrackEnv(**V2_REWARD)`` is the same env as ``gym.make("PendubotTrack-v2")``).
 
     * ``params``: :class:`PendubotParams` (or a dict of its fields) of the *plant*.
     * ``exo``: :class:`ExosystemParams` (``alpha``, ``amplitude``), or a dict.
@@ -291,6 +308,8 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
       wide tracking kernel join v0's tracking term, each of weight 1/3, and the torque
       weight becomes 0.01/3. Dynamics, observations, actions, starts and episode ends are
       v0's, so the suite metrics (RMS error, success) do not change.
+    * v2: the tracking terms are gated by the posture kernel (``posture_gate``, see Rewards);
+      everything else is v1's.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}  # noqa: RUF012
@@ -317,6 +336,7 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         tracking_wide_weight: float = 0.0,
         posture_scale: float = 0.3,
         posture_weight: float = 0.0,
+        posture_gate: bool = False,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -333,7 +353,7 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             init_velocity_range=init_velocity_range, phase_range=phase_range,
             q1_bound=q1_bound, q2_bound=q2_bound, tracking_weight=tracking_weight,
             tracking_wide_scale=tracking_wide_scale, tracking_wide_weight=tracking_wide_weight,
-            posture_scale=posture_scale, posture_weight=posture_weight,
+            posture_scale=posture_scale, posture_weight=posture_weight, posture_gate=posture_gate,
         )  # fmt: skip
         c = self.config
         self.dt, self.substeps, self.max_episode_steps = c.dt, c.substeps, c.max_episode_steps

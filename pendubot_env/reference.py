@@ -151,14 +151,16 @@ def reward_terms(
 
     With ``e = q2 - w2``, ``p = q1 + q2 - pi/2`` and the clipped action ``a``:
 
-    * ``tracking``: ``tracking_weight exp(-|e| / tracking_scale)`` in [0, tracking_weight];
-    * ``tracking_wide``: ``tracking_wide_weight exp(-|e| / tracking_wide_scale)`` in
+    * ``tracking``: ``tracking_weight exp(-|e| / tracking_scale) g`` in [0, tracking_weight];
+    * ``tracking_wide``: ``tracking_wide_weight exp(-|e| / tracking_wide_scale) g`` in
       [0, tracking_wide_weight];
     * ``posture``: ``posture_weight exp(-|p| / posture_scale)`` in [0, posture_weight]
       (link 2 vertical);
-    * ``torque``: ``-torque_weight a^2`` in [-torque_weight, 0].
+    * ``torque``: ``-torque_weight a^2`` in [-torque_weight, 0];
 
-    The three positive terms are 0 after a non-finite step (code 3).
+    where the gate ``g`` is the posture kernel ``exp(-|p| / posture_scale)`` with
+    ``posture_gate`` (v2), else 1. The three positive terms are 0 after a non-finite step
+    (code 3).
     """
     x = state.x
     e = x[..., 1] - exosystem(state, config, exo)[..., 1]
@@ -166,9 +168,11 @@ def reward_terms(
     bad = np.asarray(code) == 3
     c = config
     with np.errstate(all="ignore"):  # a non-finite step is masked below
-        narrow = c.tracking_weight * np.exp(-np.abs(e) / c.tracking_scale)
-        wide = c.tracking_wide_weight * np.exp(-np.abs(e) / c.tracking_wide_scale)
-        posture = c.posture_weight * np.exp(-np.abs(p) / c.posture_scale)
+        kp = np.exp(-np.abs(p) / c.posture_scale)
+        gate = kp if c.posture_gate else 1.0
+        narrow = c.tracking_weight * np.exp(-np.abs(e) / c.tracking_scale) * gate
+        wide = c.tracking_wide_weight * np.exp(-np.abs(e) / c.tracking_wide_scale) * gate
+        posture = c.posture_weight * kp
     a = np.asarray(action, dtype=np.float64)
     return {
         "tracking": np.where(bad, 0.0, narrow),

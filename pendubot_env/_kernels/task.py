@@ -35,6 +35,7 @@ from pendubot_env.config import (
     REC_DT,
     REC_H,
     REC_MAX_STEPS,
+    REC_POSTURE_GATE,
     REC_POSTURE_SCALE,
     REC_POSTURE_WEIGHT,
     REC_Q1_BOUND,
@@ -231,7 +232,7 @@ def batch_finish(
     dt, q1b, q2b = rec[REC_DT], rec[REC_Q1_BOUND], rec[REC_Q2_BOUND]
     kmax = int(rec[REC_MAX_STEPS])
     c_track, c_wide = rec[REC_TRACKING_WEIGHT], rec[REC_TRACKING_WIDE_WEIGHT]
-    c_post = rec[REC_POSTURE_WEIGHT]
+    c_post, gated = rec[REC_POSTURE_WEIGHT], rec[REC_POSTURE_GATE] != 0.0
     sigma_wide, sigma_post = rec[REC_TRACKING_WIDE_SCALE], rec[REC_POSTURE_SCALE]
     vb = VELOCITY_BOUND
     for i in range(s.shape[1]):
@@ -248,9 +249,11 @@ def batch_finish(
         w2 = fma(-st, s[4, i], ct * s[5, i])
         e = q[1] - w2
         off = rs or code == 3
-        r_track = 0.0 if off else c_track * math.exp(-abs(e) / sigma)
-        r_wide = 0.0 if off else c_wide * math.exp(-abs(e) / sigma_wide)
-        r_post = 0.0 if off else c_post * math.exp(-abs(q[0] + q[1] - HALF_PI) / sigma_post)
+        kp = math.exp(-abs(q[0] + q[1] - HALF_PI) / sigma_post)
+        gate = kp if gated else 1.0  # v2's posture gate of the tracking terms
+        r_track = 0.0 if off else c_track * math.exp(-abs(e) / sigma) * gate
+        r_wide = 0.0 if off else c_wide * math.exp(-abs(e) / sigma_wide) * gate
+        r_post = 0.0 if off else c_post * kp
         a = act[0, i]
         r_torque = 0.0 if rs else -lam * a * a
         s[0, i], s[1, i], s[2, i], s[3, i] = q
