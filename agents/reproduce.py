@@ -1,6 +1,6 @@
 """``pendubot reproduce``: the paper's scenario (Section V, Fig. 2) through the expert policy.
 
-Runs ``PendubotTrack-v1`` (v0's dynamics, observation and episode ends; the reward is not
+Runs ``PendubotTrack-v2`` (v0's dynamics, observation and episode ends; the reward is not
 used here) from ``x(0) = (1.3, 0.2, 0, 0)``, ``w(0) = (0, 1)`` (alpha 0.3,
 amplitude 1 rad) for 30 s with the super-twisting expert, and writes into ``--out``:
 
@@ -147,7 +147,7 @@ def run(args: argparse.Namespace) -> int:
     """
     import gymnasium as gym
 
-    import pendubot_env  # noqa: F401  (registers PendubotTrack-v0 and -v1)
+    import pendubot_env  # noqa: F401  (registers PendubotTrack-v0, -v1 and -v2)
     from agents.expert import (
         PAPER_EXO_STATE,
         PAPER_STATE,
@@ -162,7 +162,7 @@ def run(args: argparse.Namespace) -> int:
         out = OutputDir(args.out, command="reproduce", overwrite=args.overwrite)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    env = gym.make("PendubotTrack-v1", dt=args.dt, exo=ExosystemParams(alpha=0.3, amplitude=1.0))
+    env = gym.make("PendubotTrack-v2", dt=args.dt, exo=ExosystemParams(alpha=0.3, amplitude=1.0))
     try:
         expert = make_expert(
             env, manifold=args.manifold, gains=args.gains, discretisation=args.discretisation

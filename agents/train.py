@@ -1,4 +1,4 @@
-"""``pendubot train``: an RL algorithm on ``PendubotTrack-v1`` (or v0), optionally expert-guided.
+"""``pendubot train``: an RL algorithm on ``PendubotTrack-v2`` (or v1, v0), maybe expert-guided.
 
 ::
 
@@ -8,7 +8,7 @@
 
 ``ALGO`` is a name of the registry :data:`agents.algos.ALGORITHMS` (``ppo``, ``sac``, ``td3``,
 ``tqc``, ``crossq``, ``ppo_lstm``). The hyperparameters are data: ``agents/hyperparams/ALGO.yml``
-holds RL Zoo YAML entries per env id (``--env``, default ``PendubotTrack-v1``), the source of
+holds RL Zoo YAML entries per env id (``--env``, default ``PendubotTrack-v2``), the source of
 every value in its line's comment (:mod:`agents.zoo`); the Zoo's ``rl_zoo3.train`` reads the
 same files. ``--config FILE`` overrides any value: a JSON object, a YAML mapping of
 hyperparameters, or a Zoo YAML file keyed by env id (such as ``pendubot tune --export``
@@ -100,7 +100,7 @@ from agents.sb3_models import (
 )
 from agents.vec_env import PendubotSB3VecEnv
 from agents.zoo import parse_entry, read_hyperparams_file
-from pendubot_env import ENV_ID_V1, ENV_KWARGS
+from pendubot_env import ENV_ID_V2, ENV_KWARGS
 from pendubot_env.env import PendubotTrackEnv
 from pendubot_env.validation import check_int, check_positive
 
@@ -147,7 +147,7 @@ def _read_json(path: Path) -> dict[str, Any]:
     return data
 
 
-def read_config(path: Path, env_id: str = ENV_ID_V1) -> dict[str, Any]:
+def read_config(path: Path, env_id: str = ENV_ID_V2) -> dict[str, Any]:
     """The overrides of a ``--config`` file: JSON, a YAML mapping of hyperparameters, or a Zoo
     YAML file keyed by env id (its ``env_id`` entry; ``pendubot tune --export`` writes one).
 
@@ -172,7 +172,7 @@ def read_config(path: Path, env_id: str = ENV_ID_V1) -> dict[str, Any]:
 
 
 def load_hyperparams(
-    algo: str, overrides: Mapping[str, Any] | None = None, env_id: str = ENV_ID_V1
+    algo: str, overrides: Mapping[str, Any] | None = None, env_id: str = ENV_ID_V2
 ) -> tuple[dict[str, Any], dict[str, str]]:
     """The ``env_id`` entry of ``agents/hyperparams/ALGO.yml`` (RL Zoo YAML) with overrides.
 
@@ -244,7 +244,7 @@ class TrainOptions:
     out : Path
         Run directory (created; it must be empty unless ``overwrite``).
     env_id : str
-        The env to train on, ``PendubotTrack-v1`` (default) or ``PendubotTrack-v0``: its
+        The env to train on, ``PendubotTrack-v2`` (default), ``-v1`` or ``-v0``: its
         registration kwargs (the reward) and its hyperparameter entry.
     timesteps : int or None
         RL env-steps (None: the hyperparameters' ``n_timesteps``; 0 with ``bc``: BC alone).
@@ -281,7 +281,7 @@ class TrainOptions:
 
     algo: str
     out: Path
-    env_id: str = ENV_ID_V1
+    env_id: str = ENV_ID_V2
     timesteps: int | None = None
     seed: int = 0
     n_envs: int | None = None
@@ -652,7 +652,7 @@ def train(
         raise UsageError(str(err)) from None
     n_envs = int(opts.n_envs or hp.get("n_envs", 1))
     timesteps = int(hp["n_timesteps"] if opts.timesteps is None else opts.timesteps)
-    # the env id's registration kwargs (v1: its reward), then the entry's and --config's
+    # the env id's registration kwargs (v1, v2: its reward), then the entry's and --config's
     train_kwargs = {**ENV_KWARGS[opts.env_id], **dict(hp.get("env_kwargs") or {})}
     eval_kwargs = {k: v for k, v in train_kwargs.items() if k != "episode_duration"}
     if opts.eval_duration != 30.0:
@@ -859,8 +859,8 @@ def _write_config(
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``pendubot train``."""
     parser.add_argument("--algo", required=True, choices=ALGO_NAMES)
-    parser.add_argument("--env", default=ENV_ID_V1, choices=sorted(ENV_KWARGS), dest="env_id",
-                        help=f"env id to train on (default {ENV_ID_V1})")  # fmt: skip
+    parser.add_argument("--env", default=ENV_ID_V2, choices=sorted(ENV_KWARGS), dest="env_id",
+                        help=f"env id to train on (default {ENV_ID_V2})")  # fmt: skip
     parser.add_argument("--timesteps", type=int, default=None,
                         help="RL env-steps (default: n_timesteps of the hyperparameters; "
                              "0 with --bc: behaviour cloning alone)")  # fmt: skip

@@ -51,7 +51,7 @@ from agents.algos import ALGO_NAMES, AlgoSpec, get_algo
 from agents.outputs import UsageError, atomic_write_text
 from agents.train import TrainOptions, load_hyperparams, read_config, train
 from agents.zoo import entry_to_yaml
-from pendubot_env import ENV_ID_V1, ENV_KWARGS
+from pendubot_env import ENV_ID_V2, ENV_KWARGS
 from pendubot_env.validation import check_int
 
 __all__ = [
@@ -205,7 +205,7 @@ def tune(
     storage: str | None = None,
     study: str | None = None,
     timeout: float | None = None,
-    env_id: str = ENV_ID_V1,
+    env_id: str = ENV_ID_V2,
     timesteps: int | None = None,
     n_envs: int | None = None,
     evals: int = 5,
@@ -352,7 +352,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="study name (default pendubot-ALGO-ENV)")  # fmt: skip
     parser.add_argument("--timeout", type=float, default=None,
                         help="stop starting trials after this many seconds")  # fmt: skip
-    parser.add_argument("--env", default=ENV_ID_V1, choices=sorted(ENV_KWARGS), dest="env_id")
+    parser.add_argument("--env", default=ENV_ID_V2, choices=sorted(ENV_KWARGS), dest="env_id")
     parser.add_argument("--timesteps", type=int, default=None,
                         help="env-steps per trial (default: a third of n_timesteps)")  # fmt: skip
     parser.add_argument("--n-envs", type=int, default=None, dest="n_envs")

@@ -37,3 +37,20 @@ PendubotTrack-v1:
   policy_delay: 2  # Zoo MountainCarContinuous-v0 (2)
   policy_kwargs: "dict(log_std_init=-1, net_arch=[64, 64])"  # Zoo MountainCarContinuous-v0 (log_std_init -1, net_arch [64, 64]; its use_expln left out, SB3's default)
   env_kwargs: {episode_duration: 10.0}  # ours: 10 s training episodes (evaluation: the default 30 s); the reward is v1's (registration kwargs of PendubotTrack-v1)
+
+# PendubotTrack-v2 (the tracking reward gated by the posture): v1's entry; the gate changes the reward only
+PendubotTrack-v2:
+  n_timesteps: 50000  # ours: the budget of sac.yml
+  n_envs: 1  # Zoo (no n_envs: 1)
+  policy: MlpPolicy  # Zoo MountainCarContinuous-v0
+  normalize: false  # Zoo MountainCarContinuous-v0 (none)
+  learning_rate: 0.0007  # Zoo MountainCarContinuous-v0 (7e-4)
+  buffer_size: 300000  # ours: sac.yml's (the Zoo's 50000 is for a 5e4-step budget too, but ours keeps every transition of a longer run)
+  gamma: 0.98  # ours: sac.yml's Zoo value (the Zoo's MountainCar 0.9999 is for a sparse goal reward)
+  train_freq: 8  # Zoo MountainCarContinuous-v0 uses 32; ours: 8 as sac.yml, the same gradient steps per transition
+  gradient_steps: 8  # ours: 8 (see train_freq)
+  learning_starts: 5000  # ours: a tenth of the budget (as sac.yml)
+  use_sde: true  # Zoo MountainCarContinuous-v0 (True)
+  policy_delay: 2  # Zoo MountainCarContinuous-v0 (2)
+  policy_kwargs: "dict(log_std_init=-1, net_arch=[64, 64])"  # Zoo MountainCarContinuous-v0 (log_std_init -1, net_arch [64, 64]; its use_expln left out, SB3's default)
+  env_kwargs: {episode_duration: 10.0}  # ours: 10 s training episodes (evaluation: the default 30 s); the reward is v1's (registration kwargs of PendubotTrack-v1)

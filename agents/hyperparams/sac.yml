@@ -40,3 +40,22 @@ PendubotTrack-v1:
   use_sde: true  # Zoo InvertedDoublePendulumBulletEnv-v0 (True)
   policy_kwargs: "dict(log_std_init=-3.0, net_arch=[64, 64])"  # Zoo InvertedDoublePendulumBulletEnv-v0 for log_std_init -3; Zoo MountainCarContinuous-v0 for net_arch [64, 64] (ours: the pybullet 400x300 trains at 21 env-steps/s here against 95 for 64x64, measured with train_freq = gradient_steps = 8)
   env_kwargs: {episode_duration: 10.0}  # ours: 10 s training episodes (evaluation: the default 30 s); the reward is v1's (registration kwargs of PendubotTrack-v1)
+
+# PendubotTrack-v2 (the tracking reward gated by the posture): v1's entry; the gate changes the reward only
+PendubotTrack-v2:
+  n_timesteps: 50000  # ours: the budget of benchmarks/rl_comparison.py (the Zoo's InvertedDoublePendulumBulletEnv-v0 uses 5e5)
+  n_envs: 1  # Zoo (no n_envs: 1)
+  policy: MlpPolicy  # Zoo InvertedDoublePendulumBulletEnv-v0
+  normalize: false  # Zoo InvertedDoublePendulumBulletEnv-v0 (none)
+  learning_rate: 0.00073  # Zoo InvertedDoublePendulumBulletEnv-v0 (7.3e-4)
+  buffer_size: 300000  # Zoo InvertedDoublePendulumBulletEnv-v0 (300000)
+  batch_size: 256  # Zoo InvertedDoublePendulumBulletEnv-v0 (256)
+  ent_coef: auto  # Zoo InvertedDoublePendulumBulletEnv-v0 (auto)
+  gamma: 0.98  # Zoo InvertedDoublePendulumBulletEnv-v0 (0.98)
+  tau: 0.02  # Zoo InvertedDoublePendulumBulletEnv-v0 (0.02)
+  train_freq: 8  # Zoo InvertedDoublePendulumBulletEnv-v0 (8)
+  gradient_steps: 8  # Zoo InvertedDoublePendulumBulletEnv-v0 (8)
+  learning_starts: 5000  # ours: 5000 instead of the Zoo's 10000, a tenth of the small budget
+  use_sde: true  # Zoo InvertedDoublePendulumBulletEnv-v0 (True)
+  policy_kwargs: "dict(log_std_init=-3.0, net_arch=[64, 64])"  # Zoo InvertedDoublePendulumBulletEnv-v0 for log_std_init -3; Zoo MountainCarContinuous-v0 for net_arch [64, 64] (ours: the pybullet 400x300 trains at 21 env-steps/s here against 95 for 64x64, measured with train_freq = gradient_steps = 8)
+  env_kwargs: {episode_duration: 10.0}  # ours: 10 s training episodes (evaluation: the default 30 s); the reward is v1's (registration kwargs of PendubotTrack-v1)
