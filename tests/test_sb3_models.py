@@ -166,14 +166,16 @@ def _rewrite_metadata(src: Path, dst: Path, **changes) -> None:
 
 def test_other_env_version_is_refused(saved, tmp_path):
     _, path = saved["ppo"]
-    # v1 exists now (so a v1 model loads); a version the package does not provide is refused
-    bad = tmp_path / "v2.zip"
-    _rewrite_metadata(path, bad, env_id="PendubotTrack-v2")
-    with pytest.raises(ValueError, match="PendubotTrack-v2"):
+    # v1 and v2 exist now (so their models load); a version the package does not provide is
+    # refused
+    bad = tmp_path / "v9.zip"
+    _rewrite_metadata(path, bad, env_id="PendubotTrack-v9")
+    with pytest.raises(ValueError, match="PendubotTrack-v9"):
         load_agent("ppo", bad)
-    v1 = tmp_path / "v1.zip"
-    _rewrite_metadata(path, v1, env_id="PendubotTrack-v1")
-    assert load_agent("ppo", v1).metadata["env_id"] == "PendubotTrack-v1"
+    for version in ("v1", "v2"):
+        good = tmp_path / f"{version}.zip"
+        _rewrite_metadata(path, good, env_id=f"PendubotTrack-{version}")
+        assert load_agent("ppo", good).metadata["env_id"] == f"PendubotTrack-{version}"
 
 
 def test_model_of_another_env_is_refused(tmp_path):
