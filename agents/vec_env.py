@@ -1,4 +1,4 @@
-"""Stable-Baselines3 ``VecEnv`` over the batched PendubotTrack-v0/v1 core.
+"""Stable-Baselines3 ``VecEnv`` over the batched PendubotTrack-v0/v1/v2 core.
 
 SB3 does not accept a Gymnasium ``VectorEnv``; :class:`PendubotSB3VecEnv` exposes the same
 compiled batch (:class:`pendubot_env.vector.PendubotBatch`) with SB3's semantics: a sub-env

@@ -1,4 +1,4 @@
-"""``PendubotTrack-v0/v1``: make the Pendubot's second link track a sinusoidal reference."""
+"""``PendubotTrack-v0/v1/v2``: make the Pendubot's second link track a sinusoidal reference."""
 
 from __future__ import annotations
 

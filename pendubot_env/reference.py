@@ -1,4 +1,4 @@
-r"""The tracking task as plain numpy: the executable specification of ``PendubotTrack-v0/v1``.
+r"""The tracking task as plain numpy: the executable specification of ``PendubotTrack-v0/v1/v2``.
 
 Pure functions of a :class:`TaskState`, an action and the :class:`~pendubot_env.config.TaskConfig`,
 in the style of Gymnasium's functional environments. Every array may carry leading batch

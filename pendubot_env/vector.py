@@ -1,4 +1,4 @@
-"""Natively batched ``PendubotTrack-v0/v1``: a Gymnasium ``VectorEnv`` over one compiled kernel.
+"""Natively batched ``PendubotTrack-v0/v1/v2``: a Gymnasium ``VectorEnv`` over one compiled kernel.
 
 ``gym.make_vec("PendubotTrack-v0", num_envs=N, vectorization_mode="vector_entry_point")``
 returns :class:`PendubotTrackVectorEnv`. Every sub-environment is exactly the single env
