@@ -24,8 +24,8 @@ from agents.train import (
     vec_train_schedule,
 )
 from agents.zoo import read_hyperparams_file
-from pendubot_env import ENV_ID, ENV_ID_V1
-from pendubot_env.config import V1_REWARD
+from pendubot_env import ENV_ID, ENV_ID_V1, ENV_ID_V2
+from pendubot_env.config import V2_REWARD
 
 TINY = {
     "ppo": {"n_steps": 64, "batch_size": 64, "n_epochs": 1,
@@ -60,9 +60,9 @@ def test_smoke_training_writes_a_complete_run_directory(tmp_path, algo):
     # every hyperparameter has a recorded source
     assert set(config["hyperparams"]) <= set(config["sources"])
     spec = json.loads((run / "env_spec.json").read_text())
-    # v1 by default: its reward weights, then the entry's (here --config's) env kwargs
-    assert spec["env_id"] == ENV_ID_V1
-    assert spec["train_env_kwargs"] == {**V1_REWARD, "episode_duration": 0.5}
+    # v2 by default: its reward, then the entry's (here --config's) env kwargs
+    assert spec["env_id"] == ENV_ID_V2
+    assert spec["train_env_kwargs"] == {**V2_REWARD, "episode_duration": 0.5}
     curve = json.loads((run / "eval_curve.json").read_text())
     steps = [c["env_steps"] for c in curve]
     assert steps[0] == 0 and steps == sorted(steps) and len(steps) >= 3
@@ -151,7 +151,7 @@ def test_cli_train(tmp_path, capsys):
 
 def test_hyperparameter_files_cite_a_source_for_every_value():
     for algo in ALGO_NAMES:
-        for env_id in (ENV_ID, ENV_ID_V1):
+        for env_id in (ENV_ID, ENV_ID_V1, ENV_ID_V2):
             hp, sources = load_hyperparams(algo, env_id=env_id)
             assert set(hp) == set(sources), (algo, env_id)
             assert all(s.startswith(("Zoo", "ours", "SB3")) for s in sources.values()), algo
@@ -163,15 +163,17 @@ def test_hyperparameter_files_cite_a_source_for_every_value():
 
 
 def test_ppo_defaults_are_the_fast_batched_set_up():
-    """The v1 PPO entry is issue 15's measured set-up: 256 batched envs, rollouts and
-    minibatches scaled to them, obs and reward normalisation, log_std_init -1, 10-s episodes."""
+    """The default (v2) PPO entry is issue 15's measured set-up: 256 batched envs, rollouts
+    and minibatches scaled to them, obs and reward normalisation, 10-s episodes; with
+    log_std_init -2 (v1's entry: -1)."""
+    assert load_hyperparams("ppo", env_id=ENV_ID_V1)[0]["policy_kwargs"]["log_std_init"] == -1.0
     hp, _ = load_hyperparams("ppo")
     assert hp["n_envs"] == 256 and hp["n_steps"] == 64 and hp["batch_size"] == 4096
     assert (hp["n_epochs"], hp["learning_rate"], hp["gamma"]) == (10, 3e-4, 0.99)
     assert (hp["gae_lambda"], hp["clip_range"]) == (0.95, 0.2)
     assert hp["normalize"] == {"norm_obs": True, "norm_reward": True}
     pk = hp["policy_kwargs"]
-    assert pk["log_std_init"] == -1.0 and pk["activation_fn"] == "tanh"
+    assert pk["log_std_init"] == -2.0 and pk["activation_fn"] == "tanh"
     assert pk["net_arch"] == {"pi": [64, 64], "vf": [64, 64]}
     assert hp["env_kwargs"] == {"episode_duration": 10.0}
     # a rollout is 4 minibatches

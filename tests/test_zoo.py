@@ -28,7 +28,7 @@ from agents.zoo import (
     read_hyperparams_file,
     read_vecnormalize,
 )
-from pendubot_env import ENV_ID, ENV_ID_V1
+from pendubot_env import ENV_ID, ENV_ID_V1, ENV_ID_V2
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -70,7 +70,7 @@ def test_every_file_is_the_zoos_dialect(algo):
     for env_id, (raw, sources) in read_hyperparams_file(
         HYPERPARAMS_DIR / ALGORITHMS[algo].hyperparams
     ).items():
-        assert env_id in (ENV_ID, ENV_ID_V1)
+        assert env_id in (ENV_ID, ENV_ID_V1, ENV_ID_V2)
         ours = parse_entry(raw, env_id)
         if isinstance(raw.get("policy_kwargs"), str):
             zoo = eval(raw["policy_kwargs"], {"nn": th.nn, "dict": dict})  # the Zoo's way
