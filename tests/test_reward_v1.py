@@ -1,5 +1,7 @@
 """``PendubotTrack-v1``'s reward: it encodes the task, and v0's reward did not change.
 
+The expert's and a random policy's returns are checked here for v1 and v2 alike.
+
 The trajectories compared here are built from the reference functions
 (:mod:`pendubot_env.reference`), not from a policy, so each test checks the reward's
 definition and cannot pass by a controller's luck. Each bound is stated with its reason.
@@ -23,6 +25,7 @@ from pendubot_env.env import PendubotTrackEnv, task_spec
 from pendubot_env.vector import PendubotTrackVectorEnv
 
 V1 = pendubot_env.ENV_ID_V1
+V2 = pendubot_env.ENV_ID_V2
 TERMS = ("reward_tracking", "reward_tracking_wide", "reward_posture", "reward_torque")
 #: The upper bound of each term (and -lambda, the lower bound of the torque term) on v1.
 BOUNDS = {
@@ -35,21 +38,6 @@ BOUNDS = {
 
 def _spec_v1(**kwargs):
     return task_spec(**{**V1_REWARD, **kwargs})
-
-
-def _returns_of(states, config, exo, w0, gamma=1.0):
-    """The return of a prescribed trajectory ``states`` (T, 4) (zero torque), step 1 on,
-    with its termination by :func:`reference.termination`: the episode ends at the first
-    terminal state, whose reward is the last one counted."""
-    total = 0.0
-    for k, x in enumerate(states, start=1):
-        s = R.TaskState(x, w0, np.int64(k))
-        code = R.termination(x, True, config)
-        terms = R.reward_terms(s, 0.0, code, config, exo)
-        total += gamma ** (k - 1) * float(sum(terms.values()))
-        if code:
-            break
-    return total, k
 
 
 # ---------------------------------------------------------------- v0 is unchanged
@@ -115,62 +103,51 @@ def test_bad_reward_fields_are_one_line_errors(field, value, exc):
 
 
 # ---------------------------------------------------------------- v1 encodes the task
-def test_tracking_while_falling_earns_less_than_balancing_without_tracking():
+def test_tracking_while_falling_earns_less_than_balancing_without_tracking(
+    prescribed_return, reward_trajectories
+):
     """The cheat of v0 (q2 on the reference while the arm falls) against the opposite
     (link 2 vertical, the arm up, no tracking at all), both built from the reference."""
     config, _, exo = _spec_v1()
     w0 = np.array([0.0, 1.0])  # the paper's reference: amplitude 1 rad
     T = config.max_episode_steps
-    t = np.arange(1, T + 1) * config.dt
-    w2 = R.exosystem(R.TaskState(np.zeros((T, 4)), np.tile(w0, (T, 1)), np.arange(1, T + 1)),
-                     config, exo)[:, 1]  # fmt: skip
-    # falling: q1 from pi/2 to 0 in 1.2 s (the slowest fall seen in issue 15), q2 = w2 exactly
-    q1_fall = HALF_PI * np.clip(1.0 - t / 1.2, -0.1, None)
-    falling = np.column_stack([q1_fall, w2, np.zeros(T), np.zeros(T)])
-    # balancing: q2 = 0 (no tracking: |e| = |w2|, up to 1 rad), link 2 vertical
-    balancing = np.column_stack([np.full(T, HALF_PI), np.zeros(T), np.zeros(T), np.zeros(T)])
-    r_fall, n_fall = _returns_of(falling, config, exo, w0)
-    r_bal, n_bal = _returns_of(balancing, config, exo, w0)
+    traj = reward_trajectories(config, exo, w0)
+    falling, balancing = traj["falling"], traj["balancing"]
+    r_fall, n_fall = prescribed_return(falling, config, exo, w0)
+    r_bal, n_bal = prescribed_return(balancing, config, exo, w0)
     assert n_fall <= 121 and n_bal == T  # the fall terminates, the balance does not
     assert r_fall < r_bal
     # the same holds for v1's 10-s training episodes, by a wide margin (>= 2x): the faller
     # earns at most 1 per step for 1.2 s, the balancer at least 1/3 for 10 s
     config10 = config.replace(episode_duration=10.0)
-    r_bal10, _ = _returns_of(balancing[: config10.max_episode_steps], config10, exo, w0)
+    r_bal10, _ = prescribed_return(balancing[: config10.max_episode_steps], config10, exo, w0)
     assert r_bal10 > 2 * r_fall
     # v0's bug is in the discounted return (gamma 0.99, a 1-s horizon, as long as the fall):
     # there the faller earns 70 and the balancer 0.4. v1 narrows that to 54 against 39 (the
     # faller still keeps 2/3 per step of tracking terms while it falls; the balancer starts
     # 1 rad off the reference); the solution dominates both (next test). Pinned, 1 % each:
     v0, _, exo0 = task_spec()
-    got = [_returns_of(x, c, e, w0, 0.99)[0] for c, e in ((v0, exo0), (config, exo))
+    got = [prescribed_return(x, c, e, w0, 0.99)[0] for c, e in ((v0, exo0), (config, exo))
            for x in (falling, balancing)]  # fmt: skip
     np.testing.assert_allclose(got, [70.06, 0.409, 53.51, 39.07], rtol=0.01)
 
 
-def test_balancing_and_tracking_earns_the_most():
+def test_balancing_and_tracking_earns_the_most(prescribed_return, reward_trajectories):
     """The task's solution (q2 = w2, link 2 vertical) earns the maximum, 1 per step, and
     dominates both trajectories above also in discounted return (gamma 0.99, PPO's)."""
     config, _, exo = _spec_v1()
     w0 = np.array([0.0, 1.0])
-    T = config.max_episode_steps
-    ks = np.arange(1, T + 1)
-    w2 = R.exosystem(R.TaskState(np.zeros((T, 4)), np.tile(w0, (T, 1)), ks), config, exo)[:, 1]
-    solved = np.column_stack([HALF_PI - w2, w2, np.zeros(T), np.zeros(T)])
-    t = ks * config.dt
-    falling = np.column_stack([HALF_PI * np.clip(1.0 - t / 1.2, -0.1, None), w2,
-                               np.zeros(T), np.zeros(T)])  # fmt: skip
-    balancing = np.column_stack([np.full(T, HALF_PI), np.zeros((T, 3))])
-    r_solved, _ = _returns_of(solved, config, exo, w0)
-    assert r_solved == pytest.approx(T, rel=1e-12)
+    traj = reward_trajectories(config, exo, w0)
+    r_solved, _ = prescribed_return(traj["solved"], config, exo, w0)
+    assert r_solved == pytest.approx(config.max_episode_steps, rel=1e-12)
     for g in (1.0, 0.99):
-        best = _returns_of(solved, config, exo, w0, g)[0]
-        assert best > _returns_of(falling, config, exo, w0, g)[0]
-        assert best > _returns_of(balancing, config, exo, w0, g)[0]
+        best = prescribed_return(traj["solved"], config, exo, w0, g)[0]
+        assert best > prescribed_return(traj["falling"], config, exo, w0, g)[0]
+        assert best > prescribed_return(traj["balancing"], config, exo, w0, g)[0]
 
 
-def _expert_episode(seed):
-    env = gym.make(V1)
+def _expert_episode(seed, env_id=V1):
+    env = gym.make(env_id)
     expert = make_policy("expert")  # the package's best expert, as in suite v1
     obs, _ = env.reset(seed=seed)
     state, start, done = None, True, False
@@ -185,15 +162,17 @@ def _expert_episode(seed):
     return np.array(rewards), infos, term
 
 
+@pytest.mark.parametrize("env_id", [V1, V2])
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_expert_return_is_close_to_the_maximum(seed):
+def test_expert_return_is_close_to_the_maximum(seed, env_id):
     """The maximum return of a 30-s episode is 3000 (1 per step). The expert never falls and
-    earns >= 0.96 of it (0.971-0.986 measured on seeds 0-3): it loses only the convergence
-    from a random start (|e| up to 1.2 rad, a reference of random phase) over its first
-    seconds. Once converged (after 10 s) it earns >= 0.995 per step on average (0.9977
+    earns >= 0.96 of it (v1: 0.971-0.986 measured on seeds 0-3): it loses only the
+    convergence from a random start (|e| up to 1.2 rad, a reference of random phase) over its
+    first seconds. Once converged (after 10 s) it earns >= 0.995 per step on average (0.9977
     measured): the narrow kernel loses 1/3 (1 - exp(-2e-4 / 0.1)) = 7e-4 at its RMS error of
-    2e-4 rad, the posture term about 1e-3 at |q1 + q2 - pi/2| ~ 1e-3 rad, the torque 3e-4."""
-    rewards, infos, terminated = _expert_episode(seed)
+    2e-4 rad, the posture term about 1e-3 at |q1 + q2 - pi/2| ~ 1e-3 rad, the torque 3e-4.
+    v2's gate costs it about 1e-3 more per step: it keeps link 2 vertical to ~1e-3 rad."""
+    rewards, infos, terminated = _expert_episode(seed, env_id)
     assert not terminated and len(rewards) == 3000
     assert rewards.sum() >= 0.96 * 3000
     assert rewards[1000:].mean() >= 0.995
@@ -201,12 +180,13 @@ def test_expert_return_is_close_to_the_maximum(seed):
     assert torque.mean() > -1e-3
 
 
-def test_random_policy_return_is_small():
+@pytest.mark.parametrize("env_id", [V1, V2])
+def test_random_policy_return_is_small(env_id):
     """Uniform random actions fall in well under a second (19-58 steps measured), so their
-    return is below 2 % of the maximum 3000 (5-15 measured); the bound allows a 4x
-    slower fall."""
+    return is below 2 % of the maximum 3000 (5-15 measured on v1; v2's gate only lowers it);
+    the bound allows a 4x slower fall."""
     for seed in range(5):
-        env = gym.make(V1)
+        env = gym.make(env_id)
         env.action_space.seed(seed)
         env.reset(seed=seed)
         total, done = 0.0, False

@@ -3,7 +3,9 @@
 As in ``tests/test_reward_v1.py``, the trajectories are prescribed and scored by the reference
 functions (:mod:`pendubot_env.reference`), so each test checks the reward's definition. The
 discounted comparisons use gamma 0.99, the discount of the package's PPO set-up (a 1-s
-horizon at dt = 0.01, as long as a fall).
+horizon at dt = 0.01, as long as a fall). The trajectories and their returns are the
+``reward_trajectories`` and ``prescribed_return`` fixtures of ``conftest.py``; the expert's
+and a random policy's v2 returns are checked in ``tests/test_reward_v1.py`` for both versions.
 """
 
 from __future__ import annotations
@@ -13,44 +15,12 @@ import numpy as np
 import pytest
 
 import pendubot_env
-from agents.policies import make_policy
 from pendubot_env import reference as R  # noqa: N812 (the spec, read as R.step)
 from pendubot_env.config import HALF_PI, V1_REWARD, V2_REWARD, TaskConfig
 from pendubot_env.env import PendubotTrackEnv, task_spec
 from pendubot_env.vector import PendubotTrackVectorEnv
 
 V2 = pendubot_env.ENV_ID_V2
-
-
-def _returns_of(states, config, exo, w0, gamma=1.0):
-    """Return (and length) of a prescribed trajectory (T, 4) under zero torque, ending at
-    its first terminal state (whose reward is the last one counted)."""
-    total = 0.0
-    for k, x in enumerate(states, start=1):
-        s = R.TaskState(x, w0, np.int64(k))
-        code = R.termination(x, True, config)
-        total += gamma ** (k - 1) * float(sum(R.reward_terms(s, 0.0, code, config, exo).values()))
-        if code:
-            break
-    return total, k
-
-
-def _trajectories(config, exo, w0):
-    T = config.max_episode_steps
-    ks = np.arange(1, T + 1)
-    w2 = R.exosystem(R.TaskState(np.zeros((T, 4)), np.tile(w0, (T, 1)), ks), config, exo)[:, 1]
-    t = ks * config.dt
-    zeros = np.zeros(T)
-    return {
-        # v0's cheat: q2 exactly on the reference while q1 falls from pi/2 to 0 in 1.2 s
-        "falling": np.column_stack(
-            [HALF_PI * np.clip(1.0 - t / 1.2, -0.1, None), w2, zeros, zeros]
-        ),
-        # the arm up, link 2 vertical, no tracking at all (|e| = |w2|, up to 1 rad)
-        "balancing": np.column_stack([np.full(T, HALF_PI), zeros, zeros, zeros]),
-        # the task's solution: q2 = w2 with link 2 vertical
-        "solved": np.column_stack([HALF_PI - w2, w2, zeros, zeros]),
-    }
 
 
 def test_v2_is_registered_with_its_reward_and_v1_is_unchanged():
@@ -85,7 +55,9 @@ def test_gate_multiplies_only_the_tracking_terms():
     assert float(t2["torque"]) == float(t1["torque"]) == pytest.approx(-0.01 / 3 * 0.25)
 
 
-def test_tracking_while_falling_earns_less_than_balancing_even_discounted():
+def test_tracking_while_falling_earns_less_than_balancing_even_discounted(
+    prescribed_return, reward_trajectories
+):
     """v1 ranks the tracking fall above the balance in discounted return (53.5 against 39.1,
     pinned in tests/test_reward_v1.py); v2 ranks it below, by at least 1.5x, undiscounted
     and for gamma 0.99 and 0.995 alike (measured: 40 vs 1419, 20.4 vs 39.1, 28.5 vs 84.2).
@@ -93,64 +65,28 @@ def test_tracking_while_falling_earns_less_than_balancing_even_discounted():
     (q2 = w2 = 1 with q1 = pi/2) and passes through it once, 0.76 s into the fall."""
     config, _, exo = task_spec(**V2_REWARD)
     w0 = np.array([0.0, 1.0])
-    traj = _trajectories(config, exo, w0)
+    traj = reward_trajectories(config, exo, w0)
     for gamma in (1.0, 0.99, 0.995):
-        r_fall, n_fall = _returns_of(traj["falling"], config, exo, w0, gamma)
-        r_bal, n_bal = _returns_of(traj["balancing"], config, exo, w0, gamma)
+        r_fall, n_fall = prescribed_return(traj["falling"], config, exo, w0, gamma)
+        r_bal, n_bal = prescribed_return(traj["balancing"], config, exo, w0, gamma)
         assert n_fall <= 121 and n_bal == config.max_episode_steps
         assert 1.5 * r_fall < r_bal, gamma
     # pinned (1 %): v2's discounted fall and balance (v1: 53.51 and 39.07)
-    got = [_returns_of(traj[k], config, exo, w0, 0.99)[0] for k in ("falling", "balancing")]
+    got = [prescribed_return(traj[k], config, exo, w0, 0.99)[0] for k in ("falling", "balancing")]
     np.testing.assert_allclose(got, [20.41, 39.07], rtol=0.01)
 
 
-def test_solution_earns_the_most_for_every_discount():
+def test_solution_earns_the_most_for_every_discount(prescribed_return, reward_trajectories):
     config, _, exo = task_spec(**V2_REWARD)
     w0 = np.array([0.0, 1.0])
-    traj = _trajectories(config, exo, w0)
-    assert _returns_of(traj["solved"], config, exo, w0)[0] == pytest.approx(
+    traj = reward_trajectories(config, exo, w0)
+    assert prescribed_return(traj["solved"], config, exo, w0)[0] == pytest.approx(
         config.max_episode_steps, rel=1e-12
     )  # 1 per step: both kernels and the gate at 1, no torque
     for g in (1.0, 0.99, 0.995):
-        best = _returns_of(traj["solved"], config, exo, w0, g)[0]
+        best = prescribed_return(traj["solved"], config, exo, w0, g)[0]
         for other in ("falling", "balancing"):
-            assert best > _returns_of(traj[other], config, exo, w0, g)[0]
-
-
-@pytest.mark.parametrize("seed", [0, 1])
-def test_expert_return_is_close_to_the_maximum(seed):
-    """The expert keeps link 2 vertical to ~1e-3 rad once converged, so the gate costs it
-    about 1e-3 per step: its return stays >= 0.96 of the maximum 3000 over a 30-s episode
-    (v1: 0.971-0.986 measured) and >= 0.995 per step after 10 s."""
-    env = gym.make(V2)
-    expert = make_policy("expert")
-    obs, _ = env.reset(seed=seed)
-    state, start, done, rewards = None, True, False, []
-    while not done:
-        a, state = expert.predict(obs, state, np.array([start]), deterministic=True)
-        start = False
-        obs, r, term, trunc, _ = env.step(a)
-        rewards.append(float(r))
-        done = term or trunc
-    rewards = np.array(rewards)
-    assert not term and len(rewards) == 3000
-    assert rewards.sum() >= 0.96 * 3000
-    assert rewards[1000:].mean() >= 0.995
-
-
-def test_random_policy_return_is_small():
-    """Uniform random actions fall in well under a second; v2's return is below v1's bound
-    (2 % of the maximum 3000)."""
-    for seed in range(3):
-        env = gym.make(V2)
-        env.action_space.seed(seed)
-        env.reset(seed=seed)
-        total, done = 0.0, False
-        while not done:
-            _, r, term, trunc, _ = env.step(env.action_space.sample())
-            total += float(r)
-            done = term or trunc
-        assert term and total < 0.02 * 3000, seed
+            assert best > prescribed_return(traj[other], config, exo, w0, g)[0]
 
 
 def test_kernel_follows_the_reference_on_v2_with_random_actions():
