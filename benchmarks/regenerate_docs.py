@@ -296,9 +296,16 @@ def provenance_line(prov: dict[str, Any]) -> str:
     return f"*Measured {prov['date']} at commit {prov['commit']} by `{prov['command']}`{note}.*"
 
 
-def _provenance(command: str) -> dict[str, Any]:
+def provenance(command: str) -> dict[str, Any]:
+    """Date, commit (``+dirty`` if tracked files differ from it), ``command``, the CPU
+    affinity and the load, taken before a measurement (the code that runs is the code at that
+    moment). ``benchmarks/roa_study.py`` stamps its results with it too."""
+
     def git(*args: str) -> str:
-        out = subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True)
+        try:
+            out = subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True)
+        except OSError:  # no git
+            return "unknown"
         return out.stdout.strip() if out.returncode == 0 else "unknown"
 
     commit = git("rev-parse", "--short", "HEAD")
@@ -457,7 +464,7 @@ def measure_compare(root: Path) -> None:
     """``pendubot compare`` on every policy; keeps its summary rows."""
     from agents.cli import main as pendubot
 
-    prov = _provenance(COMPARE_COMMAND)
+    prov = provenance(COMPARE_COMMAND)
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         if pendubot(["compare", "--out", str(Path(tmp) / "cmp")]) != 0:
@@ -526,7 +533,7 @@ def measure_robustness(root: Path) -> None:
     from agents.cli import main as pendubot
     from agents.policies import POLICY_NAMES
 
-    prov = _provenance(ROBUSTNESS_COMMAND)
+    prov = provenance(ROBUSTNESS_COMMAND)
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "rob"
@@ -585,7 +592,7 @@ RL_COMMAND = "python benchmarks/rl_comparison.py --out benchmarks/results/rl_com
 
 def measure_rl(root: Path) -> None:
     """Re-run the RL comparison (about an hour) and record its provenance."""
-    prov = _provenance(RL_COMMAND)
+    prov = provenance(RL_COMMAND)
     t0 = time.perf_counter()
     out = root / "benchmarks/results/rl_comparison"
     script = str(ROOT / "benchmarks/rl_comparison.py")
@@ -637,7 +644,7 @@ def script_measure(script: str, args: tuple[str, ...], rel: str) -> Callable[[Pa
 
     def measure(root: Path) -> None:
         command = " ".join(["python", f"benchmarks/{script}", *args])
-        prov = _provenance(command)
+        prov = provenance(command)
         t0 = time.perf_counter()
         out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / script), *args],
                              check=True, capture_output=True, text=True).stdout  # fmt: skip

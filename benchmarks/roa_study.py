@@ -34,11 +34,8 @@ Figures: ``roa_angles.png``, ``roa_velocities.png``, ``roa_grid.png``,
 from __future__ import annotations
 
 import argparse
-import datetime as dt_
 import json
 import math
-import os
-import subprocess
 import sys
 import time
 from collections.abc import Callable
@@ -46,6 +43,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from regenerate_docs import provenance  # this directory (the script's): the same stamp
 
 from agents.batch_rollout import batched_closed_loop
 from agents.outputs import atomic_path
@@ -314,29 +312,6 @@ def plot_grid(rows: list[dict[str, Any]], random: list[dict[str, Any]], path: Pa
         fig.savefig(tmp, dpi=100)
 
 
-def provenance(argv: list[str]) -> dict[str, Any]:
-    """Date, commit (``+dirty`` if tracked files differ from it) and command, taken at the
-    start of the run (the code that runs is the code at that moment)."""
-
-    def git(*args: str) -> str:
-        try:
-            return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True,
-                                  check=True).stdout.strip()  # fmt: skip
-        except (OSError, subprocess.CalledProcessError):
-            return "unknown"
-
-    commit = git("rev-parse", "--short", "HEAD")
-    if git("status", "--porcelain", "--untracked-files=no"):
-        commit += "+dirty"
-    return {
-        "date": dt_.datetime.now(dt_.UTC).strftime("%Y-%m-%d"),
-        "commit": commit,
-        "command": " ".join(["python benchmarks/roa_study.py", *argv]),
-        "cpu_affinity": sorted(os.sched_getaffinity(0)),
-        "load_average": round(os.getloadavg()[0], 2),
-    }
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/roa_study")
@@ -345,7 +320,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     args.out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
-    prov = provenance(argv)
+    prov = provenance(" ".join(["python benchmarks/roa_study.py", *argv]))
     grid = 5 if args.quick else 41
     fine = (3, 5) if args.quick else (11, 21, 41, 81, 161)
     n_random = 50 if args.quick else 2000
