@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -184,12 +184,14 @@ def start_batch(
     exo: Any = None,
     substeps: int | None = None,
     tau_max: float | None = None,
+    task_kwargs: Mapping[str, Any] | None = None,
 ) -> PendubotBatch:
     """A batch of ``len(x0)`` rows of one task, started at ``x0`` (N, 4) and ``w0`` (N, 2).
 
     The arguments are those of :class:`pendubot_env.env.PendubotTrackEnv` (validated by
     :func:`~pendubot_env.env.task_spec`), with ``episode_duration = duration``; for
-    ``substeps=None`` see :func:`batched_closed_loop`.
+    ``substeps=None`` see :func:`batched_closed_loop`; ``task_kwargs`` are the env's other
+    keywords (its reward: ``pendubot_env.ENV_KWARGS[env_id]`` for a version other than v0).
     """
     x0 = np.asarray(x0, dtype=np.float64)
     if x0.ndim != 2 or x0.shape[0] < 1:
@@ -200,7 +202,7 @@ def start_batch(
         substeps = min(DEFAULT_SUBSTEPS, max(1, math.ceil(dt_checked / MAX_SUBSTEP - 1e-9)))
     config, plant, exo_p = task_spec(
         params=params, exo=exo, dt=dt, substeps=substeps, tau_max=tau_max,
-        episode_duration=duration,
+        episode_duration=duration, **dict(task_kwargs or {}),
     )  # fmt: skip
     b = PendubotBatch(n, config, plant, exo_p)
     rows = np.arange(n)
@@ -356,6 +358,7 @@ def batched_closed_loop(
     deterministic: bool = True,
     record: bool = True,
     tail: float = 5.0,
+    task_kwargs: Mapping[str, Any] | None = None,
 ) -> BatchedRollout:
     """Simulate N closed loops at once.
 
@@ -382,10 +385,14 @@ def batched_closed_loop(
         Keep the time series; False keeps only the summary (for region-of-attraction maps).
     tail : float
         Window of :attr:`BatchedRollout.rms_error_tail`, s.
+    task_kwargs : mapping or None
+        The env's other keywords, validated as the env does: its reward (``tracking_scale``,
+        ``posture_gate``, ...; ``pendubot_env.ENV_KWARGS[env_id]`` for the rewards of a
+        version other than v0, which None gives).
     """
     b = start_batch(
         x0, w0, duration=duration, dt=dt, params=params, exo=exo, substeps=substeps,
-        tau_max=tau_max,
+        tau_max=tau_max, task_kwargs=task_kwargs,
     )  # fmt: skip
     steps = b.config.max_episode_steps
     k_tail = max(1, min(steps, round(tail / b.config.dt)))

@@ -376,11 +376,15 @@ def evaluate_starts(
     policy: Any, x0: np.ndarray, w0: np.ndarray, env_kwargs: Mapping[str, Any]
 ) -> dict[str, Any]:
     """Score ``policy`` from the given starts: :func:`agents.metrics.summarize` of 30 s runs
-    (the eval env's ``episode_duration``), plus the mean undiscounted return."""
+    (the eval env's ``episode_duration``), plus the mean undiscounted return of the reward
+    that ``env_kwargs`` define (the trained env version's)."""
     kw = dict(env_kwargs)
+    explicit = ("episode_duration", "dt", "params", "exo", "substeps", "tau_max")
     roll = batched_closed_loop(
         policy, x0, w0, duration=float(kw.get("episode_duration", 30.0)),
         dt=float(kw.get("dt", 0.01)), params=kw.get("params"), exo=kw.get("exo"),
+        substeps=kw.get("substeps"), tau_max=kw.get("tau_max"),
+        task_kwargs={k: v for k, v in kw.items() if k not in explicit},
     )  # fmt: skip
     per = [compute_metrics(roll.trajectory(i), MetricsConfig()) for i in range(len(x0))]
     out = summarize(per)

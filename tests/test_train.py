@@ -18,6 +18,8 @@ from agents.sb3_models import load_agent
 from agents.train import (
     HYPERPARAMS_DIR,
     TrainOptions,
+    eval_starts,
+    evaluate_starts,
     load_bc_config,
     load_hyperparams,
     train,
@@ -277,3 +279,28 @@ def test_console_output_is_a_bar_and_one_line_per_evaluation_or_nothing(tmp_path
     captured = capsys.readouterr()
     assert captured.err == ""
     assert len(captured.out.splitlines()) == 1  # the final summary
+
+
+@pytest.mark.parametrize("env_id", [ENV_ID, ENV_ID_V2])
+def test_held_out_return_is_the_trained_versions_reward(env_id):
+    """The return that ranks checkpoints (and draws the learning curves' return panel) is
+    the one of the env version being trained: the batched held-out evaluation agrees with
+    the registered env's own episode from the same start, under the same controller. A v0
+    reward in a v2 run (as before) differs by more than a third of the return here, far
+    beyond the tolerance, which is float32-observation rounding carried over 200 steps."""
+    import gymnasium as gym
+
+    from agents.policies import make_policy
+    from pendubot_env import ENV_KWARGS
+
+    kwargs = {**ENV_KWARGS[env_id], "episode_duration": 2.0}
+    x0, w0 = eval_starts(1, kwargs)
+    held = evaluate_starts(make_policy("expert"), x0, w0, kwargs)
+    env = gym.make(env_id, episode_duration=2.0)
+    obs, _ = env.reset(seed=0, options={"state": x0[0], "exo_state": w0[0]})
+    policy, state, start, total, done = make_policy("expert"), None, True, 0.0, False
+    while not done:
+        act, state = policy.predict(obs[None], state, np.array([start]), deterministic=True)
+        obs, r, term, trunc, _ = env.step(act[0])
+        total, start, done = total + float(r), False, term or trunc
+    assert held["mean_return"] == pytest.approx(total, rel=1e-6)
