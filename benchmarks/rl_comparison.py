@@ -1,27 +1,35 @@
-"""RL agents against the super-twisting expert on PendubotTrack-v0, measured.
+"""RL agents against the super-twisting expert, measured: on PendubotTrack-v2 (the default)
+and on v0 (the record of v0's reward bug, issue 15).
 
-Trains PPO, SAC, TD3, behaviour cloning alone (BC) and BC + PPO fine-tuning with the budgets
-of :data:`BUDGETS` over several seeds (``pendubot train``'s code path, the hyperparameters of
-``agents/hyperparams``), scores every agent and the expert on the versioned benchmark suite
-(:func:`agents.suite.default_suite`, through :func:`agents.evaluate.run_suite`, the path of
-``pendubot compare``) and writes:
+Trains each method of a :class:`Comparison` (:data:`V2`: PPO, SAC, TD3, behaviour cloning
+(BC) and BC + DAgger with the package's defaults; :data:`V0`: the same and BC + PPO with the
+budgets of that record) over several seeds through ``pendubot train``'s code path and the
+hyperparameters of ``agents/hyperparams``, scores every agent and the expert on the
+versioned benchmark suite (:func:`agents.suite.default_suite`, through
+:func:`agents.evaluate.run_suite`, the path of ``pendubot compare``) and writes:
 
 * ``OUT/table.md``: steady-state RMS tracking error and success rate on the suite's nominal
   conditions, control effort, chattering (torque total variation per second and the share of
   torque power above 5 Hz), success and RMS on the perturbed plants and on the reference
   variations, training env-steps and wall time; mean over seeds with the min-max range;
-* ``OUT/learning_curves.png``: median steady-state RMS error on the held-out evaluation starts
-  against env-steps (expert data included), with the expert's level on the same starts;
+* ``OUT/learning_curves.png``: median steady-state RMS error, success rate and return on the
+  held-out evaluation starts against env-steps (expert data included), with the expert's
+  level on the same starts;
 * ``OUT/results.json``: everything above per seed, and the env-steps each method needed to
   reach 2x and 5x the expert's held-out RMS error.
+
+V2 scores each run's best checkpoint (``best_model.zip``, kept by ``pendubot train`` by its
+held-out tracking, on starts disjoint from the suite's) and also records the final model's
+scores (``suite_final``); V0 scored the final model.
 
 Each (method, seed) job writes ``OUT/runs/METHOD_sSEED/`` and is skipped if already done, so
 the script resumes, and disjoint ``--jobs`` lists can run in parallel processes (each with
 one torch thread); ``--report`` only aggregates. Usage::
 
-    taskset -c 1 python benchmarks/rl_comparison.py --out benchmarks/results/rl_comparison
-    python benchmarks/rl_comparison.py --out DIR --jobs sac:1 td3:1   # in another process
-    python benchmarks/rl_comparison.py --out DIR --report
+    taskset -c 1 python benchmarks/rl_comparison.py        # v2, benchmarks/results/rl_comparison_v2
+    python benchmarks/rl_comparison.py --jobs sac:1 td3:1   # in another process
+    python benchmarks/rl_comparison.py --report --ship      # the table; ship the best seeds
+    python benchmarks/rl_comparison.py --env PendubotTrack-v0 --report   # the v0 record
 """
 
 from __future__ import annotations
@@ -33,6 +41,7 @@ import os
 import shutil
 import sys
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -40,40 +49,116 @@ import numpy as np
 import torch as th
 
 from agents.evaluate import run_suite
-from agents.imitation import BCConfig, make_bc_expert
+from agents.imitation import make_bc_expert
 from agents.learning_curves import CURVES_FILE, shipped_curves_document
 from agents.suite import default_suite
-from agents.train import TrainOptions, eval_starts, evaluate_starts, train
-from pendubot_env import ENV_ID
+from agents.train import (
+    TrainOptions,
+    eval_starts,
+    evaluate_starts,
+    load_bc_config,
+    load_hyperparams,
+    train,
+)
+from pendubot_env import ENV_ID, ENV_ID_V2, ENV_KWARGS
 
-#: Budget of each method: algorithm, RL env-steps, expert guidance. Sized so that the whole
-#: benchmark (6 methods x 3 seeds) fits in about an hour on the shared 2-core machine (two
-#: processes, one per core, each with one torch thread).
-BUDGETS: dict[str, dict[str, Any]] = {
-    "ppo": {"algo": "ppo", "timesteps": 200_000},
-    "sac": {"algo": "sac", "timesteps": 30_000},
-    "td3": {"algo": "td3", "timesteps": 30_000},
-    "bc": {"algo": "ppo", "timesteps": 0, "bc": True},
-    "bc+ppo": {"algo": "ppo", "timesteps": 50_000, "bc": True},
-    "bc+dagger": {"algo": "ppo", "timesteps": 0, "bc": True, "dagger": 2},
-    # five times PPO's budget, one seed (--jobs ppo-1M:0): does PPO get there with more?
-    "ppo-1M": {"algo": "ppo", "timesteps": 1_000_000},
-}
-#: BC settings of the benchmark (overrides of agents/hyperparams/bc.yml).
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """One comparison: the env version, its methods and how runs are trained and scored.
+
+    ``budgets`` maps a method to its algorithm, RL env-steps (None: the hyperparameter
+    file's ``n_timesteps``, the package default), expert guidance and config overrides;
+    ``evaluated`` is the run file the table scores (``model.zip``: the final model;
+    ``best_model.zip``: the checkpoint ``pendubot train`` keeps by held-out tracking, on
+    starts disjoint from the suite's); ``train_eval`` the held-out evaluation settings
+    (None: ``pendubot train``'s defaults).
+    """
+
+    env_id: str
+    budgets: dict[str, dict[str, Any]]
+    default_methods: tuple[str, ...]
+    evaluated: str
+    out: Path
+    ship_files: dict[str, str]
+    train_eval: dict[str, Any] | None = None
+    bc_overrides: dict[str, Any] = field(default_factory=dict)
+    finetune_overrides: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def methods(self) -> tuple[str, ...]:
+        return tuple(self.budgets)
+
+
+#: BC settings of the v0 benchmark (overrides of agents/hyperparams/bc.yml).
 BC_OVERRIDES = {"epochs": 50}
-#: Fine-tuning after BC: 0.4x the PPO step size, so that the first updates, made with a
+#: Fine-tuning after BC on v0: 0.4x the PPO step size, so that the first updates, made with a
 #: critic fitted only to the expert's returns, move the cloned policy less (docs/rl.md: it
 #: still degrades it).
 FINETUNE_OVERRIDES = {"learning_rate": 1e-4}
-METHOD_ORDER = ("ppo", "sac", "td3", "bc", "bc+ppo", "bc+dagger", "ppo-1M")
-#: The methods run by default (every seed); the others are run with --jobs.
-DEFAULT_METHODS = ("ppo", "sac", "td3", "bc", "bc+ppo", "bc+dagger")
 N_EVAL = 8  # held-out starts for the learning curves
-#: The table scores each run's final model (its best held-out checkpoint is in the run dir).
-EVALUATED_MODEL = "model.zip"
-#: Held-out evaluation episodes of 20 s, as the suite's (metrics over [10, 20] s): a third
-#: cheaper than the env's 30 s, evaluation being a large share of the off-policy runs' time.
+#: v0: held-out evaluation episodes of 20 s, as the suite's (metrics over [10, 20] s): a
+#: third cheaper than the env's 30 s, evaluation being a large share of the off-policy runs'
+#: time.
 EVAL_DURATION = 20.0
+
+#: The record of the reward bug (issue 15): v0, budgets sized so that 6 methods x 3 seeds fit
+#: in about an hour on the shared 2-core machine, each run's final model scored.
+V0 = Comparison(
+    env_id=ENV_ID,
+    budgets={
+        "ppo": {"algo": "ppo", "timesteps": 200_000},
+        "sac": {"algo": "sac", "timesteps": 30_000},
+        "td3": {"algo": "td3", "timesteps": 30_000},
+        "bc": {"algo": "ppo", "timesteps": 0, "bc": True},
+        "bc+ppo": {"algo": "ppo", "timesteps": 50_000, "bc": True},
+        "bc+dagger": {"algo": "ppo", "timesteps": 0, "bc": True, "dagger": 2},
+        # five times PPO's budget, one seed (--jobs ppo-1M:0): does PPO get there with more?
+        "ppo-1M": {"algo": "ppo", "timesteps": 1_000_000},
+    },
+    default_methods=("ppo", "sac", "td3", "bc", "bc+ppo", "bc+dagger"),
+    evaluated="model.zip",
+    out=Path("benchmarks/results/rl_comparison"),
+    ship_files={
+        "ppo": "ppo.zip",
+        "sac": "sac.zip",
+        "td3": "td3.zip",
+        "bc": "bc.zip",
+        "bc+ppo": "bc_ppo.zip",
+        "bc+dagger": "bc_dagger.zip",
+        "ppo-1M": "ppo_1m.zip",
+    },
+    train_eval={"eval_episodes": N_EVAL, "eval_duration": EVAL_DURATION, "every": 10},
+    bc_overrides=BC_OVERRIDES,
+    finetune_overrides=FINETUNE_OVERRIDES,
+)
+
+#: The comparison of issue 15 on v2, the default env of ``pendubot train``: every method
+#: with the package's defaults (``pendubot train --algo ALGO [--bc] [--dagger N]``, the
+#: hyperparameter files' budgets and held-out evaluation), scored on its best checkpoint.
+V2 = Comparison(
+    env_id=ENV_ID_V2,
+    budgets={
+        "ppo": {"algo": "ppo", "timesteps": None},
+        "sac": {"algo": "sac", "timesteps": None},
+        "td3": {"algo": "td3", "timesteps": None},
+        "bc": {"algo": "ppo", "timesteps": 0, "bc": True},
+        "bc+dagger": {"algo": "ppo", "timesteps": 0, "bc": True, "dagger": 2},
+    },
+    default_methods=("ppo", "sac", "td3", "bc", "bc+dagger"),
+    evaluated="best_model.zip",
+    out=Path("benchmarks/results/rl_comparison_v2"),
+    ship_files={
+        "ppo": "ppo.zip",
+        "sac": "sac.zip",
+        "td3": "td3.zip",
+        "bc": "bc.zip",
+        "bc+dagger": "bc_dagger.zip",
+    },
+)
+COMPARISONS = {c.env_id: c for c in (V0, V2)}
 
 
 def _job_dir(out: Path, method: str, seed: int) -> Path:
@@ -105,22 +190,38 @@ def _suite_summary(results: list[Any]) -> dict[str, Any]:
     return out
 
 
-def run_job(out: Path, method: str, seed: int, scale: float = 1.0) -> dict[str, Any] | None:
+def run_job(
+    cmp: Comparison, out: Path, method: str, seed: int, scale: float = 1.0
+) -> dict[str, Any] | None:
     """Train one (method, seed), score it on the suite; cached in its run directory.
 
     Returns None if another process holds the job's lock file."""
     run = _job_dir(out, method, seed)
     done = run / "job.json"
     if done.is_file():
-        return json.loads(done.read_text())
-    b = BUDGETS[method]
-    config: dict[str, Any] = {"bc": dict(BC_OVERRIDES)}
-    if b.get("bc") and b["timesteps"] > 0:
-        config.update(FINETUNE_OVERRIDES)
-    steps = int(b["timesteps"] * scale)
+        return dict(json.loads(done.read_text()))
+    b = cmp.budgets[method]
+    config: dict[str, Any] = {"bc": dict(cmp.bc_overrides)}
+    if b.get("bc") and b["timesteps"] != 0:
+        config.update(cmp.finetune_overrides)
+    for key, value in (b.get("config") or {}).items():
+        config[key] = {**config["bc"], **value} if key == "bc" else value
+    steps = b["timesteps"]
+    if steps is None:  # the package default: the hyperparameter file's budget
+        steps = int(load_hyperparams(b["algo"], {}, cmp.env_id)[0]["n_timesteps"])
+    steps = int(steps * scale)
     if scale != 1.0:
-        bc = max(1, round(BCConfig().steps_per_env * scale))
-        config["bc"].update({"steps_per_env": bc, "epochs": max(1, round(50 * scale))})
+        bc_cfg = load_bc_config(config["bc"])
+        config["bc"].update({"steps_per_env": max(1, round(bc_cfg.steps_per_env * scale)),
+                             "epochs": max(1, round(bc_cfg.epochs * scale))})  # fmt: skip
+    evaluation: dict[str, Any] = {}
+    if cmp.train_eval is not None:
+        every = int(cmp.train_eval["every"])
+        evaluation = {
+            "eval_freq": max(1, steps // every) if steps else None,
+            "eval_episodes": cmp.train_eval["eval_episodes"],
+            "eval_duration": cmp.train_eval["eval_duration"],
+        }
     lock = run.parent / f"{run.name}.lock"
     run.parent.mkdir(parents=True, exist_ok=True)
     try:  # claim the job (another process may be on it); remove stale locks by hand
@@ -131,14 +232,13 @@ def run_job(out: Path, method: str, seed: int, scale: float = 1.0) -> dict[str, 
     if run.exists():  # an interrupted job: start it again
         shutil.rmtree(run)
     res = train(TrainOptions(
-        # v0, the env and hyperparameter entries this table was measured on (train's default
-        # is v1 since issue 15; the v1 comparison is that issue's item 6)
-        algo=b["algo"], out=run, env_id=ENV_ID, timesteps=steps, seed=seed, config=config,
-        bc=bool(b.get("bc", False)), dagger=b.get("dagger"),
-        eval_freq=max(1, steps // 10) if steps else None,
-        eval_episodes=N_EVAL, eval_duration=EVAL_DURATION, progress_bar=False, method=method,
+        algo=b["algo"], out=run, env_id=cmp.env_id, timesteps=steps, seed=seed, config=config,
+        bc=bool(b.get("bc", False)), dagger=b.get("dagger"), progress_bar=False,
+        method=method, **evaluation, **(b.get("options") or {}),
     ))  # fmt: skip
-    model = run / EVALUATED_MODEL
+    model = run / cmp.evaluated
+    if not model.is_file():  # BC alone: no RL, no checkpoint; the model is the clone
+        model = run / "model.zip"
     t0 = time.perf_counter()
     suite = default_suite()
     results = run_suite(f"{b['algo']}:{model}", suite)
@@ -146,6 +246,7 @@ def run_job(out: Path, method: str, seed: int, scale: float = 1.0) -> dict[str, 
         "method": method,
         "seed": seed,
         "algo": b["algo"],
+        "env_id": cmp.env_id,
         "rl_env_steps": res.rl_env_steps,
         "expert_env_steps": res.expert_env_steps,
         "env_steps": res.rl_env_steps + res.expert_env_steps,
@@ -156,6 +257,9 @@ def run_job(out: Path, method: str, seed: int, scale: float = 1.0) -> dict[str, 
         "suite": _suite_summary(results),
         "eval_curve": res.eval_curve,
     }
+    if model.name != "model.zip":  # the final model too, for the record
+        final = run_suite(f"{b['algo']}:{run / 'model.zip'}", suite)
+        job["suite_final"] = _suite_summary(final)
     done.write_text(json.dumps(job, indent=1, default=float))
     lock.unlink()
     print(f"[{time.strftime('%H:%M:%S')}] {method} seed {seed}: {job['env_steps']} env-steps, "
@@ -164,44 +268,20 @@ def run_job(out: Path, method: str, seed: int, scale: float = 1.0) -> dict[str, 
     return job
 
 
-def rescore(out: Path) -> None:
-    """Score the final model of finished jobs that were scored on another file (the first
-    runs of this benchmark scored ``best_model.zip``); the old scores stay in the job."""
-    for path in sorted((out / "runs").glob("*/job.json")):
-        job = json.loads(path.read_text())
-        if Path(job["evaluated_model"]).name == EVALUATED_MODEL:
-            continue
-        model = path.parent / EVALUATED_MODEL
-        t0 = time.perf_counter()
-        results = run_suite(f"{job['algo']}:{model}", default_suite())
-        job["suite_checkpoint"] = {"model": job["evaluated_model"], "suite": job["suite"]}
-        job["suite"] = _suite_summary(results)
-        job["evaluated_model"] = str(model)
-        job["suite_wall_time"] = time.perf_counter() - t0
-        path.write_text(json.dumps(job, indent=1, default=float))
-        nom = job["suite"]["nominal"]
-        print(f"rescored {path.parent.name}: nominal success {nom['success_rate']:.2f}, "
-              f"RMS {nom['rms_error_median']:.3g}", flush=True)  # fmt: skip
-
-
-def expert_reference(out: Path) -> dict[str, Any]:
-    """The expert on the suite and on the held-out evaluation starts (cached)."""
+def expert_reference(cmp: Comparison, out: Path) -> dict[str, Any]:
+    """The expert on the suite and on the held-out evaluation starts (cached), with the
+    held-out return of ``cmp``'s env version."""
     path = out / "expert.json"
     if path.is_file():
-        ref = json.loads(path.read_text())
-        if "heldout_mean_return" not in ref:  # written by an earlier version of this script
-            x0, w0 = eval_starts(N_EVAL, {})
-            expert = make_bc_expert(BCConfig(), dt=0.01, tau_max=4.0)
-            held = evaluate_starts(expert, x0, w0, {"episode_duration": EVAL_DURATION})
-            ref["heldout_mean_return"] = held["mean_return"]
-            path.write_text(json.dumps(ref, indent=1, default=float))
-        return dict(ref)
+        return dict(json.loads(path.read_text()))
     t0 = time.perf_counter()
     suite = default_suite()
     results = run_suite("expert", suite)
-    x0, w0 = eval_starts(N_EVAL, {})
-    expert = make_bc_expert(BCConfig(), dt=0.01, tau_max=4.0)
-    held = evaluate_starts(expert, x0, w0, {"episode_duration": EVAL_DURATION})
+    duration = (cmp.train_eval or {}).get("eval_duration", 30.0)
+    kwargs = {**ENV_KWARGS[cmp.env_id], "episode_duration": duration}
+    x0, w0 = eval_starts(N_EVAL, kwargs)
+    expert = make_bc_expert(load_bc_config(cmp.bc_overrides), dt=0.01, tau_max=4.0)
+    held = evaluate_starts(expert, x0, w0, kwargs)
     ref = {
         "suite": _suite_summary(results),
         "heldout_rms_error_median": held["rms_error_median"],
@@ -232,58 +312,88 @@ def _fmt(values: list[float], spec: str = ".3g") -> str:
     return f"{np.mean(v):{spec}} [{np.min(v):{spec}}, {np.max(v):{spec}}]"
 
 
-def report(out: Path, jobs: list[dict[str, Any]], expert: dict[str, Any]) -> str:
-    """Write table.md, results.json and learning_curves.png; return the table."""
-    by: dict[str, list[dict[str, Any]]] = {}
-    for j in jobs:
-        by.setdefault(j["method"], []).append(j)
+def summarize_jobs(
+    cmp: Comparison, jobs: list[dict[str, Any]], expert: dict[str, Any]
+) -> dict[str, Any]:
+    """``results.json``: the jobs per method (in the comparison's order, by seed), the
+    env-steps each needed to reach 5x and 2x the expert's held-out RMS error, the expert."""
     ref_held = float(expert["heldout_rms_error_median"])
-    cols = ["method", "seeds", "nominal success", "nominal RMS e (rad)", "effort (N^2 m^2 s)",
-            "torque TV (N m/s)", "HF share", "plant success", "plant RMS e (rad)",
-            "reference success", "env-steps", "train wall (s)", "steps to 5x expert",
-            "steps to 2x expert"]  # fmt: skip
+    summary: dict[str, Any] = {"env_id": cmp.env_id, "expert": expert, "methods": {}}
+    for m in cmp.methods:
+        entries = sorted((j for j in jobs if j["method"] == m), key=lambda e: e["seed"])
+        if entries:
+            summary["methods"][m] = {
+                "jobs": entries,
+                "steps_to_5x_expert": [_steps_to_reach(e["eval_curve"], 5 * ref_held)
+                                       for e in entries],
+                "steps_to_2x_expert": [_steps_to_reach(e["eval_curve"], 2 * ref_held)
+                                       for e in entries],
+            }  # fmt: skip
+    return summary
+
+
+def _t_interval(values: list[float]) -> str:
+    """The 95 % Student-t confidence interval of the mean over the seeds."""
+    v = np.array(values, dtype=float)
+    if v.size < 2 or not np.all(np.isfinite(v)):
+        return "-"
+    from scipy import stats
+
+    half = float(stats.t.ppf(0.975, v.size - 1) * v.std(ddof=1) / math.sqrt(v.size))
+    return f"[{max(0.0, v.mean() - half):.2f}, {min(1.0, v.mean() + half):.2f}]"
+
+
+def comparison_table(summary: dict[str, Any]) -> str:
+    """The Markdown table of a ``results.json`` (``table.md``; ``docs/rl.md`` renders the
+    same through ``benchmarks/regenerate_docs.py``): mean over the seeds [min, max], the
+    95 % t-interval of the nominal success over the seeds, and the expert's row."""
+    cols = ["method", "seeds", "nominal success", "95 % CI (seeds)", "nominal RMS e (rad)",
+            "effort (N^2 m^2 s)", "torque TV (N m/s)", "HF share", "plant success",
+            "plant RMS e (rad)", "reference success", "env-steps", "train wall (s)",
+            "steps to 5x expert", "steps to 2x expert"]  # fmt: skip
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
 
-    def row(name: str, entries: list[dict[str, Any]], extra: list[str]) -> None:
+    def row(name: str, entries: list[dict[str, Any]], extra: list[str] | None) -> None:
         def col(cat: str, key: str) -> list[float]:
             return [float(e["suite"][cat][key]) for e in entries]
 
+        success = col("nominal", "success_rate")
         cells = [
-            name, str(len(entries)) if extra else "-",
-            _fmt(col("nominal", "success_rate"), ".2f"), _fmt(col("nominal", "rms_error_median")),
+            name, str(len(entries)) if extra else "-", _fmt(success, ".2f"),
+            _t_interval(success) if extra else "-", _fmt(col("nominal", "rms_error_median")),
             _fmt(col("nominal", "control_effort_median")),
             _fmt(col("nominal", "torque_tv_per_s_median")),
             _fmt(col("nominal", "hf_power_share_median"), ".2g"),
             _fmt(col("plant", "success_rate"), ".2f"), _fmt(col("plant", "rms_error_median")),
-            _fmt(col("reference", "success_rate"), ".2f"), *extra,
+            _fmt(col("reference", "success_rate"), ".2f"), *(extra or ["-"] * 4),
         ]  # fmt: skip
         lines.append("| " + " | ".join(cells) + " |")
 
-    summary: dict[str, Any] = {"expert": expert, "methods": {}}
-    for m in METHOD_ORDER:
-        entries = sorted(by.get(m, []), key=lambda e: e["seed"])
-        if not entries:
-            continue
-        s5 = [_steps_to_reach(e["eval_curve"], 5 * ref_held) for e in entries]
-        s2 = [_steps_to_reach(e["eval_curve"], 2 * ref_held) for e in entries]
-        extra = [
+    for m, res in summary["methods"].items():
+        entries = res["jobs"]
+        row(m, entries, [
             _fmt([e["env_steps"] for e in entries], ".0f"),
             _fmt([e["train_wall_time"] for e in entries], ".0f"),
-            _fmt(s5, ".0f"), _fmt(s2, ".0f"),
-        ]  # fmt: skip
-        row(m, entries, extra)
-        summary["methods"][m] = {"jobs": entries, "steps_to_5x_expert": s5,
-                                 "steps_to_2x_expert": s2}  # fmt: skip
-    row("expert", [expert], [])
-    lines[-1] = lines[-1].rstrip(" |") + " | - | - | - | - |"
-    table = "\n".join(lines)
+            _fmt(res["steps_to_5x_expert"], ".0f"), _fmt(res["steps_to_2x_expert"], ".0f"),
+        ])  # fmt: skip
+    row("expert", [summary["expert"]], None)
+    return "\n".join(lines)
+
+
+def report(cmp: Comparison, out: Path, jobs: list[dict[str, Any]], expert: dict[str, Any]) -> str:
+    """Write table.md, results.json and learning_curves.png; return the table."""
+    summary = summarize_jobs(cmp, jobs, expert)
+    table = comparison_table(summary)
     (out / "table.md").write_text(table + "\n")
     (out / "results.json").write_text(json.dumps(summary, indent=1, default=float))
-    _plot(out, by, expert)
+    by = {m: res["jobs"] for m, res in summary["methods"].items()}
+    _plot(cmp, out, by, expert)
     return table
 
 
-def _plot(out: Path, by: dict[str, list[dict[str, Any]]], expert: dict[str, Any]) -> None:
+def _plot(
+    cmp: Comparison, out: Path, by: dict[str, list[dict[str, Any]]], expert: dict[str, Any]
+) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -292,8 +402,8 @@ def _plot(out: Path, by: dict[str, list[dict[str, Any]]], expert: dict[str, Any]
     ref_held = float(expert["heldout_rms_error_median"])
     fig, axes = plt.subplots(1, 3, figsize=(16, 4.5))
     keys = ("rms_error_median", "success_rate", "mean_return")
-    colours = {m: f"C{i}" for i, m in enumerate(METHOD_ORDER)}
-    for m in METHOD_ORDER:
+    colours = {m: f"C{i}" for i, m in enumerate(cmp.methods)}
+    for m in cmp.methods:
         for k, e in enumerate(sorted(by.get(m, []), key=lambda e: e["seed"])):
             steps = np.maximum(np.array([r["env_steps"] for r in e["eval_curve"]], float), 1)
             label = m if k == 0 else None
@@ -318,7 +428,8 @@ def _plot(out: Path, by: dict[str, list[dict[str, Any]]], expert: dict[str, Any]
     if "heldout_mean_return" in expert:
         axes[2].axhline(float(expert["heldout_mean_return"]), color="k", ls="--", label="expert")
     axes[2].set_yscale("log")
-    axes[2].set_ylabel("mean return of a 20 s episode")
+    duration = (cmp.train_eval or {}).get("eval_duration", 30.0)
+    axes[2].set_ylabel(f"mean return of a {duration:g} s episode ({cmp.env_id})")
     axes[2].set_title("return, held-out starts")
     axes[0].legend(fontsize=8)
     fig.tight_layout()
@@ -337,27 +448,27 @@ def _finite(obj: Any) -> Any:
     return obj
 
 
-#: Shipped file name of each method's agent (agents/shipped/).
-SHIP_FILES = {"ppo": "ppo.zip", "sac": "sac.zip", "td3": "td3.zip", "bc": "bc.zip",
-              "bc+ppo": "bc_ppo.zip", "bc+dagger": "bc_dagger.zip",
-              "ppo-1M": "ppo_1m.zip"}  # fmt: skip
-
-
-def ship(out: Path, jobs: list[dict[str, Any]], dest: Path) -> dict[str, Any]:
+def ship(cmp: Comparison, out: Path, jobs: list[dict[str, Any]], dest: Path) -> dict[str, Any]:
     """Copy each method's best seed (nominal success, then nominal RMS on the suite) to
     ``dest`` and write ``dest/manifest.json`` with its config and measured metrics, and
-    ``dest/curves.json`` with its learning curve (:mod:`agents.learning_curves`)."""
+    ``dest/curves.json`` with its learning curve (:mod:`agents.learning_curves`). The agents
+    of an earlier manifest that this one does not list are removed."""
     dest.mkdir(parents=True, exist_ok=True)
+    command = f"python benchmarks/rl_comparison.py --env {cmp.env_id} --out {cmp.out}"
     manifest: dict[str, Any] = {
-        "note": "Best seed of each method of benchmarks/rl_comparison.py, selected by the "
-                "suite's nominal success rate, then its nominal RMS error. Metrics: "
-                "agents.suite.default_suite (version below) through agents.evaluate.run_suite.",
-        "command": "python benchmarks/rl_comparison.py --out benchmarks/results/rl_comparison"
-                   " && python benchmarks/rl_comparison.py --out "
-                   "benchmarks/results/rl_comparison --report --ship",
+        "note": f"Best seed of each method of benchmarks/rl_comparison.py on {cmp.env_id}, "
+                "selected by the suite's nominal success rate, then its nominal RMS error. "
+                "Metrics: agents.suite.default_suite (version below) through "
+                "agents.evaluate.run_suite.",
+        "command": f"{command} && {command} --report --ship",
+        "env_id": cmp.env_id,
         "agents": {},
     }  # fmt: skip
-    for m in METHOD_ORDER:
+    old = dest / "manifest.json"
+    stale = set()
+    if old.is_file():
+        stale = {a["file"] for a in json.loads(old.read_text())["agents"].values()}
+    for m in cmp.methods:
         entries = [j for j in jobs if j["method"] == m]
         if not entries:
             continue
@@ -368,11 +479,14 @@ def ship(out: Path, jobs: list[dict[str, Any]], dest: Path) -> dict[str, Any]:
 
         best = max(entries, key=key)
         src = Path(best["evaluated_model"])
-        shutil.copyfile(src, dest / SHIP_FILES[m])
+        shutil.copyfile(src, dest / cmp.ship_files[m])
+        stale.discard(cmp.ship_files[m])
         run_cfg = json.loads((src.parent / "config.json").read_text())
         manifest["agents"][m] = {
-            "file": SHIP_FILES[m],
+            "file": cmp.ship_files[m],
             "algo": best["algo"],
+            "env_id": cmp.env_id,
+            "checkpoint": src.name,
             "seed": best["seed"],
             "env_steps": best["env_steps"],
             "rl_env_steps": best["rl_env_steps"],
@@ -383,6 +497,8 @@ def ship(out: Path, jobs: list[dict[str, Any]], dest: Path) -> dict[str, Any]:
             "hyperparams": run_cfg["hyperparams"],
             "bc_config": run_cfg["bc_config"],
         }
+    for name in stale:
+        (dest / name).unlink(missing_ok=True)
     text = json.dumps(_finite(manifest), indent=1, allow_nan=False)
     (dest / "manifest.json").write_text(text + "\n")
     # their learning curves, package data for agents.learning_curves (report() wrote results)
@@ -394,19 +510,32 @@ def ship(out: Path, jobs: list[dict[str, Any]], dest: Path) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/rl_comparison"))
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    parser.add_argument("--methods", nargs="+", default=list(DEFAULT_METHODS),
-                        choices=list(METHOD_ORDER))  # fmt: skip
-    parser.add_argument("--jobs", nargs="+", default=None,
-                        help="explicit METHOD:SEED jobs (default: every method x seed, "
-                             "seed-major)")  # fmt: skip
-    parser.add_argument("--report", action="store_true", help="only aggregate finished jobs")
     parser.add_argument(
-        "--rescore",
-        action="store_true",
-        help="score the final model of jobs scored on another checkpoint",
+        "--env",
+        default=V2.env_id,
+        choices=sorted(COMPARISONS),
+        help="the comparison: v2 (default) or v0 (the record of the reward bug)",
     )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="results directory (default: the comparison's, under benchmarks/results/)",
+    )
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument(
+        "--methods",
+        nargs="+",
+        default=None,
+        help="methods of the comparison (default: its default methods)",
+    )
+    parser.add_argument(
+        "--jobs",
+        nargs="+",
+        default=None,
+        help="explicit METHOD:SEED jobs (default: every method x seed, seed-major)",
+    )
+    parser.add_argument("--report", action="store_true", help="only aggregate finished jobs")
     parser.add_argument(
         "--ship",
         action="store_true",
@@ -424,29 +553,40 @@ def main(argv: list[str] | None = None) -> int:
         help="multiply every budget (a smoke run of the script: --scale 0.01)",
     )
     args = parser.parse_args(argv)
-    th.set_num_threads(1)
-    out = args.out
-    out.mkdir(parents=True, exist_ok=True)
+    cmp = COMPARISONS[args.env]
     if args.jobs:
-        todo = [(j.split(":")[0], int(j.split(":")[1])) for j in args.jobs]
+        try:
+            todo = [(j.split(":")[0], int(j.split(":")[1])) for j in args.jobs]
+        except (IndexError, ValueError):
+            parser.error(f"--jobs: METHOD:SEED pairs, got {args.jobs}")
     else:
-        todo = [(m, s) for s in args.seeds for m in args.methods]
+        todo = [(m, s) for s in args.seeds for m in (args.methods or cmp.default_methods)]
+    unknown = sorted({m for m, _ in todo} - set(cmp.methods))
+    if unknown:
+        parser.error(
+            f"methods {unknown} are not in the {cmp.env_id} comparison: {list(cmp.methods)}"
+        )
+    if not args.scale > 0:
+        parser.error(f"--scale must be positive, got {args.scale}")
     if args.reverse:
         todo.reverse()
+    th.set_num_threads(1)
+    out = args.out or ROOT / cmp.out
+    out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    expert = expert_reference(out)
+    expert = expert_reference(cmp, out)
     if not args.report:
         for m, s in todo:
-            run_job(out, m, s, args.scale)
-    if args.rescore:
-        rescore(out)
+            run_job(cmp, out, m, s, args.scale)
     jobs = [json.loads(p.read_text()) for p in sorted((out / "runs").glob("*/job.json"))]
-    table = report(out, jobs, expert)
+    if not jobs:  # --report on a directory without runs (results.json holds the old ones)
+        print(f"no finished jobs under {out / 'runs'}: nothing to report", file=sys.stderr)
+        return 2
+    table = report(cmp, out, jobs, expert)
     print(table)
     if args.ship:
-        dest = Path(__file__).resolve().parents[1] / "agents" / "shipped"
-        manifest = ship(out, jobs, dest)
-        print(f"shipped {sorted(manifest['agents'])} to {dest}")
+        manifest = ship(cmp, out, jobs, ROOT / "agents" / "shipped")
+        print(f"shipped {sorted(manifest['agents'])} to {ROOT / 'agents' / 'shipped'}")
     print(f"\ntotal wall time of this process: {time.perf_counter() - t0:.0f} s")
     return 0
 
