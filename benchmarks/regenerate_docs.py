@@ -584,56 +584,113 @@ def readme_robustness(res: dict[str, Any]) -> str:
     ])  # fmt: skip
 
 
-# --- benchmarks/rl_comparison.py (PendubotTrack-v0, 3 seeds, about an hour)
-RL_RESULTS = "benchmarks/results/rl_comparison/results.json"
-RL_PROVENANCE = "benchmarks/results/rl_comparison/provenance.json"
-RL_COMMAND = "python benchmarks/rl_comparison.py --out benchmarks/results/rl_comparison"
+# --- benchmarks/rl_comparison.py: v2 (the default, 3 seeds, about an hour) and the v0 record
+RL_RESULTS = "benchmarks/results/rl_comparison_v2/results.json"
+RL_PROVENANCE = "benchmarks/results/rl_comparison_v2/provenance.json"
+RL_COMMAND = "python benchmarks/rl_comparison.py"
+RL_V0_RESULTS = "benchmarks/results/rl_comparison/results.json"
+RL_V0_PROVENANCE = "benchmarks/results/rl_comparison/provenance.json"
+RL_V0_COMMAND = " ".join(
+    ["python benchmarks/rl_comparison.py", "--env PendubotTrack-v0", "--out", RL_V0_RESULTS[:-13]]
+)
 
 
-def measure_rl(root: Path) -> None:
-    """Re-run the RL comparison (about an hour) and record its provenance."""
-    prov = provenance(RL_COMMAND)
-    t0 = time.perf_counter()
-    out = root / "benchmarks/results/rl_comparison"
-    script = str(ROOT / "benchmarks/rl_comparison.py")
-    subprocess.run([sys.executable, script, "--out", str(out)], check=True)
-    subprocess.run([sys.executable, script, "--out", str(out), "--report"], check=True)
-    prov["wall_seconds"] = round(time.perf_counter() - t0, 1)
-    _write_results(root, RL_PROVENANCE, prov)
+def _rl_measure(command: str, rel_provenance: str) -> Callable[[Path], None]:
+    """Re-run an RL comparison (about an hour) and its report, and record the provenance."""
+
+    def measure(root: Path) -> None:
+        prov = provenance(command)
+        t0 = time.perf_counter()
+        args = command.split()[2:]
+        out = root / Path(rel_provenance).parent
+        script = str(ROOT / "benchmarks/rl_comparison.py")
+        run_args = [*args, "--out", str(out)] if "--out" not in args else args
+        subprocess.run([sys.executable, script, *run_args], check=True)
+        subprocess.run([sys.executable, script, *run_args, "--report"], check=True)
+        prov["wall_seconds"] = round(time.perf_counter() - t0, 1)
+        _write_results(root, rel_provenance, prov)
+
+    measure.__name__ = "measure_rl_" + Path(rel_provenance).parent.name
+    return measure
+
+
+measure_rl = _rl_measure(RL_COMMAND, RL_PROVENANCE)
+measure_rl_v0 = _rl_measure(RL_V0_COMMAND, RL_V0_PROVENANCE)
+
+
+def rl_table(res: dict[str, Any]) -> str:
+    """The whole comparison table (``benchmarks/rl_comparison.py``'s ``table.md``)."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        from rl_comparison import comparison_table
+    finally:
+        sys.path.pop(0)
+    return str(comparison_table(res))
+
+
+def rl_ppo_seeds(res: dict[str, Any]) -> str:
+    """PPO with the package defaults, per seed: its best checkpoint and its final model."""
+    lines = [
+        "| seed | train wall (s) | env-steps | model | nominal success | nominal RMS e (rad) "
+        "| reference success | plant success |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+
+    def cells(suite: dict[str, Any]) -> str:
+        nom = suite["nominal"]
+        n = round(nom["success_rate"] * nom["episodes"])
+        return (
+            f"{nom['success_rate']:.2f} ({n}/{nom['episodes']}) | "
+            f"{_cell(nom['rms_error_median'], '.3g')}"
+            f" | {suite['reference']['success_rate']:.2f} | {suite['plant']['success_rate']:.2f}"
+        )
+
+    for job in res["methods"]["ppo"]["jobs"]:
+        lines.append(
+            f"| {job['seed']} | {job['train_wall_time']:.0f} | {job['env_steps']} | best "
+            f"| {cells(job['suite'])} |"
+        )
+        lines.append(f"| {job['seed']} | | | final | {cells(job['suite_final'])} |")
+    lines.append(f"| expert | | | | {cells(res['expert']['suite'])} |")
+    return "\n".join(lines)
 
 
 def readme_rl(res: dict[str, Any]) -> str:
     """The README's RL table: mean over the seeds of each method."""
 
-    def mean(jobs: list[dict[str, Any]], cat: str, key: str, finite: bool = False) -> str:
+    def mean(jobs: list[dict[str, Any]], cat: str, key: str, spec: str) -> str:
         v = [j["suite"][cat][key] for j in jobs]
         fin = [float(x) for x in v if x is not None and math.isfinite(float(x))]
-        if finite and not fin:
+        if spec == "rms" and not fin:
             return "all episodes fall"
-        return _cell(sum(fin) / len(fin) if fin else None, ".2g")  # 9.6e-3, 0.35
+        if spec == "rms":
+            return _cell(sum(fin) / len(fin), ".2g")  # 9.6e-3, 0.035
+        return f"{sum(fin) / len(fin):.2f}"  # a rate: 0.90 is not 0.9019 rounded to 0.9
 
-    def row(label: str, steps: str, jobs: list[dict[str, Any]]) -> str:
+    def row(label: str, seeds: str, steps: str, jobs: list[dict[str, Any]]) -> str:
         cells = [
-            label, steps, mean(jobs, "nominal", "success_rate"),
-            mean(jobs, "nominal", "rms_error_median", True), mean(jobs, "plant", "success_rate"),
+            label, seeds, steps, mean(jobs, "nominal", "success_rate", "rate"),
+            mean(jobs, "nominal", "rms_error_median", "rms"),
+            mean(jobs, "reference", "success_rate", "rate"),
+            mean(jobs, "plant", "success_rate", "rate"),
         ]  # fmt: skip
         return "| " + " | ".join(cells) + " |"
 
-    m = res["methods"]
+    names = {"ppo": "PPO", "sac": "SAC", "td3": "TD3", "bc": "BC",
+             "bc+ppo": "BC + PPO fine-tuning", "bc+dagger": "BC + DAgger",
+             "residual": "residual PPO over the expert", "tqc": "TQC", "crossq": "CrossQ",
+             "ppo_lstm": "RecurrentPPO", "sac-64envs": "SAC, 64 envs",
+             "ppo-1M": "PPO, 1M env-steps"}  # fmt: skip
     lines = [
-        "| method | env-steps | nominal success | nominal RMS (rad) | perturbed-plant success |",
-        "|---|---|---|---|---|",
+        "| method | seeds | env-steps | nominal success | nominal RMS (rad) | reference success "
+        "| perturbed-plant success |",
+        "|---|---|---|---|---|---|---|",
     ]
-    pure = [k for k in ("ppo", "sac", "td3") if k in m]
-    steps = " / ".join(f"{m[k]['jobs'][0]['env_steps'] / 1000:.0f}k" for k in pure)
-    label = " / ".join(k.upper() for k in pure)
-    lines.append(row(label, steps, [j for k in pure for j in m[k]["jobs"]]))
-    names = {"bc": "BC", "bc+ppo": "BC + PPO fine-tuning", "bc+dagger": "BC + DAgger"}
-    for k, label in names.items():
-        if k in m:
-            jobs = m[k]["jobs"]
-            lines.append(row(label, f"{jobs[0]['env_steps'] / 1000:.0f}k", jobs))
-    lines.append(row("expert", "–", [res["expert"]]))
+    for k, m in res["methods"].items():
+        jobs = m["jobs"]
+        steps = f"{jobs[0]['env_steps'] / 1000:.0f}k"
+        lines.append(row(names.get(k, k), str(len(jobs)), steps, jobs))
+    lines.append(row("expert", "–", "–", [res["expert"]]))
     return "\n".join(lines)
 
 
@@ -722,6 +779,11 @@ SLOW_TABLES: dict[str, SlowTable] = {
         "README.md", ROBUSTNESS_RESULTS, readme_robustness, measure_robustness
     ),
     "readme-rl": SlowTable("README.md", RL_RESULTS, readme_rl, measure_rl, RL_PROVENANCE),
+    "rl-comparison": SlowTable("docs/rl.md", RL_RESULTS, rl_table, measure_rl, RL_PROVENANCE),
+    "rl-ppo-seeds": SlowTable("docs/rl.md", RL_RESULTS, rl_ppo_seeds, measure_rl, RL_PROVENANCE),
+    "rl-comparison-v0": SlowTable(
+        "docs/rl.md", RL_V0_RESULTS, rl_table, measure_rl_v0, RL_V0_PROVENANCE
+    ),
     "roa-timing": SlowTable(
         "docs/comparison.md", ROA_TIMING_RESULTS, script_table, measure_roa_timing
     ),

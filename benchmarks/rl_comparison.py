@@ -146,6 +146,18 @@ V2 = Comparison(
         "td3": {"algo": "td3", "timesteps": None},
         "bc": {"algo": "ppo", "timesteps": 0, "bc": True},
         "bc+dagger": {"algo": "ppo", "timesteps": 0, "bc": True, "dagger": 2},
+        # issue 15's item 4, one seed each (--jobs NAME:0): sb3-contrib's algorithms with
+        # their hyperparameter files, and SAC on 64 envs at one gradient step per 8
+        # transitions (8x the data of the default for the same gradient steps)
+        "tqc": {"algo": "tqc", "timesteps": None},
+        "crossq": {"algo": "crossq", "timesteps": None},
+        "ppo_lstm": {"algo": "ppo_lstm", "timesteps": None},
+        "sac-64envs": {
+            "algo": "sac",
+            "timesteps": 400_000,
+            "options": {"n_envs": 64},
+            "config": {"train_freq": 64, "gradient_steps": 8, "learning_starts": 10_000},
+        },
     },
     default_methods=("ppo", "sac", "td3", "bc", "bc+dagger"),
     evaluated="best_model.zip",
@@ -470,7 +482,7 @@ def ship(cmp: Comparison, out: Path, jobs: list[dict[str, Any]], dest: Path) -> 
         stale = {a["file"] for a in json.loads(old.read_text())["agents"].values()}
     for m in cmp.methods:
         entries = [j for j in jobs if j["method"] == m]
-        if not entries:
+        if not entries or m not in cmp.ship_files:
             continue
 
         def key(j: dict[str, Any]) -> tuple[float, float]:

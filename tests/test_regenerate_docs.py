@@ -55,16 +55,16 @@ def test_missing_markers_are_a_one_line_error_before_any_work(tmp_path):
 
 
 # ------------------------------------------------------------------------- slow tables
-SLOW = "readme-rl"  # rendered from benchmarks/results/rl_comparison (committed), no measuring
+SLOW = "readme-rl"  # rendered from benchmarks/results/rl_comparison_v2 (committed), no measuring
 
 
 def _slow_root(tmp_path: Path) -> Path:
     """A copy of the README and the results the slow table ``readme-rl`` is rendered from."""
     shutil.copy(ROOT / "README.md", tmp_path / "README.md")
-    res = tmp_path / "benchmarks" / "results" / "rl_comparison"
+    res = tmp_path / "benchmarks" / "results" / "rl_comparison_v2"
     res.mkdir(parents=True)
     for name in ("results.json", "provenance.json"):
-        shutil.copy(ROOT / "benchmarks" / "results" / "rl_comparison" / name, res / name)
+        shutil.copy(ROOT / "benchmarks" / "results" / "rl_comparison_v2" / name, res / name)
     return tmp_path
 
 
