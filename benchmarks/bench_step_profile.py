@@ -6,21 +6,31 @@ step and each of its parts on the same batch: the action check, the RK4 integrat
 one core::
 
     taskset -c 0 python benchmarks/bench_step_profile.py [--num-envs 4096] [--reps 200]
+        [--json FILE]
 
-Prints a Markdown table (microseconds per call and the share of the whole step).
+Prints a Markdown table (microseconds per call, nanoseconds per env-step and the share of the
+whole step). ``--json FILE`` also writes it with its provenance (date, commit, command, CPU
+affinity, load): ``docs/performance.md``'s table is rendered from
+``benchmarks/results/bench_step_profile/results.json`` by ``benchmarks/regenerate_docs.py``
+(``--slow --only performance-step-profile`` re-measures it).
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 import pendubot_env  # noqa: F401  (registers the ids)
 from pendubot_env import batch as batch_module
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # regenerate_docs: provenance
 
 
 def best_time(f: Callable[[], object], reps: int) -> float:
@@ -39,7 +49,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--num-envs", type=int, default=4096)
     parser.add_argument("--reps", type=int, default=200)
+    parser.add_argument("--json", type=Path, default=None, help="also write the results here")
     args = parser.parse_args()
+    if args.json is not None:
+        from regenerate_docs import provenance
+
+        prov: dict[str, Any] = provenance(
+            " ".join(["python", "benchmarks/bench_step_profile.py", *sys.argv[1:]])
+        )
+    t_start = time.perf_counter()
     n = args.num_envs
     env = gym.make_vec("PendubotTrack-v2", num_envs=n, vectorization_mode="vector_entry_point")
     env.reset(seed=0)
@@ -73,17 +91,27 @@ def main() -> None:
         "batch_finish (+ its input copies)": best_time(finish, args.reps),
         "info()": best_time(b.info, args.reps),
     }
+    rows = [("whole `step`", whole), *parts.items(),
+            ("the rest (Python, allocations, flags)", whole - sum(parts.values()))]  # fmt: skip
+    res = {"num_envs": n, "reps": args.reps, "rows": [list(r) for r in rows]}
     print(f"N = {n}, best of 5 x {args.reps} calls, process CPU time")
     print()
-    print("| part | us per call | share of the step |")
-    print("|---|---|---|")
-    print(f"| whole `step` | {whole:.0f} | 100 % |")
-    for name, us in parts.items():
-        print(f"| {name} | {us:.0f} | {100 * us / whole:.0f} % |")
-    rest = whole - sum(parts.values())
-    print(f"| the rest (Python, allocations, flags) | {rest:.0f} | {100 * rest / whole:.0f} % |")
-    print(f"| env-steps/s | {n / whole * 1e6:,.0f} | |")
+    print(table(res))
+    if args.json is not None:
+        from regenerate_docs import write_results
+
+        prov["wall_seconds"] = round(time.perf_counter() - t_start, 1)
+        res["provenance"] = prov
+        write_results(args.json, res)
 
 
-if __name__ == "__main__":
-    main()
+def table(res: dict[str, Any]) -> str:
+    """The Markdown table of :func:`main`'s results (``rows``: name, microseconds per call;
+    the first row is the whole step)."""
+    n = res["num_envs"]
+    whole = res["rows"][0][1]
+    lines = ["| part | us per call | ns per env-step | share of the step |", "|---|---|---|---|"]
+    for name, us in res["rows"]:
+        lines.append(f"| {name} | {us:.0f} | {1000 * us / n:.1f} | {100 * us / whole:.0f} % |")
+    lines.append(f"| env-steps/s | {n / whole * 1e6:,.0f} | | |")
+    return "\n".join(lines)

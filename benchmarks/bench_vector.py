@@ -7,7 +7,12 @@ CPU time (on a shared virtual machine the hypervisor steals CPU time, which infl
 wall-clock figures, and the neighbours' load changes from second to second; the steal share
 is printed).
 
-    python benchmarks/bench_vector.py [--seconds 0.5] [--skip-expert]
+    python benchmarks/bench_vector.py [--seconds 0.5] [--skip-expert] [--json FILE]
+
+``--json FILE`` also writes the measurements with their provenance (date, commit, command,
+CPU affinity, load): ``benchmarks/regenerate_docs.py`` renders the table of
+``docs/performance.md`` from ``benchmarks/results/bench_vector/results.json``
+(``python benchmarks/regenerate_docs.py --slow --only performance-vector`` re-measures it).
 """
 
 from __future__ import annotations
@@ -18,11 +23,15 @@ import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 import pendubot_env  # noqa: F401
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # regenerate_docs: provenance
 
 COLD = """
 import time; t0 = time.perf_counter()
@@ -80,13 +89,22 @@ def compile_times(cache_dir: str | None) -> tuple[float, float]:
     return float(a), float(b)
 
 
+def _provenance(argv: list[str]) -> dict[str, Any]:
+    from regenerate_docs import provenance
+
+    return provenance(" ".join(["python", "benchmarks/bench_vector.py", *argv]))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
         "--seconds", type=float, default=0.5, help="time per window (5 windows per measurement)"
     )
     parser.add_argument("--skip-expert", action="store_true")
+    parser.add_argument("--json", type=Path, default=None, help="also write the results here")
     args = parser.parse_args()
+    prov = _provenance(sys.argv[1:])
+    t_start = time.perf_counter()
     rng = np.random.default_rng(0)
     rows: list[tuple[str, str, str, str]] = []
     try:
@@ -157,6 +175,15 @@ def main() -> None:
             )
 
     steal = steal_fraction()
+    if args.json is not None:
+        prov["wall_seconds"] = round(time.perf_counter() - t_start, 1)
+        if steal is not None:
+            prov["steal_since_boot"] = round(steal, 3)
+        floors = {"rate_4096_wall": r_batched, "rate_4096_cpu": rc_batched, "ratio": ratio}
+        from regenerate_docs import write_results
+
+        write_results(args.json, {"provenance": prov, "rows": [list(r) for r in rows],
+                                "floors": floors})  # fmt: skip
     print(f"cores: {cores} (run under taskset -c 0 for one core)")
     if steal is not None:
         print(f"hypervisor steal on this CPU since boot: {100 * steal:.0f}%")

@@ -46,6 +46,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -265,6 +266,98 @@ def expert_gains() -> str:
     return "\n".join(lines)
 
 
+def substeps_accuracy() -> str:
+    """``benchmarks/bench_substeps.py``: RK4 substeps at dt = 0.001 against 32 (16) substeps."""
+    from bench_substeps import comparisons, markdown
+
+    return markdown(comparisons())
+
+
+_TRAJECTORIES = (
+    ("falling", "`q2 = w2` exactly while `q1` falls from pi/2 to 0 in 1.2 s"),
+    ("balancing", "arm up, link 2 vertical, `q2 = 0` (no tracking)"),
+    ("solved", "the solution: `q2 = w2`, `q1 = pi/2 - w2`"),
+)
+
+
+def _returns(env_kwargs: dict[str, Any], gamma: float) -> dict[str, tuple[float, int]]:
+    """The prescribed trajectories' (return, steps) on the task ``env_kwargs`` (amplitude 1)."""
+    import numpy as np
+
+    from pendubot_env.env import task_spec
+    from pendubot_env.reward_trajectories import prescribed_return, reward_trajectories
+
+    config, _, exo = task_spec(**env_kwargs)
+    w0 = np.array([0.0, 1.0])  # the paper's reference: amplitude 1 rad
+    traj = reward_trajectories(config, exo, w0)
+    return {k: prescribed_return(traj[k], config, exo, w0, gamma) for k, _ in _TRAJECTORIES}
+
+
+def _episode_return(env_id: str, seed: int, expert: bool) -> tuple[float, int]:
+    """Return and length of one episode: the expert (``make_policy("expert")``) or uniform
+    random actions (``action_space.sample()`` seeded with ``seed``)."""
+    import gymnasium as gym
+    import numpy as np
+
+    import pendubot_env  # noqa: F401
+    from agents.policies import make_policy
+
+    with warnings.catch_warnings():  # v1 is "out of date" (v2 is the default): intended here
+        warnings.simplefilter("ignore", DeprecationWarning)
+        env = gym.make(env_id)
+    env.action_space.seed(seed)
+    obs, _ = env.reset(seed=seed)
+    policy = make_policy("expert") if expert else None
+    state, start, done, total, n = None, True, False, 0.0, 0
+    while not done:
+        if policy is None:
+            a = env.action_space.sample()
+        else:
+            a, state = policy.predict(obs, state, np.array([start]), deterministic=True)
+        start = False
+        obs, r, term, trunc, _ = env.step(a)
+        total, n, done = total + float(r), n + 1, term or trunc
+    env.close()
+    return total, n
+
+
+def rl_returns_v1() -> str:
+    """Returns on v1 and v0 of the prescribed trajectories, the expert and random actions."""
+    from pendubot_env.config import V1_REWARD
+
+    v1, v0 = _returns(dict(V1_REWARD), 1.0), _returns({}, 1.0)
+    lines = ["| trajectory (amplitude 1 rad, 30 s) | return on v1 | on v0 |", "|---|---|---|"]
+    for key, label in _TRAJECTORIES:
+        (r1, n1), (r0, _) = v1[key], v0[key]
+        end = f" (terminates at {n1 * 0.01:.2f} s)" if n1 < 3000 else ""
+        lines.append(f"| {label}{end} | {r1:.0f} | {r0:.0f} |")
+    expert = [_episode_return("PendubotTrack-v1", s, True)[0] / 3000 for s in range(4)]
+    lines.append("| the expert (`make_policy(\"expert\")`, 30-s episodes, seeds 0-3) | "
+                 f"{min(expert):.3f}-{max(expert):.3f} x 3000 | |")  # fmt: skip
+    rnd = [_episode_return("PendubotTrack-v1", s, False) for s in range(5)]
+    steps = [n for _, n in rnd]
+    lines.append(f"| uniform random actions (seeds 0-4, falls in {min(steps)}-{max(steps)} steps)"
+                 f" | {min(r for r, _ in rnd):.0f}-{max(r for r, _ in rnd):.0f} | |")  # fmt: skip
+    return "\n".join(lines)
+
+
+def rl_returns_v2() -> str:
+    """Returns of the prescribed trajectories on v2 (gamma 1, 0.99, 0.995) and v1 (0.99)."""
+    from pendubot_env.config import V1_REWARD, V2_REWARD
+
+    cols = [_returns(dict(V2_REWARD), g) for g in (1.0, 0.99, 0.995)]
+    cols.append(_returns(dict(V1_REWARD), 0.99))
+    lines = [
+        "| trajectory (amplitude 1 rad, 30 s) | v2, gamma 1 | v2, gamma 0.99 | v2, gamma 0.995 "
+        "| v1, gamma 0.99 |",
+        "|---|---|---|---|---|",
+    ]
+    for key, label in _TRAJECTORIES:
+        cells = [f"{r:.0f}" if r >= 100 else f"{r:.3g}" for r in (c[key][0] for c in cols)]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 #: name -> (file relative to the repository, function returning the table)
 TABLES: dict[str, tuple[str, Callable[[], str]]] = {
     "expert-manifold": ("docs/expert.md", expert_manifold),
@@ -273,6 +366,9 @@ TABLES: dict[str, tuple[str, Callable[[], str]]] = {
     "expert-discretisation": ("docs/expert.md", expert_discretisation),
     "expert-discretisation-computed": ("docs/expert.md", expert_discretisation_computed),
     "expert-random-starts": ("docs/expert.md", expert_random_starts),
+    "performance-substeps": ("docs/performance.md", substeps_accuracy),
+    "rl-returns-v1": ("docs/rl.md", rl_returns_v1),
+    "rl-returns-v2": ("docs/rl.md", rl_returns_v2),
 }
 
 
@@ -286,6 +382,17 @@ PROVENANCE = re.compile(
     r"^\*Measured (\d{4}-\d{2}-\d{2}) at commit ([0-9a-f]{7,40}(?:\+dirty)?) by "
     r"`([^`\n]+)`(?:; [^*\n]+)?\.\*$"
 )
+
+
+#: the first line of a slow block whose results were never measured (no numbers follow it)
+PENDING = re.compile(r"^\*Not yet regenerated: `python benchmarks/regenerate_docs\.py --slow "
+                     r"--only [a-z0-9-]+` measures it \([^*\n]+\)\.\*$")  # fmt: skip
+
+
+def pending_line(name: str, cost: str) -> str:
+    """The whole block of a slow table not yet measured: the command and its cost."""
+    return (f"*Not yet regenerated: `python benchmarks/regenerate_docs.py --slow --only {name}` "
+            f"measures it ({cost}).*")  # fmt: skip
 
 
 def provenance_line(prov: dict[str, Any]) -> str:
@@ -336,7 +443,11 @@ def _cell(v: Any, spec: str = ".3g") -> str:
 
 
 def _write_results(root: Path, rel: str, data: dict[str, Any]) -> None:
-    path = root / rel
+    write_results(root / rel, data)
+
+
+def write_results(path: Path, data: dict[str, Any]) -> None:
+    """``data`` as JSON into ``path``, atomically (a temporary file beside it, renamed)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text(json.dumps(data, indent=1, allow_nan=False) + "\n")
@@ -671,6 +782,211 @@ measure_cold_start = script_measure("bench_cold_start.py", (), COLD_START_RESULT
 measure_roa_timing = script_measure("bench_roa.py", (), ROA_TIMING_RESULTS)
 
 
+def json_script_measure(script: str, args: tuple[str, ...], rel: str) -> Callable[[Path], None]:
+    """Run ``benchmarks/SCRIPT ARGS --json REL`` in ``root``: the script writes its results
+    with their provenance (:func:`provenance`) into ``REL``."""
+
+    def measure(root: Path) -> None:
+        subprocess.run([sys.executable, str(ROOT / "benchmarks" / script), *args, "--json", rel],
+                       check=True, cwd=root)  # fmt: skip
+
+    measure.__name__ = f"measure_{Path(script).stem}"
+    return measure
+
+
+# --- benchmarks/bench_vector.py and bench_step_profile.py (speed, about 1 min each)
+VECTOR_RESULTS = "benchmarks/results/bench_vector/results.json"
+STEP_PROFILE_RESULTS = "benchmarks/results/bench_step_profile/results.json"
+measure_vector = json_script_measure("bench_vector.py", (), VECTOR_RESULTS)
+measure_step_profile = json_script_measure("bench_step_profile.py", (), STEP_PROFILE_RESULTS)
+
+
+def performance_vector(res: dict[str, Any]) -> str:
+    """``bench_vector.py``'s measurements and the floors of issue #14."""
+    lines = ["| measurement | wall clock (median of 5) | CPU time (median) | CPU time (best) |",
+             "|---|---|---|---|"]  # fmt: skip
+    for name, wall, cpu, best in res["rows"]:
+        lines.append(f"| {name} | {wall} | {cpu or '-'} | {best or '-'} |")
+    f = res["floors"]
+    lines += [
+        "",
+        "| floor of issue #14 (N = 4096, one core) | measured | met |",
+        "|---|---|---|",
+        f"| >= 8M env-steps/s, wall clock | {f['rate_4096_wall'] / 1e6:.2f}M | "
+        f"{'yes' if f['rate_4096_wall'] >= 8e6 else '**no**'} |",
+        f"| >= 8M env-steps/s, CPU time | {f['rate_4096_cpu'] / 1e6:.2f}M | "
+        f"{'yes' if f['rate_4096_cpu'] >= 8e6 else '**no**'} |",
+        f"| >= 200x `SyncVectorEnv` | {f['ratio']:.1f}x | "
+        f"{'yes' if f['ratio'] >= 200 else '**no**'} |",
+    ]
+    return "\n".join(lines)
+
+
+def performance_step_profile(res: dict[str, Any]) -> str:
+    """``bench_step_profile.py``: where a batched step's time goes."""
+    from bench_step_profile import table
+
+    return f"N = {res['num_envs']}, best of 5 x {res['reps']} calls, process CPU time:\n\n" + table(
+        res
+    )
+
+
+# --- benchmarks/bench_notebooks.py (quick ~1 min, the whole suite ~6 min, full ~15 min)
+NOTEBOOKS_RESULTS = "benchmarks/results/bench_notebooks/results.json"
+
+
+def measure_notebooks(root: Path) -> None:
+    """Every column of ``bench_notebooks.py`` (about 25 min on one core)."""
+    subprocess.run([sys.executable, str(ROOT / "benchmarks/bench_notebooks.py"), "--out",
+                    str(root / NOTEBOOKS_RESULTS)], check=True)  # fmt: skip
+
+
+def notebooks_runtime(res: dict[str, Any]) -> str:
+    """The notebooks' run times; each column's own provenance below the table."""
+    from bench_notebooks import COLUMNS, table
+
+    lines = [table(res), ""]
+    titles = {"quick": "quick, alone", "suite": "quick, in the whole suite", "full": "full mode"}
+    for col in COLUMNS:
+        if col in res["columns"]:
+            p = res["columns"][col]["provenance"]
+            lines.append(f"{titles[col]}: {p['date']}, commit {p['commit']}, `{p['command']}`, "
+                         f"load average {p['load_average']}, "
+                         f"{p['wall_seconds']:.0f} s wall.")  # fmt: skip
+        else:
+            lines.append(f"{titles[col]}: not measured (`python benchmarks/bench_notebooks.py "
+                         f"--columns {col}`).")  # fmt: skip
+    return "\n".join(lines)
+
+
+# --- benchmarks/ppo_variants.py (the RL runs of docs/rl.md, minutes to an hour per table)
+def _variants_measure(table: str) -> Callable[[Path], None]:
+    def measure(root: Path) -> None:
+        subprocess.run([sys.executable, str(ROOT / "benchmarks/ppo_variants.py"), "--table",
+                        table, "--root", str(root)], check=True)  # fmt: skip
+
+    measure.__name__ = f"measure_ppo_variants_{table}"
+    return measure
+
+
+def _variants_provenance(res: dict[str, Any], table: str) -> dict[str, Any]:
+    """The block's provenance: the latest job's, with the span of the jobs in the note."""
+    jobs = list(res["jobs"].values())
+    dates = sorted(j["provenance"]["date"] for j in jobs)
+    commits = list(dict.fromkeys(j["provenance"]["commit"] for j in jobs))
+    loads = [j["provenance"]["load_average"] for j in jobs]
+    prov = dict(res["provenance"])
+    prov["command"] = f"python benchmarks/ppo_variants.py --table {table}"
+    span = dates[0] if dates[0] == dates[-1] else f"{dates[0]} to {dates[-1]}"
+    prov["note"] = (f"{len(jobs)} runs measured {span} at commit{'s' if len(commits) > 1 else ''} "
+                    f"{', '.join(commits)}, load average {min(loads):.1f}-{max(loads):.1f} on a "
+                    "shared, noisy machine")  # fmt: skip
+    return prov
+
+
+def _sr(cat: dict[str, Any]) -> str:
+    return f"{cat['success_rate']:.2f}"
+
+
+def _rms(cat: dict[str, Any]) -> str:
+    v = cat["rms_error_median"]
+    return "inf" if v == "inf" else _num(float(v), 3)
+
+
+def _missing_row(table: str, name: str, seed: int, ncols: int) -> str:
+    cmd = f"python benchmarks/ppo_variants.py --table {table} --variants {name} --seeds {seed}"
+    return f"| {name} | {seed} | not measured yet: `{cmd}` |" + " |" * (ncols - 3)
+
+
+def _default_runs(table: str) -> Callable[[dict[str, Any]], str]:
+    """Per seed: wall, env-steps/s, the best and the final checkpoint on suite v1."""
+    from ppo_variants import TABLES, VARIANTS
+
+    def render(res: dict[str, Any]) -> str:
+        lines = [
+            "| seed | wall (s) | env-steps/s | model | nominal success | nominal RMS e (rad) "
+            "| reference success | plant success |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        for name in TABLES[table][0]:
+            for seed in VARIANTS[name].seeds:
+                j = res["jobs"].get(f"{name}:{seed}")
+                if j is None:
+                    lines.append(_missing_row(table, name, seed, 8))
+                    continue
+                for model in ("best", "final"):
+                    m = j[model]
+                    if m is None:
+                        continue
+                    head = (f"| {seed} | {j['wall_s']:.0f} | {j['env_steps_per_s']:,.0f} "
+                            if model == "best" else "| | | ")  # fmt: skip
+                    at = j.get("best_env_steps")
+                    label = f"best ({at / 1e6:.2f}M)" if model == "best" and at else model
+                    lines.append(head + f"| {label} | {_sr(m['nominal'])} | {_rms(m['nominal'])} "
+                                 f"| {_sr(m['reference'])} | {_sr(m['plant'])} |")  # fmt: skip
+        if "expert" in res:
+            e = res["expert"]["suite"]
+            lines.append(f"| expert | | | | {_sr(e['nominal'])} | {_rms(e['nominal'])} | "
+                         f"{_sr(e['reference'])} | {_sr(e['plant'])} |")  # fmt: skip
+        return "\n".join(lines)
+
+    return render
+
+
+def variants_table(res: dict[str, Any]) -> str:
+    """One row per variant: its seeds' best and final checkpoints (nominal success, RMS)."""
+    from ppo_variants import TABLES, VARIANTS
+
+    lines = [
+        "| variant (PendubotTrack-v2, one change to the default entry) | seeds | best: nominal "
+        "success | best: nominal RMS (rad) | final: nominal success | final: nominal RMS (rad) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name in TABLES["v2-prototypes"][0]:
+        v = VARIANTS[name]
+        jobs = [res["jobs"].get(f"{name}:{s}") for s in v.seeds]
+        seeds = " / ".join(str(s) for s in v.seeds)
+        if any(j is None for j in jobs):
+            cmd = f"python benchmarks/ppo_variants.py --table v2-prototypes --variants {name}"
+            lines.append(f"| {v.label} | {seeds} | not measured yet: `{cmd}` | | | |")
+            continue
+
+        def cells(model: str, fn: Callable[[dict[str, Any]], str], jobs: Any = jobs) -> str:
+            return " / ".join("-" if j[model] is None else fn(j[model]["nominal"]) for j in jobs)
+
+        lines.append(f"| {v.label} | {seeds} | {cells('best', _sr)} | {cells('best', _rms)} | "
+                     f"{cells('final', _sr)} | {cells('final', _rms)} |")  # fmt: skip
+    return "\n".join(lines)
+
+
+def algo_speed(res: dict[str, Any]) -> str:
+    """Env-steps/s of each algorithm on v1 (short runs; between the first and last
+    evaluation, the last one included)."""
+    from ppo_variants import TABLES, VARIANTS
+
+    lines = ["| algorithm | envs | env-steps | env-steps/s (between the first and the last "
+             "evaluation) | env-steps/s (whole training) |", "|---|---|---|---|---|"]  # fmt: skip
+    for name in TABLES["algo-speed"][0]:
+        v = VARIANTS[name]
+        j = res["jobs"].get(f"{name}:{v.seeds[0]}")
+        if j is None:
+            lines.append(f"| {v.label} | {v.n_envs} | not measured yet | | |")
+            continue
+        span = j.get("eval_span_env_steps_per_s")
+        lines.append(f"| {v.label} | {v.n_envs} | {j['env_steps']} | "
+                     f"{'-' if span is None else f'{span:,.0f}'} | "
+                     f"{j['env_steps_per_s']:,.0f} |")  # fmt: skip
+    return "\n".join(lines)
+
+
+def _variants_slow(table: str, render: Callable[[dict[str, Any]], str]) -> SlowTable:
+    from ppo_variants import TABLES, results_file
+
+    return SlowTable("docs/rl.md", results_file(table), render, _variants_measure(table),
+                     pending=TABLES[table][1],
+                     provenance_of=lambda res: _variants_provenance(res, table))  # fmt: skip
+
+
 @dataclass(frozen=True)
 class SlowTable:
     """A table rendered from a committed results file (``results``, with its provenance in
@@ -681,6 +997,11 @@ class SlowTable:
     render: Callable[[dict[str, Any]], str]
     measure: Callable[[Path], None]
     provenance: str | None = None
+    #: if set, a missing results file is not an error: the block then says that the table is
+    #: not yet regenerated and what measuring it costs (this text)
+    pending: str | None = None
+    #: the provenance from the data, if not ``data["provenance"]``
+    provenance_of: Callable[[dict[str, Any]], dict[str, Any]] | None = None
 
     def load(self, root: Path) -> tuple[dict[str, Any], dict[str, Any]]:
         path = root / self.results
@@ -689,11 +1010,15 @@ class SlowTable:
         data: dict[str, Any] = json.loads(path.read_text())
         if self.provenance is not None:
             prov = json.loads((root / self.provenance).read_text())
+        elif self.provenance_of is not None:
+            prov = self.provenance_of(data)
         else:
             prov = data["provenance"]
         return data, prov
 
-    def block(self, root: Path) -> str:
+    def block(self, root: Path, name: str) -> str:
+        if self.pending is not None and not (root / self.results).is_file():
+            return pending_line(name, self.pending)
         data, prov = self.load(root)
         return provenance_line(prov) + "\n\n" + self.render(data)
 
@@ -728,6 +1053,20 @@ SLOW_TABLES: dict[str, SlowTable] = {
     "performance-cold-start": SlowTable(
         "docs/performance.md", COLD_START_RESULTS, script_table, measure_cold_start
     ),
+    "performance-vector": SlowTable(
+        "docs/performance.md", VECTOR_RESULTS, performance_vector, measure_vector
+    ),
+    "performance-step-profile": SlowTable(
+        "docs/performance.md", STEP_PROFILE_RESULTS, performance_step_profile, measure_step_profile
+    ),
+    "notebooks-runtime": SlowTable(
+        "docs/notebooks.md", NOTEBOOKS_RESULTS, notebooks_runtime, measure_notebooks
+    ),
+    "rl-v1-default": _variants_slow("v1-default", _default_runs("v1-default")),
+    "rl-v1-lin6": _variants_slow("v1-lin6", _default_runs("v1-lin6")),
+    "rl-v2-prototypes": _variants_slow("v2-prototypes", variants_table),
+    "rl-v2-lin6": _variants_slow("v2-lin6", _default_runs("v2-lin6")),
+    "rl-algo-speed": _variants_slow("algo-speed", algo_speed),
 }
 
 
@@ -792,10 +1131,10 @@ def main(argv: list[str] | None = None) -> int:
             current = _block(name).search(files[path])
             assert current is not None
             first = current.group(2).split("\n", 1)[0]
-            if args.check and not PROVENANCE.match(first):
+            if args.check and not (PROVENANCE.match(first) or PENDING.match(first)):
                 malformed.append(f"{name} ({where[name]}): {first[:80]!r}")
             try:
-                table = SLOW_TABLES[name].block(args.root)
+                table = SLOW_TABLES[name].block(args.root, name)
             except (ValueError, KeyError, OSError) as exc:
                 parser.error(f"table {name!r}: {exc}")
         new = replace_block(files[path], name, table)

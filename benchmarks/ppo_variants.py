@@ -1,0 +1,280 @@
+"""The RL runs of ``docs/rl.md``: named training variants, each trained with
+:func:`agents.train.train` and scored on the benchmark suite.
+
+::
+
+    taskset -c 1 python benchmarks/ppo_variants.py --table v2-prototypes [--variants NAME ...]
+        [--seeds 0 1] [--runs DIR] [--rerun]
+    python benchmarks/ppo_variants.py --list          # the tables, variants and their cost
+
+A *variant* (:data:`VARIANTS`) is an env id, hyperparameter overrides (what ``pendubot train
+--config FILE`` takes) and training options (env count, budget, held-out evaluation), trained
+for each of its seeds. A *job* is one (variant, seed): ``pendubot train`` into
+``RUNS/VARIANT/sSEED``, then its ``best_model.zip`` and its final ``model.zip`` scored on
+:func:`agents.suite.default_suite` through :func:`agents.evaluate.run_suite` and
+:func:`agents.evaluate.summarize_results` (success rate, median steady-state RMS per
+category). Speed jobs (table ``algo-speed``) are short runs scored by their env-steps/s only.
+
+Each table (:data:`TABLES`) has its results file ``benchmarks/results/ppo_variants/TABLE.json``
+(what ``benchmarks/regenerate_docs.py`` renders into ``docs/rl.md``). The file is the cache:
+a job already in it is not run again (``--rerun`` runs it again), and the file is rewritten
+after every job with the job's own provenance (date, commit, command, CPU affinity, load), so
+an interrupted run loses at most the job under way and the table can be measured in pieces.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+
+RESULTS_DIR = "benchmarks/results/ppo_variants"
+_V1, _V2 = "PendubotTrack-v1", "PendubotTrack-v2"
+_LIN = {"learning_rate": "lin_3e-4"}
+_TARGET_KL = {"target_kl": 0.01}
+
+
+def _policy_kwargs(log_std_init: float = -2.0, width: int = 64) -> str:
+    return (f"dict(log_std_init={log_std_init}, ortho_init=True, net_arch=dict(pi=[{width}, "
+            f"{width}], vf=[{width}, {width}]), activation_fn=nn.Tanh)")  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One training set-up of a table row.
+
+    Parameters
+    ----------
+    label : str
+        The row's text in ``docs/rl.md``.
+    env_id : str
+        The env trained on (its hyperparameter entry and reward).
+    config : dict
+        Overrides of the entry (``pendubot train --config``'s content).
+    seeds : tuple of int
+        The seeds the table shows.
+    algo, n_envs, timesteps, eval_freq, eval_episodes
+        :class:`agents.train.TrainOptions` fields (None: the entry's).
+    speed_only : bool
+        Record env-steps/s only (no suite scoring): the ``algo-speed`` table.
+    """
+
+    label: str
+    env_id: str = _V2
+    config: dict[str, Any] = field(default_factory=dict)
+    seeds: tuple[int, ...] = (0, 1, 2)
+    algo: str = "ppo"
+    n_envs: int | None = None
+    timesteps: int | None = None
+    eval_freq: int | None = None
+    eval_episodes: int = 8
+    speed_only: bool = False
+
+
+#: name -> variant. ``docs/rl.md`` describes each; the budget is the entry's 3M env-steps
+#: (256 envs x 64 steps per rollout) unless the overrides say otherwise.
+VARIANTS: dict[str, Variant] = {
+    # PendubotTrack-v1, the entry as it is, and a linear lr decay over twice the budget
+    "v1-default": Variant("`ppo.yml`'s PendubotTrack-v1 entry", env_id=_V1),
+    "v1-lin6": Variant("lr linear from 3e-4 to 0 over 6M", env_id=_V1,
+                       config={"n_timesteps": 6_000_000, **_LIN}),
+    # PendubotTrack-v2: one change each to the default entry
+    "v2-log-std-1": Variant("`log_std_init` -1 (v1's)", seeds=(2,),
+                            config={"policy_kwargs": _policy_kwargs(-1.0)}),
+    "v2-log-std-1-lin8": Variant("`log_std_init` -1, lr linear to 0 over 8M", seeds=(2,),
+                                 config={"policy_kwargs": _policy_kwargs(-1.0),
+                                         "n_timesteps": 8_000_000, **_LIN}),
+    "v2-narrow-0.05": Variant("narrow kernel scale 0.05 instead of 0.1", seeds=(2,),
+                              config={"env_kwargs": {"episode_duration": 10.0,
+                                                     "tracking_scale": 0.05}}),
+    "v2-target-kl": Variant("`target_kl` 0.01", config=_TARGET_KL),
+    "v2-target-kl-lin9": Variant("`target_kl` 0.01, lr linear to 0 over 9M", seeds=(0,),
+                                 config={**_TARGET_KL, "n_timesteps": 9_000_000, **_LIN}),
+    "v2-target-kl-30s": Variant("`target_kl` 0.01, 30-s training episodes", seeds=(0,),
+                                config={**_TARGET_KL, "env_kwargs": {"episode_duration": 30.0}}),
+    "v2-target-kl-gamma": Variant("`target_kl` 0.01, gamma 0.995", seeds=(0,),
+                                  config={**_TARGET_KL, "gamma": 0.995}),
+    "v2-lr1e-4-4ep": Variant("lr 1e-4, 4 epochs", seeds=(0,),
+                             config={"learning_rate": 1e-4, "n_epochs": 4}),
+    "v2-rollout-256": Variant("`n_steps` 256, `batch_size` 16384", seeds=(0,),
+                              config={"n_steps": 256, "batch_size": 16384}),
+    "v2-heldout-32": Variant("held-out selection on 32 starts every 75k steps", seeds=(1,),
+                             eval_episodes=32, eval_freq=75_000),
+    "v2-256x256": Variant("256x256 networks, 2M env-steps", seeds=(1,), timesteps=2_000_000,
+                          config={"policy_kwargs": _policy_kwargs(-2.0, 256)}),
+    "v2-lin6": Variant("lr linear from 3e-4 to 0 over 6M", config={"n_timesteps": 6_000_000,
+                                                                     **_LIN}),
+    # env-steps/s of each algorithm on v1: short runs (SAC/TD3: 4000 of 5008 steps learn)
+    "speed-ppo-256": Variant("PPO", env_id=_V1, seeds=(0,), n_envs=256, timesteps=8 * 16384,
+                             eval_freq=2 * 16384, eval_episodes=1, speed_only=True),
+    **{
+        f"speed-{algo}-{n}": Variant(algo.upper(), env_id=_V1, algo=algo, seeds=(0,), n_envs=n,
+                                     timesteps=5008, config={"learning_starts": 1000},
+                                     eval_freq=1_000_000, eval_episodes=1, speed_only=True)
+        for algo in ("sac", "td3") for n in (1, 16)
+    },
+}  # fmt: skip
+
+#: table name -> (its variants, the CPU it takes on one core of the reference machine)
+TABLES: dict[str, tuple[tuple[str, ...], str]] = {
+    "v1-default": (("v1-default",), "about 10 min: 3 runs of 3M env-steps and their scoring"),
+    "v1-lin6": (("v1-lin6",), "about 15 min: 3 runs of 6M env-steps"),
+    "v2-prototypes": (tuple(k for k in VARIANTS if k.startswith("v2-") and k != "v2-lin6"),
+                      "about 1 h 15 min: 15 runs, 49M env-steps"),
+    "v2-lin6": (("v2-lin6",), "about 20 min: 3 runs of 6M env-steps"),
+    "algo-speed": (tuple(k for k in VARIANTS if k.startswith("speed-")),
+                   "about 3 min: 5 short runs"),
+}  # fmt: skip
+
+
+def results_file(table: str) -> str:
+    return f"{RESULTS_DIR}/{table}.json"
+
+
+def _score(algo: str, model: Path) -> dict[str, dict[str, float]]:
+    """Suite v1 per category: episodes, success rate, median steady-state RMS (inf: none)."""
+    from agents.evaluate import run_suite, summarize_results
+    from agents.suite import default_suite
+
+    summary = summarize_results(run_suite(f"{algo}:{model}", default_suite()))
+    return {cat: {"episodes": int(s["episodes"]), "success_rate": float(s["success_rate"]),
+                  "rms_error_median": float(s["rms_error_median"])}
+            for cat, s in summary.items() if cat != "all"}  # fmt: skip
+
+
+def expert_scores() -> dict[str, dict[str, float]]:
+    """The expert on the same suite (the tables' reference row)."""
+    from agents.evaluate import run_suite, summarize_results
+    from agents.suite import default_suite
+
+    summary = summarize_results(run_suite("expert", default_suite()))
+    return {cat: {"episodes": int(s["episodes"]), "success_rate": float(s["success_rate"]),
+                  "rms_error_median": float(s["rms_error_median"])}
+            for cat, s in summary.items() if cat != "all"}  # fmt: skip
+
+
+def run_job(name: str, seed: int, runs: Path) -> dict[str, Any]:
+    """Train one (variant, seed) into ``runs/NAME/sSEED`` and score it."""
+    from agents.train import TrainOptions, train
+
+    v = VARIANTS[name]
+    out = runs / name / f"s{seed}"
+    opts = TrainOptions(
+        algo=v.algo, out=out, env_id=v.env_id, timesteps=v.timesteps, seed=seed,
+        n_envs=v.n_envs, config=dict(v.config), eval_freq=v.eval_freq,
+        eval_episodes=v.eval_episodes, progress_bar=False, overwrite=True,
+    )  # fmt: skip
+    t0 = time.perf_counter()
+    res = train(opts, ["ppo_variants", name, str(seed)])
+    job: dict[str, Any] = {
+        "variant": name, "seed": seed, "env_id": v.env_id, "algo": v.algo,
+        "config": v.config, "env_steps": res.rl_env_steps, "train_wall_s": res.wall_time,
+        "wall_s": time.perf_counter() - t0,
+        "env_steps_per_s": res.rl_env_steps / res.wall_time if res.wall_time else math.nan,
+    }  # fmt: skip
+    curve = res.eval_curve
+    if len(curve) >= 2:  # the rate between the first and the last evaluation, the last included
+        a, b = curve[0], curve[-1]
+        job["eval_span_env_steps_per_s"] = (b["env_steps"] - a["env_steps"]) / (
+            b["wall_time"] - a["wall_time"]
+        )
+    if v.speed_only:
+        return job
+    best = out / "best_model.zip"
+    job["best_env_steps"] = _best_step(curve)
+    job["best"] = _score(v.algo, best) if best.is_file() else None
+    job["final"] = _score(v.algo, res.model_path)
+    job["wall_s"] = time.perf_counter() - t0
+    return job
+
+
+def _best_step(curve: list[dict[str, Any]]) -> int | None:
+    """Env-steps of the evaluation ``best_model.zip`` was saved at: the rule of
+    ``agents.train`` (success rate, then RMS, then return; the first of equals)."""
+    best, at = None, None
+    for r in curve:
+        rms = float(r["rms_error_median"])
+        score = (r["success_rate"], -rms if math.isfinite(rms) else -math.inf, r["mean_return"])
+        if best is None or score > best:
+            best, at = score, int(r["env_steps"])
+    return at
+
+
+def _load(path: Path) -> dict[str, Any]:
+    if path.is_file():
+        data: dict[str, Any] = json.loads(path.read_text())
+        return data
+    return {"jobs": {}}
+
+
+def _finite(obj: Any) -> Any:
+    """JSON without NaN/inf: non-finite floats as the strings ``"inf"``/``"nan"``."""
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return "nan" if math.isnan(obj) else ("inf" if obj > 0 else "-inf")
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--table", choices=sorted(TABLES), help="the table to measure")
+    ap.add_argument("--variants", nargs="+", default=None, help="default: the table's")
+    ap.add_argument("--seeds", type=int, nargs="+", default=None, help="default: the variant's")
+    ap.add_argument("--runs", type=Path, default=Path("runs/ppo_variants"),
+                    help="where the run directories go (not committed)")  # fmt: skip
+    ap.add_argument("--root", type=Path, default=ROOT, help="the repository (results files)")
+    ap.add_argument("--rerun", action="store_true", help="run jobs already in the results")
+    ap.add_argument("--list", action="store_true", help="print the tables and variants")
+    args = ap.parse_args(argv)
+    sys.path.insert(0, str(ROOT / "benchmarks"))  # regenerate_docs (it imports this module)
+    from regenerate_docs import provenance, write_results
+
+    if args.list:
+        for t, (names, cost) in TABLES.items():
+            print(f"{t}: {cost}")
+            for n in names:
+                v = VARIANTS[n]
+                print(f"  {n}: {v.label}; {v.env_id}, seeds {list(v.seeds)}, {v.config}")
+        return 0
+    if args.table is None:
+        ap.error("--table is required (or --list)")
+    names = args.variants or list(TABLES[args.table][0])
+    bad = [n for n in names if n not in TABLES[args.table][0]]
+    if bad:
+        ap.error(f"not variants of table {args.table}: {bad} (see --list)")
+    path = args.root / results_file(args.table)
+    data = _load(path)
+    command = f"python benchmarks/ppo_variants.py --table {args.table}"
+    if not args.table.startswith("algo-") and ("expert" not in data or args.rerun):
+        prov = provenance(command)
+        data["expert"] = {"provenance": prov, "suite": expert_scores()}
+        write_results(path, _finite(data))
+    for name in names:
+        for seed in args.seeds or VARIANTS[name].seeds:
+            key = f"{name}:{seed}"
+            if key in data["jobs"] and not args.rerun:
+                print(f"{key}: in {path.name}, skipped (--rerun runs it again)", flush=True)
+                continue
+            prov = provenance(f"{command} --variants {name} --seeds {seed}")
+            print(f"{key}: training ...", flush=True)
+            job = run_job(name, seed, args.runs)
+            job["provenance"] = prov
+            data["jobs"][key] = job
+            data["provenance"] = prov  # the latest job's; each job keeps its own
+            write_results(path, _finite(data))
+            print(f"{key}: done in {job['wall_s']:.0f} s", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,197 @@
+"""The generated tables of ``docs/performance.md``, ``docs/notebooks.md`` and ``docs/rl.md``
+(``benchmarks/regenerate_docs.py``): the slow ones rendered from small fixture results files,
+a block not yet measured, and a stale cheap table failing ``--check``.
+
+No benchmark is run here: the fixtures stand for the results files the benchmarks write.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "benchmarks" / "regenerate_docs.py"
+sys.path.insert(0, str(SCRIPT.parent))
+import bench_notebooks  # noqa: E402
+import ppo_variants  # noqa: E402
+import regenerate_docs as rd  # noqa: E402
+
+PROV = {"date": "2026-12-18", "commit": "abc1234", "command": "python benchmarks/x.py",
+        "cpu_affinity": [1], "load_average": 2.5, "wall_seconds": 61.0}  # fmt: skip
+
+
+def _run(root: Path, name: str, *args: str) -> subprocess.CompletedProcess[str]:
+    cmd = [sys.executable, str(SCRIPT), *args, "--only", name, "--root", str(root)]
+    return subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+
+
+def _doc_root(tmp_path: Path, doc: str) -> Path:
+    (tmp_path / "docs").mkdir()
+    shutil.copy(ROOT / "docs" / doc, tmp_path / "docs" / doc)
+    return tmp_path
+
+
+def _write(root: Path, rel: str, data: dict) -> None:
+    path = root / rel
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(data))
+
+
+def _block(text: str, name: str) -> str:
+    m = rd._block(name).search(text)
+    assert m is not None
+    return m.group(2)
+
+
+def test_a_stale_returns_table_fails_check_and_the_rewrite_gives_the_docs(tmp_path):
+    """rl-returns-v2 (cheap, deterministic, checked in CI): one wrong number is stale; the
+    rewrite restores exactly the committed docs/rl.md."""
+    root = _doc_root(tmp_path, "rl.md")
+    assert _run(root, "rl-returns-v2", "--check").returncode == 0
+    doc = root / "docs" / "rl.md"
+    text = doc.read_text()
+    block = _block(text, "rl-returns-v2")
+    assert "| 40.3 |" in block
+    doc.write_text(text.replace(block, block.replace("| 40.3 |", "| 41.3 |")))
+    stale = _run(root, "rl-returns-v2", "--check")
+    assert stale.returncode == 1 and "rl-returns-v2" in stale.stderr
+    assert _run(root, "rl-returns-v2").returncode == 0
+    assert doc.read_text() == (ROOT / "docs" / "rl.md").read_text()
+
+
+def test_vector_table_renders_the_floors_from_the_results():
+    res = {
+        "provenance": PROV,
+        "rows": [["batched VectorEnv N=4096", "5,000,000", "6,000,000", "6,500,000"],
+                 ["first reset+step, warm cache (s)", "0.330", "", ""]],
+        "floors": {"rate_4096_wall": 5.0e6, "rate_4096_cpu": 8.2e6, "ratio": 199.9},
+    }  # fmt: skip
+    text = rd.performance_vector(res)
+    assert "| batched VectorEnv N=4096 | 5,000,000 | 6,000,000 | 6,500,000 |" in text
+    assert "| first reset+step, warm cache (s) | 0.330 | - | - |" in text
+    assert "| >= 8M env-steps/s, wall clock | 5.00M | **no** |" in text
+    assert "| >= 8M env-steps/s, CPU time | 8.20M | yes |" in text
+    assert "| >= 200x `SyncVectorEnv` | 199.9x | **no** |" in text
+
+
+def test_step_profile_table_gives_ns_per_env_step_and_shares():
+    res = {"num_envs": 1000, "reps": 10, "rows": [["whole `step`", 200.0], ["info()", 50.0]]}
+    text = rd.performance_step_profile(res)
+    assert "| whole `step` | 200 | 200.0 | 100 % |" in text  # 200 us / 1000 envs = 200 ns
+    assert "| info() | 50 | 50.0 | 25 % |" in text
+    assert "| env-steps/s | 5,000,000 | | |" in text
+
+
+def test_notebook_durations_are_read_from_pytests_output():
+    line = "21.03s call     tests/test_notebooks.py::test_runs_in_quick_mode[03_rl_vs_expert.ipynb]"
+    m = bench_notebooks._DURATION.match(line)
+    assert m is not None and m.groups() == ("21.03", "03_rl_vs_expert.ipynb")
+    assert bench_notebooks._DURATION.match(line.replace("call", "setup")) is None
+
+
+def test_notebook_table_says_which_column_was_not_measured(tmp_path):
+    """A column missing from the results is a dash and a line naming its command."""
+    res = {"provenance": PROV, "columns": {
+        "quick": {"provenance": PROV, "seconds": {"01_environment.ipynb": 8.46}},
+        "full": {"provenance": PROV, "seconds": {"01_environment.ipynb": 43.0}}}}  # fmt: skip
+    text = rd.notebooks_runtime(res)
+    assert "| 01 | 8.5 | - | 43.0 |" in text
+    assert (
+        "quick, in the whole suite: not measured (`python benchmarks/bench_notebooks.py "
+        "--columns suite`)"
+    ) in text
+    assert "full mode: 2026-12-18, commit abc1234" in text
+
+
+def _variants_results(jobs: dict) -> dict:
+    nominal = {"episodes": 17, "success_rate": 0.9412, "rms_error_median": 0.01953}
+    cat = {"episodes": 32, "success_rate": 0.34375, "rms_error_median": "inf"}
+    suite = {"nominal": nominal, "reference": cat, "plant": cat}
+    out = {}
+    for key, wall in jobs.items():
+        out[key] = {"provenance": PROV, "wall_s": wall, "env_steps_per_s": 23456.0,
+                    "env_steps": 3014656, "best_env_steps": 2410000, "best": suite,
+                    "final": suite}  # fmt: skip
+    return {"provenance": PROV, "jobs": out, "expert": {"provenance": PROV, "suite": suite}}
+
+
+def test_default_run_table_renders_measured_seeds_and_names_the_missing_ones():
+    res = _variants_results({"v1-default:0": 136.5})
+    text = rd._default_runs("v1-default")(res)
+    assert "| 0 | 136 | 23,456 | best (2.41M) | 0.94 | 0.0195 | 0.34 | 0.34 |" in text
+    assert "| | | | final | 0.94 | 0.0195 | 0.34 | 0.34 |" in text
+    cmd = "`python benchmarks/ppo_variants.py --table v1-default --variants v1-default --seeds 1`"
+    assert f"| v1-default | 1 | not measured yet: {cmd} |" in text
+    assert "| expert | | | | 0.94 | 0.0195 | 0.34 | 0.34 |" in text
+    prov = rd._variants_provenance(res, "v1-default")
+    line = rd.provenance_line(prov)
+    assert rd.PROVENANCE.match(line), line
+    assert "1 runs measured 2026-12-18 at commit abc1234" in line
+
+
+def test_variants_table_joins_the_seeds_of_a_variant():
+    res = _variants_results({f"v2-target-kl:{s}": 100.0 for s in (0, 1, 2)})
+    text = rd.variants_table(res)
+    assert "| `target_kl` 0.01 | 0 / 1 / 2 | 0.94 / 0.94 / 0.94 |" in text
+    assert "| `log_std_init` -1 (v1's) | 2 | not measured yet:" in text
+
+
+def test_an_unmeasured_slow_table_says_so_and_a_number_in_it_is_stale(tmp_path):
+    """No results file: the block is the one line saying how to measure it, --check accepts
+    it; a table pasted under that line is stale (no unsourced numbers in a block)."""
+    root = _doc_root(tmp_path, "rl.md")
+    name = "rl-v2-lin6"
+    assert not (root / ppo_variants.results_file("v2-lin6")).exists()
+    assert _run(root, name).returncode == 0
+    doc = root / "docs" / "rl.md"
+    text = doc.read_text()
+    block = _block(text, name)
+    assert block == rd.pending_line(name, ppo_variants.TABLES["v2-lin6"][1]) + "\n"
+    assert rd.PENDING.match(block.strip())
+    assert _run(root, name, "--check").returncode == 0
+    doc.write_text(text.replace(block, block + "\n| 0 | 0.94 / 0.0301 | 0.65 / 0.040 |\n"))
+    stale = _run(root, name, "--check")
+    assert stale.returncode == 1 and name in stale.stderr
+    # measured (a fixture results file): the block is the rendering, with its provenance
+    _write(root, ppo_variants.results_file("v2-lin6"), _variants_results({"v2-lin6:0": 253.0}))
+    assert _run(root, name).returncode == 0
+    block = _block(doc.read_text(), name)
+    assert rd.PROVENANCE.match(block.split("\n", 1)[0])
+    assert "| 0 | 253 | 23,456 | best (2.41M) | 0.94 |" in block
+    assert _run(root, name, "--check").returncode == 0
+
+
+@pytest.mark.parametrize("table", sorted(ppo_variants.TABLES))
+def test_every_variant_of_a_table_is_registered(table):
+    names, cost = ppo_variants.TABLES[table]
+    assert names and all(n in ppo_variants.VARIANTS for n in names)
+    assert rd.PENDING.match(rd.pending_line(f"rl-{table}", cost)), cost
+
+
+def test_best_step_follows_the_training_rule():
+    """best_model.zip is saved at a strict improvement of (success, -RMS, return): a later
+    equal score does not move it, a fall (inf RMS) ranks below any finite RMS."""
+    curve = [
+        {"env_steps": 1, "success_rate": 0.0, "rms_error_median": float("inf"), "mean_return": 9},
+        {"env_steps": 2, "success_rate": 0.0, "rms_error_median": 0.5, "mean_return": 1},
+        {"env_steps": 3, "success_rate": 0.5, "rms_error_median": 0.04, "mean_return": 5},
+        {"env_steps": 4, "success_rate": 0.5, "rms_error_median": 0.04, "mean_return": 5},
+        {"env_steps": 5, "success_rate": 0.5, "rms_error_median": 0.03, "mean_return": 2},
+        {"env_steps": 6, "success_rate": 0.25, "rms_error_median": 0.01, "mean_return": 9},
+    ]
+    assert ppo_variants._best_step(curve) == 5
+    assert ppo_variants._best_step(curve[:4]) == 3
+    assert ppo_variants._best_step([]) is None
+
+
+def test_ppo_variants_needs_a_known_table_and_its_own_variants(capsys):
+    with pytest.raises(SystemExit) as exc:
+        ppo_variants.main(["--table", "v1-default", "--variants", "v2-lin6"])
+    assert exc.value.code == 2
+    assert "not variants of table v1-default" in capsys.readouterr().err
