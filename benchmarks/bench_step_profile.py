@@ -115,3 +115,7 @@ def table(res: dict[str, Any]) -> str:
         lines.append(f"| {name} | {us:.0f} | {1000 * us / n:.1f} | {100 * us / whole:.0f} % |")
     lines.append(f"| env-steps/s | {n / whole * 1e6:,.0f} | | |")
     return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    main()

@@ -9,17 +9,21 @@ A generated table stands between two markers in a Markdown file::
 This script recomputes every table it knows and rewrites what stands between its markers;
 the prose around them is left alone. Two kinds:
 
-* :data:`TABLES`, cheap and deterministic (the manifold and gains, and the paper's scenario
-  through the expert, seconds each): recomputed on every run, so ``--check`` can run in CI;
-  it exits 1, naming the stale tables, when a file differs.
+* :data:`TABLES`, cheap and deterministic (the manifold and gains, the paper's scenario
+  through the expert, the RK4 substeps' accuracy, the reward's returns on prescribed
+  trajectories; seconds each): recomputed on every run, so ``--check`` can run in CI; it
+  exits 1, naming the stale tables, when a file differs.
 * :data:`SLOW_TABLES`, measured in minutes to an hour (``pendubot compare``, the robustness
-  sweep, the RL comparison, the region-of-attraction study): rendered from a results file
+  sweep, the RL comparison, the region-of-attraction study, the speed benchmarks, the
+  notebooks' run times, the RL runs of ``docs/rl.md``): rendered from a results file
   committed under ``benchmarks/results/`` that holds the data with the date, the commit and
   the command that measured it. The block's first line states them
   (``*Measured DATE at commit C by `CMD`.*``). ``--slow`` re-measures them (and rewrites the
   results files); any other run re-renders them from the committed files, and ``--check``
   checks that each block is the rendering of its file and that its provenance line is
-  well-formed, without measuring anything.
+  well-formed, without measuring anything. A table whose results were never measured (the
+  RL runs: an hour each) is one line, ``*Not yet regenerated: `python
+  benchmarks/regenerate_docs.py --slow --only NAME` measures it (COST).*``, and no numbers.
 
     python benchmarks/regenerate_docs.py                 # rewrite the tables
     python benchmarks/regenerate_docs.py --check         # exit 1 if one is stale
@@ -27,10 +31,16 @@ the prose around them is left alone. Two kinds:
     taskset -c 1 python benchmarks/regenerate_docs.py --slow --only roa-limits   # ~15 min
     taskset -c 1 python benchmarks/regenerate_docs.py --slow --only readme-compare \
         --only readme-robustness                          # compare + robustness, ~4 min
+    taskset -c 0 python benchmarks/regenerate_docs.py --slow --only performance-vector \
+        --only performance-step-profile --only performance-cold-start  # the speed, ~4 min
+    taskset -c 1 python benchmarks/regenerate_docs.py --slow --only rl-v2-prototypes  # ~1 h
 
-``--slow`` without ``--only`` re-measures everything, the RL comparison included (an hour).
-Not generated: the speed tables of ``docs/performance.md`` (each states its command, date
-and commit in the prose next to it).
+``--slow`` without ``--only`` re-measures everything (several hours: the RL comparison and
+the RL runs of ``docs/rl.md``). Not generated: the two tables of ``pendubot tune``'s run in
+``docs/rl.md`` (the trials and the tuned entry against the default, by
+``benchmarks/tuned_vs_default.py``; both state their command and date in the prose), the v0
+comparison table of ``docs/rl.md`` and its v2 default-run table (from
+``benchmarks/rl_comparison.py``).
 """
 
 from __future__ import annotations
@@ -808,7 +818,17 @@ def performance_vector(res: dict[str, Any]) -> str:
     for name, wall, cpu, best in res["rows"]:
         lines.append(f"| {name} | {wall} | {cpu or '-'} | {best or '-'} |")
     f = res["floors"]
+    p = res["provenance"]
+    steal = p.get("steal_since_boot")
     lines += [
+        "",
+        f"CPU affinity {p['cpu_affinity']}, load average {p['load_average']} at the start"
+        + (f", hypervisor steal since boot {100 * steal:.1f} %" if steal is not None else "")
+        + (
+            " (the wall clock well below the CPU time: other processes shared the core)."
+            if f["rate_4096_wall"] < 0.8 * f["rate_4096_cpu"]
+            else "."
+        ),
         "",
         "| floor of issue #14 (N = 4096, one core) | measured | met |",
         "|---|---|---|",
@@ -826,9 +846,10 @@ def performance_step_profile(res: dict[str, Any]) -> str:
     """``bench_step_profile.py``: where a batched step's time goes."""
     from bench_step_profile import table
 
-    return f"N = {res['num_envs']}, best of 5 x {res['reps']} calls, process CPU time:\n\n" + table(
-        res
-    )
+    p = res["provenance"]
+    return (f"N = {res['num_envs']}, best of 5 x {res['reps']} calls, process CPU time; CPU "
+            f"affinity {p['cpu_affinity']}, load average {p['load_average']} at the start:\n\n"
+            + table(res))  # fmt: skip
 
 
 # --- benchmarks/bench_notebooks.py (quick ~1 min, the whole suite ~6 min, full ~15 min)

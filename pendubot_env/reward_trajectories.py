@@ -46,7 +46,7 @@ def prescribed_return(
     """
     total, k = 0.0, 0
     for k, x in enumerate(states, start=1):
-        s = R.TaskState(x, w0, np.int64(k))
+        s = R.TaskState(x, w0, np.asarray(k, dtype=np.int64))
         code = R.termination(x, True, config)
         terms = R.reward_terms(s, 0.0, code, config, exo)
         total += gamma ** (k - 1) * float(sum(terms.values()))

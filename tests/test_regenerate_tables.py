@@ -51,9 +51,8 @@ def _block(text: str, name: str) -> str:
 
 def test_a_stale_returns_table_fails_check_and_the_rewrite_gives_the_docs(tmp_path):
     """rl-returns-v2 (cheap, deterministic, checked in CI): one wrong number is stale; the
-    rewrite restores exactly the committed docs/rl.md."""
+    rewrite restores exactly the committed docs/rl.md (so the committed table is current)."""
     root = _doc_root(tmp_path, "rl.md")
-    assert _run(root, "rl-returns-v2", "--check").returncode == 0
     doc = root / "docs" / "rl.md"
     text = doc.read_text()
     block = _block(text, "rl-returns-v2")
@@ -78,10 +77,12 @@ def test_vector_table_renders_the_floors_from_the_results():
     assert "| >= 8M env-steps/s, wall clock | 5.00M | **no** |" in text
     assert "| >= 8M env-steps/s, CPU time | 8.20M | yes |" in text
     assert "| >= 200x `SyncVectorEnv` | 199.9x | **no** |" in text
+    assert "load average 2.5 at the start" in text and "shared the core" in text
 
 
 def test_step_profile_table_gives_ns_per_env_step_and_shares():
-    res = {"num_envs": 1000, "reps": 10, "rows": [["whole `step`", 200.0], ["info()", 50.0]]}
+    res = {"num_envs": 1000, "reps": 10, "provenance": PROV,
+           "rows": [["whole `step`", 200.0], ["info()", 50.0]]}  # fmt: skip
     text = rd.performance_step_profile(res)
     assert "| whole `step` | 200 | 200.0 | 100 % |" in text  # 200 us / 1000 envs = 200 ns
     assert "| info() | 50 | 50.0 | 25 % |" in text
@@ -195,3 +196,29 @@ def test_ppo_variants_needs_a_known_table_and_its_own_variants(capsys):
         ppo_variants.main(["--table", "v1-default", "--variants", "v2-lin6"])
     assert exc.value.code == 2
     assert "not variants of table v1-default" in capsys.readouterr().err
+
+
+def test_ppo_variants_keeps_each_job_and_skips_the_measured_ones(tmp_path, monkeypatch):
+    """The results file is the cache: a job in it is not trained again, a new one is added
+    with its own provenance, non-finite scores are written as strings (valid JSON)."""
+    ran = []
+
+    def fake_job(name, seed, runs):
+        ran.append((name, seed))
+        return {"wall_s": 1.0, "best": {"nominal": {"rms_error_median": float("inf")}}}
+
+    monkeypatch.setattr(ppo_variants, "run_job", fake_job)
+    monkeypatch.setattr(ppo_variants, "expert_scores", lambda: {"nominal": {}})
+    argv = ["--table", "v1-default", "--root", str(tmp_path), "--runs", str(tmp_path / "r")]
+    assert ppo_variants.main([*argv, "--seeds", "0"]) == 0
+    assert ppo_variants.main(argv) == 0
+    assert ran == [("v1-default", 0), ("v1-default", 1), ("v1-default", 2)]
+    data = json.loads((tmp_path / ppo_variants.results_file("v1-default")).read_text())
+    assert sorted(data["jobs"]) == ["v1-default:0", "v1-default:1", "v1-default:2"]
+    assert data["jobs"]["v1-default:0"]["best"]["nominal"]["rms_error_median"] == "inf"
+    cmd = data["jobs"]["v1-default:1"]["provenance"]["command"]
+    assert (
+        cmd
+        == "python benchmarks/ppo_variants.py --table v1-default --variants v1-default --seeds 1"
+    )
+    assert "expert" in data
