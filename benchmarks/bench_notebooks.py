@@ -60,13 +60,11 @@ def execute(path: Path, quick: bool) -> float:
         return time.perf_counter() - t0
 
 
-def suite_durations() -> tuple[dict[str, float], float]:
-    """The whole test suite: each notebook test's duration and the suite's wall seconds."""
+def suite_durations() -> tuple[dict[str, float], str]:
+    """The whole test suite: each notebook test's duration and pytest's summary line."""
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--durations=0"]
-    t0 = time.perf_counter()
     out = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
-    wall = time.perf_counter() - t0
     if out.returncode != 0:
         raise RuntimeError("the test suite failed:\n" + out.stdout[-2000:])
     found = {}
@@ -74,7 +72,8 @@ def suite_durations() -> tuple[dict[str, float], float]:
         m = _DURATION.match(line)
         if m:
             found[m.group(2)] = float(m.group(1))
-    return found, wall
+    lines = [ln for ln in out.stdout.splitlines() if ln.strip()]
+    return found, lines[-1].strip("= ") if lines else ""
 
 
 def table(res: dict[str, Any]) -> str:
@@ -111,8 +110,10 @@ def main(argv: list[str] | None = None) -> int:
             continue
         prov = provenance(f"python benchmarks/bench_notebooks.py --columns {col}")
         t0 = time.perf_counter()
+        summary = None
         if col == "suite":
-            seconds, _ = suite_durations()
+            seconds, summary = suite_durations()
+            print(f"suite: {summary}", flush=True)
             missing = {p.name for p in notebooks} - set(seconds)
             if missing:
                 raise RuntimeError(f"no duration for {sorted(missing)} in the suite's output")
@@ -123,6 +124,8 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"{col}: {p.name} {seconds[p.name]:.1f} s", flush=True)
         prov["wall_seconds"] = round(time.perf_counter() - t0, 1)
         res["columns"][col] = {"provenance": prov, "seconds": seconds}
+        if summary is not None:
+            res["columns"][col]["pytest"] = summary
         res["provenance"] = res["columns"].get("quick", {}).get("provenance", prov)
         write_results(args.out, res)  # after each column
     print(table(res))

@@ -871,11 +871,11 @@ def notebooks_runtime(res: dict[str, Any]) -> str:
     for col in COLUMNS:
         if col in res["columns"]:
             p = res["columns"][col]["provenance"]
-            lines.append(f"{titles[col]}: {p['date']}, commit {p['commit']}, `{p['command']}`, "
+            lines.append(f"* {titles[col]}: {p['date']}, commit {p['commit']}, `{p['command']}`, "
                          f"load average {p['load_average']}, "
                          f"{p['wall_seconds']:.0f} s wall.")  # fmt: skip
         else:
-            lines.append(f"{titles[col]}: not measured (`python benchmarks/bench_notebooks.py "
+            lines.append(f"* {titles[col]}: not measured (`python benchmarks/bench_notebooks.py "
                          f"--columns {col}`).")  # fmt: skip
     return "\n".join(lines)
 
@@ -1005,7 +1005,8 @@ def _variants_slow(table: str, render: Callable[[dict[str, Any]], str]) -> SlowT
 
     return SlowTable("docs/rl.md", results_file(table), render, _variants_measure(table),
                      pending=TABLES[table][1],
-                     provenance_of=lambda res: _variants_provenance(res, table))  # fmt: skip
+                     provenance_of=lambda res: _variants_provenance(res, table),
+                     is_measured=lambda res: bool(res.get("jobs")))  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -1023,6 +1024,8 @@ class SlowTable:
     pending: str | None = None
     #: the provenance from the data, if not ``data["provenance"]``
     provenance_of: Callable[[dict[str, Any]], dict[str, Any]] | None = None
+    #: with ``pending``: whether a results file holds any measurement yet
+    is_measured: Callable[[dict[str, Any]], bool] | None = None
 
     def load(self, root: Path) -> tuple[dict[str, Any], dict[str, Any]]:
         path = root / self.results
@@ -1040,6 +1043,10 @@ class SlowTable:
     def block(self, root: Path, name: str) -> str:
         if self.pending is not None and not (root / self.results).is_file():
             return pending_line(name, self.pending)
+        if self.pending is not None and self.is_measured is not None:
+            data = json.loads((root / self.results).read_text())
+            if not self.is_measured(data):
+                return pending_line(name, self.pending)
         data, prov = self.load(root)
         return provenance_line(prov) + "\n\n" + self.render(data)
 

@@ -222,3 +222,13 @@ def test_ppo_variants_keeps_each_job_and_skips_the_measured_ones(tmp_path, monke
         == "python benchmarks/ppo_variants.py --table v1-default --variants v1-default --seeds 1"
     )
     assert "expert" in data
+
+
+def test_a_results_file_without_runs_is_still_pending(tmp_path):
+    """ppo_variants writes the expert's scores before the first run: until a run is in the
+    file the block stays the one line (no expert row without the runs it is compared to)."""
+    root = _doc_root(tmp_path, "rl.md")
+    _write(root, ppo_variants.results_file("v2-lin6"), {"jobs": {}, "expert": {}})
+    assert _run(root, "rl-v2-lin6").returncode == 0
+    block = _block((root / "docs" / "rl.md").read_text(), "rl-v2-lin6")
+    assert rd.PENDING.match(block.strip())
