@@ -899,9 +899,11 @@ def _variants_provenance(res: dict[str, Any], table: str) -> dict[str, Any]:
     prov = dict(res["provenance"])
     prov["command"] = f"python benchmarks/ppo_variants.py --table {table}"
     span = dates[0] if dates[0] == dates[-1] else f"{dates[0]} to {dates[-1]}"
-    prov["note"] = (f"{len(jobs)} runs measured {span} at commit{'s' if len(commits) > 1 else ''} "
-                    f"{', '.join(commits)}, load average {min(loads):.1f}-{max(loads):.1f} on a "
-                    "shared, noisy machine")  # fmt: skip
+    lo, hi = f"{min(loads):.1f}", f"{max(loads):.1f}"
+    prov["note"] = (f"{len(jobs)} run{'s' if len(jobs) > 1 else ''} measured {span} at "
+                    f"commit{'s' if len(commits) > 1 else ''} {', '.join(commits)}, load average "
+                    f"{lo if lo == hi else f'{lo}-{hi}'} at the start of each, on a shared, "
+                    "noisy machine")  # fmt: skip
     return prov
 
 
@@ -916,7 +918,7 @@ def _rms(cat: dict[str, Any]) -> str:
 
 def _missing_row(table: str, name: str, seed: int, ncols: int) -> str:
     cmd = f"python benchmarks/ppo_variants.py --table {table} --variants {name} --seeds {seed}"
-    return f"| {name} | {seed} | not measured yet: `{cmd}` |" + " |" * (ncols - 3)
+    return f"| {seed} | not measured yet: `{cmd}` |" + " |" * (ncols - 2)
 
 
 def _default_runs(table: str) -> Callable[[dict[str, Any]], str]:

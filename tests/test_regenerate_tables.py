@@ -128,12 +128,12 @@ def test_default_run_table_renders_measured_seeds_and_names_the_missing_ones():
     assert "| 0 | 136 | 23,456 | best (2.41M) | 0.94 | 0.0195 | 0.34 | 0.34 |" in text
     assert "| | | | final | 0.94 | 0.0195 | 0.34 | 0.34 |" in text
     cmd = "`python benchmarks/ppo_variants.py --table v1-default --variants v1-default --seeds 1`"
-    assert f"| v1-default | 1 | not measured yet: {cmd} |" in text
+    assert f"| 1 | not measured yet: {cmd} |" in text
     assert "| expert | | | | 0.94 | 0.0195 | 0.34 | 0.34 |" in text
     prov = rd._variants_provenance(res, "v1-default")
     line = rd.provenance_line(prov)
     assert rd.PROVENANCE.match(line), line
-    assert "1 runs measured 2026-12-18 at commit abc1234" in line
+    assert "1 run measured 2026-12-18 at commit abc1234, load average 2.5 at the start" in line
 
 
 def test_variants_table_joins_the_seeds_of_a_variant():
