@@ -1,0 +1,229 @@
+"""Domain randomisation and reference variation on the batched SB3 ``VecEnv``.
+
+:class:`PendubotSB3VecEnv` runs one task (one plant, one exosystem) on all its rows: the
+compiled kernel reads the task as one record. :class:`RandomizedSB3VecEnv` runs ``n_groups``
+of them side by side, each group with its own plant and exosystem, and draws every group's
+task anew at the start of each *block* of ``block_steps`` control periods (by default the
+training episode's length). The draws come from the package's own wrappers,
+:class:`pendubot_env.wrappers.DomainRandomization` (plant parameters) and
+:class:`pendubot_env.wrappers.ReferenceVariation` (frequency and amplitude of the reference),
+applied to a template env that serves as the sampler, so the distributions are theirs.
+
+Semantics
+---------
+* Within a block a group's rows behave exactly as :class:`PendubotSB3VecEnv`'s (same-step
+  autoreset, ``terminal_observation``, ``TimeLimit.truncated``); a row that terminates
+  restarts on its group's current task.
+* At a block's end every row of every group ends its episode: a row that did not end by
+  itself is reported as truncated (``dones[i]`` True, ``infos[i]["TimeLimit.truncated"]``
+  True, its ``terminal_observation``), so SB3 bootstraps its value as for a time limit; then
+  the groups get their new tasks and all rows restart. With ``block_steps`` equal to the
+  episode length, a row that never terminated ends there by its own time limit anyway.
+* :attr:`row_alpha` and :attr:`row_params` hold each row's current exosystem frequency and
+  plant (what a regulator that is told the exosystem, such as the residual agent's expert,
+  needs; see :mod:`agents.residual`).
+
+Why groups and not per-row tasks: the kernels take one task record per call; per-row records
+would change the compiled kernels, which the reference tests pin. ``benchmarks/bench_residual.py``
+measures the env-steps/s of this VecEnv against single Gymnasium envs wrapped in the two
+wrappers under ``DummyVecEnv``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from stable_baselines3.common.vec_env import VecEnv
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
+
+from agents.vec_env import PendubotSB3VecEnv
+from pendubot_env.env import PendubotTrackEnv
+from pendubot_env.params import ExosystemParams, PendubotParams
+from pendubot_env.validation import check_int
+from pendubot_env.wrappers import DomainRandomization, ReferenceVariation
+
+__all__ = ["RandomizedSB3VecEnv"]
+
+
+class RandomizedSB3VecEnv(VecEnv):
+    """``num_envs`` PendubotTrack tasks in ``n_groups`` groups with randomised plants and
+    references, as one SB3 ``VecEnv`` (module docstring).
+
+    Parameters
+    ----------
+    num_envs : int
+        Rows in all; a multiple of ``n_groups``.
+    n_groups : int
+        Groups (tasks drawn at once), >= 1.
+    scale_ranges, value_ranges : mapping, optional
+        :class:`~pendubot_env.wrappers.DomainRandomization`'s ranges (factors of, and values
+        for, ``PendubotParams`` fields); neither: the plant stays the env's.
+    alpha, amplitude : float or (low, high), optional
+        :class:`~pendubot_env.wrappers.ReferenceVariation`'s frequency (rad/s) and
+        amplitude (rad); ``None`` keeps the env's.
+    block_steps : int, optional
+        Control periods between draws (default: the episode's length).
+    full_info, episode_info : bool
+        As for :class:`PendubotSB3VecEnv`.
+    **env_kwargs
+        The keyword arguments of :class:`pendubot_env.env.PendubotTrackEnv`.
+    """
+
+    def __init__(
+        self,
+        num_envs: int,
+        *,
+        n_groups: int,
+        scale_ranges: Mapping[str, tuple[float, float]] | None = None,
+        value_ranges: Mapping[str, tuple[float, float]] | None = None,
+        alpha: float | tuple[float, float] | None = None,
+        amplitude: float | tuple[float, float] | None = None,
+        block_steps: int | None = None,
+        full_info: bool = False,
+        episode_info: bool = False,
+        **env_kwargs: Any,
+    ) -> None:
+        n = check_int(num_envs, "num_envs")
+        g = check_int(n_groups, "n_groups")
+        if n % g:
+            raise ValueError(f"num_envs ({n}) must be a multiple of n_groups ({g})")
+        self.template = PendubotTrackEnv(**env_kwargs)
+        sampler: Any = DomainRandomization(
+            self.template, scale_ranges=scale_ranges, value_ranges=value_ranges
+        )
+        self.sampler = ReferenceVariation(sampler, alpha=alpha, amplitude=amplitude)
+        steps = self.template.config.max_episode_steps
+        self.block_steps = steps if block_steps is None else check_int(block_steps, "block_steps")
+        self.n_groups = g
+        self.group_size = n // g
+        self.groups = [
+            PendubotSB3VecEnv(self.group_size, full_info=full_info, episode_info=episode_info,
+                              **env_kwargs)
+            for _ in range(g)
+        ]  # fmt: skip
+        super().__init__(n, self.template.observation_space, self.template.action_space)
+        self.full_info = bool(full_info)
+        self.episode_info = bool(episode_info)
+        self._slices = [slice(i * self.group_size, (i + 1) * self.group_size) for i in range(g)]
+        self._sampler_seed: int | None = None
+        self._k = 0
+        self._actions: NDArray[Any] | None = None
+        #: Each row's exosystem frequency (rad/s) and plant, for the current block.
+        self.row_alpha = np.full(n, self.template.exo.alpha)
+        self.row_params: list[PendubotParams] = [self.template.params] * n
+        #: The tasks of the current block, one per group.
+        self.tasks: list[tuple[PendubotParams, ExosystemParams]] = []
+
+    # ------------------------------------------------------------------ tasks
+    def _draw_tasks(self) -> None:
+        """A new plant and exosystem for every group (from the wrappers' generators)."""
+        self.tasks = []
+        for i, venv in enumerate(self.groups):
+            seed, self._sampler_seed = self._sampler_seed, None
+            _, info = self.sampler.reset(seed=seed)
+            params, exo = info["plant_params"], info["exo_params"]
+            venv.batch.set_task(params, exo)
+            self.tasks.append((params, exo))
+            s = self._slices[i]
+            self.row_alpha[s] = exo.alpha
+            self.row_params[s] = [params] * self.group_size
+
+    # ------------------------------------------------------------------ VecEnv API
+    def reset(self) -> NDArray[np.float32]:
+        """Draw the groups' tasks and reset every row (with the seeds of :meth:`seed`)."""
+        self._draw_tasks()
+        obs: list[NDArray[Any]] = []
+        for i, venv in enumerate(self.groups):
+            s = self._slices[i]
+            first = self._seeds[s.start] if self._seeds else None
+            if first is not None:
+                venv.seed(int(first))  # its rows get first + j, i.e. seed + i overall
+            obs.append(np.asarray(venv.reset()))
+        self._k = 0
+        self.reset_infos = [{} for _ in range(self.num_envs)]
+        self._reset_seeds()
+        self._reset_options()
+        return np.concatenate(obs)
+
+    def step_async(self, actions: NDArray[Any]) -> None:
+        """Store the actions, shape (N, 1) (or (N,))."""
+        a = np.asarray(actions)
+        self._actions = a.reshape(self.num_envs, 1) if a.ndim == 1 else a
+
+    def step_wait(self) -> VecEnvStepReturn:
+        """Step every group; at a block's end, end every episode and draw new tasks."""
+        if self._actions is None:
+            raise RuntimeError("step_wait() called without step_async()")
+        obs_l: list[NDArray[Any]] = []
+        rew_l: list[NDArray[Any]] = []
+        done_l: list[NDArray[Any]] = []
+        infos: list[dict[str, Any]] = []
+        for venv, s in zip(self.groups, self._slices, strict=True):
+            venv.step_async(self._actions[s])
+            o, r, d, inf = venv.step_wait()
+            obs_l.append(np.asarray(o))
+            rew_l.append(r)
+            done_l.append(d)
+            infos.extend(inf)
+        self._actions = None
+        obs, rewards, dones = np.concatenate(obs_l), np.concatenate(rew_l), np.concatenate(done_l)
+        self._k += 1
+        if self._k % self.block_steps == 0:
+            for i in np.flatnonzero(~dones).tolist():
+                g, j = divmod(i, self.group_size)
+                b = self.groups[g].batch
+                if self.episode_info and not self.full_info:
+                    infos[i] = {**b.info_row(j), **infos[i]}
+                infos[i]["TimeLimit.truncated"] = True
+                infos[i]["terminal_observation"] = obs[i].copy()
+            dones = np.ones(self.num_envs, dtype=np.bool_)
+            self._draw_tasks()
+            obs = obs.copy()
+            for venv, s in zip(self.groups, self._slices, strict=True):
+                rows = np.arange(self.group_size)
+                venv.batch.reset_rows(rows)
+                obs[s] = venv.batch.obs
+        return obs, rewards, dones, infos
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        """Seeds ``seed + i`` for the rows (SB3's convention) and ``seed`` for the task
+        sampler, used by the next :meth:`reset`."""
+        if seed is None:
+            seed = int(np.random.default_rng().integers(0, 2**32 - 1))
+        self._seeds = [seed + i for i in range(self.num_envs)]
+        self._sampler_seed = int(seed)
+        return list(self._seeds)
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        """Attribute of the template env, once per selected row."""
+        value = getattr(self.template, attr_name)
+        return [value for _ in self._indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        """Not supported: the task of a row is the randomisation's."""
+        raise AttributeError(f"{type(self).__name__} does not set attributes ({attr_name!r})")
+
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None,
+        **method_kwargs: Any,
+    ) -> list[Any]:  # fmt: skip
+        """Call a method of the template env, once per selected row."""
+        fn = getattr(self.template, method_name)
+        return [fn(*method_args, **method_kwargs) for _ in self._indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
+        """No Gymnasium wrappers around the rows."""
+        return [False for _ in self._indices(indices)]
+
+    def _indices(self, indices: VecEnvIndices) -> Iterable[int]:
+        if indices is None:
+            return range(self.num_envs)
+        if isinstance(indices, int):
+            return [indices]
+        return indices
