@@ -295,7 +295,7 @@ def make_policy(
     alpha : float
         Exosystem frequency the controller is designed for, rad/s (> 0). The regulators
         know the exosystem (it is part of the regulator problem); SB3 agents only see ``w``
-        and ignore this.
+        and ignore this, except a residual agent's expert (:mod:`agents.residual`).
     dt : float
         Control period, s (> 0); must be the env's.
     tau_max : float
@@ -337,6 +337,10 @@ def make_policy(
     else:
         agent = _load_sb3(kind, rest)
     _warn_if_incompatible(agent, dt)
+    with_task = getattr(agent, "with_task", None)
+    if with_task is not None:
+        # a residual agent (agents.residual): its expert is told the exosystem, as above
+        return with_task(alpha=alpha, dt=dt, tau_max=tau_max)
     return agent
 
 

@@ -39,6 +39,15 @@ from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
 import pendubot_env
 from agents.algos import ALGORITHMS, AlgoSpec, get_algo
 from agents.outputs import atomic_path
+from agents.residual import (
+    EXPERT_NAME,
+    RESIDUAL_FEATURES,
+    ExpertBank,
+    ResidualPolicy,
+    check_bound,
+    residual_metadata,
+    residual_observation_space,
+)
 from agents.zoo import zoo_run_metadata
 from pendubot_env import ENV_ID, ENV_KWARGS
 from pendubot_env.env import OBS_HIGH, OBS_LOW
@@ -143,9 +152,14 @@ def _model_space(space: Any, name: str) -> dict[str, Any]:
     return _space_json(np.asarray(low), np.asarray(high))
 
 
-def _expected_spaces() -> dict[str, dict[str, Any]]:
+def _expected_spaces(residual: bool = False) -> dict[str, dict[str, Any]]:
+    if residual:  # the env's observation and the expert's action (agents.residual)
+        box = residual_observation_space()
+        obs = _space_json(np.asarray(box.low), np.asarray(box.high))
+    else:
+        obs = _space_json(OBS_LOW, OBS_HIGH)
     return {
-        "observation_space": _space_json(OBS_LOW, OBS_HIGH),
+        "observation_space": obs,
         "action_space": _space_json(np.array([-1.0], np.float32), np.array([1.0], np.float32)),
     }
 
@@ -162,6 +176,7 @@ def save_agent(
     epsilon: float = 1e-8,
     extra: Mapping[str, Any] | None = None,
     env_id: str = ENV_ID,
+    residual_bound: float | None = None,
 ) -> Path:
     """Save ``model`` as an SB3 zip and add the ``pendubot.json`` metadata to it, atomically.
 
@@ -188,6 +203,9 @@ def save_agent(
         More JSON-able information (method name, seed, budget, ...), stored under "extra".
     env_id : str
         The registered id the model was trained on (a key of ``pendubot_env.ENV_KWARGS``).
+    residual_bound : float, optional
+        For a residual agent (:mod:`agents.residual`): its bound, N m, recorded as the
+        ``"residual"`` record, which makes :func:`load_agent` return expert + residual.
 
     Returns
     -------
@@ -223,6 +241,8 @@ def save_agent(
         "obs_normalization": norm,
         "extra": dict(extra or {}),
     }
+    if residual_bound is not None:
+        meta["residual"] = residual_metadata(check_bound(residual_bound))
     text = json.dumps(meta, indent=1, allow_nan=False)
     # the SB3 zip and its metadata go to a temporary file that replaces ``path`` only when
     # both are complete: an interrupt never leaves a model that load_agent rejects
@@ -361,7 +381,20 @@ def _check_metadata(meta: Any, data: Any, p: Path) -> None:
             f"{p} was trained on env {env_id!r}; this package provides {sorted(ENV_KWARGS)} "
             "(another env id or version: retrain it on one of these)"
         )
-    expected = _expected_spaces()
+    residual = meta.get("residual")
+    if residual is not None:
+        ok = isinstance(residual, dict) and residual.get("features") == list(RESIDUAL_FEATURES)
+        ok = ok and residual.get("expert") == EXPERT_NAME
+        if not ok:
+            raise ValueError(
+                f"{p}: residual record {residual!r} is not one this package writes "
+                f"(expert {EXPERT_NAME!r}, features {list(RESIDUAL_FEATURES)})"
+            )
+        try:
+            check_bound(residual.get("bound"))
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"{p}: {err}") from None
+    expected = _expected_spaces(residual is not None)
     for key, want in expected.items():
         got = meta.get(key)
         if (
@@ -380,7 +413,7 @@ def _check_metadata(meta: Any, data: Any, p: Path) -> None:
         raise ValueError(f"{p}: metadata algo {meta.get('algo')!r} is not one of {sorted(ALGOS)}")
     norm = meta.get("obs_normalization")
     if norm is not None:
-        n = len(OBS_LOW)
+        n = expected["observation_space"]["shape"][0]
         ok = isinstance(norm, dict) and all(
             len(np.asarray(norm.get(k, []), dtype=np.float64).reshape(-1)) == n
             for k in ("mean", "var")
@@ -398,7 +431,9 @@ def _custom_objects(
     known: dict[str, Any] = {
         "policy_class": cls.policy_aliases[ALGORITHMS[algo].policy],
         "policy_kwargs": policy_kwargs_from_json(meta.get("policy_kwargs", {})),
-        "observation_space": probe.observation_space,
+        "observation_space": (
+            residual_observation_space() if meta.get("residual") else probe.observation_space
+        ),
         "action_space": probe.action_space,
         "lr_schedule": lambda _progress: 0.0,
         "learning_rate": 0.0,
@@ -450,11 +485,17 @@ def deterministic_action(model: BaseAlgorithm, obs: NDArray[np.float32]) -> NDAr
     # evaluation mode, as predict() sets it: CrossQ's batch renormalisation must use its
     # running statistics, not those of this batch (restored after, mid-training)
     was_training = bool(model.policy.training)
+    if not was_training:  # set_training_mode walks every module: a third of a small call
+        return _as_action(_deterministic(model, kind, x), unbatched)
     model.policy.set_training_mode(False)
     try:
         out = _deterministic(model, kind, x)
     finally:
         model.policy.set_training_mode(was_training)
+    return _as_action(out, unbatched)
+
+
+def _as_action(out: NDArray[Any], unbatched: bool) -> NDArray[np.float32]:
     out = np.asarray(out, dtype=np.float32)
     return out.reshape(-1) if unbatched else out
 
@@ -498,6 +539,8 @@ class SB3Agent:
         self.metadata = dict(metadata)
         self.path = path
         self.recurrent = ALGORITHMS[algo].actor == "recurrent"
+        space = self.metadata.get("observation_space") or {}
+        self.obs_dim = int((space.get("shape") or [len(OBS_LOW)])[0])
         norm = self.metadata.get("obs_normalization")
         if norm is None:
             self._mean: FloatArray | None = None
@@ -549,8 +592,9 @@ class SB3Agent:
         state : as given
         """
         obs = np.asarray(observation)
-        if obs.ndim not in (1, 2) or obs.shape[-1] != len(OBS_LOW):
-            raise ValueError(f"observation must have shape (6,) or (N, 6), got {obs.shape}")
+        d = self.obs_dim
+        if obs.ndim not in (1, 2) or obs.shape[-1] != d:
+            raise ValueError(f"observation must have shape ({d},) or (N, {d}), got {obs.shape}")
         if not np.all(np.isfinite(obs)):
             # as the expert does: a NaN observation would otherwise give a NaN action
             raise ValueError(f"observation must be finite (no NaN or inf), got {obs!r}")
@@ -592,7 +636,7 @@ class SB3Agent:
             )
 
 
-def load_agent(algo: str, path: str | Path) -> SB3Agent:
+def load_agent(algo: str, path: str | Path) -> SB3Agent | ResidualPolicy:
     """Load a model written by :func:`save_agent`, on CPU, checked.
 
     Parameters
@@ -605,9 +649,13 @@ def load_agent(algo: str, path: str | Path) -> SB3Agent:
 
     Returns
     -------
-    SB3Agent
+    SB3Agent or ResidualPolicy
         With ``predict(obs, state=None, episode_start=None, deterministic=True)`` on raw
-        observations (the saved observation normalisation is applied inside).
+        observations (the saved observation normalisation is applied inside). A residual
+        agent (a ``"residual"`` record in ``pendubot.json``) is a
+        :class:`agents.residual.ResidualPolicy`: the expert (designed for the training env's
+        ``alpha``; :func:`agents.policies.make_policy` rebinds it to the condition's) plus the
+        loaded SB3 agent's bounded correction.
 
     Raises
     ------
@@ -639,7 +687,15 @@ def load_agent(algo: str, path: str | Path) -> SB3Agent:
     except (RuntimeError, KeyError, EOFError, OSError) as err:
         raise ValueError(f"{p}: could not load the {algo} model: {err}") from None
     model.policy.set_training_mode(False)
-    return SB3Agent(algo, model, meta, p)
+    agent = SB3Agent(algo, model, meta, p)
+    residual = meta.get("residual")
+    if residual is None:
+        return agent
+    kw = agent.env_kwargs
+    tau_max = kw.get("tau_max") or (kw.get("params") or {}).get("tau_max", PendubotParams().tau_max)
+    exo = ExosystemParams(**(kw.get("exo") or {}))
+    bank = ExpertBank(float(kw.get("dt", 0.01)), float(tau_max))
+    return ResidualPolicy(agent, float(residual["bound"]), bank.expert(exo.alpha), float(tau_max))
 
 
 def shipped_agents() -> dict[str, Path]:

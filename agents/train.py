@@ -81,7 +81,7 @@ from tqdm import tqdm
 
 import pendubot_env
 from agents.algos import ALGO_NAMES, get_algo
-from agents.batch_rollout import batched_closed_loop
+from agents.batch_rollout import BatchedRollout, Segment, run_closed_loop, start_batch
 from agents.imitation import (
     BCConfig,
     RawObsPolicy,
@@ -92,6 +92,16 @@ from agents.imitation import (
 )
 from agents.metrics import MetricsConfig, compute_metrics, summarize
 from agents.outputs import EXIT_INTERRUPTED, TMP_PREFIX, OutputDir, UsageError, write_json
+from agents.randomized_vec_env import RandomizedSB3VecEnv
+from agents.residual import (
+    DEFAULT_BOUND,
+    TRAIN_RANDOMIZATION,
+    ExpertBank,
+    ResidualPolicy,
+    ResidualVecEnv,
+    check_bound,
+    zero_init_residual,
+)
 from agents.sb3_models import (
     ALGOS,
     env_kwargs_to_json,
@@ -102,7 +112,9 @@ from agents.vec_env import PendubotSB3VecEnv
 from agents.zoo import parse_entry, read_hyperparams_file
 from pendubot_env import ENV_ID_V2, ENV_KWARGS
 from pendubot_env.env import PendubotTrackEnv
+from pendubot_env.params import PendubotParams
 from pendubot_env.validation import check_int, check_positive
+from pendubot_env.wrappers import DomainRandomization
 
 __all__ = [
     "EVAL_SEED",
@@ -128,8 +140,9 @@ EVAL_SEED = 1_000_000
 MONITOR_INFO_KEYS = ("tracking_error", "time", "termination_reason")
 #: Hyperparameter keys that are ours (RL-Zoo conventions), not SB3 constructor arguments.
 _META_KEYS = frozenset(
-    {"n_timesteps", "n_envs", "policy", "normalize", "env_kwargs", "noise_type", "noise_std"}
-)
+    {"n_timesteps", "n_envs", "policy", "normalize", "env_kwargs", "noise_type", "noise_std",
+     "n_groups", "eval_plants"}
+)  # fmt: skip
 
 
 # ----------------------------------------------------------------------------- configuration
@@ -172,9 +185,14 @@ def read_config(path: Path, env_id: str = ENV_ID_V2) -> dict[str, Any]:
 
 
 def load_hyperparams(
-    algo: str, overrides: Mapping[str, Any] | None = None, env_id: str = ENV_ID_V2
+    algo: str,
+    overrides: Mapping[str, Any] | None = None,
+    env_id: str = ENV_ID_V2,
+    *,
+    residual: bool = False,
 ) -> tuple[dict[str, Any], dict[str, str]]:
-    """The ``env_id`` entry of ``agents/hyperparams/ALGO.yml`` (RL Zoo YAML) with overrides.
+    """The ``env_id`` entry of ``agents/hyperparams/ALGO.yml`` (RL Zoo YAML) with overrides
+    (``residual_ALGO.yml`` for a residual agent, :mod:`agents.residual`).
 
     Returns the hyperparameters (``policy_kwargs`` and ``normalize`` as data) and, per key,
     where its value comes from: the comment on its line, or "--config" for an override.
@@ -182,7 +200,9 @@ def load_hyperparams(
     spec = get_algo(algo)
     if env_id not in ENV_KWARGS:
         raise ValueError(f"env_id must be one of {sorted(ENV_KWARGS)}, got {env_id!r}")
-    path = HYPERPARAMS_DIR / spec.hyperparams
+    path = HYPERPARAMS_DIR / (f"residual_{spec.hyperparams}" if residual else spec.hyperparams)
+    if not path.is_file():
+        raise ValueError(f"--residual has no hyperparameters for {spec.name} ({path.name})")
     entries = read_hyperparams_file(path)
     if env_id not in entries:
         raise ValueError(f"{path} has no entry for {env_id}; it has {sorted(entries)}")
@@ -277,6 +297,10 @@ class TrainOptions:
     overwrite : bool
         Replace a previous run in ``out`` (the files its manifest lists; see
         :class:`agents.outputs.OutputDir`). Without it a non-empty ``out`` is an error.
+    residual : float or None
+        Train a residual agent over the expert (:mod:`agents.residual`) whose correction is
+        bounded by this many N m (``--residual [BOUND]``), on randomised plants and
+        references (:class:`agents.randomized_vec_env.RandomizedSB3VecEnv`); None: no.
     """
 
     algo: str
@@ -297,9 +321,19 @@ class TrainOptions:
     threads: int = 1
     method: str | None = None
     overwrite: bool = False
+    residual: float | None = None
 
     def __post_init__(self) -> None:
         spec = get_algo(self.algo)
+        if self.residual is not None:
+            check_bound(self.residual)
+            if spec.actor not in ("gaussian", "squashed"):
+                raise ValueError(
+                    f"--residual needs a gaussian or squashed actor (ppo, sac, tqc, crossq), "
+                    f"not {spec.name}"
+                )
+            if self.bc or self.prefill:
+                raise ValueError("--residual cannot be combined with --bc or --prefill")
         if self.env_id not in ENV_KWARGS:
             raise ValueError(f"env_id must be one of {sorted(ENV_KWARGS)}, got {self.env_id!r}")
         if self.timesteps is not None:
@@ -338,6 +372,8 @@ class TrainOptions:
             return self.method
         if self.bc and self.timesteps == 0:
             return "bc"
+        if self.residual is not None:
+            return f"residual+{self.algo}"
         name = f"bc+{self.algo}" if self.bc else self.algo
         return f"{name}+prefill" if self.prefill else name
 
@@ -362,6 +398,22 @@ class TrainResult:
 
 
 # ------------------------------------------------------------------------------- evaluation
+def residual_eval_plants(n: int, params: PendubotParams) -> list[PendubotParams]:
+    """The held-out plants of a residual run: ``params`` and ``n`` plants drawn by
+    :class:`pendubot_env.wrappers.DomainRandomization` with the training ranges
+    (:data:`agents.residual.TRAIN_RANDOMIZATION`) from seed :data:`EVAL_SEED`."""
+    check_int(n, "eval_plants", minimum=0)
+    dr = DomainRandomization(
+        PendubotTrackEnv(params=params), scale_ranges=TRAIN_RANDOMIZATION["scale_ranges"],
+        value_ranges=TRAIN_RANDOMIZATION["value_ranges"],
+    )  # fmt: skip
+    plants = [params]
+    for i in range(n):
+        _, info = dr.reset(seed=EVAL_SEED if i == 0 else None)
+        plants.append(info["plant_params"])
+    return plants
+
+
 def eval_starts(n: int, env_kwargs: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
     """``n`` held-out starts ``(x0 (n, 4), w0 (n, 2))`` from seeds ``EVAL_SEED + i``."""
     env = PendubotTrackEnv(**dict(env_kwargs))
@@ -373,19 +425,39 @@ def eval_starts(n: int, env_kwargs: Mapping[str, Any]) -> tuple[np.ndarray, np.n
 
 
 def evaluate_starts(
-    policy: Any, x0: np.ndarray, w0: np.ndarray, env_kwargs: Mapping[str, Any]
+    policy: Any,
+    x0: np.ndarray,
+    w0: np.ndarray,
+    env_kwargs: Mapping[str, Any],
+    plants: Sequence[PendubotParams] | None = None,
 ) -> dict[str, Any]:
     """Score ``policy`` from the given starts: :func:`agents.metrics.summarize` of 30 s runs
-    (the eval env's ``episode_duration``), plus the mean undiscounted return."""
+    (the eval env's ``episode_duration``), plus the mean undiscounted return.
+
+    ``plants``: every start on each of these plants (instead of the env kwargs' ``params``),
+    all rows in one closed loop (:func:`agents.batch_rollout.run_closed_loop`'s segments).
+    """
     kw = dict(env_kwargs)
-    roll = batched_closed_loop(
-        policy, x0, w0, duration=float(kw.get("episode_duration", 30.0)),
-        dt=float(kw.get("dt", 0.01)), params=kw.get("params"), exo=kw.get("exo"),
+    plant_list = [kw.get("params")] if plants is None else list(plants)
+    duration, dt = float(kw.get("episode_duration", 30.0)), float(kw.get("dt", 0.01))
+    batches = [
+        start_batch(x0, w0, duration=duration, dt=dt, params=p, exo=kw.get("exo"))
+        for p in plant_list
+    ]
+    b = batches[0]
+    steps = b.config.max_episode_steps
+    res = run_closed_loop(policy, [Segment(x) for x in batches], steps)
+    assert res.state is not None and res.reward is not None
+    t_done = np.where(res.terminated, res.termination_step * b.config.dt, np.nan)
+    roll = BatchedRollout(
+        b.config.dt, b.params.tau_max, res.terminated, t_done, res.termination_reason,
+        res.final_error, res.window_rms, np.arange(steps + 1, dtype=np.float64) * b.config.dt,
+        res.state,
+        res.exo_state, res.torque, res.reward,
     )  # fmt: skip
-    per = [compute_metrics(roll.trajectory(i), MetricsConfig()) for i in range(len(x0))]
+    per = [compute_metrics(roll.trajectory(i), MetricsConfig()) for i in range(len(t_done))]
     out = summarize(per)
-    assert roll.reward is not None
-    out["mean_return"] = float(roll.reward.sum(axis=1).mean())
+    out["mean_return"] = float(res.reward.sum(axis=1).mean())
     return out
 
 
@@ -403,8 +475,13 @@ class TrackingEvalCallback(BaseCallback):
         run_dir: Path, save: Any, normalize_obs: Any, step_offset: int, t0: float,
         write_json: Any = None, on_eval: Callable[[dict[str, Any]], bool] | None = None,
         log: Callable[[str], None] | None = None,
+        policy: Callable[[BaseAlgorithm], Any] | None = None,
+        plants: Sequence[PendubotParams] | None = None,
     ) -> None:  # fmt: skip
         super().__init__(verbose=0)
+        #: ``model -> policy`` to evaluate (default: the model on raw observations)
+        self.make_policy = policy
+        self.plants = plants
         self.x0, self.w0, self.env_kwargs = x0, w0, dict(env_kwargs)
         self.eval_freq = eval_freq
         self.run_dir = run_dir
@@ -422,9 +499,11 @@ class TrackingEvalCallback(BaseCallback):
 
     def evaluate(self) -> dict[str, Any]:
         """One evaluation now; appended to the curve (and ``eval_curve.json``)."""
-        res = evaluate_starts(
-            RawObsPolicy(self.model, self.normalize_obs), self.x0, self.w0, self.env_kwargs
-        )
+        policy = (
+            RawObsPolicy(self.model, self.normalize_obs) if self.make_policy is None
+            else self.make_policy(self.model)
+        )  # fmt: skip
+        res = evaluate_starts(policy, self.x0, self.w0, self.env_kwargs, self.plants)
         rec = {
             "timesteps": int(self.model.num_timesteps),
             "env_steps": int(self.model.num_timesteps) + self.step_offset,
@@ -644,7 +723,9 @@ def train(
     cfg = dict(opts.config)
     bc_over = cfg.pop("bc", None) or {}
     try:
-        hp, sources = load_hyperparams(opts.algo, cfg, opts.env_id)
+        hp, sources = load_hyperparams(
+            opts.algo, cfg, opts.env_id, residual=opts.residual is not None
+        )
         bc_cfg = load_bc_config(bc_over)
         if opts.dagger is not None:
             bc_cfg = BCConfig.from_dict({**asdict(bc_cfg), "dagger_iterations": opts.dagger})
@@ -662,15 +743,28 @@ def train(
         sources["learning_starts"] = "ours: expert-prefilled runs learn from the first step"
 
     t0 = time.perf_counter()
+    eval_plants: list[PendubotParams] | None = None
     try:
         # no per-step info (10-30x faster at 256 envs); the monitor's keys at episode ends
-        base = PendubotSB3VecEnv(n_envs, full_info=False, episode_info=True, **train_kwargs)
+        base: PendubotSB3VecEnv | RandomizedSB3VecEnv
+        inner: VecEnv
+        if opts.residual is None:
+            base = inner = PendubotSB3VecEnv(
+                n_envs, full_info=False, episode_info=True, **train_kwargs
+            )
+        else:
+            base = RandomizedSB3VecEnv(
+                n_envs, n_groups=int(hp.get("n_groups", 8)), full_info=False,
+                episode_info=True, **TRAIN_RANDOMIZATION, **train_kwargs,
+            )  # fmt: skip
+            inner = ResidualVecEnv(base, opts.residual)
+            eval_plants = residual_eval_plants(int(hp.get("eval_plants", 4)), base.template.params)
         eval_env = PendubotTrackEnv(**eval_kwargs)
         eval_env.close()
     except (ValueError, TypeError) as err:
         raise _setup_error(err, "env_kwargs") from None
     # the monitor file is attached once the run directory exists (below)
-    venv: VecEnv = VecMonitor(base, None, info_keywords=MONITOR_INFO_KEYS)
+    venv: VecEnv = VecMonitor(inner, None, info_keywords=MONITOR_INFO_KEYS)
     monitor = venv
     try:
         norm = _normalize_arg(hp.get("normalize"))
@@ -681,6 +775,8 @@ def train(
             )  # fmt: skip
         tb_dir = str(out / "tb") if opts.tensorboard else None
         model = _build_model(opts.algo, hp, venv, opts.seed, tb_dir)
+        if opts.residual is not None:
+            zero_init_residual(model)  # the untrained residual agent is the expert
     except (ValueError, TypeError, AssertionError) as err:
         venv.close()
         raise _setup_error(err, f"invalid {opts.algo} hyperparameters") from None
@@ -706,7 +802,17 @@ def train(
             obs_rms=vn.obs_rms if vn is not None and vn.norm_obs else None,
             clip_obs=vn.clip_obs if vn is not None else 10.0,
             epsilon=vn.epsilon if vn is not None else 1e-8, extra=extra, env_id=opts.env_id,
+            residual_bound=opts.residual,
         )  # fmt: skip
+
+    eval_policy: Callable[[BaseAlgorithm], Any] | None = None
+    if opts.residual is not None:
+        tau_max = float(base.template.tau_max)
+        expert = ExpertBank(float(base.template.dt), tau_max).expert(base.template.exo.alpha)
+        bound = opts.residual
+
+        def eval_policy(m: BaseAlgorithm) -> Any:
+            return ResidualPolicy(RawObsPolicy(m, normalize_obs), bound, expert, tau_max)
 
     with out_dir:
         monitor_tmp = out / (TMP_PREFIX + "monitor.csv")
@@ -741,6 +847,7 @@ def train(
                     assert isinstance(model, OffPolicyAlgorithm)
                     if data is None or len(data) < opts.prefill:
                         dt = float(train_kwargs.get("dt", 0.01))
+                        assert isinstance(base, PendubotSB3VecEnv)
                         tau_max = float(base.batch.params.tau_max)
                         expert = make_bc_expert(bc_cfg, dt=dt, tau_max=tau_max)
                         steps = math.ceil(opts.prefill / bc_cfg.n_envs)
@@ -756,7 +863,8 @@ def train(
                     x0=x0, w0=w0, env_kwargs=eval_kwargs, eval_freq=eval_freq, run_dir=out,
                     save=save, normalize_obs=normalize_obs, step_offset=expert_steps, t0=t0,
                     write_json=out_dir.write_json, on_eval=on_eval,
-                    log=_tqdm_line if opts.progress_bar else None,
+                    log=_tqdm_line if opts.progress_bar else None, policy=eval_policy,
+                    plants=eval_plants,
                 )  # fmt: skip
                 curve = cb.curve
                 if timesteps > 0:
@@ -827,6 +935,7 @@ def _write_config(
         "n_envs": n_envs,
         "bc": opts.bc,
         "prefill": opts.prefill,
+        "residual_bound": opts.residual,
         "hyperparams": dict(hp),
         "sources": dict(sources),
         # SAC/TD3: train_freq and gradient_steps per vector step, as SB3 got them
@@ -884,6 +993,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=0,
         help="off-policy algorithms: expert transitions written into the replay buffer",
     )
+    parser.add_argument(
+        "--residual", type=float, nargs="?", const=DEFAULT_BOUND, default=None, metavar="BOUND",
+        help="train a bounded correction of the expert's torque, |correction| <= BOUND N m "
+        f"(default {DEFAULT_BOUND}), on randomised plants and references",
+    )  # fmt: skip
     parser.add_argument("--eval-freq", type=int, default=None, dest="eval_freq")
     parser.add_argument("--eval-episodes", type=int, default=8, dest="eval_episodes")
     parser.add_argument(
@@ -914,8 +1028,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         config = {} if args.config is None else read_config(args.config, args.env_id)
         probe = TrainOptions(algo=args.algo, out=Path("."), env_id=args.env_id,
-                             timesteps=args.timesteps,
-                             bc=args.bc, prefill=args.prefill)  # fmt: skip
+                             timesteps=args.timesteps, bc=args.bc, prefill=args.prefill,
+                             residual=args.residual)  # fmt: skip
         out = args.out or Path("runs") / f"{probe.method_name}_s{args.seed}"
         opts = TrainOptions(
             algo=args.algo, out=out, env_id=args.env_id, timesteps=args.timesteps, seed=args.seed,
@@ -923,6 +1037,7 @@ def run(args: argparse.Namespace) -> int:
             prefill=args.prefill, eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
             eval_duration=args.eval_duration, tensorboard=args.tensorboard,
             progress_bar=args.progress_bar, threads=args.threads, overwrite=args.overwrite,
+            residual=args.residual,
         )  # fmt: skip
     except (ValueError, TypeError, FileNotFoundError) as exc:
         raise UsageError(str(exc)) from None

@@ -1,0 +1,359 @@
+"""Residual RL over the super-twisting expert: a learned, bounded correction of its torque.
+
+At every control period the torque applied is
+
+.. math::
+    \\tau = \\operatorname{clip}(\\tau_e + b\\,a,\\; -\\tau_{max},\\; \\tau_{max}),
+    \\qquad a \\in [-1, 1],
+
+where ``tau_e`` is the torque of the package's expert (``make_policy("expert")``: computed
+manifold, the paper's gains, implicit super-twisting, the *nominal* model, told the
+exosystem's frequency as every regulator is), ``a`` the RL policy's action and ``b`` the
+bound in N m (:data:`DEFAULT_BOUND`, validated by :func:`check_bound`).
+
+* The expert keeps its own state (the super-twisting integral ``u1``) per row, reset when an
+  episode starts, and advances it exactly as it does alone: its state does not depend on the
+  correction.
+* The RL policy sees the env's observation and the expert's action ``tau_e / tau_max``
+  (:data:`RESIDUAL_FEATURES`): ``tau_e`` depends on ``u1``, which is not in the observation,
+  so the policy could not compute it; and the correction the task needs is relative to what
+  the expert does (a falling start saturates it).
+* The policy's mean is zero at the start (:func:`zero_init_residual` zeroes its last layer),
+  so the untrained residual agent *is* the expert, bit for bit (tested).
+
+:class:`ResidualVecEnv` is the training side (an SB3 ``VecEnvWrapper`` over the batched
+envs), :class:`ResidualPolicy` the predicting side (SB3's ``predict``, the expert's ``u1``
+threaded through ``state`` as the expert does); :func:`agents.sb3_models.load_agent` returns
+a :class:`ResidualPolicy` for a file whose ``pendubot.json`` holds a ``"residual"`` record.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from numpy.typing import NDArray
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
+
+from agents.rollout import Policy
+from pendubot_env.env import OBS_HIGH, OBS_LOW
+
+__all__ = [
+    "DEFAULT_BOUND",
+    "EXPERT_NAME",
+    "RESIDUAL_FEATURES",
+    "TRAIN_RANDOMIZATION",
+    "ExpertBank",
+    "ResidualPolicy",
+    "ResidualVecEnv",
+    "check_bound",
+    "residual_metadata",
+    "residual_observation_space",
+    "zero_init_residual",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: Default bound of the correction, N m: an eighth of the motor's 4 N m (docs/rl.md,
+#: "Residual RL over the expert", for the reasons).
+DEFAULT_BOUND = 0.5
+#: The policy name (:func:`agents.policies.make_policy`) of the expert under the residual.
+EXPERT_NAME = "expert"
+#: What the RL policy sees after the env's six observations.
+RESIDUAL_FEATURES = ("expert_action",)
+#: The randomisation of ``pendubot train --residual``: keyword arguments of
+#: :class:`agents.randomized_vec_env.RandomizedSB3VecEnv`. The plant ranges cover suite v1's
+#: perturbed plants (masses +-20 %, inertias +50 %, lc2 +10 %, friction 0.01 N m s) with a
+#: margin; the reference ranges cover its reference variations (alpha 0.15-0.6 rad/s,
+#: amplitude 0.5-1.3 rad).
+TRAIN_RANDOMIZATION: dict[str, Any] = {
+    "scale_ranges": {"m1": (0.75, 1.25), "m2": (0.75, 1.25), "I1": (0.8, 1.6),
+                     "I2": (0.8, 1.6), "lc2": (0.9, 1.15)},
+    "value_ranges": {"mu1": (0.0, 0.015), "mu2": (0.0, 0.015)},
+    "alpha": (0.15, 0.6),
+    "amplitude": (0.5, 1.3),
+}  # fmt: skip
+
+
+def check_bound(bound: Any, tau_max: float = 4.0) -> float:
+    """The residual's bound in N m, checked: a finite number in (0, ``tau_max``].
+
+    Raises
+    ------
+    TypeError
+        Not a real number (a bool is not one).
+    ValueError
+        Not finite, not positive, or above the torque limit (a correction larger than the
+        motor's range could replace the expert instead of correcting it).
+    """
+    if isinstance(bound, bool) or not isinstance(bound, int | float | np.integer | np.floating):
+        raise TypeError(f"residual bound must be a number (N m), got {bound!r}")
+    b = float(bound)
+    if not math.isfinite(b) or b <= 0.0:
+        raise ValueError(f"residual bound must be a finite number > 0 N m, got {bound!r}")
+    if b > tau_max:
+        raise ValueError(f"residual bound must be <= tau_max = {tau_max:g} N m, got {b:g}")
+    return b
+
+
+def residual_observation_space() -> spaces.Box:
+    """The RL policy's observation: the env's six and the expert's action in [-1, 1]."""
+    low = np.concatenate([OBS_LOW, np.full(len(RESIDUAL_FEATURES), -1.0, np.float32)])
+    high = np.concatenate([OBS_HIGH, np.full(len(RESIDUAL_FEATURES), 1.0, np.float32)])
+    return spaces.Box(low, high, dtype=np.float32)
+
+
+def residual_metadata(bound: float) -> dict[str, Any]:
+    """The ``"residual"`` record of ``pendubot.json`` (what loading needs, no flag)."""
+    return {"bound": float(bound), "expert": EXPERT_NAME, "features": list(RESIDUAL_FEATURES)}
+
+
+def _make_expert(alpha: float, dt: float, tau_max: float) -> Policy:
+    from agents.policies import make_policy  # agents.policies loads agents (lazily) too
+
+    return make_policy(EXPERT_NAME, alpha=alpha, dt=dt, tau_max=tau_max)
+
+
+class ExpertBank:
+    """The expert for each exosystem frequency met, acting on rows grouped by frequency.
+
+    Parameters
+    ----------
+    dt, tau_max : float
+        The env's control period (s) and torque limit (N m).
+    factory : callable, optional
+        ``(alpha, dt, tau_max) -> policy`` (default: :data:`EXPERT_NAME` of
+        :func:`agents.policies.make_policy`, the nominal model).
+    """
+
+    def __init__(
+        self, dt: float, tau_max: float,
+        factory: Callable[[float, float, float], Policy] | None = None,
+    ) -> None:  # fmt: skip
+        self.dt, self.tau_max = float(dt), float(tau_max)
+        self.factory = factory or _make_expert
+        self._experts: dict[float, Policy] = {}
+
+    def expert(self, alpha: float) -> Policy:
+        """The expert designed for ``alpha`` (built on first use, kept while in use)."""
+        a = float(alpha)
+        if a not in self._experts:
+            self._experts[a] = self.factory(a, self.dt, self.tau_max)
+        return self._experts[a]
+
+    def retain(self, alphas: NDArray[np.float64]) -> None:
+        """Forget the experts of frequencies no longer in ``alphas``."""
+        keep = {float(a) for a in np.unique(alphas)}
+        self._experts = {a: e for a, e in self._experts.items() if a in keep}
+
+    def act(
+        self, obs: NDArray[np.float32], u1: FloatArray, alphas: FloatArray
+    ) -> tuple[NDArray[np.float32], FloatArray]:
+        """The experts' actions ``tau_e / tau_max`` (N,) and next integrals (N,) for ``obs``
+        (N, 6) and the integrals ``u1`` (N,), row ``i`` by the expert for ``alphas[i]``."""
+        n = obs.shape[0]
+        action = np.empty(n, dtype=np.float32)
+        u1_next = np.empty(n)
+        for a in np.unique(alphas):
+            rows = np.flatnonzero(alphas == a)
+            sel = slice(None) if rows.size == n else rows
+            act, state = self.expert(float(a)).predict(obs[sel], u1[sel].reshape(-1, 1))
+            action[sel] = np.asarray(act).reshape(-1)
+            u1_next[sel] = np.asarray(state).reshape(-1)
+        return action, u1_next
+
+
+def _augment(obs: NDArray[Any], expert_action: NDArray[np.float32]) -> NDArray[np.float32]:
+    out = np.empty((obs.shape[0], obs.shape[1] + 1), dtype=np.float32)
+    out[:, :-1] = obs
+    out[:, -1] = expert_action
+    return out
+
+
+def _combine(expert_action: NDArray[Any], residual: Any, scale: float) -> NDArray[np.float32]:
+    """``clip(a_e + scale * clip(a, -1, 1), -1, 1)`` in float64, as float32 (N, 1)."""
+    a = np.clip(np.asarray(residual, dtype=np.float64).reshape(-1), -1.0, 1.0)
+    out = np.clip(np.asarray(expert_action, dtype=np.float64).reshape(-1) + scale * a, -1.0, 1.0)
+    return out.astype(np.float32).reshape(-1, 1)
+
+
+class ResidualVecEnv(VecEnvWrapper):
+    """The training env of a residual agent: ``venv``'s rows under expert + bounded residual.
+
+    The wrapped ``venv`` (:class:`agents.vec_env.PendubotSB3VecEnv` or
+    :class:`agents.randomized_vec_env.RandomizedSB3VecEnv`, whose ``row_alpha`` gives each
+    row's exosystem frequency) receives ``clip(tau_e + bound a, +-tau_max) / tau_max``; the
+    agent sees :func:`residual_observation_space` (also in ``terminal_observation``).
+
+    Parameters
+    ----------
+    venv : VecEnv
+        Over PendubotTrack rows (six observations, ``dt`` and ``tau_max`` attributes).
+    bound : float
+        N m (:func:`check_bound`).
+    bank : ExpertBank, optional
+        Default: the package's expert at ``venv``'s ``dt`` and ``tau_max``.
+    """
+
+    def __init__(self, venv: VecEnv, bound: float, bank: ExpertBank | None = None) -> None:
+        shape = getattr(venv.observation_space, "shape", None)
+        if shape != (len(OBS_LOW),):
+            raise ValueError(f"venv must have PendubotTrack's (6,) observations, got {shape}")
+        dt, tau_max = float(venv.get_attr("dt")[0]), float(venv.get_attr("tau_max")[0])
+        self.bound = check_bound(bound, tau_max)
+        self.tau_max = tau_max
+        self.scale = self.bound / tau_max
+        self.bank = bank or ExpertBank(dt, tau_max)
+        super().__init__(venv, observation_space=residual_observation_space())
+        n = self.num_envs
+        self._u1 = np.zeros(n)
+        self._u1_next = np.zeros(n)
+        self._expert_action = np.zeros(n, dtype=np.float32)
+        self._alpha = self._row_alpha()
+
+    def _row_alpha(self) -> FloatArray:
+        alpha = getattr(self.venv, "row_alpha", None)
+        if alpha is None:
+            exo = self.venv.get_attr("exo")[0]
+            return np.full(self.num_envs, float(exo.alpha))
+        return np.array(alpha, dtype=np.float64)
+
+    def _observe(self, obs: NDArray[np.float32]) -> NDArray[np.float32]:
+        self._alpha = self._row_alpha()
+        self.bank.retain(self._alpha)
+        self._expert_action, self._u1_next = self.bank.act(obs, self._u1, self._alpha)
+        return _augment(obs, self._expert_action)
+
+    def reset(self) -> NDArray[np.float32]:
+        """Reset ``venv`` and the experts' integrals."""
+        obs = self.venv.reset()
+        self._u1 = np.zeros(self.num_envs)
+        return self._observe(np.asarray(obs))
+
+    def step_async(self, actions: NDArray[Any]) -> None:
+        """Apply ``expert + bound * actions`` (clipped); the experts' integrals advance."""
+        a = np.asarray(actions, dtype=np.float64)
+        if a.size != self.num_envs or not np.all(np.isfinite(a)):
+            raise ValueError(f"actions must be {self.num_envs} finite numbers, got {a.shape}")
+        self.venv.step_async(_combine(self._expert_action, a, self.scale))
+        self._u1 = self._u1_next
+
+    def step_wait(self) -> VecEnvStepReturn:
+        """Step ``venv``; a row whose episode ended restarts its expert (``u1 = 0``)."""
+        obs, rewards, dones, infos = self.venv.step_wait()
+        ended = np.flatnonzero(dones)
+        if ended.size:
+            term = [i for i in ended.tolist() if "terminal_observation" in infos[i]]
+            if term:
+                rows = np.array(term)
+                final = np.stack([infos[i]["terminal_observation"] for i in term])
+                # the expert's action at the final state, by the expert that was acting
+                a_e, _ = self.bank.act(final, self._u1[rows], self._alpha[rows])
+                aug = _augment(final, a_e)
+                for j, i in enumerate(term):
+                    infos[i]["terminal_observation"] = aug[j]
+            self._u1 = self._u1.copy()
+            self._u1[ended] = 0.0
+        return self._observe(np.asarray(obs)), rewards, dones, infos
+
+
+class ResidualPolicy:
+    """Expert + bounded residual behind SB3's ``predict``, on the env's raw observations.
+
+    Parameters
+    ----------
+    inner : policy
+        SB3's ``predict`` on :func:`residual_observation_space` observations (an
+        :class:`agents.sb3_models.SB3Agent`, or a training model behind
+        :class:`agents.imitation.RawObsPolicy`), actions in [-1, 1].
+    bound : float
+        N m.
+    expert : policy
+        The expert (its ``predict`` threads ``u1`` through ``state``).
+    tau_max : float
+        The torque limit the actions are normalised by, N m.
+    """
+
+    def __init__(self, inner: Any, bound: float, expert: Policy, tau_max: float) -> None:
+        self.inner = inner
+        self.tau_max = float(tau_max)
+        self.bound = check_bound(bound, self.tau_max)
+        self.scale = self.bound / self.tau_max
+        self.expert = expert
+
+    def __repr__(self) -> str:
+        return f"ResidualPolicy(bound={self.bound:g} N m, inner={self.inner!r})"
+
+    def __getattr__(self, name: str) -> Any:
+        # the SB3 agent's metadata, algo, path, env_kwargs, check_compatible, ...
+        if name == "inner":
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
+    def with_task(self, *, alpha: float, dt: float, tau_max: float) -> ResidualPolicy:
+        """The same residual over the expert designed for ``alpha`` at ``dt``, ``tau_max``
+        (:func:`agents.policies.make_policy` calls it, as it tells every regulator)."""
+        return ResidualPolicy(self.inner, self.bound, _make_expert(alpha, dt, tau_max), tau_max)
+
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[NDArray[np.float32], NDArray[np.float64]]:
+        """SB3's ``PolicyPredictor.predict``.
+
+        Parameters
+        ----------
+        observation : array_like, shape (6,) or (N, 6)
+        state : ndarray, shape (N, 1), optional
+            The expert's integral ``u1`` from the previous call (``None``: zeros).
+        episode_start : array_like of bool, shape (N,), optional
+            Rows whose expert restarts (``u1 = 0``) before acting.
+        deterministic : bool
+            The residual's mean (True) or a sample.
+
+        Returns
+        -------
+        action : ndarray, float32, shape (N, 1) (or (1,)), in [-1, 1]
+        state : ndarray, float64, shape (N, 1)
+        """
+        obs = np.asarray(observation)
+        if obs.ndim not in (1, 2) or obs.shape[-1] != len(OBS_LOW):
+            raise ValueError(f"observation must have shape (6,) or (N, 6), got {obs.shape}")
+        if not np.all(np.isfinite(obs)):
+            raise ValueError(f"observation must be finite (no NaN or inf), got {obs!r}")
+        unbatched = obs.ndim == 1
+        o = obs.reshape(-1, obs.shape[-1])
+        a_e, new_state = self.expert.predict(o, state, episode_start)
+        a_e = np.asarray(a_e, dtype=np.float32).reshape(-1)
+        a_r, _ = self.inner.predict(_augment(o, a_e), deterministic=deterministic)
+        action = _combine(a_e, a_r, self.scale)
+        return (action.reshape(1) if unbatched else action), np.asarray(new_state)
+
+
+def zero_init_residual(model: BaseAlgorithm) -> None:
+    """Zero the last layer of ``model``'s actor, so its deterministic action is exactly 0.
+
+    PPO (a Gaussian actor): ``action_net``; SAC, TQC, CrossQ (squashed): the actor's ``mu``
+    (``tanh(0) = 0``). Other actor kinds are a ``ValueError``.
+    """
+    from agents.sb3_models import spec_of
+
+    kind = spec_of(model).actor
+    if kind == "gaussian":
+        layer: Any = model.policy.action_net
+    elif kind == "squashed":
+        layer = model.actor.mu  # type: ignore[attr-defined]
+    else:
+        raise ValueError(f"a residual agent needs a gaussian or squashed actor, not {kind}")
+    with th.no_grad():
+        layer.weight.zero_()
+        layer.bias.zero_()
