@@ -9,7 +9,11 @@ At every control period the torque applied is
 where ``tau_e`` is the torque of the package's expert (``make_policy("expert")``: computed
 manifold, the paper's gains, implicit super-twisting, the *nominal* model, told the
 exosystem's frequency as every regulator is), ``a`` the RL policy's action and ``b`` the
-bound in N m (:data:`DEFAULT_BOUND`, validated by :func:`check_bound`).
+bound in N m (:data:`DEFAULT_BOUND`, validated by :func:`check_bound`). With a *surface
+gate* ``sigma_0`` (:func:`surface_gate`) the bound is ``b g(sigma)``, where ``sigma`` is the
+expert's sliding variable: ``g = 0`` within ``|sigma| <= sigma_0`` (on the sliding surface,
+where the expert is exact for its model, it acts alone) rising to 1 at ``|sigma| = 2 sigma_0``
+(the reaching phase, where every fall of the expert on suite v1 happens).
 
 * The expert keeps its own state (the super-twisting integral ``u1``) per row, reset when an
   episode starts, and advances it exactly as it does alone: its state does not depend on the
@@ -53,8 +57,10 @@ __all__ = [
     "ResidualPolicy",
     "ResidualVecEnv",
     "check_bound",
+    "check_gate",
     "residual_metadata",
     "residual_observation_space",
+    "surface_gate",
     "zero_init_residual",
 ]
 
@@ -102,6 +108,27 @@ def check_bound(bound: Any, tau_max: float = 4.0) -> float:
     return b
 
 
+def check_gate(gate: Any) -> float | None:
+    """The surface gate ``sigma_0`` checked: ``None`` (no gate) or a finite number > 0."""
+    if gate is None:
+        return None
+    if isinstance(gate, bool) or not isinstance(gate, int | float | np.integer | np.floating):
+        raise TypeError(f"residual gate must be a number or None, got {gate!r}")
+    g = float(gate)
+    if not math.isfinite(g) or g <= 0.0:
+        raise ValueError(f"residual gate must be a finite number > 0, got {gate!r}")
+    return g
+
+
+def surface_gate(sigma: Any, sigma0: float | None) -> FloatArray:
+    """``clip(|sigma| / sigma0 - 1, 0, 1)``: 0 on the band ``|sigma| <= sigma0`` around the
+    sliding surface, 1 beyond ``2 sigma0``; all ones without a gate (``sigma0`` None)."""
+    s = np.abs(np.asarray(sigma, dtype=np.float64))
+    if sigma0 is None:
+        return np.ones_like(s)
+    return np.clip(s / sigma0 - 1.0, 0.0, 1.0)
+
+
 def residual_observation_space() -> spaces.Box:
     """The RL policy's observation: the env's six and the expert's action in [-1, 1]."""
     low = np.concatenate([OBS_LOW, np.full(len(RESIDUAL_FEATURES), -1.0, np.float32)])
@@ -109,9 +136,10 @@ def residual_observation_space() -> spaces.Box:
     return spaces.Box(low, high, dtype=np.float32)
 
 
-def residual_metadata(bound: float) -> dict[str, Any]:
+def residual_metadata(bound: float, gate: float | None = None) -> dict[str, Any]:
     """The ``"residual"`` record of ``pendubot.json`` (what loading needs, no flag)."""
-    return {"bound": float(bound), "expert": EXPERT_NAME, "features": list(RESIDUAL_FEATURES)}
+    return {"bound": float(bound), "gate": check_gate(gate), "expert": EXPERT_NAME,
+            "features": list(RESIDUAL_FEATURES)}  # fmt: skip
 
 
 def _make_expert(alpha: float, dt: float, tau_max: float) -> Policy:
@@ -153,20 +181,32 @@ class ExpertBank:
         self._experts = {a: e for a, e in self._experts.items() if a in keep}
 
     def act(
-        self, obs: NDArray[np.float32], u1: FloatArray, alphas: FloatArray
-    ) -> tuple[NDArray[np.float32], FloatArray]:
-        """The experts' actions ``tau_e / tau_max`` (N,) and next integrals (N,) for ``obs``
-        (N, 6) and the integrals ``u1`` (N,), row ``i`` by the expert for ``alphas[i]``."""
+        self, obs: NDArray[np.float32], u1: FloatArray, alphas: FloatArray,
+        gate: float | None = None,
+    ) -> tuple[NDArray[np.float32], FloatArray, FloatArray]:  # fmt: skip
+        """The experts' actions ``tau_e / tau_max`` (N,), next integrals (N,) and the surface
+        gates (N,; :func:`surface_gate`, ones without ``gate``) for ``obs`` (N, 6) and the
+        integrals ``u1`` (N,), row ``i`` by the expert for ``alphas[i]``."""
         n = obs.shape[0]
         action = np.empty(n, dtype=np.float32)
         u1_next = np.empty(n)
+        gates = np.ones(n)
         for a in np.unique(alphas):
             rows = np.flatnonzero(alphas == a)
             sel = slice(None) if rows.size == n else rows
-            act, state = self.expert(float(a)).predict(obs[sel], u1[sel].reshape(-1, 1))
+            expert = self.expert(float(a))
+            act, state = expert.predict(obs[sel], u1[sel].reshape(-1, 1))
             action[sel] = np.asarray(act).reshape(-1)
             u1_next[sel] = np.asarray(state).reshape(-1)
-        return action, u1_next
+            if gate is not None:
+                gates[sel] = surface_gate(_sigma(expert, obs[sel]), gate)
+        return action, u1_next, gates
+
+
+def _sigma(expert: Any, obs: NDArray[Any]) -> FloatArray:
+    """The expert's sliding variable at ``obs`` (N, 6), on the float64 of what it saw."""
+    o = np.asarray(obs, dtype=np.float64)
+    return np.asarray(expert.surface.sigma(o[:, :4], o[:, 4:6]), dtype=np.float64)
 
 
 def _augment(obs: NDArray[Any], expert_action: NDArray[np.float32]) -> NDArray[np.float32]:
@@ -176,7 +216,9 @@ def _augment(obs: NDArray[Any], expert_action: NDArray[np.float32]) -> NDArray[n
     return out
 
 
-def _combine(expert_action: NDArray[Any], residual: Any, scale: float) -> NDArray[np.float32]:
+def _combine(
+    expert_action: NDArray[Any], residual: Any, scale: float | FloatArray
+) -> NDArray[np.float32]:
     """``clip(a_e + scale * clip(a, -1, 1), -1, 1)`` in float64, as float32 (N, 1)."""
     a = np.clip(np.asarray(residual, dtype=np.float64).reshape(-1), -1.0, 1.0)
     out = np.clip(np.asarray(expert_action, dtype=np.float64).reshape(-1) + scale * a, -1.0, 1.0)
@@ -199,9 +241,14 @@ class ResidualVecEnv(VecEnvWrapper):
         N m (:func:`check_bound`).
     bank : ExpertBank, optional
         Default: the package's expert at ``venv``'s ``dt`` and ``tau_max``.
+    gate : float, optional
+        The surface gate ``sigma_0`` (:func:`surface_gate`); None: the full bound everywhere.
     """
 
-    def __init__(self, venv: VecEnv, bound: float, bank: ExpertBank | None = None) -> None:
+    def __init__(
+        self, venv: VecEnv, bound: float, bank: ExpertBank | None = None,
+        gate: float | None = None,
+    ) -> None:  # fmt: skip
         shape = getattr(venv.observation_space, "shape", None)
         if shape != (len(OBS_LOW),):
             raise ValueError(f"venv must have PendubotTrack's (6,) observations, got {shape}")
@@ -210,8 +257,10 @@ class ResidualVecEnv(VecEnvWrapper):
         self.tau_max = tau_max
         self.scale = self.bound / tau_max
         self.bank = bank or ExpertBank(dt, tau_max)
+        self.gate = check_gate(gate)
         super().__init__(venv, observation_space=residual_observation_space())
         n = self.num_envs
+        self._gates = np.ones(n)
         self._u1 = np.zeros(n)
         self._u1_next = np.zeros(n)
         self._expert_action = np.zeros(n, dtype=np.float32)
@@ -227,7 +276,9 @@ class ResidualVecEnv(VecEnvWrapper):
     def _observe(self, obs: NDArray[np.float32]) -> NDArray[np.float32]:
         self._alpha = self._row_alpha()
         self.bank.retain(self._alpha)
-        self._expert_action, self._u1_next = self.bank.act(obs, self._u1, self._alpha)
+        self._expert_action, self._u1_next, self._gates = self.bank.act(
+            obs, self._u1, self._alpha, self.gate
+        )
         return _augment(obs, self._expert_action)
 
     def reset(self) -> NDArray[np.float32]:
@@ -241,7 +292,7 @@ class ResidualVecEnv(VecEnvWrapper):
         a = np.asarray(actions, dtype=np.float64)
         if a.size != self.num_envs or not np.all(np.isfinite(a)):
             raise ValueError(f"actions must be {self.num_envs} finite numbers, got {a.shape}")
-        self.venv.step_async(_combine(self._expert_action, a, self.scale))
+        self.venv.step_async(_combine(self._expert_action, a, self.scale * self._gates))
         self._u1 = self._u1_next
 
     def step_wait(self) -> VecEnvStepReturn:
@@ -254,7 +305,7 @@ class ResidualVecEnv(VecEnvWrapper):
                 rows = np.array(term)
                 final = np.stack([infos[i]["terminal_observation"] for i in term])
                 # the expert's action at the final state, by the expert that was acting
-                a_e, _ = self.bank.act(final, self._u1[rows], self._alpha[rows])
+                a_e, _, _ = self.bank.act(final, self._u1[rows], self._alpha[rows])
                 aug = _augment(final, a_e)
                 for j, i in enumerate(term):
                     infos[i]["terminal_observation"] = aug[j]
@@ -278,17 +329,24 @@ class ResidualPolicy:
         The expert (its ``predict`` threads ``u1`` through ``state``).
     tau_max : float
         The torque limit the actions are normalised by, N m.
+    gate : float, optional
+        The surface gate ``sigma_0`` (:func:`surface_gate`; the expert must have a
+        ``surface``); None: the full bound everywhere.
     """
 
-    def __init__(self, inner: Any, bound: float, expert: Policy, tau_max: float) -> None:
+    def __init__(
+        self, inner: Any, bound: float, expert: Policy, tau_max: float,
+        gate: float | None = None,
+    ) -> None:  # fmt: skip
         self.inner = inner
         self.tau_max = float(tau_max)
         self.bound = check_bound(bound, self.tau_max)
         self.scale = self.bound / self.tau_max
         self.expert = expert
+        self.gate = check_gate(gate)
 
     def __repr__(self) -> str:
-        return f"ResidualPolicy(bound={self.bound:g} N m, inner={self.inner!r})"
+        return f"ResidualPolicy(bound={self.bound:g} N m, gate={self.gate}, inner={self.inner!r})"
 
     def __getattr__(self, name: str) -> Any:
         # the SB3 agent's metadata, algo, path, env_kwargs, check_compatible, ...
@@ -299,7 +357,8 @@ class ResidualPolicy:
     def with_task(self, *, alpha: float, dt: float, tau_max: float) -> ResidualPolicy:
         """The same residual over the expert designed for ``alpha`` at ``dt``, ``tau_max``
         (:func:`agents.policies.make_policy` calls it, as it tells every regulator)."""
-        return ResidualPolicy(self.inner, self.bound, _make_expert(alpha, dt, tau_max), tau_max)
+        expert = _make_expert(alpha, dt, tau_max)
+        return ResidualPolicy(self.inner, self.bound, expert, tau_max, self.gate)
 
     def predict(
         self,
@@ -335,7 +394,10 @@ class ResidualPolicy:
         a_e, new_state = self.expert.predict(o, state, episode_start)
         a_e = np.asarray(a_e, dtype=np.float32).reshape(-1)
         a_r, _ = self.inner.predict(_augment(o, a_e), deterministic=deterministic)
-        action = _combine(a_e, a_r, self.scale)
+        scale: float | FloatArray = self.scale
+        if self.gate is not None:
+            scale = self.scale * surface_gate(_sigma(self.expert, o), self.gate)
+        action = _combine(a_e, a_r, scale)
         return (action.reshape(1) if unbatched else action), np.asarray(new_state)
 
 

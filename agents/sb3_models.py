@@ -45,6 +45,7 @@ from agents.residual import (
     ExpertBank,
     ResidualPolicy,
     check_bound,
+    check_gate,
     residual_metadata,
     residual_observation_space,
 )
@@ -177,6 +178,7 @@ def save_agent(
     extra: Mapping[str, Any] | None = None,
     env_id: str = ENV_ID,
     residual_bound: float | None = None,
+    residual_gate: float | None = None,
 ) -> Path:
     """Save ``model`` as an SB3 zip and add the ``pendubot.json`` metadata to it, atomically.
 
@@ -206,6 +208,8 @@ def save_agent(
     residual_bound : float, optional
         For a residual agent (:mod:`agents.residual`): its bound, N m, recorded as the
         ``"residual"`` record, which makes :func:`load_agent` return expert + residual.
+    residual_gate : float, optional
+        The residual's surface gate ``sigma_0`` (:func:`agents.residual.surface_gate`).
 
     Returns
     -------
@@ -242,7 +246,7 @@ def save_agent(
         "extra": dict(extra or {}),
     }
     if residual_bound is not None:
-        meta["residual"] = residual_metadata(check_bound(residual_bound))
+        meta["residual"] = residual_metadata(check_bound(residual_bound), residual_gate)
     text = json.dumps(meta, indent=1, allow_nan=False)
     # the SB3 zip and its metadata go to a temporary file that replaces ``path`` only when
     # both are complete: an interrupt never leaves a model that load_agent rejects
@@ -392,6 +396,7 @@ def _check_metadata(meta: Any, data: Any, p: Path) -> None:
             )
         try:
             check_bound(residual.get("bound"))
+            check_gate(residual.get("gate"))
         except (TypeError, ValueError) as err:
             raise ValueError(f"{p}: {err}") from None
     expected = _expected_spaces(residual is not None)
@@ -695,7 +700,8 @@ def load_agent(algo: str, path: str | Path) -> SB3Agent | ResidualPolicy:
     tau_max = kw.get("tau_max") or (kw.get("params") or {}).get("tau_max", PendubotParams().tau_max)
     exo = ExosystemParams(**(kw.get("exo") or {}))
     bank = ExpertBank(float(kw.get("dt", 0.01)), float(tau_max))
-    return ResidualPolicy(agent, float(residual["bound"]), bank.expert(exo.alpha), float(tau_max))
+    bound, gate = float(residual["bound"]), residual.get("gate")
+    return ResidualPolicy(agent, bound, bank.expert(exo.alpha), float(tau_max), gate)
 
 
 def shipped_agents() -> dict[str, Path]:

@@ -141,7 +141,7 @@ MONITOR_INFO_KEYS = ("tracking_error", "time", "termination_reason")
 #: Hyperparameter keys that are ours (RL-Zoo conventions), not SB3 constructor arguments.
 _META_KEYS = frozenset(
     {"n_timesteps", "n_envs", "policy", "normalize", "env_kwargs", "noise_type", "noise_std",
-     "n_groups", "eval_plants"}
+     "n_groups", "eval_plants", "residual_gate"}
 )  # fmt: skip
 
 
@@ -757,7 +757,7 @@ def train(
                 n_envs, n_groups=int(hp.get("n_groups", 8)), full_info=False,
                 episode_info=True, **TRAIN_RANDOMIZATION, **train_kwargs,
             )  # fmt: skip
-            inner = ResidualVecEnv(base, opts.residual)
+            inner = ResidualVecEnv(base, opts.residual, gate=hp.get("residual_gate"))
             eval_plants = residual_eval_plants(int(hp.get("eval_plants", 4)), base.template.params)
         eval_env = PendubotTrackEnv(**eval_kwargs)
         eval_env.close()
@@ -802,17 +802,17 @@ def train(
             obs_rms=vn.obs_rms if vn is not None and vn.norm_obs else None,
             clip_obs=vn.clip_obs if vn is not None else 10.0,
             epsilon=vn.epsilon if vn is not None else 1e-8, extra=extra, env_id=opts.env_id,
-            residual_bound=opts.residual,
+            residual_bound=opts.residual, residual_gate=hp.get("residual_gate"),
         )  # fmt: skip
 
     eval_policy: Callable[[BaseAlgorithm], Any] | None = None
     if opts.residual is not None:
         tau_max = float(base.template.tau_max)
         expert = ExpertBank(float(base.template.dt), tau_max).expert(base.template.exo.alpha)
-        bound = opts.residual
+        bound, gate = opts.residual, hp.get("residual_gate")
 
         def eval_policy(m: BaseAlgorithm) -> Any:
-            return ResidualPolicy(RawObsPolicy(m, normalize_obs), bound, expert, tau_max)
+            return ResidualPolicy(RawObsPolicy(m, normalize_obs), bound, expert, tau_max, gate)
 
     with out_dir:
         monitor_tmp = out / (TMP_PREFIX + "monitor.csv")

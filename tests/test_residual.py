@@ -18,6 +18,7 @@ from stable_baselines3 import PPO
 
 from agents.cli import main
 from agents.evaluate import run_conditions
+from agents.expert import PAPER_EXO_STATE, PAPER_STATE, simulate_closed_loop
 from agents.imitation import RawObsPolicy
 from agents.policies import make_policy
 from agents.randomized_vec_env import RandomizedSB3VecEnv
@@ -28,6 +29,8 @@ from agents.residual import (
     ResidualPolicy,
     ResidualVecEnv,
     check_bound,
+    check_gate,
+    surface_gate,
     zero_init_residual,
 )
 from agents.sb3_models import load_agent, read_metadata, save_agent
@@ -218,13 +221,56 @@ def test_residual_vec_env_refuses_a_bound_above_tau_max():
         ResidualVecEnv(PendubotSB3VecEnv(2, **SHORT), 4.5)
 
 
+def test_surface_gate_is_zero_near_the_surface_and_one_off_it():
+    sigma = np.array([0.0, -0.01, 0.015, -0.02, 0.5])
+    assert np.array_equal(surface_gate(sigma, 0.01), [0.0, 0.0, 0.5, 1.0, 1.0])
+    assert np.array_equal(surface_gate(sigma, None), np.ones(5))
+    assert check_gate(None) is None and check_gate(0.01) == 0.01
+    for bad in (0.0, -1.0, math.nan):
+        with pytest.raises(ValueError, match="residual gate"):
+            check_gate(bad)
+
+
+def test_gated_residual_policy_is_the_expert_on_the_sliding_band():
+    """With the gate, rows within ``|sigma| <= sigma_0`` get the expert's action exactly and
+    rows beyond ``2 sigma_0`` the full correction."""
+    gate = 0.05
+    expert = make_policy("expert")
+    pol = ResidualPolicy(_Constant(1.0), 0.5, expert, TAU_MAX, gate=gate)
+    run = simulate_closed_loop(expert, PAPER_STATE, PAPER_EXO_STATE, 6.0)  # reaching, sliding
+    obs = np.concatenate([run["x"], run["w"]], axis=1).astype(np.float32)[::5]
+    sigma = np.abs(expert.surface.sigma(obs[:, :4].astype(np.float64), obs[:, 4:6]))
+    action, _ = pol.predict(obs)
+    a_e, _ = expert.predict(obs)
+    on, off = sigma <= gate, sigma >= 2 * gate
+    assert on.any() and off.any()
+    assert np.array_equal(action[on], a_e[on])
+    want = np.clip(a_e[off].astype(np.float64) + 0.5 / TAU_MAX, -1, 1)
+    assert np.allclose(action[off], want, rtol=0, atol=1e-7)
+
+
 # ------------------------------------------------------------------------ save and load
+def test_a_gated_agent_loads_with_its_gate(tmp_path):
+    model = _model()
+    _perturb(model)
+    path = save_agent(model, tmp_path / "g.zip", algo="ppo", env_kwargs=SHORT,
+                      env_id=ENV_ID_V2, residual_bound=0.5, residual_gate=0.02)  # fmt: skip
+    loaded = load_agent("auto", path)
+    assert isinstance(loaded, ResidualPolicy) and loaded.gate == 0.02
+    rebound = make_policy(f"ppo:{path}", alpha=0.6)
+    assert rebound.gate == 0.02 and rebound.expert.alpha == 0.6
+    direct = ResidualPolicy(RawObsPolicy(model), 0.5, make_policy("expert"), TAU_MAX, 0.02)
+    obs = _obs(32, seed=8)
+    assert np.array_equal(loaded.predict(obs)[0], direct.predict(obs)[0])
+
+
 def test_save_load_round_trip_reproduces_the_actions(tmp_path):
     model = _model()
     _perturb(model)
     path = _save(model, tmp_path / "res.zip", bound=0.7)
     meta = read_metadata(path)
-    assert meta["residual"] == {"bound": 0.7, "expert": "expert", "features": ["expert_action"]}
+    assert meta["residual"] == {"bound": 0.7, "gate": None, "expert": "expert",
+                                "features": ["expert_action"]}  # fmt: skip
     assert meta["observation_space"]["shape"] == [7]
     loaded = load_agent("auto", path)
     assert isinstance(loaded, ResidualPolicy) and loaded.bound == 0.7
@@ -289,7 +335,8 @@ def test_expert_bank_uses_the_expert_of_each_rows_alpha():
     bank = ExpertBank(0.01, TAU_MAX)
     obs = _obs(4, seed=6)
     alphas = np.array([0.3, 0.6, 0.3, 0.6])
-    action, _ = bank.act(obs, np.zeros(4), alphas)
+    action, _, gates = bank.act(obs, np.zeros(4), alphas)
+    assert np.array_equal(gates, np.ones(4))  # no gate: the full bound
     for i, alpha in enumerate(alphas):
         want, _ = make_policy("expert", alpha=float(alpha)).predict(obs[i : i + 1])
         assert action[i] == want[0, 0]

@@ -7,6 +7,7 @@ PendubotTrack-v2:
   n_timesteps: 1000000  # ours: the residual starts as the expert (it need not learn to balance); 1M env-steps fit the issue's 10-min budget on one core (docs/rl.md, "Residual RL over the expert")
   n_envs: 256  # v2 entry (256 batched envs)
   n_groups: 8  # ours: 8 plants and references at a time (32 rows each); every group costs one expert call and one kernel call per step (benchmarks/bench_residual.py)
+  residual_gate: 0.01  # ours: the residual acts off the sliding surface only (agents.residual.surface_gate: none within abs(sigma) <= 0.01, the full bound beyond 0.02): the expert alone keeps abs(sigma) <= 2.4e-3 after its reaching phase on the nominal starts of suite v1, and without the gate seed 0 raised the nominal RMS from 2e-4 to 0.026 rad (docs/rl.md)
   eval_plants: 4  # ours: held-out evaluation on the nominal plant and 4 randomised ones (8 starts each), so best_model.zip is chosen on perturbed plants too
   policy: MlpPolicy  # v2 entry
   normalize: {norm_obs: true, norm_reward: true}  # v2 entry (observations and rewards)
