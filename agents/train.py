@@ -4,7 +4,11 @@
 
     pendubot train --algo ALGO [--env ID] [--timesteps N] [--seed S] [--n-envs K]
                    [--config FILE] [--out DIR] [--bc] [--dagger N] [--prefill N]
-                   [--tensorboard] [--quiet]
+                   [--residual [BOUND]] [--tensorboard] [--quiet]
+
+``--residual [BOUND]`` trains a bounded correction of the expert's torque instead of a
+policy of its own (:mod:`agents.residual`; hyperparameters ``residual_ALGO.yml``), on
+randomised plants and references (:class:`agents.randomized_vec_env.RandomizedSB3VecEnv`).
 
 ``ALGO`` is a name of the registry :data:`agents.algos.ALGORITHMS` (``ppo``, ``sac``, ``td3``,
 ``tqc``, ``crossq``, ``ppo_lstm``). The hyperparameters are data: ``agents/hyperparams/ALGO.yml``
