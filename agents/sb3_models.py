@@ -582,8 +582,10 @@ class SB3Agent:
 
         Parameters
         ----------
-        observation : array_like, shape (6,) or (N, 6)
-            ``(q1, q2, dq1, dq2, w1, w2)`` as the env returns it.
+        observation : array_like, shape (D,) or (N, D)
+            ``(q1, q2, dq1, dq2, w1, w2)`` as the env returns it (``D`` = 6); for the inner
+            model of a residual agent also the expert's action (``D`` = 7, the metadata's
+            observation space; :class:`agents.residual.ResidualPolicy` builds it).
         state, episode_start
             Passed through: the MLP policies are memoryless (``state`` is returned as given);
             a recurrent policy (``ppo_lstm``) returns its new LSTM state, and
