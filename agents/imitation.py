@@ -90,6 +90,10 @@ class BCConfig:
         PPO only: also fit the value head to Monte Carlo returns of the data.
     log_std : float or None
         PPO only: set the Gaussian's log standard deviation after cloning (None: keep).
+    freeze_normalization : bool
+        Keep ``VecNormalize``'s statistics (observations: set from the expert data before
+        cloning; returns: set from its returns) fixed while an RL algorithm fine-tunes the
+        clone, so that its inputs and reward scale stay those it was cloned with.
     expert_manifold, expert_gains, expert_discretisation : str
         The expert to clone (:class:`controllers.policy.SuperTwistingExpert` options).
     """
@@ -104,6 +108,7 @@ class BCConfig:
     dagger_iterations: int = 0
     value_warmup: bool = True
     log_std: float | None = None
+    freeze_normalization: bool = True
     expert_manifold: str = "computed"
     expert_gains: str = "paper"
     expert_discretisation: str = "implicit"
@@ -120,6 +125,10 @@ class BCConfig:
             raise TypeError(f"lr_decay must be a bool, got {self.lr_decay!r}")
         if not isinstance(self.value_warmup, bool):
             raise TypeError(f"value_warmup must be a bool, got {self.value_warmup!r}")
+        if not isinstance(self.freeze_normalization, bool):
+            raise TypeError(
+                f"freeze_normalization must be a bool, got {self.freeze_normalization!r}"
+            )
         if self.log_std is not None and not math.isfinite(float(self.log_std)):
             raise ValueError(f"log_std must be finite or None, got {self.log_std}")
 
@@ -475,6 +484,9 @@ def dagger(
             learner=learner, rng=rng,
         )  # fmt: skip
         data = new if data is None else data.concat(new)
+        if it == 0 and norm is not None:
+            assert vec_normalize is not None
+            _set_obs_stats(vec_normalize, data)
         targets = None
         if gaussian and config.value_warmup:
             g = float(getattr(model, "gamma")) if gamma is None else gamma  # noqa: B009
@@ -496,6 +508,20 @@ def dagger(
             log_std.fill_(float(config.log_std))
     assert data is not None
     return data, logs
+
+
+def _set_obs_stats(venv: VecNormalize, data: Transitions) -> None:
+    """Set ``venv.obs_rms`` from the expert data's observations, before any cloning.
+
+    A fresh ``VecNormalize`` holds mean 0 and variance 1 until its first ``reset``, which
+    ``learn`` makes: a policy cloned on those identity statistics would see other inputs from
+    the first rollout on. Cloning on the data's own statistics (and keeping them fixed while
+    fine-tuning, ``BCConfig.freeze_normalization``) gives the clone the inputs it is run on.
+    """
+    obs = data.obs.astype(np.float64)
+    venv.obs_rms.mean = obs.mean(axis=0)
+    venv.obs_rms.var = obs.var(axis=0)
+    venv.obs_rms.count = float(len(obs))
 
 
 def _set_return_stats(venv: VecNormalize, data: Transitions, gamma: float) -> float:

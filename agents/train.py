@@ -736,6 +736,8 @@ def train(
                     data, bc_logs = dagger(model, bc_cfg, seed=opts.seed,
                                            env_kwargs=train_kwargs, vec_normalize=vn)  # fmt: skip
                     expert_steps += data.env_steps
+                    if vn is not None and bc_cfg.freeze_normalization:
+                        vn.training = False  # the clone's inputs and reward scale stay fixed
                     _write_config(out_dir, opts, bc_logs=bc_logs, **run_config)
                 if opts.prefill:
                     assert isinstance(model, OffPolicyAlgorithm)

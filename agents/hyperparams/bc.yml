@@ -13,6 +13,7 @@ bc:
   dagger_iterations: 0  # ours: plain BC by default; --dagger N adds rounds
   value_warmup: true  # ours: PPO's value head fitted to Monte Carlo returns of the expert data
   log_std: null  # ours: keep the policy's log_std_init after cloning
+  freeze_normalization: true  # ours: VecNormalize's statistics (obs from the expert data, returns from its returns) stay fixed while fine-tuning, so the clone keeps the inputs it was cloned on (docs/rl.md, "Fine-tuning the clone on v2")
   expert_manifold: computed  # docs/expert.md: the expert that tracks best at dt = 0.01 (computed order-5 manifold)
   expert_gains: paper  # docs/expert.md: the paper's gains
   expert_discretisation: implicit  # docs/expert.md: implicit super-twisting (the best at dt = 0.01)
