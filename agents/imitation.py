@@ -38,6 +38,7 @@ import numpy as np
 import torch as th
 from numpy.typing import NDArray
 from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecNormalize
 
@@ -51,6 +52,7 @@ from pendubot_env.validation import check_int, check_positive
 
 __all__ = [
     "BCConfig",
+    "CloneFineTuneCallback",
     "RawObsPolicy",
     "Transitions",
     "behaviour_clone",
@@ -90,6 +92,19 @@ class BCConfig:
         PPO only: also fit the value head to Monte Carlo returns of the data.
     log_std : float or None
         PPO only: set the Gaussian's log standard deviation after cloning (None: keep).
+    critic_warmup_steps : int
+        PPO fine-tuning only: RL env-steps during which only the value head learns (the
+        actor's gradients are dropped), so that the critic is fitted to the clone's own
+        returns on the RL reward before the first policy update (>= 0).
+    finetune_learning_rate : float or None
+        The RL algorithm's step size when it fine-tunes the clone (replaces the
+        hyperparameters' ``learning_rate`` unless ``--config`` sets one; None: keep it).
+    finetune_bc_coef : float
+        PPO fine-tuning only: weight of an auxiliary behaviour-cloning loss (MSE of the
+        deterministic action to the expert's labels on the BC/DAgger data) added to every
+        PPO gradient step (DAPG-style, Rajeswaran et al. 2018), >= 0 (0: none).
+    finetune_bc_anneal_steps : int
+        RL env-steps over which ``finetune_bc_coef`` decays linearly to 0 (0: constant).
     freeze_normalization : bool
         Keep ``VecNormalize``'s statistics (observations: set from the expert data before
         cloning; returns: set from its returns) fixed while an RL algorithm fine-tunes the
@@ -108,6 +123,10 @@ class BCConfig:
     dagger_iterations: int = 0
     value_warmup: bool = True
     log_std: float | None = None
+    critic_warmup_steps: int = 0
+    finetune_learning_rate: float | None = None
+    finetune_bc_coef: float = 0.0
+    finetune_bc_anneal_steps: int = 0
     freeze_normalization: bool = True
     expert_manifold: str = "computed"
     expert_gains: str = "paper"
@@ -125,6 +144,11 @@ class BCConfig:
             raise TypeError(f"lr_decay must be a bool, got {self.lr_decay!r}")
         if not isinstance(self.value_warmup, bool):
             raise TypeError(f"value_warmup must be a bool, got {self.value_warmup!r}")
+        check_int(self.critic_warmup_steps, "critic_warmup_steps", minimum=0)
+        if self.finetune_learning_rate is not None:
+            check_positive(self.finetune_learning_rate, "finetune_learning_rate")
+        check_positive(self.finetune_bc_coef, "finetune_bc_coef", strict=False)
+        check_int(self.finetune_bc_anneal_steps, "finetune_bc_anneal_steps", minimum=0)
         if not isinstance(self.freeze_normalization, bool):
             raise TypeError(
                 f"freeze_normalization must be a bool, got {self.freeze_normalization!r}"
@@ -510,6 +534,99 @@ def dagger(
     return data, logs
 
 
+class CloneFineTuneCallback(BaseCallback):
+    """PPO fine-tuning of a clone: a critic warm-up and an auxiliary cloning loss.
+
+    Both act through a step pre-hook on the policy's optimizer
+    (``torch.optim.Optimizer.register_step_pre_hook``), that is inside SB3's own PPO update,
+    after its gradients and their clipping, without a copy of ``PPO.train``:
+
+    * in the updates whose rollout ends within the first ``critic_warmup_steps`` RL
+      env-steps (``model.num_timesteps <= critic_warmup_steps``) the actor's gradients (policy
+      network, action head, ``log_std``) are dropped, so only the value head learns, on
+      the clone's own returns;
+    * after it, ``coef * MSE(mean action, expert label)`` on a minibatch of ``data`` is
+      back-propagated into the same step (DAPG's auxiliary loss), ``coef`` decaying linearly
+      from ``bc_coef`` to 0 over ``anneal_steps`` RL env-steps after the warm-up (0: constant).
+
+    Parameters
+    ----------
+    data : Transitions
+        The BC/DAgger data (expert labels).
+    normalize_obs : callable or None
+        The (frozen) observation normalisation of the training env.
+    critic_warmup_steps, bc_coef, anneal_steps, batch_size, seed
+        As in :class:`BCConfig` (``finetune_bc_*``); ``batch_size`` of the cloning minibatch.
+    """
+
+    def __init__(
+        self, data: Transitions, normalize_obs: Any, *, critic_warmup_steps: int,
+        bc_coef: float, anneal_steps: int, batch_size: int, seed: int,
+    ) -> None:  # fmt: skip
+        super().__init__(verbose=0)
+        obs = data.obs if normalize_obs is None else normalize_obs(data.obs)
+        self.obs = th.as_tensor(np.asarray(obs, np.float32))
+        self.labels = th.as_tensor(data.labels)
+        self.warmup = check_int(critic_warmup_steps, "critic_warmup_steps", minimum=0)
+        self.bc_coef = check_positive(bc_coef, "bc_coef", strict=False)
+        self.anneal = check_int(anneal_steps, "anneal_steps", minimum=0)
+        self.batch_size = check_int(batch_size, "batch_size")
+        self.rng = np.random.default_rng(seed)
+        self.actor_steps = 0
+        self.critic_steps = 0
+        self._handle: Any = None
+
+    def in_warmup(self, timesteps: int) -> bool:
+        """Whether the update after ``timesteps`` RL env-steps trains the value head only
+        (every update whose rollout ends within the first ``critic_warmup_steps``)."""
+        return self.warmup > 0 and timesteps <= self.warmup
+
+    def coef(self, timesteps: int) -> float:
+        """The auxiliary loss's weight after ``timesteps`` RL env-steps (0 in the warm-up)."""
+        if self.in_warmup(timesteps):
+            return 0.0
+        t = timesteps - self.warmup
+        if self.anneal == 0:
+            return self.bc_coef
+        return self.bc_coef * max(0.0, 1.0 - t / self.anneal)
+
+    def _actor_params(self) -> list[th.nn.Parameter]:
+        policy: Any = self.model.policy
+        return [
+            *policy.mlp_extractor.policy_net.parameters(),
+            *policy.action_net.parameters(),
+            policy.log_std,
+        ]
+
+    def _pre_step(self, optimizer: Any, args: Any, kwargs: Any) -> None:
+        n = int(self.model.num_timesteps)
+        if self.in_warmup(n):
+            for p in self._actor_params():
+                p.grad = None  # Adam skips a parameter without a gradient
+            self.critic_steps += 1
+            return
+        self.actor_steps += 1
+        c = self.coef(n)
+        if c <= 0.0:
+            return
+        idx = th.as_tensor(self.rng.integers(0, len(self.labels), self.batch_size))
+        pred = _predict_deterministic(self.model, self.obs[idx])
+        (c * th.mean((pred - self.labels[idx]) ** 2)).backward()
+
+    def _on_training_start(self) -> None:
+        if _bc_spec(self.model).actor != "gaussian":
+            raise TypeError("CloneFineTuneCallback supports PPO (a Gaussian actor-critic)")
+        self._handle = self.model.policy.optimizer.register_step_pre_hook(self._pre_step)
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_training_end(self) -> None:
+        if self._handle is not None:
+            self._handle.remove()
+            self._handle = None
+
+
 def _set_obs_stats(venv: VecNormalize, data: Transitions) -> None:
     """Set ``venv.obs_rms`` from the expert data's observations, before any cloning.
 
@@ -519,9 +636,10 @@ def _set_obs_stats(venv: VecNormalize, data: Transitions) -> None:
     fine-tuning, ``BCConfig.freeze_normalization``) gives the clone the inputs it is run on.
     """
     obs = data.obs.astype(np.float64)
-    venv.obs_rms.mean = obs.mean(axis=0)
-    venv.obs_rms.var = obs.var(axis=0)
-    venv.obs_rms.count = float(len(obs))
+    rms: Any = venv.obs_rms  # a RunningMeanStd for a Box observation space
+    rms.mean = obs.mean(axis=0)
+    rms.var = obs.var(axis=0)
+    rms.count = float(len(obs))
 
 
 def _set_return_stats(venv: VecNormalize, data: Transitions, gamma: float) -> float:

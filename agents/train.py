@@ -84,6 +84,7 @@ from agents.algos import ALGO_NAMES, get_algo
 from agents.batch_rollout import batched_closed_loop
 from agents.imitation import (
     BCConfig,
+    CloneFineTuneCallback,
     RawObsPolicy,
     collect_transitions,
     dagger,
@@ -652,6 +653,9 @@ def train(
         raise UsageError(str(err)) from None
     n_envs = int(opts.n_envs or hp.get("n_envs", 1))
     timesteps = int(hp["n_timesteps"] if opts.timesteps is None else opts.timesteps)
+    if opts.bc and bc_cfg.finetune_learning_rate is not None and "learning_rate" not in cfg:
+        hp["learning_rate"] = bc_cfg.finetune_learning_rate
+        sources["learning_rate"] = "bc.yml: finetune_learning_rate (fine-tuning a clone)"
     # the env id's registration kwargs (v1, v2: its reward), then the entry's and --config's
     train_kwargs = {**ENV_KWARGS[opts.env_id], **dict(hp.get("env_kwargs") or {})}
     eval_kwargs = {k: v for k, v in train_kwargs.items() if k != "episode_duration"}
@@ -763,6 +767,13 @@ def train(
                 curve = cb.curve
                 if timesteps > 0:
                     callbacks: list[BaseCallback] = [cb]
+                    if data is not None and opts.bc and _fine_tunes(opts.algo, bc_cfg):
+                        callbacks.append(CloneFineTuneCallback(
+                            data, normalize_obs, critic_warmup_steps=bc_cfg.critic_warmup_steps,
+                            bc_coef=bc_cfg.finetune_bc_coef,
+                            anneal_steps=bc_cfg.finetune_bc_anneal_steps,
+                            batch_size=bc_cfg.batch_size, seed=opts.seed,
+                        ))  # fmt: skip
                     if opts.progress_bar:
                         callbacks.append(TqdmCallback())
                     model.learn(timesteps, callback=CallbackList(callbacks), tb_log_name="run")
@@ -798,6 +809,12 @@ def train(
         if interrupted:
             raise TrainingInterrupted(result)
     return result
+
+
+def _fine_tunes(algo: str, bc_cfg: BCConfig) -> bool:
+    """Whether PPO fine-tuning of a clone needs :class:`CloneFineTuneCallback`."""
+    active = bc_cfg.critic_warmup_steps > 0 or bc_cfg.finetune_bc_coef > 0.0
+    return active and get_algo(algo).actor == "gaussian"
 
 
 def _tqdm_line(line: str) -> None:

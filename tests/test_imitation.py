@@ -11,6 +11,7 @@ from stable_baselines3 import PPO, TD3
 import pendubot_env  # noqa: F401
 from agents.imitation import (
     BCConfig,
+    CloneFineTuneCallback,
     Transitions,
     behaviour_clone,
     collect_transitions,
@@ -183,3 +184,65 @@ def test_bc_config_validation():
         BCConfig(action_noise=-0.1)
     with pytest.raises(ValueError, match="n_envs"):
         BCConfig(n_envs=0)
+
+
+def _ppo_and_labels(seed: int = 0, n_epochs: int = 2):
+    env = gym.make(ENV_ID)
+    model = PPO("MlpPolicy", env, n_steps=32, batch_size=32, n_epochs=n_epochs, seed=seed,
+                learning_rate=3e-3, device="cpu", policy_kwargs={"net_arch": [16, 16]})  # fmt: skip
+    return model, _synthetic(256)
+
+
+def _actor_and_critic(model):
+    p = model.policy
+    actor = [*p.mlp_extractor.policy_net.parameters(), *p.action_net.parameters(), p.log_std]
+    critic = [*p.mlp_extractor.value_net.parameters(), *p.value_net.parameters()]
+    return [t.detach().clone() for t in actor], [t.detach().clone() for t in critic]
+
+
+def test_critic_warmup_updates_the_value_head_only():
+    """During the warm-up (96 env-steps = 3 PPO updates of 32) the actor's weights stay
+    bit for bit those of the clone, while the value head learns; after it both move."""
+    model, data = _ppo_and_labels()
+    actor0, critic0 = _actor_and_critic(model)
+    cb = CloneFineTuneCallback(data, None, critic_warmup_steps=96, bc_coef=0.0,
+                               anneal_steps=0, batch_size=32, seed=0)  # fmt: skip
+    model.learn(96, callback=cb)
+    actor1, critic1 = _actor_and_critic(model)
+    assert all(th.equal(a, b) for a, b in zip(actor0, actor1, strict=True))
+    assert not all(th.equal(a, b) for a, b in zip(critic0, critic1, strict=True))
+    assert cb.critic_steps == 3 * 2 and cb.actor_steps == 0  # 3 updates x 2 epochs x 1 batch
+    model.learn(32, callback=cb, reset_num_timesteps=False)
+    actor2, _ = _actor_and_critic(model)
+    assert not all(th.equal(a, b) for a, b in zip(actor1, actor2, strict=True))
+    assert cb.actor_steps == 2
+
+
+def test_auxiliary_cloning_loss_pulls_the_actor_to_the_labels():
+    """The same PPO run (seed, env, data) with and without the auxiliary loss: with weight
+    100 the action MSE to the labels after 20 updates (80 Adam steps) is below a tenth of the
+    run without it (PPO alone has no reason to fit these synthetic labels; measured: 0.0012
+    against 0.47, a ratio of 0.003)."""
+
+    def mse_after(coef: float) -> float:
+        model, data = _ppo_and_labels(n_epochs=4)
+        cb = CloneFineTuneCallback(data, None, critic_warmup_steps=0, bc_coef=coef,
+                                   anneal_steps=0, batch_size=64, seed=0)  # fmt: skip
+        model.learn(640, callback=cb)
+        return float(np.mean((deterministic_action(model, data.obs) - data.labels) ** 2))
+
+    assert mse_after(100.0) < 0.1 * mse_after(0.0)
+
+
+def test_auxiliary_loss_weight_schedule():
+    cb = CloneFineTuneCallback(_synthetic(8), None, critic_warmup_steps=100, bc_coef=2.0,
+                               anneal_steps=400, batch_size=4, seed=0)  # fmt: skip
+    assert [cb.coef(t) for t in (0, 100, 300, 500, 900)] == [0.0, 0.0, 1.0, 0.0, 0.0]
+    assert cb.coef(101) == pytest.approx(2.0 * (1 - 1 / 400))
+    const = CloneFineTuneCallback(_synthetic(8), None, critic_warmup_steps=0, bc_coef=2.0,
+                                  anneal_steps=0, batch_size=4, seed=0)  # fmt: skip
+    assert const.coef(10**6) == 2.0
+    with pytest.raises(ValueError, match="critic_warmup_steps"):
+        BCConfig(critic_warmup_steps=-1)
+    with pytest.raises(ValueError, match="finetune_bc_coef"):
+        BCConfig(finetune_bc_coef=-1.0)

@@ -107,6 +107,28 @@ def test_bc_alone_and_bc_plus_ppo(tmp_path):
     ft = train(_opts(tmp_path, "ppo", "ft", bc=True))
     assert ft.eval_curve[0]["env_steps"] == 100  # the curve counts the expert's env-steps
     assert load_agent("auto", ft.model_path).metadata["extra"]["method"] == "bc+ppo"
+    # fine-tuning a clone runs at bc.yml's step size, recorded with its source
+    cfg = json.loads((ft.run_dir / "config.json").read_text())
+    assert cfg["hyperparams"]["learning_rate"] == load_bc_config().finetune_learning_rate
+    assert cfg["sources"]["learning_rate"].startswith("bc.yml")
+
+
+def test_the_clone_keeps_the_normalisation_it_was_fitted_on(tmp_path):
+    """BC sets the observation statistics from the expert data before cloning, and the
+    fine-tuning keeps them (``freeze_normalization``): the BC-alone and the BC + PPO runs of
+    one seed see the same expert data, so their saved statistics are equal, bit for bit,
+    and are the data's mean (q1 near pi/2), not VecNormalize's initial 0 / 1. With the
+    statistics left to update, PPO's rollouts move them."""
+    bc = train(_opts(tmp_path, "ppo", "bc", timesteps=0, bc=True))
+    ft = train(_opts(tmp_path, "ppo", "ft", bc=True))
+    nb = load_agent("ppo", bc.model_path).metadata["obs_normalization"]
+    nf = load_agent("ppo", ft.model_path).metadata["obs_normalization"]
+    assert abs(nb["mean"][0] - np.pi / 2) < 0.5 and nb["var"] != [1.0] * 6
+    assert nf["mean"] == nb["mean"] and nf["var"] == nb["var"]
+    opts = _opts(tmp_path, "ppo", "free", bc=True)
+    cfg = dict(opts.config, bc={**TINY_BC, "freeze_normalization": False})
+    free = train(TrainOptions(**{**opts.__dict__, "config": cfg}))
+    assert load_agent("ppo", free.model_path).metadata["obs_normalization"]["mean"] != nb["mean"]
 
 
 @pytest.mark.parametrize("algo", ["sac", "td3"])
