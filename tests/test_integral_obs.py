@@ -1,0 +1,83 @@
+"""The error-integral observation: one env's wrapper, the VecEnv wrapper, and the formula."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from agents.integral_obs import ErrorIntegralObservation, VecErrorIntegral
+from agents.vec_env import PendubotSB3VecEnv
+from pendubot_env.config import V2_REWARD
+from pendubot_env.env import PendubotTrackEnv
+
+SHORT = {"episode_duration": 0.3, **V2_REWARD}  # 30 steps: several autoresets per run
+
+
+def test_the_integral_follows_its_formula_along_an_episode():
+    """A hand-written loop over the inner env's raw observations (math.exp, float64):
+    I_0 = 0, I_k = clip(lambda I_(k-1) + dt (q2 - w2)); the wrapper's component equals it up
+    to the float32 rounding of the observation (relative 1e-7, absolute 1e-9)."""
+    leak, clip = 0.05, 0.02  # short leak and a tight clip, so that both act within 30 steps
+    env = ErrorIntegralObservation(PendubotTrackEnv(**SHORT), leak_time=leak, clip=clip)
+    plain = PendubotTrackEnv(**SHORT)  # the same env unwrapped, same seed and actions
+    obs, _ = env.reset(seed=3)
+    np.testing.assert_array_equal(obs[:6], plain.reset(seed=3)[0])
+    assert obs.shape == (7,) and obs[6] == 0.0 and env.observation_space.contains(obs)
+    rng = np.random.default_rng(0)
+    acc, clipped = 0.0, False
+    for _ in range(29):
+        a = rng.uniform(-1, 1, 1).astype(np.float32)
+        obs, _, term, trunc, _ = env.step(a)
+        raw = plain.step(a)[0]
+        np.testing.assert_array_equal(obs[:6], raw)  # passed through unchanged
+        e = float(raw[1]) - float(raw[5])
+        acc = min(max(math.exp(-0.01 / leak) * acc + 0.01 * e, -clip), clip)
+        clipped |= abs(acc) == clip
+        assert obs[6] == pytest.approx(acc, rel=1e-7, abs=1e-9)
+        assert env.observation_space.contains(obs)
+        if term or trunc:
+            break
+    assert clipped  # the clip was reached in this run (else the test would not check it)
+
+
+def test_vector_wrapper_equals_single_wrappers_with_autoresets():
+    """A DummyVecEnv of single-env wrappers and the wrapped batched VecEnv, same seeds, same
+    random actions, 100 steps with 30-step episodes: observations, terminal observations
+    (with the finished episode's integral) and rewards agree bit for bit, and a reset row's
+    integral is 0."""
+    n = 3
+    kw = {"leak_time": 0.2, "clip": 0.5}
+    single = DummyVecEnv([lambda: ErrorIntegralObservation(PendubotTrackEnv(**SHORT), **kw)
+                          for _ in range(n)])  # fmt: skip
+    batched = VecErrorIntegral(PendubotSB3VecEnv(n, **SHORT), **kw)
+    single.seed(11)
+    batched.seed(11)
+    o1, o2 = single.reset(), batched.reset()
+    np.testing.assert_array_equal(o1, o2)
+    rng = np.random.default_rng(1)
+    ends = 0
+    for _ in range(100):
+        a = rng.uniform(-1, 1, (n, 1)).astype(np.float32)
+        o1, r1, d1, i1 = single.step(a)
+        o2, r2, d2, i2 = batched.step(a)
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(r1, r2)
+        np.testing.assert_array_equal(d1, d2)
+        for i in np.flatnonzero(d1):
+            ends += 1
+            np.testing.assert_array_equal(
+                i1[i]["terminal_observation"], i2[i]["terminal_observation"]
+            )
+            assert i2[i]["terminal_observation"].shape == (7,)
+            assert o2[i, 6] == 0.0
+    assert ends >= 3 * n  # every row reset at least three times
+
+
+def test_bad_arguments_are_clear_errors():
+    with pytest.raises(ValueError, match="leak_time"):
+        ErrorIntegralObservation(PendubotTrackEnv(), leak_time=0.0)
+    with pytest.raises(ValueError, match="clip"):
+        VecErrorIntegral(PendubotSB3VecEnv(2), clip=-1.0)
