@@ -117,7 +117,7 @@ def _shipped() -> dict[str, Path]:
 def _shipped_name(rest: str) -> str | None:
     """The manifest name of a shipped agent given by name or by file name.
 
-    ``shipped:ppo-1M`` and ``shipped:ppo_1m`` (the file ``ppo_1m.zip``, with or without
+    ``shipped:bc+dagger`` and ``shipped:bc_dagger`` (the file ``bc_dagger.zip``, with or without
     ``.zip``) are the same agent; names are matched exactly, file names case-insensitively.
     """
     shipped = _shipped()
@@ -184,8 +184,8 @@ def check_distinct(names: Sequence[str]) -> list[str]:
     ------
     ValueError
         An unknown name, no name at all, or two names for the same policy (the same name
-        twice, ``ppo:DIR`` and ``ppo:DIR/model.zip``, ``shipped:ppo-1M`` and
-        ``shipped:ppo_1m``, ...): their results would overwrite each other.
+        twice, ``ppo:DIR`` and ``ppo:DIR/model.zip``, ``shipped:bc+dagger`` and
+        ``shipped:bc_dagger``, ...): their results would overwrite each other.
     TypeError
         A name that is not a str, or ``names`` given as one str.
     """

@@ -146,6 +146,16 @@ V2 = Comparison(
         "td3": {"algo": "td3", "timesteps": None},
         "bc": {"algo": "ppo", "timesteps": 0, "bc": True},
         "bc+dagger": {"algo": "ppo", "timesteps": 0, "bc": True, "dagger": 2},
+        # BC, then PPO fine-tuning with bc.yml's clone-keeping settings (critic warm-up,
+        # cloning loss, lr 3e-5): 300k RL env-steps (docs/rl.md, "Fine-tuning the clone")
+        "bc+ppo": {"algo": "ppo", "timesteps": 300_000, "bc": True},
+        # a bounded correction of the expert's torque (residual_ppo.yml's 1M env-steps on
+        # randomised plants and references), selected every 100k on 20-s episodes
+        "residual": {
+            "algo": "ppo",
+            "timesteps": None,
+            "options": {"residual": 0.5, "eval_freq": 100_000, "eval_duration": 20.0},
+        },
         # issue 15's item 4, one seed each (--jobs NAME:0): sb3-contrib's algorithms with
         # their hyperparameter files, and SAC on 64 envs at one gradient step per 8
         # transitions (8x the data of the default for the same gradient steps)
@@ -159,7 +169,7 @@ V2 = Comparison(
             "config": {"train_freq": 64, "gradient_steps": 8, "learning_starts": 10_000},
         },
     },
-    default_methods=("ppo", "sac", "td3", "bc", "bc+dagger"),
+    default_methods=("ppo", "sac", "td3", "bc", "bc+dagger", "bc+ppo", "residual"),
     evaluated="best_model.zip",
     out=Path("benchmarks/results/rl_comparison_v2"),
     ship_files={
@@ -168,6 +178,8 @@ V2 = Comparison(
         "td3": "td3.zip",
         "bc": "bc.zip",
         "bc+dagger": "bc_dagger.zip",
+        "bc+ppo": "bc_ppo.zip",
+        "residual": "residual.zip",
     },
 )
 COMPARISONS = {c.env_id: c for c in (V0, V2)}
@@ -219,8 +231,12 @@ def run_job(
     for key, value in (b.get("config") or {}).items():
         config[key] = {**config["bc"], **value} if key == "bc" else value
     steps = b["timesteps"]
+    options = dict(b.get("options") or {})
     if steps is None:  # the package default: the hyperparameter file's budget
-        steps = int(load_hyperparams(b["algo"], {}, cmp.env_id)[0]["n_timesteps"])
+        hp, _ = load_hyperparams(
+            b["algo"], {}, cmp.env_id, residual=options.get("residual") is not None
+        )
+        steps = int(hp["n_timesteps"])
     steps = int(steps * scale)
     if scale != 1.0:
         bc_cfg = load_bc_config(config["bc"])
@@ -246,7 +262,7 @@ def run_job(
     res = train(TrainOptions(
         algo=b["algo"], out=run, env_id=cmp.env_id, timesteps=steps, seed=seed, config=config,
         bc=bool(b.get("bc", False)), dagger=b.get("dagger"), progress_bar=False,
-        method=method, **evaluation, **(b.get("options") or {}),
+        method=method, **{**evaluation, **options},
     ))  # fmt: skip
     model = run / cmp.evaluated
     if not model.is_file():  # BC alone: no RL, no checkpoint; the model is the clone

@@ -235,12 +235,13 @@ def test_shipped_agents_are_found_by_file_name_too():
     from agents.policies import check_distinct, policy_label
     from agents.sb3_models import shipped_agents
 
-    assert shipped_agents()["ppo-1M"].name == "ppo_1m.zip"
-    by_file = make_policy("shipped:ppo_1m")
-    assert by_file is make_policy("shipped:ppo-1M")  # the same cached agent
-    assert policy_label("shipped:ppo_1m") == policy_label("shipped:ppo-1M") == "ppo-1M (shipped)"
+    assert shipped_agents()["bc+dagger"].name == "bc_dagger.zip"
+    by_file = make_policy("shipped:bc_dagger")
+    assert by_file is make_policy("shipped:bc+dagger")  # the same cached agent
+    label = "bc+dagger (shipped)"
+    assert policy_label("shipped:bc_dagger") == policy_label("shipped:bc+dagger") == label
     with pytest.raises(ValueError, match="given as"):
-        check_distinct(["shipped:ppo-1M", "shipped:ppo_1m.zip"])
+        check_distinct(["shipped:bc+dagger", "shipped:bc_dagger.zip"])
 
 
 def test_pendubot_version(capsys):
