@@ -42,6 +42,7 @@ __all__ = [
     "ClosedLoopResult",
     "Segment",
     "batched_closed_loop",
+    "rollout_batches",
     "run_closed_loop",
     "start_batch",
 ]
@@ -394,11 +395,26 @@ def batched_closed_loop(
         x0, w0, duration=duration, dt=dt, params=params, exo=exo, substeps=substeps,
         tau_max=tau_max, task_kwargs=task_kwargs,
     )  # fmt: skip
+    return rollout_batches(policy, [b], deterministic=deterministic, record=record, tail=tail)
+
+
+def rollout_batches(
+    policy: Policy,
+    batches: Sequence[PendubotBatch],
+    *,
+    deterministic: bool = True,
+    record: bool = True,
+    tail: float = 5.0,
+) -> BatchedRollout:
+    """The rows of ``batches`` (from :func:`start_batch`, one task each, the same ``dt`` and
+    episode length) in one closed loop, as :func:`batched_closed_loop` runs one batch; the
+    rollout's rows are the batches' rows in order."""
+    b = batches[0]
     steps = b.config.max_episode_steps
     k_tail = max(1, min(steps, round(tail / b.config.dt)))
     res = run_closed_loop(
-        policy, [Segment(b)], steps, record=record, window_from=steps - k_tail + 1,
-        deterministic=deterministic,
+        policy, [Segment(x) for x in batches], steps, record=record,
+        window_from=steps - k_tail + 1, deterministic=deterministic,
     )  # fmt: skip
     t_done = np.where(res.terminated, res.termination_step * b.config.dt, np.nan)
     rms = np.where(res.terminated, np.nan, res.window_rms)

@@ -85,7 +85,7 @@ from tqdm import tqdm
 
 import pendubot_env
 from agents.algos import ALGO_NAMES, get_algo
-from agents.batch_rollout import BatchedRollout, Segment, run_closed_loop, start_batch
+from agents.batch_rollout import rollout_batches, start_batch
 from agents.imitation import (
     BCConfig,
     CloneFineTuneCallback,
@@ -441,7 +441,7 @@ def evaluate_starts(
     that ``env_kwargs`` define (the trained env version's).
 
     ``plants``: every start on each of these plants (instead of the env kwargs' ``params``),
-    all rows in one closed loop (:func:`agents.batch_rollout.run_closed_loop`'s segments).
+    all rows in one closed loop (:func:`agents.batch_rollout.rollout_batches`).
     """
     kw = dict(env_kwargs)
     plant_list = [kw.get("params")] if plants is None else list(plants)
@@ -455,20 +455,12 @@ def evaluate_starts(
         )
         for p in plant_list
     ]  # fmt: skip
-    b = batches[0]
-    steps = b.config.max_episode_steps
-    res = run_closed_loop(policy, [Segment(x) for x in batches], steps)
-    assert res.state is not None and res.reward is not None
-    t_done = np.where(res.terminated, res.termination_step * b.config.dt, np.nan)
-    roll = BatchedRollout(
-        b.config.dt, b.params.tau_max, res.terminated, t_done, res.termination_reason,
-        res.final_error, res.window_rms, np.arange(steps + 1, dtype=np.float64) * b.config.dt,
-        res.state,
-        res.exo_state, res.torque, res.reward,
-    )  # fmt: skip
-    per = [compute_metrics(roll.trajectory(i), MetricsConfig()) for i in range(len(t_done))]
+    roll = rollout_batches(policy, batches)
+    assert roll.reward is not None
+    cfg = MetricsConfig()
+    per = [compute_metrics(roll.trajectory(i), cfg) for i in range(len(roll.terminated))]
     out = summarize(per)
-    out["mean_return"] = float(res.reward.sum(axis=1).mean())
+    out["mean_return"] = float(roll.reward.sum(axis=1).mean())
     return out
 
 
