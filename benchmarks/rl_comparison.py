@@ -73,8 +73,9 @@ class Comparison:
     file's ``n_timesteps``, the package default), expert guidance and config overrides;
     ``evaluated`` is the run file the table scores (``model.zip``: the final model;
     ``best_model.zip``: the checkpoint ``pendubot train`` keeps by held-out tracking, on
-    starts disjoint from the suite's); ``train_eval`` the held-out evaluation settings
-    (None: ``pendubot train``'s defaults).
+    starts disjoint from the suite's); ``shipped`` the methods ``--ship`` copies to
+    ``agents/shipped/`` (as :func:`ship_file`); ``train_eval`` the held-out evaluation
+    settings (None: ``pendubot train``'s defaults).
     """
 
     env_id: str
@@ -82,7 +83,7 @@ class Comparison:
     default_methods: tuple[str, ...]
     evaluated: str
     out: Path
-    ship_files: dict[str, str]
+    shipped: tuple[str, ...]
     train_eval: dict[str, Any] | None = None
     bc_overrides: dict[str, Any] = field(default_factory=dict)
     finetune_overrides: dict[str, Any] = field(default_factory=dict)
@@ -121,15 +122,7 @@ V0 = Comparison(
     default_methods=("ppo", "sac", "td3", "bc", "bc+ppo", "bc+dagger"),
     evaluated="model.zip",
     out=Path("benchmarks/results/rl_comparison"),
-    ship_files={
-        "ppo": "ppo.zip",
-        "sac": "sac.zip",
-        "td3": "td3.zip",
-        "bc": "bc.zip",
-        "bc+ppo": "bc_ppo.zip",
-        "bc+dagger": "bc_dagger.zip",
-        "ppo-1M": "ppo_1m.zip",
-    },
+    shipped=("ppo", "sac", "td3", "bc", "bc+ppo", "bc+dagger", "ppo-1M"),
     train_eval={"eval_episodes": N_EVAL, "eval_duration": EVAL_DURATION, "every": 10},
     bc_overrides=BC_OVERRIDES,
     finetune_overrides=FINETUNE_OVERRIDES,
@@ -172,17 +165,16 @@ V2 = Comparison(
     default_methods=("ppo", "sac", "td3", "bc", "bc+dagger", "bc+ppo", "residual"),
     evaluated="best_model.zip",
     out=Path("benchmarks/results/rl_comparison_v2"),
-    ship_files={
-        "ppo": "ppo.zip",
-        "sac": "sac.zip",
-        "td3": "td3.zip",
-        "bc": "bc.zip",
-        "bc+dagger": "bc_dagger.zip",
-        "bc+ppo": "bc_ppo.zip",
-        "residual": "residual.zip",
-    },
+    shipped=("ppo", "sac", "td3", "bc", "bc+dagger", "bc+ppo", "residual"),
 )
 COMPARISONS = {c.env_id: c for c in (V0, V2)}
+
+
+def ship_file(method: str) -> str:
+    """The file name of a method's shipped agent: ``bc+dagger`` -> ``bc_dagger.zip``,
+    ``ppo-1M`` -> ``ppo_1m.zip`` (:func:`agents.policies.make_policy` also finds an agent
+    by it)."""
+    return method.replace("+", "_").replace("-", "_").lower() + ".zip"
 
 
 def _job_dir(out: Path, method: str, seed: int) -> Path:
@@ -498,7 +490,7 @@ def ship(cmp: Comparison, out: Path, jobs: list[dict[str, Any]], dest: Path) -> 
         stale = {a["file"] for a in json.loads(old.read_text())["agents"].values()}
     for m in cmp.methods:
         entries = [j for j in jobs if j["method"] == m]
-        if not entries or m not in cmp.ship_files:
+        if not entries or m not in cmp.shipped:
             continue
 
         def key(j: dict[str, Any]) -> tuple[float, float]:
@@ -507,11 +499,11 @@ def ship(cmp: Comparison, out: Path, jobs: list[dict[str, Any]], dest: Path) -> 
 
         best = max(entries, key=key)
         src = Path(best["evaluated_model"])
-        shutil.copyfile(src, dest / cmp.ship_files[m])
-        stale.discard(cmp.ship_files[m])
+        shutil.copyfile(src, dest / ship_file(m))
+        stale.discard(ship_file(m))
         run_cfg = json.loads((src.parent / "config.json").read_text())
         manifest["agents"][m] = {
-            "file": cmp.ship_files[m],
+            "file": ship_file(m),
             "algo": best["algo"],
             "env_id": cmp.env_id,
             "checkpoint": src.name,
