@@ -706,37 +706,38 @@ def readme_robustness(res: dict[str, Any]) -> str:
 
 
 # --- benchmarks/rl_comparison.py: v2 (the default, 3 seeds, about an hour) and the v0 record
-RL_RESULTS = "benchmarks/results/rl_comparison_v2/results.json"
-RL_PROVENANCE = "benchmarks/results/rl_comparison_v2/provenance.json"
+RL_DIR = "benchmarks/results/rl_comparison_v2"
+RL_RESULTS = f"{RL_DIR}/results.json"
+RL_PROVENANCE = f"{RL_DIR}/provenance.json"
 RL_COMMAND = "python benchmarks/rl_comparison.py"
-RL_V0_RESULTS = "benchmarks/results/rl_comparison/results.json"
-RL_V0_PROVENANCE = "benchmarks/results/rl_comparison/provenance.json"
-RL_V0_COMMAND = " ".join(
-    ["python benchmarks/rl_comparison.py", "--env PendubotTrack-v0", "--out", RL_V0_RESULTS[:-13]]
-)
+RL_V0_DIR = "benchmarks/results/rl_comparison"
+RL_V0_RESULTS = f"{RL_V0_DIR}/results.json"
+RL_V0_PROVENANCE = f"{RL_V0_DIR}/provenance.json"
+RL_V0_COMMAND = f"python benchmarks/rl_comparison.py --env PendubotTrack-v0 --out {RL_V0_DIR}"
 
 
-def _rl_measure(command: str, rel_provenance: str) -> Callable[[Path], None]:
-    """Re-run an RL comparison (about an hour) and its report, and record the provenance."""
+def _rl_measure(
+    command: str, rel_dir: str, env_args: tuple[str, ...] = ()
+) -> Callable[[Path], None]:
+    """Re-run an RL comparison (about an hour) into ``root / rel_dir`` and its report, and
+    record the provenance (``command`` is how the committed provenance names the run)."""
 
     def measure(root: Path) -> None:
         prov = provenance(command)
         t0 = time.perf_counter()
-        args = command.split()[2:]
-        out = root / Path(rel_provenance).parent
         script = str(ROOT / "benchmarks/rl_comparison.py")
-        run_args = [*args, "--out", str(out)] if "--out" not in args else args
+        run_args = [*env_args, "--out", str(root / rel_dir)]
         subprocess.run([sys.executable, script, *run_args], check=True)
         subprocess.run([sys.executable, script, *run_args, "--report"], check=True)
         prov["wall_seconds"] = round(time.perf_counter() - t0, 1)
-        _write_results(root, rel_provenance, prov)
+        _write_results(root, f"{rel_dir}/provenance.json", prov)
 
-    measure.__name__ = "measure_rl_" + Path(rel_provenance).parent.name
+    measure.__name__ = "measure_rl_" + Path(rel_dir).name
     return measure
 
 
-measure_rl = _rl_measure(RL_COMMAND, RL_PROVENANCE)
-measure_rl_v0 = _rl_measure(RL_V0_COMMAND, RL_V0_PROVENANCE)
+measure_rl = _rl_measure(RL_COMMAND, RL_DIR)
+measure_rl_v0 = _rl_measure(RL_V0_COMMAND, RL_V0_DIR, ("--env", "PendubotTrack-v0"))
 
 
 def rl_table(res: dict[str, Any]) -> str:
