@@ -464,6 +464,15 @@ def evaluate_starts(
     return out
 
 
+def checkpoint_score(rec: Mapping[str, Any]) -> tuple[float, float, float]:
+    """How ``pendubot train`` ranks its held-out evaluations (an ``eval_curve.json`` record)
+    for ``best_model.zip``: the success rate, then the median RMS (lower is better; none
+    finite ranks last), then the return (which still ranks runs where every start fails)."""
+    rms = float(rec["rms_error_median"])
+    finite = -rms if math.isfinite(rms) else -math.inf
+    return (float(rec["success_rate"]), finite, float(rec["mean_return"]))
+
+
 class TrackingEvalCallback(BaseCallback):
     """Evaluate on the held-out starts every ``eval_freq`` env-steps; keep the best model
     (highest success rate, then lowest median RMS, then highest return).
@@ -525,9 +534,7 @@ class TrackingEvalCallback(BaseCallback):
             self.logger.record(f"eval/{key}", float(rec[key]))
         # written now at this step (as SB3's EvalCallback does), not at the next rollout's end
         self.logger.dump(int(self.model.num_timesteps))
-        # success rate, then RMS, then return (which still ranks runs where every start fails)
-        rms = rec["rms_error_median"]
-        score = (rec["success_rate"], -rms if math.isfinite(rms) else -math.inf, rec["mean_return"])
+        score = checkpoint_score(rec)
         if self.best is None or score > self.best:
             self.best = score
             self.save(self.run_dir / "best_model.zip")

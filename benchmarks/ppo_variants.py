@@ -138,12 +138,13 @@ def results_file(table: str) -> str:
     return f"{RESULTS_DIR}/{table}.json"
 
 
-def _score(algo: str, model: Path) -> dict[str, dict[str, float]]:
-    """Suite v1 per category: episodes, success rate, median steady-state RMS (inf: none)."""
+def _score(policy: str) -> dict[str, dict[str, float]]:
+    """Suite v1 per category for a policy name (``ALGO:PATH``, ``expert``): episodes,
+    success rate, median steady-state RMS (inf: none)."""
     from agents.evaluate import run_suite, summarize_results
     from agents.suite import default_suite
 
-    summary = summarize_results(run_suite(f"{algo}:{model}", default_suite()))
+    summary = summarize_results(run_suite(policy, default_suite()))
     return {cat: {"episodes": int(s["episodes"]), "success_rate": float(s["success_rate"]),
                   "rms_error_median": float(s["rms_error_median"])}
             for cat, s in summary.items() if cat != "all"}  # fmt: skip
@@ -151,13 +152,7 @@ def _score(algo: str, model: Path) -> dict[str, dict[str, float]]:
 
 def expert_scores() -> dict[str, dict[str, float]]:
     """The expert on the same suite (the tables' reference row)."""
-    from agents.evaluate import run_suite, summarize_results
-    from agents.suite import default_suite
-
-    summary = summarize_results(run_suite("expert", default_suite()))
-    return {cat: {"episodes": int(s["episodes"]), "success_rate": float(s["success_rate"]),
-                  "rms_error_median": float(s["rms_error_median"])}
-            for cat, s in summary.items() if cat != "all"}  # fmt: skip
+    return _score("expert")
 
 
 def run_job(name: str, seed: int, runs: Path) -> dict[str, Any]:
@@ -189,19 +184,20 @@ def run_job(name: str, seed: int, runs: Path) -> dict[str, Any]:
         return job
     best = out / "best_model.zip"
     job["best_env_steps"] = _best_step(curve)
-    job["best"] = _score(v.algo, best) if best.is_file() else None
-    job["final"] = _score(v.algo, res.model_path)
+    job["best"] = _score(f"{v.algo}:{best}") if best.is_file() else None
+    job["final"] = _score(f"{v.algo}:{res.model_path}")
     job["wall_s"] = time.perf_counter() - t0
     return job
 
 
 def _best_step(curve: list[dict[str, Any]]) -> int | None:
     """Env-steps of the evaluation ``best_model.zip`` was saved at: the rule of
-    ``agents.train`` (success rate, then RMS, then return; the first of equals)."""
+    :func:`agents.train.checkpoint_score` (the first of equals)."""
+    from agents.train import checkpoint_score
+
     best, at = None, None
     for r in curve:
-        rms = float(r["rms_error_median"])
-        score = (r["success_rate"], -rms if math.isfinite(rms) else -math.inf, r["mean_return"])
+        score = checkpoint_score(r)
         if best is None or score > best:
             best, at = score, int(r["env_steps"])
     return at
