@@ -155,17 +155,32 @@ def expert_scores() -> dict[str, dict[str, float]]:
     return _score("expert")
 
 
+def train_options(name: str, seed: int, runs: Path) -> Any:
+    """The :class:`agents.train.TrainOptions` of one (variant, seed).
+
+    The overrides are parsed as ``pendubot train --config FILE`` parses a file
+    (:func:`agents.zoo.parse_entry`: ``policy_kwargs`` from the Zoo's ``"dict(...)"``
+    string), so a variant reads like a line of ``ppo.yml``.
+    """
+    from agents.train import TrainOptions
+    from agents.zoo import parse_entry
+
+    v = VARIANTS[name]
+    return TrainOptions(
+        algo=v.algo, out=runs / name / f"s{seed}", env_id=v.env_id, timesteps=v.timesteps,
+        seed=seed, n_envs=v.n_envs, config=parse_entry(v.config, f"variant {name}"),
+        eval_freq=v.eval_freq, eval_episodes=v.eval_episodes, progress_bar=False,
+        overwrite=True,
+    )  # fmt: skip
+
+
 def run_job(name: str, seed: int, runs: Path) -> dict[str, Any]:
     """Train one (variant, seed) into ``runs/NAME/sSEED`` and score it."""
-    from agents.train import TrainOptions, train
+    from agents.train import train
 
     v = VARIANTS[name]
     out = runs / name / f"s{seed}"
-    opts = TrainOptions(
-        algo=v.algo, out=out, env_id=v.env_id, timesteps=v.timesteps, seed=seed,
-        n_envs=v.n_envs, config=dict(v.config), eval_freq=v.eval_freq,
-        eval_episodes=v.eval_episodes, progress_bar=False, overwrite=True,
-    )  # fmt: skip
+    opts = train_options(name, seed, runs)
     t0 = time.perf_counter()
     res = train(opts, ["ppo_variants", name, str(seed)])
     job: dict[str, Any] = {

@@ -232,3 +232,26 @@ def test_a_results_file_without_runs_is_still_pending(tmp_path):
     assert _run(root, "rl-v2-lin6").returncode == 0
     block = _block((root / "docs" / "rl.md").read_text(), "rl-v2-lin6")
     assert rd.PENDING.match(block.strip())
+
+
+@pytest.mark.parametrize("name", sorted(ppo_variants.VARIANTS))
+def test_every_variant_builds_its_model(name, tmp_path):
+    """Each variant's overrides are what ``pendubot train --config`` accepts: the model is
+    built from them as ``train`` builds it (a ``policy_kwargs`` Zoo string left unparsed
+    once failed here, one hour into ``--table v2-prototypes``)."""
+    from agents.train import _build_model, load_hyperparams
+    from agents.vec_env import PendubotSB3VecEnv
+
+    opts = ppo_variants.train_options(name, 0, tmp_path)
+    hp, sources = load_hyperparams(opts.algo, opts.config, opts.env_id)
+    assert all(sources[k] == "--config" for k in opts.config)
+    venv = PendubotSB3VecEnv(2, full_info=False)
+    try:
+        model = _build_model(opts.algo, {**hp, "n_steps": 8, "batch_size": 16} if opts.algo ==
+                             "ppo" else hp, venv, 0, None)  # fmt: skip
+    finally:
+        venv.close()
+    pk = opts.config.get("policy_kwargs")
+    if pk is not None:
+        assert model.policy_kwargs["log_std_init"] == pk["log_std_init"]
+        assert model.policy_kwargs["net_arch"] == pk["net_arch"]
