@@ -1181,6 +1181,56 @@ def replace_block(text: str, name: str, table: str) -> str:
     return pattern.sub(lambda m: m.group(1) + table + "\n" + m.group(3), text)
 
 
+# ------------------------------------------------------- the cheap tables' floating point
+# The cheap tables are checked to the digit (``--check`` in CI), so they must not depend on
+# the machine. Two libraries pick their floating-point code by CPU: numpy's ufunc loops
+# (``sin``, ``cos``, ``exp``: AVX-512 versions where the CPU has it) and OpenBLAS's kernels
+# (the small matrix products). Their AVX-512 versions round differently in the last bit, and
+# where the closed loop chatters (the explicit super-twisting at dt 0.02) that bit grows to
+# the third digit (3.956e-02 on an AVX2 machine, 3.974e-02 on an AVX-512 one). So the cheap
+# tables are computed in a child process held to the AVX2 code on every x86 machine that has
+# AVX2: numpy's AVX-512 targets disabled (``NPY_DISABLE_CPU_FEATURES``, only those this numpy
+# dispatches and this CPU has, since numpy refuses others) and OpenBLAS's Haswell kernels
+# (``OPENBLAS_CORETYPE``). The slow tables (speed, RL) run on the machine as it is.
+_FP_PINNED = "PENDUBOT_DOCS_FP_PINNED"
+
+
+def pinned_fp_env(environ: dict[str, str] | None = None) -> dict[str, str]:
+    """``environ`` (default: this process's) with the floating point of the cheap tables
+    held to numpy's and OpenBLAS's AVX2 code (only marked as such on a CPU without AVX2)."""
+    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+
+    env = dict(os.environ if environ is None else environ)
+    env[_FP_PINNED] = "1"
+    if not __cpu_features__.get("AVX2"):
+        return env
+    wider = [f for f in __cpu_dispatch__ if __cpu_features__.get(f)
+             and (f.startswith("AVX512") or f == "X86_V4")]  # fmt: skip
+    if wider:
+        env["NPY_DISABLE_CPU_FEATURES"] = " ".join(wider)
+    env["OPENBLAS_CORETYPE"] = "Haswell"
+    return env
+
+
+def compute_cheap(names: list[str]) -> dict[str, str]:
+    """The cheap tables ``names``, computed under :func:`pinned_fp_env` (in a child process,
+    since numpy and OpenBLAS read their settings when they load)."""
+    if not names:
+        return {}
+    if os.environ.get(_FP_PINNED) == "1":
+        return {name: TABLES[name][1]() for name in names}
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "tables.json"
+        code = (
+            "import json, sys; sys.path.insert(0, sys.argv[1]); import regenerate_docs as rd; "
+            "open(sys.argv[2], 'w').write(json.dumps(rd.compute_cheap(sys.argv[3:])))"
+        )
+        subprocess.run([sys.executable, "-c", code, str(Path(__file__).parent), str(out),
+                        *names], env=pinned_fp_env(), check=True)  # fmt: skip
+        tables: dict[str, str] = json.loads(out.read_text())
+    return tables
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--check", action="store_true", help="exit 1 if a table is stale")
@@ -1215,11 +1265,12 @@ def main(argv: list[str] | None = None) -> int:
                 measured[-1](args.root)
     if args.slow:  # the files may have been edited while measuring: render into the new text
         files = {path: path.read_text() for path in files}
+    cheap = compute_cheap([name for name in names if name in TABLES])
     stale, malformed = [], []
     for name in names:
         path = args.root / where[name]
         if name in TABLES:
-            table = TABLES[name][1]()
+            table = cheap[name]
         else:
             current = _block(name).search(files[path])
             assert current is not None

@@ -255,3 +255,28 @@ def test_every_variant_builds_its_model(name, tmp_path):
     if pk is not None:
         assert model.policy_kwargs["log_std_init"] == pk["log_std_init"]
         assert model.policy_kwargs["net_arch"] == pk["net_arch"]
+
+
+def test_the_cheap_tables_run_on_numpys_avx2_code_on_every_x86_machine():
+    """The child process that computes the cheap tables has numpy's AVX-512 loops off (they
+    round sin/cos differently, which the chattering dt-0.02 row grows to the third digit)
+    and OpenBLAS on its Haswell kernels; it disables only features this numpy dispatches
+    and this CPU has (numpy refuses any other), so the same holds on an AVX2-only machine."""
+    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+
+    env = rd.pinned_fp_env({"PATH": "/usr/bin"})
+    assert env["PATH"] == "/usr/bin" and env[rd._FP_PINNED] == "1"
+    if not __cpu_features__.get("AVX2"):
+        assert set(env) == {"PATH", rd._FP_PINNED}
+        return
+    assert env["OPENBLAS_CORETYPE"] == "Haswell"
+    off = env.get("NPY_DISABLE_CPU_FEATURES", "").split()
+    assert all(f in __cpu_dispatch__ and __cpu_features__[f] for f in off)
+    code = ("import json; from numpy._core._multiarray_umath import __cpu_features__ as f; "
+            "print(json.dumps(f))")  # fmt: skip
+    child = subprocess.run([sys.executable, "-c", code], env=rd.pinned_fp_env(),
+                           capture_output=True, text=True, check=True)  # fmt: skip
+    features = json.loads(child.stdout)
+    assert features["AVX2"] and not any(features[f] for f in off)
+    assert not any(on for f, on in features.items() if f in __cpu_dispatch__ and
+                   (f.startswith("AVX512") or f == "X86_V4"))  # fmt: skip
