@@ -43,6 +43,7 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecNormalize
 
 from agents.algos import AlgoSpec
+from agents.obs_history import ObservationHistory
 from agents.rollout import Policy
 from agents.sb3_models import deterministic_action, spec_of
 from agents.vec_env import PendubotSB3VecEnv
@@ -447,17 +448,31 @@ def behaviour_clone(
 
 
 class RawObsPolicy:
-    """An SB3 model behind ``predict`` on raw observations (for DAgger's learner)."""
+    """An SB3 model behind ``predict`` on raw observations (DAgger's learner, the training's
+    held-out evaluation), with the model's observation history (:mod:`agents.obs_history`)
+    rebuilt and carried in ``predict``'s state if it has one."""
 
-    def __init__(self, model: BaseAlgorithm, normalize_obs: Any = None) -> None:
+    def __init__(
+        self, model: BaseAlgorithm, normalize_obs: Any = None, *,
+        history: ObservationHistory | None = None,
+    ) -> None:  # fmt: skip
         self.model = model
         self.normalize_obs = normalize_obs
+        self.history = history
         self.recurrent = spec_of(model).actor == "recurrent"
 
     def predict(
         self, observation: Any, state: Any = None, episode_start: Any = None,
         deterministic: bool = True,
     ) -> tuple[Any, Any]:  # fmt: skip
+        if self.history is not None:
+            x, state = self.history.inputs(
+                np.asarray(observation), state, episode_start, self.normalize_obs
+            )
+            if deterministic:
+                return deterministic_action(self.model, x), state
+            action, _ = self.model.predict(x, deterministic=False)
+            return action, state
         obs = observation if self.normalize_obs is None else self.normalize_obs(observation)
         if self.recurrent:
             return self.model.predict(

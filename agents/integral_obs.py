@@ -21,7 +21,8 @@ integral. The clip (default 1 rad s) bounds it where the arm falls (``|q2|`` up 
 
 Both run :func:`integral_step` on float64 values of the float32 observation, so a
 ``DummyVecEnv`` of the single wrapper and the vector wrapper agree bit for bit
-(``tests/test_integral_obs.py``). Not yet wired into ``pendubot train`` or ``load_agent``.
+(``tests/test_integral_obs.py``). ``pendubot train`` trains with it through
+:mod:`agents.obs_history` (the Zoo key ``env_wrapper``).
 """
 
 from __future__ import annotations

@@ -38,6 +38,7 @@ from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
 
 import pendubot_env
 from agents.algos import ALGORITHMS, AlgoSpec, get_algo
+from agents.obs_history import ObservationHistory
 from agents.outputs import atomic_path
 from agents.residual import (
     EXPERT_NAME,
@@ -153,9 +154,20 @@ def _model_space(space: Any, name: str) -> dict[str, Any]:
     return _space_json(np.asarray(low), np.asarray(high))
 
 
-def _expected_spaces(residual: bool = False) -> dict[str, dict[str, Any]]:
+def _env_space() -> Any:
+    from gymnasium import spaces
+
+    return spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32)
+
+
+def _expected_spaces(
+    residual: bool = False, history: ObservationHistory | None = None
+) -> dict[str, dict[str, Any]]:
     if residual:  # the env's observation and the expert's action (agents.residual)
         box = residual_observation_space()
+        obs = _space_json(np.asarray(box.low), np.asarray(box.high))
+    elif history is not None:  # the frames (with the integral), stacked (agents.obs_history)
+        box = history.observation_space(_env_space())
         obs = _space_json(np.asarray(box.low), np.asarray(box.high))
     else:
         obs = _space_json(OBS_LOW, OBS_HIGH)
@@ -179,6 +191,7 @@ def save_agent(
     env_id: str = ENV_ID,
     residual_bound: float | None = None,
     residual_gate: float | None = None,
+    observation_history: ObservationHistory | None = None,
 ) -> Path:
     """Save ``model`` as an SB3 zip and add the ``pendubot.json`` metadata to it, atomically.
 
@@ -210,6 +223,10 @@ def save_agent(
         ``"residual"`` record, which makes :func:`load_agent` return expert + residual.
     residual_gate : float, optional
         The residual's surface gate ``sigma_0`` (:func:`agents.residual.surface_gate`).
+    observation_history : ObservationHistory, optional
+        The frame stack and/or error integral the model was trained with
+        (:mod:`agents.obs_history`), recorded as ``"observation_history"``; ``obs_rms`` is
+        then that of one frame.
 
     Returns
     -------
@@ -247,6 +264,10 @@ def save_agent(
     }
     if residual_bound is not None:
         meta["residual"] = residual_metadata(check_bound(residual_bound), residual_gate)
+    if observation_history is not None:
+        if residual_bound is not None:
+            raise ValueError("a residual agent cannot have an observation history")
+        meta["observation_history"] = observation_history.to_json()
     text = json.dumps(meta, indent=1, allow_nan=False)
     # the SB3 zip and its metadata go to a temporary file that replaces ``path`` only when
     # both are complete: an interrupt never leaves a model that load_agent rejects
@@ -399,7 +420,10 @@ def _check_metadata(meta: Any, data: Any, p: Path) -> None:
             check_gate(residual.get("gate"))
         except (TypeError, ValueError) as err:
             raise ValueError(f"{p}: {err}") from None
-    expected = _expected_spaces(residual is not None)
+    history = history_of(meta, p)
+    if history is not None and residual is not None:
+        raise ValueError(f"{p}: a residual agent cannot have an observation history")
+    expected = _expected_spaces(residual is not None, history)
     for key, want in expected.items():
         got = meta.get(key)
         if (
@@ -419,6 +443,8 @@ def _check_metadata(meta: Any, data: Any, p: Path) -> None:
     norm = meta.get("obs_normalization")
     if norm is not None:
         n = expected["observation_space"]["shape"][0]
+        if history is not None:  # VecNormalize sits under VecFrameStack: one frame's statistics
+            n = history.frame_dim(len(OBS_LOW))
         ok = isinstance(norm, dict) and all(
             len(np.asarray(norm.get(k, []), dtype=np.float64).reshape(-1)) == n
             for k in ("mean", "var")
@@ -427,18 +453,35 @@ def _check_metadata(meta: Any, data: Any, p: Path) -> None:
             raise ValueError(f"{p}: obs_normalization must hold mean and var of length {n}")
 
 
+def history_of(meta: Mapping[str, Any], p: Path | str = "model") -> ObservationHistory | None:
+    """The :class:`agents.obs_history.ObservationHistory` a model's metadata records, if any."""
+    record = meta.get("observation_history")
+    if record is None:
+        return None
+    try:
+        if not isinstance(record, dict):
+            raise ValueError(f"observation_history must be a mapping, got {record!r}")
+        return ObservationHistory.from_json(record)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{p}: {err}") from None
+
+
 def _custom_objects(
     algo: str, meta: Mapping[str, Any], data: Mapping[str, Any], p: Path
 ) -> dict[str, Any]:
     """Replacements for every cloudpickled entry of the zip's ``data`` (see module docstring)."""
     cls = ALGOS[algo]
     probe = pendubot_env.PendubotTrackEnv()
+    history = history_of(meta, p)
+    obs_space = probe.observation_space
+    if meta.get("residual"):
+        obs_space = residual_observation_space()
+    elif history is not None:
+        obs_space = history.observation_space(_env_space())
     known: dict[str, Any] = {
         "policy_class": cls.policy_aliases[ALGORITHMS[algo].policy],
         "policy_kwargs": policy_kwargs_from_json(meta.get("policy_kwargs", {})),
-        "observation_space": (
-            residual_observation_space() if meta.get("residual") else probe.observation_space
-        ),
+        "observation_space": obs_space,
         "action_space": probe.action_space,
         "lr_schedule": lambda _progress: 0.0,
         "learning_rate": 0.0,
@@ -544,8 +587,12 @@ class SB3Agent:
         self.metadata = dict(metadata)
         self.path = path
         self.recurrent = ALGORITHMS[algo].actor == "recurrent"
+        #: the frame stack and/or error integral the model sees (agents.obs_history)
+        self.history = history_of(self.metadata, path)
         space = self.metadata.get("observation_space") or {}
         self.obs_dim = int((space.get("shape") or [len(OBS_LOW)])[0])
+        if self.history is not None:  # predict takes the env's raw observation
+            self.obs_dim = len(OBS_LOW)
         norm = self.metadata.get("obs_normalization")
         if norm is None:
             self._mean: FloatArray | None = None
@@ -589,7 +636,10 @@ class SB3Agent:
         state, episode_start
             Passed through: the MLP policies are memoryless (``state`` is returned as given);
             a recurrent policy (``ppo_lstm``) returns its new LSTM state, and
-            ``episode_start`` resets it row by row.
+            ``episode_start`` resets it row by row. A model with an observation history
+            (:attr:`history`) returns its :class:`agents.obs_history.HistoryState` (the
+            integral, the stacked frames): pass it back with ``episode_start``, as for an
+            LSTM; ``state=None`` starts every row.
         deterministic : bool
             Mean action (True, the default for evaluation) or a sample.
 
@@ -605,6 +655,16 @@ class SB3Agent:
         if not np.all(np.isfinite(obs)):
             # as the expert does: a NaN observation would otherwise give a NaN action
             raise ValueError(f"observation must be finite (no NaN or inf), got {obs!r}")
+        if self.history is not None:
+            x, state = self.history.inputs(
+                obs.reshape(-1, d), state, episode_start, self.normalize_obs
+            )
+            if deterministic:
+                action = deterministic_action(self.model, x)
+            else:
+                action, _ = self.model.predict(x, deterministic=False)
+            action = np.asarray(action, dtype=np.float32)
+            return (action.reshape(-1) if obs.ndim == 1 else action), state
         x = self.normalize_obs(obs)
         if self.recurrent:
             # RecurrentPPO: the LSTM's (h, c) is the state SB3 threads through predict

@@ -96,6 +96,7 @@ from agents.imitation import (
     prefill_replay_buffer,
 )
 from agents.metrics import MetricsConfig, compute_metrics, summarize
+from agents.obs_history import ObservationHistory
 from agents.outputs import EXIT_INTERRUPTED, TMP_PREFIX, OutputDir, UsageError, write_json
 from agents.randomized_vec_env import RandomizedSB3VecEnv
 from agents.residual import (
@@ -146,7 +147,7 @@ MONITOR_INFO_KEYS = ("tracking_error", "time", "termination_reason")
 #: Hyperparameter keys that are ours (RL-Zoo conventions), not SB3 constructor arguments.
 _META_KEYS = frozenset(
     {"n_timesteps", "n_envs", "policy", "normalize", "env_kwargs", "noise_type", "noise_std",
-     "n_groups", "eval_plants", "residual_gate"}
+     "n_groups", "eval_plants", "residual_gate", "frame_stack", "env_wrapper"}
 )  # fmt: skip
 
 
@@ -751,6 +752,26 @@ def train(
     eval_kwargs = {k: v for k, v in train_kwargs.items() if k != "episode_duration"}
     if opts.eval_duration != 30.0:
         eval_kwargs["episode_duration"] = opts.eval_duration
+    try:
+        history = ObservationHistory.from_hyperparams(hp, float(train_kwargs.get("dt", 0.01)))
+    except (ValueError, TypeError) as err:
+        raise UsageError(f"observation history: {err}") from None
+    if history is not None:
+        # the expert's data, the residual's inputs and an LSTM's state are all the env's
+        # six observations: a history on top of them is not built
+        other = [
+            flag
+            for flag, on in (
+                ("--bc", opts.bc),
+                ("--dagger", opts.dagger is not None),
+                ("--prefill", bool(opts.prefill)),
+                ("--residual", opts.residual is not None),
+                (f"--algo {opts.algo}", get_algo(opts.algo).actor == "recurrent"),
+            )
+            if on
+        ]
+        if other:
+            raise UsageError(f"frame_stack/env_wrapper cannot be combined with {other[0]}")
     if opts.prefill and "learning_starts" not in cfg:
         hp["learning_starts"] = 0
         sources["learning_starts"] = "ours: expert-prefilled runs learn from the first step"
@@ -772,6 +793,8 @@ def train(
             )  # fmt: skip
             inner = ResidualVecEnv(base, opts.residual, gate=hp.get("residual_gate"))
             eval_plants = residual_eval_plants(int(hp.get("eval_plants", 4)), base.template.params)
+        if history is not None:
+            inner = history.wrap_inner(inner)  # the integral, under the monitor
         eval_env = PendubotTrackEnv(**eval_kwargs)
         eval_env.close()
     except (ValueError, TypeError) as err:
@@ -786,6 +809,9 @@ def train(
                 venv, gamma=float(hp.get("gamma", 0.99)), norm_obs=norm["norm_obs"],
                 norm_reward=norm["norm_reward"],
             )  # fmt: skip
+        vn = venv if isinstance(venv, VecNormalize) else None
+        if history is not None:
+            venv = history.wrap_outer(venv)  # the frame stack, over the normalisation
         tb_dir = str(out / "tb") if opts.tensorboard else None
         model = _build_model(opts.algo, hp, venv, opts.seed, tb_dir)
         if opts.residual is not None:
@@ -793,7 +819,6 @@ def train(
     except (ValueError, TypeError, AssertionError) as err:
         venv.close()
         raise _setup_error(err, f"invalid {opts.algo} hyperparameters") from None
-    vn = venv if isinstance(venv, VecNormalize) else None
     normalize_obs = vn.normalize_obs if vn is not None and vn.norm_obs else None
     effective = effective_timesteps(opts.algo, timesteps, n_envs, hp)
     if effective > timesteps > 0:
@@ -816,6 +841,7 @@ def train(
             clip_obs=vn.clip_obs if vn is not None else 10.0,
             epsilon=vn.epsilon if vn is not None else 1e-8, extra=extra, env_id=opts.env_id,
             residual_bound=opts.residual, residual_gate=hp.get("residual_gate"),
+            observation_history=history,
         )  # fmt: skip
 
     eval_policy: Callable[[BaseAlgorithm], Any] | None = None
@@ -826,6 +852,11 @@ def train(
 
         def eval_policy(m: BaseAlgorithm) -> Any:
             return ResidualPolicy(RawObsPolicy(m, normalize_obs), bound, expert, tau_max, gate)
+
+    elif history is not None:
+
+        def eval_policy(m: BaseAlgorithm) -> Any:
+            return RawObsPolicy(m, normalize_obs, history=history)
 
     with out_dir:
         monitor_tmp = out / (TMP_PREFIX + "monitor.csv")

@@ -39,6 +39,7 @@ RESULTS_DIR = "benchmarks/results/ppo_variants"
 _V1, _V2 = "PendubotTrack-v1", "PendubotTrack-v2"
 _LIN = {"learning_rate": "lin_3e-4"}
 _TARGET_KL = {"target_kl": 0.01}
+_INTEGRAL = "agents.integral_obs.ErrorIntegralObservation"
 
 
 def _policy_kwargs(log_std_init: float = -2.0, width: int = 64) -> str:
@@ -111,6 +112,13 @@ VARIANTS: dict[str, Variant] = {
                           config={"policy_kwargs": _policy_kwargs(-2.0, 256)}),
     "v2-lin6": Variant("lr linear from 3e-4 to 0 over 6M", config={"n_timesteps": 6_000_000,
                                                                      **_LIN}),
+    # PendubotTrack-v2 with an observation history (agents.obs_history), the entry otherwise
+    "v2-frame-stack-4": Variant("the last 4 frames stacked (`frame_stack: 4`)",
+                                config={"frame_stack": 4}),
+    "v2-integral": Variant("the error integral appended (`env_wrapper`, leak 5 s, clip 1)",
+                           config={"env_wrapper": _INTEGRAL}),
+    "v2-integral-stack-4": Variant("both: the error integral, 4 frames stacked",
+                                   config={"env_wrapper": _INTEGRAL, "frame_stack": 4}),
     # env-steps/s of each algorithm on v1: short runs (SAC/TD3: 4000 of 5008 steps learn)
     "speed-ppo-256": Variant("PPO", env_id=_V1, seeds=(0,), n_envs=256, timesteps=8 * 16384,
                              eval_freq=2 * 16384, eval_episodes=1, speed_only=True),
@@ -122,13 +130,17 @@ VARIANTS: dict[str, Variant] = {
     },
 }  # fmt: skip
 
+_HISTORY = ("v2-frame-stack-4", "v2-integral", "v2-integral-stack-4")
+
 #: table name -> (its variants, the CPU it takes on one core of the reference machine)
 TABLES: dict[str, tuple[tuple[str, ...], str]] = {
     "v1-default": (("v1-default",), "about 10 min: 3 runs of 3M env-steps and their scoring"),
     "v1-lin6": (("v1-lin6",), "about 15 min: 3 runs of 6M env-steps"),
-    "v2-prototypes": (tuple(k for k in VARIANTS if k.startswith("v2-") and k != "v2-lin6"),
+    "v2-prototypes": (tuple(k for k in VARIANTS if k.startswith("v2-") and k not in
+                            ("v2-lin6", *_HISTORY)),
                       "about 1 h 15 min: 15 runs, 49M env-steps"),
     "v2-lin6": (("v2-lin6",), "about 20 min: 3 runs of 6M env-steps"),
+    "v2-history": (_HISTORY, "about 20 min: 9 runs of 3M env-steps"),
     "algo-speed": (tuple(k for k in VARIANTS if k.startswith("speed-")),
                    "about 3 min: 5 short runs"),
 }  # fmt: skip

@@ -1014,21 +1014,30 @@ def _default_runs(table: str) -> Callable[[dict[str, Any]], str]:
     return render
 
 
-def variants_table(res: dict[str, Any]) -> str:
-    """One row per variant: its seeds' best and final checkpoints (nominal success, RMS)."""
+def _variants_table(table: str, title: str) -> Callable[[dict[str, Any]], str]:
+    """One row per variant of ``table``: its seeds' best and final checkpoints (nominal
+    success, RMS); ``title`` heads the first column."""
+
+    def render(res: dict[str, Any]) -> str:
+        return _variants_rows(res, table, title)
+
+    return render
+
+
+def _variants_rows(res: dict[str, Any], table: str, title: str) -> str:
     from ppo_variants import TABLES, VARIANTS
 
     lines = [
-        "| variant (PendubotTrack-v2, one change to the default entry) | seeds | best: nominal "
-        "success | best: nominal RMS (rad) | final: nominal success | final: nominal RMS (rad) |",
+        f"| {title} | seeds | best: nominal success | best: nominal RMS (rad) | final: nominal "
+        "success | final: nominal RMS (rad) |",
         "|---|---|---|---|---|---|",
     ]
-    for name in TABLES["v2-prototypes"][0]:
+    for name in TABLES[table][0]:
         v = VARIANTS[name]
         jobs = [res["jobs"].get(f"{name}:{s}") for s in v.seeds]
         seeds = " / ".join(str(s) for s in v.seeds)
         if any(j is None for j in jobs):
-            cmd = f"python benchmarks/ppo_variants.py --table v2-prototypes --variants {name}"
+            cmd = f"python benchmarks/ppo_variants.py --table {table} --variants {name}"
             lines.append(f"| {v.label} | {seeds} | not measured yet: `{cmd}` | | | |")
             continue
 
@@ -1038,6 +1047,11 @@ def variants_table(res: dict[str, Any]) -> str:
         lines.append(f"| {v.label} | {seeds} | {cells('best', _sr)} | {cells('best', _rms)} | "
                      f"{cells('final', _sr)} | {cells('final', _rms)} |")  # fmt: skip
     return "\n".join(lines)
+
+
+variants_table = _variants_table(
+    "v2-prototypes", "variant (PendubotTrack-v2, one change to the default entry)"
+)
 
 
 def algo_speed(res: dict[str, Any]) -> str:
@@ -1159,6 +1173,9 @@ SLOW_TABLES: dict[str, SlowTable] = {
     "rl-v1-lin6": _variants_slow("v1-lin6", _default_runs("v1-lin6")),
     "rl-v2-prototypes": _variants_slow("v2-prototypes", variants_table),
     "rl-v2-lin6": _variants_slow("v2-lin6", _default_runs("v2-lin6")),
+    "rl-v2-history": _variants_slow(
+        "v2-history", _variants_table("v2-history", "observation history (PendubotTrack-v2)")
+    ),
     "rl-algo-speed": _variants_slow("algo-speed", algo_speed),
 }
 

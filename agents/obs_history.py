@@ -1,0 +1,242 @@
+"""Observation history: what an MLP policy sees of the past (issue #15, item 4).
+
+The expert has an integral state and the task's output has a phase; a memoryless MLP sees
+neither. Two RL Zoo hyperparameter keys give a ``pendubot train`` policy a memory:
+
+* ``frame_stack: K`` stacks the last ``K`` observations, as the Zoo's ``frame_stack`` does:
+  SB3's ``VecFrameStack`` after ``VecNormalize``, so each frame is normalised and the stack
+  of a new episode is zeros but for its reset observation.
+* ``env_wrapper: agents.integral_obs.ErrorIntegralObservation`` (optionally with its keyword
+  arguments ``leak_time`` and ``clip``, in the Zoo's ``- NAME: {kwargs}`` form) appends the
+  leaky, clipped error integral of :mod:`agents.integral_obs`. The batched training env runs
+  its vector form, :class:`agents.integral_obs.VecErrorIntegral`, which gives the same values
+  bit for bit; ``python -m rl_zoo3.train`` applies the Gymnasium wrapper itself.
+
+The training pipeline is ``env -> [VecErrorIntegral] -> VecMonitor -> [VecNormalize] ->
+[VecFrameStack]`` (:meth:`ObservationHistory.wrap`). A model trained with either key records
+an :class:`ObservationHistory` in its ``pendubot.json``; :func:`agents.sb3_models.load_agent`
+then rebuilds the model's input from raw observations (:meth:`ObservationHistory.inputs`),
+with the integral and the stack carried in SB3's ``predict`` state: a caller passes back the
+state that ``predict`` returns, with ``episode_start``, as for a recurrent policy (the
+package's rollouts, batched rollouts and suite do). ``tests/test_obs_history.py`` checks
+that the inputs equal the training pipeline's observations bit for bit, across autoresets.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+from stable_baselines3.common.vec_env import VecEnv, VecFrameStack
+from stable_baselines3.common.vec_env.stacked_observations import StackedObservations
+
+from agents.integral_obs import VecErrorIntegral, _check, integral_space, integral_step
+
+__all__ = ["INTEGRAL_WRAPPER", "HistoryState", "ObservationHistory"]
+
+#: The ``env_wrapper`` the package trains with (the Zoo's dotted name of the Gymnasium class).
+INTEGRAL_WRAPPER = "agents.integral_obs.ErrorIntegralObservation"
+_INTEGRAL_KWARGS = ("leak_time", "clip")
+
+
+@dataclass
+class HistoryState:
+    """What :meth:`ObservationHistory.inputs` carries between calls, per row.
+
+    Attributes
+    ----------
+    integral : ndarray, float64, shape (N,)
+        The error integral (zeros without one).
+    stack : ndarray, float32, shape (N, K * D)
+        The stacked normalised frames, oldest first (``K`` = 1: the last frame).
+    """
+
+    integral: NDArray[np.float64]
+    stack: NDArray[np.float32]
+
+
+@dataclass(frozen=True)
+class ObservationHistory:
+    """The observation-history set-up of a model: a frame stack and/or the error integral.
+
+    Parameters
+    ----------
+    frame_stack : int
+        Frames stacked (>= 1; 1: none).
+    integral : bool
+        Whether the error integral is appended (before stacking).
+    leak_time, clip : float
+        The integral's leak time constant (s) and bound (rad s); see
+        :mod:`agents.integral_obs`.
+    dt : float
+        The control period the integral runs at, s.
+    """
+
+    frame_stack: int = 1
+    integral: bool = False
+    leak_time: float = 5.0
+    clip: float = 1.0
+    dt: float = 0.01
+
+    def __post_init__(self) -> None:
+        k = self.frame_stack
+        if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
+            raise ValueError(f"frame_stack must be an integer >= 1, got {k!r}")
+        object.__setattr__(self, "frame_stack", int(k))
+        dt, _, clip = _check(self.dt, self.leak_time, self.clip)
+        object.__setattr__(self, "dt", dt)
+        object.__setattr__(self, "clip", clip)
+        object.__setattr__(self, "leak_time", float(self.leak_time))
+
+    @property
+    def decay(self) -> float:
+        """The integral's per-step factor ``exp(-dt / leak_time)``."""
+        return _check(self.dt, self.leak_time, self.clip)[1]
+
+    # ------------------------------------------------------------------ hyperparameters
+    @classmethod
+    def from_hyperparams(cls, hp: Mapping[str, Any], dt: float) -> ObservationHistory | None:
+        """The set-up that the ``frame_stack`` and ``env_wrapper`` keys of a Zoo entry ask
+        for, or None if neither does. Raises ``ValueError`` for any other ``env_wrapper``."""
+        stack = hp.get("frame_stack")
+        wrapper = hp.get("env_wrapper")
+        if stack is None and wrapper is None:
+            return None
+        kwargs: dict[str, Any] = {}
+        integral = wrapper is not None
+        if wrapper is not None:
+            kwargs = _integral_kwargs(wrapper)
+        return cls(frame_stack=1 if stack is None else stack, integral=integral, dt=dt, **kwargs)
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``pendubot.json`` record."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_json(cls, data: Mapping[str, Any]) -> ObservationHistory:
+        """Inverse of :meth:`to_json` (unknown keys are errors)."""
+        unknown = set(data) - {f.name for f in dataclasses.fields(cls)}
+        if unknown:
+            raise ValueError(f"observation_history has unknown keys {sorted(unknown)}")
+        return cls(**dict(data))
+
+    def frame_dim(self, obs_dim: int) -> int:
+        """One frame's size: the raw observation's, plus one for the integral."""
+        return obs_dim + int(self.integral)
+
+    def frame_space(self, space: spaces.Box) -> spaces.Box:
+        """One frame's space (what ``VecNormalize`` normalises) for the env's ``space``."""
+        return integral_space(space, self.clip) if self.integral else space
+
+    def observation_space(self, space: spaces.Box) -> spaces.Box:
+        """The model's observation space: the frame's, stacked as ``VecFrameStack`` does."""
+        frame = self.frame_space(space)
+        if self.frame_stack == 1:
+            return frame
+        stacked = StackedObservations(1, self.frame_stack, frame).stacked_observation_space
+        assert isinstance(stacked, spaces.Box)
+        return stacked
+
+    # ------------------------------------------------------------------------- training
+    def wrap_inner(self, venv: VecEnv) -> VecEnv:
+        """The wrapper that goes under the monitor and the normalisation: the integral."""
+        if not self.integral:
+            return venv
+        return VecErrorIntegral(venv, leak_time=self.leak_time, clip=self.clip, dt=self.dt)
+
+    def wrap_outer(self, venv: VecEnv) -> VecEnv:
+        """The wrapper that goes over the normalisation: the frame stack."""
+        return venv if self.frame_stack == 1 else VecFrameStack(venv, self.frame_stack)
+
+    # ------------------------------------------------------------------------ inference
+    def initial_state(self, n: int, obs_dim: int) -> HistoryState:
+        """Zeros for ``n`` rows of raw observations of size ``obs_dim``."""
+        return HistoryState(
+            np.zeros(n), np.zeros((n, self.frame_stack * self.frame_dim(obs_dim)), np.float32)
+        )
+
+    def inputs(
+        self,
+        observation: NDArray[Any],
+        state: HistoryState | None,
+        episode_start: Any,
+        normalize: Callable[[NDArray[Any]], NDArray[np.float32]] | None,
+    ) -> tuple[NDArray[np.float32], HistoryState]:
+        """The model's input for raw observations, and the new state.
+
+        Parameters
+        ----------
+        observation : ndarray, shape (N, D)
+            Raw observations, as the env returns them.
+        state : HistoryState or None
+            What the previous call returned; None starts every row.
+        episode_start : array_like of bool, shape (N,), or None
+            Rows whose observation is an episode's first (their integral and stack restart);
+            None: none (every row, if ``state`` is None).
+        normalize : callable or None
+            The saved ``VecNormalize`` observation transform of one frame (None: identity).
+
+        Returns
+        -------
+        x : ndarray, float32, shape (N, K * D')
+            What the training pipeline gives the model at the same step.
+        state : HistoryState
+        """
+        obs = np.asarray(observation)
+        n, d = obs.shape
+        if state is None:
+            state, start = self.initial_state(n, d), np.ones(n, dtype=bool)
+        else:
+            if state.integral.shape != (n,):
+                raise ValueError(f"state holds {state.integral.shape[0]} rows, the observation {n}")
+            start = (np.zeros(n, dtype=bool) if episode_start is None
+                     else np.asarray(episode_start, dtype=bool).reshape(n))  # fmt: skip
+        frame = np.asarray(obs, dtype=np.float32)
+        integral = state.integral
+        if self.integral:
+            # I_0 = 0 at an episode's first observation, then I_k from the observation after
+            # step k (agents.integral_obs.integral_step, on the float32 observation)
+            stepped = integral_step(integral, obs, decay=self.decay, dt=self.dt, clip=self.clip)
+            integral = np.where(start, 0.0, stepped)
+            frame = np.concatenate([frame, integral.astype(np.float32)[:, None]], axis=1)
+        if normalize is not None:
+            frame = np.asarray(normalize(frame), dtype=np.float32)
+        width = frame.shape[1]
+        # VecFrameStack: roll the oldest frame out, zero a new episode's stack, new frame last
+        stack = np.roll(state.stack, -width, axis=1)
+        stack[start] = 0.0
+        stack[:, -width:] = frame
+        return stack.copy(), HistoryState(integral, stack)
+
+
+def _integral_kwargs(wrapper: Any) -> dict[str, Any]:
+    """The integral's keyword arguments from a Zoo ``env_wrapper`` value: ``NAME``,
+    ``{NAME: kwargs}`` or ``[NAME]`` / ``[{NAME: kwargs}]``."""
+    item = wrapper
+    if isinstance(item, list | tuple):
+        if len(item) != 1:
+            raise ValueError(f"env_wrapper must be the single {INTEGRAL_WRAPPER}, got {wrapper!r}")
+        item = item[0]
+    if isinstance(item, Mapping):
+        if len(item) != 1:
+            raise ValueError(f"env_wrapper must be the single {INTEGRAL_WRAPPER}, got {wrapper!r}")
+        ((name, kwargs),) = item.items()
+    else:
+        name, kwargs = item, None
+    if name != INTEGRAL_WRAPPER:
+        raise ValueError(
+            f"env_wrapper must be {INTEGRAL_WRAPPER!r} (the batched training env runs its "
+            f"vector form), got {name!r}"
+        )
+    kwargs = dict(kwargs or {})
+    unknown = set(kwargs) - set(_INTEGRAL_KWARGS)
+    if unknown:
+        raise ValueError(
+            f"{INTEGRAL_WRAPPER} takes {list(_INTEGRAL_KWARGS)} here, got {sorted(unknown)}"
+        )
+    return kwargs
