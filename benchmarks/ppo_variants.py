@@ -47,6 +47,12 @@ def _policy_kwargs(log_std_init: float = -2.0, width: int = 64) -> str:
             f"{width}], vf=[{width}, {width}]), activation_fn=nn.Tanh)")  # fmt: skip
 
 
+#: the tuned values of trial 5 (benchmarks/results/tune/best_ppo.yml), as the study drew them
+_TUNED_TRIAL5 = {"learning_rate": 0.00097405125185842, "batch_size": 8192, "gae_lambda": 0.98,
+                 "ent_coef": 4.12277421891346e-06,
+                 "policy_kwargs": _policy_kwargs(-0.2701916124608199)}  # fmt: skip
+
+
 @dataclass(frozen=True)
 class Variant:
     """One training set-up of a table row.
@@ -119,6 +125,11 @@ VARIANTS: dict[str, Variant] = {
                            config={"env_wrapper": _INTEGRAL}),
     "v2-integral-stack-4": Variant("both: the error integral, 4 frames stacked",
                                    config={"env_wrapper": _INTEGRAL, "frame_stack": 4}),
+    # PendubotTrack-v2 with the best trial of benchmarks/tune_study.py's study (trial 5; its
+    # benchmarks/results/tune/best_ppo.yml), on three seeds: its seed 0 is the study's own
+    # "tuned" run of docs/rl.md
+    "v2-tuned-trial5": Variant("`pendubot tune`'s best trial (lr 9.7e-4, 2 minibatches, GAE "
+                               "0.98, `log_std_init` -0.27)", config=_TUNED_TRIAL5),
     # env-steps/s of each algorithm on v1: short runs (SAC/TD3: 4000 of 5008 steps learn)
     "speed-ppo-256": Variant("PPO", env_id=_V1, seeds=(0,), n_envs=256, timesteps=8 * 16384,
                              eval_freq=2 * 16384, eval_episodes=1, speed_only=True),
@@ -137,10 +148,11 @@ TABLES: dict[str, tuple[tuple[str, ...], str]] = {
     "v1-default": (("v1-default",), "about 10 min: 3 runs of 3M env-steps and their scoring"),
     "v1-lin6": (("v1-lin6",), "about 15 min: 3 runs of 6M env-steps"),
     "v2-prototypes": (tuple(k for k in VARIANTS if k.startswith("v2-") and k not in
-                            ("v2-lin6", *_HISTORY)),
+                            ("v2-lin6", "v2-tuned-trial5", *_HISTORY)),
                       "about 1 h 15 min: 15 runs, 49M env-steps"),
     "v2-lin6": (("v2-lin6",), "about 20 min: 3 runs of 6M env-steps"),
     "v2-history": (_HISTORY, "about 20 min: 9 runs of 3M env-steps"),
+    "v2-tuned": (("v2-tuned-trial5",), "about 6 min: 3 runs of 3M env-steps"),
     "algo-speed": (tuple(k for k in VARIANTS if k.startswith("speed-")),
                    "about 3 min: 5 short runs"),
 }  # fmt: skip

@@ -1173,6 +1173,7 @@ SLOW_TABLES: dict[str, SlowTable] = {
     "rl-v1-lin6": _variants_slow("v1-lin6", _default_runs("v1-lin6")),
     "rl-v2-prototypes": _variants_slow("v2-prototypes", variants_table),
     "rl-v2-lin6": _variants_slow("v2-lin6", _default_runs("v2-lin6")),
+    "rl-v2-tuned": _variants_slow("v2-tuned", _default_runs("v2-tuned")),
     "rl-v2-history": _variants_slow(
         "v2-history", _variants_table("v2-history", "observation history (PendubotTrack-v2)")
     ),
