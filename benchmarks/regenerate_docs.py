@@ -434,7 +434,38 @@ def provenance(command: str) -> dict[str, Any]:
         "command": command,
         "cpu_affinity": sorted(os.sched_getaffinity(0)),
         "load_average": round(os.getloadavg()[0], 2),
+        "cpu": cpu_description(),
+        "versions": _versions(),
     }
+
+
+def cpu_description() -> str:
+    """The CPU's model name and its widest vector extension (``/proc/cpuinfo``), e.g.
+    ``"Intel(R) Xeon(R) Processor, AVX-512"``: RL runs and chaotic closed loops round
+    differently on AVX2 and AVX-512 machines (numpy, OpenBLAS and torch pick their kernels by
+    CPU), so a result is reproduced to the digit only on the same kind."""
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return "unknown"
+    model = re.search(r"^model name\s*:\s*(.+)$", text, re.MULTILINE)
+    flags = re.search(r"^flags\s*:\s*(.+)$", text, re.MULTILINE)
+    have = set(flags.group(1).split()) if flags else set()
+    isa = "AVX-512" if "avx512f" in have else "AVX2" if "avx2" in have else "no AVX2"
+    return f"{model.group(1).strip() if model else 'unknown'}, {isa}"
+
+
+def _versions() -> dict[str, str]:
+    """The versions of the libraries that decide a measurement's floating point."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {}
+    for name in ("numpy", "numba", "torch", "stable-baselines3"):
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            continue
+    return out
 
 
 def _cell(v: Any, spec: str = ".3g") -> str:
