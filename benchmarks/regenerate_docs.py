@@ -439,15 +439,17 @@ def provenance(command: str) -> dict[str, Any]:
     }
 
 
-def cpu_description() -> str:
+def cpu_description(text: str | None = None) -> str:
     """The CPU's model name and its widest vector extension (``/proc/cpuinfo``), e.g.
     ``"Intel(R) Xeon(R) Processor, AVX-512"``: RL runs and chaotic closed loops round
     differently on AVX2 and AVX-512 machines (numpy, OpenBLAS and torch pick their kernels by
-    CPU), so a result is reproduced to the digit only on the same kind."""
-    try:
-        text = Path("/proc/cpuinfo").read_text()
-    except OSError:
-        return "unknown"
+    CPU), so a result is reproduced to the digit only on the same kind. ``text``: the
+    contents of ``/proc/cpuinfo`` (default: read it)."""
+    if text is None:
+        try:
+            text = Path("/proc/cpuinfo").read_text()
+        except OSError:
+            return "unknown"
     model = re.search(r"^model name\s*:\s*(.+)$", text, re.MULTILINE)
     flags = re.search(r"^flags\s*:\s*(.+)$", text, re.MULTILINE)
     have = set(flags.group(1).split()) if flags else set()

@@ -280,3 +280,12 @@ def test_the_cheap_tables_run_on_numpys_avx2_code_on_every_x86_machine():
     assert features["AVX2"] and not any(features[f] for f in off)
     assert not any(on for f, on in features.items() if f in __cpu_dispatch__ and
                    (f.startswith("AVX512") or f == "X86_V4"))  # fmt: skip
+
+
+def test_the_provenance_names_the_cpus_vector_extension():
+    line = "model name\t: Intel(R) Xeon(R) Gold\nflags\t\t: fpu sse2 avx avx2 fma{}\n"
+    assert rd.cpu_description(line.format(" avx512f avx512dq")) == "Intel(R) Xeon(R) Gold, AVX-512"
+    assert rd.cpu_description(line.format("")) == "Intel(R) Xeon(R) Gold, AVX2"
+    assert rd.cpu_description("flags : sse2\n") == "unknown, no AVX2"
+    prov = rd.provenance("python benchmarks/x.py")
+    assert prov["cpu"] == rd.cpu_description() and "numpy" in prov["versions"]
