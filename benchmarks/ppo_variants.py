@@ -128,6 +128,7 @@ VARIANTS: dict[str, Variant] = {
     # PendubotTrack-v2 with the best trial of benchmarks/tune_study.py's study (trial 5; its
     # benchmarks/results/tune/best_ppo.yml), on three seeds: its seed 0 is the study's own
     # "tuned" run of docs/rl.md
+    "v2-default": Variant("the default entry (`ppo.yml`), on this machine"),
     "v2-tuned-trial5": Variant("`pendubot tune`'s best trial (lr 9.7e-4, 2 minibatches, GAE "
                                "0.98, `log_std_init` -0.27)", config=_TUNED_TRIAL5),
     # env-steps/s of each algorithm on v1: short runs (SAC/TD3: 4000 of 5008 steps learn)
@@ -148,11 +149,11 @@ TABLES: dict[str, tuple[tuple[str, ...], str]] = {
     "v1-default": (("v1-default",), "about 10 min: 3 runs of 3M env-steps and their scoring"),
     "v1-lin6": (("v1-lin6",), "about 15 min: 3 runs of 6M env-steps"),
     "v2-prototypes": (tuple(k for k in VARIANTS if k.startswith("v2-") and k not in
-                            ("v2-lin6", "v2-tuned-trial5", *_HISTORY)),
+                            ("v2-lin6", "v2-default", "v2-tuned-trial5", *_HISTORY)),
                       "about 1 h 15 min: 15 runs, 49M env-steps"),
     "v2-lin6": (("v2-lin6",), "about 20 min: 3 runs of 6M env-steps"),
     "v2-history": (_HISTORY, "about 20 min: 9 runs of 3M env-steps"),
-    "v2-tuned": (("v2-tuned-trial5",), "about 6 min: 3 runs of 3M env-steps"),
+    "v2-tuned": (("v2-default", "v2-tuned-trial5"), "about 12 min: 6 runs of 3M env-steps"),
     "algo-speed": (tuple(k for k in VARIANTS if k.startswith("speed-")),
                    "about 3 min: 5 short runs"),
 }  # fmt: skip

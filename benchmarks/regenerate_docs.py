@@ -1013,7 +1013,8 @@ def _missing_row(table: str, name: str, seed: int, ncols: int) -> str:
 
 
 def _default_runs(table: str) -> Callable[[dict[str, Any]], str]:
-    """Per seed: wall, env-steps/s, the best and the final checkpoint on suite v1."""
+    """Per seed: wall, env-steps/s, the best and the final checkpoint on suite v1 (under a
+    row naming each variant if the table has several)."""
     from ppo_variants import TABLES, VARIANTS
 
     def render(res: dict[str, Any]) -> str:
@@ -1022,7 +1023,10 @@ def _default_runs(table: str) -> Callable[[dict[str, Any]], str]:
             "| reference success | plant success |",
             "|---|---|---|---|---|---|---|---|",
         ]
-        for name in TABLES[table][0]:
+        names = TABLES[table][0]
+        for name in names:
+            if len(names) > 1:  # a row naming the variant above its seeds
+                lines.append(f"| **{VARIANTS[name].label}** |" + " |" * 7)
             for seed in VARIANTS[name].seeds:
                 j = res["jobs"].get(f"{name}:{seed}")
                 if j is None:
