@@ -36,11 +36,7 @@ the prose around them is left alone. Two kinds:
     taskset -c 1 python benchmarks/regenerate_docs.py --slow --only rl-v2-prototypes  # ~1 h
 
 ``--slow`` without ``--only`` re-measures everything (several hours: the RL comparison and
-the RL runs of ``docs/rl.md``). Not generated: the two tables of ``pendubot tune``'s run in
-``docs/rl.md`` (the trials and the tuned entry against the default, by
-``benchmarks/tuned_vs_default.py``; both state their command and date in the prose), the v0
-comparison table of ``docs/rl.md`` and its v2 default-run table (from
-``benchmarks/rl_comparison.py``).
+the RL runs of ``docs/rl.md``).
 """
 
 from __future__ import annotations
@@ -1069,6 +1065,98 @@ def _variants_slow(table: str, render: Callable[[dict[str, Any]], str]) -> SlowT
                      is_measured=lambda res: bool(res.get("jobs")))  # fmt: skip
 
 
+# --- benchmarks/tune_study.py (pendubot tune's run of docs/rl.md, about 25 min)
+TUNE_RESULTS = "benchmarks/results/tune/ppo.json"
+TUNE_COST = "about 25 min: 8 trials of up to 1M env-steps, then two runs of 3M"
+
+
+def measure_tune(root: Path) -> None:
+    subprocess.run([sys.executable, str(ROOT / "benchmarks/tune_study.py"), "--root",
+                    str(root)], check=True)  # fmt: skip
+
+
+def _g(v: Any, sig: int = 2) -> str:
+    return _num(float(v), sig) if isinstance(v, int | float) else str(v)
+
+
+def tune_trials(res: dict[str, Any]) -> str:
+    """One row per trial of the study: its state, its best held-out evaluation, its
+    sampled hyperparameters and its wall time."""
+    study = res["study"]
+    lines = [
+        "| trial | state | evaluations | best held-out eval: success, RMS (rad), return, at "
+        "env-steps | lr | n_steps | minibatches | epochs | GAE | clip | ent_coef | log_std_init "
+        "| width | gamma | wall (s) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for t in study["trials"]:
+        ev, p = t["best_eval"] or {}, t["params"]
+        rms = ev.get("rms_error_median")
+        at = ev.get("env_steps")
+        best = ("-" if not ev else f"{ev['success_rate']:.2f}, {_rms({'rms_error_median': rms})}"
+                f", {float(ev['mean_return']):.0f}, {at / 1e6:.2f}M")  # fmt: skip
+        num = f"**{t['number']}**" if t["number"] == study["best_trial"] else str(t["number"])
+        lines.append(
+            f"| {num} | {t['state']} | {t['evals']} | {best} | {_g(p['learning_rate'])} | "
+            f"{p['n_steps']} | {p['minibatches']} | {p['n_epochs']} | {p['gae_lambda']} | "
+            f"{p['clip_range']} | {_g(p['ent_coef'])} | {float(p['log_std_init']):.2f} | "
+            f"{p['width']} | {p['gamma']} | {float(t['wall_time'] or 0):.0f} |"
+        )
+    return "\n".join(lines)
+
+
+def tuned_vs_default(res: dict[str, Any]) -> str:
+    """The default entry and the study's best trial, each trained at the entry's budget:
+    the best and the final checkpoint on suite v1."""
+    lines = [
+        "| hyperparameters | env-steps | train wall (s) | env-steps/s | model | nominal success "
+        "| nominal RMS (rad) | reference success | reference RMS | plant success | plant RMS |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    labels = {"default": "default (`ppo.yml`)",
+              "tuned": f"the study's best (trial {res['study']['best_trial']})"}  # fmt: skip
+    for name in ("default", "tuned"):
+        j = res["jobs"].get(name)
+        if j is None:
+            lines.append(f"| {labels[name]} | not measured yet: `python benchmarks/"
+                         "tune_study.py` |" + " |" * 9)  # fmt: skip
+            continue
+        for model in ("best", "final"):
+            m = j[model]
+            if m is None:
+                continue
+            at = j.get("best_env_steps")
+            head = (f"| {labels[name]} | {j['env_steps'] / 1e6:.2f}M | {j['train_wall_s']:.0f} "
+                    f"| {j['env_steps_per_s']:,.0f} " if model == "best" else "| | | | ")  # fmt: skip
+            label = f"best ({at / 1e6:.2f}M)" if model == "best" and at else model
+            lines.append(head + f"| {label} | {_sr(m['nominal'])} | {_rms(m['nominal'])} | "
+                         f"{_sr(m['reference'])} | {_rms(m['reference'])} | {_sr(m['plant'])} "
+                         f"| {_rms(m['plant'])} |")  # fmt: skip
+    return "\n".join(lines)
+
+
+def _tune_provenance(res: dict[str, Any]) -> dict[str, Any]:
+    """The study's provenance, with the stages' dates and commits in the note."""
+    stages = [res["study"]["provenance"]] + [j["provenance"] for j in res["jobs"].values()]
+    prov = dict(res["study"]["provenance"])
+    prov["command"] = "python benchmarks/tune_study.py"
+    commits = list(dict.fromkeys(p["commit"] for p in stages))
+    dates = sorted(p["date"] for p in stages)
+    loads = [p["load_average"] for p in stages]
+    span = dates[0] if dates[0] == dates[-1] else f"{dates[0]} to {dates[-1]}"
+    prov["note"] = (f"the study and {len(res['jobs'])} training run(s) measured {span} at "
+                    f"commit{'s' if len(commits) > 1 else ''} {', '.join(commits)}, load "
+                    f"average {min(loads):.1f}-{max(loads):.1f} at the start of each, on a "
+                    "shared, noisy machine")  # fmt: skip
+    return prov
+
+
+def _tune_slow(render: Callable[[dict[str, Any]], str]) -> SlowTable:
+    return SlowTable("docs/rl.md", TUNE_RESULTS, render, measure_tune, pending=TUNE_COST,
+                     provenance_of=_tune_provenance,
+                     is_measured=lambda res: "study" in res)  # fmt: skip
+
+
 @dataclass(frozen=True)
 class SlowTable:
     """A table rendered from a committed results file (``results``, with its provenance in
@@ -1160,6 +1248,8 @@ SLOW_TABLES: dict[str, SlowTable] = {
     "rl-v2-prototypes": _variants_slow("v2-prototypes", variants_table),
     "rl-v2-lin6": _variants_slow("v2-lin6", _default_runs("v2-lin6")),
     "rl-algo-speed": _variants_slow("algo-speed", algo_speed),
+    "rl-tune-trials": _tune_slow(tune_trials),
+    "rl-tuned-vs-default": _tune_slow(tuned_vs_default),
 }
 
 

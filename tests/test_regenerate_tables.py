@@ -21,6 +21,7 @@ sys.path.insert(0, str(SCRIPT.parent))
 import bench_notebooks  # noqa: E402
 import ppo_variants  # noqa: E402
 import regenerate_docs as rd  # noqa: E402
+import tune_study  # noqa: E402
 
 PROV = {"date": "2026-12-18", "commit": "abc1234", "command": "python benchmarks/x.py",
         "cpu_affinity": [1], "load_average": 2.5, "wall_seconds": 61.0}  # fmt: skip
@@ -255,3 +256,63 @@ def test_every_variant_builds_its_model(name, tmp_path):
     if pk is not None:
         assert model.policy_kwargs["log_std_init"] == pk["log_std_init"]
         assert model.policy_kwargs["net_arch"] == pk["net_arch"]
+
+
+def _tune_results(jobs: tuple[str, ...] = ("default", "tuned")) -> dict:
+    """A fixture of benchmarks/tune_study.py's results: two trials, trial 1 the best."""
+    params = {"learning_rate": 4.7e-4, "n_steps": 64, "minibatches": 2, "n_epochs": 10,
+              "gae_lambda": 0.9, "clip_range": 0.2, "ent_coef": 5.9e-6, "log_std_init": -0.55,
+              "width": 64, "gamma": 0.98}  # fmt: skip
+    ev = {"env_steps": 402000, "success_rate": 0.25, "rms_error_median": 0.0336,
+          "terminated_rate": 0.0, "mean_return": 330.4}  # fmt: skip
+    trials = [
+        {"number": 0, "state": "pruned", "value": None, "evals": 3, "params": params,
+         "best_eval": {**ev, "rms_error_median": "inf", "success_rate": 0.0}, "wall_time": 61.2},
+        {"number": 1, "state": "complete", "value": 0.24, "evals": 5, "params": params,
+         "best_eval": ev, "wall_time": 120.0},
+    ]  # fmt: skip
+    out = _variants_results({k: 200.0 for k in jobs})
+    for j in out["jobs"].values():
+        j.update(train_wall_s=150.4, env_steps=3014656)
+    study = {"trials": trials, "best_trial": 1, "provenance": PROV, "config": {"n_epochs": 10}}
+    return {"study": study, "jobs": out["jobs"], "provenance": PROV}
+
+
+def test_tune_tables_render_the_trials_and_both_trainings():
+    res = _tune_results()
+    text = rd.tune_trials(res)
+    assert ("| 0 | pruned | 3 | 0.00, inf, 330, 0.40M | 4.7e-4 | 64 | 2 | 10 | 0.9 | 0.2 | "
+            "5.9e-6 | -0.55 | 64 | 0.98 | 61 |") in text  # fmt: skip
+    assert "| **1** | complete | 5 | 0.25, 0.0336, 330, 0.40M |" in text
+    text = rd.tuned_vs_default(res)
+    assert ("| default (`ppo.yml`) | 3.01M | 150 | 23,456 | best (2.41M) | 0.94 | 0.0195 | "
+            "0.34 | inf | 0.34 | inf |") in text  # fmt: skip
+    assert "| the study's best (trial 1) | 3.01M |" in text
+    assert "| | | | | final | 0.94 |" in text
+    missing = rd.tuned_vs_default(_tune_results(("default",)))
+    assert "| the study's best (trial 1) | not measured yet: `python benchmarks/tune_study.py`" \
+        in missing  # fmt: skip
+    line = rd.provenance_line(rd._tune_provenance(res))
+    assert rd.PROVENANCE.match(line), line
+    assert "the study and 2 training run(s) measured 2026-12-18 at commit abc1234" in line
+
+
+def test_tune_tables_are_pending_until_measured_then_rendered(tmp_path):
+    root = _doc_root(tmp_path, "rl.md")
+    for name in ("rl-tune-trials", "rl-tuned-vs-default"):
+        assert _run(root, name).returncode == 0
+        block = _block((root / "docs" / "rl.md").read_text(), name)
+        assert block == rd.pending_line(name, rd.TUNE_COST) + "\n"
+    _write(root, rd.TUNE_RESULTS, _tune_results())
+    assert _run(root, "rl-tuned-vs-default").returncode == 0
+    block = _block((root / "docs" / "rl.md").read_text(), "rl-tuned-vs-default")
+    assert rd.PROVENANCE.match(block.split("\n", 1)[0])
+    assert "| the study's best (trial 1) | 3.01M | 150 |" in block
+    assert _run(root, "rl-tuned-vs-default", "--check").returncode == 0
+
+
+def test_tune_study_refuses_no_trials(capsys):
+    with pytest.raises(SystemExit) as exc:
+        tune_study.main(["--trials", "0"])
+    assert exc.value.code == 2
+    assert "--trials must be >= 1" in capsys.readouterr().err
