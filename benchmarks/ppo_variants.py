@@ -47,6 +47,18 @@ def _policy_kwargs(log_std_init: float = -2.0, width: int = 64) -> str:
             f"{width}], vf=[{width}, {width}]), activation_fn=nn.Tanh)")  # fmt: skip
 
 
+#: The PendubotTrack-v2 entry of ppo.yml until 2026-12-21, whose values the tune study's trial
+#: 5 then replaced (lr, minibatches, GAE, entropy, log_std_init): the v2 variants below
+#: change one thing of *this* entry, so that they stay what they were measured as.
+_V2_ENTRY_1218 = {"learning_rate": 3e-4, "batch_size": 4096, "gae_lambda": 0.95,
+                  "ent_coef": 0.0, "policy_kwargs": _policy_kwargs(-2.0)}  # fmt: skip
+
+
+def _v2(**config: Any) -> dict[str, Any]:
+    """``config`` on top of :data:`_V2_ENTRY_1218`."""
+    return {**_V2_ENTRY_1218, **config}
+
+
 #: the tuned values of trial 5 (benchmarks/results/tune/best_ppo.yml), as the study drew them
 _TUNED_TRIAL5 = {"learning_rate": 0.00097405125185842, "batch_size": 8192, "gae_lambda": 0.98,
                  "ent_coef": 4.12277421891346e-06,
@@ -92,43 +104,44 @@ VARIANTS: dict[str, Variant] = {
     "v1-default": Variant("`ppo.yml`'s PendubotTrack-v1 entry", env_id=_V1),
     "v1-lin6": Variant("lr linear from 3e-4 to 0 over 6M", env_id=_V1,
                        config={"n_timesteps": 6_000_000, **_LIN}),
-    # PendubotTrack-v2: one change each to the default entry
+    # PendubotTrack-v2: one change each to the entry until 2026-12-21 (_V2_ENTRY_1218)
     "v2-log-std-1": Variant("`log_std_init` -1 (v1's)", seeds=(2,),
-                            config={"policy_kwargs": _policy_kwargs(-1.0)}),
+                            config=_v2(policy_kwargs=_policy_kwargs(-1.0))),
     "v2-log-std-1-lin8": Variant("`log_std_init` -1, lr linear to 0 over 8M", seeds=(2,),
-                                 config={"policy_kwargs": _policy_kwargs(-1.0),
-                                         "n_timesteps": 8_000_000, **_LIN}),
+                                 config=_v2(policy_kwargs=_policy_kwargs(-1.0),
+                                           n_timesteps=8_000_000, **_LIN)),
     "v2-narrow-0.05": Variant("narrow kernel scale 0.05 instead of 0.1", seeds=(2,),
-                              config={"env_kwargs": {"episode_duration": 10.0,
-                                                     "tracking_scale": 0.05}}),
-    "v2-target-kl": Variant("`target_kl` 0.01", config=_TARGET_KL),
+                              config=_v2(env_kwargs={"episode_duration": 10.0,
+                                                       "tracking_scale": 0.05})),
+    "v2-target-kl": Variant("`target_kl` 0.01", config=_v2(**_TARGET_KL)),
     "v2-target-kl-lin9": Variant("`target_kl` 0.01, lr linear to 0 over 9M", seeds=(0,),
-                                 config={**_TARGET_KL, "n_timesteps": 9_000_000, **_LIN}),
+                                 config=_v2(**_TARGET_KL, n_timesteps=9_000_000, **_LIN)),
     "v2-target-kl-30s": Variant("`target_kl` 0.01, 30-s training episodes", seeds=(0,),
-                                config={**_TARGET_KL, "env_kwargs": {"episode_duration": 30.0}}),
+                                config=_v2(**_TARGET_KL, env_kwargs={"episode_duration": 30.0})),
     "v2-target-kl-gamma": Variant("`target_kl` 0.01, gamma 0.995", seeds=(0,),
-                                  config={**_TARGET_KL, "gamma": 0.995}),
+                                  config=_v2(**_TARGET_KL, gamma=0.995)),
     "v2-lr1e-4-4ep": Variant("lr 1e-4, 4 epochs", seeds=(0,),
-                             config={"learning_rate": 1e-4, "n_epochs": 4}),
+                             config=_v2(learning_rate=1e-4, n_epochs=4)),
     "v2-rollout-256": Variant("`n_steps` 256, `batch_size` 16384", seeds=(0,),
-                              config={"n_steps": 256, "batch_size": 16384}),
+                              config=_v2(n_steps=256, batch_size=16384)),
     "v2-heldout-32": Variant("held-out selection on 32 starts every 75k steps", seeds=(1,),
-                             eval_episodes=32, eval_freq=75_000),
+                             eval_episodes=32, eval_freq=75_000, config=_v2()),
     "v2-256x256": Variant("256x256 networks, 2M env-steps", seeds=(1,), timesteps=2_000_000,
-                          config={"policy_kwargs": _policy_kwargs(-2.0, 256)}),
-    "v2-lin6": Variant("lr linear from 3e-4 to 0 over 6M", config={"n_timesteps": 6_000_000,
-                                                                     **_LIN}),
-    # PendubotTrack-v2 with an observation history (agents.obs_history), the entry otherwise
+                          config=_v2(policy_kwargs=_policy_kwargs(-2.0, 256))),
+    "v2-lin6": Variant("lr linear from 3e-4 to 0 over 6M",
+                       config=_v2(n_timesteps=6_000_000, **_LIN)),
+    # PendubotTrack-v2 with an observation history (agents.obs_history), _V2_ENTRY_1218 otherwise
     "v2-frame-stack-4": Variant("the last 4 frames stacked (`frame_stack: 4`)",
-                                config={"frame_stack": 4}),
+                                config=_v2(frame_stack=4)),
     "v2-integral": Variant("the error integral appended (`env_wrapper`, leak 5 s, clip 1)",
-                           config={"env_wrapper": _INTEGRAL}),
+                           config=_v2(env_wrapper=_INTEGRAL)),
     "v2-integral-stack-4": Variant("both: the error integral, 4 frames stacked",
-                                   config={"env_wrapper": _INTEGRAL, "frame_stack": 4}),
+                                   config=_v2(env_wrapper=_INTEGRAL, frame_stack=4)),
     # PendubotTrack-v2 with the best trial of benchmarks/tune_study.py's study (trial 5; its
     # benchmarks/results/tune/best_ppo.yml), on three seeds: its seed 0 is the study's own
     # "tuned" run of docs/rl.md
-    "v2-default": Variant("the default entry (`ppo.yml`), on this machine"),
+    "v2-default": Variant("the entry until 2026-12-21 (lr 3e-4, 4 minibatches, GAE 0.95, "
+                          "`log_std_init` -2)", config=_V2_ENTRY_1218),
     "v2-tuned-trial5": Variant("`pendubot tune`'s best trial (lr 9.7e-4, 2 minibatches, GAE "
                                "0.98, `log_std_init` -0.27)", config=_TUNED_TRIAL5),
     # env-steps/s of each algorithm on v1: short runs (SAC/TD3: 4000 of 5008 steps learn)

@@ -1164,7 +1164,7 @@ def tuned_vs_default(res: dict[str, Any]) -> str:
         "| nominal RMS (rad) | reference success | reference RMS | plant success | plant RMS |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    labels = {"default": "default (`ppo.yml`)",
+    labels = {"default": "default (`ppo.yml` at the study's commit)",
               "tuned": f"the study's best (trial {res['study']['best_trial']})"}  # fmt: skip
     for name in ("default", "tuned"):
         j = res["jobs"].get(name)
@@ -1177,8 +1177,10 @@ def tuned_vs_default(res: dict[str, Any]) -> str:
             if m is None:
                 continue
             at = j.get("best_env_steps")
-            head = (f"| {labels[name]} | {j['env_steps'] / 1e6:.2f}M | {j['train_wall_s']:.0f} "
-                    f"| {j['env_steps_per_s']:,.0f} " if model == "best" else "| | | | ")  # fmt: skip
+            head = "| | | | "
+            if model == "best":
+                head = (f"| {labels[name]} | {j['env_steps'] / 1e6:.2f}M | "
+                        f"{j['train_wall_s']:.0f} | {j['env_steps_per_s']:,.0f} ")  # fmt: skip
             label = f"best ({at / 1e6:.2f}M)" if model == "best" and at else model
             lines.append(head + f"| {label} | {_sr(m['nominal'])} | {_rms(m['nominal'])} | "
                          f"{_sr(m['reference'])} | {_rms(m['reference'])} | {_sr(m['plant'])} "

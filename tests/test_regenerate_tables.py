@@ -319,7 +319,8 @@ def test_tune_tables_render_the_trials_and_both_trainings():
             "5.9e-6 | -0.55 | 64 | 0.98 | 61 |") in text  # fmt: skip
     assert "| **1** | complete | 5 | 0.25, 0.0336, 330, 0.40M |" in text
     text = rd.tuned_vs_default(res)
-    assert ("| default (`ppo.yml`) | 3.01M | 150 | 23,456 | best (2.41M) | 0.94 | 0.0195 | "
+    assert ("| default (`ppo.yml` at the study's commit) | 3.01M | 150 | 23,456 | best (2.41M) | "
+            "0.94 | 0.0195 | "
             "0.34 | inf | 0.34 | inf |") in text  # fmt: skip
     assert "| the study's best (trial 1) | 3.01M |" in text
     assert "| | | | | final | 0.94 |" in text
