@@ -1083,7 +1083,7 @@ def _variants_rows(res: dict[str, Any], table: str, title: str) -> str:
 
 
 variants_table = _variants_table(
-    "v2-prototypes", "variant (PendubotTrack-v2, one change to the default entry)"
+    "v2-prototypes", "variant (PendubotTrack-v2, one change to the entry of 2026-12-18)"
 )
 
 
