@@ -22,12 +22,15 @@ from agents.train import (
     evaluate_starts,
     load_bc_config,
     load_hyperparams,
+    read_config,
     train,
     vec_train_schedule,
 )
 from agents.zoo import read_hyperparams_file
 from pendubot_env import ENV_ID, ENV_ID_V1, ENV_ID_V2
 from pendubot_env.config import V2_REWARD
+
+ROOT = Path(__file__).resolve().parents[1]
 
 TINY = {
     "ppo": {"n_steps": 64, "batch_size": 64, "n_epochs": 1,
@@ -187,21 +190,35 @@ def test_hyperparameter_files_cite_a_source_for_every_value():
 
 
 def test_ppo_defaults_are_the_fast_batched_set_up():
-    """The default (v2) PPO entry is issue 15's measured set-up: 256 batched envs, rollouts
-    and minibatches scaled to them, obs and reward normalisation, 10-s episodes; with
-    log_std_init -2 (v1's entry: -1)."""
-    assert load_hyperparams("ppo", env_id=ENV_ID_V1)[0]["policy_kwargs"]["log_std_init"] == -1.0
-    hp, _ = load_hyperparams("ppo")
-    assert hp["n_envs"] == 256 and hp["n_steps"] == 64 and hp["batch_size"] == 4096
-    assert (hp["n_epochs"], hp["learning_rate"], hp["gamma"]) == (10, 3e-4, 0.99)
-    assert (hp["gae_lambda"], hp["clip_range"]) == (0.95, 0.2)
+    """The default (v2) PPO entry is issue 15's measured set-up: 256 batched envs, 64-step
+    rollouts, obs and reward normalisation, 10-s episodes; with pendubot tune's best trial
+    for lr, minibatches (2 per rollout), GAE, entropy and log_std_init (v1's entry keeps
+    issue 15's: lr 3e-4, 4 minibatches, log_std_init -1)."""
+    v1, _ = load_hyperparams("ppo", env_id=ENV_ID_V1)
+    assert v1["policy_kwargs"]["log_std_init"] == -1.0 and v1["learning_rate"] == 3e-4
+    hp, sources = load_hyperparams("ppo")
+    assert hp["n_envs"] == 256 and hp["n_steps"] == 64 and hp["batch_size"] == 8192
+    assert (hp["n_epochs"], hp["gamma"], hp["clip_range"]) == (10, 0.99, 0.2)
+    assert hp["learning_rate"] == pytest.approx(9.74e-4, rel=1e-3)
     assert hp["normalize"] == {"norm_obs": True, "norm_reward": True}
     pk = hp["policy_kwargs"]
-    assert pk["log_std_init"] == -2.0 and pk["activation_fn"] == "tanh"
+    assert pk["log_std_init"] == pytest.approx(-0.27, abs=0.005) and pk["activation_fn"] == "tanh"
     assert pk["net_arch"] == {"pi": [64, 64], "vf": [64, 64]}
     assert hp["env_kwargs"] == {"episode_duration": 10.0}
-    # a rollout is 4 minibatches
-    assert hp["n_envs"] * hp["n_steps"] == 4 * hp["batch_size"]
+    # a rollout is 2 minibatches
+    assert hp["n_envs"] * hp["n_steps"] == 2 * hp["batch_size"]
+    assert "pendubot tune's best trial" in sources["learning_rate"]
+
+
+def test_the_tuned_ppo_defaults_are_the_studys_export():
+    """Every value the study tuned is the entry's, to the digit: the default cannot drift
+    from the study its comments cite (benchmarks/results/tune/best_ppo.yml, written by
+    benchmarks/tune_study.py)."""
+    export = read_config(ROOT / "benchmarks/results/tune/best_ppo.yml", "PendubotTrack-v2")
+    hp, _ = load_hyperparams("ppo")
+    for key in ("learning_rate", "batch_size", "gae_lambda", "ent_coef", "n_steps", "gamma",
+                "n_epochs", "clip_range", "policy_kwargs"):  # fmt: skip
+        assert hp[key] == export[key], key
 
 
 def test_off_policy_schedule_keeps_gradient_steps_per_transition():
