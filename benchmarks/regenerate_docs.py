@@ -430,7 +430,40 @@ def provenance(command: str) -> dict[str, Any]:
         "command": command,
         "cpu_affinity": sorted(os.sched_getaffinity(0)),
         "load_average": round(os.getloadavg()[0], 2),
+        "cpu": cpu_description(),
+        "versions": _versions(),
     }
+
+
+def cpu_description(text: str | None = None) -> str:
+    """The CPU's model name and its widest vector extension (``/proc/cpuinfo``), e.g.
+    ``"Intel(R) Xeon(R) Processor, AVX-512"``: RL runs and chaotic closed loops round
+    differently on AVX2 and AVX-512 machines (numpy, OpenBLAS and torch pick their kernels by
+    CPU), so a result is reproduced to the digit only on the same kind. ``text``: the
+    contents of ``/proc/cpuinfo`` (default: read it)."""
+    if text is None:
+        try:
+            text = Path("/proc/cpuinfo").read_text()
+        except OSError:
+            return "unknown"
+    model = re.search(r"^model name\s*:\s*(.+)$", text, re.MULTILINE)
+    flags = re.search(r"^flags\s*:\s*(.+)$", text, re.MULTILINE)
+    have = set(flags.group(1).split()) if flags else set()
+    isa = "AVX-512" if "avx512f" in have else "AVX2" if "avx2" in have else "no AVX2"
+    return f"{model.group(1).strip() if model else 'unknown'}, {isa}"
+
+
+def _versions() -> dict[str, str]:
+    """The versions of the libraries that decide a measurement's floating point."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {}
+    for name in ("numpy", "numba", "torch", "stable-baselines3"):
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            continue
+    return out
 
 
 def _cell(v: Any, spec: str = ".3g") -> str:
@@ -976,7 +1009,8 @@ def _missing_row(table: str, name: str, seed: int, ncols: int) -> str:
 
 
 def _default_runs(table: str) -> Callable[[dict[str, Any]], str]:
-    """Per seed: wall, env-steps/s, the best and the final checkpoint on suite v1."""
+    """Per seed: wall, env-steps/s, the best and the final checkpoint on suite v1 (under a
+    row naming each variant if the table has several)."""
     from ppo_variants import TABLES, VARIANTS
 
     def render(res: dict[str, Any]) -> str:
@@ -985,7 +1019,10 @@ def _default_runs(table: str) -> Callable[[dict[str, Any]], str]:
             "| reference success | plant success |",
             "|---|---|---|---|---|---|---|---|",
         ]
-        for name in TABLES[table][0]:
+        names = TABLES[table][0]
+        for name in names:
+            if len(names) > 1:  # a row naming the variant above its seeds
+                lines.append(f"| **{VARIANTS[name].label}** |" + " |" * 7)
             for seed in VARIANTS[name].seeds:
                 j = res["jobs"].get(f"{name}:{seed}")
                 if j is None:
@@ -1010,21 +1047,30 @@ def _default_runs(table: str) -> Callable[[dict[str, Any]], str]:
     return render
 
 
-def variants_table(res: dict[str, Any]) -> str:
-    """One row per variant: its seeds' best and final checkpoints (nominal success, RMS)."""
+def _variants_table(table: str, title: str) -> Callable[[dict[str, Any]], str]:
+    """One row per variant of ``table``: its seeds' best and final checkpoints (nominal
+    success, RMS); ``title`` heads the first column."""
+
+    def render(res: dict[str, Any]) -> str:
+        return _variants_rows(res, table, title)
+
+    return render
+
+
+def _variants_rows(res: dict[str, Any], table: str, title: str) -> str:
     from ppo_variants import TABLES, VARIANTS
 
     lines = [
-        "| variant (PendubotTrack-v2, one change to the default entry) | seeds | best: nominal "
-        "success | best: nominal RMS (rad) | final: nominal success | final: nominal RMS (rad) |",
+        f"| {title} | seeds | best: nominal success | best: nominal RMS (rad) | final: nominal "
+        "success | final: nominal RMS (rad) |",
         "|---|---|---|---|---|---|",
     ]
-    for name in TABLES["v2-prototypes"][0]:
+    for name in TABLES[table][0]:
         v = VARIANTS[name]
         jobs = [res["jobs"].get(f"{name}:{s}") for s in v.seeds]
         seeds = " / ".join(str(s) for s in v.seeds)
         if any(j is None for j in jobs):
-            cmd = f"python benchmarks/ppo_variants.py --table v2-prototypes --variants {name}"
+            cmd = f"python benchmarks/ppo_variants.py --table {table} --variants {name}"
             lines.append(f"| {v.label} | {seeds} | not measured yet: `{cmd}` | | | |")
             continue
 
@@ -1034,6 +1080,11 @@ def variants_table(res: dict[str, Any]) -> str:
         lines.append(f"| {v.label} | {seeds} | {cells('best', _sr)} | {cells('best', _rms)} | "
                      f"{cells('final', _sr)} | {cells('final', _rms)} |")  # fmt: skip
     return "\n".join(lines)
+
+
+variants_table = _variants_table(
+    "v2-prototypes", "variant (PendubotTrack-v2, one change to the entry of 2026-12-18)"
+)
 
 
 def algo_speed(res: dict[str, Any]) -> str:
@@ -1113,7 +1164,7 @@ def tuned_vs_default(res: dict[str, Any]) -> str:
         "| nominal RMS (rad) | reference success | reference RMS | plant success | plant RMS |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    labels = {"default": "default (`ppo.yml`)",
+    labels = {"default": "default (`ppo.yml` at the study's commit)",
               "tuned": f"the study's best (trial {res['study']['best_trial']})"}  # fmt: skip
     for name in ("default", "tuned"):
         j = res["jobs"].get(name)
@@ -1126,8 +1177,10 @@ def tuned_vs_default(res: dict[str, Any]) -> str:
             if m is None:
                 continue
             at = j.get("best_env_steps")
-            head = (f"| {labels[name]} | {j['env_steps'] / 1e6:.2f}M | {j['train_wall_s']:.0f} "
-                    f"| {j['env_steps_per_s']:,.0f} " if model == "best" else "| | | | ")  # fmt: skip
+            head = "| | | | "
+            if model == "best":
+                head = (f"| {labels[name]} | {j['env_steps'] / 1e6:.2f}M | "
+                        f"{j['train_wall_s']:.0f} | {j['env_steps_per_s']:,.0f} ")  # fmt: skip
             label = f"best ({at / 1e6:.2f}M)" if model == "best" and at else model
             lines.append(head + f"| {label} | {_sr(m['nominal'])} | {_rms(m['nominal'])} | "
                          f"{_sr(m['reference'])} | {_rms(m['reference'])} | {_sr(m['plant'])} "
@@ -1247,6 +1300,10 @@ SLOW_TABLES: dict[str, SlowTable] = {
     "rl-v1-lin6": _variants_slow("v1-lin6", _default_runs("v1-lin6")),
     "rl-v2-prototypes": _variants_slow("v2-prototypes", variants_table),
     "rl-v2-lin6": _variants_slow("v2-lin6", _default_runs("v2-lin6")),
+    "rl-v2-tuned": _variants_slow("v2-tuned", _default_runs("v2-tuned")),
+    "rl-v2-history": _variants_slow(
+        "v2-history", _variants_table("v2-history", "observation history (PendubotTrack-v2)")
+    ),
     "rl-algo-speed": _variants_slow("algo-speed", algo_speed),
     "rl-tune-trials": _tune_slow(tune_trials),
     "rl-tuned-vs-default": _tune_slow(tuned_vs_default),

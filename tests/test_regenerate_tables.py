@@ -283,6 +283,15 @@ def test_the_cheap_tables_run_on_numpys_avx2_code_on_every_x86_machine():
                    (f.startswith("AVX512") or f == "X86_V4"))  # fmt: skip
 
 
+def test_the_provenance_names_the_cpus_vector_extension():
+    line = "model name\t: Intel(R) Xeon(R) Gold\nflags\t\t: fpu sse2 avx avx2 fma{}\n"
+    assert rd.cpu_description(line.format(" avx512f avx512dq")) == "Intel(R) Xeon(R) Gold, AVX-512"
+    assert rd.cpu_description(line.format("")) == "Intel(R) Xeon(R) Gold, AVX2"
+    assert rd.cpu_description("flags : sse2\n") == "unknown, no AVX2"
+    prov = rd.provenance("python benchmarks/x.py")
+    assert prov["cpu"] == rd.cpu_description() and "numpy" in prov["versions"]
+
+
 def _tune_results(jobs: tuple[str, ...] = ("default", "tuned")) -> dict:
     """A fixture of benchmarks/tune_study.py's results: two trials, trial 1 the best."""
     params = {"learning_rate": 4.7e-4, "n_steps": 64, "minibatches": 2, "n_epochs": 10,
@@ -310,7 +319,8 @@ def test_tune_tables_render_the_trials_and_both_trainings():
             "5.9e-6 | -0.55 | 64 | 0.98 | 61 |") in text  # fmt: skip
     assert "| **1** | complete | 5 | 0.25, 0.0336, 330, 0.40M |" in text
     text = rd.tuned_vs_default(res)
-    assert ("| default (`ppo.yml`) | 3.01M | 150 | 23,456 | best (2.41M) | 0.94 | 0.0195 | "
+    assert ("| default (`ppo.yml` at the study's commit) | 3.01M | 150 | 23,456 | best (2.41M) | "
+            "0.94 | 0.0195 | "
             "0.34 | inf | 0.34 | inf |") in text  # fmt: skip
     assert "| the study's best (trial 1) | 3.01M |" in text
     assert "| | | | | final | 0.94 |" in text
