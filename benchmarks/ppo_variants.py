@@ -59,6 +59,21 @@ def _v2(**config: Any) -> dict[str, Any]:
     return {**_V2_ENTRY_1218, **config}
 
 
+def _bc(**config: Any) -> dict[str, Any]:
+    """A fine-tuning variant: ``config`` on top of :data:`_V2_ENTRY_1218` but its learning
+    rate (``bc.yml``'s ``finetune_learning_rate`` replaces the entry's unless ``config``
+    sets one)."""
+    base = {k: v for k, v in _V2_ENTRY_1218.items() if k != "learning_rate"}
+    return {**base, **config}
+
+
+#: the fine-tuning variants' run: seed 0, 300k RL env-steps after the clone
+_BC = {"bc": True, "seeds": (0,), "timesteps": 300_000, "eval_freq": 50_176}
+#: no critic warm-up, no cloning loss
+_BC_OFF = {"critic_warmup_steps": 0, "finetune_bc_coef": 0.0}
+_NARROW = {"episode_duration": 10.0, "tracking_scale": 0.01}
+
+
 #: the tuned values of trial 5 (benchmarks/results/tune/best_ppo.yml), as the study drew them
 _TUNED_TRIAL5 = {"learning_rate": 0.00097405125185842, "batch_size": 8192, "gae_lambda": 0.98,
                  "ent_coef": 4.12277421891346e-06,
@@ -83,6 +98,9 @@ class Variant:
         :class:`agents.train.TrainOptions` fields (None: the entry's).
     speed_only : bool
         Record env-steps/s only (no suite scoring): the ``algo-speed`` table.
+    bc : bool
+        Start from the expert's clone (``pendubot train --bc``); ``config["bc"]`` overrides
+        ``bc.yml``.
     """
 
     label: str
@@ -95,6 +113,7 @@ class Variant:
     eval_freq: int | None = None
     eval_episodes: int = 8
     speed_only: bool = False
+    bc: bool = False
 
 
 #: name -> variant. ``docs/rl.md`` describes each; the budget is the entry's 3M env-steps
@@ -144,6 +163,24 @@ VARIANTS: dict[str, Variant] = {
                           "`log_std_init` -2)", config=_V2_ENTRY_1218),
     "v2-tuned-trial5": Variant("`pendubot tune`'s best trial (lr 9.7e-4, 2 minibatches, GAE "
                                "0.98, `log_std_init` -0.27)", config=_TUNED_TRIAL5),
+    # BC, then PPO fine-tuning on v2 from the seed-0 clone: what keeps the clone (docs/rl.md,
+    # "Fine-tuning the clone on v2"), 300k RL env-steps, a held-out evaluation every 50 176
+    "bc-entry": Variant("the entry (lr 3e-4, `log_std` -2)", **_BC,
+                        config=_bc(learning_rate=3e-4, bc={**_BC_OFF, "log_std": None,
+                                                           "finetune_learning_rate": None})),
+    "bc-lr-logstd": Variant("lr 3e-5, `log_std` -4", **_BC, config=_bc(bc=_BC_OFF)),
+    "bc-warmup": Variant("+ critic warm-up 100k (actor frozen)", **_BC,
+                         config=_bc(bc={"finetune_bc_coef": 0.0})),
+    "bc-coef-10": Variant("+ auxiliary cloning loss, weight 10", **_BC,
+                          config=_bc(bc={"finetune_bc_coef": 10.0})),
+    "bc-coef-100": Variant("**+ auxiliary cloning loss, weight 100** (`bc.yml`)", **_BC,
+                           config=_bc()),
+    "bc-coef-10-narrow": Variant("weight 10, narrow kernel 0.01 rad (`tracking_scale`)", **_BC,
+                                 config=_bc(bc={"finetune_bc_coef": 10.0}, env_kwargs=_NARROW)),
+    "bc-coef-10-narrow-lr": Variant("the same with lr 1e-4", **_BC,
+                                    config=_bc(bc={"finetune_bc_coef": 10.0,
+                                                   "finetune_learning_rate": 1e-4},
+                                               env_kwargs=_NARROW)),
     # env-steps/s of each algorithm on v1: short runs (SAC/TD3: 4000 of 5008 steps learn)
     "speed-ppo-256": Variant("PPO", env_id=_V1, seeds=(0,), n_envs=256, timesteps=8 * 16384,
                              eval_freq=2 * 16384, eval_episodes=1, speed_only=True),
@@ -167,6 +204,8 @@ TABLES: dict[str, tuple[tuple[str, ...], str]] = {
     "v2-lin6": (("v2-lin6",), "about 20 min: 3 runs of 6M env-steps"),
     "v2-history": (_HISTORY, "about 20 min: 9 runs of 3M env-steps"),
     "v2-tuned": (("v2-default", "v2-tuned-trial5"), "about 12 min: 6 runs of 3M env-steps"),
+    "bc-finetune": (tuple(k for k in VARIANTS if k.startswith("bc-")),
+                    "about 10 min: 7 clones of 32k expert env-steps, each fine-tuned 300k"),
     "algo-speed": (tuple(k for k in VARIANTS if k.startswith("speed-")),
                    "about 3 min: 5 short runs"),
 }  # fmt: skip
@@ -208,7 +247,7 @@ def train_options(name: str, seed: int, runs: Path) -> Any:
         algo=v.algo, out=runs / name / f"s{seed}", env_id=v.env_id, timesteps=v.timesteps,
         seed=seed, n_envs=v.n_envs, config=parse_entry(v.config, f"variant {name}"),
         eval_freq=v.eval_freq, eval_episodes=v.eval_episodes, progress_bar=False,
-        overwrite=True,
+        overwrite=True, bc=v.bc,
     )  # fmt: skip
 
 
@@ -237,6 +276,7 @@ def run_job(name: str, seed: int, runs: Path) -> dict[str, Any]:
         return job
     best = out / "best_model.zip"
     job["best_env_steps"] = _best_step(curve)
+    job["heldout_rms"] = [[int(r["env_steps"]), r["rms_error_median"]] for r in curve]
     job["best"] = _score(f"{v.algo}:{best}") if best.is_file() else None
     job["final"] = _score(f"{v.algo}:{res.model_path}")
     job["wall_s"] = time.perf_counter() - t0

@@ -779,31 +779,43 @@ def rl_table(res: dict[str, Any]) -> str:
     return str(comparison_table(res))
 
 
-def rl_ppo_seeds(res: dict[str, Any]) -> str:
-    """PPO with the package defaults, per seed: its best checkpoint and its final model."""
-    lines = [
-        "| seed | train wall (s) | env-steps | model | nominal success | nominal RMS e (rad) "
-        "| reference success | plant success |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
+def rl_seeds(method: str) -> Callable[[dict[str, Any]], str]:
+    """One method of the RL comparison with the package defaults, per seed: its best
+    checkpoint and its final model (the same model for BC, which has no RL phase)."""
 
-    def cells(suite: dict[str, Any]) -> str:
-        nom = suite["nominal"]
-        n = round(nom["success_rate"] * nom["episodes"])
-        return (
-            f"{nom['success_rate']:.2f} ({n}/{nom['episodes']}) | "
-            f"{_cell(nom['rms_error_median'], '.3g')}"
-            f" | {suite['reference']['success_rate']:.2f} | {suite['plant']['success_rate']:.2f}"
-        )
+    def render(res: dict[str, Any]) -> str:
+        lines = [
+            "| seed | train wall (s) | env-steps | model | nominal success | nominal RMS e (rad) "
+            "| reference success | plant success | plant RMS e (rad) |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
 
-    for job in res["methods"]["ppo"]["jobs"]:
-        lines.append(
-            f"| {job['seed']} | {job['train_wall_time']:.0f} | {job['env_steps']} | best "
-            f"| {cells(job['suite'])} |"
-        )
-        lines.append(f"| {job['seed']} | | | final | {cells(job['suite_final'])} |")
-    lines.append(f"| expert | | | | {cells(res['expert']['suite'])} |")
-    return "\n".join(lines)
+        def cells(suite: dict[str, Any]) -> str:
+            nom = suite["nominal"]
+            n = round(nom["success_rate"] * nom["episodes"])
+            return (
+                f"{nom['success_rate']:.2f} ({n}/{nom['episodes']}) | "
+                f"{_cell(nom['rms_error_median'], '.3g')}"
+                f" | {suite['reference']['success_rate']:.2f} | "
+                f"{suite['plant']['success_rate']:.2f} | "
+                f"{_cell(suite['plant']['rms_error_median'], '.3g')}"
+            )
+
+        for job in res["methods"][method]["jobs"]:
+            lines.append(
+                f"| {job['seed']} | {job['train_wall_time']:.0f} | {job['env_steps']} | best "
+                f"| {cells(job['suite'])} |"
+            )
+            if job.get("suite_final") is not None:
+                lines.append(f"| {job['seed']} | | | final | {cells(job['suite_final'])} |")
+        lines.append(f"| expert | | | | {cells(res['expert']['suite'])} |")
+        return "\n".join(lines)
+
+    render.__name__ = f"rl_seeds_{method}"
+    return render
+
+
+rl_ppo_seeds = rl_seeds("ppo")
 
 
 def readme_rl(res: dict[str, Any]) -> str:
@@ -877,6 +889,16 @@ COLD_START_RESULTS = "benchmarks/results/bench_cold_start/table.json"
 ROA_TIMING_RESULTS = "benchmarks/results/bench_roa/table.json"
 measure_cold_start = script_measure("bench_cold_start.py", (), COLD_START_RESULTS)
 measure_roa_timing = script_measure("bench_roa.py", (), ROA_TIMING_RESULTS)
+RESIDUAL_SPEED_RESULTS = "benchmarks/results/bench_residual/speed.json"
+measure_residual_speed = script_measure("bench_residual.py", ("--speed",), RESIDUAL_SPEED_RESULTS)
+MEMORY_BARE_RESULTS = "benchmarks/results/bench_memory/bare.json"
+MEMORY_WRAPPED_RESULTS = "benchmarks/results/bench_memory/wrapped.json"
+measure_memory_bare = script_measure("bench_memory.py", (), MEMORY_BARE_RESULTS)
+measure_memory_wrapped = script_measure(
+    "bench_memory.py",
+    ("--wrapped", "--steps", "200000", "--every", "20000"),
+    MEMORY_WRAPPED_RESULTS,
+)
 
 
 def json_script_measure(script: str, args: tuple[str, ...], rel: str) -> Callable[[Path], None]:
@@ -1087,6 +1109,40 @@ variants_table = _variants_table(
 )
 
 
+def bc_finetune_table(res: dict[str, Any]) -> str:
+    """PPO fine-tuning of the seed-0 clone, one row per variant: the held-out RMS at the
+    clone, half-way and at the end, and the best and final checkpoints on suite v1."""
+    from ppo_variants import TABLES, VARIANTS
+
+    lines = [
+        "| variant | held-out RMS (rad): clone / half-way / end | best: nominal success / RMS, "
+        "reference, plant | final: nominal success / RMS, reference, plant |",
+        "|---|---|---|---|",
+    ]
+
+    def score(m: dict[str, Any] | None) -> str:
+        if m is None:
+            return "-"
+        return (f"{_sr(m['nominal'])} / {_rms(m['nominal'])}, {_sr(m['reference'])}, "
+                f"{_sr(m['plant'])}")  # fmt: skip
+
+    def held(v: Any) -> str:
+        return "falls" if v == "inf" or not math.isfinite(float(v)) else _num(float(v), 2)
+
+    for name in TABLES["bc-finetune"][0]:
+        v = VARIANTS[name]
+        j = res["jobs"].get(f"{name}:{v.seeds[0]}")
+        if j is None:
+            cmd = f"python benchmarks/ppo_variants.py --table bc-finetune --variants {name}"
+            lines.append(f"| {v.label} | not measured yet: `{cmd}` | | |")
+            continue
+        curve = j.get("heldout_rms") or []
+        pts = [curve[0], curve[len(curve) // 2], curve[-1]] if curve else []
+        lines.append(f"| {v.label} | {' / '.join(held(r) for _, r in pts)} | {score(j['best'])} "
+                     f"| {score(j['final'])} |")  # fmt: skip
+    return "\n".join(lines)
+
+
 def algo_speed(res: dict[str, Any]) -> str:
     """Env-steps/s of each algorithm on v1 (short runs; between the first and last
     evaluation, the last one included)."""
@@ -1278,6 +1334,12 @@ SLOW_TABLES: dict[str, SlowTable] = {
     "readme-rl": SlowTable("README.md", RL_RESULTS, readme_rl, measure_rl, RL_PROVENANCE),
     "rl-comparison": SlowTable("docs/rl.md", RL_RESULTS, rl_table, measure_rl, RL_PROVENANCE),
     "rl-ppo-seeds": SlowTable("docs/rl.md", RL_RESULTS, rl_ppo_seeds, measure_rl, RL_PROVENANCE),
+    "rl-bcppo-seeds": SlowTable(
+        "docs/rl.md", RL_RESULTS, rl_seeds("bc+ppo"), measure_rl, RL_PROVENANCE
+    ),
+    "rl-residual-seeds": SlowTable(
+        "docs/rl.md", RL_RESULTS, rl_seeds("residual"), measure_rl, RL_PROVENANCE
+    ),
     "rl-comparison-v0": SlowTable(
         "docs/rl.md", RL_V0_RESULTS, rl_table, measure_rl_v0, RL_V0_PROVENANCE
     ),
@@ -1305,6 +1367,28 @@ SLOW_TABLES: dict[str, SlowTable] = {
         "v2-history", _variants_table("v2-history", "observation history (PendubotTrack-v2)")
     ),
     "rl-algo-speed": _variants_slow("algo-speed", algo_speed),
+    "rl-bc-finetune": _variants_slow("bc-finetune", bc_finetune_table),
+    "rl-residual-speed": SlowTable(
+        "docs/rl.md",
+        RESIDUAL_SPEED_RESULTS,
+        script_table,
+        measure_residual_speed,
+        pending="about 1 min",
+    ),
+    "robustness-memory-bare": SlowTable(
+        "docs/robustness.md",
+        MEMORY_BARE_RESULTS,
+        script_table,
+        measure_memory_bare,
+        pending="about 1 min: 1e6 random-action steps",
+    ),
+    "robustness-memory-wrapped": SlowTable(
+        "docs/robustness.md",
+        MEMORY_WRAPPED_RESULTS,
+        script_table,
+        measure_memory_wrapped,
+        pending="about 1 min: 200 000 steps through the wrapper stack",
+    ),
     "rl-tune-trials": _tune_slow(tune_trials),
     "rl-tuned-vs-default": _tune_slow(tuned_vs_default),
 }

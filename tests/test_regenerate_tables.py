@@ -240,12 +240,15 @@ def test_every_variant_builds_its_model(name, tmp_path):
     """Each variant's overrides are what ``pendubot train --config`` accepts: the model is
     built from them as ``train`` builds it (a ``policy_kwargs`` Zoo string left unparsed
     once failed here, one hour into ``--table v2-prototypes``)."""
-    from agents.train import _build_model, load_hyperparams
+    from agents.train import _build_model, load_bc_config, load_hyperparams
     from agents.vec_env import PendubotSB3VecEnv
 
     opts = ppo_variants.train_options(name, 0, tmp_path)
-    hp, sources = load_hyperparams(opts.algo, opts.config, opts.env_id)
-    assert all(sources[k] == "--config" for k in opts.config)
+    config = dict(opts.config)
+    load_bc_config(config.pop("bc", None))  # as train() takes it: bc.yml's overrides
+    assert opts.bc == ppo_variants.VARIANTS[name].bc
+    hp, sources = load_hyperparams(opts.algo, config, opts.env_id)
+    assert all(sources[k] == "--config" for k in config)
     venv = PendubotSB3VecEnv(2, full_info=False)
     try:
         model = _build_model(opts.algo, {**hp, "n_steps": 8, "batch_size": 16} if opts.algo ==
@@ -351,3 +354,24 @@ def test_tune_study_refuses_no_trials(capsys):
         tune_study.main(["--trials", "0"])
     assert exc.value.code == 2
     assert "--trials must be >= 1" in capsys.readouterr().err
+
+
+def test_bc_finetune_table_reads_the_held_out_curve_and_both_checkpoints():
+    res = _variants_results({"bc-coef-100:0": 60.0})
+    res["jobs"]["bc-coef-100:0"]["heldout_rms"] = [[0, 4.9e-3], [150_000, 4.2e-3],
+                                                   [311_296, "inf"]]  # fmt: skip
+    text = rd.bc_finetune_table(res)
+    row = "| **+ auxiliary cloning loss, weight 100** (`bc.yml`) | 4.9e-3 / 4.2e-3 / falls |"
+    assert row + " 0.94 / 0.0195, 0.34, 0.34 | 0.94 / 0.0195, 0.34, 0.34 |" in text
+    assert "| lr 3e-5, `log_std` -4 | not measured yet:" in text
+
+
+def test_seed_tables_of_the_comparison_skip_a_missing_final_model():
+    nominal = {"episodes": 17, "success_rate": 16 / 17, "rms_error_median": 1.98e-4}
+    cat = {"episodes": 40, "success_rate": 0.975, "rms_error_median": 0.0157}
+    suite = {"nominal": nominal, "reference": cat, "plant": cat}
+    job = {"seed": 0, "train_wall_time": 91.6, "env_steps": 1015808, "suite": suite}
+    res = {"methods": {"residual": {"jobs": [job]}}, "expert": {"suite": suite}}
+    text = rd.rl_seeds("residual")(res)
+    assert "| 0 | 92 | 1015808 | best | 0.94 (16/17) | 1.98e-4 | 0.97 | 0.97 | 0.0157 |" in text
+    assert "final" not in text
