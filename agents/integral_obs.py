@@ -37,7 +37,13 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from pendubot_env.validation import check_positive
 
-__all__ = ["ErrorIntegralObservation", "VecErrorIntegral", "integral_space", "integral_step"]
+__all__ = [
+    "ErrorIntegralObservation",
+    "VecErrorIntegral",
+    "integral_parameters",
+    "integral_space",
+    "integral_step",
+]
 
 #: Index of ``q2`` and of ``w2`` in the task's observation.
 Q2, W2 = 1, 5
@@ -59,7 +65,8 @@ def integral_space(space: gym.spaces.Box, clip: float) -> gym.spaces.Box:
     return gym.spaces.Box(low, high, dtype=np.float32)
 
 
-def _check(dt: float, leak_time: float, clip: float) -> tuple[float, float, float]:
+def integral_parameters(dt: float, leak_time: float, clip: float) -> tuple[float, float, float]:
+    """``(dt, decay, clip)`` checked: ``decay = exp(-dt / leak_time)``; each argument > 0."""
     dt = check_positive(dt, "dt")
     leak_time = check_positive(leak_time, "leak_time")
     clip = check_positive(clip, "clip")
@@ -92,7 +99,7 @@ class ErrorIntegralObservation(gym.ObservationWrapper[Any, Any, Any]):
     ) -> None:  # fmt: skip
         super().__init__(env)
         dt = float(env.unwrapped.dt) if dt is None else dt  # type: ignore[attr-defined]
-        self.dt, self.decay, self.clip = _check(dt, leak_time, clip)
+        self.dt, self.decay, self.clip = integral_parameters(dt, leak_time, clip)
         self.leak_time = float(leak_time)
         assert isinstance(env.observation_space, gym.spaces.Box)
         self.observation_space = integral_space(env.observation_space, self.clip)
@@ -131,7 +138,7 @@ class VecErrorIntegral(VecEnvWrapper):
         self, venv: VecEnv, leak_time: float = 5.0, clip: float = 1.0, dt: float | None = None
     ) -> None:
         dt = float(venv.get_attr("dt", [0])[0]) if dt is None else dt
-        dt, decay, clip = _check(dt, leak_time, clip)
+        dt, decay, clip = integral_parameters(dt, leak_time, clip)
         assert isinstance(venv.observation_space, gym.spaces.Box)
         super().__init__(venv, observation_space=integral_space(venv.observation_space, clip))
         self.dt, self.decay, self.clip, self.leak_time = dt, decay, clip, float(leak_time)

@@ -35,7 +35,12 @@ from numpy.typing import NDArray
 from stable_baselines3.common.vec_env import VecEnv, VecFrameStack
 from stable_baselines3.common.vec_env.stacked_observations import StackedObservations
 
-from agents.integral_obs import VecErrorIntegral, _check, integral_space, integral_step
+from agents.integral_obs import (
+    VecErrorIntegral,
+    integral_parameters,
+    integral_space,
+    integral_step,
+)
 
 __all__ = ["INTEGRAL_WRAPPER", "HistoryState", "ObservationHistory"]
 
@@ -88,7 +93,7 @@ class ObservationHistory:
         if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
             raise ValueError(f"frame_stack must be an integer >= 1, got {k!r}")
         object.__setattr__(self, "frame_stack", int(k))
-        dt, _, clip = _check(self.dt, self.leak_time, self.clip)
+        dt, _, clip = integral_parameters(self.dt, self.leak_time, self.clip)
         object.__setattr__(self, "dt", dt)
         object.__setattr__(self, "clip", clip)
         object.__setattr__(self, "leak_time", float(self.leak_time))
@@ -96,7 +101,7 @@ class ObservationHistory:
     @property
     def decay(self) -> float:
         """The integral's per-step factor ``exp(-dt / leak_time)``."""
-        return _check(self.dt, self.leak_time, self.clip)[1]
+        return integral_parameters(self.dt, self.leak_time, self.clip)[1]
 
     # ------------------------------------------------------------------ hyperparameters
     @classmethod
