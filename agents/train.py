@@ -643,9 +643,12 @@ def _off_policy_schedule(algo: str, hp: Mapping[str, Any], n_envs: int) -> dict[
     return {"train_freq": list(f) if isinstance(f, tuple) else f, "gradient_steps": g}
 
 
-def _build_model(
+def build_model(
     algo: str, hp: Mapping[str, Any], venv: VecEnv, seed: int, tb_dir: str | None
 ) -> BaseAlgorithm:
+    """The SB3 model of ``algo`` on ``venv`` from resolved hyperparameters ``hp`` (what
+    :func:`load_hyperparams` returns): schedules, the off-policy schedule per env count and
+    the action noise built from their plain-data form."""
     kwargs = {k: v for k, v in hp.items() if k not in _META_KEYS}
     kwargs.update(_off_policy_schedule(algo, hp, venv.num_envs))
     if "learning_rate" in kwargs:
@@ -813,7 +816,7 @@ def train(
         if history is not None:
             venv = history.wrap_outer(venv)  # the frame stack, over the normalisation
         tb_dir = str(out / "tb") if opts.tensorboard else None
-        model = _build_model(opts.algo, hp, venv, opts.seed, tb_dir)
+        model = build_model(opts.algo, hp, venv, opts.seed, tb_dir)
         if opts.residual is not None:
             zero_init_residual(model)  # the untrained residual agent is the expert
     except (ValueError, TypeError, AssertionError) as err:

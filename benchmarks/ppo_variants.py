@@ -215,7 +215,7 @@ def results_file(table: str) -> str:
     return f"{RESULTS_DIR}/{table}.json"
 
 
-def _score(policy: str) -> dict[str, dict[str, float]]:
+def score_policy(policy: str) -> dict[str, dict[str, float]]:
     """Suite v1 per category for a policy name (``ALGO:PATH``, ``expert``): episodes,
     success rate, median steady-state RMS (inf: none)."""
     from agents.evaluate import run_suite, summarize_results
@@ -229,7 +229,7 @@ def _score(policy: str) -> dict[str, dict[str, float]]:
 
 def expert_scores() -> dict[str, dict[str, float]]:
     """The expert on the same suite (the tables' reference row)."""
-    return _score("expert")
+    return score_policy("expert")
 
 
 def train_options(name: str, seed: int, runs: Path) -> Any:
@@ -275,15 +275,15 @@ def run_job(name: str, seed: int, runs: Path) -> dict[str, Any]:
     if v.speed_only:
         return job
     best = out / "best_model.zip"
-    job["best_env_steps"] = _best_step(curve)
+    job["best_env_steps"] = best_step(curve)
     job["heldout_rms"] = [[int(r["env_steps"]), r["rms_error_median"]] for r in curve]
-    job["best"] = _score(f"{v.algo}:{best}") if best.is_file() else None
-    job["final"] = _score(f"{v.algo}:{res.model_path}")
+    job["best"] = score_policy(f"{v.algo}:{best}") if best.is_file() else None
+    job["final"] = score_policy(f"{v.algo}:{res.model_path}")
     job["wall_s"] = time.perf_counter() - t0
     return job
 
 
-def _best_step(curve: list[dict[str, Any]]) -> int | None:
+def best_step(curve: list[dict[str, Any]]) -> int | None:
     """Env-steps of the evaluation ``best_model.zip`` was saved at: the rule of
     :func:`agents.train.checkpoint_score` (the first of equals)."""
     from agents.train import checkpoint_score
@@ -296,21 +296,22 @@ def _best_step(curve: list[dict[str, Any]]) -> int | None:
     return at
 
 
-def _load(path: Path) -> dict[str, Any]:
+def load_results(path: Path) -> dict[str, Any]:
+    """A results file's data, or an empty one (``{"jobs": {}}``) if there is none yet."""
     if path.is_file():
         data: dict[str, Any] = json.loads(path.read_text())
         return data
     return {"jobs": {}}
 
 
-def _finite(obj: Any) -> Any:
+def finite_json(obj: Any) -> Any:
     """JSON without NaN/inf: non-finite floats as the strings ``"inf"``/``"nan"``."""
     if isinstance(obj, float) and not math.isfinite(obj):
         return "nan" if math.isnan(obj) else ("inf" if obj > 0 else "-inf")
     if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
+        return {k: finite_json(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):
-        return [_finite(v) for v in obj]
+        return [finite_json(v) for v in obj]
     return obj
 
 
@@ -342,12 +343,12 @@ def main(argv: list[str] | None = None) -> int:
     if bad:
         ap.error(f"not variants of table {args.table}: {bad} (see --list)")
     path = args.root / results_file(args.table)
-    data = _load(path)
+    data = load_results(path)
     command = f"python benchmarks/ppo_variants.py --table {args.table}"
     if not args.table.startswith("algo-") and ("expert" not in data or args.rerun):
         prov = provenance(command)
         data["expert"] = {"provenance": prov, "suite": expert_scores()}
-        write_results(path, _finite(data))
+        write_results(path, finite_json(data))
     for name in names:
         for seed in args.seeds or VARIANTS[name].seeds:
             key = f"{name}:{seed}"
@@ -360,7 +361,7 @@ def main(argv: list[str] | None = None) -> int:
             job["provenance"] = prov
             data["jobs"][key] = job
             data["provenance"] = prov  # the latest job's; each job keeps its own
-            write_results(path, _finite(data))
+            write_results(path, finite_json(data))
             print(f"{key}: done in {job['wall_s']:.0f} s", flush=True)
     return 0
 

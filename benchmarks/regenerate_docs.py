@@ -1429,18 +1429,25 @@ _FP_PINNED = "PENDUBOT_DOCS_FP_PINNED"
 def pinned_fp_env(environ: dict[str, str] | None = None) -> dict[str, str]:
     """``environ`` (default: this process's) with the floating point of the cheap tables
     held to numpy's and OpenBLAS's AVX2 code (only marked as such on a CPU without AVX2)."""
-    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
-
     env = dict(os.environ if environ is None else environ)
     env[_FP_PINNED] = "1"
-    if not __cpu_features__.get("AVX2"):
+    baseline, found = numpy_simd()
+    if not {"AVX2", "X86_V3"} & set(baseline + found):
         return env
-    wider = [f for f in __cpu_dispatch__ if __cpu_features__.get(f)
-             and (f.startswith("AVX512") or f == "X86_V4")]  # fmt: skip
+    wider = [f for f in found if f.startswith("AVX512") or f == "X86_V4"]
     if wider:
         env["NPY_DISABLE_CPU_FEATURES"] = " ".join(wider)
     env["OPENBLAS_CORETYPE"] = "Haswell"
     return env
+
+
+def numpy_simd() -> tuple[list[str], list[str]]:
+    """numpy's SIMD baseline and the dispatched targets this CPU has (``numpy.show_config``'s
+    ``"SIMD Extensions"``: names as ``NPY_DISABLE_CPU_FEATURES`` takes them)."""
+    import numpy as np
+
+    simd = (np.show_config(mode="dicts") or {}).get("SIMD Extensions", {})
+    return list(simd.get("baseline", [])), list(simd.get("found", []))
 
 
 def compute_cheap(names: list[str]) -> dict[str, str]:

@@ -88,7 +88,7 @@ def run_study(trials: int, runs: Path, export: Path) -> dict[str, Any]:
 
 def train_and_score(name: str, config: dict[str, Any], runs: Path) -> dict[str, Any]:
     """Stage 3, one row: ``pendubot train`` at the entry's budget, then suite v1."""
-    from ppo_variants import _best_step, _score
+    from ppo_variants import best_step, score_policy
 
     from agents.train import TrainOptions, train
 
@@ -101,9 +101,9 @@ def train_and_score(name: str, config: dict[str, Any], runs: Path) -> dict[str, 
     return {
         "name": name, "env_steps": res.rl_env_steps, "train_wall_s": res.wall_time,
         "env_steps_per_s": res.rl_env_steps / res.wall_time,
-        "best_env_steps": _best_step(res.eval_curve),
-        "best": _score(f"ppo:{best}") if best.is_file() else None,
-        "final": _score(f"ppo:{res.model_path}"), "wall_s": time.perf_counter() - t0,
+        "best_env_steps": best_step(res.eval_curve),
+        "best": score_policy(f"ppo:{best}") if best.is_file() else None,
+        "final": score_policy(f"ppo:{res.model_path}"), "wall_s": time.perf_counter() - t0,
     }  # fmt: skip
 
 
@@ -122,11 +122,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.trials < 1:
         ap.error(f"--trials must be >= 1, got {args.trials}")
     sys.path.insert(0, str(ROOT / "benchmarks"))
-    from ppo_variants import _finite, _load
+    from ppo_variants import finite_json, load_results
     from regenerate_docs import provenance, write_results
 
     path = args.root / RESULTS
-    data = {"jobs": {}} if args.rerun else _load(path)
+    data = {"jobs": {}} if args.rerun else load_results(path)
     command = "python benchmarks/tune_study.py" + (
         f" --trials {args.trials}" if args.trials != TRIALS else ""
     )
@@ -139,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
         }
         data["jobs"] = {}  # trained against an earlier study
         data["provenance"] = prov
-        write_results(path, _finite(data))
+        write_results(path, finite_json(data))
     study = data["study"]
     if study["best_trial"] is None:
         print("the study has no complete trial: nothing to export or train", file=sys.stderr)
@@ -153,7 +153,7 @@ def main(argv: list[str] | None = None) -> int:
         job = {**train_and_score(name, config, args.runs), "provenance": prov}
         data["jobs"][name] = job
         data["provenance"] = prov
-        write_results(path, _finite(data))
+        write_results(path, finite_json(data))
         print(f"{name}: done in {job['wall_s']:.0f} s", flush=True)
     return 0
 

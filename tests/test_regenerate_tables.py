@@ -187,9 +187,9 @@ def test_best_step_follows_the_training_rule():
         {"env_steps": 5, "success_rate": 0.5, "rms_error_median": 0.03, "mean_return": 2},
         {"env_steps": 6, "success_rate": 0.25, "rms_error_median": 0.01, "mean_return": 9},
     ]
-    assert ppo_variants._best_step(curve) == 5
-    assert ppo_variants._best_step(curve[:4]) == 3
-    assert ppo_variants._best_step([]) is None
+    assert ppo_variants.best_step(curve) == 5
+    assert ppo_variants.best_step(curve[:4]) == 3
+    assert ppo_variants.best_step([]) is None
 
 
 def test_ppo_variants_needs_a_known_table_and_its_own_variants(capsys):
@@ -240,7 +240,7 @@ def test_every_variant_builds_its_model(name, tmp_path):
     """Each variant's overrides are what ``pendubot train --config`` accepts: the model is
     built from them as ``train`` builds it (a ``policy_kwargs`` Zoo string left unparsed
     once failed here, one hour into ``--table v2-prototypes``)."""
-    from agents.train import _build_model, load_bc_config, load_hyperparams
+    from agents.train import build_model, load_bc_config, load_hyperparams
     from agents.vec_env import PendubotSB3VecEnv
 
     opts = ppo_variants.train_options(name, 0, tmp_path)
@@ -251,7 +251,7 @@ def test_every_variant_builds_its_model(name, tmp_path):
     assert all(sources[k] == "--config" for k in config)
     venv = PendubotSB3VecEnv(2, full_info=False)
     try:
-        model = _build_model(opts.algo, {**hp, "n_steps": 8, "batch_size": 16} if opts.algo ==
+        model = build_model(opts.algo, {**hp, "n_steps": 8, "batch_size": 16} if opts.algo ==
                              "ppo" else hp, venv, 0, None)  # fmt: skip
     finally:
         venv.close()
@@ -264,26 +264,25 @@ def test_every_variant_builds_its_model(name, tmp_path):
 def test_the_cheap_tables_run_on_numpys_avx2_code_on_every_x86_machine():
     """The child process that computes the cheap tables has numpy's AVX-512 loops off (they
     round sin/cos differently, which the chattering dt-0.02 row grows to the third digit)
-    and OpenBLAS on its Haswell kernels; it disables only features this numpy dispatches
-    and this CPU has (numpy refuses any other), so the same holds on an AVX2-only machine."""
-    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
-
+    and OpenBLAS on its Haswell kernels; it disables only targets this numpy dispatches and
+    this CPU has (numpy refuses any other), so the same holds on an AVX2-only machine."""
+    baseline, found = rd.numpy_simd()
     env = rd.pinned_fp_env({"PATH": "/usr/bin"})
     assert env["PATH"] == "/usr/bin" and env[rd._FP_PINNED] == "1"
-    if not __cpu_features__.get("AVX2"):
+    if not {"AVX2", "X86_V3"} & set(baseline + found):
         assert set(env) == {"PATH", rd._FP_PINNED}
         return
     assert env["OPENBLAS_CORETYPE"] == "Haswell"
     off = env.get("NPY_DISABLE_CPU_FEATURES", "").split()
-    assert all(f in __cpu_dispatch__ and __cpu_features__[f] for f in off)
-    code = ("import json; from numpy._core._multiarray_umath import __cpu_features__ as f; "
-            "print(json.dumps(f))")  # fmt: skip
+    assert set(off) <= set(found)
+    code = ("import json, numpy as np; "
+            "print(json.dumps(np.show_config(mode='dicts')['SIMD Extensions']))")  # fmt: skip
     child = subprocess.run([sys.executable, "-c", code], env=rd.pinned_fp_env(),
                            capture_output=True, text=True, check=True)  # fmt: skip
-    features = json.loads(child.stdout)
-    assert features["AVX2"] and not any(features[f] for f in off)
-    assert not any(on for f, on in features.items() if f in __cpu_dispatch__ and
-                   (f.startswith("AVX512") or f == "X86_V4"))  # fmt: skip
+    simd = json.loads(child.stdout)
+    assert not set(off) & set(simd["found"])
+    assert not [f for f in simd["found"] if f.startswith("AVX512") or f == "X86_V4"]
+    assert {"AVX2", "X86_V3"} & set(simd["baseline"] + simd["found"])
 
 
 def test_the_provenance_names_the_cpus_vector_extension():
