@@ -45,7 +45,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 from agents.algos import AlgoSpec
 from agents.obs_history import ObservationHistory
 from agents.rollout import Policy
-from agents.sb3_models import deterministic_action, spec_of
+from agents.sb3_models import deterministic_action, history_action, spec_of
 from agents.vec_env import PendubotSB3VecEnv
 from controllers.policy import SuperTwistingExpert
 from pendubot_env.params import PendubotParams
@@ -466,13 +466,10 @@ class RawObsPolicy:
         deterministic: bool = True,
     ) -> tuple[Any, Any]:  # fmt: skip
         if self.history is not None:
-            x, state = self.history.inputs(
-                np.asarray(observation), state, episode_start, self.normalize_obs
-            )
-            if deterministic:
-                return deterministic_action(self.model, x), state
-            action, _ = self.model.predict(x, deterministic=False)
-            return action, state
+            return history_action(
+                self.model, self.history, np.asarray(observation), state, episode_start,
+                self.normalize_obs, deterministic,
+            )  # fmt: skip
         obs = observation if self.normalize_obs is None else self.normalize_obs(observation)
         if self.recurrent:
             return self.model.predict(

@@ -13,13 +13,14 @@ neither. Two RL Zoo hyperparameter keys give a ``pendubot train`` policy a memor
   bit for bit; ``python -m rl_zoo3.train`` applies the Gymnasium wrapper itself.
 
 The training pipeline is ``env -> [VecErrorIntegral] -> VecMonitor -> [VecNormalize] ->
-[VecFrameStack]`` (:meth:`ObservationHistory.wrap`). A model trained with either key records
-an :class:`ObservationHistory` in its ``pendubot.json``; :func:`agents.sb3_models.load_agent`
-then rebuilds the model's input from raw observations (:meth:`ObservationHistory.inputs`),
-with the integral and the stack carried in SB3's ``predict`` state: a caller passes back the
-state that ``predict`` returns, with ``episode_start``, as for a recurrent policy (the
-package's rollouts, batched rollouts and suite do). ``tests/test_obs_history.py`` checks
-that the inputs equal the training pipeline's observations bit for bit, across autoresets.
+[VecFrameStack]`` (:meth:`ObservationHistory.wrap_inner`, :meth:`~ObservationHistory.wrap_outer`).
+A model trained with either key records an :class:`ObservationHistory` in its
+``pendubot.json``; :func:`agents.sb3_models.load_agent` then rebuilds the model's input from
+raw observations (:meth:`ObservationHistory.inputs`), with the integral and the stack carried
+in SB3's ``predict`` state: a caller passes back the state that ``predict`` returns, with
+``episode_start``, as for a recurrent policy (the package's rollouts, batched rollouts and
+suite do). ``tests/test_obs_history.py`` checks that the inputs equal the training
+pipeline's observations bit for bit, across autoresets.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -98,9 +100,10 @@ class ObservationHistory:
         object.__setattr__(self, "clip", clip)
         object.__setattr__(self, "leak_time", float(self.leak_time))
 
-    @property
+    @cached_property
     def decay(self) -> float:
-        """The integral's per-step factor ``exp(-dt / leak_time)``."""
+        """The integral's per-step factor ``exp(-dt / leak_time)`` (computed once: ``inputs``
+        runs at every step)."""
         return integral_parameters(self.dt, self.leak_time, self.clip)[1]
 
     # ------------------------------------------------------------------ hyperparameters

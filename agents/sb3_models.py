@@ -566,6 +566,27 @@ def _deterministic(model: BaseAlgorithm, kind: str, x: NDArray[np.float32]) -> N
     return np.asarray(out)
 
 
+def history_action(
+    model: BaseAlgorithm,
+    history: ObservationHistory,
+    observation: NDArray[Any],
+    state: Any,
+    episode_start: Any,
+    normalize: Any,
+    deterministic: bool,
+) -> tuple[NDArray[np.float32], Any]:
+    """The action of a model trained with an observation history, for raw observations
+    ``(N, D)``: the inputs rebuilt by :meth:`ObservationHistory.inputs` (``normalize``: one
+    frame's saved ``VecNormalize`` transform), then the deterministic action or a sample.
+    Returns the actions ``(N, 1)`` and the new :class:`agents.obs_history.HistoryState`."""
+    x, state = history.inputs(observation, state, episode_start, normalize)
+    if deterministic:
+        action = deterministic_action(model, x)
+    else:
+        action, _ = model.predict(x, deterministic=False)
+    return np.asarray(action, dtype=np.float32), state
+
+
 class SB3Agent:
     """An SB3 model behind SB3's ``predict``, taking raw ``PendubotTrack-v0`` observations.
 
@@ -656,14 +677,10 @@ class SB3Agent:
             # as the expert does: a NaN observation would otherwise give a NaN action
             raise ValueError(f"observation must be finite (no NaN or inf), got {obs!r}")
         if self.history is not None:
-            x, state = self.history.inputs(
-                obs.reshape(-1, d), state, episode_start, self.normalize_obs
-            )
-            if deterministic:
-                action = deterministic_action(self.model, x)
-            else:
-                action, _ = self.model.predict(x, deterministic=False)
-            action = np.asarray(action, dtype=np.float32)
+            action, state = history_action(
+                self.model, self.history, obs.reshape(-1, d), state, episode_start,
+                self.normalize_obs, deterministic,
+            )  # fmt: skip
             return (action.reshape(-1) if obs.ndim == 1 else action), state
         x = self.normalize_obs(obs)
         if self.recurrent:

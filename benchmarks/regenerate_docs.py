@@ -999,20 +999,26 @@ def _variants_measure(table: str) -> Callable[[Path], None]:
     return measure
 
 
+def _span_note(what: str, stages: list[dict[str, Any]]) -> str:
+    """``WHAT measured DATES at commit(s) C, load average L at the start of each, ...``: the
+    span of several measurements' provenances."""
+    dates = sorted(p["date"] for p in stages)
+    commits = list(dict.fromkeys(p["commit"] for p in stages))
+    loads = [p["load_average"] for p in stages]
+    span = dates[0] if dates[0] == dates[-1] else f"{dates[0]} to {dates[-1]}"
+    lo, hi = f"{min(loads):.1f}", f"{max(loads):.1f}"
+    return (f"{what} measured {span} at commit{'s' if len(commits) > 1 else ''} "
+            f"{', '.join(commits)}, load average {lo if lo == hi else f'{lo}-{hi}'} at the start "
+            "of each, on a shared, noisy machine")  # fmt: skip
+
+
 def _variants_provenance(res: dict[str, Any], table: str) -> dict[str, Any]:
     """The block's provenance: the latest job's, with the span of the jobs in the note."""
     jobs = list(res["jobs"].values())
-    dates = sorted(j["provenance"]["date"] for j in jobs)
-    commits = list(dict.fromkeys(j["provenance"]["commit"] for j in jobs))
-    loads = [j["provenance"]["load_average"] for j in jobs]
     prov = dict(res["provenance"])
     prov["command"] = f"python benchmarks/ppo_variants.py --table {table}"
-    span = dates[0] if dates[0] == dates[-1] else f"{dates[0]} to {dates[-1]}"
-    lo, hi = f"{min(loads):.1f}", f"{max(loads):.1f}"
-    prov["note"] = (f"{len(jobs)} run{'s' if len(jobs) > 1 else ''} measured {span} at "
-                    f"commit{'s' if len(commits) > 1 else ''} {', '.join(commits)}, load average "
-                    f"{lo if lo == hi else f'{lo}-{hi}'} at the start of each, on a shared, "
-                    "noisy machine")  # fmt: skip
+    what = f"{len(jobs)} run{'s' if len(jobs) > 1 else ''}"
+    prov["note"] = _span_note(what, [j["provenance"] for j in jobs])
     return prov
 
 
@@ -1072,11 +1078,7 @@ def _default_runs(table: str) -> Callable[[dict[str, Any]], str]:
 def _variants_table(table: str, title: str) -> Callable[[dict[str, Any]], str]:
     """One row per variant of ``table``: its seeds' best and final checkpoints (nominal
     success, RMS); ``title`` heads the first column."""
-
-    def render(res: dict[str, Any]) -> str:
-        return _variants_rows(res, table, title)
-
-    return render
+    return lambda res: _variants_rows(res, table, title)
 
 
 def _variants_rows(res: dict[str, Any], table: str, title: str) -> str:
@@ -1172,9 +1174,9 @@ def _variants_slow(table: str, render: Callable[[dict[str, Any]], str]) -> SlowT
                      is_measured=lambda res: bool(res.get("jobs")))  # fmt: skip
 
 
-# --- benchmarks/tune_study.py (pendubot tune's run of docs/rl.md, about 25 min)
+# --- benchmarks/tune_study.py (pendubot tune's run of docs/rl.md, 8 min on 2026-12-21)
 TUNE_RESULTS = "benchmarks/results/tune/ppo.json"
-TUNE_COST = "about 25 min: 8 trials of up to 1M env-steps, then two runs of 3M"
+TUNE_COST = "about 10 min: 8 trials of up to 1M env-steps, then two runs of 3M"
 
 
 def measure_tune(root: Path) -> None:
@@ -1249,14 +1251,7 @@ def _tune_provenance(res: dict[str, Any]) -> dict[str, Any]:
     stages = [res["study"]["provenance"]] + [j["provenance"] for j in res["jobs"].values()]
     prov = dict(res["study"]["provenance"])
     prov["command"] = "python benchmarks/tune_study.py"
-    commits = list(dict.fromkeys(p["commit"] for p in stages))
-    dates = sorted(p["date"] for p in stages)
-    loads = [p["load_average"] for p in stages]
-    span = dates[0] if dates[0] == dates[-1] else f"{dates[0]} to {dates[-1]}"
-    prov["note"] = (f"the study and {len(res['jobs'])} training run(s) measured {span} at "
-                    f"commit{'s' if len(commits) > 1 else ''} {', '.join(commits)}, load "
-                    f"average {min(loads):.1f}-{max(loads):.1f} at the start of each, on a "
-                    "shared, noisy machine")  # fmt: skip
+    prov["note"] = _span_note(f"the study and {len(res['jobs'])} training run(s)", stages)
     return prov
 
 
