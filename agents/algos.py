@@ -1,8 +1,8 @@
 """The one table of RL algorithms: name -> SB3 class, hyperparameter file, actor, replay buffer.
 
-``pendubot train``, :func:`agents.sb3_models.load_agent`, the ``ALGO:PATH`` policy names of
-:mod:`agents.policies`, behaviour cloning (:mod:`agents.imitation`) and ``pendubot tune`` all
-read :data:`ALGORITHMS`; nothing else lists algorithms. The names are the RL Zoo's
+``pendubot train``, :func:`agents.policies.sb3_models.load_agent`, the ``ALGO:PATH`` policy names of
+:mod:`agents.policies.registry`, behaviour cloning (:mod:`agents.rl.imitation`) and ``pendubot
+tune`` all read :data:`ALGORITHMS`; nothing else lists algorithms. The names are the RL Zoo's
 (``rl_zoo3.utils.ALGOS``: RecurrentPPO is ``ppo_lstm``), so that ``--algo`` means the same in
 ``pendubot train`` and ``python -m rl_zoo3.train`` and one hyperparameter file serves both.
 

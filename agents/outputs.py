@@ -8,7 +8,7 @@ complete, whatever happens to the process (an interrupt, a full disk, a file-siz
   writer returned; on any exception the temporary file is removed. A reader thus sees the
   previous file or the new one, never a part of it. :func:`atomic_write_text`,
   :func:`write_json` and :func:`write_csv` are built on it, and so are the model zips of
-  :func:`agents.sb3_models.save_agent`.
+  :func:`agents.policies.sb3_models.save_agent`.
 * :class:`OutputDir` is a command's output directory. Its constructor checks the path before
   any computation (not a file, not under a file, writable, empty unless ``overwrite``);
   entering it creates the directory and writes the run's manifest

@@ -15,7 +15,7 @@ classes ``nn.ReLU``, ``nn.Tanh``, ... (anything else is a ``ValueError``).
 :func:`zoo_run_metadata` turns the run directory that the Zoo writes
 (``logs/ALGO/ENV_N/ENV.zip`` with ``ENV/args.yml``, ``ENV/config.yml`` and, with
 ``normalize``, ``ENV/vecnormalize.pkl``) into the metadata that
-:func:`agents.sb3_models.load_agent` checks, so a Zoo model loads through the same safe
+:func:`agents.policies.sb3_models.load_agent` checks, so a Zoo model loads through the same safe
 loader. ``vecnormalize.pkl`` is a pickle: it is read with an unpickler that builds only
 numpy arrays, dtypes and plain containers (everything else, the Zoo's gymnasium spaces
 included, becomes an inert placeholder), so no code runs.
@@ -44,7 +44,7 @@ __all__ = [
     "zoo_run_metadata",
 ]
 
-#: torch.nn activation class name -> the name used in JSON (``agents.sb3_models``).
+#: torch.nn activation class name -> the name used in JSON (``agents.policies.sb3_models``).
 ACTIVATION_CLASSES = {
     "ReLU": "relu",
     "Tanh": "tanh",
@@ -89,7 +89,7 @@ def policy_kwargs_from_zoo(value: Any) -> dict[str, Any]:
     """The Zoo's ``policy_kwargs`` (a Python string or a mapping) as plain data.
 
     ``activation_fn=nn.Tanh`` becomes ``"tanh"`` (the JSON form of
-    :func:`agents.sb3_models.policy_kwargs_to_json`); nothing is evaluated.
+    :func:`agents.policies.sb3_models.policy_kwargs_to_json`); nothing is evaluated.
 
     Examples
     --------

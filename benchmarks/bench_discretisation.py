@@ -3,7 +3,7 @@
 For each ``dt`` in (0.001, 0.002, 0.005, 0.01, 0.02) and each discretisation (explicit,
 implicit), plus the first-order law ``tau = -K sign(sigma)`` for reference, runs the paper's
 scenario (x0 = (1.3, 0.2, 0, 0), w0 = (0, 1), alpha 0.3, 30 s) on the nominal plant with
-:func:`agents.expert.simulate_closed_loop` (the env's RK4 integration and exact exosystem,
+:func:`agents.evaluation.paper.simulate_closed_loop` (the env's RK4 integration and exact exosystem,
 without the gym wrapper) and prints: RMS and max of q2 - w2 over [10, 30] s, reaching time,
 max |torque| and the torque's total variation per second over [10, 30] s.
 
@@ -15,7 +15,12 @@ from __future__ import annotations
 import argparse
 import time
 
-from agents.expert import PAPER_EXO_STATE, PAPER_STATE, simulate_closed_loop, tracking_metrics
+from agents.evaluation.paper import (
+    PAPER_EXO_STATE,
+    PAPER_STATE,
+    simulate_closed_loop,
+    tracking_metrics,
+)
 from controllers.policy import SuperTwistingExpert
 
 DTS = (0.001, 0.002, 0.005, 0.01, 0.02)

@@ -15,7 +15,8 @@ import gymnasium as gym
 import numpy as np
 
 import pendubot_env  # noqa: F401  (registers PendubotTrack-v0)
-from agents.expert import make_expert, simulate_closed_loop
+from agents.evaluation.paper import simulate_closed_loop
+from agents.policies.classical import make_expert
 
 
 def main() -> None:

@@ -10,9 +10,10 @@ Two tables:
   own plant and reference, so its own expert call). Median wall clock and process CPU time over
   three windows (see ``bench_vector.py`` on shared machines).
 * ``RUN ...``: each run directory's ``best_model.zip`` and ``model.zip`` and the expert on
-  suite v1 (``agents.suite.default_suite`` through ``agents.evaluate.run_suite``,
-  ``summarize_results``): nominal success and median RMS, perturbed-plant success and median
-  RMS, reference-variation success, with the training wall time of ``summary.json``.
+  suite v1 (``agents.evaluation.suite.default_suite`` through
+  ``agents.evaluation.evaluate.run_suite``, ``summarize_results``): nominal success and median RMS,
+  perturbed-plant success and median RMS, reference-variation success, with the training wall time
+  of ``summary.json``.
 
     taskset -c 1 python benchmarks/bench_residual.py --speed
     taskset -c 1 python benchmarks/bench_residual.py runs/residual_s0 runs/residual_s1
@@ -29,10 +30,11 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper
 
-from agents.evaluate import run_suite, summarize_results
-from agents.randomized_vec_env import RandomizedSB3VecEnv
-from agents.residual import TRAIN_RANDOMIZATION, ResidualVecEnv
-from agents.suite import default_suite
+from agents.evaluation.evaluate import run_suite, summarize_results
+from agents.evaluation.suite import default_suite
+from agents.policies.residual import TRAIN_RANDOMIZATION
+from agents.rl.randomized_vec_env import RandomizedSB3VecEnv
+from agents.rl.residual_env import ResidualVecEnv
 from pendubot_env import ENV_ID_V2, ENV_KWARGS
 from pendubot_env.env import PendubotTrackEnv
 from pendubot_env.wrappers import DomainRandomization, ReferenceVariation

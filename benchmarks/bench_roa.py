@@ -1,7 +1,7 @@
 """Wall time of region-of-attraction maps (issue #4's target: the expert's 41 x 41 map over
 10 s in under 60 s on this 2-core machine).
 
-Each map is one batched closed loop (:func:`agents.roa.region_of_attraction`) of grid**2
+Each map is one batched closed loop (:func:`agents.evaluation.roa.region_of_attraction`) of grid**2
 starts ``(q1, q2, 0, 0)`` with the paper's reference phase ``w0 = (0, 1)``. The first call of
 each policy is repeated once, so the table shows warm times (numba kernels compiled and
 cached) next to the first call's.
@@ -15,8 +15,8 @@ import argparse
 import os
 import time
 
-from agents.policies import POLICY_NAMES, policy_label
-from agents.roa import region_of_attraction
+from agents.evaluation.roa import region_of_attraction
+from agents.policies.registry import POLICY_NAMES, policy_label
 
 
 def main() -> None:

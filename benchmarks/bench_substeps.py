@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from agents.batch_rollout import batched_closed_loop
+from agents.evaluation.batch_rollout import batched_closed_loop
 from controllers.policy import SuperTwistingExpert
 from pendubot_env import PendubotParams
 from pendubot_env.integrators import rk4_step

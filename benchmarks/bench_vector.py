@@ -136,7 +136,7 @@ def main() -> None:
     ratio = r_batched / r_sync
     rows.append(("ratio batched / Sync at N=4096 (wall)", f"{ratio:,.1f}x", "", ""))
 
-    from agents.vec_env import PendubotSB3VecEnv
+    from agents.rl.vec_env import PendubotSB3VecEnv
 
     sb3 = PendubotSB3VecEnv(4096)
     sb3.reset()
@@ -158,7 +158,7 @@ def main() -> None:
         except ImportError:
             rows.append(("expert 41x41 x 10 s, dt=0.001", "controllers not available", "", ""))
         else:
-            from agents.batch_rollout import batched_closed_loop
+            from agents.evaluation.batch_rollout import batched_closed_loop
 
             g = np.linspace(-0.3, 0.3, 41)
             q1, q2 = np.meshgrid(0.5 * np.pi + g, g, indexing="ij")

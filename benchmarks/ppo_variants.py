@@ -1,5 +1,5 @@
 """The RL runs of ``docs/rl.md``: named training variants, each trained with
-:func:`agents.train.train` and scored on the benchmark suite.
+:func:`agents.rl.train.train` and scored on the benchmark suite.
 
 ::
 
@@ -11,8 +11,9 @@ A *variant* (:data:`VARIANTS`) is an env id, hyperparameter overrides (what ``pe
 --config FILE`` takes) and training options (env count, budget, held-out evaluation), trained
 for each of its seeds. A *job* is one (variant, seed): ``pendubot train`` into
 ``RUNS/VARIANT/sSEED``, then its ``best_model.zip`` and its final ``model.zip`` scored on
-:func:`agents.suite.default_suite` through :func:`agents.evaluate.run_suite` and
-:func:`agents.evaluate.summarize_results` (success rate, median steady-state RMS per
+:func:`agents.evaluation.suite.default_suite` through :func:`agents.evaluation.evaluate.run_suite`
+and
+:func:`agents.evaluation.evaluate.summarize_results` (success rate, median steady-state RMS per
 category). Speed jobs (table ``algo-speed``) are short runs scored by their env-steps/s only.
 
 Each table (:data:`TABLES`) has its results file ``benchmarks/results/ppo_variants/TABLE.json``
@@ -39,7 +40,7 @@ RESULTS_DIR = "benchmarks/results/ppo_variants"
 _V1, _V2 = "PendubotTrack-v1", "PendubotTrack-v2"
 _LIN = {"learning_rate": "lin_3e-4"}
 _TARGET_KL = {"target_kl": 0.01}
-_INTEGRAL = "agents.integral_obs.ErrorIntegralObservation"
+_INTEGRAL = "agents.policies.integral_obs.ErrorIntegralObservation"
 
 
 def _policy_kwargs(log_std_init: float = -2.0, width: int = 64) -> str:
@@ -95,7 +96,7 @@ class Variant:
     seeds : tuple of int
         The seeds the table shows.
     algo, n_envs, timesteps, eval_freq, eval_episodes
-        :class:`agents.train.TrainOptions` fields (None: the entry's).
+        :class:`agents.rl.train.TrainOptions` fields (None: the entry's).
     speed_only : bool
         Record env-steps/s only (no suite scoring): the ``algo-speed`` table.
     bc : bool
@@ -149,7 +150,8 @@ VARIANTS: dict[str, Variant] = {
                           config=_v2(policy_kwargs=_policy_kwargs(-2.0, 256))),
     "v2-lin6": Variant("lr linear from 3e-4 to 0 over 6M",
                        config=_v2(n_timesteps=6_000_000, **_LIN)),
-    # PendubotTrack-v2 with an observation history (agents.obs_history), _V2_ENTRY_1218 otherwise
+    # PendubotTrack-v2 with an observation history (agents.policies.obs_history), _V2_ENTRY_1218
+    # otherwise
     "v2-frame-stack-4": Variant("the last 4 frames stacked (`frame_stack: 4`)",
                                 config=_v2(frame_stack=4)),
     "v2-integral": Variant("the error integral appended (`env_wrapper`, leak 5 s, clip 1)",
@@ -218,8 +220,8 @@ def results_file(table: str) -> str:
 def score_policy(policy: str) -> dict[str, dict[str, float]]:
     """Suite v1 per category for a policy name (``ALGO:PATH``, ``expert``): episodes,
     success rate, median steady-state RMS (inf: none)."""
-    from agents.evaluate import run_suite, summarize_results
-    from agents.suite import default_suite
+    from agents.evaluation.evaluate import run_suite, summarize_results
+    from agents.evaluation.suite import default_suite
 
     summary = summarize_results(run_suite(policy, default_suite()))
     return {cat: {"episodes": int(s["episodes"]), "success_rate": float(s["success_rate"]),
@@ -233,13 +235,13 @@ def expert_scores() -> dict[str, dict[str, float]]:
 
 
 def train_options(name: str, seed: int, runs: Path) -> Any:
-    """The :class:`agents.train.TrainOptions` of one (variant, seed).
+    """The :class:`agents.rl.train.TrainOptions` of one (variant, seed).
 
     The overrides are parsed as ``pendubot train --config FILE`` parses a file
     (:func:`agents.zoo.parse_entry`: ``policy_kwargs`` from the Zoo's ``"dict(...)"``
     string), so a variant reads like a line of ``ppo.yml``.
     """
-    from agents.train import TrainOptions
+    from agents.rl.train import TrainOptions
     from agents.zoo import parse_entry
 
     v = VARIANTS[name]
@@ -253,7 +255,7 @@ def train_options(name: str, seed: int, runs: Path) -> Any:
 
 def run_job(name: str, seed: int, runs: Path) -> dict[str, Any]:
     """Train one (variant, seed) into ``runs/NAME/sSEED`` and score it."""
-    from agents.train import train
+    from agents.rl.train import train
 
     v = VARIANTS[name]
     out = runs / name / f"s{seed}"
@@ -285,8 +287,8 @@ def run_job(name: str, seed: int, runs: Path) -> dict[str, Any]:
 
 def best_step(curve: list[dict[str, Any]]) -> int | None:
     """Env-steps of the evaluation ``best_model.zip`` was saved at: the rule of
-    :func:`agents.train.checkpoint_score` (the first of equals)."""
-    from agents.train import checkpoint_score
+    :func:`agents.rl.train.checkpoint_score` (the first of equals)."""
+    from agents.rl.train import checkpoint_score
 
     best, at = None, None
     for r in curve:

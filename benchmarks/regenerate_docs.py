@@ -73,13 +73,8 @@ def expert_reproduce() -> str:
     import gymnasium as gym
 
     import pendubot_env  # noqa: F401
-    from agents.expert import (
-        PAPER_EXO_STATE,
-        PAPER_STATE,
-        make_expert,
-        rollout_env,
-        tracking_metrics,
-    )
+    from agents.evaluation.paper import PAPER_EXO_STATE, PAPER_STATE, rollout_env, tracking_metrics
+    from agents.policies.classical import make_expert
     from pendubot_env.params import ExosystemParams
 
     combos = [
@@ -109,7 +104,7 @@ def expert_reproduce() -> str:
 
 def expert_discretisation() -> str:
     """``benchmarks/bench_discretisation.py``'s table: the paper's manifold and gains."""
-    from agents.expert import (
+    from agents.evaluation.paper import (
         PAPER_EXO_STATE,
         PAPER_STATE,
         simulate_closed_loop,
@@ -143,7 +138,7 @@ def expert_discretisation() -> str:
 
 def expert_discretisation_computed() -> str:
     """``bench_discretisation.py --manifold computed --no-first-order``: both schemes."""
-    from agents.expert import (
+    from agents.evaluation.paper import (
         PAPER_EXO_STATE,
         PAPER_STATE,
         simulate_closed_loop,
@@ -175,7 +170,8 @@ def expert_random_starts() -> str:
     import numpy as np
 
     import pendubot_env  # noqa: F401
-    from agents.expert import make_expert, simulate_closed_loop
+    from agents.evaluation.paper import simulate_closed_loop
+    from agents.policies.classical import make_expert
 
     env = gym.make("PendubotTrack-v0", dt=0.01)
     xs, ws = [], []
@@ -306,7 +302,7 @@ def _episode_return(env_id: str, seed: int, expert: bool) -> tuple[float, int]:
     import numpy as np
 
     import pendubot_env  # noqa: F401
-    from agents.policies import make_policy
+    from agents.policies.registry import make_policy
 
     with warnings.catch_warnings():  # v1 is "out of date" (v2 is the default): intended here
         warnings.simplefilter("ignore", DeprecationWarning)
@@ -647,7 +643,7 @@ def _compare_table(rows: list[dict[str, Any]], columns: Any) -> str:
 
 def compare_controllers(res: dict[str, Any]) -> str:
     """Every controller on suite v1."""
-    from agents.policies import POLICY_NAMES
+    from agents.policies.registry import POLICY_NAMES
 
     rows = [r for r in res["rows"] if r["policy"] in POLICY_NAMES]
     return _compare_table(rows, _COMPARE_COLUMNS)
@@ -655,7 +651,7 @@ def compare_controllers(res: dict[str, Any]) -> str:
 
 def compare_agents(res: dict[str, Any]) -> str:
     """The shipped RL agents on suite v1."""
-    from agents.policies import POLICY_NAMES
+    from agents.policies.registry import POLICY_NAMES
 
     rows = [r for r in res["rows"] if r["policy"] not in POLICY_NAMES]
     keep = [c for c in _COMPARE_COLUMNS if c[0] in (
@@ -681,7 +677,7 @@ ROBUSTNESS_COMMAND = "python -m agents.cli robustness --no-progress --policy CON
 def measure_robustness(root: Path) -> None:
     """``pendubot robustness`` on the controllers; keeps the score table."""
     from agents.cli import main as pendubot
-    from agents.policies import POLICY_NAMES
+    from agents.policies.registry import POLICY_NAMES
 
     prov = provenance(ROBUSTNESS_COMMAND)
     t0 = time.perf_counter()

@@ -5,8 +5,8 @@ Trains each method of a :class:`Comparison` (:data:`V2`: PPO, SAC, TD3, behaviou
 (BC) and BC + DAgger with the package's defaults; :data:`V0`: the same and BC + PPO with the
 budgets of that record) over several seeds through ``pendubot train``'s code path and the
 hyperparameters of ``agents/hyperparams``, scores every agent and the expert on the
-versioned benchmark suite (:func:`agents.suite.default_suite`, through
-:func:`agents.evaluate.run_suite`, the path of ``pendubot compare``) and writes:
+versioned benchmark suite (:func:`agents.evaluation.suite.default_suite`, through
+:func:`agents.evaluation.evaluate.run_suite`, the path of ``pendubot compare``) and writes:
 
 * ``OUT/table.md``: steady-state RMS tracking error and success rate on the suite's nominal
   conditions, control effort, chattering (torque total variation per second and the share of
@@ -48,11 +48,11 @@ from typing import Any
 import numpy as np
 import torch as th
 
-from agents.evaluate import run_suite
-from agents.imitation import make_bc_expert
-from agents.learning_curves import CURVES_FILE, shipped_curves_document
-from agents.suite import default_suite
-from agents.train import (
+from agents.evaluation.evaluate import run_suite
+from agents.evaluation.suite import default_suite
+from agents.rl.imitation import make_bc_expert
+from agents.rl.learning_curves import CURVES_FILE, shipped_curves_document
+from agents.rl.train import (
     TrainOptions,
     eval_starts,
     evaluate_starts,
@@ -172,7 +172,7 @@ COMPARISONS = {c.env_id: c for c in (V0, V2)}
 
 def ship_file(method: str) -> str:
     """The file name of a method's shipped agent: ``bc+dagger`` -> ``bc_dagger.zip``,
-    ``ppo-1M`` -> ``ppo_1m.zip`` (:func:`agents.policies.make_policy` also finds an agent
+    ``ppo-1M`` -> ``ppo_1m.zip`` (:func:`agents.policies.registry.make_policy` also finds an agent
     by it)."""
     return method.replace("+", "_").replace("-", "_").lower() + ".zip"
 
@@ -471,15 +471,15 @@ def _finite(obj: Any) -> Any:
 def ship(cmp: Comparison, out: Path, jobs: list[dict[str, Any]], dest: Path) -> dict[str, Any]:
     """Copy each method's best seed (nominal success, then nominal RMS on the suite) to
     ``dest`` and write ``dest/manifest.json`` with its config and measured metrics, and
-    ``dest/curves.json`` with its learning curve (:mod:`agents.learning_curves`). The agents
+    ``dest/curves.json`` with its learning curve (:mod:`agents.rl.learning_curves`). The agents
     of an earlier manifest that this one does not list are removed."""
     dest.mkdir(parents=True, exist_ok=True)
     command = f"python benchmarks/rl_comparison.py --env {cmp.env_id} --out {cmp.out}"
     manifest: dict[str, Any] = {
         "note": f"Best seed of each method of benchmarks/rl_comparison.py on {cmp.env_id}, "
                 "selected by the suite's nominal success rate, then its nominal RMS error. "
-                "Metrics: agents.suite.default_suite (version below) through "
-                "agents.evaluate.run_suite.",
+                "Metrics: agents.evaluation.suite.default_suite (version below) through "
+                "agents.evaluation.evaluate.run_suite.",
         "command": f"{command} && {command} --report --ship",
         "env_id": cmp.env_id,
         "agents": {},
@@ -521,7 +521,7 @@ def ship(cmp: Comparison, out: Path, jobs: list[dict[str, Any]], dest: Path) -> 
         (dest / name).unlink(missing_ok=True)
     text = json.dumps(_finite(manifest), indent=1, allow_nan=False)
     (dest / "manifest.json").write_text(text + "\n")
-    # their learning curves, package data for agents.learning_curves (report() wrote results)
+    # their learning curves, package data for agents.rl.learning_curves (report() wrote results)
     curves = shipped_curves_document(json.loads((out / "results.json").read_text()), manifest)
     text = json.dumps(_finite(curves), indent=1, allow_nan=False)
     (dest / CURVES_FILE).write_text(text + "\n")

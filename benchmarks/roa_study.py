@@ -1,9 +1,9 @@
 """The region-of-attraction study of issue #18: does the super-twisting expert enlarge the
 region of attraction with respect to the classical regulators (the paper's claim)?
 
-Every map is :func:`agents.roa.region_of_attraction` (one batched closed loop per map,
-:func:`agents.batch_rollout.run_closed_loop`, the env's kernels, SB3's ``predict``); a start
-converges when it does not terminate within 10 s and its RMS error over the last 2 s is below
+Every map is :func:`agents.evaluation.roa.region_of_attraction` (one batched closed loop per map,
+:func:`agents.evaluation.batch_rollout.run_closed_loop`, the env's kernels, SB3's ``predict``); a
+start converges when it does not terminate within 10 s and its RMS error over the last 2 s is below
 0.05 rad, as in ``pendubot roa``. Nothing is tuned here: the controllers are the package's,
 the expert's super-twisting gains are the paper's ``(M1, M2) = (-1, -1.5)`` scaled by 1, 2,
 4 and 8, and the classical regulators keep their designs.
@@ -45,9 +45,8 @@ from typing import Any
 import numpy as np
 from regenerate_docs import provenance  # this directory (the script's): the same stamp
 
-from agents.batch_rollout import batched_closed_loop
-from agents.outputs import atomic_path
-from agents.roa import (
+from agents.evaluation.batch_rollout import batched_closed_loop
+from agents.evaluation.roa import (
     DEFAULT_Q1_RANGE,
     DEFAULT_Q2_RANGE,
     UNLIMITED_TORQUE,
@@ -56,7 +55,8 @@ from agents.roa import (
     region_of_attraction,
     simulate_starts,
 )
-from agents.rollout import Policy
+from agents.outputs import atomic_path
+from agents.policies.base import Policy
 from controllers.baselines import BlockControl, NonlinearRegulator
 from controllers.policy import SuperTwistingExpert
 from controllers.super_twisting import SuperTwistingGains
@@ -79,7 +79,7 @@ def expert_label(scale: int) -> str:
 
 def policies() -> list[tuple[str, Callable[[float, float], str | Policy]]]:
     """``(label, build(dt, plant_tau_max))``: the expert with scaled (M1, M2), then the
-    named controllers (a name: built by :func:`agents.policies.make_policy`)."""
+    named controllers (a name: built by :func:`agents.policies.registry.make_policy`)."""
 
     def scaled(s: int) -> Callable[[float, float], str | Policy]:
         if s == 1:

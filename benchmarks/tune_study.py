@@ -11,13 +11,13 @@ Three stages, stored in ``benchmarks/results/tune/ppo.json`` with its own proven
 file is not run again (``--rerun`` runs them all again), so an interrupted run loses at most the
 stage under way:
 
-1. **study**: :func:`agents.tune.tune` for PPO on ``PendubotTrack-v2`` with what ``pendubot
+1. **study**: :func:`agents.rl.tune.tune` for PPO on ``PendubotTrack-v2`` with what ``pendubot
    tune`` does by default (a third of the entry's budget per trial, 5 evaluations of 8
    held-out starts, the median pruner), ``--trials`` trials, sampler seed 0, training seed 0.
    No ``--timeout``: the trials a timeout leaves depend on the machine's speed, a count does
    not, so the table is the same on every machine. The study starts empty (its SQLite file
    under ``RUNS/study`` is removed first).
-2. **export**: the best complete trial as an RL Zoo entry (:func:`agents.tune.export_best`),
+2. **export**: the best complete trial as an RL Zoo entry (:func:`agents.rl.tune.export_best`),
    copied to ``benchmarks/results/tune/best_ppo.yml``: ``pendubot train --config`` and
    ``python -m rl_zoo3.train --conf-file`` read it.
 3. **default against tuned**: ``pendubot train --algo ppo`` at the entry's budget (seed 0),
@@ -55,8 +55,8 @@ def run_study(trials: int, runs: Path, export: Path) -> dict[str, Any]:
     trial written to ``export`` (its overrides as data under ``"config"``)."""
     import optuna
 
-    from agents.train import read_config
-    from agents.tune import export_best, tune
+    from agents.rl.train import read_config
+    from agents.rl.tune import export_best, tune
 
     out = runs / "study"
     if out.exists():
@@ -90,7 +90,7 @@ def train_and_score(name: str, config: dict[str, Any], runs: Path) -> dict[str, 
     """Stage 3, one row: ``pendubot train`` at the entry's budget, then suite v1."""
     from ppo_variants import best_step, score_policy
 
-    from agents.train import TrainOptions, train
+    from agents.rl.train import TrainOptions, train
 
     out = runs / name
     t0 = time.perf_counter()

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agents.batch_rollout import batched_closed_loop
+from agents.evaluation.batch_rollout import batched_closed_loop
 from controllers.baselines import BlockControl, LinearRegulator, NonlinearRegulator, ZeroTorque
 from controllers.linear_regulator import design_linear_regulator, linear_regulator_torque
 from controllers.manifold import regulator_residual

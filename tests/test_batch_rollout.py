@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from agents.batch_rollout import batched_closed_loop
+from agents.evaluation.batch_rollout import batched_closed_loop
 from pendubot_env import PendubotParams
 from pendubot_env.env import PendubotTrackEnv
 from pendubot_env.model import jacobian
@@ -80,7 +80,7 @@ def test_default_substeps_follow_the_period():
 def test_stopping_early_when_every_row_terminated_changes_nothing() -> None:
     """Once every row has terminated the loop stops; the recorded arrays must equal those of
     the same row in a batch that keeps running (another row keeps it going)."""
-    from agents.policies import make_policy
+    from agents.policies.registry import make_policy
 
     falls = [2.6, -1.2, 0.0, 0.0]  # far outside the expert's basin
     stays = [1.3, 0.2, 0.0, 0.0]  # the paper's start

@@ -114,7 +114,7 @@ def test_the_documented_constants_are_the_modules():
 
 # ----------------------------------------------------------------------------- SIGINT
 def test_sigint_during_train_saves_a_loadable_model(tmp_path, tiny_config):
-    from agents.sb3_models import load_agent
+    from agents.policies.sb3_models import load_agent
 
     out = tmp_path / "run"
     proc = subprocess.Popen(

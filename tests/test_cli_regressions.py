@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from agents.cli import main
-from agents.policies import make_policy
+from agents.policies.registry import make_policy
 
 TINY_PPO = {
     "n_steps": 64, "batch_size": 64, "n_epochs": 1, "policy_kwargs": {"net_arch": [8, 8]},
@@ -37,7 +37,7 @@ def _strict(text: str):
 @pytest.fixture(scope="module")
 def model_dir(tmp_path_factory) -> Path:
     """A tiny PPO run trained at dt = 0.01 (the default)."""
-    from agents.train import TrainOptions, train
+    from agents.rl.train import TrainOptions, train
 
     out = tmp_path_factory.mktemp("model") / "cli"
     train(TrainOptions(algo="ppo", out=out, timesteps=128, n_envs=2, config=TINY_PPO,
@@ -146,7 +146,7 @@ def test_evaluate_warns_when_an_agent_runs_at_another_dt(model_dir, capsys):
 
 
 def test_train_spaces_evaluations_over_the_steps_really_run(tmp_path):
-    from agents.train import TrainOptions, train
+    from agents.rl.train import TrainOptions, train
 
     # PPO with 8 envs x 64 steps runs 512 env-steps for a budget of 10: the default
     # evaluation period was 10 // 20 -> 1, one evaluation per vector step (66 here, 513
@@ -193,7 +193,7 @@ def test_the_same_model_under_two_spellings_is_refused(model_dir, capsys):
 
 # ----------------------------------------------------------------- atomic model saves
 def test_an_interrupted_save_agent_keeps_the_previous_model(model_dir, tmp_path, monkeypatch):
-    from agents.sb3_models import load_agent, save_agent
+    from agents.policies.sb3_models import load_agent, save_agent
 
     agent = load_agent("ppo", model_dir / "model.zip")
     target = tmp_path / "best_model.zip"
@@ -214,7 +214,7 @@ def test_an_interrupted_save_agent_keeps_the_previous_model(model_dir, tmp_path,
 
 # ------------------------------------------------------------------ inconsistencies
 def test_sb3_predict_on_a_nan_observation_raises_like_the_expert(model_dir):
-    from agents.sb3_models import load_agent
+    from agents.policies.sb3_models import load_agent
 
     obs = np.full((1, 6), np.nan, dtype=np.float32)
     with pytest.raises(ValueError, match="finite"):
@@ -232,8 +232,8 @@ def test_the_expert_acts_on_an_empty_batch(name, dtype):
 
 
 def test_shipped_agents_are_found_by_file_name_too():
-    from agents.policies import check_distinct, policy_label
-    from agents.sb3_models import shipped_agents
+    from agents.policies.registry import check_distinct, policy_label
+    from agents.policies.sb3_models import shipped_agents
 
     assert shipped_agents()["bc+dagger"].name == "bc_dagger.zip"
     by_file = make_policy("shipped:bc_dagger")

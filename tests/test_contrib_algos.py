@@ -15,10 +15,10 @@ import pytest
 from agents import algos, imitation, policies, sb3_models, train
 from agents.algos import ALGO_NAMES, ALGORITHMS, get_algo
 from agents.cli import main
-from agents.evaluate import run_conditions
-from agents.sb3_models import ALGOS, deterministic_action, load_agent
-from agents.suite import quick_suite
-from agents.train import TrainOptions, load_hyperparams
+from agents.evaluation.evaluate import run_conditions
+from agents.evaluation.suite import quick_suite
+from agents.policies.sb3_models import ALGOS, deterministic_action, load_agent
+from agents.rl.train import TrainOptions, load_hyperparams
 
 TINY = {
     "tqc": {"learning_starts": 50, "buffer_size": 1000, "batch_size": 32, "gradient_steps": 1,

@@ -1,4 +1,5 @@
-"""One evaluation path for every policy (agents.evaluate) and the ``pendubot evaluate`` CLI."""
+"""One evaluation path for every policy (agents.evaluation.evaluate) and the ``pendubot evaluate``
+CLI."""
 
 from __future__ import annotations
 
@@ -10,17 +11,17 @@ import numpy as np
 import pytest
 
 from agents.cli import main
-from agents.evaluate import (
+from agents.evaluation.evaluate import (
     EpisodeResult,
     evaluate_episodes,
     format_table,
     run_conditions,
     summarize_results,
 )
-from agents.metrics import compute_metrics
-from agents.policies import make_policy
-from agents.rollout import rollout
-from agents.suite import Condition, quick_suite
+from agents.evaluation.metrics import compute_metrics
+from agents.evaluation.rollout import rollout
+from agents.evaluation.suite import Condition, quick_suite
+from agents.policies.registry import make_policy
 from pendubot_env.env import PendubotTrackEnv
 
 

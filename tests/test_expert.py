@@ -12,13 +12,8 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 
 import pendubot_env  # noqa: F401  (registers PendubotTrack-v0)
-from agents.expert import (
-    PAPER_EXO_STATE,
-    PAPER_STATE,
-    make_expert,
-    rollout_env,
-    simulate_closed_loop,
-)
+from agents.evaluation.paper import PAPER_EXO_STATE, PAPER_STATE, rollout_env, simulate_closed_loop
+from agents.policies.classical import make_expert
 from controllers.policy import SuperTwistingExpert
 from pendubot_env.params import PendubotParams
 

@@ -9,7 +9,8 @@ import torch as th
 from stable_baselines3 import PPO, TD3
 
 import pendubot_env  # noqa: F401
-from agents.imitation import (
+from agents.policies.sb3_models import ALGOS, deterministic_action
+from agents.rl.imitation import (
     BCConfig,
     CloneFineTuneCallback,
     Transitions,
@@ -20,7 +21,6 @@ from agents.imitation import (
     mc_value_targets,
     prefill_replay_buffer,
 )
-from agents.sb3_models import ALGOS, deterministic_action
 from pendubot_env import ENV_ID
 
 SHORT = {"episode_duration": 0.3}  # 30 steps: a few autoresets within a short collection

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from agents.integral_obs import ErrorIntegralObservation, VecErrorIntegral
-from agents.vec_env import PendubotSB3VecEnv
+from agents.policies.integral_obs import ErrorIntegralObservation, VecErrorIntegral
+from agents.rl.vec_env import PendubotSB3VecEnv
 from pendubot_env.config import V2_REWARD
 from pendubot_env.env import PendubotTrackEnv
 

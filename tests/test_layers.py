@@ -138,3 +138,137 @@ def test_importing_pendubot_env_registers_the_env_with_gymnasium_before_or_after
             [sys.executable, "-c", code], capture_output=True, text=True, check=True
         )
         assert out.stdout.strip() == "pendubot_env.env:PendubotTrackEnv", order
+
+
+# --- agents/: wings, layers and cycles --------------------------------------------------------
+
+#: agents' wings from the top down: a module may import its own wing and the wings below it
+#: (training evaluates on the suite; evaluation never imports training); the top-level modules
+#: (run directories, the algorithm registry, the RL Zoo's formats) import no other agents module.
+WING_ORDER = ("cli", "rl", "evaluation", "policies", "top")
+TOP_MODULES = {"agents.outputs", "agents.algos", "agents.zoo"}
+
+
+def module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+def all_imports(path: Path) -> set[str]:
+    """Every module an import statement of ``path`` names, at any depth (function-level
+    imports included), with ``from PKG import SUBMODULE`` resolved to the submodule."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    out: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            subs = {f"{node.module}.{a.name}" for a in node.names}
+            subs = {s for s in subs if _is_module(s)}
+            # ``from PKG import SUB`` imports SUB; ``from MOD import NAME`` imports MOD
+            out |= subs if len(subs) == len(node.names) else subs | {node.module}
+    return out
+
+
+def _is_module(name: str) -> bool:
+    path = ROOT / name.replace(".", "/")
+    return path.with_suffix(".py").exists() or (path / "__init__.py").exists()
+
+
+def wing(module: str) -> str:
+    parts = module.split(".")
+    if module in TOP_MODULES or len(parts) == 1:
+        return "top"
+    return parts[1]
+
+
+def test_agents_has_its_four_wings_and_at_most_eight_top_level_modules():
+    wings = {p.name for p in (ROOT / "agents").iterdir() if (p / "__init__.py").exists()}
+    assert wings == {"cli", "rl", "evaluation", "policies"}
+    top = sorted(p.name for p in (ROOT / "agents").glob("*.py"))
+    assert len(top) <= 8, top
+
+
+@pytest.mark.parametrize("path", files("agents"), ids=lambda p: str(p.relative_to(ROOT)))
+def test_each_agents_module_imports_only_its_wing_and_the_wings_below(path):
+    me = module_name(path)
+    if me == "agents":  # the lazy public API names modules as strings, not imports
+        return
+    mine = WING_ORDER.index(wing(me))
+    bad = []
+    for mod in all_imports(path):
+        if mod.split(".")[0] != "agents" or mod == "agents":
+            continue
+        theirs = WING_ORDER.index(wing(mod))
+        if wing(me) == "top" or theirs < mine:
+            bad.append(mod)
+    assert not bad, (me, bad)
+
+
+def _cycles(package_roots: list[str]) -> list[list[str]]:
+    """Strongly connected components of more than one module (Tarjan), over every import."""
+    mods = {module_name(p): p for pkg in package_roots for p in files(pkg)}
+    graph = {m: sorted(i for i in all_imports(p) if i in mods and i != m) for m, p in mods.items()}
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on: set[str] = set()
+    out: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for m in graph:
+        if m not in index:
+            visit(m)
+    return out
+
+
+def test_the_cycle_finder_finds_a_cycle(tmp_path, monkeypatch):
+    """The check below can fail: two modules that import each other are one cycle."""
+    pkg = tmp_path / "cyc"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("from cyc.b import x\n")
+    (pkg / "b.py").write_text("def f():\n    from cyc.a import y\n")
+    monkeypatch.setattr(sys.modules[__name__], "ROOT", tmp_path)
+    assert _cycles(["cyc"]) == [["cyc.a", "cyc.b"]]
+
+
+def test_no_import_cycle_between_modules():
+    """No two modules reach each other through imports, function-level imports included."""
+    assert _cycles(["pendubot_env", "controllers", "agents"]) == []
+
+
+def test_importing_agents_is_cheap():
+    """``import agents`` loads no torch, SB3, gymnasium or numba kernels: the public API is
+    re-exported lazily, and a name loads its wing on first use."""
+    code = (
+        "import sys, agents\n"
+        "heavy = [m for m in ('torch', 'stable_baselines3', 'gymnasium', 'numba')"
+        " if m in sys.modules]\n"
+        "assert callable(agents.make_expert) and callable(agents.rollout)\n"
+        "print(heavy, sorted(set(agents.__all__) - set(dir(agents))))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[] []", out.stdout + out.stderr

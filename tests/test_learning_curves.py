@@ -1,4 +1,4 @@
-"""``agents.learning_curves``: the shipped agents' curves are package data that an installed
+"""``agents.rl.learning_curves``: the shipped agents' curves are package data that an installed
 package reads without a source checkout, and a run's ``eval_curve.json`` reads back."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.learning_curves import (
+from agents.rl.learning_curves import (
     LearningCurve,
     expert_level,
     read_curve,
@@ -55,7 +55,7 @@ def test_the_curves_are_in_the_wheel_and_read_from_an_installed_copy(tmp_path: P
         assert "agents/shipped/curves.json" in zf.namelist()
         zf.extractall(site)
     code = (
-        "import agents.learning_curves as lc, pathlib; "
+        "import agents.rl.learning_curves as lc, pathlib; "
         f"assert pathlib.Path(lc.__file__).is_relative_to(pathlib.Path(r'{site}')); "
         "c = lc.shipped_curves(); print(len(c), int(c['bc+dagger'].env_steps[-1]))"
     )

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from agents.metrics import (
+from agents.evaluation.metrics import (
     MetricsConfig,
     compute_metrics,
     convergence_time,
@@ -13,7 +13,7 @@ from agents.metrics import (
     summarize,
     total_variation_per_second,
 )
-from agents.rollout import Trajectory
+from agents.evaluation.rollout import Trajectory
 
 DT = 0.01
 

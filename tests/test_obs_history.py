@@ -11,13 +11,13 @@ import numpy as np
 import pytest
 from stable_baselines3.common.vec_env import VecFrameStack, VecNormalize
 
-from agents.integral_obs import VecErrorIntegral
-from agents.obs_history import INTEGRAL_WRAPPER, ObservationHistory
+from agents.evaluation.rollout import rollout
 from agents.outputs import UsageError
-from agents.rollout import rollout
-from agents.sb3_models import SB3Agent, load_agent, read_metadata
-from agents.train import TrainOptions, train
-from agents.vec_env import PendubotSB3VecEnv
+from agents.policies.integral_obs import VecErrorIntegral
+from agents.policies.obs_history import INTEGRAL_WRAPPER, ObservationHistory
+from agents.policies.sb3_models import SB3Agent, load_agent, read_metadata
+from agents.rl.train import TrainOptions, train
+from agents.rl.vec_env import PendubotSB3VecEnv
 from pendubot_env.config import V2_REWARD
 from pendubot_env.env import PendubotTrackEnv
 
@@ -105,8 +105,8 @@ def test_a_trained_history_model_loads_and_predicts_as_it_was_evaluated(tmp_path
     """pendubot train with frame_stack 3 and the integral: the file records the history, the
     model's space is 3 x 7, load_agent's predict takes raw (6,) observations and threads its
     state (a rollout runs), and its actions equal those of the in-training evaluation policy
-    (agents.imitation.RawObsPolicy with the same history) over a whole episode."""
-    from agents.imitation import RawObsPolicy
+    (agents.rl.imitation.RawObsPolicy with the same history) over a whole episode."""
+    from agents.rl.imitation import RawObsPolicy
 
     res = train(_opts(tmp_path))
     meta = read_metadata(res.model_path)
@@ -133,7 +133,7 @@ def test_a_trained_history_model_loads_and_predicts_as_it_was_evaluated(tmp_path
         obs, _, term, trunc, _ = env.step(a1)
         if term or trunc:
             break
-    # agents.rollout threads the state the same way: the same torques (float32 actions
+    # agents.evaluation.rollout threads the state the same way: the same torques (float32 actions
     # scaled to N m in float64)
     traj = rollout(PendubotTrackEnv(episode_duration=0.5, **V2_REWARD), agent, seed=2)
     np.testing.assert_allclose(traj.torque, np.array(actions) * traj.tau_max, rtol=1e-12)

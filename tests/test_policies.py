@@ -1,11 +1,11 @@
-"""The policy registry (agents.policies): names, construction, errors."""
+"""The policy registry (agents.policies.registry): names, construction, errors."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from agents.policies import (
+from agents.policies.registry import (
     POLICY_NAMES,
     available_policies,
     describe_policy,

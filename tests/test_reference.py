@@ -156,7 +156,7 @@ def test_vector_env_follows_the_reference_through_autoresets(plant):
 
 
 def test_sb3_vec_env_follows_the_reference_through_same_step_resets():
-    from agents.vec_env import PendubotSB3VecEnv
+    from agents.rl.vec_env import PendubotSB3VecEnv
 
     for plant in ("default", "coarse", "v1"):
         kwargs = PLANTS[plant]
@@ -194,8 +194,8 @@ def test_batched_closed_loop_follows_the_reference(policy_name, plant):
     under the recorded torque; a frozen row stays put after its termination. (The elbow
     friction of the "friction" plant makes every row fall under these nominal-model
     controllers, so the closed loop takes friction at the shoulder only.)"""
-    from agents.batch_rollout import Segment, run_closed_loop, start_batch
-    from agents.policies import make_policy
+    from agents.evaluation.batch_rollout import Segment, run_closed_loop, start_batch
+    from agents.policies.registry import make_policy
 
     plants = {**PLANTS, "shoulder-friction": {"params": {"mu1": 0.05, "coulomb1": 0.03}}}
     kwargs = {k: v for k, v in plants[plant].items() if k in ("params", "exo", "tau_max")}

@@ -1,5 +1,5 @@
-"""Residual RL over the expert (``agents.residual``, ``pendubot train --residual``) and the
-randomised batched VecEnv it trains on (``agents.randomized_vec_env``).
+"""Residual RL over the expert (``agents.policies.residual``, ``pendubot train --residual``) and the
+randomised batched VecEnv it trains on (``agents.rl.randomized_vec_env``).
 
 Tiny budgets: these tests check the plumbing (the bound, the zero start, clipping, the
 expert's state, saving and loading, the CLI), never learning.
@@ -17,26 +17,25 @@ import torch as th
 from stable_baselines3 import PPO
 
 from agents.cli import main
-from agents.evaluate import run_conditions
-from agents.expert import PAPER_EXO_STATE, PAPER_STATE, simulate_closed_loop
-from agents.imitation import RawObsPolicy
-from agents.policies import make_policy
-from agents.randomized_vec_env import RandomizedSB3VecEnv
-from agents.residual import (
+from agents.evaluation.evaluate import run_conditions
+from agents.evaluation.paper import PAPER_EXO_STATE, PAPER_STATE, simulate_closed_loop
+from agents.evaluation.suite import default_suite
+from agents.policies.registry import make_policy
+from agents.policies.residual import (
     DEFAULT_BOUND,
     TRAIN_RANDOMIZATION,
     ExpertBank,
     ResidualPolicy,
-    ResidualVecEnv,
     check_bound,
     check_gate,
     surface_gate,
-    zero_init_residual,
 )
-from agents.sb3_models import load_agent, read_metadata, save_agent
-from agents.suite import default_suite
-from agents.train import HYPERPARAMS_DIR, TrainOptions, load_hyperparams
-from agents.vec_env import PendubotSB3VecEnv
+from agents.policies.sb3_models import load_agent, read_metadata, save_agent
+from agents.rl.imitation import RawObsPolicy
+from agents.rl.randomized_vec_env import RandomizedSB3VecEnv
+from agents.rl.residual_env import ResidualVecEnv, zero_init_residual
+from agents.rl.train import HYPERPARAMS_DIR, TrainOptions, load_hyperparams
+from agents.rl.vec_env import PendubotSB3VecEnv
 from agents.zoo import read_hyperparams_file
 from pendubot_env import ENV_ID_V2, ENV_KWARGS
 from pendubot_env.params import PendubotParams
@@ -384,7 +383,7 @@ def test_cli_residual_training_run_and_evaluate(tmp_path, capsys):
 
 
 def test_residual_eval_plants_are_the_nominal_and_randomised_ones():
-    from agents.train import residual_eval_plants
+    from agents.rl.train import residual_eval_plants
 
     plants = residual_eval_plants(3, PendubotParams())
     assert plants[0] == PendubotParams() and len(set(plants)) == 4

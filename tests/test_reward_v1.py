@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 import pendubot_env
-from agents.policies import make_policy
-from agents.vec_env import PendubotSB3VecEnv
+from agents.policies.registry import make_policy
+from agents.rl.vec_env import PendubotSB3VecEnv
 from pendubot_env import reference as R  # noqa: N812 (the spec, read as R.step)
 from pendubot_env.config import HALF_PI, V1_REWARD, TaskConfig
 from pendubot_env.env import PendubotTrackEnv, task_spec

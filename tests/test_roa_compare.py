@@ -1,4 +1,5 @@
-"""Region-of-attraction maps (agents.roa) and ``pendubot compare`` (agents.compare)."""
+"""Region-of-attraction maps (agents.evaluation.roa) and ``pendubot compare``
+(agents.evaluation.compare)."""
 
 from __future__ import annotations
 
@@ -10,9 +11,8 @@ import numpy as np
 import pytest
 
 from agents.cli import main
-from agents.compare import SUMMARY_COLUMNS, compare
-from agents.policies import POLICY_NAMES
-from agents.roa import (
+from agents.evaluation.compare import SUMMARY_COLUMNS, compare
+from agents.evaluation.roa import (
     RoaMap,
     check_tau_max,
     plot_maps,
@@ -20,7 +20,8 @@ from agents.roa import (
     simulate_starts,
     wilson_interval,
 )
-from agents.suite import Suite, quick_suite
+from agents.evaluation.suite import Suite, quick_suite
+from agents.policies.registry import POLICY_NAMES
 
 
 def test_roa_marks_the_papers_start_and_the_far_corners() -> None:
@@ -200,7 +201,7 @@ def test_cli_roa_bad_tau_max_is_exit_2(
 
 
 def test_cli_roa_inf_for_an_sb3_agent_is_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
-    from agents.sb3_models import shipped_agents
+    from agents.policies.sb3_models import shipped_agents
 
     name = next(iter(shipped_agents()))
     assert main(["roa", "--policy", f"shipped:{name}", "--tau-max", "inf"]) == 2

@@ -2,9 +2,10 @@
 
 The sweep runs all episodes of a policy in lock step with its own perturbation layer; these
 tests hold it to the single-env path (``PendubotTrack-v0`` + :mod:`pendubot_env.wrappers` +
-:func:`agents.rollout.rollout` + :func:`agents.metrics.compute_metrics`) and to
-:func:`agents.batch_rollout.batched_closed_loop`, row by row. Episodes are kept short (4-8 s)
-so that the file stays light.
+:func:`agents.evaluation.rollout.rollout` + :func:`agents.evaluation.metrics.compute_metrics`) and
+to
+:func:`agents.evaluation.batch_rollout.batched_closed_loop`, row by row. Episodes are kept short
+(4-8 s) so that the file stays light.
 """
 
 from __future__ import annotations
@@ -15,11 +16,10 @@ import math
 import numpy as np
 import pytest
 
-from agents.batch_rollout import batched_closed_loop
 from agents.cli import main
-from agents.metrics import MetricsConfig, compute_metrics
-from agents.policies import make_policy
-from agents.robustness import (
+from agents.evaluation.batch_rollout import batched_closed_loop
+from agents.evaluation.metrics import MetricsConfig, compute_metrics
+from agents.evaluation.robustness import (
     DEFAULT_SWEEP,
     QUICK_SWEEP,
     SWEEP_VERSION,
@@ -28,7 +28,8 @@ from agents.robustness import (
     load_sweep,
     run_sweep,
 )
-from agents.rollout import rollout
+from agents.evaluation.rollout import rollout
+from agents.policies.registry import make_policy
 from pendubot_env import ExosystemParams, PendubotParams, PendubotTrackEnv
 from pendubot_env.wrappers import ActuatorLag, InputDelay
 

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import pendubot_env  # noqa: F401
-from agents.rollout import rollout
+from agents.evaluation.rollout import rollout
 
 
 class ConstantPolicy:

@@ -15,10 +15,11 @@ from stable_baselines3 import PPO, SAC, TD3
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 
 import pendubot_env  # noqa: F401  (registers the env)
-from agents.evaluate import run_conditions
-from agents.metrics import MetricsConfig, compute_metrics
-from agents.rollout import rollout
-from agents.sb3_models import (
+from agents.evaluation.evaluate import run_conditions
+from agents.evaluation.metrics import MetricsConfig, compute_metrics
+from agents.evaluation.rollout import rollout
+from agents.evaluation.suite import quick_suite
+from agents.policies.sb3_models import (
     METADATA_NAME,
     deterministic_action,
     load_agent,
@@ -26,7 +27,6 @@ from agents.sb3_models import (
     save_agent,
     shipped_agents,
 )
-from agents.suite import quick_suite
 from pendubot_env import ENV_ID
 
 ALGOS = {"ppo": PPO, "sac": SAC, "td3": TD3}

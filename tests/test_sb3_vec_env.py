@@ -5,7 +5,7 @@ import pytest
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-from agents.vec_env import PendubotSB3VecEnv
+from agents.rl.vec_env import PendubotSB3VecEnv
 from pendubot_env.env import PendubotTrackEnv
 
 N = 4

@@ -1,4 +1,4 @@
-"""The versioned benchmark suite (agents.suite)."""
+"""The versioned benchmark suite (agents.evaluation.suite)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from agents.suite import SUITE_VERSION, Condition, Suite, default_suite, quick_suite
+from agents.evaluation.suite import SUITE_VERSION, Condition, Suite, default_suite, quick_suite
 from pendubot_env.env import PendubotTrackEnv
 from pendubot_env.params import ExosystemParams, PendubotParams
 

@@ -5,7 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agents.expert import PAPER_EXO_STATE, PAPER_STATE, simulate_closed_loop, tracking_metrics
+from agents.evaluation.paper import (
+    PAPER_EXO_STATE,
+    PAPER_STATE,
+    simulate_closed_loop,
+    tracking_metrics,
+)
 from controllers.gains import PAPER_GAINS, compute_gains
 from controllers.manifold import computed_manifold, paper_manifold
 from controllers.policy import SuperTwistingExpert

@@ -14,8 +14,8 @@ import torch as th
 
 from agents.algos import ALGO_NAMES
 from agents.cli import main
-from agents.sb3_models import load_agent
-from agents.train import (
+from agents.policies.sb3_models import load_agent
+from agents.rl.train import (
     HYPERPARAMS_DIR,
     TrainOptions,
     eval_starts,
@@ -329,7 +329,7 @@ def test_held_out_return_is_the_trained_versions_reward(env_id):
     beyond the tolerance, which is float32-observation rounding carried over 200 steps."""
     import gymnasium as gym
 
-    from agents.policies import make_policy
+    from agents.policies.registry import make_policy
     from pendubot_env import ENV_KWARGS
 
     kwargs = {**ENV_KWARGS[env_id], "episode_duration": 2.0}

@@ -21,9 +21,9 @@ import pytest
 from test_zoo import zoo_train
 
 from agents.cli import main
-from agents.sb3_models import load_agent
-from agents.train import read_config
-from agents.tune import export_best, trial_score, tune
+from agents.policies.sb3_models import load_agent
+from agents.rl.train import read_config
+from agents.rl.tune import export_best, trial_score, tune
 from pendubot_env import ENV_ID
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -18,8 +18,8 @@ from stable_baselines3.common.running_mean_std import RunningMeanStd
 
 from agents.algos import ALGORITHMS
 from agents.cli import main
-from agents.sb3_models import load_agent
-from agents.train import HYPERPARAMS_DIR, load_hyperparams, read_config
+from agents.policies.sb3_models import load_agent
+from agents.rl.train import HYPERPARAMS_DIR, load_hyperparams, read_config
 from agents.zoo import (
     entry_to_yaml,
     parse_entry,

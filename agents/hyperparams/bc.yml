@@ -1,4 +1,4 @@
-# Behaviour cloning / DAgger / replay pre-fill settings (agents.imitation.BCConfig), read by
+# Behaviour cloning / DAgger / replay pre-fill settings (agents.rl.imitation.BCConfig), read by
 # `pendubot train --bc/--dagger/--prefill`; a --config file's "bc" mapping overrides them. None
 # of these come from the RL Zoo (it has no imitation entries): all are ours, the comment on each
 # line says why. Not read by the Zoo.

@@ -3,7 +3,7 @@
 # `python -m rl_zoo3.train --algo ppo_lstm --conf-file` this file. The comment on each line is the
 # value's source. Zoo = rl_zoo3 2.9.2's hyperparams/ppo_lstm.yml, InvertedDoublePendulumBulletEnv-v0
 # entry. The LSTM is there for memory: the expert's super-twisting integral is a state the
-# observation does not hold (agents/imitation.py). An LSTM step costs far more than an MLP's,
+# observation does not hold (agents/rl/imitation.py). An LSTM step costs far more than an MLP's,
 # so the batch is smaller than ppo.yml's 256 envs.
 PendubotTrack-v0:
   n_timesteps: 300000  # ours: ppo.yml's v0 budget (the Zoo uses 2e6)

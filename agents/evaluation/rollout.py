@@ -3,7 +3,7 @@
 A policy is anything with ``predict(observation, state=None, episode_start=None,
 deterministic=True) -> (action, state)``: an SB3 model, the super-twisting expert, a baseline
 controller. :func:`rollout` runs one episode on a single environment and returns a
-:class:`Trajectory`, from which :mod:`agents.metrics` scores it after the fact.
+:class:`Trajectory`, from which :mod:`agents.evaluation.metrics` scores it after the fact.
 """
 
 from __future__ import annotations
@@ -11,29 +11,18 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
 from agents.outputs import atomic_path
+from agents.policies.base import Policy
 
-__all__ = ["Policy", "Trajectory", "rollout"]
+__all__ = ["Trajectory", "rollout"]
 
 FloatArray = NDArray[np.float64]
-
-
-class Policy(Protocol):
-    """SB3's ``PolicyPredictor`` protocol (``stable_baselines3.common.type_aliases``)."""
-
-    def predict(
-        self,
-        observation: Any,
-        state: Any = None,
-        episode_start: Any = None,
-        deterministic: bool = False,
-    ) -> tuple[Any, Any]: ...
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,7 @@
 * :func:`rollout_env` runs one episode of ``PendubotTrack-v0`` through the expert's
   ``predict`` and records the float64 trajectory from ``info``.
 * :func:`simulate_closed_loop` runs the same loop without the env, batched over initial
-  conditions, on the float64 state (:func:`agents.batch_rollout.run_closed_loop`).
+  conditions, on the float64 state (:func:`agents.evaluation.batch_rollout.run_closed_loop`).
 * :func:`tracking_metrics` computes the metrics of ``pendubot reproduce``.
 """
 
@@ -17,9 +17,9 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from agents.batch_rollout import Segment, run_closed_loop, start_batch
-from agents.metrics import convergence_time, total_variation_per_second
-from agents.rollout import rollout
+from agents.evaluation.batch_rollout import Segment, run_closed_loop, start_batch
+from agents.evaluation.metrics import convergence_time, total_variation_per_second
+from agents.evaluation.rollout import rollout
 from controllers.policy import SuperTwistingExpert
 from pendubot_env.integrators import DEFAULT_SUBSTEPS
 from pendubot_env.params import PendubotParams
@@ -28,7 +28,6 @@ from pendubot_env.validation import as_state, check_int, check_positive
 __all__ = [
     "PAPER_EXO_STATE",
     "PAPER_STATE",
-    "make_expert",
     "rollout_env",
     "simulate_closed_loop",
     "tracking_metrics",
@@ -36,28 +35,13 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
+
 #: The paper's initial plant state (Section V).
 PAPER_STATE = (1.3, 0.2, 0.0, 0.0)
+
+
 #: The paper's initial exosystem state: the reference starts at its peak, amplitude 1 rad.
 PAPER_EXO_STATE = (0.0, 1.0)
-
-
-def make_expert(env: gym.Env[Any, Any], **kwargs: Any) -> SuperTwistingExpert:
-    """A :class:`SuperTwistingExpert` with ``dt`` and ``tau_max`` taken from ``env.unwrapped``.
-
-    Other keyword arguments go to the constructor (an unknown one is a ``TypeError``);
-    passing ``dt`` or ``tau_max`` is a ``ValueError`` (they are the env's). The nominal
-    ``params`` stay the controller's own (default: the paper's), whatever the env's plant.
-    """
-    for key in ("dt", "tau_max"):
-        if key in kwargs:
-            raise ValueError(f"{key} is read from the environment; do not pass it to make_expert")
-    base = env.unwrapped
-    try:
-        dt, tau_max = float(base.dt), float(base.tau_max)  # type: ignore[attr-defined]
-    except AttributeError:
-        raise TypeError("env.unwrapped must have attributes dt and tau_max") from None
-    return SuperTwistingExpert(dt=dt, tau_max=tau_max, **kwargs)
 
 
 def rollout_env(
@@ -187,7 +171,7 @@ def tracking_metrics(
         ``reaching_time``: the first time after which ``|sigma| < band`` at every later
         sample (s; ``inf`` if the last sample is outside the band);
         ``max_torque`` (N m) over the whole run; ``q1_min_deg``, ``q1_max_deg``;
-        ``torque_tv_per_s``: :func:`agents.metrics.total_variation_per_second` of the
+        ``torque_tv_per_s``: :func:`agents.evaluation.metrics.total_variation_per_second` of the
         torque samples in ``window`` (N m / s), the definition every policy is scored with.
     """
     t = np.asarray(t, dtype=np.float64)

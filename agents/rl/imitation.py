@@ -43,10 +43,10 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecNormalize
 
 from agents.algos import AlgoSpec
-from agents.obs_history import ObservationHistory
-from agents.rollout import Policy
-from agents.sb3_models import deterministic_action, history_action, spec_of
-from agents.vec_env import PendubotSB3VecEnv
+from agents.policies.base import Policy
+from agents.policies.obs_history import ObservationHistory
+from agents.policies.sb3_models import deterministic_action, history_action, spec_of
+from agents.rl.vec_env import PendubotSB3VecEnv
 from controllers.policy import SuperTwistingExpert
 from pendubot_env.params import PendubotParams
 from pendubot_env.validation import check_int, check_positive
@@ -449,7 +449,7 @@ def behaviour_clone(
 
 class RawObsPolicy:
     """An SB3 model behind ``predict`` on raw observations (DAgger's learner, the training's
-    held-out evaluation), with the model's observation history (:mod:`agents.obs_history`)
+    held-out evaluation), with the model's observation history (:mod:`agents.policies.obs_history`)
     rebuilt and carried in ``predict``'s state if it has one."""
 
     def __init__(

@@ -21,7 +21,7 @@ Semantics
   episode length, a row that never terminated ends there by its own time limit anyway.
 * :attr:`row_alpha` and :attr:`row_params` hold each row's current exosystem frequency and
   plant (what a regulator that is told the exosystem, such as the residual agent's expert,
-  needs; see :mod:`agents.residual`).
+  needs; see :mod:`agents.policies.residual`).
 
 Why groups and not per-row tasks: the kernels take one task record per call; per-row records
 would change the compiled kernels, which the reference tests pin. ``benchmarks/bench_residual.py``
@@ -39,7 +39,7 @@ from numpy.typing import NDArray
 from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
-from agents.vec_env import PendubotSB3VecEnv
+from agents.rl.vec_env import PendubotSB3VecEnv
 from pendubot_env.env import PendubotTrackEnv
 from pendubot_env.params import ExosystemParams, PendubotParams
 from pendubot_env.validation import check_int

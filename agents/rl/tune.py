@@ -8,9 +8,9 @@
                   [--out DIR] [--export FILE] [--quiet]
 
 Each trial samples hyperparameters (:func:`sample_hyperparams`), trains with
-:func:`agents.train.train` on the batched :class:`agents.vec_env.PendubotSB3VecEnv` into
+:func:`agents.rl.train.train` on the batched :class:`agents.rl.vec_env.PendubotSB3VecEnv` into
 ``OUT/trial_NNNN`` (a complete run directory), and is scored by the held-out tracking
-evaluation that ``pendubot train`` already runs (:class:`agents.train.TrackingEvalCallback`):
+evaluation that ``pendubot train`` already runs (:class:`agents.rl.train.TrackingEvalCallback`):
 success rate first, then the median steady-state RMS error (:func:`trial_score`). Each
 evaluation is reported to Optuna at its index (evaluation ``k`` comes after about
 ``k * timesteps / evals`` env-steps in every trial), and the pruner (Optuna's ``MedianPruner`` by
@@ -36,7 +36,6 @@ stays an optional extra.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
@@ -47,22 +46,14 @@ from typing import Any
 
 import optuna
 
-from agents.algos import ALGO_NAMES, AlgoSpec, get_algo
+from agents.algos import AlgoSpec, get_algo
 from agents.outputs import UsageError, atomic_write_text
-from agents.train import TrainOptions, load_hyperparams, read_config, train
+from agents.rl.train import TrainOptions, load_hyperparams, train
 from agents.zoo import entry_to_yaml
 from pendubot_env import ENV_ID_V2, ENV_KWARGS
 from pendubot_env.validation import check_int
 
-__all__ = [
-    "add_arguments",
-    "export_best",
-    "open_study",
-    "run",
-    "sample_hyperparams",
-    "trial_score",
-    "tune",
-]
+__all__ = ["export_best", "open_study", "sample_hyperparams", "trial_score", "tune"]
 
 
 def trial_score(record: Mapping[str, Any], eval_episodes: int) -> float:
@@ -337,68 +328,3 @@ def export_best(study: optuna.Study, path: Path, *, algo: str, env_id: str) -> P
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     return atomic_write_text(path, entry_to_yaml(env_id, hp, out_sources, header=header))
-
-
-# ---------------------------------------------------------------------------------- CLI
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Options of ``pendubot tune``."""
-    parser.add_argument("--algo", required=True, choices=ALGO_NAMES)
-    parser.add_argument("--trials", type=int, required=True,
-                        help="trials this worker runs (0: only --export)")  # fmt: skip
-    parser.add_argument("--storage", default=None,
-                        help="Optuna storage: an RDB URL (sqlite:///F, postgresql://...) or "
-                             "journal:PATH (default sqlite:///OUT/study.db)")  # fmt: skip
-    parser.add_argument("--study", default=None,
-                        help="study name (default pendubot-ALGO-ENV)")  # fmt: skip
-    parser.add_argument("--timeout", type=float, default=None,
-                        help="stop starting trials after this many seconds")  # fmt: skip
-    parser.add_argument("--env", default=ENV_ID_V2, choices=sorted(ENV_KWARGS), dest="env_id")
-    parser.add_argument("--timesteps", type=int, default=None,
-                        help="env-steps per trial (default: a third of n_timesteps)")  # fmt: skip
-    parser.add_argument("--n-envs", type=int, default=None, dest="n_envs")
-    parser.add_argument("--evals", type=int, default=5, help="evaluations per trial (5)")
-    parser.add_argument("--eval-episodes", type=int, default=8, dest="eval_episodes")
-    parser.add_argument("--config", type=Path, default=None,
-                        help="fixed hyperparameter overrides (as train's)")  # fmt: skip
-    parser.add_argument("--pruner", default="median", choices=["median", "none"])
-    parser.add_argument("--sampler-seed", type=int, default=None, dest="sampler_seed")
-    parser.add_argument("--seed", type=int, default=0, help="training seed of every trial")
-    parser.add_argument("--out", type=Path, default=None,
-                        help="trial run directories (default runs/tune_ALGO)")  # fmt: skip
-    parser.add_argument("--export", type=Path, default=None,
-                        help="write the best trial here as an RL Zoo YAML entry")  # fmt: skip
-    parser.add_argument("--quiet", action="store_true", help="no per-trial lines")
-
-
-def run(args: argparse.Namespace) -> int:
-    """Entry point of ``pendubot tune``."""
-    t0 = time.perf_counter()
-    out = args.out or Path("runs") / f"tune_{args.algo}"
-    try:
-        config = {} if args.config is None else read_config(args.config, args.env_id)
-        study = tune(
-            args.algo, trials=args.trials, out=out, storage=args.storage, study=args.study,
-            timeout=args.timeout, env_id=args.env_id, timesteps=args.timesteps,
-            n_envs=args.n_envs, evals=args.evals, eval_episodes=args.eval_episodes,
-            config=config, pruner=args.pruner, sampler_seed=args.sampler_seed, seed=args.seed,
-            quiet=args.quiet,
-        )  # fmt: skip
-    except (ValueError, TypeError, FileNotFoundError) as exc:
-        raise UsageError(str(exc)) from None
-    states = [t.state.name.lower() for t in study.trials]
-    counts = {s: states.count(s) for s in sorted(set(states))}
-    print(
-        f"study {study.study_name}: {len(states)} trials "
-        f"({', '.join(f'{n} {s}' for s, n in counts.items())}) in {time.perf_counter() - t0:.0f} s"
-    )
-    if "complete" in counts:
-        b = study.best_trial
-        ev = b.user_attrs.get("best_eval", {})
-        print(
-            f"best: trial {b.number}, score {b.value:.4f} (success {ev.get('success_rate')}, "
-            f"RMS {ev.get('rms_error_median')}), {b.params}"
-        )
-    if args.export is not None:
-        path = export_best(study, args.export, algo=args.algo, env_id=args.env_id)
-        print(f"wrote {path}")
-    return 0

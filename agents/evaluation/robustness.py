@@ -4,13 +4,13 @@ For every *axis* of perturbation (a plant parameter scaled away from the control
 nominal model, friction, actuator strength, the reference's frequency/amplitude/phase,
 measurement noise, torque noise, actuator lag, input delay, torque pulses) the sweep runs a
 grid of *levels*, each from the same initial conditions, for every policy. The policies are
-always built on the **nominal** model (:func:`agents.policies.make_policy` with the paper's
+always built on the **nominal** model (:func:`agents.policies.registry.make_policy` with the paper's
 parameters and ``alpha = 0.3``); only the plant, the reference or the signal path changes.
 
 A level *tracks* when every one of its episodes tracks: no termination and a steady-state RMS
-tracking error (over ``t >= window_start``, as in :mod:`agents.metrics`) below
-``success_rms`` (default 0.05 rad, :class:`agents.metrics.MetricsConfig`). The **score** of a
-policy on an axis is the fraction of the axis's levels that track.
+tracking error (over ``t >= window_start``, as in :mod:`agents.evaluation.metrics`) below
+``success_rms`` (default 0.05 rad, :class:`agents.evaluation.metrics.MetricsConfig`). The **score**
+of a policy on an axis is the fraction of the axis's levels that track.
 
 Outputs (``--out``, default ``./pendubot_robustness``):
 
@@ -46,7 +46,6 @@ Example::
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import json
 import math
@@ -59,9 +58,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.batch_rollout import Segment, run_closed_loop, start_batch
-from agents.outputs import OutputDir, UsageError, atomic_path
-from agents.rollout import Policy
+from agents.evaluation.batch_rollout import Segment, run_closed_loop, start_batch
+from agents.outputs import OutputDir, atomic_path
+from agents.policies.base import Policy
 from pendubot_env.batch import PendubotBatch
 from pendubot_env.env import OBS_HIGH, OBS_LOW, PendubotTrackEnv
 from pendubot_env.params import ExosystemParams, PendubotParams
@@ -82,19 +81,19 @@ __all__ = [
     "Axis",
     "SweepConfig",
     "SweepResult",
-    "add_arguments",
     "load_sweep",
-    "run",
     "run_sweep",
     "write_outputs",
 ]
 
 FloatArray = NDArray[np.float64]
 
+
 #: Version of the sweep definition format and of the default sweep. Bump it when a default
 #: axis, level, threshold or the meaning of a kind changes: results of different versions
 #: are not comparable.
 SWEEP_VERSION = 1
+
 
 #: What an axis's level means, by kind.
 AXIS_KINDS: dict[str, str] = {
@@ -110,7 +109,11 @@ AXIS_KINDS: dict[str, str] = {
     "delay": "pure input delay (s, a whole number of control periods)",
     "pulses": "torque pulse magnitude (N m); rate and duration from the sweep",
 }
+
+
 _PLANT_KINDS = ("scale", "value", "alpha", "alpha_known")
+
+
 _FIELDS = tuple(PendubotParams.__dataclass_fields__)
 
 
@@ -297,7 +300,10 @@ def _scale(name: str, fields: tuple[str, ...], levels: tuple[float, ...]) -> Axi
 
 
 _SCALES = (0.5, 0.7, 0.85, 1.0, 1.15, 1.3, 1.5)
+
+
 _FRICTION = (0.0, 0.002, 0.005, 0.01, 0.02, 0.05)
+
 
 #: The default sweep (:data:`SWEEP_VERSION` 1).
 DEFAULT_SWEEP = SweepConfig(
@@ -326,6 +332,7 @@ DEFAULT_SWEEP = SweepConfig(
         Axis("pulses", "pulses", (0.0, 0.5, 1.0, 2.0, 4.0), 0.0, "N m"),
     )
 )
+
 
 #: A small sweep for tests and ``--quick``: 12 s episodes, the paper's start only.
 QUICK_SWEEP = SweepConfig(
@@ -553,7 +560,7 @@ def run_sweep(
     *,
     progress: bool = False,
 ) -> SweepResult:
-    """Run the sweep for every policy name (see :func:`agents.policies.make_policy`).
+    """Run the sweep for every policy name (see :func:`agents.policies.registry.make_policy`).
 
     Parameters
     ----------
@@ -564,7 +571,7 @@ def run_sweep(
     progress : bool
         Show a tqdm progress bar over the simulated control periods.
     """
-    from agents.policies import POLICY_NAMES, check_distinct, make_policy
+    from agents.policies.registry import POLICY_NAMES, check_distinct, make_policy
 
     if isinstance(policies, str) or not policies:
         raise ValueError("policies must be a non-empty sequence of policy names")
@@ -662,7 +669,7 @@ def _level(axis: Axis, v: float) -> str:
 
 
 def _markdown(res: SweepResult) -> str:
-    from agents.policies import policy_labels
+    from agents.policies.registry import policy_labels
 
     cfg = res.config
     scores = res.scores()
@@ -726,7 +733,7 @@ def _plot(res: SweepResult, axis: Axis, path: Path) -> None:
     # so notebooks keep plotting inline
     from matplotlib.figure import Figure
 
-    from agents.policies import policy_labels
+    from agents.policies.registry import policy_labels
 
     labels = policy_labels(res.policies)
     fig = Figure(figsize=(6.4, 4.0), layout="constrained")
@@ -774,7 +781,7 @@ def write_outputs(
     if not isinstance(out, OutputDir):
         with OutputDir(out, command="robustness", overwrite=overwrite) as target:
             return write_outputs(res, target)
-    from agents.policies import policy_labels
+    from agents.policies.registry import policy_labels
 
     paths = [out.write_text("robustness.md", _markdown(res))]
     cols = list(res.rows[0])
@@ -802,65 +809,3 @@ def write_outputs(
         _plot(res, axis, png)
         paths.append(png)
     return paths
-
-
-# ====================================================================== CLI
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Options of ``pendubot robustness``."""
-    parser.add_argument(
-        "--policy",
-        nargs="+",
-        action="extend",
-        metavar="NAME",
-        help="policies to test (--policy a b or --policy a --policy b): a controller name, "
-        "ALGO:PATH or shipped:NAME "
-        "(default: every controller and every shipped agent)",
-    )
-    parser.add_argument(
-        "--out", type=Path, default=Path("pendubot_robustness"),
-        help="output directory (default ./pendubot_robustness)",
-    )  # fmt: skip
-    parser.add_argument(
-        "--quick", action="store_true", help="the small QUICK_SWEEP (12 s, 2-3 levels per axis)"
-    )
-    parser.add_argument(
-        "--sweep", type=Path, default=None,
-        help="a sweep definition (JSON, e.g. a previous run's sweep.json) instead of the default",
-    )  # fmt: skip
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
-    parser.add_argument(
-        "--overwrite", action="store_true",
-        help="replace a previous run in --out (the files of its manifest)",
-    )  # fmt: skip
-
-
-def run(args: argparse.Namespace) -> int:
-    """Run ``pendubot robustness``; print the score table and the output paths.
-
-    The options, the sweep file, the policies and ``--out`` are checked before the sweep
-    runs: a problem is one line and exit code 2.
-    """
-    from agents.policies import available_policies, check_distinct, make_policy
-
-    try:
-        if args.quick and args.sweep is not None:
-            raise ValueError("--quick and --sweep are exclusive")
-        config = QUICK_SWEEP if args.quick else DEFAULT_SWEEP
-        if args.sweep is not None:
-            config = load_sweep(args.sweep)
-        policies = check_distinct(args.policy or available_policies())
-        for name in policies:
-            make_policy(name, dt=config.dt)
-        out = OutputDir(args.out, command="robustness", overwrite=args.overwrite)
-    except (ValueError, TypeError, FileNotFoundError) as exc:
-        raise UsageError(str(exc)) from None
-    res = run_sweep(policies, config, progress=not args.no_progress)
-    with out:
-        paths = write_outputs(res, out)
-    text = (args.out / "robustness.md").read_text()
-    print(text.split("## Worst")[0].rstrip())
-    print(
-        f"\nwrote {len(paths)} files to {args.out}/; sweep {res.seconds['total']:.1f} s wall, "
-        f"{res.cpu_seconds['total']:.1f} s CPU"
-    )
-    return 0

@@ -15,14 +15,14 @@ integral. The clip (default 1 rad s) bounds it where the arm falls (``|q2|`` up 
 
 * :class:`ErrorIntegralObservation` is a Gymnasium ``ObservationWrapper`` for one env.
 * :class:`VecErrorIntegral` is an SB3 ``VecEnvWrapper`` for the batched
-  :class:`agents.vec_env.PendubotSB3VecEnv` (or any VecEnv of the task): SB3's same-step
+  :class:`agents.rl.vec_env.PendubotSB3VecEnv` (or any VecEnv of the task): SB3's same-step
   autoreset returns the reset observation of a finished row, whose integral restarts at 0,
   and ``infos[i]["terminal_observation"]`` gets the finished episode's last integral.
 
 Both run :func:`integral_step` on float64 values of the float32 observation, so a
 ``DummyVecEnv`` of the single wrapper and the vector wrapper agree bit for bit
 (``tests/test_integral_obs.py``). ``pendubot train`` trains with it through
-:mod:`agents.obs_history` (the Zoo key ``env_wrapper``).
+:mod:`agents.policies.obs_history` (the Zoo key ``env_wrapper``).
 """
 
 from __future__ import annotations

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from agents.rollout import Trajectory
+from agents.evaluation.rollout import Trajectory
 from pendubot_env.validation import check_positive
 
 __all__ = [

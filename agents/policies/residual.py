@@ -27,8 +27,8 @@ where the expert is exact for its model, it acts alone) rising to 1 at ``|sigma|
 
 :class:`ResidualVecEnv` is the training side (an SB3 ``VecEnvWrapper`` over the batched
 envs), :class:`ResidualPolicy` the predicting side (SB3's ``predict``, the expert's ``u1``
-threaded through ``state`` as the expert does); :func:`agents.sb3_models.load_agent` returns
-a :class:`ResidualPolicy` for a file whose ``pendubot.json`` holds a ``"residual"`` record.
+threaded through ``state`` as the expert does); :func:`agents.policies.sb3_models.load_agent`
+returns a :class:`ResidualPolicy` for a file whose ``pendubot.json`` holds a ``"residual"`` record.
 """
 
 from __future__ import annotations
@@ -38,15 +38,14 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-import torch as th
 from gymnasium import spaces
 from numpy.typing import NDArray
-from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
-from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
-from agents.rollout import Policy
+from agents.policies.base import Policy
+from agents.policies.classical import CONTROLLERS
 from pendubot_env.env import OBS_HIGH, OBS_LOW
+from pendubot_env.params import PendubotParams
+from pendubot_env.validation import check_positive
 
 __all__ = [
     "DEFAULT_BOUND",
@@ -55,26 +54,33 @@ __all__ = [
     "TRAIN_RANDOMIZATION",
     "ExpertBank",
     "ResidualPolicy",
-    "ResidualVecEnv",
+    "augment_observation",
     "check_bound",
     "check_gate",
+    "combine_actions",
     "residual_metadata",
     "residual_observation_space",
     "surface_gate",
-    "zero_init_residual",
 ]
 
 FloatArray = NDArray[np.float64]
 
+
 #: Default bound of the correction, N m: an eighth of the motor's 4 N m (docs/rl.md,
 #: "Residual RL over the expert", for the reasons).
 DEFAULT_BOUND = 0.5
-#: The policy name (:func:`agents.policies.make_policy`) of the expert under the residual.
+
+
+#: The policy name (:func:`agents.policies.registry.make_policy`) of the expert under the residual.
 EXPERT_NAME = "expert"
+
+
 #: What the RL policy sees after the env's six observations.
 RESIDUAL_FEATURES = ("expert_action",)
+
+
 #: The randomisation of ``pendubot train --residual``: keyword arguments of
-#: :class:`agents.randomized_vec_env.RandomizedSB3VecEnv`. The plant ranges cover suite v1's
+#: :class:`agents.rl.randomized_vec_env.RandomizedSB3VecEnv`. The plant ranges cover suite v1's
 #: perturbed plants (masses +-20 %, inertias +50 %, lc2 +10 %, friction 0.01 N m s) with a
 #: margin; the reference ranges cover its reference variations (alpha 0.15-0.6 rad/s,
 #: amplitude 0.5-1.3 rad).
@@ -143,9 +149,10 @@ def residual_metadata(bound: float, gate: float | None = None) -> dict[str, Any]
 
 
 def _make_expert(alpha: float, dt: float, tau_max: float) -> Policy:
-    from agents.policies import make_policy  # agents.policies loads agents (lazily) too
-
-    return make_policy(EXPERT_NAME, alpha=alpha, dt=dt, tau_max=tau_max)
+    """The nominal expert, as ``make_policy(EXPERT_NAME, ...)`` builds it."""
+    alpha, dt, tau_max = (check_positive(v, n) for v, n in ((alpha, "alpha"), (dt, "dt"),
+                                                             (tau_max, "tau_max")))  # fmt: skip
+    return CONTROLLERS[EXPERT_NAME][1](PendubotParams(), alpha, dt, tau_max)
 
 
 class ExpertBank:
@@ -157,7 +164,7 @@ class ExpertBank:
         The env's control period (s) and torque limit (N m).
     factory : callable, optional
         ``(alpha, dt, tau_max) -> policy`` (default: :data:`EXPERT_NAME` of
-        :func:`agents.policies.make_policy`, the nominal model).
+        :func:`agents.policies.registry.make_policy`, the nominal model).
     """
 
     def __init__(
@@ -209,109 +216,22 @@ def _sigma(expert: Any, obs: NDArray[Any]) -> FloatArray:
     return np.asarray(expert.surface.sigma(o[:, :4], o[:, 4:6]), dtype=np.float64)
 
 
-def _augment(obs: NDArray[Any], expert_action: NDArray[np.float32]) -> NDArray[np.float32]:
+def augment_observation(
+    obs: NDArray[Any], expert_action: NDArray[np.float32]
+) -> NDArray[np.float32]:
     out = np.empty((obs.shape[0], obs.shape[1] + 1), dtype=np.float32)
     out[:, :-1] = obs
     out[:, -1] = expert_action
     return out
 
 
-def _combine(
+def combine_actions(
     expert_action: NDArray[Any], residual: Any, scale: float | FloatArray
 ) -> NDArray[np.float32]:
     """``clip(a_e + scale * clip(a, -1, 1), -1, 1)`` in float64, as float32 (N, 1)."""
     a = np.clip(np.asarray(residual, dtype=np.float64).reshape(-1), -1.0, 1.0)
     out = np.clip(np.asarray(expert_action, dtype=np.float64).reshape(-1) + scale * a, -1.0, 1.0)
     return out.astype(np.float32).reshape(-1, 1)
-
-
-class ResidualVecEnv(VecEnvWrapper):
-    """The training env of a residual agent: ``venv``'s rows under expert + bounded residual.
-
-    The wrapped ``venv`` (:class:`agents.vec_env.PendubotSB3VecEnv` or
-    :class:`agents.randomized_vec_env.RandomizedSB3VecEnv`, whose ``row_alpha`` gives each
-    row's exosystem frequency) receives ``clip(tau_e + bound a, +-tau_max) / tau_max``; the
-    agent sees :func:`residual_observation_space` (also in ``terminal_observation``).
-
-    Parameters
-    ----------
-    venv : VecEnv
-        Over PendubotTrack rows (six observations, ``dt`` and ``tau_max`` attributes).
-    bound : float
-        N m (:func:`check_bound`).
-    bank : ExpertBank, optional
-        Default: the package's expert at ``venv``'s ``dt`` and ``tau_max``.
-    gate : float, optional
-        The surface gate ``sigma_0`` (:func:`surface_gate`); None: the full bound everywhere.
-    """
-
-    def __init__(
-        self, venv: VecEnv, bound: float, bank: ExpertBank | None = None,
-        gate: float | None = None,
-    ) -> None:  # fmt: skip
-        shape = getattr(venv.observation_space, "shape", None)
-        if shape != (len(OBS_LOW),):
-            raise ValueError(f"venv must have PendubotTrack's (6,) observations, got {shape}")
-        dt, tau_max = float(venv.get_attr("dt")[0]), float(venv.get_attr("tau_max")[0])
-        self.bound = check_bound(bound, tau_max)
-        self.tau_max = tau_max
-        self.scale = self.bound / tau_max
-        self.bank = bank or ExpertBank(dt, tau_max)
-        self.gate = check_gate(gate)
-        super().__init__(venv, observation_space=residual_observation_space())
-        n = self.num_envs
-        self._gates = np.ones(n)
-        self._u1 = np.zeros(n)
-        self._u1_next = np.zeros(n)
-        self._expert_action = np.zeros(n, dtype=np.float32)
-        self._alpha = self._row_alpha()
-
-    def _row_alpha(self) -> FloatArray:
-        alpha = getattr(self.venv, "row_alpha", None)
-        if alpha is None:
-            exo = self.venv.get_attr("exo")[0]
-            return np.full(self.num_envs, float(exo.alpha))
-        return np.array(alpha, dtype=np.float64)
-
-    def _observe(self, obs: NDArray[np.float32]) -> NDArray[np.float32]:
-        self._alpha = self._row_alpha()
-        self.bank.retain(self._alpha)
-        self._expert_action, self._u1_next, self._gates = self.bank.act(
-            obs, self._u1, self._alpha, self.gate
-        )
-        return _augment(obs, self._expert_action)
-
-    def reset(self) -> NDArray[np.float32]:
-        """Reset ``venv`` and the experts' integrals."""
-        obs = self.venv.reset()
-        self._u1 = np.zeros(self.num_envs)
-        return self._observe(np.asarray(obs))
-
-    def step_async(self, actions: NDArray[Any]) -> None:
-        """Apply ``expert + bound * actions`` (clipped); the experts' integrals advance."""
-        a = np.asarray(actions, dtype=np.float64)
-        if a.size != self.num_envs or not np.all(np.isfinite(a)):
-            raise ValueError(f"actions must be {self.num_envs} finite numbers, got {a.shape}")
-        self.venv.step_async(_combine(self._expert_action, a, self.scale * self._gates))
-        self._u1 = self._u1_next
-
-    def step_wait(self) -> VecEnvStepReturn:
-        """Step ``venv``; a row whose episode ended restarts its expert (``u1 = 0``)."""
-        obs, rewards, dones, infos = self.venv.step_wait()
-        ended = np.flatnonzero(dones)
-        if ended.size:
-            term = [i for i in ended.tolist() if "terminal_observation" in infos[i]]
-            if term:
-                rows = np.array(term)
-                final = np.stack([infos[i]["terminal_observation"] for i in term])
-                # the expert's action at the final state, by the expert that was acting
-                a_e, _, _ = self.bank.act(final, self._u1[rows], self._alpha[rows])
-                aug = _augment(final, a_e)
-                for j, i in enumerate(term):
-                    infos[i]["terminal_observation"] = aug[j]
-            self._u1 = self._u1.copy()
-            self._u1[ended] = 0.0
-        return self._observe(np.asarray(obs)), rewards, dones, infos
 
 
 class ResidualPolicy:
@@ -321,8 +241,8 @@ class ResidualPolicy:
     ----------
     inner : policy
         SB3's ``predict`` on :func:`residual_observation_space` observations (an
-        :class:`agents.sb3_models.SB3Agent`, or a training model behind
-        :class:`agents.imitation.RawObsPolicy`), actions in [-1, 1].
+        :class:`agents.policies.sb3_models.SB3Agent`, or a training model behind
+        :class:`agents.rl.imitation.RawObsPolicy`), actions in [-1, 1].
     bound : float
         N m.
     expert : policy
@@ -356,7 +276,7 @@ class ResidualPolicy:
 
     def with_task(self, *, alpha: float, dt: float, tau_max: float) -> ResidualPolicy:
         """The same residual over the expert designed for ``alpha`` at ``dt``, ``tau_max``
-        (:func:`agents.policies.make_policy` calls it, as it tells every regulator)."""
+        (:func:`agents.policies.registry.make_policy` calls it, as it tells every regulator)."""
         expert = _make_expert(alpha, dt, tau_max)
         return ResidualPolicy(self.inner, self.bound, expert, tau_max, self.gate)
 
@@ -393,29 +313,9 @@ class ResidualPolicy:
         o = obs.reshape(-1, obs.shape[-1])
         a_e, new_state = self.expert.predict(o, state, episode_start)
         a_e = np.asarray(a_e, dtype=np.float32).reshape(-1)
-        a_r, _ = self.inner.predict(_augment(o, a_e), deterministic=deterministic)
+        a_r, _ = self.inner.predict(augment_observation(o, a_e), deterministic=deterministic)
         scale: float | FloatArray = self.scale
         if self.gate is not None:
             scale = self.scale * surface_gate(_sigma(self.expert, o), self.gate)
-        action = _combine(a_e, a_r, scale)
+        action = combine_actions(a_e, a_r, scale)
         return (action.reshape(1) if unbatched else action), np.asarray(new_state)
-
-
-def zero_init_residual(model: BaseAlgorithm) -> None:
-    """Zero the last layer of ``model``'s actor, so its deterministic action is exactly 0.
-
-    PPO (a Gaussian actor): ``action_net``; SAC, TQC, CrossQ (squashed): the actor's ``mu``
-    (``tanh(0) = 0``). Other actor kinds are a ``ValueError``.
-    """
-    from agents.sb3_models import spec_of
-
-    kind = spec_of(model).actor
-    if kind == "gaussian":
-        layer: Any = model.policy.action_net
-    elif kind == "squashed":
-        layer = model.actor.mu  # type: ignore[attr-defined]
-    else:
-        raise ValueError(f"a residual agent needs a gaussian or squashed actor, not {kind}")
-    with th.no_grad():
-        layer.weight.zero_()
-        layer.bias.zero_()

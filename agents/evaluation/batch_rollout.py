@@ -14,7 +14,7 @@ period. Two interfaces:
 Terminated rows are frozen (``freeze=True``) or keep being integrated. :func:`batched_closed_loop`
 is the common case (one plant, one set of starts); the ROA maps, the evaluation suites, the
 training's held-out checks, the robustness sweep (several plants and signal-path
-perturbations, as segments) and :func:`agents.expert.simulate_closed_loop` all call
+perturbations, as segments) and :func:`agents.evaluation.paper.simulate_closed_loop` all call
 :func:`run_closed_loop`.
 """
 
@@ -29,7 +29,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.rollout import Policy, Trajectory
+from agents.evaluation.rollout import Trajectory
+from agents.policies.base import Policy
 from pendubot_env.batch import PendubotBatch
 from pendubot_env.env import task_spec
 from pendubot_env.integrators import DEFAULT_SUBSTEPS
@@ -93,7 +94,8 @@ class BatchedRollout:
     reward: FloatArray | None = None
 
     def trajectory(self, i: int) -> Trajectory:
-        """Row ``i`` as an :class:`agents.rollout.Trajectory` (cut at its termination)."""
+        """Row ``i`` as an :class:`agents.evaluation.rollout.Trajectory` (cut at its
+        termination)."""
         if self.state is None or self.time is None or self.exo_state is None:
             raise ValueError("trajectory() needs a rollout recorded with record=True")
         assert self.torque is not None and self.reward is not None

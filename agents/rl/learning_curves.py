@@ -11,7 +11,7 @@ The curves of the agents shipped in ``agents/shipped/`` (the best seed of each m
 (``importlib.resources``), so they need no source checkout. ``benchmarks/rl_comparison.py
 --ship`` writes the file (:func:`shipped_curves_document`).
 
->>> from agents.learning_curves import shipped_curves
+>>> from agents.rl.learning_curves import shipped_curves
 >>> curves = shipped_curves()
 >>> sorted(curves)[:2]
 ['bc', 'bc+dagger']
@@ -132,7 +132,7 @@ def _document() -> dict[str, Any]:
 
 def shipped_curves() -> dict[str, LearningCurve]:
     """The learning curve of each shipped agent, by its name in
-    :func:`agents.sb3_models.shipped_agents` (empty if none are shipped)."""
+    :func:`agents.policies.sb3_models.shipped_agents` (empty if none are shipped)."""
     return {
         name: LearningCurve.from_records(e["curve"], name, method=e["method"], seed=e["seed"])
         for name, e in _document()["agents"].items()
@@ -160,7 +160,7 @@ def shipped_curves_document(
     """
     out: dict[str, Any] = {
         "note": "Held-out evaluation curves of the shipped agents (benchmarks/rl_comparison.py"
-        "); read them with agents.learning_curves.shipped_curves().",
+        "); read them with agents.rl.learning_curves.shipped_curves().",
         "expert": {"heldout_rms_error_median": results["expert"]["heldout_rms_error_median"]},
         "agents": {},
     }

@@ -2,8 +2,8 @@
 
 A grid of starts, one reference phase for all (default the paper's, ``w0 = (0, 1)``: the
 reference starts at its 1 rad peak), simulated for ``duration`` seconds in one batch
-(:func:`agents.batch_rollout.run_closed_loop`). Two planes: initial angles ``(q1, q2)`` with
-zero velocities (``plane="angles"``, the default), or initial velocities ``(dq1, dq2)`` at
+(:func:`agents.evaluation.batch_rollout.run_closed_loop`). Two planes: initial angles ``(q1, q2)``
+with zero velocities (``plane="angles"``, the default), or initial velocities ``(dq1, dq2)`` at
 fixed angles (``plane="velocities"``, default the paper's ``(1.3, 0.2)``). A start
 *converges* when the episode is not terminated (``|q2| < pi/2`` and ``|q1 - pi/2| < pi/2``
 throughout) and the RMS tracking error over the last ``tail`` seconds is below
@@ -26,7 +26,6 @@ respect to classical output regulation; :func:`region_of_attraction` for ``"expe
 
 from __future__ import annotations
 
-import argparse
 import math
 import time
 from collections.abc import Sequence
@@ -37,18 +36,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.batch_rollout import Segment, run_closed_loop, start_batch
-from agents.outputs import OutputDir, UsageError, atomic_path
-from agents.policies import (
+from agents.evaluation.batch_rollout import Segment, run_closed_loop, start_batch
+from agents.outputs import OutputDir, atomic_path
+from agents.policies.base import Policy
+from agents.policies.registry import (
     POLICY_NAMES,
-    available_policies,
     check_distinct,
     file_stem,
     make_policy,
     policy_label,
     policy_labels,
 )
-from agents.rollout import Policy
 from pendubot_env.params import ExosystemParams, PendubotParams
 from pendubot_env.validation import check_int, check_positive
 
@@ -74,18 +72,32 @@ __all__ = [
 
 #: Default grid: the whole admissible box of ``PendubotTrack-v0`` less a 0.1 rad margin.
 DEFAULT_Q1_RANGE = (0.1, math.pi - 0.1)
+
+
 DEFAULT_Q2_RANGE = (-math.pi / 2 + 0.1, math.pi / 2 - 0.1)
+
+
 #: Default axes of the velocity plane, rad/s.
 DEFAULT_DQ_RANGE = (-4.0, 4.0)
+
+
 #: The paper's initial angles ``(q1, q2)``, the velocity plane's default.
 PAPER_ANGLES = (1.3, 0.2)
+
+
 #: The planes of :func:`region_of_attraction`.
 PLANES = ("angles", "velocities")
+
+
 #: The plant's torque limit that stands for ``tau_max = inf``, N m (a power of two, so that
 #: ``tau / tau_max * tau_max`` is exact).
 UNLIMITED_TORQUE = 2.0**40
+
+
 #: Largest grid (points per axis): 250,000 starts, a few minutes per policy.
 MAX_GRID = 500
+
+
 #: Memory of one start in the batched simulation (state, reference, policy state, tail
 #: error, flags and the batch's work arrays), bytes, for the limit's message.
 BYTES_PER_START = 1000
@@ -209,7 +221,7 @@ def check_tau_max(tau_max: object, policies: Sequence[str] = ()) -> float | None
     """``tau_max`` as a float ``> 0`` (``inf`` allowed), or ``None`` (the plant's limit).
 
     ``inf`` is refused for a policy that is not one of the controllers
-    (:data:`agents.policies.POLICY_NAMES`): an SB3 agent's action is a fraction of
+    (:data:`agents.policies.registry.POLICY_NAMES`): an SB3 agent's action is a fraction of
     ``tau_max``, so its torque would be infinite. ``ValueError``/``TypeError`` otherwise.
     """
     if tau_max is None:
@@ -297,7 +309,7 @@ def simulate_starts(
     Parameters
     ----------
     policy : str or Policy
-        A name accepted by :func:`agents.policies.make_policy` (built for ``dt`` and the
+        A name accepted by :func:`agents.policies.registry.make_policy` (built for ``dt`` and the
         torque limit), or a policy object with ``predict``, already built for them (e.g. an
         expert with other super-twisting gains).
     x0, w0 : array_like
@@ -369,7 +381,7 @@ def region_of_attraction(
     Parameters
     ----------
     policy : str or Policy
-        A name accepted by :func:`agents.policies.make_policy`, or a policy object built
+        A name accepted by :func:`agents.policies.registry.make_policy`, or a policy object built
         for ``dt`` and the torque limit (then ``name`` labels it).
     grid : int
         Points per axis (>= 2); ``grid**2`` starts.
@@ -450,7 +462,7 @@ def plot_maps(
     """One panel per map: log10 tail RMS error, terminated starts grey, the converged set's
     boundary drawn, ``mark`` (e.g. the paper's initial angles) as a star.
 
-    ``labels`` titles the panels (default :func:`agents.policies.policy_label`), ``title``
+    ``labels`` titles the panels (default :func:`agents.policies.registry.policy_label`), ``title``
     the figure (default: the first map's conditions), ``cols`` panels per row; the PNG is
     written atomically."""
     # the object-oriented API draws off-screen without switching the process's backend,
@@ -508,7 +520,7 @@ def run_maps(
 
     ``out`` is checked before anything is computed (:class:`agents.outputs.OutputDir`: it
     must be empty unless ``overwrite``); the maps are written by :func:`write_maps`.
-    Duplicate policies are a ``ValueError`` (:func:`agents.policies.check_distinct`).
+    Duplicate policies are a ``ValueError`` (:func:`agents.policies.registry.check_distinct`).
     """
     from tqdm import tqdm
 
@@ -533,7 +545,7 @@ def write_maps(maps: Sequence[RoaMap], out: OutputDir) -> list[str]:
     """Write ``roa_<label>.npz`` and ``.png`` per map and ``roa_all.png`` into ``out`` (an
     entered :class:`agents.outputs.OutputDir`); return the file names.
 
-    The labels are :func:`agents.policies.policy_labels` (unique), so no map overwrites
+    The labels are :func:`agents.policies.registry.policy_labels` (unique), so no map overwrites
     another.
     """
     labels = policy_labels([m.policy for m in maps])
@@ -545,75 +557,3 @@ def write_maps(maps: Sequence[RoaMap], out: OutputDir) -> list[str]:
         names += [f"{stem}.npz", f"{stem}.png"]
     plot_maps(maps, out.register("roa_all.png"), mark=(1.3, 0.2), labels=labels)
     return [*names, "roa_all.png"]
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Arguments of ``pendubot roa``."""
-    parser.add_argument(
-        "--policy", nargs="+", action="extend", default=None, metavar="NAME",
-        help="policies to map (default: every controller; see pendubot evaluate --help)",
-    )  # fmt: skip
-    parser.add_argument("--grid", type=int, default=41, help="points per axis (41)")
-    parser.add_argument("--duration", type=float, default=10.0, help="simulated time, s (10)")
-    parser.add_argument("--dt", type=float, default=0.01, help="control period, s (0.01)")
-    parser.add_argument(
-        "--tail", type=float, default=2.0, help="window of the final RMS error, s (2)"
-    )
-    parser.add_argument(
-        "--threshold", type=float, default=0.05, help="converged if tail RMS < this, rad (0.05)"
-    )
-    parser.add_argument(
-        "--w0", type=float, nargs=2, default=(0.0, 1.0),
-        help="initial exosystem state (default 0 1: the paper's phase)",
-    )  # fmt: skip
-    parser.add_argument(
-        "--tau-max", type=float, default=None, metavar="NM",
-        help="torque limit, N m (default the env's 4); inf: no limit (controllers only)",
-    )  # fmt: skip
-    parser.add_argument("--out", type=Path, default=Path("pendubot_roa"), help="output dir")
-    parser.add_argument(
-        "--overwrite", action="store_true",
-        help="replace a previous run in --out (the files of its manifest)",
-    )  # fmt: skip
-
-
-def run(args: argparse.Namespace) -> int:
-    """``pendubot roa``: maps, a table of converged fractions and run times."""
-    from agents.evaluate import format_table
-
-    names = args.policy or available_policies(include_shipped=False)
-    try:
-        names = check_distinct(names)
-        check_grid(args.grid)
-        tau_max = check_tau_max(args.tau_max, names)
-        out = OutputDir(args.out, command="roa", overwrite=args.overwrite)
-        # every option is checked on a 2x2 grid of the first policy before the real work
-        for name in names:
-            make_policy(name, dt=check_positive(args.dt, "dt"))
-        region_of_attraction(
-            names[0], grid=2, duration=args.duration, dt=args.dt, w0=tuple(args.w0),
-            tail=args.tail, threshold=args.threshold, tau_max=tau_max,
-        )  # fmt: skip
-    except (ValueError, TypeError, FileNotFoundError) as exc:
-        raise UsageError(str(exc)) from None
-    maps = run_maps(
-        names, grid=args.grid, out=None, duration=args.duration, dt=args.dt,
-        w0=tuple(args.w0), tail=args.tail, threshold=args.threshold, tau_max=tau_max,
-    )  # fmt: skip
-    labels = policy_labels(names)
-    rows = [
-        {"policy": label, "converged": m.fraction,
-         "terminated": float(m.terminated.mean()), "seconds": m.seconds}
-        for m, label in zip(maps, labels, strict=True)
-    ]  # fmt: skip
-    table = format_table(rows, ["policy", "converged", "terminated", "seconds"])
-    limit = "no torque limit" if tau_max is not None and math.isinf(tau_max) else (
-        f"tau_max = {maps[0].tau_max:g} N m")  # fmt: skip
-    print(f"\n{args.grid}x{args.grid} starts (q1, q2, 0, 0), w0 = {tuple(args.w0)}, "
-          f"{args.duration:g} s at dt = {args.dt:g} s, {limit}\n")  # fmt: skip
-    print(table)
-    with out:
-        write_maps(maps, out)
-        out.write_text("roa.md", table + "\n")
-    print(f"\nwrote {args.out}/roa_*.png, roa_*.npz, roa.md")
-    return 0

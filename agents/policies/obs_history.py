@@ -6,17 +6,18 @@ neither. Two RL Zoo hyperparameter keys give a ``pendubot train`` policy a memor
 * ``frame_stack: K`` stacks the last ``K`` observations, as the Zoo's ``frame_stack`` does:
   SB3's ``VecFrameStack`` after ``VecNormalize``, so each frame is normalised and the stack
   of a new episode is zeros but for its reset observation.
-* ``env_wrapper: agents.integral_obs.ErrorIntegralObservation`` (optionally with its keyword
+* ``env_wrapper: agents.policies.integral_obs.ErrorIntegralObservation`` (optionally with its
+keyword
   arguments ``leak_time`` and ``clip``, in the Zoo's ``- NAME: {kwargs}`` form) appends the
-  leaky, clipped error integral of :mod:`agents.integral_obs`. The batched training env runs
-  its vector form, :class:`agents.integral_obs.VecErrorIntegral`, which gives the same values
-  bit for bit; ``python -m rl_zoo3.train`` applies the Gymnasium wrapper itself.
+  leaky, clipped error integral of :mod:`agents.policies.integral_obs`. The batched training env
+  runs its vector form, :class:`agents.policies.integral_obs.VecErrorIntegral`, which gives the same
+  values bit for bit; ``python -m rl_zoo3.train`` applies the Gymnasium wrapper itself.
 
 The training pipeline is ``env -> [VecErrorIntegral] -> VecMonitor -> [VecNormalize] ->
 [VecFrameStack]`` (:meth:`ObservationHistory.wrap_inner`, :meth:`~ObservationHistory.wrap_outer`).
 A model trained with either key records an :class:`ObservationHistory` in its
-``pendubot.json``; :func:`agents.sb3_models.load_agent` then rebuilds the model's input from
-raw observations (:meth:`ObservationHistory.inputs`), with the integral and the stack carried
+``pendubot.json``; :func:`agents.policies.sb3_models.load_agent` then rebuilds the model's input
+from raw observations (:meth:`ObservationHistory.inputs`), with the integral and the stack carried
 in SB3's ``predict`` state: a caller passes back the state that ``predict`` returns, with
 ``episode_start``, as for a recurrent policy (the package's rollouts, batched rollouts and
 suite do). ``tests/test_obs_history.py`` checks that the inputs equal the training
@@ -37,7 +38,7 @@ from numpy.typing import NDArray
 from stable_baselines3.common.vec_env import VecEnv, VecFrameStack
 from stable_baselines3.common.vec_env.stacked_observations import StackedObservations
 
-from agents.integral_obs import (
+from agents.policies.integral_obs import (
     VecErrorIntegral,
     integral_parameters,
     integral_space,
@@ -47,7 +48,7 @@ from agents.integral_obs import (
 __all__ = ["INTEGRAL_WRAPPER", "HistoryState", "ObservationHistory"]
 
 #: The ``env_wrapper`` the package trains with (the Zoo's dotted name of the Gymnasium class).
-INTEGRAL_WRAPPER = "agents.integral_obs.ErrorIntegralObservation"
+INTEGRAL_WRAPPER = "agents.policies.integral_obs.ErrorIntegralObservation"
 _INTEGRAL_KWARGS = ("leak_time", "clip")
 
 
@@ -79,7 +80,7 @@ class ObservationHistory:
         Whether the error integral is appended (before stacking).
     leak_time, clip : float
         The integral's leak time constant (s) and bound (rad s); see
-        :mod:`agents.integral_obs`.
+        :mod:`agents.policies.integral_obs`.
     dt : float
         The control period the integral runs at, s.
     """
@@ -208,7 +209,7 @@ class ObservationHistory:
         integral = state.integral
         if self.integral:
             # I_0 = 0 at an episode's first observation, then I_k from the observation after
-            # step k (agents.integral_obs.integral_step, on the float32 observation)
+            # step k (agents.policies.integral_obs.integral_step, on the float32 observation)
             stepped = integral_step(integral, obs, decay=self.decay, dt=self.dt, clip=self.clip)
             integral = np.where(start, 0.0, stepped)
             frame = np.concatenate([frame, integral.astype(np.float32)[:, None]], axis=1)

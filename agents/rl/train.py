@@ -7,8 +7,8 @@
                    [--residual [BOUND]] [--tensorboard] [--quiet]
 
 ``--residual [BOUND]`` trains a bounded correction of the expert's torque instead of a
-policy of its own (:mod:`agents.residual`; hyperparameters ``residual_ALGO.yml``), on
-randomised plants and references (:class:`agents.randomized_vec_env.RandomizedSB3VecEnv`).
+policy of its own (:mod:`agents.policies.residual`; hyperparameters ``residual_ALGO.yml``), on
+randomised plants and references (:class:`agents.rl.randomized_vec_env.RandomizedSB3VecEnv`).
 
 ``ALGO`` is a name of the registry :data:`agents.algos.ALGORITHMS` (``ppo``, ``sac``, ``td3``,
 ``tqc``, ``crossq``, ``ppo_lstm``). The hyperparameters are data: ``agents/hyperparams/ALGO.yml``
@@ -21,7 +21,7 @@ writes), whose ``--env`` entry is taken. Its optional ``bc`` mapping overrides
 
 ==================  ============================================================
 ``model.zip``       the final model, with ``pendubot.json`` metadata inside
-                    (:func:`agents.sb3_models.save_agent`)
+                    (:func:`agents.policies.sb3_models.save_agent`)
 ``best_model.zip``  the model at the best evaluation (success rate, RMS, return)
 ``config.json``     algorithm, method, seed, resolved hyperparameters and their
                     sources, BC settings, versions, the command line
@@ -42,20 +42,20 @@ writes), whose ``--env`` entry is taken. Its optional ``bc`` mapping overrides
 On Ctrl-C the model so far is saved as ``model.zip`` with a ``summary.json`` marked
 interrupted, and the command exits with 130 (``docs/cli.md``).
 
-Training runs on the batched :class:`agents.vec_env.PendubotSB3VecEnv` without per-step info
+Training runs on the batched :class:`agents.rl.vec_env.PendubotSB3VecEnv` without per-step info
 (the env's info keys only at episode ends, for ``monitor.csv``). For SAC and TD3,
 ``train_freq`` and ``gradient_steps`` count env-steps: with ``n_envs`` envs,
 :func:`vec_train_schedule` turns them into vector steps with the same gradient steps per
 transition.
 
 Evaluation runs on a held-out set of seeded starting states (:data:`EVAL_SEED`, the env's
-default 30 s episodes at the training ``dt``) with :func:`agents.batch_rollout.batched_closed_loop`
-and scores with :mod:`agents.metrics`, like every other policy of the package.
+default 30 s episodes at the training ``dt``) with
+:func:`agents.evaluation.batch_rollout.batched_closed_loop` and scores with
+:mod:`agents.evaluation.metrics`, like every other policy of the package.
 """
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import importlib.util
 import inspect
@@ -84,9 +84,24 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 from tqdm import tqdm
 
 import pendubot_env
-from agents.algos import ALGO_NAMES, get_algo
-from agents.batch_rollout import rollout_batches, start_batch
-from agents.imitation import (
+from agents.algos import get_algo
+from agents.evaluation.batch_rollout import rollout_batches, start_batch
+from agents.evaluation.metrics import MetricsConfig, compute_metrics, summarize
+from agents.outputs import TMP_PREFIX, OutputDir, UsageError, write_json
+from agents.policies.obs_history import ObservationHistory
+from agents.policies.residual import (
+    TRAIN_RANDOMIZATION,
+    ExpertBank,
+    ResidualPolicy,
+    check_bound,
+)
+from agents.policies.sb3_models import (
+    ALGOS,
+    env_kwargs_to_json,
+    policy_kwargs_from_json,
+    save_agent,
+)
+from agents.rl.imitation import (
     BCConfig,
     CloneFineTuneCallback,
     RawObsPolicy,
@@ -95,26 +110,9 @@ from agents.imitation import (
     make_bc_expert,
     prefill_replay_buffer,
 )
-from agents.metrics import MetricsConfig, compute_metrics, summarize
-from agents.obs_history import ObservationHistory
-from agents.outputs import EXIT_INTERRUPTED, TMP_PREFIX, OutputDir, UsageError, write_json
-from agents.randomized_vec_env import RandomizedSB3VecEnv
-from agents.residual import (
-    DEFAULT_BOUND,
-    TRAIN_RANDOMIZATION,
-    ExpertBank,
-    ResidualPolicy,
-    ResidualVecEnv,
-    check_bound,
-    zero_init_residual,
-)
-from agents.sb3_models import (
-    ALGOS,
-    env_kwargs_to_json,
-    policy_kwargs_from_json,
-    save_agent,
-)
-from agents.vec_env import PendubotSB3VecEnv
+from agents.rl.randomized_vec_env import RandomizedSB3VecEnv
+from agents.rl.residual_env import ResidualVecEnv, zero_init_residual
+from agents.rl.vec_env import PendubotSB3VecEnv
 from agents.zoo import parse_entry, read_hyperparams_file
 from pendubot_env import ENV_ID_V2, ENV_KWARGS
 from pendubot_env.env import PendubotTrackEnv
@@ -128,22 +126,26 @@ __all__ = [
     "TrainOptions",
     "TrainResult",
     "TrainingInterrupted",
-    "add_arguments",
     "effective_timesteps",
     "load_bc_config",
     "load_hyperparams",
     "read_config",
-    "run",
     "train",
     "vec_train_schedule",
 ]
 
-HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
+HYPERPARAMS_DIR = Path(__file__).resolve().parents[1] / "hyperparams"
+
+
 #: Seeds ``EVAL_SEED + i`` draw the held-out evaluation starts (disjoint from training seeds
 #: as long as those stay below it).
 EVAL_SEED = 1_000_000
+
+
 #: Info keys that ``VecMonitor`` writes to ``monitor.csv`` at each episode end.
 MONITOR_INFO_KEYS = ("tracking_error", "time", "termination_reason")
+
+
 #: Hyperparameter keys that are ours (RL-Zoo conventions), not SB3 constructor arguments.
 _META_KEYS = frozenset(
     {"n_timesteps", "n_envs", "policy", "normalize", "env_kwargs", "noise_type", "noise_std",
@@ -198,7 +200,7 @@ def load_hyperparams(
     residual: bool = False,
 ) -> tuple[dict[str, Any], dict[str, str]]:
     """The ``env_id`` entry of ``agents/hyperparams/ALGO.yml`` (RL Zoo YAML) with overrides
-    (``residual_ALGO.yml`` for a residual agent, :mod:`agents.residual`).
+    (``residual_ALGO.yml`` for a residual agent, :mod:`agents.policies.residual`).
 
     Returns the hyperparameters (``policy_kwargs`` and ``normalize`` as data) and, per key,
     where its value comes from: the comment on its line, or "--config" for an override.
@@ -304,9 +306,9 @@ class TrainOptions:
         Replace a previous run in ``out`` (the files its manifest lists; see
         :class:`agents.outputs.OutputDir`). Without it a non-empty ``out`` is an error.
     residual : float or None
-        Train a residual agent over the expert (:mod:`agents.residual`) whose correction is
+        Train a residual agent over the expert (:mod:`agents.policies.residual`) whose correction is
         bounded by this many N m (``--residual [BOUND]``), on randomised plants and
-        references (:class:`agents.randomized_vec_env.RandomizedSB3VecEnv`); None: no.
+        references (:class:`agents.rl.randomized_vec_env.RandomizedSB3VecEnv`); None: no.
     """
 
     algo: str
@@ -407,7 +409,7 @@ class TrainResult:
 def residual_eval_plants(n: int, params: PendubotParams) -> list[PendubotParams]:
     """The held-out plants of a residual run: ``params`` and ``n`` plants drawn by
     :class:`pendubot_env.wrappers.DomainRandomization` with the training ranges
-    (:data:`agents.residual.TRAIN_RANDOMIZATION`) from seed :data:`EVAL_SEED`."""
+    (:data:`agents.policies.residual.TRAIN_RANDOMIZATION`) from seed :data:`EVAL_SEED`."""
     check_int(n, "eval_plants", minimum=0)
     dr = DomainRandomization(
         PendubotTrackEnv(params=params), scale_ranges=TRAIN_RANDOMIZATION["scale_ranges"],
@@ -437,12 +439,12 @@ def evaluate_starts(
     env_kwargs: Mapping[str, Any],
     plants: Sequence[PendubotParams] | None = None,
 ) -> dict[str, Any]:
-    """Score ``policy`` from the given starts: :func:`agents.metrics.summarize` of 30 s runs
-    (the eval env's ``episode_duration``), plus the mean undiscounted return of the reward
+    """Score ``policy`` from the given starts: :func:`agents.evaluation.metrics.summarize` of 30 s
+    runs (the eval env's ``episode_duration``), plus the mean undiscounted return of the reward
     that ``env_kwargs`` define (the trained env version's).
 
     ``plants``: every start on each of these plants (instead of the env kwargs' ``params``),
-    all rows in one closed loop (:func:`agents.batch_rollout.rollout_batches`).
+    all rows in one closed loop (:func:`agents.evaluation.batch_rollout.rollout_batches`).
     """
     kw = dict(env_kwargs)
     plant_list = [kw.get("params")] if plants is None else list(plants)
@@ -1024,99 +1026,3 @@ def _write_config(
         "eval_w0": w0.tolist(),
     }
     out.write_json("env_spec.json", spec, indent=1)
-
-
-# ------------------------------------------------------------------------------------- CLI
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Options of ``pendubot train``."""
-    parser.add_argument("--algo", required=True, choices=ALGO_NAMES)
-    parser.add_argument("--env", default=ENV_ID_V2, choices=sorted(ENV_KWARGS), dest="env_id",
-                        help=f"env id to train on (default {ENV_ID_V2})")  # fmt: skip
-    parser.add_argument("--timesteps", type=int, default=None,
-                        help="RL env-steps (default: n_timesteps of the hyperparameters; "
-                             "0 with --bc: behaviour cloning alone)")  # fmt: skip
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--n-envs", type=int, default=None, dest="n_envs")
-    parser.add_argument(
-        "--config",
-        type=Path,
-        default=None,
-        help="JSON or YAML file overriding hyperparameters (and 'bc' settings); a Zoo YAML "
-        "file keyed by env id gives its --env entry",
-    )
-    parser.add_argument(
-        "--out", type=Path, default=None, help="run directory (default runs/METHOD_sSEED)"
-    )
-    parser.add_argument("--bc", action="store_true", help="initialise by behaviour cloning")
-    parser.add_argument("--dagger", type=int, default=None, help="DAgger rounds after BC")
-    parser.add_argument(
-        "--prefill",
-        type=int,
-        default=0,
-        help="off-policy algorithms: expert transitions written into the replay buffer",
-    )
-    parser.add_argument(
-        "--residual", type=float, nargs="?", const=DEFAULT_BOUND, default=None, metavar="BOUND",
-        help="train a bounded correction of the expert's torque, |correction| <= BOUND N m "
-        f"(default {DEFAULT_BOUND}), on randomised plants and references",
-    )  # fmt: skip
-    parser.add_argument("--eval-freq", type=int, default=None, dest="eval_freq")
-    parser.add_argument("--eval-episodes", type=int, default=8, dest="eval_episodes")
-    parser.add_argument(
-        "--eval-duration",
-        type=float,
-        default=30.0,
-        dest="eval_duration",
-        help="evaluation episode length, s (default 30)",
-    )
-    parser.add_argument("--tensorboard", action="store_true", help="TensorBoard logs in OUT/tb")
-    parser.add_argument(
-        "--quiet", "--no-progress", action="store_false", dest="progress_bar",
-        help="no progress bar and no per-evaluation lines (the final summary line stays)",
-    )  # fmt: skip
-    parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
-    parser.add_argument(
-        "--overwrite", action="store_true",
-        help="replace a previous run in --out (the files of its manifest)",
-    )  # fmt: skip
-
-
-def run(args: argparse.Namespace) -> int:
-    """Entry point of ``pendubot train``.
-
-    Returns 0; on Ctrl-C the model so far is saved and the exit code is
-    :data:`agents.outputs.EXIT_INTERRUPTED` (one line on stderr says what was saved).
-    """
-    try:
-        config = {} if args.config is None else read_config(args.config, args.env_id)
-        probe = TrainOptions(algo=args.algo, out=Path("."), env_id=args.env_id,
-                             timesteps=args.timesteps, bc=args.bc, prefill=args.prefill,
-                             residual=args.residual)  # fmt: skip
-        out = args.out or Path("runs") / f"{probe.method_name}_s{args.seed}"
-        opts = TrainOptions(
-            algo=args.algo, out=out, env_id=args.env_id, timesteps=args.timesteps, seed=args.seed,
-            n_envs=args.n_envs, config=config, bc=args.bc, dagger=args.dagger,
-            prefill=args.prefill, eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
-            eval_duration=args.eval_duration, tensorboard=args.tensorboard,
-            progress_bar=args.progress_bar, threads=args.threads, overwrite=args.overwrite,
-            residual=args.residual,
-        )  # fmt: skip
-    except (ValueError, TypeError, FileNotFoundError) as exc:
-        raise UsageError(str(exc)) from None
-    try:
-        res = train(opts, sys.argv[2:] if len(sys.argv) > 2 else None)
-    except TrainingInterrupted as exc:
-        r = exc.result
-        print(
-            f"pendubot train: interrupted after {r.rl_env_steps} RL env-steps; saved the model "
-            f"so far to {r.model_path} and {r.run_dir / 'summary.json'} (interrupted)",
-            file=sys.stderr,
-        )
-        return EXIT_INTERRUPTED
-    ev = res.final_eval
-    print(
-        f"{opts.method_name}: {res.rl_env_steps} RL env-steps + {res.expert_env_steps} expert "
-        f"env-steps in {res.wall_time:.1f} s; held-out eval: success {ev['success_rate']:.2f}, "
-        f"median steady-state RMS {ev['rms_error_median']:.3g} rad -> {res.model_path}"
-    )
-    return 0

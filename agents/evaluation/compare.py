@@ -1,9 +1,11 @@
 """``pendubot compare``: every policy on the versioned benchmark suite, side by side.
 
-For each policy (the controllers of :data:`agents.policies.POLICY_NAMES` and the shipped RL
-agents, or those given with ``--policy``) the suite of :func:`agents.suite.default_suite` is
-run through :func:`agents.evaluate.run_suite` and scored by :mod:`agents.metrics`; then the
-region-of-attraction maps of :mod:`agents.roa` are drawn. Written to ``--out``:
+For each policy (the controllers of :data:`agents.policies.registry.POLICY_NAMES` and the shipped RL
+agents, or those given with ``--policy``) the suite of
+:func:`agents.evaluation.suite.default_suite` is run through
+:func:`agents.evaluation.evaluate.run_suite` and scored by
+:mod:`agents.evaluation.metrics`; then the
+region-of-attraction maps of :mod:`agents.evaluation.roa` are drawn. Written to ``--out``:
 
 ==================  ===========================================================================
 file                content
@@ -24,7 +26,6 @@ run's files are then removed first, so that the directory never mixes two runs.
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import math
 import platform
@@ -35,18 +36,16 @@ from typing import Any
 
 import numpy as np
 
-from agents.evaluate import EpisodeResult, format_table, run_suite, summarize_results
-from agents.metrics import METRIC_NAMES, MetricsConfig, config_dict
-from agents.outputs import OutputDir, UsageError, atomic_path
-from agents.policies import (
-    available_policies,
+from agents.evaluation.evaluate import EpisodeResult, format_table, run_suite, summarize_results
+from agents.evaluation.metrics import METRIC_NAMES, MetricsConfig, config_dict
+from agents.evaluation.suite import Suite
+from agents.outputs import OutputDir, atomic_path
+from agents.policies.registry import (
     check_distinct,
     describe_policy,
-    make_policy,
     policy_label,
     policy_labels,
 )
-from agents.suite import Suite, default_suite, quick_suite
 
 __all__ = ["SUMMARY_COLUMNS", "compare", "summary_row"]
 
@@ -64,7 +63,8 @@ def summary_row(
     """One summary row: success rate per category; medians (means for the effort and the
     saturation share) of the other metrics over the *nominal* category's finite values.
 
-    ``label`` is the row's ``policy`` column (default :func:`agents.policies.policy_label`).
+    ``label`` is the row's ``policy`` column (default
+    :func:`agents.policies.registry.policy_label`).
     """
     s = summarize_results(results)
     nom = s.get("nominal", s["all"])
@@ -166,11 +166,11 @@ def compare(
 
     ``out`` and the policies are checked before anything is computed: ``out`` must be empty
     unless ``overwrite`` (:class:`agents.outputs.OutputDir`), the policies distinct
-    (:func:`agents.policies.check_distinct`); every file is written atomically.
+    (:func:`agents.policies.registry.check_distinct`); every file is written atomically.
     """
     from tqdm import tqdm
 
-    from agents.roa import check_grid, run_maps, write_maps
+    from agents.evaluation.roa import check_grid, run_maps, write_maps
 
     policies = check_distinct(policies)
     if grid:
@@ -230,50 +230,3 @@ def compare(
         if maps:
             write_maps(maps, target)
     return summary
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Arguments of ``pendubot compare``."""
-    parser.add_argument(
-        "--policy", nargs="+", action="extend", default=None, metavar="NAME",
-        help="policies (default: every controller and every shipped agent)",
-    )  # fmt: skip
-    parser.add_argument("--out", type=Path, default=Path("pendubot_compare"), help="output dir")
-    parser.add_argument(
-        "--grid", type=int, default=41, help="region-of-attraction grid per axis; 0 skips (41)"
-    )
-    parser.add_argument(
-        "--quick", action="store_true",
-        help="one condition per group and a 21x21 grid (smoke runs; not comparable)",
-    )  # fmt: skip
-    parser.add_argument(
-        "--overwrite", action="store_true",
-        help="replace a previous run in --out (the files of its manifest)",
-    )  # fmt: skip
-
-
-def run(args: argparse.Namespace) -> int:
-    """``pendubot compare``."""
-    t0 = time.perf_counter()
-    policies = args.policy or available_policies()
-    suite = quick_suite() if args.quick else default_suite()
-    grid = min(args.grid, 21) if args.quick else args.grid
-    try:
-        if grid < 0 or grid == 1:
-            raise ValueError("--grid must be 0 or >= 2")
-        if grid:
-            from agents.roa import check_grid
-
-            check_grid(grid)
-        policies = check_distinct(policies)
-        OutputDir(args.out, command="compare", overwrite=args.overwrite)
-        for name in policies:  # an unknown name or a bad model file: now, not after the work
-            make_policy(name, dt=suite.dt)
-    except (ValueError, TypeError, FileNotFoundError) as exc:
-        raise UsageError(str(exc)) from None
-    compare(policies, suite=suite, out=args.out, grid=grid, overwrite=args.overwrite)
-    print()
-    print((args.out / "summary.md").read_text())
-    print(f"wrote {args.out}/ (summary.md, summary.csv, results.csv, suite.json, tracking.png, "
-          f"metrics.png, roa_*.png) in {time.perf_counter() - t0:.1f} s")  # fmt: skip
-    return 0

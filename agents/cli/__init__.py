@@ -22,16 +22,25 @@ from agents.outputs import EXIT_INTERRUPTED, EXIT_OUTPUT, EXIT_USAGE, UsageError
 
 #: subcommand -> module providing ``add_arguments(parser)`` and ``run(args) -> int``
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
-    "reproduce": ("agents.reproduce", "run the paper's scenario with the expert; write fig2.png"),
-    "evaluate": ("agents.evaluate", "score one policy on seeded episodes of PendubotTrack-v0"),
-    "compare": ("agents.compare", "every policy on the versioned benchmark suite; tables, plots"),
-    "roa": ("agents.roa", "region-of-attraction maps over initial (q1, q2)"),
-    "robustness": ("agents.robustness", "robustness sweep: every policy under perturbations"),
-    "train": (
-        "agents.train",
-        "train an RL agent (optionally expert-guided) on PendubotTrack-v1/v0",
+    "reproduce": (
+        "agents.cli.reproduce",
+        "run the paper's scenario with the expert; write fig2.png",
     ),
-    "tune": ("agents.tune", "tune an RL agent's hyperparameters with Optuna (one or many workers)"),
+    "evaluate": ("agents.cli.evaluate", "score one policy on seeded episodes of PendubotTrack-v2"),
+    "compare": (
+        "agents.cli.compare",
+        "every policy on the versioned benchmark suite; tables, plots",
+    ),
+    "roa": ("agents.cli.roa", "region-of-attraction maps over initial (q1, q2)"),
+    "robustness": ("agents.cli.robustness", "robustness sweep: every policy under perturbations"),
+    "train": (
+        "agents.cli.train",
+        "train an RL agent (optionally expert-guided) on PendubotTrack-v2 (or -v1, -v0)",
+    ),
+    "tune": (
+        "agents.cli.tune",
+        "tune an RL agent's hyperparameters with Optuna (one or many workers)",
+    ),
 }
 
 
@@ -121,7 +130,3 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_OUTPUT
     finally:
         warnings.showwarning = shown
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -4,8 +4,8 @@ A policy name is one of :data:`POLICY_NAMES` (controllers built here with the co
 *nominal* model, whatever the plant) or ``"ALGO:PATH"`` for a stable-baselines3 model file
 (``ppo:runs/ppo/model.zip``, ``sac:...``, ``tqc:...``: any name of
 :data:`agents.algos.ALGORITHMS`), or ``"shipped:NAME"`` for an agent
-shipped with the package (:func:`agents.sb3_models.shipped_agents`). Everything returned
-satisfies SB3's ``predict`` protocol (:class:`agents.rollout.Policy`) and takes the env's raw
+shipped with the package (:func:`agents.policies.sb3_models.shipped_agents`). Everything returned
+satisfies SB3's ``predict`` protocol (:class:`agents.policies.base.Policy`) and takes the env's raw
 observation ``(q1, q2, dq1, dq2, w1, w2)``.
 
 ====================  ====================================================================
@@ -28,14 +28,13 @@ from __future__ import annotations
 import functools
 import re
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 from agents.algos import ALGO_NAMES
-from agents.rollout import Policy
-from controllers.baselines import BlockControl, LinearRegulator, NonlinearRegulator, ZeroTorque
+from agents.policies.base import Policy
+from agents.policies.classical import CONTROLLERS
 from controllers.manifold import PAPER_ALPHA
-from controllers.policy import SuperTwistingExpert
 from pendubot_env.params import PendubotParams
 from pendubot_env.validation import check_positive
 
@@ -51,64 +50,17 @@ __all__ = [
     "policy_labels",
 ]
 
-_Factory = Callable[[PendubotParams, float, float, float], Policy]
-
-
-def _expert(p: PendubotParams, alpha: float, dt: float, tau_max: float) -> Policy:
-    return SuperTwistingExpert(
-        p, alpha=alpha, manifold="computed", gains="paper", dt=dt, tau_max=tau_max,
-        discretisation="implicit",
-    )  # fmt: skip
-
-
-def _expert_paper(p: PendubotParams, alpha: float, dt: float, tau_max: float) -> Policy:
-    return SuperTwistingExpert(
-        p, alpha=alpha, manifold="paper", gains="paper", dt=dt, tau_max=tau_max,
-        discretisation="explicit",
-    )  # fmt: skip
-
-
-def _smc1(p: PendubotParams, alpha: float, dt: float, tau_max: float) -> Policy:
-    return SuperTwistingExpert(
-        p, alpha=alpha, manifold="computed", gains="paper", dt=dt, tau_max=tau_max,
-        law="first_order",
-    )  # fmt: skip
-
-
-_REGISTRY: dict[str, tuple[str, _Factory]] = {
-    "expert": (
-        "super-twisting expert (computed manifold, paper gains, implicit)",
-        _expert,
-    ),
-    "expert-paper": (
-        "super-twisting as printed (paper manifold and gains, explicit)",
-        _expert_paper,
-    ),
-    "first-order-smc": ("first-order sliding mode on the expert's surface", _smc1),
-    "block-control": (
-        "block control without sliding mode (sigma' = -5 sigma)",
-        lambda p, a, dt, tm: BlockControl(p, alpha=a, tau_max=tm),
-    ),
-    "nonlinear-regulator": (
-        "nonlinear regulator: manifold + steady-state input + LQR",
-        lambda p, a, dt, tm: NonlinearRegulator(p, alpha=a, tau_max=tm),
-    ),
-    "linear-regulator": (
-        "linear regulator: Francis at upright + LQR",
-        lambda p, a, dt, tm: LinearRegulator(p, alpha=a, tau_max=tm),
-    ),
-    "zero": ("zero torque", lambda p, a, dt, tm: ZeroTorque(p, tau_max=tm)),
-}
-
 #: The controllers available by name, in table order.
-POLICY_NAMES: tuple[str, ...] = tuple(_REGISTRY)
+POLICY_NAMES: tuple[str, ...] = tuple(CONTROLLERS)
+
+
 #: Algorithms accepted in ``"ALGO:PATH"`` (the registry, :data:`agents.algos.ALGORITHMS`).
 SB3_ALGOS: tuple[str, ...] = ALGO_NAMES
 
 
 def _shipped() -> dict[str, Path]:
     try:
-        from agents.sb3_models import shipped_agents
+        from agents.policies.sb3_models import shipped_agents
     except ImportError:  # the RL extra (stable-baselines3, torch) is not installed
         return {}
     return dict(shipped_agents())
@@ -133,7 +85,7 @@ def _shipped_name(rest: str) -> str | None:
 def _split(name: str) -> tuple[str, str]:
     if not isinstance(name, str):
         raise TypeError(f"policy name must be a str, got {type(name).__name__}")
-    if name in _REGISTRY:
+    if name in CONTROLLERS:
         return "controller", name
     prefix, sep, rest = name.partition(":")
     if sep and prefix in SB3_ALGOS and rest:
@@ -249,7 +201,7 @@ def describe_policy(name: str) -> str:
     """One line describing the policy."""
     kind, rest = _split(name)
     if kind == "controller":
-        return _REGISTRY[name][0]
+        return CONTROLLERS[name][0]
     if kind == "shipped":
         return f"shipped RL agent {_shipped_name(rest) or rest!r}"
     return f"stable-baselines3 {kind.upper()} model {rest}"
@@ -267,7 +219,7 @@ def available_policies(*, include_shipped: bool = True) -> list[str]:
 @functools.lru_cache(maxsize=16)
 def _load_sb3(algo: str, path: str) -> Policy:
     try:
-        from agents.sb3_models import load_agent
+        from agents.policies.sb3_models import load_agent
     except ImportError as exc:  # pragma: no cover - depends on the installed extras
         raise ImportError(
             f"loading {algo}:{path} needs the RL extra: pip install 'pendubot[rl]' ({exc})"
@@ -295,7 +247,7 @@ def make_policy(
     alpha : float
         Exosystem frequency the controller is designed for, rad/s (> 0). The regulators
         know the exosystem (it is part of the regulator problem); SB3 agents only see ``w``
-        and ignore this, except a residual agent's expert (:mod:`agents.residual`).
+        and ignore this, except a residual agent's expert (:mod:`agents.policies.residual`).
     dt : float
         Control period, s (> 0); must be the env's.
     tau_max : float
@@ -311,7 +263,7 @@ def make_policy(
     ValueError
         Unknown name, bad ``alpha``/``dt``/``tau_max``, unknown shipped agent, or an SB3
         model file that is missing, corrupt or for another env (from
-        :func:`agents.sb3_models.load_agent`).
+        :func:`agents.policies.sb3_models.load_agent`).
     """
     kind, rest = _split(name)
     alpha = check_positive(alpha, "alpha")
@@ -322,7 +274,7 @@ def make_policy(
     if not isinstance(params, PendubotParams):
         raise TypeError(f"params must be a PendubotParams or None, got {type(params).__name__}")
     if kind == "controller":
-        return _REGISTRY[name][1](params, alpha, dt, tau_max)
+        return CONTROLLERS[name][1](params, alpha, dt, tau_max)
     if kind == "shipped":
         shipped = _shipped()
         canonical = _shipped_name(rest)
@@ -339,7 +291,7 @@ def make_policy(
     _warn_if_incompatible(agent, dt)
     with_task = getattr(agent, "with_task", None)
     if with_task is not None:
-        # a residual agent (agents.residual): its expert is told the exosystem, as above
+        # a residual agent (agents.policies.residual): its expert is told the exosystem, as above
         return with_task(alpha=alpha, dt=dt, tau_max=tau_max)
     return agent
 

@@ -1,8 +1,8 @@
 """Score any policy on a set of initial conditions, through one path: the batched closed loop
-(:func:`agents.batch_rollout.batched_closed_loop`, row for row the env's own dynamics) and the
-metrics of :mod:`agents.metrics`.
+(:func:`agents.evaluation.batch_rollout.batched_closed_loop`, row for row the env's own dynamics)
+and the metrics of :mod:`agents.evaluation.metrics`.
 
-* :func:`run_suite` runs a :class:`agents.suite.Suite` (``pendubot compare``),
+* :func:`run_suite` runs a :class:`agents.evaluation.suite.Suite` (``pendubot compare``),
 * :func:`evaluate_episodes` runs seeded env resets (``pendubot evaluate``),
 
 and both return :class:`EpisodeResult` rows that :func:`summarize_results` aggregates. The
@@ -11,9 +11,7 @@ expert, the baselines and SB3 agents go through exactly the same code.
 
 from __future__ import annotations
 
-import argparse
 import math
-import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,17 +20,17 @@ from typing import Any
 import numpy as np
 
 from agents import outputs
-from agents.batch_rollout import batched_closed_loop
-from agents.metrics import METRIC_NAMES, MetricsConfig, compute_metrics, config_dict, summarize
-from agents.policies import (
-    SB3_ALGOS,
-    available_policies,
-    describe_policy,
-    make_policy,
-    policy_label,
+from agents.evaluation.batch_rollout import batched_closed_loop
+from agents.evaluation.metrics import (
+    MetricsConfig,
+    compute_metrics,
+    summarize,
 )
-from agents.rollout import Trajectory
-from agents.suite import Condition, Suite
+from agents.evaluation.rollout import Trajectory
+from agents.evaluation.suite import Condition, Suite
+from agents.policies.registry import (
+    make_policy,
+)
 from pendubot_env.env import PendubotTrackEnv
 from pendubot_env.params import ExosystemParams, PendubotParams
 from pendubot_env.validation import check_int, check_positive
@@ -49,9 +47,10 @@ __all__ = [
     "summarize_results",
 ]
 
-
 #: Most episodes x control periods one run may simulate (about 2.5 GB of trajectories).
 MAX_SAMPLES = 20_000_000
+
+
 #: Memory of one recorded control period of one episode (state, reference, torque,
 #: reward in float64, and the metrics' copies), bytes.
 BYTES_PER_SAMPLE = 128
@@ -98,10 +97,10 @@ class EpisodeResult:
     Attributes
     ----------
     policy : str
-        The policy name (as given to :func:`agents.policies.make_policy`).
+        The policy name (as given to :func:`agents.policies.registry.make_policy`).
     condition : Condition
     metrics : dict
-        :func:`agents.metrics.compute_metrics` of the episode.
+        :func:`agents.evaluation.metrics.compute_metrics` of the episode.
     trajectory : Trajectory or None
         Kept only when asked for (``keep_trajectories``).
     """
@@ -141,7 +140,7 @@ def run_conditions(
     Parameters
     ----------
     policy : str
-        A name accepted by :func:`agents.policies.make_policy`.
+        A name accepted by :func:`agents.policies.registry.make_policy`.
     conditions : sequence of Condition
     duration : float
         Episode length, s.
@@ -151,7 +150,7 @@ def run_conditions(
         The controllers' nominal model (default: the paper's), whatever each plant is.
     config : MetricsConfig, optional
     keep_trajectories : bool
-        Keep each episode's :class:`~agents.rollout.Trajectory` in the result.
+        Keep each episode's :class:`~agents.evaluation.rollout.Trajectory` in the result.
     progress : tqdm-like, optional
         ``progress.update(n)`` is called after each batch of ``n`` episodes.
 
@@ -199,7 +198,8 @@ def run_suite(
     keep_trajectories: bool = False,
     progress: Any = None,
 ) -> list[EpisodeResult]:
-    """:func:`run_conditions` over a :class:`~agents.suite.Suite`'s conditions and settings."""
+    """:func:`run_conditions` over a :class:`~agents.evaluation.suite.Suite`'s conditions and
+    settings."""
     return run_conditions(
         policy, suite.conditions, duration=suite.duration, dt=suite.dt, nominal=nominal,
         config=config, keep_trajectories=keep_trajectories, progress=progress,
@@ -253,7 +253,7 @@ def evaluate_episodes(
 
 
 def summarize_results(results: Iterable[EpisodeResult]) -> dict[str, dict[str, Any]]:
-    """:func:`agents.metrics.summarize` per category and over ``"all"`` episodes."""
+    """:func:`agents.evaluation.metrics.summarize` per category and over ``"all"`` episodes."""
     by_cat: dict[str, list[dict[str, Any]]] = {}
     rows = list(results)
     if not rows:
@@ -294,85 +294,3 @@ def write_json(path: Path, data: Any) -> None:
     parent directories (:func:`agents.outputs.write_json`)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     outputs.write_json(path, data)
-
-
-# -------------------------------------------------------------------------- CLI
-_EPISODE_COLUMNS = (
-    "condition", "rms_error", "max_error", "convergence_time", "control_effort",
-    "peak_torque", "torque_tv_per_s", "terminated", "success",
-)  # fmt: skip
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Arguments of ``pendubot evaluate``."""
-    parser.add_argument(
-        "--policy", default="expert",
-        help=f"one of {available_policies(include_shipped=False)}, ALGO:PATH "
-        f"({', '.join(SB3_ALGOS)}) or shipped:NAME (default: expert)",
-    )  # fmt: skip
-    parser.add_argument("--episodes", type=int, default=10, help="number of episodes (10)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the first reset (0)")
-    parser.add_argument("--dt", type=float, default=0.01, help="control period, s (0.01)")
-    parser.add_argument("--json", type=Path, default=None, help="write the metrics here")
-
-
-def run(args: argparse.Namespace) -> int:
-    """``pendubot evaluate``: per-episode and summary metrics of one policy."""
-    from agents.policies import make_policy
-
-    t0 = time.perf_counter()
-    try:
-        if args.json is not None:
-            outputs.check_output_file(args.json, what="--json")
-        check_int(args.episodes, "--episodes", minimum=1)
-        dt = check_positive(args.dt, "--dt")
-        window = MetricsConfig().window_start
-        if dt > 30.0 - window:
-            raise ValueError(
-                f"--dt {dt:g} leaves no control period in the metrics' steady-state window "
-                f"[{window:g}, 30] s (dt <= {30.0 - window:g} s)"
-            )
-        check_size(args.episodes, 30.0, dt)
-        make_policy(args.policy, dt=dt)  # an unknown name or a bad model file: now, not later
-        results = evaluate_episodes(args.policy, episodes=args.episodes, seed=args.seed, dt=dt)
-    except (ValueError, TypeError, FileNotFoundError) as exc:
-        raise outputs.UsageError(str(exc)) from None
-    elapsed = time.perf_counter() - t0
-    rows = [r.row() for r in results]
-    summary = summarize_results(results)["all"]
-    print(f"policy: {args.policy} -- {describe_policy(args.policy)}")
-    print(f"{len(rows)} episodes of 30 s at dt = {args.dt} s, seeds {args.seed}.., {elapsed:.1f} s")
-    print()
-    print(format_table(rows, _EPISODE_COLUMNS))
-    print()
-    srow = {"policy": policy_label(args.policy), **summary}
-    print(
-        format_table(
-            [srow],
-            [
-                "policy",
-                "episodes",
-                "success_rate",
-                "rms_error_median",
-                "rms_error_mean",
-                "convergence_time_median",
-                "control_effort_mean",
-                "torque_tv_per_s_median",
-            ],
-        )
-    )
-    if args.json is not None:
-        write_json(
-            args.json,
-            {
-                "policy": args.policy,
-                "dt": args.dt,
-                "seed": args.seed,
-                "metrics_config": config_dict(MetricsConfig()),
-                "metric_units": METRIC_NAMES,
-                "episodes": rows,
-                "summary": summary,
-            },
-        )
-        print(f"\nwrote {args.json}")
-    return 0

@@ -38,9 +38,9 @@ from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
 
 import pendubot_env
 from agents.algos import ALGORITHMS, AlgoSpec, get_algo
-from agents.obs_history import ObservationHistory
 from agents.outputs import atomic_path
-from agents.residual import (
+from agents.policies.obs_history import ObservationHistory
+from agents.policies.residual import (
     EXPERT_NAME,
     RESIDUAL_FEATURES,
     ExpertBank,
@@ -74,7 +74,7 @@ METADATA_NAME = "pendubot.json"
 #: Version of the metadata layout.
 METADATA_FORMAT = 1
 #: Directory of the agents shipped with the package, and its manifest.
-SHIPPED_DIR = Path(__file__).resolve().parent / "shipped"
+SHIPPED_DIR = Path(__file__).resolve().parents[1] / "shipped"
 SHIPPED_MANIFEST = SHIPPED_DIR / "manifest.json"
 
 _ACTIVATIONS: dict[str, type[th.nn.Module]] = {
@@ -163,10 +163,12 @@ def _env_space() -> Any:
 def _expected_spaces(
     residual: bool = False, history: ObservationHistory | None = None
 ) -> dict[str, dict[str, Any]]:
-    if residual:  # the env's observation and the expert's action (agents.residual)
+    if residual:  # the env's observation and the expert's action (agents.policies.residual)
         box = residual_observation_space()
         obs = _space_json(np.asarray(box.low), np.asarray(box.high))
-    elif history is not None:  # the frames (with the integral), stacked (agents.obs_history)
+    elif (
+        history is not None
+    ):  # the frames (with the integral), stacked (agents.policies.obs_history)
         box = history.observation_space(_env_space())
         obs = _space_json(np.asarray(box.low), np.asarray(box.high))
     else:
@@ -219,13 +221,13 @@ def save_agent(
     env_id : str
         The registered id the model was trained on (a key of ``pendubot_env.ENV_KWARGS``).
     residual_bound : float, optional
-        For a residual agent (:mod:`agents.residual`): its bound, N m, recorded as the
+        For a residual agent (:mod:`agents.policies.residual`): its bound, N m, recorded as the
         ``"residual"`` record, which makes :func:`load_agent` return expert + residual.
     residual_gate : float, optional
-        The residual's surface gate ``sigma_0`` (:func:`agents.residual.surface_gate`).
+        The residual's surface gate ``sigma_0`` (:func:`agents.policies.residual.surface_gate`).
     observation_history : ObservationHistory, optional
         The frame stack and/or error integral the model was trained with
-        (:mod:`agents.obs_history`), recorded as ``"observation_history"``; ``obs_rms`` is
+        (:mod:`agents.policies.obs_history`), recorded as ``"observation_history"``; ``obs_rms`` is
         then that of one frame.
 
     Returns
@@ -454,7 +456,8 @@ def _check_metadata(meta: Any, data: Any, p: Path) -> None:
 
 
 def history_of(meta: Mapping[str, Any], p: Path | str = "model") -> ObservationHistory | None:
-    """The :class:`agents.obs_history.ObservationHistory` a model's metadata records, if any."""
+    """The :class:`agents.policies.obs_history.ObservationHistory` a model's metadata records, if
+    any."""
     record = meta.get("observation_history")
     if record is None:
         return None
@@ -578,7 +581,7 @@ def history_action(
     """The action of a model trained with an observation history, for raw observations
     ``(N, D)``: the inputs rebuilt by :meth:`ObservationHistory.inputs` (``normalize``: one
     frame's saved ``VecNormalize`` transform), then the deterministic action or a sample.
-    Returns the actions ``(N, 1)`` and the new :class:`agents.obs_history.HistoryState`."""
+    Returns the actions ``(N, 1)`` and the new :class:`agents.policies.obs_history.HistoryState`."""
     x, state = history.inputs(observation, state, episode_start, normalize)
     if deterministic:
         action = deterministic_action(model, x)
@@ -608,7 +611,7 @@ class SB3Agent:
         self.metadata = dict(metadata)
         self.path = path
         self.recurrent = ALGORITHMS[algo].actor == "recurrent"
-        #: the frame stack and/or error integral the model sees (agents.obs_history)
+        #: the frame stack and/or error integral the model sees (agents.policies.obs_history)
         self.history = history_of(self.metadata, path)
         space = self.metadata.get("observation_space") or {}
         self.obs_dim = int((space.get("shape") or [len(OBS_LOW)])[0])
@@ -653,12 +656,12 @@ class SB3Agent:
         observation : array_like, shape (D,) or (N, D)
             ``(q1, q2, dq1, dq2, w1, w2)`` as the env returns it (``D`` = 6); for the inner
             model of a residual agent also the expert's action (``D`` = 7, the metadata's
-            observation space; :class:`agents.residual.ResidualPolicy` builds it).
+            observation space; :class:`agents.policies.residual.ResidualPolicy` builds it).
         state, episode_start
             Passed through: the MLP policies are memoryless (``state`` is returned as given);
             a recurrent policy (``ppo_lstm``) returns its new LSTM state, and
             ``episode_start`` resets it row by row. A model with an observation history
-            (:attr:`history`) returns its :class:`agents.obs_history.HistoryState` (the
+            (:attr:`history`) returns its :class:`agents.policies.obs_history.HistoryState` (the
             integral, the stacked frames): pass it back with ``episode_start``, as for an
             LSTM; ``state=None`` starts every row.
         deterministic : bool
@@ -737,9 +740,9 @@ def load_agent(algo: str, path: str | Path) -> SB3Agent | ResidualPolicy:
         With ``predict(obs, state=None, episode_start=None, deterministic=True)`` on raw
         observations (the saved observation normalisation is applied inside). A residual
         agent (a ``"residual"`` record in ``pendubot.json``) is a
-        :class:`agents.residual.ResidualPolicy`: the expert (designed for the training env's
-        ``alpha``; :func:`agents.policies.make_policy` rebinds it to the condition's) plus the
-        loaded SB3 agent's bounded correction.
+        :class:`agents.policies.residual.ResidualPolicy`: the expert (designed for the training
+        env's ``alpha``; :func:`agents.policies.registry.make_policy` rebinds it to the
+        condition's) plus the loaded SB3 agent's bounded correction.
 
     Raises
     ------
