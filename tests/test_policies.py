@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -91,3 +94,20 @@ def test_bad_arguments() -> None:
 def test_missing_model_file_is_a_clear_error(tmp_path: object) -> None:
     with pytest.raises((FileNotFoundError, ValueError), match="model"):
         make_policy(f"ppo:{tmp_path}/missing/model.zip")
+
+
+def test_a_shipped_agent_without_the_rl_extra_names_the_extra() -> None:
+    """Without stable-baselines3 the command says which extra to install, in one line with
+    exit 2, instead of "shipped agents: none" (``sys.modules[name] = None`` makes an import
+    of ``name`` fail as if it were not installed)."""
+    code = (
+        "import sys\n"
+        "sys.modules['stable_baselines3'] = None\n"
+        "from agents.cli import main\n"
+        "sys.exit(main(['evaluate', '--policy', 'shipped:ppo', '--episodes', '1']))\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert res.returncode == 2, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and "pip install 'pendubot[rl]'" in lines[0], res.stderr
+    assert "Traceback" not in res.stderr

@@ -42,6 +42,9 @@ def test_files_and_keys(out: pathlib.Path) -> None:
     assert KEYS <= set(metrics)
     assert metrics["manifold"] == "paper" and metrics["dt"] == 0.001
     assert metrics["gains"] == {"k1": 45.131, "k2": 39.517, "k3": 9.5627}  # the paper's
+    # 30000 periods of 1 ms: exactly 30 s as written, not the rounded sum 30.000000000000004
+    assert json.loads((out / "metrics.json").read_text())["duration"] == 30.0
+    assert '"duration": 30.0,' in (out / "metrics.json").read_text()
 
 
 def test_metrics_match_the_trajectory(out: pathlib.Path) -> None:

@@ -122,6 +122,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except UsageError as exc:
         print(f"pendubot {name}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except ImportError as exc:  # an optional extra that the command needs is not installed
+        print(f"pendubot {name}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
     except KeyboardInterrupt:
         print(f"pendubot {name}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

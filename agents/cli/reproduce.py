@@ -98,7 +98,8 @@ def run(args: argparse.Namespace) -> int:
             "manifold": args.manifold,
             "dt": args.dt,
             "discretisation": args.discretisation,
-            "duration": float(traj["t"][-1] + args.dt),
+            # steps x dt, not t[-1] + dt: the sum carries a rounding error (30.000000000000004)
+            "duration": len(traj["tau"]) * args.dt,
             "termination_reason": traj["termination_reason"],
         }
     )

@@ -58,12 +58,24 @@ POLICY_NAMES: tuple[str, ...] = tuple(CONTROLLERS)
 SB3_ALGOS: tuple[str, ...] = ALGO_NAMES
 
 
+#: What a user without the RL extra is told when a policy needs it.
+RL_EXTRA_HINT = "needs the RL extra (stable-baselines3, torch): pip install 'pendubot[rl]'"
+
+
 def _shipped() -> dict[str, Path]:
     try:
         from agents.policies.sb3_models import shipped_agents
     except ImportError:  # the RL extra (stable-baselines3, torch) is not installed
         return {}
     return dict(shipped_agents())
+
+
+def _rl_extra_installed() -> bool:
+    try:
+        import agents.policies.sb3_models  # noqa: F401
+    except ImportError:
+        return False
+    return True
 
 
 def _shipped_name(rest: str) -> str | None:
@@ -221,9 +233,7 @@ def _load_sb3(algo: str, path: str) -> Policy:
     try:
         from agents.policies.sb3_models import load_agent
     except ImportError as exc:  # pragma: no cover - depends on the installed extras
-        raise ImportError(
-            f"loading {algo}:{path} needs the RL extra: pip install 'pendubot[rl]' ({exc})"
-        ) from exc
+        raise ImportError(f"loading {algo}:{path} {RL_EXTRA_HINT} ({exc})") from exc
     return load_agent(algo, path)
 
 
@@ -278,6 +288,8 @@ def make_policy(
     if kind == "shipped":
         shipped = _shipped()
         canonical = _shipped_name(rest)
+        if canonical is None and not _rl_extra_installed():
+            raise ImportError(f"shipped agent {rest!r} {RL_EXTRA_HINT}")
         if canonical is None:
             files = sorted(p.stem for p in shipped.values())
             raise ValueError(
