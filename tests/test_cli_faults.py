@@ -1,4 +1,4 @@
-"""Fault injection for the ``pendubot`` command line, through ``subprocess`` (issue #16).
+"""Fault injection for the ``pendubot`` command line, through ``subprocess``.
 
 Each test runs the real CLI (``python -m agents.cli``, with this interpreter and this
 process's environment, so ``PYTHONPATH`` and the installed package are the same) on a tiny

@@ -1,5 +1,5 @@
-"""Regressions of issue #16, one test (or parameter) per finding: user errors, sizes,
-nonsense runs, strict JSON, labels, atomic model saves and the listed inconsistencies.
+"""Regressions found by probing the command line, one test (or parameter) per finding: user errors,
+sizes, nonsense runs, strict JSON, labels, atomic model saves and the listed inconsistencies.
 
 The fault-injection tests (SIGINT, file-size limits, reruns, unusable paths) are in
 ``tests/test_cli_faults.py``.

@@ -18,7 +18,7 @@ from nbclient import NotebookClient
 
 NOTEBOOK_DIR = Path(__file__).resolve().parents[1] / "notebooks"
 NOTEBOOKS = sorted(NOTEBOOK_DIR.glob("*.ipynb"))
-#: The notebooks of issue #8; a missing one is a failure, not a silently shorter test run.
+#: The shipped notebooks; a missing one is a failure, not a silently shorter test run.
 EXPECTED = {"01_environment.ipynb", "02_paper_reproduction.ipynb", "03_rl_vs_expert.ipynb"}
 #: Seconds a single cell may take before nbclient gives up (quick mode needs a few seconds;
 #: this only guards against a hang on a loaded machine).

@@ -157,7 +157,7 @@ def test_cli_imports_only_the_command_it_runs() -> None:
         assert name in help_out.stdout
 
 
-# ------------------------------------------------------------------ issue #18: the ROA study
+# ------------------------------------------------------------------ the ROA study
 def test_tau_max_inf_applies_the_unsaturated_law() -> None:
     """A start far from the band, where block control asks for more than 4 N m: with the limit
     lifted the first torque is the law's own value (float32 observation: 1e-5 relative), with

@@ -82,7 +82,7 @@ def test_smoke_training_writes_a_complete_run_directory(tmp_path, algo):
 
 def test_ppo_saves_vecnormalize_with_the_run(tmp_path):
     res = train(_opts(tmp_path, "ppo", "p"))
-    # the v1 PPO entry normalises observations and rewards (issue 15: q1's mean is 1.35,
+    # the v1 PPO entry normalises observations and rewards (measured: q1's mean is 1.35,
     # the velocities' std about 2): the obs statistics travel in the model
     assert (res.run_dir / "vecnormalize.pkl").is_file()
     assert load_agent("ppo", res.model_path).metadata["obs_normalization"] is not None
@@ -190,10 +190,10 @@ def test_hyperparameter_files_cite_a_source_for_every_value():
 
 
 def test_ppo_defaults_are_the_fast_batched_set_up():
-    """The default (v2) PPO entry is issue 15's measured set-up: 256 batched envs, 64-step
+    """The default (v2) PPO entry is the set-up measured in docs/rl.md: 256 batched envs, 64-step
     rollouts, obs and reward normalisation, 10-s episodes; with pendubot tune's best trial
     for lr, minibatches (2 per rollout), GAE, entropy and log_std_init (v1's entry keeps
-    issue 15's: lr 3e-4, 4 minibatches, log_std_init -1)."""
+    the earlier set-up's: lr 3e-4, 4 minibatches, log_std_init -1)."""
     v1, _ = load_hyperparams("ppo", env_id=ENV_ID_V1)
     assert v1["policy_kwargs"]["log_std_init"] == -1.0 and v1["learning_rate"] == 3e-4
     hp, sources = load_hyperparams("ppo")

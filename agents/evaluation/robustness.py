@@ -1,4 +1,4 @@
-r"""``pendubot robustness``: how far each policy keeps tracking under perturbations (issue #7).
+r"""``pendubot robustness``: how far each policy keeps tracking under perturbations.
 
 For every *axis* of perturbation (a plant parameter scaled away from the controllers'
 nominal model, friction, actuator strength, the reference's frequency/amplitude/phase,

@@ -1,4 +1,4 @@
-"""An error-integral observation (issue #15, item 4a): the expert has an integral state, an MLP
+"""An error-integral observation: the expert has an integral state, an MLP
 policy has none.
 
 Both wrappers append one component to the observation ``(q1, q2, dq1, dq2, w1, w2)``: a leaky,

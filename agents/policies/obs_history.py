@@ -1,4 +1,4 @@
-"""Observation history: what an MLP policy sees of the past (issue #15, item 4).
+"""Observation history: what an MLP policy sees of the past.
 
 The expert has an integral state and the task's output has a phase; a memoryless MLP sees
 neither. Two RL Zoo hyperparameter keys give a ``pendubot train`` policy a memory:
