@@ -373,7 +373,7 @@ TABLES: dict[str, tuple[str, Callable[[], str]]] = {
     "expert-discretisation-computed": ("docs/expert.md", expert_discretisation_computed),
     "expert-random-starts": ("docs/expert.md", expert_random_starts),
     "performance-substeps": ("docs/performance.md", substeps_accuracy),
-    "rl-returns-v1": ("docs/rl.md", rl_returns_v1),
+    "rl-returns-v1": ("docs/rl-experiments.md", rl_returns_v1),
     "rl-returns-v2": ("docs/rl.md", rl_returns_v2),
 }
 
@@ -1165,10 +1165,12 @@ def algo_speed(res: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _variants_slow(table: str, render: Callable[[dict[str, Any]], str]) -> SlowTable:
+def _variants_slow(
+    table: str, render: Callable[[dict[str, Any]], str], file: str = "docs/rl-experiments.md"
+) -> SlowTable:
     from ppo_variants import TABLES, results_file
 
-    return SlowTable("docs/rl.md", results_file(table), render, _variants_measure(table),
+    return SlowTable(file, results_file(table), render, _variants_measure(table),
                      pending=TABLES[table][1],
                      provenance_of=lambda res: _variants_provenance(res, table),
                      is_measured=lambda res: bool(res.get("jobs")))  # fmt: skip
@@ -1330,13 +1332,13 @@ SLOW_TABLES: dict[str, SlowTable] = {
     "rl-comparison": SlowTable("docs/rl.md", RL_RESULTS, rl_table, measure_rl, RL_PROVENANCE),
     "rl-ppo-seeds": SlowTable("docs/rl.md", RL_RESULTS, rl_ppo_seeds, measure_rl, RL_PROVENANCE),
     "rl-bcppo-seeds": SlowTable(
-        "docs/rl.md", RL_RESULTS, rl_seeds("bc+ppo"), measure_rl, RL_PROVENANCE
+        "docs/rl-experiments.md", RL_RESULTS, rl_seeds("bc+ppo"), measure_rl, RL_PROVENANCE
     ),
     "rl-residual-seeds": SlowTable(
-        "docs/rl.md", RL_RESULTS, rl_seeds("residual"), measure_rl, RL_PROVENANCE
+        "docs/rl-experiments.md", RL_RESULTS, rl_seeds("residual"), measure_rl, RL_PROVENANCE
     ),
     "rl-comparison-v0": SlowTable(
-        "docs/rl.md", RL_V0_RESULTS, rl_table, measure_rl_v0, RL_V0_PROVENANCE
+        "docs/rl-experiments.md", RL_V0_RESULTS, rl_table, measure_rl_v0, RL_V0_PROVENANCE
     ),
     "roa-timing": SlowTable(
         "docs/comparison.md", ROA_TIMING_RESULTS, script_table, measure_roa_timing
@@ -1356,7 +1358,7 @@ SLOW_TABLES: dict[str, SlowTable] = {
     "rl-v1-default": _variants_slow("v1-default", _default_runs("v1-default")),
     "rl-v1-lin6": _variants_slow("v1-lin6", _default_runs("v1-lin6")),
     "rl-v2-prototypes": _variants_slow("v2-prototypes", variants_table),
-    "rl-v2-lin6": _variants_slow("v2-lin6", _default_runs("v2-lin6")),
+    "rl-v2-lin6": _variants_slow("v2-lin6", _default_runs("v2-lin6"), "docs/rl.md"),
     "rl-v2-tuned": _variants_slow("v2-tuned", _default_runs("v2-tuned")),
     "rl-v2-history": _variants_slow(
         "v2-history", _variants_table("v2-history", "observation history (PendubotTrack-v2)")
@@ -1364,7 +1366,7 @@ SLOW_TABLES: dict[str, SlowTable] = {
     "rl-algo-speed": _variants_slow("algo-speed", algo_speed),
     "rl-bc-finetune": _variants_slow("bc-finetune", bc_finetune_table),
     "rl-residual-speed": SlowTable(
-        "docs/rl.md",
+        "docs/rl-experiments.md",
         RESIDUAL_SPEED_RESULTS,
         script_table,
         measure_residual_speed,
