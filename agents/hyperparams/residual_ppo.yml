@@ -4,7 +4,7 @@
 # departure, with the reason. n_groups and eval_plants are ours (no Zoo key): the Zoo builds its envs
 # with gym.make and cannot run the residual's batched, randomised VecEnv (agents/randomized_vec_env.py).
 PendubotTrack-v2:
-  n_timesteps: 1000000  # ours: the residual starts as the expert (it need not learn to balance); 1M env-steps fit the issue's 10-min budget on one core (docs/rl.md, "Residual RL over the expert")
+  n_timesteps: 1000000  # ours: the residual starts as the expert (it need not learn to balance); 1M env-steps fit the 10-min budget per run that the RL methods were measured against, on one core (docs/rl.md, "Residual RL over the expert")
   n_envs: 256  # v2 entry (256 batched envs)
   n_groups: 8  # ours: 8 plants and references at a time (32 rows each); every group costs one expert call and one kernel call per step (benchmarks/bench_residual.py)
   residual_gate: 0.01  # ours: the residual acts off the sliding surface only (agents.residual.surface_gate: none within abs(sigma) <= 0.01, the full bound beyond 0.02): the expert alone keeps abs(sigma) <= 2.4e-3 after its reaching phase on the nominal starts of suite v1, and without the gate seed 0 raised the nominal RMS from 2e-4 to 0.026 rad (docs/rl-experiments.md, "Residual RL over the expert")
