@@ -1,6 +1,7 @@
 # PPO for the residual agent over the expert (pendubot train --algo ppo --residual [BOUND]), in the
 # RL Zoo's YAML dialect. The comment on each line is the value's source: "v2 entry" is
-# agents/hyperparams/ppo.yml's PendubotTrack-v2 entry (its own sources there); 'ours' marks a
+# agents/hyperparams/ppo.yml's PendubotTrack-v2 entry as it was until 2026-12-21, before it took
+# pendubot tune's lr, minibatches, GAE, entropy and log_std_init (its own sources there); 'ours' marks a
 # departure, with the reason. n_groups and eval_plants are ours (no Zoo key): the Zoo builds its envs
 # with gym.make and cannot run the residual's batched, randomised VecEnv (agents/randomized_vec_env.py).
 PendubotTrack-v2:
