@@ -36,7 +36,7 @@ __all__ = [
     "PendubotTrackEnv",
     "register_envs",
 ]
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 #: The registered id of the tracking task's first version (the reward of issue 15's bug).
 ENV_ID = "PendubotTrack-v0"

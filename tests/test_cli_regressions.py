@@ -8,6 +8,7 @@ The fault-injection tests (SIGINT, file-size limits, reruns, unusable paths) are
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -17,8 +18,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import pendubot_env
 from agents.cli import main
 from agents.policies.registry import make_policy
+
+ROOT = Path(__file__).resolve().parents[1]
 
 TINY_PPO = {
     "n_steps": 64, "batch_size": 64, "n_epochs": 1, "policy_kwargs": {"net_arch": [8, 8]},
@@ -248,4 +252,9 @@ def test_pendubot_version(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["--version"])
     assert exc.value.code == 0
-    assert capsys.readouterr().out.strip() == "pendubot 0.1.0"
+    # the installed metadata, pyproject.toml and pendubot_env.__version__ say the same release
+    # (an editable install's metadata is refreshed by pip install -e .)
+    pyproject = (ROOT / "pyproject.toml").read_text()
+    version = re.search(r'^version = "([^"]+)"$', pyproject, re.M).group(1)
+    assert capsys.readouterr().out.strip() == f"pendubot {version}"
+    assert pendubot_env.__version__ == version
