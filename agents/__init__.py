@@ -34,40 +34,106 @@ _EXPORTS: dict[str, str] = {
     "load_agent": "agents.policies.sb3_models",
     "save_agent": "agents.policies.sb3_models",
     "shipped_agents": "agents.policies.sb3_models",
+    "POLICY_NAMES": "agents.policies.registry",
+    "describe_policy": "agents.policies.registry",
+    "policy_label": "agents.policies.registry",
     # evaluation
+    "PAPER_STATE": "agents.evaluation.paper",
+    "PAPER_EXO_STATE": "agents.evaluation.paper",
+    "rollout_env": "agents.evaluation.paper",
+    "simulate_closed_loop": "agents.evaluation.paper",
+    "tracking_metrics": "agents.evaluation.paper",
     "Trajectory": "agents.evaluation.rollout",
     "rollout": "agents.evaluation.rollout",
     "batched_closed_loop": "agents.evaluation.batch_rollout",
     "MetricsConfig": "agents.evaluation.metrics",
     "compute_metrics": "agents.evaluation.metrics",
+    "Suite": "agents.evaluation.suite",
     "default_suite": "agents.evaluation.suite",
     "quick_suite": "agents.evaluation.suite",
     "run_suite": "agents.evaluation.evaluate",
     "evaluate_episodes": "agents.evaluation.evaluate",
     "summarize_results": "agents.evaluation.evaluate",
+    "format_table": "agents.evaluation.evaluate",
     "compare": "agents.evaluation.compare",
     "region_of_attraction": "agents.evaluation.roa",
+    "SweepConfig": "agents.evaluation.robustness",
     "run_sweep": "agents.evaluation.robustness",
     # rl
+    "shipped_curves": "agents.rl.learning_curves",
     "TrainOptions": "agents.rl.train",
     "train": "agents.rl.train",
 }
 
-__all__ = sorted(_EXPORTS)
+__all__ = [
+    "PAPER_EXO_STATE",
+    "PAPER_STATE",
+    "POLICY_NAMES",
+    "MetricsConfig",
+    "Policy",
+    "Suite",
+    "SweepConfig",
+    "TrainOptions",
+    "Trajectory",
+    "available_policies",
+    "batched_closed_loop",
+    "compare",
+    "compute_metrics",
+    "default_suite",
+    "describe_policy",
+    "evaluate_episodes",
+    "format_table",
+    "load_agent",
+    "make_expert",
+    "make_policy",
+    "policy_label",
+    "quick_suite",
+    "region_of_attraction",
+    "rollout",
+    "rollout_env",
+    "run_suite",
+    "run_sweep",
+    "save_agent",
+    "shipped_agents",
+    "shipped_curves",
+    "simulate_closed_loop",
+    "summarize_results",
+    "tracking_metrics",
+    "train",
+]
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from agents.evaluation.batch_rollout import batched_closed_loop
     from agents.evaluation.compare import compare
-    from agents.evaluation.evaluate import evaluate_episodes, run_suite, summarize_results
+    from agents.evaluation.evaluate import (
+        evaluate_episodes,
+        format_table,
+        run_suite,
+        summarize_results,
+    )
     from agents.evaluation.metrics import MetricsConfig, compute_metrics
+    from agents.evaluation.paper import (
+        PAPER_EXO_STATE,
+        PAPER_STATE,
+        rollout_env,
+        simulate_closed_loop,
+        tracking_metrics,
+    )
     from agents.evaluation.roa import region_of_attraction
-    from agents.evaluation.robustness import run_sweep
+    from agents.evaluation.robustness import SweepConfig, run_sweep
     from agents.evaluation.rollout import Trajectory, rollout
-    from agents.evaluation.suite import default_suite, quick_suite
+    from agents.evaluation.suite import Suite, default_suite, quick_suite
     from agents.policies.base import Policy
     from agents.policies.classical import make_expert
-    from agents.policies.registry import available_policies, make_policy
+    from agents.policies.registry import (
+        POLICY_NAMES,
+        available_policies,
+        describe_policy,
+        make_policy,
+        policy_label,
+    )
     from agents.policies.sb3_models import load_agent, save_agent, shipped_agents
+    from agents.rl.learning_curves import shipped_curves
     from agents.rl.train import TrainOptions, train
 
 

@@ -37,8 +37,8 @@ Semantics
 * The array-level processes (:class:`ObservationNoiseProcess`, :class:`TorqueNoiseProcess`,
   :class:`ActuatorLagProcess`, :class:`InputDelayProcess`, :class:`TorquePulseProcess`) hold
   the arithmetic for ``N`` rows at once, with per-row levels; the wrappers run them with one
-  row, and the batched robustness sweep (:mod:`agents.evaluation.robustness`) with many, so both follow
-  the very same semantics.
+  row, and the batched robustness sweep (:mod:`agents.evaluation.robustness`) with many, so
+  both follow the very same semantics.
 """
 
 from __future__ import annotations

@@ -268,7 +268,8 @@ def test_importing_agents_is_cheap():
         "heavy = [m for m in ('torch', 'stable_baselines3', 'gymnasium', 'numba')"
         " if m in sys.modules]\n"
         "assert callable(agents.make_expert) and callable(agents.rollout)\n"
-        "print(heavy, sorted(set(agents.__all__) - set(dir(agents))))\n"
+        "missing = [n for n in agents.__all__ if getattr(agents, n, None) is None]\n"
+        "print(heavy, sorted(set(agents.__all__) - set(dir(agents))), missing)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "[] []", out.stdout + out.stderr
+    assert out.stdout.strip() == "[] [] []", out.stdout + out.stderr
