@@ -13,7 +13,7 @@ each (default 3):
 
 Run pinned to one core, on a machine as quiet as you can get::
 
-    taskset -c 0 python benchmarks/bench_cold_start.py
+    taskset -c 0 python -m benchmarks.bench_cold_start
 """
 
 from __future__ import annotations

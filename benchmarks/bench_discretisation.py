@@ -7,7 +7,7 @@ scenario (x0 = (1.3, 0.2, 0, 0), w0 = (0, 1), alpha 0.3, 30 s) on the nominal pl
 without the gym wrapper) and prints: RMS and max of q2 - w2 over [10, 30] s, reaching time,
 max |torque| and the torque's total variation per second over [10, 30] s.
 
-    python benchmarks/bench_discretisation.py [--manifold paper] [--gains paper] [--no-first-order]
+    python -m benchmarks.bench_discretisation [--manifold paper] [--gains paper] [--no-first-order]
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ Both are made with ``gym.make`` (so both carry the default wrappers), driven wit
 pre-generated random actions, and reset whenever an episode ends (resets are included in
 the timing). Prints a table with steps/s for each and the ratio.
 
-    python benchmarks/bench_env.py [--steps 200000] [--repeats 3]
+    python -m benchmarks.bench_env [--steps 200000] [--repeats 3]
 """
 
 from __future__ import annotations

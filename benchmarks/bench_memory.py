@@ -15,8 +15,8 @@ reference variation).
 
 Usage::
 
-    taskset -c 1 python benchmarks/bench_memory.py                 # 1e6 steps, bare env
-    taskset -c 1 python benchmarks/bench_memory.py --wrapped --steps 200000
+    taskset -c 1 python -m benchmarks.bench_memory                 # 1e6 steps, bare env
+    taskset -c 1 python -m benchmarks.bench_memory --wrapped --steps 200000
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@ test suite, and full mode; the numbers of ``docs/notebooks.md``.
 
 ::
 
-    taskset -c 1 python benchmarks/bench_notebooks.py [--columns quick suite full] [--out FILE]
+    taskset -c 1 python -m benchmarks.bench_notebooks [--columns quick suite full] [--out FILE]
 
 ``quick``: each notebook executed top to bottom by nbclient in a fresh ``python3`` kernel with
 ``PENDUBOT_NOTEBOOK_QUICK=1`` and a temporary working directory, as ``tests/test_notebooks.py``
@@ -31,9 +31,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "benchmarks"))
-from regenerate_docs import provenance, write_results  # noqa: E402
+from benchmarks.provenance import ROOT, provenance, write_results
 
 NOTEBOOK_DIR = ROOT / "notebooks"
 RESULTS = "benchmarks/results/bench_notebooks/results.json"
@@ -108,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
     for col in COLUMNS:
         if col not in args.columns:
             continue
-        prov = provenance(f"python benchmarks/bench_notebooks.py --columns {col}")
+        prov = provenance(f"python -m benchmarks.bench_notebooks --columns {col}")
         t0 = time.perf_counter()
         summary = None
         if col == "suite":

@@ -4,7 +4,7 @@ Draws the initial plant and exosystem states of ``reset(seed=s)`` for s = 0 .. N
 default starting distribution), runs the expert at the env's dt for 30 s on the nominal plant
 with the batched env-free loop, and counts the runs that stay in |q2| < pi/2, |q1 - pi/2| < pi/2.
 
-    python benchmarks/bench_random_starts.py [--n 200] [--dt 0.01]
+    python -m benchmarks.bench_random_starts [--n 200] [--dt 0.01]
 """
 
 from __future__ import annotations

@@ -5,8 +5,8 @@ process CPU time, random actions, autoresets included (the same measurement as
 ``bench_vector.py``'s rows, without the rest of its table). To compare two commits, run it
 alternately from two checkouts on the same core, several rounds, both orders:
 
-    PYTHONPATH=/path/to/checkout_a taskset -c 1 python benchmarks/bench_rate.py
-    PYTHONPATH=/path/to/checkout_b taskset -c 1 python benchmarks/bench_rate.py
+    PYTHONPATH=/path/to/checkout_a taskset -c 1 python -m benchmarks.bench_rate
+    PYTHONPATH=/path/to/checkout_b taskset -c 1 python -m benchmarks.bench_rate
 """
 
 from __future__ import annotations

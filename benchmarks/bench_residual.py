@@ -15,8 +15,8 @@ Two tables:
   perturbed-plant success and median RMS, reference-variation success, with the training wall time
   of ``summary.json``.
 
-    taskset -c 1 python benchmarks/bench_residual.py --speed
-    taskset -c 1 python benchmarks/bench_residual.py runs/residual_s0 runs/residual_s1
+    taskset -c 1 python -m benchmarks.bench_residual --speed
+    taskset -c 1 python -m benchmarks.bench_residual runs/residual_s0 runs/residual_s1
 """
 
 from __future__ import annotations

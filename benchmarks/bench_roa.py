@@ -6,7 +6,7 @@ starts ``(q1, q2, 0, 0)`` with the paper's reference phase ``w0 = (0, 1)``. The 
 each policy is repeated once, so the table shows warm times (numba kernels compiled and
 cached) next to the first call's.
 
-    python benchmarks/bench_roa.py [--grid 41] [--duration 10] [--dt 0.01] [--policy ...]
+    python -m benchmarks.bench_roa [--grid 41] [--duration 10] [--dt 0.01] [--policy ...]
 """
 
 from __future__ import annotations

@@ -5,13 +5,13 @@ step and each of its parts on the same batch: the action check, the RK4 integrat
 (``batch_integrate``), the rest of the task (``batch_finish``) and the ``info`` dict. Run it on
 one core::
 
-    taskset -c 0 python benchmarks/bench_step_profile.py [--num-envs 4096] [--reps 200]
+    taskset -c 0 python -m benchmarks.bench_step_profile [--num-envs 4096] [--reps 200]
         [--json FILE]
 
 Prints a Markdown table (microseconds per call, nanoseconds per env-step and the share of the
 whole step). ``--json FILE`` also writes it with its provenance (date, commit, command, CPU
 affinity, load): ``docs/performance.md``'s table is rendered from
-``benchmarks/results/bench_step_profile/results.json`` by ``benchmarks/regenerate_docs.py``
+``benchmarks/results/bench_step_profile/results.json`` by ``python -m benchmarks.regenerate_docs``
 (``--slow --only performance-step-profile`` re-measures it).
 """
 
@@ -28,9 +28,8 @@ import gymnasium as gym
 import numpy as np
 
 import pendubot_env  # noqa: F401  (registers the ids)
+from benchmarks.provenance import provenance, write_results
 from pendubot_env import batch as batch_module
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))  # regenerate_docs: provenance
 
 
 def best_time(f: Callable[[], object], reps: int) -> float:
@@ -52,10 +51,8 @@ def main() -> None:
     parser.add_argument("--json", type=Path, default=None, help="also write the results here")
     args = parser.parse_args()
     if args.json is not None:
-        from regenerate_docs import provenance
-
         prov: dict[str, Any] = provenance(
-            " ".join(["python", "benchmarks/bench_step_profile.py", *sys.argv[1:]])
+            " ".join(["python", "-m", "benchmarks.bench_step_profile", *sys.argv[1:]])
         )
     t_start = time.perf_counter()
     n = args.num_envs
@@ -98,8 +95,6 @@ def main() -> None:
     print()
     print(table(res))
     if args.json is not None:
-        from regenerate_docs import write_results
-
         prov["wall_seconds"] = round(time.perf_counter() - t_start, 1)
         res["provenance"] = prov
         write_results(args.json, res)

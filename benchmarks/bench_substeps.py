@@ -2,8 +2,8 @@
 
 Prints one table: the error of one control period and of a 0.3 s open-loop run with 1 and 4
 substeps against 32 substeps, and the expert's closed loop (81 starts, 2 s) with 1 and 4
-substeps against 16. Run: ``taskset -c 1 python benchmarks/bench_substeps.py`` (~20 s).
-Deterministic (seeded): ``benchmarks/regenerate_docs.py`` renders :func:`markdown` into
+substeps against 16. Run: ``taskset -c 1 python -m benchmarks.bench_substeps`` (~20 s).
+Deterministic (seeded): ``python -m benchmarks.regenerate_docs`` renders :func:`markdown` into
 ``docs/performance.md`` (table ``performance-substeps``) and ``--check`` checks it in CI.
 """
 

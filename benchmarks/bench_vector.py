@@ -1,18 +1,18 @@
 """Batched PendubotTrack-v0: env-steps/s against SyncVectorEnv, SB3 VecEnv, compile costs.
 
 Prints one table. Random actions are pre-generated; resets (autoresets) are included in
-the timing. Run on one core: ``taskset -c 0 python benchmarks/bench_vector.py``. Each rate
+the timing. Run on one core: ``taskset -c 0 python -m benchmarks.bench_vector``. Each rate
 is measured over five windows: the median by wall clock, the median and the best by process
 CPU time (on a shared virtual machine the hypervisor steals CPU time, which inflates the
 wall-clock figures, and the neighbours' load changes from second to second; the steal share
 is printed).
 
-    python benchmarks/bench_vector.py [--seconds 0.5] [--skip-expert] [--json FILE]
+    python -m benchmarks.bench_vector [--seconds 0.5] [--skip-expert] [--json FILE]
 
 ``--json FILE`` also writes the measurements with their provenance (date, commit, command,
-CPU affinity, load): ``benchmarks/regenerate_docs.py`` renders the table of
+CPU affinity, load): ``python -m benchmarks.regenerate_docs`` renders the table of
 ``docs/performance.md`` from ``benchmarks/results/bench_vector/results.json``
-(``python benchmarks/regenerate_docs.py --slow --only performance-vector`` re-measures it).
+(``python -m benchmarks.regenerate_docs --slow --only performance-vector`` re-measures it).
 """
 
 from __future__ import annotations
@@ -30,8 +30,7 @@ import gymnasium as gym
 import numpy as np
 
 import pendubot_env  # noqa: F401
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))  # regenerate_docs: provenance
+from benchmarks.provenance import provenance, write_results
 
 COLD = """
 import time; t0 = time.perf_counter()
@@ -90,9 +89,7 @@ def compile_times(cache_dir: str | None) -> tuple[float, float]:
 
 
 def _provenance(argv: list[str]) -> dict[str, Any]:
-    from regenerate_docs import provenance
-
-    return provenance(" ".join(["python", "benchmarks/bench_vector.py", *argv]))
+    return provenance(" ".join(["python", "-m", "benchmarks.bench_vector", *argv]))
 
 
 def main() -> None:
@@ -180,8 +177,6 @@ def main() -> None:
         if steal is not None:
             prov["steal_since_boot"] = round(steal, 3)
         floors = {"rate_4096_wall": r_batched, "rate_4096_cpu": rc_batched, "ratio": ratio}
-        from regenerate_docs import write_results
-
         write_results(args.json, {"provenance": prov, "rows": [list(r) for r in rows],
                                 "floors": floors})  # fmt: skip
     print(f"cores: {cores} (run under taskset -c 0 for one core)")

@@ -3,9 +3,9 @@
 
 ::
 
-    taskset -c 1 python benchmarks/ppo_variants.py --table v2-prototypes [--variants NAME ...]
+    taskset -c 1 python -m benchmarks.ppo_variants --table v2-prototypes [--variants NAME ...]
         [--seeds 0 1] [--runs DIR] [--rerun]
-    python benchmarks/ppo_variants.py --list          # the tables, variants and their cost
+    python -m benchmarks.ppo_variants --list          # the tables, variants and their cost
 
 A *variant* (:data:`VARIANTS`) is an env id, hyperparameter overrides (what ``pendubot train
 --config FILE`` takes) and training options (env count, budget, held-out evaluation), trained
@@ -17,7 +17,7 @@ and
 category). Speed jobs (table ``algo-speed``) are short runs scored by their env-steps/s only.
 
 Each table (:data:`TABLES`) has its results file ``benchmarks/results/ppo_variants/TABLE.json``
-(what ``benchmarks/regenerate_docs.py`` renders into ``docs/rl.md``). The file is the cache:
+(what ``python -m benchmarks.regenerate_docs`` renders into ``docs/rl.md``). The file is the cache:
 a job already in it is not run again (``--rerun`` runs it again), and the file is rewritten
 after every job with the job's own provenance (date, commit, command, CPU affinity, load), so
 an interrupted run loses at most the job under way and the table can be measured in pieces.
@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-ROOT = Path(__file__).resolve().parents[1]
+from benchmarks.provenance import ROOT, provenance, write_results
 
 RESULTS_DIR = "benchmarks/results/ppo_variants"
 _V1, _V2 = "PendubotTrack-v1", "PendubotTrack-v2"
@@ -158,7 +158,7 @@ VARIANTS: dict[str, Variant] = {
                            config=_v2(env_wrapper=_INTEGRAL)),
     "v2-integral-stack-4": Variant("both: the error integral, 4 frames stacked",
                                    config=_v2(env_wrapper=_INTEGRAL, frame_stack=4)),
-    # PendubotTrack-v2 with the best trial of benchmarks/tune_study.py's study (trial 5; its
+    # PendubotTrack-v2 with the best trial of benchmarks.tune_study's study (trial 5; its
     # benchmarks/results/tune/best_ppo.yml), on three seeds: its seed 0 is the study's own
     # "tuned" run of docs/rl.md
     "v2-default": Variant("the entry until 2026-12-21 (lr 3e-4, 4 minibatches, GAE 0.95, "
@@ -328,9 +328,6 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rerun", action="store_true", help="run jobs already in the results")
     ap.add_argument("--list", action="store_true", help="print the tables and variants")
     args = ap.parse_args(argv)
-    sys.path.insert(0, str(ROOT / "benchmarks"))  # regenerate_docs (it imports this module)
-    from regenerate_docs import provenance, write_results
-
     if args.list:
         for t, (names, cost) in TABLES.items():
             print(f"{t}: {cost}")
@@ -346,7 +343,7 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"not variants of table {args.table}: {bad} (see --list)")
     path = args.root / results_file(args.table)
     data = load_results(path)
-    command = f"python benchmarks/ppo_variants.py --table {args.table}"
+    command = f"python -m benchmarks.ppo_variants --table {args.table}"
     if not args.table.startswith("algo-") and ("expert" not in data or args.rerun):
         prov = provenance(command)
         data["expert"] = {"provenance": prov, "suite": expert_scores()}

@@ -26,10 +26,10 @@ Each (method, seed) job writes ``OUT/runs/METHOD_sSEED/`` and is skipped if alre
 the script resumes, and disjoint ``--jobs`` lists can run in parallel processes (each with
 one torch thread); ``--report`` only aggregates. Usage::
 
-    taskset -c 1 python benchmarks/rl_comparison.py        # v2, benchmarks/results/rl_comparison_v2
-    python benchmarks/rl_comparison.py --jobs sac:1 td3:1   # in another process
-    python benchmarks/rl_comparison.py --report --ship      # the table; ship the best seeds
-    python benchmarks/rl_comparison.py --env PendubotTrack-v0 --report   # the v0 record
+    taskset -c 1 python -m benchmarks.rl_comparison        # v2, benchmarks/results/rl_comparison_v2
+    python -m benchmarks.rl_comparison --jobs sac:1 td3:1   # in another process
+    python -m benchmarks.rl_comparison --report --ship      # the table; ship the best seeds
+    python -m benchmarks.rl_comparison --env PendubotTrack-v0 --report   # the v0 record
 """
 
 from __future__ import annotations
@@ -60,9 +60,8 @@ from agents.rl.train import (
     load_hyperparams,
     train,
 )
+from benchmarks.provenance import ROOT
 from pendubot_env import ENV_ID, ENV_ID_V2, ENV_KWARGS
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 @dataclass(frozen=True)
@@ -365,7 +364,7 @@ def _t_interval(values: list[float]) -> str:
 
 def comparison_table(summary: dict[str, Any]) -> str:
     """The Markdown table of a ``results.json`` (``table.md``; ``docs/rl.md`` renders the
-    same through ``benchmarks/regenerate_docs.py``): mean over the seeds [min, max], the
+    same through ``python -m benchmarks.regenerate_docs``): mean over the seeds [min, max], the
     95 % t-interval of the nominal success over the seeds, and the expert's row."""
     cols = ["method", "seeds", "nominal success", "95 % CI (seeds)", "nominal RMS e (rad)",
             "effort (N^2 m^2 s)", "torque TV (N m/s)", "HF share", "plant success",
@@ -474,9 +473,9 @@ def ship(cmp: Comparison, out: Path, jobs: list[dict[str, Any]], dest: Path) -> 
     ``dest/curves.json`` with its learning curve (:mod:`agents.rl.learning_curves`). The agents
     of an earlier manifest that this one does not list are removed."""
     dest.mkdir(parents=True, exist_ok=True)
-    command = f"python benchmarks/rl_comparison.py --env {cmp.env_id} --out {cmp.out}"
+    command = f"python -m benchmarks.rl_comparison --env {cmp.env_id} --out {cmp.out}"
     manifest: dict[str, Any] = {
-        "note": f"Best seed of each method of benchmarks/rl_comparison.py on {cmp.env_id}, "
+        "note": f"Best seed of each method of benchmarks.rl_comparison on {cmp.env_id}, "
                 "selected by the suite's nominal success rate, then its nominal RMS error. "
                 "Metrics: agents.evaluation.suite.default_suite (version below) through "
                 "agents.evaluation.evaluate.run_suite.",

@@ -26,7 +26,7 @@ Parts (``results.json`` holds every number, with the date, the commit and the co
 Figures: ``roa_angles.png``, ``roa_velocities.png``, ``roa_grid.png``,
 ``nlr_oscillation.png`` next to ``results.json``.
 
-    taskset -c 1 python benchmarks/roa_study.py [--out benchmarks/results/roa_study] [--quick]
+    taskset -c 1 python -m benchmarks.roa_study [--out benchmarks/results/roa_study] [--quick]
 
 ``--quick`` runs every part on tiny grids and short sweeps (seconds; for the test).
 """
@@ -43,7 +43,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from regenerate_docs import provenance  # this directory (the script's): the same stamp
 
 from agents.evaluation.batch_rollout import batched_closed_loop
 from agents.evaluation.roa import (
@@ -57,12 +56,12 @@ from agents.evaluation.roa import (
 )
 from agents.outputs import atomic_path
 from agents.policies.base import Policy
+from benchmarks.provenance import ROOT, provenance
 from controllers.baselines import BlockControl, NonlinearRegulator
 from controllers.policy import SuperTwistingExpert
 from controllers.super_twisting import SuperTwistingGains
 from pendubot_env.params import ExosystemParams
 
-ROOT = Path(__file__).resolve().parents[1]
 INF = math.inf
 PAPER_W0 = (0.0, 1.0)
 #: the reference's four quarter phases: w0 = (sin phi, cos phi)
@@ -320,7 +319,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     args.out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
-    prov = provenance(" ".join(["python benchmarks/roa_study.py", *argv]))
+    prov = provenance(" ".join(["python -m benchmarks.roa_study", *argv]))
     grid = 5 if args.quick else 41
     fine = (3, 5) if args.quick else (11, 21, 41, 81, 161)
     n_random = 50 if args.quick else 2000

@@ -3,7 +3,7 @@ against the default entry, both scored on the benchmark suite.
 
 ::
 
-    taskset -c 1 python benchmarks/tune_study.py [--trials 8] [--runs DIR] [--root DIR]
+    taskset -c 1 python -m benchmarks.tune_study [--trials 8] [--runs DIR] [--root DIR]
         [--rerun]
 
 Three stages, stored in ``benchmarks/results/tune/ppo.json`` with its own provenance
@@ -22,10 +22,10 @@ stage under way:
    ``python -m rl_zoo3.train --conf-file`` read it.
 3. **default against tuned**: ``pendubot train --algo ppo`` at the entry's budget (seed 0),
    once with ``agents/hyperparams/ppo.yml`` as it is and once with the export; the best and
-   the final checkpoint of each scored on suite v1 as ``benchmarks/ppo_variants.py`` scores
+   the final checkpoint of each scored on suite v1 as ``benchmarks.ppo_variants`` scores
    its runs.
 
-``python benchmarks/regenerate_docs.py --slow --only rl-tune-trials`` runs this script and
+``python -m benchmarks.regenerate_docs --slow --only rl-tune-trials`` runs this script and
 renders the two tables (``rl-tune-trials``, ``rl-tuned-vs-default``).
 """
 
@@ -38,7 +38,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-ROOT = Path(__file__).resolve().parents[1]
+from benchmarks.ppo_variants import finite_json, load_results
+from benchmarks.provenance import ROOT, provenance, write_results
 
 RESULTS = "benchmarks/results/tune/ppo.json"
 EXPORT = "benchmarks/results/tune/best_ppo.yml"
@@ -88,9 +89,8 @@ def run_study(trials: int, runs: Path, export: Path) -> dict[str, Any]:
 
 def train_and_score(name: str, config: dict[str, Any], runs: Path) -> dict[str, Any]:
     """Stage 3, one row: ``pendubot train`` at the entry's budget, then suite v1."""
-    from ppo_variants import best_step, score_policy
-
     from agents.rl.train import TrainOptions, train
+    from benchmarks.ppo_variants import best_step, score_policy
 
     out = runs / name
     t0 = time.perf_counter()
@@ -121,13 +121,9 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.trials < 1:
         ap.error(f"--trials must be >= 1, got {args.trials}")
-    sys.path.insert(0, str(ROOT / "benchmarks"))
-    from ppo_variants import finite_json, load_results
-    from regenerate_docs import provenance, write_results
-
     path = args.root / RESULTS
     data = {"jobs": {}} if args.rerun else load_results(path)
-    command = "python benchmarks/tune_study.py" + (
+    command = "python -m benchmarks.tune_study" + (
         f" --trials {args.trials}" if args.trials != TRIALS else ""
     )
     if "study" not in data:

@@ -1,4 +1,4 @@
-"""``benchmarks/regenerate_docs.py``: the generated tables of the docs match the code, and
+"""``python -m benchmarks.regenerate_docs``: the generated tables of the docs match the code, and
 ``--check`` fails on a stale one.
 
 Runs the script twice on the cheapest table (the discretisation benchmark, 15 closed loops
@@ -12,13 +12,16 @@ import subprocess
 import sys
 from pathlib import Path
 
+from benchmarks import regenerate_docs as rd
+from benchmarks.tables.common import PROVENANCE, provenance_line
+
 ROOT = Path(__file__).resolve().parents[1]
-SCRIPT = ROOT / "benchmarks" / "regenerate_docs.py"
+SCRIPT = [sys.executable, "-m", "benchmarks.regenerate_docs"]
 NAME = "expert-discretisation"
 
 
 def _check(root: Path) -> subprocess.CompletedProcess[str]:
-    cmd = [sys.executable, str(SCRIPT), "--check", "--only", NAME, "--root", str(root)]
+    cmd = [*SCRIPT, "--check", "--only", NAME, "--root", str(root)]
     return subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
 
 
@@ -38,7 +41,7 @@ def test_check_fails_on_a_deliberately_stale_table_and_a_rewrite_gives_the_docs(
     assert NAME in stale.stderr
     before = doc.read_text()
     fixed = subprocess.run(
-        [sys.executable, str(SCRIPT), "--only", NAME, "--root", str(tmp_path)],
+        [*SCRIPT, "--only", NAME, "--root", str(tmp_path)],
         capture_output=True, text=True, cwd=ROOT, check=True,
     )  # fmt: skip
     assert "rewrote 1 of 1" in fixed.stdout
@@ -69,7 +72,7 @@ def _slow_root(tmp_path: Path) -> Path:
 
 
 def _run(root: Path, *args: str) -> subprocess.CompletedProcess[str]:
-    cmd = [sys.executable, str(SCRIPT), *args, "--only", SLOW, "--root", str(root)]
+    cmd = [*SCRIPT, *args, "--only", SLOW, "--root", str(root)]
     return subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
 
 
@@ -106,21 +109,34 @@ def test_slow_table_needs_a_well_formed_provenance_line(tmp_path):
 
 
 def test_provenance_format() -> None:
-    sys.path.insert(0, str(SCRIPT.parent))
-    try:
-        import regenerate_docs as rd
-    finally:
-        sys.path.pop(0)
     prov = {"date": "2026-12-18", "commit": "abc1234+dirty", "command": "python x.py --y",
             "wall_seconds": 12.3, "note": "load 1.2"}  # fmt: skip
-    line = rd.provenance_line(prov)
+    line = provenance_line(prov)
     want = "*Measured 2026-12-18 at commit abc1234+dirty by `python x.py --y`"
     assert line == want + "; load 1.2; 12 s wall.*"
-    assert rd.PROVENANCE.match(line)
-    assert not rd.PROVENANCE.match(line.replace("2026-12-18", "yesterday"))
-    assert not rd.PROVENANCE.match(line.replace("abc1234", "HEAD"))
+    assert PROVENANCE.match(line)
+    assert not PROVENANCE.match(line.replace("2026-12-18", "yesterday"))
+    assert not PROVENANCE.match(line.replace("abc1234", "HEAD"))
 
 
 def test_check_and_slow_are_exclusive(tmp_path):
     out = _run(_slow_root(tmp_path), "--check", "--slow")
     assert out.returncode == 2 and "cannot be combined" in out.stderr
+
+
+def test_the_begin_marker_names_the_command_that_regenerates_the_block():
+    """The generator writes the begin marker: a cheap block names the plain run, a slow one
+    the run that re-measures it; an old marker is rewritten."""
+    text = "<!-- BEGIN GENERATED readme-rl: python old.py -->\nx\n<!-- END GENERATED readme-rl -->"
+    new = rd.replace_block(text, "readme-rl", "| t |")
+    cmd = "python -m benchmarks.regenerate_docs --slow --only readme-rl"
+    end = "<!-- END GENERATED readme-rl -->"
+    assert new == f"<!-- BEGIN GENERATED readme-rl: {cmd} -->\n| t |\n{end}"
+    assert rd.marker_command(NAME) == "python -m benchmarks.regenerate_docs"
+
+
+def test_every_table_has_one_file_and_every_file_its_markers():
+    """:data:`WHERE` names each table once; its file holds the table's pair of markers."""
+    assert set(rd.WHERE) == set(rd.TABLES) | set(rd.SLOW_TABLES)
+    for name, rel in rd.WHERE.items():
+        rd.replace_block((ROOT / rel).read_text(), name, "")  # ValueError if not one pair

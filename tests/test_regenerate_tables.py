@@ -1,5 +1,5 @@
 """The generated tables of ``docs/performance.md``, ``docs/notebooks.md`` and ``docs/rl.md``
-(``benchmarks/regenerate_docs.py``): the slow ones rendered from small fixture results files,
+(``python -m benchmarks.regenerate_docs``): the slow ones rendered from small fixture results files,
 a block not yet measured, and a stale cheap table failing ``--check``.
 
 No benchmark is run here: the fixtures stand for the results files the benchmarks write.
@@ -15,20 +15,22 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-SCRIPT = ROOT / "benchmarks" / "regenerate_docs.py"
-sys.path.insert(0, str(SCRIPT.parent))
-import bench_notebooks  # noqa: E402
-import ppo_variants  # noqa: E402
-import regenerate_docs as rd  # noqa: E402
-import tune_study  # noqa: E402
+from benchmarks import bench_notebooks, ppo_variants, tune_study
+from benchmarks import provenance as bp
+from benchmarks import regenerate_docs as rd
+from benchmarks.tables import notebooks, performance
+from benchmarks.tables import rl as rl_tables
+from benchmarks.tables.common import PENDING, PROVENANCE, pending_line, provenance_line
 
-PROV = {"date": "2026-12-18", "commit": "abc1234", "command": "python benchmarks/x.py",
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = [sys.executable, "-m", "benchmarks.regenerate_docs"]
+
+PROV = {"date": "2026-12-18", "commit": "abc1234", "command": "python -m benchmarks.x",
         "cpu_affinity": [1], "load_average": 2.5, "wall_seconds": 61.0}  # fmt: skip
 
 
 def _run(root: Path, name: str, *args: str) -> subprocess.CompletedProcess[str]:
-    cmd = [sys.executable, str(SCRIPT), *args, "--only", name, "--root", str(root)]
+    cmd = [*SCRIPT, *args, "--only", name, "--root", str(root)]
     return subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
 
 
@@ -72,7 +74,7 @@ def test_vector_table_renders_the_floors_from_the_results():
                  ["first reset+step, warm cache (s)", "0.330", "", ""]],
         "floors": {"rate_4096_wall": 5.0e6, "rate_4096_cpu": 8.2e6, "ratio": 199.9},
     }  # fmt: skip
-    text = rd.performance_vector(res)
+    text = performance.performance_vector(res)
     assert "| batched VectorEnv N=4096 | 5,000,000 | 6,000,000 | 6,500,000 |" in text
     assert "| first reset+step, warm cache (s) | 0.330 | - | - |" in text
     assert "| >= 8M env-steps/s, wall clock | 5.00M | **no** |" in text
@@ -84,7 +86,7 @@ def test_vector_table_renders_the_floors_from_the_results():
 def test_step_profile_table_gives_ns_per_env_step_and_shares():
     res = {"num_envs": 1000, "reps": 10, "provenance": PROV,
            "rows": [["whole `step`", 200.0], ["info()", 50.0]]}  # fmt: skip
-    text = rd.performance_step_profile(res)
+    text = performance.performance_step_profile(res)
     assert "| whole `step` | 200 | 200.0 | 100 % |" in text  # 200 us / 1000 envs = 200 ns
     assert "| info() | 50 | 50.0 | 25 % |" in text
     assert "| env-steps/s | 5,000,000 | | |" in text
@@ -102,10 +104,10 @@ def test_notebook_table_says_which_column_was_not_measured(tmp_path):
     res = {"provenance": PROV, "columns": {
         "quick": {"provenance": PROV, "seconds": {"01_environment.ipynb": 8.46}},
         "full": {"provenance": PROV, "seconds": {"01_environment.ipynb": 43.0}}}}  # fmt: skip
-    text = rd.notebooks_runtime(res)
+    text = notebooks.notebooks_runtime(res)
     assert "| 01 | 8.5 | - | 43.0 |" in text
     assert (
-        "quick, in the whole suite: not measured (`python benchmarks/bench_notebooks.py "
+        "quick, in the whole suite: not measured (`python -m benchmarks.bench_notebooks "
         "--columns suite`)"
     ) in text
     assert "full mode: 2026-12-18, commit abc1234" in text
@@ -125,21 +127,21 @@ def _variants_results(jobs: dict) -> dict:
 
 def test_default_run_table_renders_measured_seeds_and_names_the_missing_ones():
     res = _variants_results({"v1-default:0": 136.5})
-    text = rd._default_runs("v1-default")(res)
+    text = rl_tables._default_runs("v1-default")(res)
     assert "| 0 | 136 | 23,456 | best (2.41M) | 0.94 | 0.0195 | 0.34 | 0.34 |" in text
     assert "| | | | final | 0.94 | 0.0195 | 0.34 | 0.34 |" in text
-    cmd = "`python benchmarks/ppo_variants.py --table v1-default --variants v1-default --seeds 1`"
+    cmd = "`python -m benchmarks.ppo_variants --table v1-default --variants v1-default --seeds 1`"
     assert f"| 1 | not measured yet: {cmd} |" in text
     assert "| expert | | | | 0.94 | 0.0195 | 0.34 | 0.34 |" in text
-    prov = rd._variants_provenance(res, "v1-default")
-    line = rd.provenance_line(prov)
-    assert rd.PROVENANCE.match(line), line
+    prov = rl_tables._variants_provenance(res)
+    line = provenance_line(prov)
+    assert PROVENANCE.match(line), line
     assert "1 run measured 2026-12-18 at commit abc1234, load average 2.5 at the start" in line
 
 
 def test_variants_table_joins_the_seeds_of_a_variant():
     res = _variants_results({f"v2-target-kl:{s}": 100.0 for s in (0, 1, 2)})
-    text = rd.variants_table(res)
+    text = rl_tables.variants_table(res)
     assert "| `target_kl` 0.01 | 0 / 1 / 2 | 0.94 / 0.94 / 0.94 |" in text
     assert "| `log_std_init` -1 (v1's) | 2 | not measured yet:" in text
 
@@ -154,8 +156,8 @@ def test_an_unmeasured_slow_table_says_so_and_a_number_in_it_is_stale(tmp_path):
     doc = root / "docs" / "rl.md"
     text = doc.read_text()
     block = _block(text, name)
-    assert block == rd.pending_line(name, ppo_variants.TABLES["v2-lin6"][1]) + "\n"
-    assert rd.PENDING.match(block.strip())
+    assert block == pending_line(name, ppo_variants.TABLES["v2-lin6"][1]) + "\n"
+    assert PENDING.match(block.strip())
     assert _run(root, name, "--check").returncode == 0
     doc.write_text(text.replace(block, block + "\n| 0 | 0.94 / 0.0301 | 0.65 / 0.040 |\n"))
     stale = _run(root, name, "--check")
@@ -164,7 +166,7 @@ def test_an_unmeasured_slow_table_says_so_and_a_number_in_it_is_stale(tmp_path):
     _write(root, ppo_variants.results_file("v2-lin6"), _variants_results({"v2-lin6:0": 253.0}))
     assert _run(root, name).returncode == 0
     block = _block(doc.read_text(), name)
-    assert rd.PROVENANCE.match(block.split("\n", 1)[0])
+    assert PROVENANCE.match(block.split("\n", 1)[0])
     assert "| 0 | 253 | 23,456 | best (2.41M) | 0.94 |" in block
     assert _run(root, name, "--check").returncode == 0
 
@@ -173,7 +175,7 @@ def test_an_unmeasured_slow_table_says_so_and_a_number_in_it_is_stale(tmp_path):
 def test_every_variant_of_a_table_is_registered(table):
     names, cost = ppo_variants.TABLES[table]
     assert names and all(n in ppo_variants.VARIANTS for n in names)
-    assert rd.PENDING.match(rd.pending_line(f"rl-{table}", cost)), cost
+    assert PENDING.match(pending_line(f"rl-{table}", cost)), cost
 
 
 def test_best_step_follows_the_training_rule():
@@ -220,7 +222,7 @@ def test_ppo_variants_keeps_each_job_and_skips_the_measured_ones(tmp_path, monke
     cmd = data["jobs"]["v1-default:1"]["provenance"]["command"]
     assert (
         cmd
-        == "python benchmarks/ppo_variants.py --table v1-default --variants v1-default --seeds 1"
+        == "python -m benchmarks.ppo_variants --table v1-default --variants v1-default --seeds 1"
     )
     assert "expert" in data
 
@@ -232,7 +234,7 @@ def test_a_results_file_without_runs_is_still_pending(tmp_path):
     _write(root, ppo_variants.results_file("v2-lin6"), {"jobs": {}, "expert": {}})
     assert _run(root, "rl-v2-lin6").returncode == 0
     block = _block((root / "docs" / "rl.md").read_text(), "rl-v2-lin6")
-    assert rd.PENDING.match(block.strip())
+    assert PENDING.match(block.strip())
 
 
 @pytest.mark.parametrize("name", sorted(ppo_variants.VARIANTS))
@@ -287,15 +289,15 @@ def test_the_cheap_tables_run_on_numpys_avx2_code_on_every_x86_machine():
 
 def test_the_provenance_names_the_cpus_vector_extension():
     line = "model name\t: Intel(R) Xeon(R) Gold\nflags\t\t: fpu sse2 avx avx2 fma{}\n"
-    assert rd.cpu_description(line.format(" avx512f avx512dq")) == "Intel(R) Xeon(R) Gold, AVX-512"
-    assert rd.cpu_description(line.format("")) == "Intel(R) Xeon(R) Gold, AVX2"
-    assert rd.cpu_description("flags : sse2\n") == "unknown, no AVX2"
-    prov = rd.provenance("python benchmarks/x.py")
-    assert prov["cpu"] == rd.cpu_description() and "numpy" in prov["versions"]
+    assert bp.cpu_description(line.format(" avx512f avx512dq")) == "Intel(R) Xeon(R) Gold, AVX-512"
+    assert bp.cpu_description(line.format("")) == "Intel(R) Xeon(R) Gold, AVX2"
+    assert bp.cpu_description("flags : sse2\n") == "unknown, no AVX2"
+    prov = bp.provenance("python -m benchmarks.x")
+    assert prov["cpu"] == bp.cpu_description() and "numpy" in prov["versions"]
 
 
 def _tune_results(jobs: tuple[str, ...] = ("default", "tuned")) -> dict:
-    """A fixture of benchmarks/tune_study.py's results: two trials, trial 1 the best."""
+    """A fixture of benchmarks.tune_study's results: two trials, trial 1 the best."""
     params = {"learning_rate": 4.7e-4, "n_steps": 64, "minibatches": 2, "n_epochs": 10,
               "gae_lambda": 0.9, "clip_range": 0.2, "ent_coef": 5.9e-6, "log_std_init": -0.55,
               "width": 64, "gamma": 0.98}  # fmt: skip
@@ -316,21 +318,21 @@ def _tune_results(jobs: tuple[str, ...] = ("default", "tuned")) -> dict:
 
 def test_tune_tables_render_the_trials_and_both_trainings():
     res = _tune_results()
-    text = rd.tune_trials(res)
+    text = rl_tables.tune_trials(res)
     assert ("| 0 | pruned | 3 | 0.00, inf, 330, 0.40M | 4.7e-4 | 64 | 2 | 10 | 0.9 | 0.2 | "
             "5.9e-6 | -0.55 | 64 | 0.98 | 61 |") in text  # fmt: skip
     assert "| **1** | complete | 5 | 0.25, 0.0336, 330, 0.40M |" in text
-    text = rd.tuned_vs_default(res)
+    text = rl_tables.tuned_vs_default(res)
     assert ("| default (`ppo.yml` at the study's commit) | 3.01M | 150 | 23,456 | best (2.41M) | "
             "0.94 | 0.0195 | "
             "0.34 | inf | 0.34 | inf |") in text  # fmt: skip
     assert "| the study's best (trial 1) | 3.01M |" in text
     assert "| | | | | final | 0.94 |" in text
-    missing = rd.tuned_vs_default(_tune_results(("default",)))
-    assert "| the study's best (trial 1) | not measured yet: `python benchmarks/tune_study.py`" \
+    missing = rl_tables.tuned_vs_default(_tune_results(("default",)))
+    assert "| the study's best (trial 1) | not measured yet: `python -m benchmarks.tune_study`" \
         in missing  # fmt: skip
-    line = rd.provenance_line(rd._tune_provenance(res))
-    assert rd.PROVENANCE.match(line), line
+    line = provenance_line(rl_tables._tune_provenance(res))
+    assert PROVENANCE.match(line), line
     assert "the study and 2 training run(s) measured 2026-12-18 at commit abc1234" in line
 
 
@@ -339,11 +341,11 @@ def test_tune_tables_are_pending_until_measured_then_rendered(tmp_path):
     for name in ("rl-tune-trials", "rl-tuned-vs-default"):
         assert _run(root, name).returncode == 0
         block = _block((root / "docs" / "rl.md").read_text(), name)
-        assert block == rd.pending_line(name, rd.TUNE_COST) + "\n"
-    _write(root, rd.TUNE_RESULTS, _tune_results())
+        assert block == pending_line(name, rl_tables.TUNE_COST) + "\n"
+    _write(root, rl_tables.TUNE_RESULTS, _tune_results())
     assert _run(root, "rl-tuned-vs-default").returncode == 0
     block = _block((root / "docs" / "rl.md").read_text(), "rl-tuned-vs-default")
-    assert rd.PROVENANCE.match(block.split("\n", 1)[0])
+    assert PROVENANCE.match(block.split("\n", 1)[0])
     assert "| the study's best (trial 1) | 3.01M | 150 |" in block
     assert _run(root, "rl-tuned-vs-default", "--check").returncode == 0
 
@@ -359,7 +361,7 @@ def test_bc_finetune_table_reads_the_held_out_curve_and_both_checkpoints():
     res = _variants_results({"bc-coef-100:0": 60.0})
     res["jobs"]["bc-coef-100:0"]["heldout_rms"] = [[0, 4.9e-3], [150_000, 4.2e-3],
                                                    [311_296, "inf"]]  # fmt: skip
-    text = rd.bc_finetune_table(res)
+    text = rl_tables.bc_finetune_table(res)
     row = "| **+ auxiliary cloning loss, weight 100** (`bc.yml`) | 4.9e-3 / 4.2e-3 / falls |"
     assert row + " 0.94 / 0.0195, 0.34, 0.34 | 0.94 / 0.0195, 0.34, 0.34 |" in text
     assert "| lr 3e-5, `log_std` -4 | not measured yet:" in text
@@ -371,6 +373,6 @@ def test_seed_tables_of_the_comparison_skip_a_missing_final_model():
     suite = {"nominal": nominal, "reference": cat, "plant": cat}
     job = {"seed": 0, "train_wall_time": 91.6, "env_steps": 1015808, "suite": suite}
     res = {"methods": {"residual": {"jobs": [job]}}, "expert": {"suite": suite}}
-    text = rd.rl_seeds("residual")(res)
+    text = rl_tables.rl_seeds("residual")(res)
     assert "| 0 | 92 | 1015808 | best | 0.94 (16/17) | 1.98e-4 | 0.97 | 0.97 | 0.0157 |" in text
     assert "final" not in text
