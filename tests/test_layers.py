@@ -257,7 +257,7 @@ def test_the_cycle_finder_finds_a_cycle(tmp_path, monkeypatch):
 
 def test_no_import_cycle_between_modules():
     """No two modules reach each other through imports, function-level imports included."""
-    assert _cycles(["pendubot_env", "controllers", "agents"]) == []
+    assert _cycles(["pendubot_env", "controllers", "agents", "benchmarks"]) == []
 
 
 def test_importing_agents_is_cheap():
@@ -272,3 +272,12 @@ def test_importing_agents_is_cheap():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[] []", out.stdout + out.stderr
+
+
+def test_benchmarks_provenance_is_a_leaf():
+    """``benchmarks.provenance`` (the stamp and the atomic writes every benchmark uses)
+    imports no other module of the repository: the benchmarks and the table modules import
+    it, it imports none of them."""
+    mods = all_imports(ROOT / "benchmarks" / "provenance.py")
+    ours = {"benchmarks", "agents", "controllers", "pendubot_env"}
+    assert not {m for m in mods if m.split(".")[0] in ours}, mods
