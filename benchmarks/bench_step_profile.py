@@ -1,9 +1,10 @@
 """Where one batched step's time goes: the parts of ``PendubotTrackVectorEnv.step`` at N envs.
 
 Times, by process CPU time (best of 5 windows of ``--reps`` calls each), the whole vector-env
-step and each of its parts on the same batch: the action check, the RK4 integration
-(``batch_integrate``), the rest of the task (``batch_finish``) and the ``info`` dict. Run it on
-one core::
+step and each of its parts on the same batch, through the batch's public API: the action check,
+the RK4 integration (:func:`pendubot_env.batch.integrate`), the rest of
+:meth:`~pendubot_env.batch.PendubotBatch.step` (the compiled ``batch_finish``, the clipping and
+the output arrays: the batch's step less its RK4) and the ``info`` dict. Run it on one core::
 
     taskset -c 0 python -m benchmarks.bench_step_profile [--num-envs 4096] [--reps 200]
         [--json FILE]
@@ -29,7 +30,7 @@ import numpy as np
 
 import pendubot_env  # noqa: F401  (registers the ids)
 from benchmarks.provenance import provenance, write_results
-from pendubot_env import batch as batch_module
+from pendubot_env.batch import PendubotBatch, integrate
 
 
 def best_time(f: Callable[[], object], reps: int) -> float:
@@ -42,6 +43,30 @@ def best_time(f: Callable[[], object], reps: int) -> float:
             f()
         best = min(best, (time.process_time() - t0) / reps)
     return best * 1e6
+
+
+def parts(env: Any, actions: np.ndarray, reps: int) -> dict[str, float]:
+    """The parts of the vector env's step, timed through the batch's public API: the action
+    check, the RK4 (:func:`pendubot_env.batch.integrate`), the rest of
+    :meth:`~pendubot_env.batch.PendubotBatch.step` (the compiled ``batch_finish``, the
+    clipping and the output arrays: the batch's step less its RK4, on a twin batch so that
+    the env's episodes are left as they are) and ``info``."""
+    b = env.unwrapped.batch
+    n = b.num_envs
+    a = b.check_actions(actions[0])
+    tau = np.clip(a, -1.0, 1.0) * b.params.tau_max
+    rec = b.config.kernel_record(b.params, b.exo)
+    twin = PendubotBatch(n, b.config, b.params, b.exo)
+    twin.seed_rows(np.arange(n), list(range(n)))
+    twin.reset_rows(np.arange(n))
+    rk4 = best_time(lambda: integrate(b.s, tau, rec), reps)
+    return {
+        "check_actions": best_time(lambda: b.check_actions(actions[0]), reps),
+        "batch_integrate (RK4)": rk4,
+        "batch_finish and the rest of `PendubotBatch.step`": best_time(lambda: twin.step(a), reps)
+        - rk4,
+        "info()": best_time(b.info, reps),
+    }
 
 
 def main() -> None:
@@ -60,7 +85,6 @@ def main() -> None:
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     actions = rng.uniform(-1, 1, (50, n, 1)).astype(np.float32)
-    b = env.unwrapped.batch  # type: ignore[attr-defined]
     calls = [0]
 
     def step() -> None:
@@ -68,28 +92,9 @@ def main() -> None:
         calls[0] += 1
 
     whole = best_time(step, args.reps)
-    a = b.check_actions(actions[0])
-    act = np.empty((2, n))
-    np.clip(a, -1.0, 1.0, out=act[0])
-    act[1] = act[0] * b.params.tau_max
-    y = batch_module.integrate(b.s, act[1], b._rec)
-    resetting = np.zeros(n, dtype=np.bool_)
-
-    def finish() -> None:
-        obs = np.empty((n, 6), dtype=np.float32)
-        out = np.empty((batch_module._task.OUT_SIZE, n))
-        batch_module._task.batch_finish(b.s.copy(), b.k.copy(), b._rec, y, act, resetting, obs, out)
-
-    parts = {
-        "check_actions": best_time(lambda: b.check_actions(actions[0]), args.reps),
-        "batch_integrate (RK4)": best_time(
-            lambda: batch_module.integrate(b.s, act[1], b._rec), args.reps
-        ),
-        "batch_finish (+ its input copies)": best_time(finish, args.reps),
-        "info()": best_time(b.info, args.reps),
-    }
-    rows = [("whole `step`", whole), *parts.items(),
-            ("the rest (Python, allocations, flags)", whole - sum(parts.values()))]  # fmt: skip
+    measured = parts(env, actions, args.reps)
+    rows = [("whole `step`", whole), *measured.items(),
+            ("the rest (Python, allocations, flags)", whole - sum(measured.values()))]  # fmt: skip
     res = {"num_envs": n, "reps": args.reps, "rows": [list(r) for r in rows]}
     print(f"N = {n}, best of 5 x {args.reps} calls, process CPU time")
     print()
