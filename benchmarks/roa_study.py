@@ -39,6 +39,7 @@ import math
 import sys
 import time
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -176,19 +177,45 @@ class ScheduledNonlinearRegulator(NonlinearRegulator):
 def oscillation(quick: bool) -> tuple[dict[str, Any], dict[str, Any]]:
     """The nonlinear regulator in the paper's case: the error near t = 11 s for several dt
     and for the scheduled gain; the frozen-time linearisation along the steady state."""
-    import scipy.linalg
-
-    from controllers.regular_form import g4
-    from pendubot_env.model import jacobian
-
     alpha, duration = 0.3, 20.0
-    exo = ExosystemParams(alpha=alpha, amplitude=1.0)
-    runs: dict[str, Any] = {}
-    curves: dict[str, Any] = {}
     cases = [("fixed LQR", 0.01), ("fixed LQR", 0.005), ("fixed LQR", 0.001),
              ("scheduled LQR", 0.01)]  # fmt: skip
     if quick:
         cases = [("fixed LQR", 0.01), ("scheduled LQR", 0.01)]
+    runs, curves = _error_runs(cases, ExosystemParams(alpha=alpha, amplitude=1.0), duration)
+    nl = NonlinearRegulator()
+    ts = np.linspace(0.0, duration, 201 if not quick else 21)
+    frozen = _frozen_linearisation(nl, alpha, ts)
+    amplification = {
+        f"{h:g}": _amplification(nl, alpha, h)
+        for h in ((0.01, 0.005, 0.001) if not quick else (0.01,))
+    }
+    mr = np.array(frozen["max_real"])
+    i_peak = int(np.argmax(mr))
+    summary = {
+        "runs": runs,
+        "frozen": frozen,
+        "amplification_9_13": amplification,
+        "most_unstable": {
+            "t": float(ts[i_peak]),
+            "real": float(mr[i_peak]),
+            "imag": frozen["imag_at_max"][i_peak],
+            "hz": frozen["imag_at_max"][i_peak] / (2 * math.pi),
+        },
+        "unstable_time": float(np.mean(mr > 0) * duration),
+        "abs_g4_range": [float(min(frozen["abs_g4"])), float(max(frozen["abs_g4"]))],
+        "abs_g4_at_most_unstable": frozen["abs_g4"][i_peak],
+    }
+    return summary, curves
+
+
+def _error_runs(
+    cases: list[tuple[str, float]], exo: ExosystemParams, duration: float
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Each (regulator, dt) from (1.3, 0.2): the error's size before, in and after the
+    window 10-13 s and its peak frequency there; and the error curves for the figure."""
+    runs: dict[str, Any] = {}
+    curves: dict[str, Any] = {}
     for name, dt in cases:
         pol = NonlinearRegulator() if name == "fixed LQR" else ScheduledNonlinearRegulator()
         out = batched_closed_loop(
@@ -208,9 +235,28 @@ def oscillation(quick: bool) -> tuple[dict[str, Any], dict[str, Any]]:
             "peak_frequency_10_13_hz": peak,
         }
         curves[f"{name}, dt {dt:g}"] = (t, e)
-    # frozen-time linearisation of the closed loop along x_ss(w(t)), u = c(w) - K (x - x_ss)
-    nl = NonlinearRegulator()
-    ts = np.linspace(0.0, duration, 201 if not quick else 21)
+    return runs, curves
+
+
+def _sampled_loop(A: np.ndarray, B: np.ndarray, K: np.ndarray, h: float) -> np.ndarray:
+    """The transition matrix of the loop sampled at ``h`` (zero-order hold of u = -K x)."""
+    import scipy.linalg
+
+    m = np.zeros((5, 5))
+    m[:4, :4], m[:4, 4:] = A, B
+    e_ = scipy.linalg.expm(m * h)
+    return np.asarray(e_[:4, :4] - e_[:4, 4:] @ K[None, :])
+
+
+def _frozen_linearisation(
+    nl: NonlinearRegulator, alpha: float, ts: np.ndarray
+) -> dict[str, list[float]]:
+    """The frozen-time linearisation of the closed loop along x_ss(w(t)), u = c(w) - K (x -
+    x_ss), at the times ``ts``: its most unstable eigenvalue, abs g4 and the spectral radius
+    of the loop sampled at 0.01 and 0.001 s."""
+    from controllers.regular_form import g4
+    from pendubot_env.model import jacobian
+
     keys = ("max_real", "imag_at_max", "abs_g4", "rho_0.01", "rho_0.001")
     frozen: dict[str, list[float]] = {"t": ts.tolist(), **{k: [] for k in keys}}
     for t in ts:
@@ -223,41 +269,23 @@ def oscillation(quick: bool) -> tuple[dict[str, Any], dict[str, Any]]:
         frozen["imag_at_max"].append(float(abs(ev.imag[i])))
         frozen["abs_g4"].append(float(abs(g4(x_ss[1], nl.params))))
         for h in (0.01, 0.001):
-            m = np.zeros((5, 5))
-            m[:4, :4], m[:4, 4:] = A, B
-            e_ = scipy.linalg.expm(m * h)
-            cl = e_[:4, :4] - e_[:4, 4:] @ nl.K[None, :]
+            cl = _sampled_loop(A, B, nl.K, h)
             frozen[f"rho_{h:g}"].append(float(np.abs(np.linalg.eigvals(cl)).max()))
-    # the linearised sampled loop over [9, 13] s: how much it amplifies a perturbation
-    amplification = {}
-    for h in (0.01, 0.005, 0.001) if not quick else (0.01,):
-        w_ = np.eye(4)
-        for k in range(round(9.0 / h), round(13.0 / h)):
-            w = np.array([math.sin(alpha * k * h), math.cos(alpha * k * h)])
-            x_ss, c = nl.steady_state(w)
-            A, B = jacobian(x_ss, c, nl.params)
-            m = np.zeros((5, 5))
-            m[:4, :4], m[:4, 4:] = A, B
-            e_ = scipy.linalg.expm(m * h)
-            w_ = (e_[:4, :4] - e_[:4, 4:] @ nl.K[None, :]) @ w_
-        amplification[f"{h:g}"] = float(np.linalg.svd(w_, compute_uv=False)[0])
-    mr = np.array(frozen["max_real"])
-    i_peak = int(np.argmax(mr))
-    summary = {
-        "runs": runs,
-        "frozen": frozen,
-        "amplification_9_13": amplification,
-        "most_unstable": {
-            "t": float(ts[i_peak]),
-            "real": float(mr[i_peak]),
-            "imag": frozen["imag_at_max"][i_peak],
-            "hz": frozen["imag_at_max"][i_peak] / (2 * math.pi),
-        },
-        "unstable_time": float(np.mean(mr > 0) * duration),
-        "abs_g4_range": [float(min(frozen["abs_g4"])), float(max(frozen["abs_g4"]))],
-        "abs_g4_at_most_unstable": frozen["abs_g4"][i_peak],
-    }
-    return summary, curves
+    return frozen
+
+
+def _amplification(nl: NonlinearRegulator, alpha: float, h: float) -> float:
+    """The largest gain of the linearised loop sampled at ``h`` over [9, 13] s: how much it
+    amplifies a perturbation."""
+    from pendubot_env.model import jacobian
+
+    w_ = np.eye(4)
+    for k in range(round(9.0 / h), round(13.0 / h)):
+        w = np.array([math.sin(alpha * k * h), math.cos(alpha * k * h)])
+        x_ss, c = nl.steady_state(w)
+        A, B = jacobian(x_ss, c, nl.params)
+        w_ = _sampled_loop(A, B, nl.K, h) @ w_
+    return float(np.linalg.svd(w_, compute_uv=False)[0])
 
 
 def plot_oscillation(summary: dict[str, Any], curves: dict[str, Any], path: Path) -> None:
@@ -311,6 +339,136 @@ def plot_grid(rows: list[dict[str, Any]], random: list[dict[str, Any]], path: Pa
         fig.savefig(tmp, dpi=100)
 
 
+@dataclass
+class Study:
+    """One run of the study: its sizes (``--quick``: tiny), the policies, the maps kept for
+    the figures and the phases, and the log's clock."""
+
+    quick: bool
+    t_start: float = field(default_factory=time.perf_counter)
+    maps: dict[tuple[str, str, float, float], RoaMap] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        quick = self.quick
+        self.grid = 5 if quick else 41
+        self.fine = (3, 5) if quick else (11, 21, 41, 81, 161)
+        self.n_random = 50 if quick else 2000
+        self.dts = (0.01,) if quick else (0.01, 0.001)
+        self.duration = 3.0 if quick else 10.0
+        self.tail = 1.0 if quick else 2.0
+        self.base: dict[str, Any] = {"duration": self.duration, "tail": self.tail,
+                                     "threshold": 0.05}  # fmt: skip
+        self.pols = policies()
+        self.extra = scaled_baselines()
+
+    def config(self) -> dict[str, Any]:
+        return {
+            "grid": self.grid, "duration": self.duration, "tail": self.tail, "threshold": 0.05,
+            "alpha": 0.3, "q1_range": list(DEFAULT_Q1_RANGE), "q2_range": list(DEFAULT_Q2_RANGE),
+            "dq_range": [-4.0, 4.0], "angles": [1.3, 0.2], "n_random": self.n_random,
+            "scales": list(SCALES), "paper_st_gains": [-1.0, -1.5],
+        }  # fmt: skip
+
+    def log(self, msg: str) -> None:
+        print(f"[{time.perf_counter() - self.t_start:7.1f} s] {msg}", flush=True)
+
+
+def limit_rows(st: Study) -> list[dict[str, Any]]:
+    """The (q1, q2) maps of every policy per dt and torque limit (kept in ``st.maps``)."""
+    rows = []
+    for dt in st.dts:
+        for tau in (4.0, INF):
+            for label, build in st.pols + st.extra:
+                m = one_map(label, build, tau_max=tau, dt=dt, grid=st.grid, w0=PAPER_W0,
+                            **st.base)  # fmt: skip
+                st.maps["angles", label, tau, dt] = m
+                rows.append(row(label, m))
+                st.log(f"angles dt {dt:g} tau {tau:g} {label}: {m.fraction:.4f}")
+    return rows
+
+
+def random_rows(st: Study) -> list[dict[str, Any]]:
+    """The random sample of starts of every policy per torque limit, with Wilson intervals."""
+    rng = np.random.default_rng(0)
+    x0 = np.zeros((st.n_random, 4))
+    x0[:, 0] = rng.uniform(*DEFAULT_Q1_RANGE, st.n_random)
+    x0[:, 1] = rng.uniform(*DEFAULT_Q2_RANGE, st.n_random)
+    rows = []
+    for tau in (4.0, INF):
+        for label, build in st.pols + st.extra:
+            limit = UNLIMITED_TORQUE if math.isinf(tau) else tau
+            o = simulate_starts(build(0.01, limit), x0, PAPER_W0, dt=0.01, tau_max=tau,
+                                **st.base)  # fmt: skip
+            rows.append({"policy": label, "tau_max": tau_cell(tau), "dt": 0.01,
+                         "n": st.n_random, "fraction": o.fraction,
+                         "ci": list(o.interval()), "seconds": o.seconds})  # fmt: skip
+            st.log(f"random tau {tau:g} {label}: {o.fraction:.4f} {o.interval()}")
+    return rows
+
+
+def grid_rows(st: Study) -> list[dict[str, Any]]:
+    """The shown policies' fraction against the points per axis."""
+    rows = []
+    for tau in (4.0, INF):
+        for label, build in st.pols:
+            if label not in SHOWN:
+                continue
+            for g in st.fine:
+                m = one_map(label, build, tau_max=tau, dt=0.01, grid=g, w0=PAPER_W0, **st.base)
+                rows.append(row(label, m))
+            st.log(f"grid tau {tau:g} {label}: done")
+    return rows
+
+
+def velocity_rows(st: Study) -> list[dict[str, Any]]:
+    """The (dq1, dq2) maps at the paper's angles (kept in ``st.maps``)."""
+    rows = []
+    for tau in (4.0, INF):
+        for label, build in st.pols:
+            m = one_map(label, build, tau_max=tau, dt=0.01, grid=st.grid, w0=PAPER_W0,
+                        plane="velocities", dq1_range=(-4.0, 4.0), dq2_range=(-4.0, 4.0),
+                        **st.base)  # fmt: skip
+            st.maps["velocities", label, tau, 0.01] = m
+            rows.append(row(label, m))
+            st.log(f"velocities tau {tau:g} {label}: {m.fraction:.4f}")
+    return rows
+
+
+def phase_rows(st: Study) -> list[dict[str, Any]]:
+    """The (q1, q2) maps at the four quarter phases of the reference (the paper's phase from
+    ``st.maps``)."""
+    rows = []
+    for phase, w0 in PHASES.items():
+        for tau in (4.0, INF):
+            for label, build in st.pols:
+                got = st.maps.get(("angles", label, tau, 0.01)) if w0 == PAPER_W0 else None
+                m = (
+                    got
+                    if got is not None
+                    else one_map(label, build, tau_max=tau, dt=0.01, grid=st.grid, w0=w0, **st.base)
+                )
+                rows.append(row(label, m, phase=phase))
+            st.log(f"phase {phase}, tau {tau:g}: done")
+    return rows
+
+
+def plot_figures(st: Study, res: dict[str, Any], curves: dict[str, Any], out: Path) -> None:
+    """The four figures: the two planes' maps, the grid study, the oscillation."""
+    shown = [(lab, tau) for tau in (4.0, INF) for lab in SHOWN]
+    for plane, name in (("angles", "roa_angles.png"), ("velocities", "roa_velocities.png")):
+        ms = [st.maps[plane, lab, tau, 0.01] for lab, tau in shown]
+        labels = [f"{lab}, " + ("4 N m" if tau == 4.0 else "no limit") for lab, tau in shown]
+        where = "(q1, q2), velocities 0" if plane == "angles" else "(dq1, dq2) at (1.3, 0.2)"
+        plot_maps(
+            ms, out / name, mark=(1.3, 0.2) if plane == "angles" else (0.0, 0.0),
+            labels=labels,
+            title=f"Region of attraction over {where}: w0 = (0, 1), dt 0.01 s, 10 s; converged "
+                  "(white contour) = tail RMS < 0.05 rad; grey = terminated",
+        )  # fmt: skip
+    plot_grid(res["grid"], res["random"], out / "roa_grid.png")
+    plot_oscillation(res["oscillation"], curves, out / "nlr_oscillation.png")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/roa_study")
@@ -318,100 +476,21 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     argv = sys.argv[1:] if argv is None else argv
     args.out.mkdir(parents=True, exist_ok=True)
-    t_start = time.perf_counter()
+    st = Study(args.quick)
     prov = provenance(" ".join(["python -m benchmarks.roa_study", *argv]))
-    grid = 5 if args.quick else 41
-    fine = (3, 5) if args.quick else (11, 21, 41, 81, 161)
-    n_random = 50 if args.quick else 2000
-    dts = (0.01,) if args.quick else (0.01, 0.001)
-    duration = 3.0 if args.quick else 10.0
-    tail = 1.0 if args.quick else 2.0
-    base: dict[str, Any] = {"duration": duration, "tail": tail, "threshold": 0.05}
-    pols = policies()
-    extra = scaled_baselines()
-    res: dict[str, Any] = {"config": {
-        "grid": grid, "duration": duration, "tail": tail, "threshold": 0.05, "alpha": 0.3,
-        "q1_range": list(DEFAULT_Q1_RANGE), "q2_range": list(DEFAULT_Q2_RANGE),
-        "dq_range": [-4.0, 4.0], "angles": [1.3, 0.2], "n_random": n_random,
-        "scales": list(SCALES), "paper_st_gains": [-1.0, -1.5],
-    }}  # fmt: skip
-
-    def log(msg: str) -> None:
-        print(f"[{time.perf_counter() - t_start:7.1f} s] {msg}", flush=True)
-
-    maps: dict[tuple[str, str, float, float], RoaMap] = {}
-    res["limits"] = []
-    for dt in dts:
-        for tau in (4.0, INF):
-            for label, build in pols + extra:
-                m = one_map(label, build, tau_max=tau, dt=dt, grid=grid, w0=PAPER_W0, **base)
-                maps["angles", label, tau, dt] = m
-                res["limits"].append(row(label, m))
-                log(f"angles dt {dt:g} tau {tau:g} {label}: {m.fraction:.4f}")
-    rng = np.random.default_rng(0)
-    x0 = np.zeros((n_random, 4))
-    x0[:, 0] = rng.uniform(*DEFAULT_Q1_RANGE, n_random)
-    x0[:, 1] = rng.uniform(*DEFAULT_Q2_RANGE, n_random)
-    res["random"] = []
-    for tau in (4.0, INF):
-        for label, build in pols + extra:
-            limit = UNLIMITED_TORQUE if math.isinf(tau) else tau
-            o = simulate_starts(build(0.01, limit), x0, PAPER_W0, dt=0.01, tau_max=tau, **base)
-            res["random"].append({"policy": label, "tau_max": tau_cell(tau), "dt": 0.01,
-                                  "n": n_random, "fraction": o.fraction,
-                                  "ci": list(o.interval()), "seconds": o.seconds})  # fmt: skip
-            log(f"random tau {tau:g} {label}: {o.fraction:.4f} {o.interval()}")
-    res["grid"] = []
-    for tau in (4.0, INF):
-        for label, build in pols:
-            if label not in SHOWN:
-                continue
-            for g in fine:
-                m = one_map(label, build, tau_max=tau, dt=0.01, grid=g, w0=PAPER_W0, **base)
-                res["grid"].append(row(label, m))
-            log(f"grid tau {tau:g} {label}: done")
-    res["velocities"] = []
-    for tau in (4.0, INF):
-        for label, build in pols:
-            m = one_map(label, build, tau_max=tau, dt=0.01, grid=grid, w0=PAPER_W0,
-                        plane="velocities", dq1_range=(-4.0, 4.0), dq2_range=(-4.0, 4.0),
-                        **base)  # fmt: skip
-            maps["velocities", label, tau, 0.01] = m
-            res["velocities"].append(row(label, m))
-            log(f"velocities tau {tau:g} {label}: {m.fraction:.4f}")
-    res["phases"] = []
-    for phase, w0 in PHASES.items():
-        for tau in (4.0, INF):
-            for label, build in pols:
-                got = maps.get(("angles", label, tau, 0.01)) if w0 == PAPER_W0 else None
-                m = (
-                    got
-                    if got is not None
-                    else one_map(label, build, tau_max=tau, dt=0.01, grid=grid, w0=w0, **base)
-                )
-                res["phases"].append(row(label, m, phase=phase))
-            log(f"phase {phase}, tau {tau:g}: done")
-    osc, curves = oscillation(args.quick)
-    res["oscillation"] = osc
-    log("oscillation: done")
-
-    shown = [(lab, tau) for tau in (4.0, INF) for lab in SHOWN]
-    for plane, name in (("angles", "roa_angles.png"), ("velocities", "roa_velocities.png")):
-        ms = [maps[plane, lab, tau, 0.01] for lab, tau in shown]
-        labels = [f"{lab}, " + ("4 N m" if tau == 4.0 else "no limit") for lab, tau in shown]
-        where = "(q1, q2), velocities 0" if plane == "angles" else "(dq1, dq2) at (1.3, 0.2)"
-        plot_maps(
-            ms, args.out / name, mark=(1.3, 0.2) if plane == "angles" else (0.0, 0.0),
-            labels=labels,
-            title=f"Region of attraction over {where}: w0 = (0, 1), dt 0.01 s, 10 s; converged "
-                  "(white contour) = tail RMS < 0.05 rad; grey = terminated",
-        )  # fmt: skip
-    plot_grid(res["grid"], res["random"], args.out / "roa_grid.png")
-    plot_oscillation(osc, curves, args.out / "nlr_oscillation.png")
-    res["provenance"] = {**prov, "wall_seconds": round(time.perf_counter() - t_start, 1)}
+    res: dict[str, Any] = {"config": st.config()}
+    res["limits"] = limit_rows(st)
+    res["random"] = random_rows(st)
+    res["grid"] = grid_rows(st)
+    res["velocities"] = velocity_rows(st)
+    res["phases"] = phase_rows(st)
+    res["oscillation"], curves = oscillation(args.quick)
+    st.log("oscillation: done")
+    plot_figures(st, res, curves, args.out)
+    res["provenance"] = {**prov, "wall_seconds": round(time.perf_counter() - st.t_start, 1)}
     with atomic_path(args.out / "results.json") as tmp:
         tmp.write_text(json.dumps(res, indent=1) + "\n")
-    log(f"wrote {args.out}/results.json and 4 figures")
+    st.log(f"wrote {args.out}/results.json and 4 figures")
     return 0
 
 
