@@ -205,16 +205,12 @@ def _suite_summary(results: list[Any]) -> dict[str, Any]:
     return out
 
 
-def run_job(
-    cmp: Comparison, out: Path, method: str, seed: int, scale: float = 1.0
-) -> dict[str, Any] | None:
-    """Train one (method, seed), score it on the suite; cached in its run directory.
-
-    Returns None if another process holds the job's lock file."""
-    run = _job_dir(out, method, seed)
-    done = run / "job.json"
-    if done.is_file():
-        return dict(json.loads(done.read_text()))
+def _job_config(
+    cmp: Comparison, method: str, scale: float
+) -> tuple[dict[str, Any], int, dict[str, Any]]:
+    """The config overrides (``bc`` and the method's), the RL env-steps (the package
+    default if the budget says None, times ``scale``) and the extra train options of a
+    method."""
     b = cmp.budgets[method]
     config: dict[str, Any] = {"bc": dict(cmp.bc_overrides)}
     if b.get("bc") and b["timesteps"] != 0:
@@ -233,20 +229,48 @@ def run_job(
         bc_cfg = load_bc_config(config["bc"])
         config["bc"].update({"steps_per_env": max(1, round(bc_cfg.steps_per_env * scale)),
                              "epochs": max(1, round(bc_cfg.epochs * scale))})  # fmt: skip
-    evaluation: dict[str, Any] = {}
-    if cmp.train_eval is not None:
-        every = int(cmp.train_eval["every"])
-        evaluation = {
-            "eval_freq": max(1, steps // every) if steps else None,
-            "eval_episodes": cmp.train_eval["eval_episodes"],
-            "eval_duration": cmp.train_eval["eval_duration"],
-        }
+    return config, steps, options
+
+
+def _train_evaluation(cmp: Comparison, steps: int) -> dict[str, Any]:
+    """The held-out evaluation during training (none if the comparison has none)."""
+    if cmp.train_eval is None:
+        return {}
+    every = int(cmp.train_eval["every"])
+    return {
+        "eval_freq": max(1, steps // every) if steps else None,
+        "eval_episodes": cmp.train_eval["eval_episodes"],
+        "eval_duration": cmp.train_eval["eval_duration"],
+    }
+
+
+def _claim(run: Path) -> Path | None:
+    """The job's lock file, created; None if another process holds it."""
     lock = run.parent / f"{run.name}.lock"
     run.parent.mkdir(parents=True, exist_ok=True)
     try:  # claim the job (another process may be on it); remove stale locks by hand
         os.close(os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
     except FileExistsError:
         print(f"{run.name}: claimed by another process ({lock}), skipped", flush=True)
+        return None
+    return lock
+
+
+def run_job(
+    cmp: Comparison, out: Path, method: str, seed: int, scale: float = 1.0
+) -> dict[str, Any] | None:
+    """Train one (method, seed), score it on the suite; cached in its run directory.
+
+    Returns None if another process holds the job's lock file."""
+    run = _job_dir(out, method, seed)
+    done = run / "job.json"
+    if done.is_file():
+        return dict(json.loads(done.read_text()))
+    b = cmp.budgets[method]
+    config, steps, options = _job_config(cmp, method, scale)
+    evaluation = _train_evaluation(cmp, steps)
+    lock = _claim(run)
+    if lock is None:
         return None
     if run.exists():  # an interrupted job: start it again
         shutil.rmtree(run)
@@ -255,16 +279,29 @@ def run_job(
         bc=bool(b.get("bc", False)), dagger=b.get("dagger"), progress_bar=False,
         method=method, **{**evaluation, **options},
     ))  # fmt: skip
+    job = _score_job(cmp, run, method, seed, res)
+    done.write_text(json.dumps(job, indent=1, default=float))
+    lock.unlink()
+    print(f"[{time.strftime('%H:%M:%S')}] {method} seed {seed}: {job['env_steps']} env-steps, "
+          f"{res.wall_time:.0f} s, nominal success {job['suite']['nominal']['success_rate']:.2f}, "
+          f"RMS {job['suite']['nominal']['rms_error_median']:.3g}", flush=True)  # fmt: skip
+    return job
+
+
+def _score_job(cmp: Comparison, run: Path, method: str, seed: int, res: Any) -> dict[str, Any]:
+    """The trained run ``res`` scored on the suite: the evaluated model (the final one too,
+    for the record, if it is another) with the training's figures."""
+    algo = cmp.budgets[method]["algo"]
     model = run / cmp.evaluated
     if not model.is_file():  # BC alone: no RL, no checkpoint; the model is the clone
         model = run / "model.zip"
     t0 = time.perf_counter()
     suite = default_suite()
-    results = run_suite(f"{b['algo']}:{model}", suite)
+    results = run_suite(f"{algo}:{model}", suite)
     job = {
         "method": method,
         "seed": seed,
-        "algo": b["algo"],
+        "algo": algo,
         "env_id": cmp.env_id,
         "rl_env_steps": res.rl_env_steps,
         "expert_env_steps": res.expert_env_steps,
@@ -277,13 +314,8 @@ def run_job(
         "eval_curve": res.eval_curve,
     }
     if model.name != "model.zip":  # the final model too, for the record
-        final = run_suite(f"{b['algo']}:{run / 'model.zip'}", suite)
+        final = run_suite(f"{algo}:{run / 'model.zip'}", suite)
         job["suite_final"] = _suite_summary(final)
-    done.write_text(json.dumps(job, indent=1, default=float))
-    lock.unlink()
-    print(f"[{time.strftime('%H:%M:%S')}] {method} seed {seed}: {job['env_steps']} env-steps, "
-          f"{res.wall_time:.0f} s, nominal success {job['suite']['nominal']['success_rate']:.2f}, "
-          f"RMS {job['suite']['nominal']['rms_error_median']:.3g}", flush=True)  # fmt: skip
     return job
 
 
@@ -527,8 +559,10 @@ def ship(cmp: Comparison, out: Path, jobs: list[dict[str, Any]], dest: Path) -> 
     return manifest
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks.rl_comparison", description=__doc__.split("\n")[0]
+    )
     parser.add_argument(
         "--env",
         default=V2.env_id,
@@ -571,7 +605,11 @@ def main(argv: list[str] | None = None) -> int:
         default=1.0,
         help="multiply every budget (a smoke run of the script: --scale 0.01)",
     )
-    args = parser.parse_args(argv)
+    return parser
+
+
+def _todo(parser: argparse.ArgumentParser, args: argparse.Namespace) -> list[tuple[str, int]]:
+    """The (method, seed) jobs the arguments name, checked (a parser error if not)."""
     cmp = COMPARISONS[args.env]
     if args.jobs:
         try:
@@ -589,6 +627,14 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--scale must be positive, got {args.scale}")
     if args.reverse:
         todo.reverse()
+    return todo
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    cmp = COMPARISONS[args.env]
+    todo = _todo(parser, args)
     th.set_num_threads(1)
     out = args.out or ROOT / cmp.out
     out.mkdir(parents=True, exist_ok=True)
