@@ -92,6 +92,113 @@ def _provenance(argv: list[str]) -> dict[str, Any]:
     return provenance(" ".join(["python", "-m", "benchmarks.bench_vector", *argv]))
 
 
+Row = tuple[str, str, str, str]
+
+
+def _rate_row(name: str, step: Any, acts: np.ndarray, seconds: float, **kw: Any) -> Row:
+    r, rc, best = rate(step, acts, seconds, **kw)
+    return (name, f"{r:,.0f}", f"{rc:,.0f}", f"{best:,.0f}")
+
+
+def batched_rows(rng: np.random.Generator, seconds: float) -> tuple[list[Row], float, float]:
+    """The batched vector env at each N (and at N = 4096 with one substep): the rows, and
+    the rate at N = 4096 by wall clock and by CPU time (the floors' figures)."""
+    rows: list[Row] = []
+    for n in (1, 16, 256, 4096, 65536):
+        env = gym.make_vec("PendubotTrack-v0", num_envs=n, vectorization_mode="vector_entry_point")
+        env.reset(seed=0)
+        acts = rng.uniform(-1, 1, (max(2, 20000 // n), n, 1)).astype(np.float32)
+        r, rc, best = rate(env.step, acts, seconds)
+        rows.append((f"batched VectorEnv N={n}", f"{r:,.0f}", f"{rc:,.0f}", f"{best:,.0f}"))
+        if n == 4096:
+            r_batched, rc_batched = r, rc
+    env = gym.make_vec(
+        "PendubotTrack-v0", num_envs=4096, vectorization_mode="vector_entry_point", substeps=1
+    )
+    env.reset(seed=0)
+    acts = rng.uniform(-1, 1, (5, 4096, 1)).astype(np.float32)
+    rows.append(_rate_row("batched N=4096, substeps=1 (NOT default)", env.step, acts, seconds))
+    return rows, r_batched, rc_batched
+
+
+def sync_rows(
+    rng: np.random.Generator, seconds: float, r_batched: float
+) -> tuple[list[Row], float]:
+    """``SyncVectorEnv`` at N = 4096 and the batched env's ratio to it (wall clock)."""
+    sync = gym.make_vec("PendubotTrack-v0", num_envs=4096, vectorization_mode="sync")
+    sync.reset(seed=0)
+    acts = rng.uniform(-1, 1, (3, 4096, 1)).astype(np.float32)
+    r_sync, rc, best = rate(sync.step, acts, seconds, windows=3)
+    ratio = r_batched / r_sync
+    return [
+        ("SyncVectorEnv N=4096", f"{r_sync:,.0f}", f"{rc:,.0f}", f"{best:,.0f}"),
+        ("ratio batched / Sync at N=4096 (wall)", f"{ratio:,.1f}x", "", ""),
+    ], ratio
+
+
+def sb3_row(rng: np.random.Generator, seconds: float) -> Row:
+    from agents.rl.vec_env import PendubotSB3VecEnv
+
+    sb3 = PendubotSB3VecEnv(4096)
+    sb3.reset()
+    acts = rng.uniform(-1, 1, (10, 4096, 1)).astype(np.float32)
+    return _rate_row("SB3 VecEnv N=4096", sb3.step, acts, seconds)
+
+
+def compile_rows() -> list[Row]:
+    """Import and first step of the vector env in a fresh process, cold and warm cache."""
+    with tempfile.TemporaryDirectory() as d:
+        imp_c, first_c = compile_times(d)
+        imp_w, first_w = compile_times(d)
+    return [
+        ("import vector env, cold cache (s)", f"{imp_c:.3f}", "", ""),
+        ("first reset+step, cold cache (s)", f"{first_c:.3f}", "", ""),
+        ("import vector env, warm cache (s)", f"{imp_w:.3f}", "", ""),
+        ("first reset+step, warm cache (s)", f"{first_w:.3f}", "", ""),
+    ]
+
+
+def expert_row() -> Row:
+    """The expert's 41 x 41 closed loops of 10 s at dt 0.001 through the batched driver."""
+    try:
+        from controllers.policy import SuperTwistingExpert
+    except ImportError:
+        return ("expert 41x41 x 10 s, dt=0.001", "controllers not available", "", "")
+    from agents.evaluation.batch_rollout import batched_closed_loop
+
+    g = np.linspace(-0.3, 0.3, 41)
+    q1, q2 = np.meshgrid(0.5 * np.pi + g, g, indexing="ij")
+    x0 = np.c_[q1.ravel(), q2.ravel(), np.zeros((1681, 2))]
+    w0 = np.tile([0.0, 1.0], (1681, 1))
+    expert = SuperTwistingExpert(dt=0.001)
+    batched_closed_loop(expert, x0[:2], w0[:2], duration=0.01, dt=0.001, record=False)
+    t0, c0 = time.perf_counter(), time.process_time()
+    res = batched_closed_loop(expert, x0, w0, duration=10.0, dt=0.001, record=False)
+    t, c = time.perf_counter() - t0, time.process_time() - c0
+    fell = int(res.terminated.sum())
+    return (f"expert 41x41 x 10 s, dt=0.001 (s; {fell} fell)", f"{t:.2f}", f"{c:.2f}", "")
+
+
+def print_report(
+    cores: list[int], steal: float | None, rows: list[Row], floors: dict[str, float]
+) -> None:
+    print(f"cores: {cores} (run under taskset -c 0 for one core)")
+    if steal is not None:
+        print(f"hypervisor steal on this CPU since boot: {100 * steal:.0f}%")
+    print(f"{'measurement':<44}{'wall (median)':>16}{'CPU (median)':>14}{'CPU (best)':>14}")
+    for name, val, cpu, best in rows:
+        print(f"{name:<44}{val:>16}{cpu:>14}{best:>14}")
+    print()
+    print("floors (issue #14, one run): N = 4096 >= 8M env-steps/s and >= 200x SyncVectorEnv")
+    for what, value, floor, unit in (
+        ("N = 4096, wall clock", floors["rate_4096_wall"], 8e6, "env-steps/s"),
+        ("N = 4096, CPU time", floors["rate_4096_cpu"], 8e6, "env-steps/s"),
+        ("ratio to SyncVectorEnv", floors["ratio"], 200.0, "x"),
+    ):
+        met = "met" if value >= floor else "NOT met"
+        print(f"  {what:<26} {value:>14,.1f} {unit:<12} floor {floor:,.0f}: {met}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
@@ -103,97 +210,24 @@ def main() -> None:
     prov = _provenance(sys.argv[1:])
     t_start = time.perf_counter()
     rng = np.random.default_rng(0)
-    rows: list[tuple[str, str, str, str]] = []
     try:
         cores = sorted(os.sched_getaffinity(0))
     except AttributeError:
         cores = []
-    for n in (1, 16, 256, 4096, 65536):
-        env = gym.make_vec("PendubotTrack-v0", num_envs=n, vectorization_mode="vector_entry_point")
-        env.reset(seed=0)
-        acts = rng.uniform(-1, 1, (max(2, 20000 // n), n, 1)).astype(np.float32)
-        r, rc, best = rate(env.step, acts, args.seconds)
-        rows.append((f"batched VectorEnv N={n}", f"{r:,.0f}", f"{rc:,.0f}", f"{best:,.0f}"))
-        if n == 4096:
-            r_batched, rc_batched = r, rc
-    env = gym.make_vec(
-        "PendubotTrack-v0", num_envs=4096, vectorization_mode="vector_entry_point", substeps=1
-    )
-    env.reset(seed=0)
-    acts = rng.uniform(-1, 1, (5, 4096, 1)).astype(np.float32)
-    r, rc, best = rate(env.step, acts, args.seconds)
-    rows.append(
-        ("batched N=4096, substeps=1 (NOT default)", f"{r:,.0f}", f"{rc:,.0f}", f"{best:,.0f}")
-    )
-    sync = gym.make_vec("PendubotTrack-v0", num_envs=4096, vectorization_mode="sync")
-    sync.reset(seed=0)
-    acts = rng.uniform(-1, 1, (3, 4096, 1)).astype(np.float32)
-    r_sync, rc, best = rate(sync.step, acts, args.seconds, windows=3)
-    rows.append(("SyncVectorEnv N=4096", f"{r_sync:,.0f}", f"{rc:,.0f}", f"{best:,.0f}"))
-    ratio = r_batched / r_sync
-    rows.append(("ratio batched / Sync at N=4096 (wall)", f"{ratio:,.1f}x", "", ""))
-
-    from agents.rl.vec_env import PendubotSB3VecEnv
-
-    sb3 = PendubotSB3VecEnv(4096)
-    sb3.reset()
-    acts = rng.uniform(-1, 1, (10, 4096, 1)).astype(np.float32)
-    r, rc, best = rate(sb3.step, acts, args.seconds)
-    rows.append(("SB3 VecEnv N=4096", f"{r:,.0f}", f"{rc:,.0f}", f"{best:,.0f}"))
-
-    with tempfile.TemporaryDirectory() as d:
-        imp_c, first_c = compile_times(d)
-        imp_w, first_w = compile_times(d)
-    rows.append(("import vector env, cold cache (s)", f"{imp_c:.3f}", "", ""))
-    rows.append(("first reset+step, cold cache (s)", f"{first_c:.3f}", "", ""))
-    rows.append(("import vector env, warm cache (s)", f"{imp_w:.3f}", "", ""))
-    rows.append(("first reset+step, warm cache (s)", f"{first_w:.3f}", "", ""))
-
+    rows, r_batched, rc_batched = batched_rows(rng, args.seconds)
+    more, ratio = sync_rows(rng, args.seconds, r_batched)
+    rows += [*more, sb3_row(rng, args.seconds), *compile_rows()]
     if not args.skip_expert:
-        try:
-            from controllers.policy import SuperTwistingExpert
-        except ImportError:
-            rows.append(("expert 41x41 x 10 s, dt=0.001", "controllers not available", "", ""))
-        else:
-            from agents.evaluation.batch_rollout import batched_closed_loop
-
-            g = np.linspace(-0.3, 0.3, 41)
-            q1, q2 = np.meshgrid(0.5 * np.pi + g, g, indexing="ij")
-            x0 = np.c_[q1.ravel(), q2.ravel(), np.zeros((1681, 2))]
-            w0 = np.tile([0.0, 1.0], (1681, 1))
-            expert = SuperTwistingExpert(dt=0.001)
-            batched_closed_loop(expert, x0[:2], w0[:2], duration=0.01, dt=0.001, record=False)
-            t0, c0 = time.perf_counter(), time.process_time()
-            res = batched_closed_loop(expert, x0, w0, duration=10.0, dt=0.001, record=False)
-            t, c = time.perf_counter() - t0, time.process_time() - c0
-            fell = int(res.terminated.sum())
-            rows.append(
-                (f"expert 41x41 x 10 s, dt=0.001 (s; {fell} fell)", f"{t:.2f}", f"{c:.2f}", "")
-            )
-
+        rows.append(expert_row())
     steal = steal_fraction()
+    floors = {"rate_4096_wall": r_batched, "rate_4096_cpu": rc_batched, "ratio": ratio}
     if args.json is not None:
         prov["wall_seconds"] = round(time.perf_counter() - t_start, 1)
         if steal is not None:
             prov["steal_since_boot"] = round(steal, 3)
-        floors = {"rate_4096_wall": r_batched, "rate_4096_cpu": rc_batched, "ratio": ratio}
         write_results(args.json, {"provenance": prov, "rows": [list(r) for r in rows],
                                 "floors": floors})  # fmt: skip
-    print(f"cores: {cores} (run under taskset -c 0 for one core)")
-    if steal is not None:
-        print(f"hypervisor steal on this CPU since boot: {100 * steal:.0f}%")
-    print(f"{'measurement':<44}{'wall (median)':>16}{'CPU (median)':>14}{'CPU (best)':>14}")
-    for name, val, cpu, best in rows:
-        print(f"{name:<44}{val:>16}{cpu:>14}{best:>14}")
-    print()
-    print("floors (issue #14, one run): N = 4096 >= 8M env-steps/s and >= 200x SyncVectorEnv")
-    for what, value, floor, unit in (
-        ("N = 4096, wall clock", r_batched, 8e6, "env-steps/s"),
-        ("N = 4096, CPU time", rc_batched, 8e6, "env-steps/s"),
-        ("ratio to SyncVectorEnv", ratio, 200.0, "x"),
-    ):
-        met = "met" if value >= floor else "NOT met"
-        print(f"  {what:<26} {value:>14,.1f} {unit:<12} floor {floor:,.0f}: {met}")
+    print_report(cores, steal, rows, floors)
 
 
 if __name__ == "__main__":
