@@ -1,5 +1,5 @@
-"""Wall time of region-of-attraction maps (issue #4's target: the expert's 41 x 41 map over
-10 s in under 60 s on this 2-core machine).
+"""Wall time of region-of-attraction maps (the target: the expert's 41 x 41 map over 10 s in
+under 60 s on this 2-core machine).
 
 Each map is one batched closed loop (:func:`agents.evaluation.roa.region_of_attraction`) of grid**2
 starts ``(q1, q2, 0, 0)`` with the paper's reference phase ``w0 = (0, 1)``. The first call of

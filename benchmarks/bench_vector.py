@@ -189,7 +189,10 @@ def print_report(
     for name, val, cpu, best in rows:
         print(f"{name:<44}{val:>16}{cpu:>14}{best:>14}")
     print()
-    print("floors (issue #14, one run): N = 4096 >= 8M env-steps/s and >= 200x SyncVectorEnv")
+    print(
+        "floors of the vector-env speed target (one run): N = 4096 >= 8M env-steps/s and >= "
+        "200x SyncVectorEnv"
+    )
     for what, value, floor, unit in (
         ("N = 4096, wall clock", floors["rate_4096_wall"], 8e6, "env-steps/s"),
         ("N = 4096, CPU time", floors["rate_4096_cpu"], 8e6, "env-steps/s"),

@@ -1,5 +1,5 @@
 """RL agents against the super-twisting expert, measured: on PendubotTrack-v2 (the default)
-and on v0 (the record of v0's reward bug, issue 15).
+and on v0 (the record of v0's reward bug).
 
 Trains each method of a :class:`Comparison` (:data:`V2`: PPO, SAC, TD3, behaviour cloning
 (BC) and BC + DAgger with the package's defaults; :data:`V0`: the same and BC + PPO with the
@@ -104,7 +104,7 @@ N_EVAL = 8  # held-out starts for the learning curves
 #: time.
 EVAL_DURATION = 20.0
 
-#: The record of the reward bug (issue 15): v0, budgets sized so that 6 methods x 3 seeds fit
+#: The record of the reward bug: v0, budgets sized so that 6 methods x 3 seeds fit
 #: in about an hour on the shared 2-core machine, each run's final model scored.
 V0 = Comparison(
     env_id=ENV_ID,
@@ -127,7 +127,7 @@ V0 = Comparison(
     finetune_overrides=FINETUNE_OVERRIDES,
 )
 
-#: The comparison of issue 15 on v2, the default env of ``pendubot train``: every method
+#: The comparison on v2, the default env of ``pendubot train``: every method
 #: with the package's defaults (``pendubot train --algo ALGO [--bc] [--dagger N]``, the
 #: hyperparameter files' budgets and held-out evaluation), scored on its best checkpoint.
 V2 = Comparison(
@@ -148,7 +148,7 @@ V2 = Comparison(
             "timesteps": None,
             "options": {"residual": 0.5, "eval_freq": 100_000, "eval_duration": 20.0},
         },
-        # issue 15's item 4, one seed each (--jobs NAME:0): sb3-contrib's algorithms with
+        # one seed each (--jobs NAME:0): sb3-contrib's algorithms with
         # their hyperparameter files, and SAC on 64 envs at one gradient step per 8
         # transitions (8x the data of the default for the same gradient steps)
         "tqc": {"algo": "tqc", "timesteps": None},

@@ -1,5 +1,5 @@
-"""The region-of-attraction study of issue #18: does the super-twisting expert enlarge the
-region of attraction with respect to the classical regulators (the paper's claim)?
+"""The region-of-attraction study: does the super-twisting expert enlarge the region of
+attraction with respect to the classical regulators (the paper's claim)?
 
 Every map is :func:`agents.evaluation.roa.region_of_attraction` (one batched closed loop per map,
 :func:`agents.evaluation.batch_rollout.run_closed_loop`, the env's kernels, SB3's ``predict``); a

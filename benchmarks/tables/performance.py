@@ -32,7 +32,8 @@ measure_step_profile = json_script_measure("bench_step_profile", (), STEP_PROFIL
 
 
 def performance_vector(res: dict[str, Any]) -> str:
-    """``bench_vector.py``'s measurements and the floors of issue #14."""
+    """``benchmarks.bench_vector``'s measurements and the floors of the vector-env speed
+    target (N = 4096 on one core: 8M env-steps/s and 200x ``SyncVectorEnv``)."""
     lines = ["| measurement | wall clock (median of 5) | CPU time (median) | CPU time (best) |",
              "|---|---|---|---|"]  # fmt: skip
     for name, wall, cpu, best in res["rows"]:
@@ -50,7 +51,7 @@ def performance_vector(res: dict[str, Any]) -> str:
             else "."
         ),
         "",
-        "| floor of issue #14 (N = 4096, one core) | measured | met |",
+        "| floor of the vector-env speed target (N = 4096, one core) | measured | met |",
         "|---|---|---|",
         f"| >= 8M env-steps/s, wall clock | {f['rate_4096_wall'] / 1e6:.2f}M | "
         f"{'yes' if f['rate_4096_wall'] >= 8e6 else '**no**'} |",
