@@ -1,5 +1,5 @@
 """RL agents against the super-twisting expert, measured: on PendubotTrack-v2 (the default)
-and on v0 (the record of v0's reward bug, issue 15).
+and on v0 (the record of v0's reward bug).
 
 Trains each method of a :class:`Comparison` (:data:`V2`: PPO, SAC, TD3, behaviour cloning
 (BC) and BC + DAgger with the package's defaults; :data:`V0`: the same and BC + PPO with the
@@ -26,10 +26,10 @@ Each (method, seed) job writes ``OUT/runs/METHOD_sSEED/`` and is skipped if alre
 the script resumes, and disjoint ``--jobs`` lists can run in parallel processes (each with
 one torch thread); ``--report`` only aggregates. Usage::
 
-    taskset -c 1 python benchmarks/rl_comparison.py        # v2, benchmarks/results/rl_comparison_v2
-    python benchmarks/rl_comparison.py --jobs sac:1 td3:1   # in another process
-    python benchmarks/rl_comparison.py --report --ship      # the table; ship the best seeds
-    python benchmarks/rl_comparison.py --env PendubotTrack-v0 --report   # the v0 record
+    taskset -c 1 python -m benchmarks.rl_comparison        # v2, benchmarks/results/rl_comparison_v2
+    python -m benchmarks.rl_comparison --jobs sac:1 td3:1   # in another process
+    python -m benchmarks.rl_comparison --report --ship      # the table; ship the best seeds
+    python -m benchmarks.rl_comparison --env PendubotTrack-v0 --report   # the v0 record
 """
 
 from __future__ import annotations
@@ -60,9 +60,8 @@ from agents.rl.train import (
     load_hyperparams,
     train,
 )
+from benchmarks.provenance import ROOT
 from pendubot_env import ENV_ID, ENV_ID_V2, ENV_KWARGS
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 @dataclass(frozen=True)
@@ -105,7 +104,7 @@ N_EVAL = 8  # held-out starts for the learning curves
 #: time.
 EVAL_DURATION = 20.0
 
-#: The record of the reward bug (issue 15): v0, budgets sized so that 6 methods x 3 seeds fit
+#: The record of the reward bug: v0, budgets sized so that 6 methods x 3 seeds fit
 #: in about an hour on the shared 2-core machine, each run's final model scored.
 V0 = Comparison(
     env_id=ENV_ID,
@@ -128,7 +127,7 @@ V0 = Comparison(
     finetune_overrides=FINETUNE_OVERRIDES,
 )
 
-#: The comparison of issue 15 on v2, the default env of ``pendubot train``: every method
+#: The comparison on v2, the default env of ``pendubot train``: every method
 #: with the package's defaults (``pendubot train --algo ALGO [--bc] [--dagger N]``, the
 #: hyperparameter files' budgets and held-out evaluation), scored on its best checkpoint.
 V2 = Comparison(
@@ -149,7 +148,7 @@ V2 = Comparison(
             "timesteps": None,
             "options": {"residual": 0.5, "eval_freq": 100_000, "eval_duration": 20.0},
         },
-        # issue 15's item 4, one seed each (--jobs NAME:0): sb3-contrib's algorithms with
+        # one seed each (--jobs NAME:0): sb3-contrib's algorithms with
         # their hyperparameter files, and SAC on 64 envs at one gradient step per 8
         # transitions (8x the data of the default for the same gradient steps)
         "tqc": {"algo": "tqc", "timesteps": None},
@@ -206,16 +205,12 @@ def _suite_summary(results: list[Any]) -> dict[str, Any]:
     return out
 
 
-def run_job(
-    cmp: Comparison, out: Path, method: str, seed: int, scale: float = 1.0
-) -> dict[str, Any] | None:
-    """Train one (method, seed), score it on the suite; cached in its run directory.
-
-    Returns None if another process holds the job's lock file."""
-    run = _job_dir(out, method, seed)
-    done = run / "job.json"
-    if done.is_file():
-        return dict(json.loads(done.read_text()))
+def _job_config(
+    cmp: Comparison, method: str, scale: float
+) -> tuple[dict[str, Any], int, dict[str, Any]]:
+    """The config overrides (``bc`` and the method's), the RL env-steps (the package
+    default if the budget says None, times ``scale``) and the extra train options of a
+    method."""
     b = cmp.budgets[method]
     config: dict[str, Any] = {"bc": dict(cmp.bc_overrides)}
     if b.get("bc") and b["timesteps"] != 0:
@@ -234,20 +229,48 @@ def run_job(
         bc_cfg = load_bc_config(config["bc"])
         config["bc"].update({"steps_per_env": max(1, round(bc_cfg.steps_per_env * scale)),
                              "epochs": max(1, round(bc_cfg.epochs * scale))})  # fmt: skip
-    evaluation: dict[str, Any] = {}
-    if cmp.train_eval is not None:
-        every = int(cmp.train_eval["every"])
-        evaluation = {
-            "eval_freq": max(1, steps // every) if steps else None,
-            "eval_episodes": cmp.train_eval["eval_episodes"],
-            "eval_duration": cmp.train_eval["eval_duration"],
-        }
+    return config, steps, options
+
+
+def _train_evaluation(cmp: Comparison, steps: int) -> dict[str, Any]:
+    """The held-out evaluation during training (none if the comparison has none)."""
+    if cmp.train_eval is None:
+        return {}
+    every = int(cmp.train_eval["every"])
+    return {
+        "eval_freq": max(1, steps // every) if steps else None,
+        "eval_episodes": cmp.train_eval["eval_episodes"],
+        "eval_duration": cmp.train_eval["eval_duration"],
+    }
+
+
+def _claim(run: Path) -> Path | None:
+    """The job's lock file, created; None if another process holds it."""
     lock = run.parent / f"{run.name}.lock"
     run.parent.mkdir(parents=True, exist_ok=True)
     try:  # claim the job (another process may be on it); remove stale locks by hand
         os.close(os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
     except FileExistsError:
         print(f"{run.name}: claimed by another process ({lock}), skipped", flush=True)
+        return None
+    return lock
+
+
+def run_job(
+    cmp: Comparison, out: Path, method: str, seed: int, scale: float = 1.0
+) -> dict[str, Any] | None:
+    """Train one (method, seed), score it on the suite; cached in its run directory.
+
+    Returns None if another process holds the job's lock file."""
+    run = _job_dir(out, method, seed)
+    done = run / "job.json"
+    if done.is_file():
+        return dict(json.loads(done.read_text()))
+    b = cmp.budgets[method]
+    config, steps, options = _job_config(cmp, method, scale)
+    evaluation = _train_evaluation(cmp, steps)
+    lock = _claim(run)
+    if lock is None:
         return None
     if run.exists():  # an interrupted job: start it again
         shutil.rmtree(run)
@@ -256,16 +279,29 @@ def run_job(
         bc=bool(b.get("bc", False)), dagger=b.get("dagger"), progress_bar=False,
         method=method, **{**evaluation, **options},
     ))  # fmt: skip
+    job = _score_job(cmp, run, method, seed, res)
+    done.write_text(json.dumps(job, indent=1, default=float))
+    lock.unlink()
+    print(f"[{time.strftime('%H:%M:%S')}] {method} seed {seed}: {job['env_steps']} env-steps, "
+          f"{res.wall_time:.0f} s, nominal success {job['suite']['nominal']['success_rate']:.2f}, "
+          f"RMS {job['suite']['nominal']['rms_error_median']:.3g}", flush=True)  # fmt: skip
+    return job
+
+
+def _score_job(cmp: Comparison, run: Path, method: str, seed: int, res: Any) -> dict[str, Any]:
+    """The trained run ``res`` scored on the suite: the evaluated model (the final one too,
+    for the record, if it is another) with the training's figures."""
+    algo = cmp.budgets[method]["algo"]
     model = run / cmp.evaluated
     if not model.is_file():  # BC alone: no RL, no checkpoint; the model is the clone
         model = run / "model.zip"
     t0 = time.perf_counter()
     suite = default_suite()
-    results = run_suite(f"{b['algo']}:{model}", suite)
+    results = run_suite(f"{algo}:{model}", suite)
     job = {
         "method": method,
         "seed": seed,
-        "algo": b["algo"],
+        "algo": algo,
         "env_id": cmp.env_id,
         "rl_env_steps": res.rl_env_steps,
         "expert_env_steps": res.expert_env_steps,
@@ -278,13 +314,8 @@ def run_job(
         "eval_curve": res.eval_curve,
     }
     if model.name != "model.zip":  # the final model too, for the record
-        final = run_suite(f"{b['algo']}:{run / 'model.zip'}", suite)
+        final = run_suite(f"{algo}:{run / 'model.zip'}", suite)
         job["suite_final"] = _suite_summary(final)
-    done.write_text(json.dumps(job, indent=1, default=float))
-    lock.unlink()
-    print(f"[{time.strftime('%H:%M:%S')}] {method} seed {seed}: {job['env_steps']} env-steps, "
-          f"{res.wall_time:.0f} s, nominal success {job['suite']['nominal']['success_rate']:.2f}, "
-          f"RMS {job['suite']['nominal']['rms_error_median']:.3g}", flush=True)  # fmt: skip
     return job
 
 
@@ -365,7 +396,7 @@ def _t_interval(values: list[float]) -> str:
 
 def comparison_table(summary: dict[str, Any]) -> str:
     """The Markdown table of a ``results.json`` (``table.md``; ``docs/rl.md`` renders the
-    same through ``benchmarks/regenerate_docs.py``): mean over the seeds [min, max], the
+    same through ``python -m benchmarks.regenerate_docs``): mean over the seeds [min, max], the
     95 % t-interval of the nominal success over the seeds, and the expert's row."""
     cols = ["method", "seeds", "nominal success", "95 % CI (seeds)", "nominal RMS e (rad)",
             "effort (N^2 m^2 s)", "torque TV (N m/s)", "HF share", "plant success",
@@ -474,9 +505,9 @@ def ship(cmp: Comparison, out: Path, jobs: list[dict[str, Any]], dest: Path) -> 
     ``dest/curves.json`` with its learning curve (:mod:`agents.rl.learning_curves`). The agents
     of an earlier manifest that this one does not list are removed."""
     dest.mkdir(parents=True, exist_ok=True)
-    command = f"python benchmarks/rl_comparison.py --env {cmp.env_id} --out {cmp.out}"
+    command = f"python -m benchmarks.rl_comparison --env {cmp.env_id} --out {cmp.out}"
     manifest: dict[str, Any] = {
-        "note": f"Best seed of each method of benchmarks/rl_comparison.py on {cmp.env_id}, "
+        "note": f"Best seed of each method of benchmarks.rl_comparison on {cmp.env_id}, "
                 "selected by the suite's nominal success rate, then its nominal RMS error. "
                 "Metrics: agents.evaluation.suite.default_suite (version below) through "
                 "agents.evaluation.evaluate.run_suite.",
@@ -528,8 +559,10 @@ def ship(cmp: Comparison, out: Path, jobs: list[dict[str, Any]], dest: Path) -> 
     return manifest
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks.rl_comparison", description=__doc__.split("\n")[0]
+    )
     parser.add_argument(
         "--env",
         default=V2.env_id,
@@ -572,7 +605,11 @@ def main(argv: list[str] | None = None) -> int:
         default=1.0,
         help="multiply every budget (a smoke run of the script: --scale 0.01)",
     )
-    args = parser.parse_args(argv)
+    return parser
+
+
+def _todo(parser: argparse.ArgumentParser, args: argparse.Namespace) -> list[tuple[str, int]]:
+    """The (method, seed) jobs the arguments name, checked (a parser error if not)."""
     cmp = COMPARISONS[args.env]
     if args.jobs:
         try:
@@ -590,6 +627,14 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--scale must be positive, got {args.scale}")
     if args.reverse:
         todo.reverse()
+    return todo
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    cmp = COMPARISONS[args.env]
+    todo = _todo(parser, args)
     th.set_num_threads(1)
     out = args.out or ROOT / cmp.out
     out.mkdir(parents=True, exist_ok=True)
