@@ -12,12 +12,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents import algos, imitation, policies, sb3_models, train
+from agents import algos
 from agents.algos import ALGO_NAMES, ALGORITHMS, get_algo
 from agents.cli import main
 from agents.evaluation.evaluate import run_conditions
 from agents.evaluation.suite import quick_suite
+from agents.policies import registry, sb3_models
 from agents.policies.sb3_models import ALGOS, deterministic_action, load_agent
+from agents.rl import imitation, train
 from agents.rl.train import TrainOptions, load_hyperparams
 
 TINY = {
@@ -109,11 +111,11 @@ def test_recurrent_algorithms_refuse_behaviour_cloning(tmp_path):
 def test_one_registry_is_used_everywhere():
     """No module but agents/algos.py lists algorithms: the others take the registry's names
     (an ``ast`` scan for a literal tuple/list/dict of algorithm names elsewhere)."""
-    assert policies.SB3_ALGOS == ALGO_NAMES == tuple(ALGORITHMS)
+    assert registry.SB3_ALGOS == ALGO_NAMES == tuple(ALGORITHMS)
     assert set(ALGOS) == set(ALGORITHMS)
     assert {"ppo", "sac", "td3", "tqc", "crossq", "ppo_lstm"} == set(ALGO_NAMES)
     names = set(ALGO_NAMES)
-    for mod in (sb3_models, policies, imitation, train):
+    for mod in (sb3_models, registry, imitation, train):
         tree = ast.parse(Path(mod.__file__).read_text())
         for node in ast.walk(tree):
             if isinstance(node, ast.Tuple | ast.List | ast.Set):
