@@ -73,7 +73,7 @@ def test_the_zoo_keys_give_the_history_and_anything_else_is_a_clear_error():
     )
     assert (h.frame_stack, h.integral, h.leak_time, h.clip) == (2, True, 2.0, 0.3)
     assert h.decay == pytest.approx(np.exp(-0.01 / 2.0), rel=1e-15)
-    with pytest.raises(ValueError, match=r"env_wrapper must be .agents\.integral_obs"):
+    with pytest.raises(ValueError, match=r"env_wrapper must be .agents\.policies\.integral_obs"):
         ObservationHistory.from_hyperparams({"env_wrapper": "gymnasium.wrappers.TimeLimit"}, 0.01)
     with pytest.raises(ValueError, match="takes \\['leak_time', 'clip'\\]"):
         ObservationHistory.from_hyperparams({"env_wrapper": {INTEGRAL_WRAPPER: {"dt": 1}}}, 0.01)
