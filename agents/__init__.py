@@ -49,7 +49,7 @@ _EXPORTS: dict[str, str] = {
     "region_of_attraction": "agents.evaluation.roa",
     "run_sweep": "agents.evaluation.robustness",
     # rl
-    "TrainOptions": "agents.rl.train",
+    "TrainOptions": "agents.rl.config",
     "train": "agents.rl.train",
 }
 
@@ -68,7 +68,8 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from agents.policies.classical import make_expert
     from agents.policies.registry import available_policies, make_policy
     from agents.policies.sb3_models import load_agent, save_agent, shipped_agents
-    from agents.rl.train import TrainOptions, train
+    from agents.rl.config import TrainOptions
+    from agents.rl.train import train
 
 
 def __getattr__(name: str) -> Any:

@@ -241,7 +241,7 @@ def train_options(name: str, seed: int, runs: Path) -> Any:
     (:func:`agents.zoo.parse_entry`: ``policy_kwargs`` from the Zoo's ``"dict(...)"``
     string), so a variant reads like a line of ``ppo.yml``.
     """
-    from agents.rl.train import TrainOptions
+    from agents.rl.config import TrainOptions
     from agents.zoo import parse_entry
 
     v = VARIANTS[name]
@@ -288,7 +288,7 @@ def run_job(name: str, seed: int, runs: Path) -> dict[str, Any]:
 def best_step(curve: list[dict[str, Any]]) -> int | None:
     """Env-steps of the evaluation ``best_model.zip`` was saved at: the rule of
     :func:`agents.rl.train.checkpoint_score` (the first of equals)."""
-    from agents.rl.train import checkpoint_score
+    from agents.rl.callbacks import checkpoint_score
 
     best, at = None, None
     for r in curve:

@@ -50,16 +50,11 @@ import torch as th
 
 from agents.evaluation.evaluate import run_suite
 from agents.evaluation.suite import default_suite
+from agents.rl.callbacks import eval_starts, evaluate_starts
+from agents.rl.config import TrainOptions, load_bc_config, load_hyperparams
 from agents.rl.imitation import make_bc_expert
 from agents.rl.learning_curves import CURVES_FILE, shipped_curves_document
-from agents.rl.train import (
-    TrainOptions,
-    eval_starts,
-    evaluate_starts,
-    load_bc_config,
-    load_hyperparams,
-    train,
-)
+from agents.rl.train import train
 from pendubot_env import ENV_ID, ENV_ID_V2, ENV_KWARGS
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -55,7 +55,7 @@ def run_study(trials: int, runs: Path, export: Path) -> dict[str, Any]:
     trial written to ``export`` (its overrides as data under ``"config"``)."""
     import optuna
 
-    from agents.rl.train import read_config
+    from agents.rl.config import read_config
     from agents.rl.tune import export_best, tune
 
     out = runs / "study"
@@ -90,7 +90,8 @@ def train_and_score(name: str, config: dict[str, Any], runs: Path) -> dict[str, 
     """Stage 3, one row: ``pendubot train`` at the entry's budget, then suite v1."""
     from ppo_variants import best_step, score_policy
 
-    from agents.rl.train import TrainOptions, train
+    from agents.rl.config import TrainOptions
+    from agents.rl.train import train
 
     out = runs / name
     t0 = time.perf_counter()

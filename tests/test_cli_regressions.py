@@ -37,7 +37,8 @@ def _strict(text: str):
 @pytest.fixture(scope="module")
 def model_dir(tmp_path_factory) -> Path:
     """A tiny PPO run trained at dt = 0.01 (the default)."""
-    from agents.rl.train import TrainOptions, train
+    from agents.rl.config import TrainOptions
+    from agents.rl.train import train
 
     out = tmp_path_factory.mktemp("model") / "cli"
     train(TrainOptions(algo="ppo", out=out, timesteps=128, n_envs=2, config=TINY_PPO,
@@ -146,7 +147,8 @@ def test_evaluate_warns_when_an_agent_runs_at_another_dt(model_dir, capsys):
 
 
 def test_train_spaces_evaluations_over_the_steps_really_run(tmp_path):
-    from agents.rl.train import TrainOptions, train
+    from agents.rl.config import TrainOptions
+    from agents.rl.train import train
 
     # PPO with 8 envs x 64 steps runs 512 env-steps for a budget of 10: the default
     # evaluation period was 10 // 20 -> 1, one evaluation per vector step (66 here, 513

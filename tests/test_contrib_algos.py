@@ -19,8 +19,8 @@ from agents.evaluation.evaluate import run_conditions
 from agents.evaluation.suite import quick_suite
 from agents.policies import registry, sb3_models
 from agents.policies.sb3_models import ALGOS, deterministic_action, load_agent
-from agents.rl import imitation, train
-from agents.rl.train import TrainOptions, load_hyperparams
+from agents.rl import callbacks, config, imitation, train
+from agents.rl.config import TrainOptions, load_hyperparams
 
 TINY = {
     "tqc": {"learning_starts": 50, "buffer_size": 1000, "batch_size": 32, "gradient_steps": 1,
@@ -115,7 +115,7 @@ def test_one_registry_is_used_everywhere():
     assert set(ALGOS) == set(ALGORITHMS)
     assert {"ppo", "sac", "td3", "tqc", "crossq", "ppo_lstm"} == set(ALGO_NAMES)
     names = set(ALGO_NAMES)
-    for mod in (sb3_models, registry, imitation, train):
+    for mod in (sb3_models, registry, imitation, config, callbacks, train):
         tree = ast.parse(Path(mod.__file__).read_text())
         for node in ast.walk(tree):
             if isinstance(node, ast.Tuple | ast.List | ast.Set):
@@ -125,7 +125,7 @@ def test_one_registry_is_used_everywhere():
                 raise AssertionError(f"{mod.__name__}:{node.lineno} names {node.id}")
     # each entry has a hyperparameter file with both env ids, and an importable class
     for spec in ALGORITHMS.values():
-        assert (train.HYPERPARAMS_DIR / spec.hyperparams).is_file()
+        assert (config.HYPERPARAMS_DIR / spec.hyperparams).is_file()
         for env_id in ("PendubotTrack-v0", "PendubotTrack-v1"):
             hp, _ = load_hyperparams(spec.name, env_id=env_id)
             assert hp.get("policy", spec.policy) == spec.policy

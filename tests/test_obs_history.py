@@ -16,7 +16,8 @@ from agents.outputs import UsageError
 from agents.policies.integral_obs import VecErrorIntegral
 from agents.policies.obs_history import INTEGRAL_WRAPPER, ObservationHistory
 from agents.policies.sb3_models import SB3Agent, load_agent, read_metadata
-from agents.rl.train import TrainOptions, train
+from agents.rl.config import TrainOptions
+from agents.rl.train import train
 from agents.rl.vec_env import PendubotSB3VecEnv
 from pendubot_env.config import V2_REWARD
 from pendubot_env.env import PendubotTrackEnv

@@ -240,7 +240,8 @@ def test_every_variant_builds_its_model(name, tmp_path):
     """Each variant's overrides are what ``pendubot train --config`` accepts: the model is
     built from them as ``train`` builds it (a ``policy_kwargs`` Zoo string left unparsed
     once failed here, one hour into ``--table v2-prototypes``)."""
-    from agents.rl.train import build_model, load_bc_config, load_hyperparams
+    from agents.rl.config import load_bc_config, load_hyperparams
+    from agents.rl.train import build_model
     from agents.rl.vec_env import PendubotSB3VecEnv
 
     opts = ppo_variants.train_options(name, 0, tmp_path)

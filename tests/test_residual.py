@@ -31,10 +31,10 @@ from agents.policies.residual import (
     surface_gate,
 )
 from agents.policies.sb3_models import load_agent, read_metadata, save_agent
+from agents.rl.config import HYPERPARAMS_DIR, TrainOptions, load_hyperparams
 from agents.rl.imitation import RawObsPolicy
 from agents.rl.randomized_vec_env import RandomizedSB3VecEnv
 from agents.rl.residual_env import ResidualVecEnv, zero_init_residual
-from agents.rl.train import HYPERPARAMS_DIR, TrainOptions, load_hyperparams
 from agents.rl.vec_env import PendubotSB3VecEnv
 from agents.zoo import read_hyperparams_file
 from pendubot_env import ENV_ID_V2, ENV_KWARGS
@@ -383,7 +383,7 @@ def test_cli_residual_training_run_and_evaluate(tmp_path, capsys):
 
 
 def test_residual_eval_plants_are_the_nominal_and_randomised_ones():
-    from agents.rl.train import residual_eval_plants
+    from agents.rl.callbacks import residual_eval_plants
 
     plants = residual_eval_plants(3, PendubotParams())
     assert plants[0] == PendubotParams() and len(set(plants)) == 4

@@ -15,17 +15,16 @@ import torch as th
 from agents.algos import ALGO_NAMES
 from agents.cli import main
 from agents.policies.sb3_models import load_agent
-from agents.rl.train import (
+from agents.rl.callbacks import eval_starts, evaluate_starts
+from agents.rl.config import (
     HYPERPARAMS_DIR,
     TrainOptions,
-    eval_starts,
-    evaluate_starts,
     load_bc_config,
     load_hyperparams,
     read_config,
-    train,
     vec_train_schedule,
 )
+from agents.rl.train import train
 from agents.zoo import read_hyperparams_file
 from pendubot_env import ENV_ID, ENV_ID_V1, ENV_ID_V2
 from pendubot_env.config import V2_REWARD

@@ -22,7 +22,7 @@ from test_zoo import zoo_train
 
 from agents.cli import main
 from agents.policies.sb3_models import load_agent
-from agents.rl.train import read_config
+from agents.rl.config import read_config
 from agents.rl.tune import export_best, trial_score, tune
 from pendubot_env import ENV_ID
 

@@ -19,7 +19,7 @@ from stable_baselines3.common.running_mean_std import RunningMeanStd
 from agents.algos import ALGORITHMS
 from agents.cli import main
 from agents.policies.sb3_models import load_agent
-from agents.rl.train import HYPERPARAMS_DIR, load_hyperparams, read_config
+from agents.rl.config import HYPERPARAMS_DIR, load_hyperparams, read_config
 from agents.zoo import (
     entry_to_yaml,
     parse_entry,

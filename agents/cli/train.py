@@ -1,6 +1,6 @@
 """``pendubot train``: train an RL agent (optionally expert-guided) on PendubotTrack.
 
-Parses the options into :class:`agents.rl.train.TrainOptions` and calls
+Parses the options into :class:`agents.rl.config.TrainOptions` and calls
 :func:`agents.rl.train.train`; Ctrl-C saves the model so far.
 """
 
@@ -15,7 +15,8 @@ from agents.outputs import EXIT_INTERRUPTED, UsageError
 from agents.policies.residual import (
     DEFAULT_BOUND,
 )
-from agents.rl.train import TrainingInterrupted, TrainOptions, read_config, train
+from agents.rl.config import TrainOptions, read_config
+from agents.rl.train import TrainingInterrupted, train
 from pendubot_env import ENV_ID_V2, ENV_KWARGS
 
 __all__ = ["add_arguments", "run"]

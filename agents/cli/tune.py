@@ -8,7 +8,7 @@ from pathlib import Path
 
 from agents.algos import ALGO_NAMES
 from agents.outputs import UsageError
-from agents.rl.train import read_config
+from agents.rl.config import read_config
 from agents.rl.tune import export_best, tune
 from pendubot_env import ENV_ID_V2, ENV_KWARGS
 

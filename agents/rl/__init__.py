@@ -1,6 +1,8 @@
 """Training RL agents: the experiment, tuning, imitation and the SB3 environment adapters.
 
-* :mod:`~agents.rl.train`: ``pendubot train`` as a library call, in named steps;
+* :mod:`~agents.rl.train`: ``pendubot train`` as a library call, in named steps; its options
+  and hyperparameters in :mod:`~agents.rl.config`, its held-out evaluation and callbacks in
+  :mod:`~agents.rl.callbacks`;
 * :mod:`~agents.rl.tune`: the Optuna study of ``pendubot tune``;
 * :mod:`~agents.rl.imitation`: behaviour cloning and DAgger from the expert;
 * :mod:`~agents.rl.vec_env`, :mod:`~agents.rl.randomized_vec_env`,

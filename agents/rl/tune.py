@@ -10,7 +10,7 @@
 Each trial samples hyperparameters (:func:`sample_hyperparams`), trains with
 :func:`agents.rl.train.train` on the batched :class:`agents.rl.vec_env.PendubotSB3VecEnv` into
 ``OUT/trial_NNNN`` (a complete run directory), and is scored by the held-out tracking
-evaluation that ``pendubot train`` already runs (:class:`agents.rl.train.TrackingEvalCallback`):
+evaluation that ``pendubot train`` already runs (:class:`agents.rl.callbacks.TrackingEvalCallback`):
 success rate first, then the median steady-state RMS error (:func:`trial_score`). Each
 evaluation is reported to Optuna at its index (evaluation ``k`` comes after about
 ``k * timesteps / evals`` env-steps in every trial), and the pruner (Optuna's ``MedianPruner`` by
@@ -48,7 +48,8 @@ import optuna
 
 from agents.algos import AlgoSpec, get_algo
 from agents.outputs import UsageError, atomic_write_text
-from agents.rl.train import TrainOptions, load_hyperparams, train
+from agents.rl.config import TrainOptions, load_hyperparams
+from agents.rl.train import train
 from agents.zoo import entry_to_yaml
 from pendubot_env import ENV_ID_V2, ENV_KWARGS
 from pendubot_env.validation import check_int
