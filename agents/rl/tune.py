@@ -41,6 +41,7 @@ import math
 import sys
 import time
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -49,7 +50,7 @@ import optuna
 from agents.algos import AlgoSpec, get_algo
 from agents.outputs import UsageError, atomic_write_text
 from agents.rl.config import TrainOptions, load_hyperparams
-from agents.rl.train import train
+from agents.rl.train import TrainResult, train
 from agents.zoo import entry_to_yaml
 from pendubot_env import ENV_ID_V2, ENV_KWARGS
 from pendubot_env.validation import check_int
@@ -232,22 +233,67 @@ def tune(
     st = open_study(url, name, out, pruner=pr, sampler_seed=sampler_seed)
     st.set_user_attr("algo", spec.name)
     st.set_user_attr("env_id", env_id)
+    objective = _Objective(
+        spec=spec, base=base, config=dict(config or {}), out=out, env_id=env_id,
+        budget=budget, n_envs=envs, evals=evals, eval_episodes=eval_episodes, seed=seed,
+        quiet=quiet,
+    )  # fmt: skip
+    if trials:
+        st.optimize(objective, n_trials=trials, timeout=timeout, catch=())
+    return st
 
-    def objective(trial: optuna.Trial) -> float:
-        sampled = sample_hyperparams(trial, spec, base, envs)
-        cfg = {**dict(config or {}), **sampled}
-        opts = TrainOptions(
-            algo=spec.name, out=out / f"trial_{trial.number:04d}", env_id=env_id,
-            timesteps=budget, seed=seed, n_envs=envs, config=cfg,
-            eval_freq=max(envs, budget // evals), eval_episodes=eval_episodes,
+
+@dataclass(frozen=True)
+class _Objective:
+    """One trial of :func:`tune`: sample, train, record, score (Optuna's objective)."""
+
+    spec: AlgoSpec
+    base: Mapping[str, Any]
+    config: Mapping[str, Any]
+    out: Path
+    env_id: str
+    budget: int
+    n_envs: int
+    evals: int
+    eval_episodes: int
+    seed: int
+    quiet: bool
+
+    def __call__(self, trial: optuna.Trial) -> float:
+        opts = self.options(trial)
+        res, pruned = self.run_trial(trial, opts)
+        best = max(res.eval_curve, key=lambda r: trial_score(r, self.eval_episodes))
+        self.record(trial, res, best)
+        if not self.quiet:
+            self.report(trial, res, best, pruned)
+        if pruned:
+            raise optuna.TrialPruned()
+        # the best evaluation of the curve (the first, untrained one included): the one
+        # that the trial's best_model.zip holds
+        return trial_score(best, self.eval_episodes)
+
+    def options(self, trial: optuna.Trial) -> TrainOptions:
+        """The trial's run: its sampled hyperparameters over ``--config``, in
+        ``OUT/trial_NNNN``."""
+        spec, envs, budget = self.spec, self.n_envs, self.budget
+        sampled = sample_hyperparams(trial, spec, self.base, envs)
+        cfg = {**self.config, **sampled}
+        return TrainOptions(
+            algo=spec.name, out=self.out / f"trial_{trial.number:04d}", env_id=self.env_id,
+            timesteps=budget, seed=self.seed, n_envs=envs, config=cfg,
+            eval_freq=max(envs, budget // self.evals), eval_episodes=self.eval_episodes,
             progress_bar=False, method=f"tune:{spec.name}",
         )  # fmt: skip
+
+    def run_trial(self, trial: optuna.Trial, opts: TrainOptions) -> tuple[TrainResult, bool]:
+        """Train the trial's run, each evaluation reported to Optuna; the result, and whether
+        the pruner stopped it."""
         pruned = False
         scores: list[float] = []
 
         def on_eval(rec: dict[str, Any]) -> bool:
             nonlocal pruned
-            s = trial_score(rec, eval_episodes)
+            s = trial_score(rec, self.eval_episodes)
             scores.append(s)
             # the step is the evaluation's index (1, 2, ...), the same env-steps in every
             # trial up to a rollout: Optuna's pruners compare trials at equal steps, and
@@ -257,8 +303,10 @@ def tune(
             return not pruned
 
         res = train(opts, on_eval=on_eval)
-        curve = res.eval_curve
-        best = max(curve, key=lambda r: trial_score(r, eval_episodes))
+        return res, pruned
+
+    def record(self, trial: optuna.Trial, res: TrainResult, best: Mapping[str, Any]) -> None:
+        """The trial's hyperparameters, run and best evaluation, as its user attributes."""
         hp = json.loads((res.run_dir / "config.json").read_text())["hyperparams"]
         trial.set_user_attr("hyperparams", hp)
         trial.set_user_attr("run_dir", str(res.run_dir))
@@ -277,25 +325,20 @@ def tune(
                 )
             },
         )
-        if not quiet:
-            steps_s = res.rl_env_steps / max(res.wall_time, 1e-9)
-            state = "pruned" if pruned else "done"
-            score = trial_score(best, eval_episodes)
-            print(
-                f"trial {trial.number}: {state} after {res.rl_env_steps} env-steps "
-                f"({steps_s:.0f} env-steps/s); best eval success {best['success_rate']:.2f}, "
-                f"RMS {best['rms_error_median']:.3g} rad (score {score:.4f})",
-                file=sys.stderr, flush=True,
-            )  # fmt: skip
-        if pruned:
-            raise optuna.TrialPruned()
-        # the best evaluation of the curve (the first, untrained one included): the one
-        # that the trial's best_model.zip holds
-        return trial_score(best, eval_episodes)
 
-    if trials:
-        st.optimize(objective, n_trials=trials, timeout=timeout, catch=())
-    return st
+    def report(
+        self, trial: optuna.Trial, res: TrainResult, best: Mapping[str, Any], pruned: bool
+    ) -> None:
+        """One line on stderr for the trial."""
+        steps_s = res.rl_env_steps / max(res.wall_time, 1e-9)
+        state = "pruned" if pruned else "done"
+        score = trial_score(best, self.eval_episodes)
+        print(
+            f"trial {trial.number}: {state} after {res.rl_env_steps} env-steps "
+            f"({steps_s:.0f} env-steps/s); best eval success {best['success_rate']:.2f}, "
+            f"RMS {best['rms_error_median']:.3g} rad (score {score:.4f})",
+            file=sys.stderr, flush=True,
+        )  # fmt: skip
 
 
 def export_best(study: optuna.Study, path: Path, *, algo: str, env_id: str) -> Path:
