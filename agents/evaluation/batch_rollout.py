@@ -250,101 +250,173 @@ def run_closed_loop(
         ``update(n)`` is called with the steps done.
     """
     steps = check_int(steps, "steps")
-    if not segments:
-        raise ValueError("segments must not be empty")
-    dts = {seg.batch.config.dt for seg in segments}
-    if len(dts) != 1:
-        raise ValueError(f"segments must share one dt, got {sorted(dts)}")
-    dt = dts.pop()
-    sizes = [seg.batch.num_envs for seg in segments]
-    bounds = np.cumsum([0, *sizes])
-    rows = [slice(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
-    n = int(bounds[-1])
-
-    def gather(get: Callable[[PendubotBatch], Any], axis: int = 0) -> Any:
-        return np.concatenate([get(seg.batch) for seg in segments], axis=axis)
-
-    err = gather(lambda b: b.tracking_error.copy())
-    sq, mx, cnt = np.zeros(n), np.zeros(n), 0
-    if window_from <= 0:
-        sq += err * err
-        mx = np.maximum(mx, np.abs(err))
-        cnt += 1
-    if record:
-        states = np.empty((n, steps + 1, 4))
-        exos = np.empty((n, steps + 1, 2))
-        torques = np.zeros((n, steps))
-        rewards = np.zeros((n, steps))
-        states[:, 0] = gather(lambda b: b.s[:4].T)
-        exos[:, 0] = gather(lambda b: b.exo_state.T)
-    sigmas = np.zeros((n, steps)) if use_control and record else None
-    done = np.zeros(n, dtype=np.bool_)
-    t_done = np.full(n, -1, dtype=np.int64)
-    code = np.zeros(n, dtype=np.int64)
-    policy_state: Any = None
-    u1 = np.zeros(n)
-    episode_start = np.ones(n, dtype=np.bool_)
-    obs = np.empty((n, 6), dtype=np.float32)
-    tau_max = gather(lambda b: np.full(b.num_envs, b.params.tau_max))
+    rows = _Rows(segments, steps, window_from)
+    rec = _Recording(rows, steps, sigma=use_control) if record else None
+    act = (
+        _control_actions(policy, rows, rec) if use_control
+        else _predict_actions(policy, rows, deterministic)
+    )  # fmt: skip
     k = 0
     for k in range(steps):
-        if use_control:
-            x = gather(lambda b: b.s[:4].T)
-            w = gather(lambda b: b.exo_state.T)
-            tau, u1, sigma = policy.control(x, w, u1)
-            action = np.asarray(tau, dtype=np.float64).reshape(n) / tau_max
-            if sigmas is not None:
-                sigmas[:, k] = sigma
-        else:
-            for seg, r in zip(segments, rows, strict=True):
-                o = seg.batch.obs
-                obs[r] = o if seg.observe is None else seg.observe(o)
-            act, policy_state = policy.predict(
-                obs, state=policy_state, episode_start=episode_start, deterministic=deterministic
-            )
-            episode_start = np.zeros(n, dtype=np.bool_)
-            action = np.array(act, dtype=np.float64).reshape(n)
+        rows.step(act(k), freeze)
+        rows.measure(k)
+        if rec is not None:
+            rec.sample(rows, k)
+        if progress is not None and (k + 1) % 100 == 0:
+            progress.update(100)
+        if freeze and rows.done.all():  # the rest would only repeat the frozen rows
+            break
+    if progress is not None:
+        progress.update(steps - (k + 1) // 100 * 100)
+    if rec is not None and k + 1 < steps:  # stopped early: the frozen rows' samples repeat
+        rec.hold(k)
+    return rows.result(rec)
+
+
+class _Rows:
+    """The rows of :func:`run_closed_loop`'s segments, concatenated in segment order: what
+    the loop reads from them, how it steps them, and what it measures on them (the error
+    window's sums, the terminations)."""
+
+    def __init__(self, segments: Sequence[Segment], steps: int, window_from: int) -> None:
+        if not segments:
+            raise ValueError("segments must not be empty")
+        dts = {seg.batch.config.dt for seg in segments}
+        if len(dts) != 1:
+            raise ValueError(f"segments must share one dt, got {sorted(dts)}")
+        self.dt = dts.pop()
+        self.segments, self.steps, self.window_from = segments, steps, window_from
+        sizes = [seg.batch.num_envs for seg in segments]
+        bounds = np.cumsum([0, *sizes])
+        self.rows = [slice(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
+        n = self.n = int(bounds[-1])
+        self.err = self.gather(lambda b: b.tracking_error.copy())
+        self.sq, self.mx, self.cnt = np.zeros(n), np.zeros(n), 0
+        if window_from <= 0:
+            self._add_to_window()
+        self.done = np.zeros(n, dtype=np.bool_)
+        self.t_done = np.full(n, -1, dtype=np.int64)
+        self.code = np.zeros(n, dtype=np.int64)
+        self.tau_max = self.gather(lambda b: np.full(b.num_envs, b.params.tau_max))
+
+    def gather(self, get: Callable[[PendubotBatch], Any], axis: int = 0) -> Any:
+        """``get`` of every segment's batch, concatenated."""
+        return np.concatenate([get(seg.batch) for seg in self.segments], axis=axis)
+
+    def step(self, action: FloatArray, freeze: bool) -> None:
+        """One control period of every plant under ``action`` (in units of ``tau_max``),
+        through each segment's ``actuate``; a frozen row gets 0 (with ``freeze``)."""
+        done = self.done
         if freeze:
             action[done] = 0.0  # whatever the policy made of a frozen row's last state
         if not np.all(np.isfinite(action)):
             raise ValueError("the policy returned a non-finite action for a running episode")
-        for seg, r in zip(segments, rows, strict=True):
+        for seg, r in zip(self.segments, self.rows, strict=True):
             b, a = seg.batch, action[r].copy()
             if seg.actuate is not None:
                 a = seg.actuate(a)
             b.step(a, frozen=done[r] if freeze else None)
-        err = gather(lambda b: b.tracking_error.copy())
-        codes = gather(lambda b: b.code)
-        new = (codes != 0) & ~done
+
+    def measure(self, k: int) -> None:
+        """The error after step ``k``, the rows it terminated, and the error window's sums."""
+        self.err = self.gather(lambda b: b.tracking_error.copy())
+        codes = self.gather(lambda b: b.code)
+        new = (codes != 0) & ~self.done
         if new.any():
-            code[new] = codes[new]
-            t_done[new] = k + 1
-            done |= new
-        if k + 1 >= window_from:
-            sq += err * err
-            mx = np.maximum(mx, np.abs(err))
-            cnt += 1
-        if record:
-            states[:, k + 1] = gather(lambda b: b.s[:4].T)
-            exos[:, k + 1] = gather(lambda b: b.exo_state.T)
-            torques[:, k] = gather(lambda b: b.tau)
-            rewards[:, k] = gather(lambda b: b.reward)
-        if progress is not None and (k + 1) % 100 == 0:
-            progress.update(100)
-        if freeze and done.all():  # the rest would only repeat the frozen rows
-            break
-    if progress is not None:
-        progress.update(steps - (k + 1) // 100 * 100)
-    if record and k + 1 < steps:  # stopped early: the frozen rows' samples repeat
-        states[:, k + 2 :] = states[:, k + 1 : k + 2]
-        exos[:, k + 2 :] = exos[:, k + 1 : k + 2]
-    rms = np.sqrt(sq / max(cnt, 1))
-    reasons = np.array(TERMINATION_REASONS, dtype=object)[code]
-    if not record:
-        return ClosedLoopResult(dt, steps, done, t_done, reasons, err, rms, mx)
-    return ClosedLoopResult(
-        dt, steps, done, t_done, reasons, err, rms, mx, states, exos, torques, rewards, sigmas
-    )
+            self.code[new] = codes[new]
+            self.t_done[new] = k + 1
+            self.done |= new
+        if k + 1 >= self.window_from:
+            self._add_to_window()
+
+    def _add_to_window(self) -> None:
+        err = self.err
+        self.sq += err * err
+        self.mx = np.maximum(self.mx, np.abs(err))
+        self.cnt += 1
+
+    def result(self, rec: _Recording | None) -> ClosedLoopResult:
+        """What the loop measured (and recorded)."""
+        rms = np.sqrt(self.sq / max(self.cnt, 1))
+        reasons = np.array(TERMINATION_REASONS, dtype=object)[self.code]
+        summary = (self.dt, self.steps, self.done, self.t_done, reasons, self.err, rms, self.mx)
+        if rec is None:
+            return ClosedLoopResult(*summary)
+        return ClosedLoopResult(
+            *summary, rec.states, rec.exos, rec.torques, rec.rewards, rec.sigmas
+        )
+
+
+class _Recording:
+    """The time series of a closed loop run with ``record=True``: the states at the samples,
+    the torques and rewards of the steps, and the controller's sliding variable
+    (``sigma``, with ``use_control=True``)."""
+
+    def __init__(self, rows: _Rows, steps: int, *, sigma: bool) -> None:
+        n = rows.n
+        self.states = np.empty((n, steps + 1, 4))
+        self.exos = np.empty((n, steps + 1, 2))
+        self.torques = np.zeros((n, steps))
+        self.rewards = np.zeros((n, steps))
+        self.states[:, 0] = rows.gather(lambda b: b.s[:4].T)
+        self.exos[:, 0] = rows.gather(lambda b: b.exo_state.T)
+        self.sigmas = np.zeros((n, steps)) if sigma else None
+
+    def sample(self, rows: _Rows, k: int) -> None:
+        """Step ``k``'s torques and rewards, and the states after it."""
+        self.states[:, k + 1] = rows.gather(lambda b: b.s[:4].T)
+        self.exos[:, k + 1] = rows.gather(lambda b: b.exo_state.T)
+        self.torques[:, k] = rows.gather(lambda b: b.tau)
+        self.rewards[:, k] = rows.gather(lambda b: b.reward)
+
+    def hold(self, k: int) -> None:
+        """After a stop at step ``k``: the states of the samples left repeat the last."""
+        self.states[:, k + 2 :] = self.states[:, k + 1 : k + 2]
+        self.exos[:, k + 2 :] = self.exos[:, k + 1 : k + 2]
+
+
+def _predict_actions(policy: Any, rows: _Rows, deterministic: bool) -> Callable[[int], FloatArray]:
+    """``step -> actions`` of SB3's ``predict`` on the rows' observations (each segment's
+    ``observe`` applied), the recurrent state carried from step to step."""
+    n = rows.n
+    obs = np.empty((n, 6), dtype=np.float32)
+    policy_state: Any = None
+    episode_start = np.ones(n, dtype=np.bool_)
+
+    def act(k: int) -> FloatArray:
+        nonlocal policy_state, episode_start
+        for seg, r in zip(rows.segments, rows.rows, strict=True):
+            o = seg.batch.obs
+            obs[r] = o if seg.observe is None else seg.observe(o)
+        a, policy_state = policy.predict(
+            obs, state=policy_state, episode_start=episode_start, deterministic=deterministic
+        )
+        episode_start = np.zeros(n, dtype=np.bool_)
+        return np.array(a, dtype=np.float64).reshape(n)
+
+    return act
+
+
+def _control_actions(
+    policy: Any, rows: _Rows, rec: _Recording | None
+) -> Callable[[int], FloatArray]:
+    """``step -> actions`` of the expert's ``control`` on the exact states (the torque in
+    units of ``tau_max``), its ``u1`` carried from step to step and its ``sigma`` recorded."""
+    n = rows.n
+    u1 = np.zeros(n)
+    sigmas = rec.sigmas if rec is not None else None
+
+    def act(k: int) -> FloatArray:
+        nonlocal u1
+        x = rows.gather(lambda b: b.s[:4].T)
+        w = rows.gather(lambda b: b.exo_state.T)
+        tau, u1, sigma = policy.control(x, w, u1)
+        action = np.asarray(tau, dtype=np.float64).reshape(n) / rows.tau_max
+        if sigmas is not None:
+            sigmas[:, k] = sigma
+        return action
+
+    return act
 
 
 def batched_closed_loop(
