@@ -30,7 +30,7 @@ import contextlib
 import math
 import platform
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -168,15 +168,38 @@ def compare(
     unless ``overwrite`` (:class:`agents.outputs.OutputDir`), the policies distinct
     (:func:`agents.policies.registry.check_distinct`); every file is written atomically.
     """
-    from tqdm import tqdm
-
-    from agents.evaluation.roa import check_grid, run_maps, write_maps
+    from agents.evaluation.roa import check_grid, run_maps
 
     policies = check_distinct(policies)
     if grid:
         check_grid(grid)
     target = OutputDir(out, command="compare", overwrite=overwrite)
     labels = dict(zip(policies, policy_labels(policies), strict=True))
+    all_rows, summary, paper_trajs = _run_suites(policies, suite, labels, progress)
+    maps = []
+    if grid:
+        maps = run_maps(
+            policies, grid=grid, out=None, duration=10.0, dt=suite.dt, w0=(0.0, 1.0),
+            progress=progress,
+        )  # fmt: skip
+        for row, m in zip(summary, maps, strict=True):
+            row["roa_fraction"] = m.fraction
+    with target:
+        _write_outputs(
+            target, suite, policies, labels, all_rows=all_rows, summary=summary,
+            paper_trajs=paper_trajs, maps=maps, grid=grid,
+        )  # fmt: skip
+    return summary
+
+
+def _run_suites(
+    policies: Sequence[str], suite: Suite, labels: Mapping[str, str], progress: bool
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]], dict[str, Any]]:
+    """Every policy on the suite: the rows of ``results.csv``, those of ``summary.csv`` and
+    each policy's trajectory of the paper's case (``nominal/paper``; None if the suite has
+    none)."""
+    from tqdm import tqdm
+
     all_rows: list[dict[str, Any]] = []
     summary: list[dict[str, Any]] = []
     paper_trajs: dict[str, Any] = {}
@@ -192,14 +215,18 @@ def compare(
                 (r.trajectory for r in res if r.condition.name == "nominal/paper"), None
             )
             summary.append(summary_row(name, res, seconds, labels[name]))
-    maps = []
-    if grid:
-        maps = run_maps(
-            policies, grid=grid, out=None, duration=10.0, dt=suite.dt, w0=(0.0, 1.0),
-            progress=progress,
-        )  # fmt: skip
-        for row, m in zip(summary, maps, strict=True):
-            row["roa_fraction"] = m.fraction
+    return all_rows, summary, paper_trajs
+
+
+def _write_outputs(
+    target: OutputDir, suite: Suite, policies: Sequence[str], labels: dict[str, str], *,
+    all_rows: list[dict[str, Any]], summary: list[dict[str, Any]],
+    paper_trajs: dict[str, Any], maps: Sequence[Any], grid: int,
+) -> None:  # fmt: skip
+    """The files of the module docstring, into ``target``."""
+    from agents.evaluation.roa import write_maps
+
+    n = len(suite.conditions)
     header = (
         f"Benchmark suite v{suite.version}: {n} episodes of {suite.duration:g} s at dt = "
         f"{suite.dt:g} s per policy. Success = not terminated and RMS error over "
@@ -207,26 +234,22 @@ def compare(
         f"{MetricsConfig().success_rms:g} rad. Error, convergence, torque and chattering "
         "columns: medians over the nominal episodes (effort, saturation: means)."
     )
-    with target:
-        target.write_csv("results.csv", all_rows, ["policy", "condition", "category", "group",
-                         "alpha", "amplitude", *METRIC_NAMES])  # fmt: skip
-        target.write_csv("summary.csv", summary, SUMMARY_COLUMNS)
-        target.write_text(
-            "summary.md", header + "\n\n" + format_table(summary, SUMMARY_COLUMNS) + "\n"
-        )
-        target.write_json(
-            "suite.json",
-            {
-                **suite.to_dict(),
-                "policies": {p: describe_policy(p) for p in policies},
-                "labels": labels,
-                "metrics_config": config_dict(MetricsConfig()),
-                "roa": {"grid": grid, "duration": 10.0, "w0": [0.0, 1.0]},
-                "versions": _versions(),
-            },
-        )
-        _plot_tracking(paper_trajs, labels, target.register("tracking.png"))
-        _plot_bars(summary, target.register("metrics.png"))
-        if maps:
-            write_maps(maps, target)
-    return summary
+    target.write_csv("results.csv", all_rows, ["policy", "condition", "category", "group",
+                     "alpha", "amplitude", *METRIC_NAMES])  # fmt: skip
+    target.write_csv("summary.csv", summary, SUMMARY_COLUMNS)
+    target.write_text("summary.md", header + "\n\n" + format_table(summary, SUMMARY_COLUMNS) + "\n")
+    target.write_json(
+        "suite.json",
+        {
+            **suite.to_dict(),
+            "policies": {p: describe_policy(p) for p in policies},
+            "labels": labels,
+            "metrics_config": config_dict(MetricsConfig()),
+            "roa": {"grid": grid, "duration": 10.0, "w0": [0.0, 1.0]},
+            "versions": _versions(),
+        },
+    )
+    _plot_tracking(paper_trajs, labels, target.register("tracking.png"))
+    _plot_bars(summary, target.register("metrics.png"))
+    if maps:
+        write_maps(maps, target)

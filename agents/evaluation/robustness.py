@@ -58,7 +58,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.evaluation.batch_rollout import Segment, run_closed_loop, start_batch
+from agents.evaluation.batch_rollout import ClosedLoopResult, Segment, run_closed_loop, start_batch
 from agents.outputs import OutputDir, atomic_path
 from agents.policies.base import Policy
 from pendubot_env.batch import PendubotBatch
@@ -571,7 +571,7 @@ def run_sweep(
     progress : bool
         Show a tqdm progress bar over the simulated control periods.
     """
-    from agents.policies.registry import POLICY_NAMES, check_distinct, make_policy
+    from agents.policies.registry import check_distinct
 
     if isinstance(policies, str) or not policies:
         raise ValueError("policies must be a non-empty sequence of policy names")
@@ -592,58 +592,7 @@ def run_sweep(
     t_all, c_all = time.perf_counter(), time.process_time()
     for name in policies:
         t0, c0 = time.perf_counter(), time.process_time()
-        groups = _build_groups(config, nominal)
-        n = sum(g.n for g in groups)
-        base = make_policy(
-            name, params=nominal, alpha=exo0.alpha, dt=config.dt, tau_max=nominal.tau_max
-        )
-        designs: dict[float | None, Policy] = {None: base}
-        for g in groups:
-            if g.policy_key is not None and g.policy_key not in designs:
-                designs[g.policy_key] = (
-                    make_policy(name, params=nominal, alpha=g.policy_key, dt=config.dt)
-                    if name in POLICY_NAMES
-                    else base  # SB3 agents have no design alpha: they only see w
-                )
-        keys = list(designs)
-        row_sets = [
-            np.concatenate([g.rows for g in groups if g.policy_key == key] or [np.zeros(0, int)])
-            for key in keys
-        ]
-        if bar is not None:
-            bar.set_postfix_str(name)
-        policy = _RowSplitPolicy([designs[k] for k in keys], row_sets, n)
-        steps = max(1, round(config.duration / config.dt))
-        out = run_closed_loop(
-            policy, [_segment(g) for g in groups], steps, record=False,
-            window_from=round(config.window_start / config.dt), progress=bar,
-        )  # fmt: skip
-        rms_all = np.where(out.terminated, np.inf, out.window_rms)
-        max_all = np.where(out.terminated, np.inf, out.window_max)
-        for axis in config.axes:
-            axis_groups = [g for g in groups if g.axis is axis]
-            idx = np.concatenate([g.rows for g in axis_groups])
-            lv = np.concatenate([g.levels for g in axis_groups])
-            for level in axis.levels:
-                sel = idx[lv == level]
-                rms, mxe, term = rms_all[sel], max_all[sel], out.terminated[sel]
-                finite = rms[np.isfinite(rms)]
-                rows.append(
-                    {
-                        "policy": name,
-                        "axis": axis.name,
-                        "level": level,
-                        "episodes": int(sel.size),
-                        "terminated": int(term.sum()),
-                        "rms_worst": float(rms.max()),
-                        "rms_median": float(np.median(finite)) if finite.size else math.inf,
-                        "max_error_worst": float(mxe.max()),
-                        "tracks": bool(not term.any() and rms.max() < config.success_rms),
-                        "termination_reasons": ";".join(
-                            sorted(set(out.termination_reason[sel]) - {""})
-                        ),
-                    }
-                )
+        rows += _sweep_policy(name, config, nominal, exo0.alpha, bar)
         seconds[name] = time.perf_counter() - t0
         cpu[name] = time.process_time() - c0
     seconds["total"] = time.perf_counter() - t_all
@@ -651,6 +600,83 @@ def run_sweep(
     if bar is not None:
         bar.close()
     return SweepResult(config, tuple(policies), rows, seconds, cpu)
+
+
+def _sweep_policy(
+    name: str, config: SweepConfig, nominal: PendubotParams, alpha: float, bar: Any
+) -> list[dict[str, Any]]:
+    """One policy's rows of :class:`SweepResult`: every group of the sweep in one closed
+    loop, scored per axis and level."""
+    groups = _build_groups(config, nominal)
+    policy = _group_policy(name, groups, config, nominal, alpha)
+    if bar is not None:
+        bar.set_postfix_str(name)
+    steps = max(1, round(config.duration / config.dt))
+    out = run_closed_loop(
+        policy, [_segment(g) for g in groups], steps, record=False,
+        window_from=round(config.window_start / config.dt), progress=bar,
+    )  # fmt: skip
+    return _level_rows(name, config, groups, out)
+
+
+def _group_policy(
+    name: str, groups: Sequence[_Group], config: SweepConfig, nominal: PendubotParams,
+    alpha: float,
+) -> _RowSplitPolicy:  # fmt: skip
+    """The policy ``name`` on every group's rows: designed for the nominal model at
+    ``alpha``, or for a group's design alpha (``policy_key``) where it has one."""
+    from agents.policies.registry import POLICY_NAMES, make_policy
+
+    n = sum(g.n for g in groups)
+    base = make_policy(name, params=nominal, alpha=alpha, dt=config.dt, tau_max=nominal.tau_max)
+    designs: dict[float | None, Policy] = {None: base}
+    for g in groups:
+        if g.policy_key is not None and g.policy_key not in designs:
+            designs[g.policy_key] = (
+                make_policy(name, params=nominal, alpha=g.policy_key, dt=config.dt)
+                if name in POLICY_NAMES
+                else base  # SB3 agents have no design alpha: they only see w
+            )
+    keys = list(designs)
+    row_sets = [
+        np.concatenate([g.rows for g in groups if g.policy_key == key] or [np.zeros(0, int)])
+        for key in keys
+    ]
+    return _RowSplitPolicy([designs[k] for k in keys], row_sets, n)
+
+
+def _level_rows(
+    name: str, config: SweepConfig, groups: Sequence[_Group], out: ClosedLoopResult
+) -> list[dict[str, Any]]:
+    """The closed loop's rows scored per axis and level (one row of the result each)."""
+    rows: list[dict[str, Any]] = []
+    rms_all = np.where(out.terminated, np.inf, out.window_rms)
+    max_all = np.where(out.terminated, np.inf, out.window_max)
+    for axis in config.axes:
+        axis_groups = [g for g in groups if g.axis is axis]
+        idx = np.concatenate([g.rows for g in axis_groups])
+        lv = np.concatenate([g.levels for g in axis_groups])
+        for level in axis.levels:
+            sel = idx[lv == level]
+            rms, mxe, term = rms_all[sel], max_all[sel], out.terminated[sel]
+            finite = rms[np.isfinite(rms)]
+            rows.append(
+                {
+                    "policy": name,
+                    "axis": axis.name,
+                    "level": level,
+                    "episodes": int(sel.size),
+                    "terminated": int(term.sum()),
+                    "rms_worst": float(rms.max()),
+                    "rms_median": float(np.median(finite)) if finite.size else math.inf,
+                    "max_error_worst": float(mxe.max()),
+                    "tracks": bool(not term.any() and rms.max() < config.success_rms),
+                    "termination_reasons": ";".join(
+                        sorted(set(out.termination_reason[sel]) - {""})
+                    ),
+                }
+            )
+    return rows
 
 
 # ================================================================== outputs
