@@ -93,10 +93,14 @@ _ENTRIES = (
     AlgoSpec("tqc", "sb3_contrib:TQC", "MlpPolicy", "tqc.yml", "squashed", True),
     AlgoSpec("crossq", "sb3_contrib:CrossQ", "MlpPolicy", "crossq.yml", "squashed", True),
     AlgoSpec(
-        "ppo_lstm", "sb3_contrib:RecurrentPPO", "MlpLstmPolicy", "ppo_lstm.yml", "recurrent",
+        "ppo_lstm",
+        "sb3_contrib:RecurrentPPO",
+        "MlpLstmPolicy",
+        "ppo_lstm.yml",
+        "recurrent",
         False,
     ),
-)  # fmt: skip
+)
 
 #: Algorithm name -> its entry, in table order.
 ALGORITHMS: dict[str, AlgoSpec] = {spec.name: spec for spec in _ENTRIES}

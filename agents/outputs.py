@@ -151,8 +151,9 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         Where to write.
     """
     path = Path(path)
-    fd, name = tempfile.mkstemp(prefix=TMP_PREFIX + path.stem + ".", suffix=path.suffix,
-                                dir=path.parent)  # fmt: skip
+    fd, name = tempfile.mkstemp(
+        prefix=TMP_PREFIX + path.stem + ".", suffix=path.suffix, dir=path.parent
+    )
     os.close(fd)
     tmp = Path(name)
     try:
@@ -316,8 +317,9 @@ class OutputDir:
             prev = _read_manifest(manifest)
             what = (
                 f"a previous {prev.get('command', '?')} run ({prev.get('status', '?')})"
-                if prev else f"{len(entries)} file(s)"
-            )  # fmt: skip
+                if prev
+                else f"{len(entries)} file(s)"
+            )
             raise UsageError(
                 f"--out {p} already holds {what}; pass --overwrite to replace it, "
                 "or choose another --out"

@@ -81,9 +81,13 @@ def _one_line_warnings(command: str) -> None:
     """Show warnings as ``pendubot COMMAND: warning: ...`` (one line, no source line)."""
 
     def show(
-        message: Warning | str, category: type[Warning], filename: str, lineno: int,
-        file: TextIO | None = None, line: str | None = None,
-    ) -> None:  # fmt: skip
+        message: Warning | str,
+        category: type[Warning],
+        filename: str,
+        lineno: int,
+        file: TextIO | None = None,
+        line: str | None = None,
+    ) -> None:
         del category, filename, lineno, line
         print(f"pendubot {command}: warning: {message}", file=file or sys.stderr)
 

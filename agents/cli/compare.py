@@ -25,21 +25,27 @@ __all__ = ["add_arguments", "run"]
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``pendubot compare``."""
     parser.add_argument(
-        "--policy", nargs="+", action="extend", default=None, metavar="NAME",
+        "--policy",
+        nargs="+",
+        action="extend",
+        default=None,
+        metavar="NAME",
         help="policies (default: every controller and every shipped agent)",
-    )  # fmt: skip
+    )
     parser.add_argument("--out", type=Path, default=Path("pendubot_compare"), help="output dir")
     parser.add_argument(
         "--grid", type=int, default=41, help="region-of-attraction grid per axis; 0 skips (41)"
     )
     parser.add_argument(
-        "--quick", action="store_true",
+        "--quick",
+        action="store_true",
         help="one condition per group and a 21x21 grid (smoke runs; not comparable)",
-    )  # fmt: skip
+    )
     parser.add_argument(
-        "--overwrite", action="store_true",
+        "--overwrite",
+        action="store_true",
         help="replace a previous run in --out (the files of its manifest)",
-    )  # fmt: skip
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -64,6 +70,8 @@ def run(args: argparse.Namespace) -> int:
     compare(policies, suite=suite, out=args.out, grid=grid, overwrite=args.overwrite)
     print()
     print((args.out / "summary.md").read_text())
-    print(f"wrote {args.out}/ (summary.md, summary.csv, results.csv, suite.json, tracking.png, "
-          f"metrics.png, roa_*.png) in {time.perf_counter() - t0:.1f} s")  # fmt: skip
+    print(
+        f"wrote {args.out}/ (summary.md, summary.csv, results.csv, suite.json, tracking.png, "
+        f"metrics.png, roa_*.png) in {time.perf_counter() - t0:.1f} s"
+    )
     return 0

@@ -35,18 +35,26 @@ __all__ = ["add_arguments", "run"]
 
 # -------------------------------------------------------------------------- CLI
 _EPISODE_COLUMNS = (
-    "condition", "rms_error", "max_error", "convergence_time", "control_effort",
-    "peak_torque", "torque_tv_per_s", "terminated", "success",
-)  # fmt: skip
+    "condition",
+    "rms_error",
+    "max_error",
+    "convergence_time",
+    "control_effort",
+    "peak_torque",
+    "torque_tv_per_s",
+    "terminated",
+    "success",
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``pendubot evaluate``."""
     parser.add_argument(
-        "--policy", default="expert",
+        "--policy",
+        default="expert",
         help=f"one of {available_policies(include_shipped=False)}, ALGO:PATH "
         f"({', '.join(SB3_ALGOS)}) or shipped:NAME (default: expert)",
-    )  # fmt: skip
+    )
     parser.add_argument("--episodes", type=int, default=10, help="number of episodes (10)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the first reset (0)")
     parser.add_argument("--dt", type=float, default=0.01, help="control period, s (0.01)")

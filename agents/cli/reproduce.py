@@ -57,9 +57,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="output directory (default ./pendubot_reproduce)",
     )
     parser.add_argument(
-        "--overwrite", action="store_true",
+        "--overwrite",
+        action="store_true",
         help="replace a previous run in --out (the files of its manifest)",
-    )  # fmt: skip
+    )
 
 
 def run(args: argparse.Namespace) -> int:

@@ -28,9 +28,13 @@ __all__ = ["add_arguments", "run"]
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``pendubot roa``."""
     parser.add_argument(
-        "--policy", nargs="+", action="extend", default=None, metavar="NAME",
+        "--policy",
+        nargs="+",
+        action="extend",
+        default=None,
+        metavar="NAME",
         help="policies to map (default: every controller; see pendubot evaluate --help)",
-    )  # fmt: skip
+    )
     parser.add_argument("--grid", type=int, default=41, help="points per axis (41)")
     parser.add_argument("--duration", type=float, default=10.0, help="simulated time, s (10)")
     parser.add_argument("--dt", type=float, default=0.01, help="control period, s (0.01)")
@@ -41,18 +45,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--threshold", type=float, default=0.05, help="converged if tail RMS < this, rad (0.05)"
     )
     parser.add_argument(
-        "--w0", type=float, nargs=2, default=(0.0, 1.0),
+        "--w0",
+        type=float,
+        nargs=2,
+        default=(0.0, 1.0),
         help="initial exosystem state (default 0 1: the paper's phase)",
-    )  # fmt: skip
+    )
     parser.add_argument(
-        "--tau-max", type=float, default=None, metavar="NM",
+        "--tau-max",
+        type=float,
+        default=None,
+        metavar="NM",
         help="torque limit, N m (default the env's 4); inf: no limit (controllers only)",
-    )  # fmt: skip
+    )
     parser.add_argument("--out", type=Path, default=Path("pendubot_roa"), help="output dir")
     parser.add_argument(
-        "--overwrite", action="store_true",
+        "--overwrite",
+        action="store_true",
         help="replace a previous run in --out (the files of its manifest)",
-    )  # fmt: skip
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -69,26 +80,48 @@ def run(args: argparse.Namespace) -> int:
         for name in names:
             make_policy(name, dt=check_positive(args.dt, "dt"))
         region_of_attraction(
-            names[0], grid=2, duration=args.duration, dt=args.dt, w0=tuple(args.w0),
-            tail=args.tail, threshold=args.threshold, tau_max=tau_max,
-        )  # fmt: skip
+            names[0],
+            grid=2,
+            duration=args.duration,
+            dt=args.dt,
+            w0=tuple(args.w0),
+            tail=args.tail,
+            threshold=args.threshold,
+            tau_max=tau_max,
+        )
     except (ValueError, TypeError, FileNotFoundError) as exc:
         raise UsageError(str(exc)) from None
     maps = run_maps(
-        names, grid=args.grid, out=None, duration=args.duration, dt=args.dt,
-        w0=tuple(args.w0), tail=args.tail, threshold=args.threshold, tau_max=tau_max,
-    )  # fmt: skip
+        names,
+        grid=args.grid,
+        out=None,
+        duration=args.duration,
+        dt=args.dt,
+        w0=tuple(args.w0),
+        tail=args.tail,
+        threshold=args.threshold,
+        tau_max=tau_max,
+    )
     labels = policy_labels(names)
     rows = [
-        {"policy": label, "converged": m.fraction,
-         "terminated": float(m.terminated.mean()), "seconds": m.seconds}
+        {
+            "policy": label,
+            "converged": m.fraction,
+            "terminated": float(m.terminated.mean()),
+            "seconds": m.seconds,
+        }
         for m, label in zip(maps, labels, strict=True)
-    ]  # fmt: skip
+    ]
     table = format_table(rows, ["policy", "converged", "terminated", "seconds"])
-    limit = "no torque limit" if tau_max is not None and math.isinf(tau_max) else (
-        f"tau_max = {maps[0].tau_max:g} N m")  # fmt: skip
-    print(f"\n{args.grid}x{args.grid} starts (q1, q2, 0, 0), w0 = {tuple(args.w0)}, "
-          f"{args.duration:g} s at dt = {args.dt:g} s, {limit}\n")  # fmt: skip
+    limit = (
+        "no torque limit"
+        if tau_max is not None and math.isinf(tau_max)
+        else (f"tau_max = {maps[0].tau_max:g} N m")
+    )
+    print(
+        f"\n{args.grid}x{args.grid} starts (q1, q2, 0, 0), w0 = {tuple(args.w0)}, "
+        f"{args.duration:g} s at dt = {args.dt:g} s, {limit}\n"
+    )
     print(table)
     with out:
         write_maps(maps, out)

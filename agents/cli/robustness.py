@@ -30,21 +30,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "(default: every controller and every shipped agent)",
     )
     parser.add_argument(
-        "--out", type=Path, default=Path("pendubot_robustness"),
+        "--out",
+        type=Path,
+        default=Path("pendubot_robustness"),
         help="output directory (default ./pendubot_robustness)",
-    )  # fmt: skip
+    )
     parser.add_argument(
         "--quick", action="store_true", help="the small QUICK_SWEEP (12 s, 2-3 levels per axis)"
     )
     parser.add_argument(
-        "--sweep", type=Path, default=None,
+        "--sweep",
+        type=Path,
+        default=None,
         help="a sweep definition (JSON, e.g. a previous run's sweep.json) instead of the default",
-    )  # fmt: skip
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument(
-        "--overwrite", action="store_true",
+        "--overwrite",
+        action="store_true",
         help="replace a previous run in --out (the files of its manifest)",
-    )  # fmt: skip
+    )
 
 
 def run(args: argparse.Namespace) -> int:

@@ -19,30 +19,44 @@ __all__ = ["add_arguments", "run"]
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``pendubot tune``."""
     parser.add_argument("--algo", required=True, choices=ALGO_NAMES)
-    parser.add_argument("--trials", type=int, required=True,
-                        help="trials this worker runs (0: only --export)")  # fmt: skip
-    parser.add_argument("--storage", default=None,
-                        help="Optuna storage: an RDB URL (sqlite:///F, postgresql://...) or "
-                             "journal:PATH (default sqlite:///OUT/study.db)")  # fmt: skip
-    parser.add_argument("--study", default=None,
-                        help="study name (default pendubot-ALGO-ENV)")  # fmt: skip
-    parser.add_argument("--timeout", type=float, default=None,
-                        help="stop starting trials after this many seconds")  # fmt: skip
+    parser.add_argument(
+        "--trials", type=int, required=True, help="trials this worker runs (0: only --export)"
+    )
+    parser.add_argument(
+        "--storage",
+        default=None,
+        help="Optuna storage: an RDB URL (sqlite:///F, postgresql://...) or "
+        "journal:PATH (default sqlite:///OUT/study.db)",
+    )
+    parser.add_argument("--study", default=None, help="study name (default pendubot-ALGO-ENV)")
+    parser.add_argument(
+        "--timeout", type=float, default=None, help="stop starting trials after this many seconds"
+    )
     parser.add_argument("--env", default=ENV_ID_V2, choices=sorted(ENV_KWARGS), dest="env_id")
-    parser.add_argument("--timesteps", type=int, default=None,
-                        help="env-steps per trial (default: a third of n_timesteps)")  # fmt: skip
+    parser.add_argument(
+        "--timesteps",
+        type=int,
+        default=None,
+        help="env-steps per trial (default: a third of n_timesteps)",
+    )
     parser.add_argument("--n-envs", type=int, default=None, dest="n_envs")
     parser.add_argument("--evals", type=int, default=5, help="evaluations per trial (5)")
     parser.add_argument("--eval-episodes", type=int, default=8, dest="eval_episodes")
-    parser.add_argument("--config", type=Path, default=None,
-                        help="fixed hyperparameter overrides (as train's)")  # fmt: skip
+    parser.add_argument(
+        "--config", type=Path, default=None, help="fixed hyperparameter overrides (as train's)"
+    )
     parser.add_argument("--pruner", default="median", choices=["median", "none"])
     parser.add_argument("--sampler-seed", type=int, default=None, dest="sampler_seed")
     parser.add_argument("--seed", type=int, default=0, help="training seed of every trial")
-    parser.add_argument("--out", type=Path, default=None,
-                        help="trial run directories (default runs/tune_ALGO)")  # fmt: skip
-    parser.add_argument("--export", type=Path, default=None,
-                        help="write the best trial here as an RL Zoo YAML entry")  # fmt: skip
+    parser.add_argument(
+        "--out", type=Path, default=None, help="trial run directories (default runs/tune_ALGO)"
+    )
+    parser.add_argument(
+        "--export",
+        type=Path,
+        default=None,
+        help="write the best trial here as an RL Zoo YAML entry",
+    )
     parser.add_argument("--quiet", action="store_true", help="no per-trial lines")
 
 
@@ -53,12 +67,23 @@ def run(args: argparse.Namespace) -> int:
     try:
         config = {} if args.config is None else read_config(args.config, args.env_id)
         study = tune(
-            args.algo, trials=args.trials, out=out, storage=args.storage, study=args.study,
-            timeout=args.timeout, env_id=args.env_id, timesteps=args.timesteps,
-            n_envs=args.n_envs, evals=args.evals, eval_episodes=args.eval_episodes,
-            config=config, pruner=args.pruner, sampler_seed=args.sampler_seed, seed=args.seed,
+            args.algo,
+            trials=args.trials,
+            out=out,
+            storage=args.storage,
+            study=args.study,
+            timeout=args.timeout,
+            env_id=args.env_id,
+            timesteps=args.timesteps,
+            n_envs=args.n_envs,
+            evals=args.evals,
+            eval_episodes=args.eval_episodes,
+            config=config,
+            pruner=args.pruner,
+            sampler_seed=args.sampler_seed,
+            seed=args.seed,
             quiet=args.quiet,
-        )  # fmt: skip
+        )
     except (ValueError, TypeError, FileNotFoundError) as exc:
         raise UsageError(str(exc)) from None
     states = [t.state.name.lower() for t in study.trials]

@@ -204,9 +204,14 @@ def start_batch(
         dt_checked = check_positive(dt, "dt")
         substeps = min(DEFAULT_SUBSTEPS, max(1, math.ceil(dt_checked / MAX_SUBSTEP - 1e-9)))
     config, plant, exo_p = task_spec(
-        params=params, exo=exo, dt=dt, substeps=substeps, tau_max=tau_max,
-        episode_duration=duration, **dict(task_kwargs or {}),
-    )  # fmt: skip
+        params=params,
+        exo=exo,
+        dt=dt,
+        substeps=substeps,
+        tau_max=tau_max,
+        episode_duration=duration,
+        **dict(task_kwargs or {}),
+    )
     b = PendubotBatch(n, config, plant, exo_p)
     rows = np.arange(n)
     b.seed_rows(rows, [0] * n)  # the draws are overridden by x0, w0
@@ -253,9 +258,10 @@ def run_closed_loop(
     rows = _Rows(segments, steps, window_from)
     rec = _Recording(rows, steps, sigma=use_control) if record else None
     act = (
-        _control_actions(policy, rows, rec) if use_control
+        _control_actions(policy, rows, rec)
+        if use_control
         else _predict_actions(policy, rows, deterministic)
-    )  # fmt: skip
+    )
     k = 0
     for k in range(steps):
         rows.step(act(k), freeze)
@@ -466,9 +472,16 @@ def batched_closed_loop(
         version other than v0, which None gives).
     """
     b = start_batch(
-        x0, w0, duration=duration, dt=dt, params=params, exo=exo, substeps=substeps,
-        tau_max=tau_max, task_kwargs=task_kwargs,
-    )  # fmt: skip
+        x0,
+        w0,
+        duration=duration,
+        dt=dt,
+        params=params,
+        exo=exo,
+        substeps=substeps,
+        tau_max=tau_max,
+        task_kwargs=task_kwargs,
+    )
     return rollout_batches(policy, [b], deterministic=deterministic, record=record, tail=tail)
 
 
@@ -487,9 +500,13 @@ def rollout_batches(
     steps = b.config.max_episode_steps
     k_tail = max(1, min(steps, round(tail / b.config.dt)))
     res = run_closed_loop(
-        policy, [Segment(x) for x in batches], steps, record=record,
-        window_from=steps - k_tail + 1, deterministic=deterministic,
-    )  # fmt: skip
+        policy,
+        [Segment(x) for x in batches],
+        steps,
+        record=record,
+        window_from=steps - k_tail + 1,
+        deterministic=deterministic,
+    )
     t_done = np.where(res.terminated, res.termination_step * b.config.dt, np.nan)
     rms = np.where(res.terminated, np.nan, res.window_rms)
     summary = (b.config.dt, b.params.tau_max, res.terminated, t_done, res.termination_reason)

@@ -51,10 +51,21 @@ __all__ = ["SUMMARY_COLUMNS", "compare", "summary_row"]
 
 #: Columns of summary.md / summary.csv.
 SUMMARY_COLUMNS = (
-    "policy", "success_nominal", "success_reference", "success_plant", "rms_error",
-    "max_error", "convergence_time", "control_effort", "peak_torque", "saturation_fraction",
-    "torque_tv_per_s", "hf_power_share", "roa_fraction", "seconds",
-)  # fmt: skip
+    "policy",
+    "success_nominal",
+    "success_reference",
+    "success_plant",
+    "rms_error",
+    "max_error",
+    "convergence_time",
+    "control_effort",
+    "peak_torque",
+    "saturation_fraction",
+    "torque_tv_per_s",
+    "hf_power_share",
+    "roa_fraction",
+    "seconds",
+)
 
 
 def summary_row(
@@ -71,8 +82,14 @@ def summary_row(
     row: dict[str, Any] = {"policy": policy_label(policy) if label is None else label}
     for cat in ("nominal", "reference", "plant"):
         row[f"success_{cat}"] = s[cat]["success_rate"] if cat in s else math.nan
-    for key in ("rms_error", "max_error", "convergence_time", "peak_torque",
-                "torque_tv_per_s", "hf_power_share"):  # fmt: skip
+    for key in (
+        "rms_error",
+        "max_error",
+        "convergence_time",
+        "peak_torque",
+        "torque_tv_per_s",
+        "hf_power_share",
+    ):
         row[key] = nom[f"{key}_median"]
     row["control_effort"] = nom["control_effort_mean"]
     row["saturation_fraction"] = nom["saturation_fraction_mean"]
@@ -95,9 +112,13 @@ def _plot_tracking(trajs: dict[str, Any], labels: dict[str, str], path: Path) ->
         # a chattering torque (first-order sliding mode) is drawn faint, behind the others
         chatter = tr.torque.size > 1 and np.mean(np.abs(np.diff(tr.torque))) / tr.dt > 10.0
         ax2.plot(
-            tr.time[:-1], tr.torque, lw=0.5 if chatter else 0.9, alpha=0.3 if chatter else 1.0,
-            zorder=1 if chatter else 2, label=labels[name],
-        )  # fmt: skip
+            tr.time[:-1],
+            tr.torque,
+            lw=0.5 if chatter else 0.9,
+            alpha=0.3 if chatter else 1.0,
+            zorder=1 if chatter else 2,
+            label=labels[name],
+        )
     ax1.set_ylabel("|q2 - r| (rad)")
     ax1.set_title("The paper's case: x0 = (1.3, 0.2, 0, 0), w0 = (0, 1)")
     ax1.legend(fontsize=7, ncol=2)
@@ -130,9 +151,14 @@ def _plot_bars(rows: list[dict[str, Any]], path: Path) -> None:
         for i, v in enumerate(vals):
             if not np.isfinite(v):
                 ax.text(
-                    i, 0.02, "n/a", ha="center", va="bottom", fontsize=7,
+                    i,
+                    0.02,
+                    "n/a",
+                    ha="center",
+                    va="bottom",
+                    fontsize=7,
                     transform=ax.get_xaxis_transform(),
-                )  # fmt: skip
+                )
         if log and np.any(shown > 0):
             ax.set_yscale("log")
         ax.set_title(title, fontsize=9)
@@ -179,16 +205,28 @@ def compare(
     maps = []
     if grid:
         maps = run_maps(
-            policies, grid=grid, out=None, duration=10.0, dt=suite.dt, w0=(0.0, 1.0),
+            policies,
+            grid=grid,
+            out=None,
+            duration=10.0,
+            dt=suite.dt,
+            w0=(0.0, 1.0),
             progress=progress,
-        )  # fmt: skip
+        )
         for row, m in zip(summary, maps, strict=True):
             row["roa_fraction"] = m.fraction
     with target:
         _write_outputs(
-            target, suite, policies, labels, all_rows=all_rows, summary=summary,
-            paper_trajs=paper_trajs, maps=maps, grid=grid,
-        )  # fmt: skip
+            target,
+            suite,
+            policies,
+            labels,
+            all_rows=all_rows,
+            summary=summary,
+            paper_trajs=paper_trajs,
+            maps=maps,
+            grid=grid,
+        )
     return summary
 
 
@@ -204,8 +242,9 @@ def _run_suites(
     summary: list[dict[str, Any]] = []
     paper_trajs: dict[str, Any] = {}
     n = len(suite.conditions)
-    with tqdm(total=n * len(policies), desc="benchmark suite", unit="episode",
-              disable=not progress) as bar:  # fmt: skip
+    with tqdm(
+        total=n * len(policies), desc="benchmark suite", unit="episode", disable=not progress
+    ) as bar:
         for name in policies:
             t0 = time.perf_counter()
             res = run_suite(name, suite, keep_trajectories=True, progress=bar)
@@ -219,10 +258,17 @@ def _run_suites(
 
 
 def _write_outputs(
-    target: OutputDir, suite: Suite, policies: Sequence[str], labels: dict[str, str], *,
-    all_rows: list[dict[str, Any]], summary: list[dict[str, Any]],
-    paper_trajs: dict[str, Any], maps: Sequence[Any], grid: int,
-) -> None:  # fmt: skip
+    target: OutputDir,
+    suite: Suite,
+    policies: Sequence[str],
+    labels: dict[str, str],
+    *,
+    all_rows: list[dict[str, Any]],
+    summary: list[dict[str, Any]],
+    paper_trajs: dict[str, Any],
+    maps: Sequence[Any],
+    grid: int,
+) -> None:
     """The files of the module docstring, into ``target``."""
     from agents.evaluation.roa import write_maps
 
@@ -234,8 +280,11 @@ def _write_outputs(
         f"{MetricsConfig().success_rms:g} rad. Error, convergence, torque and chattering "
         "columns: medians over the nominal episodes (effort, saturation: means)."
     )
-    target.write_csv("results.csv", all_rows, ["policy", "condition", "category", "group",
-                     "alpha", "amplitude", *METRIC_NAMES])  # fmt: skip
+    target.write_csv(
+        "results.csv",
+        all_rows,
+        ["policy", "condition", "category", "group", "alpha", "amplitude", *METRIC_NAMES],
+    )
     target.write_csv("summary.csv", summary, SUMMARY_COLUMNS)
     target.write_text("summary.md", header + "\n\n" + format_table(summary, SUMMARY_COLUMNS) + "\n")
     target.write_json(

@@ -175,15 +175,23 @@ def run_conditions(
         w0 = np.array([conditions[i].w0 for i in idx], dtype=np.float64)
         amp = float(np.hypot(w0[0, 0], w0[0, 1]))
         out = batched_closed_loop(
-            pol, x0, w0, duration=duration, dt=dt, params=plant,
-            exo=ExosystemParams(alpha=alpha, amplitude=amp), tau_max=plant.tau_max,
-        )  # fmt: skip
+            pol,
+            x0,
+            w0,
+            duration=duration,
+            dt=dt,
+            params=plant,
+            exo=ExosystemParams(alpha=alpha, amplitude=amp),
+            tau_max=plant.tau_max,
+        )
         for j, i in enumerate(idx):
             traj = out.trajectory(j)
             results[i] = EpisodeResult(
-                policy, conditions[i], compute_metrics(traj, cfg),
+                policy,
+                conditions[i],
+                compute_metrics(traj, cfg),
                 traj if keep_trajectories else None,
-            )  # fmt: skip
+            )
         if progress is not None:
             progress.update(len(idx))
     return [r for r in results if r is not None]
@@ -201,9 +209,15 @@ def run_suite(
     """:func:`run_conditions` over a :class:`~agents.evaluation.suite.Suite`'s conditions and
     settings."""
     return run_conditions(
-        policy, suite.conditions, duration=suite.duration, dt=suite.dt, nominal=nominal,
-        config=config, keep_trajectories=keep_trajectories, progress=progress,
-    )  # fmt: skip
+        policy,
+        suite.conditions,
+        duration=suite.duration,
+        dt=suite.dt,
+        nominal=nominal,
+        config=config,
+        keep_trajectories=keep_trajectories,
+        progress=progress,
+    )
 
 
 def evaluate_episodes(
@@ -247,9 +261,13 @@ def evaluate_episodes(
         )
     env.close()
     return run_conditions(
-        policy, conds, duration=duration, dt=dt, config=config,
+        policy,
+        conds,
+        duration=duration,
+        dt=dt,
+        config=config,
         keep_trajectories=keep_trajectories,
-    )  # fmt: skip
+    )
 
 
 def summarize_results(results: Iterable[EpisodeResult]) -> dict[str, dict[str, Any]]:

@@ -134,9 +134,14 @@ def simulate_closed_loop(
     # the task without its bounds: a start anywhere in the admissible region is kept
     # integrating (the loop runs unfrozen), as the controller studies need
     b = start_batch(
-        xb, wb, duration=duration, dt=expert.dt, params=plant.replace(tau_max=expert.tau_max),
-        exo={"alpha": a}, substeps=substeps,
-    )  # fmt: skip
+        xb,
+        wb,
+        duration=duration,
+        dt=expert.dt,
+        params=plant.replace(tau_max=expert.tau_max),
+        exo={"alpha": a},
+        substeps=substeps,
+    )
     res = run_closed_loop(expert, [Segment(b)], k_steps, use_control=True, freeze=False)
     assert res.state is not None and res.exo_state is not None and res.torque is not None
     t: FloatArray = np.arange(k_steps, dtype=np.float64) * float(expert.dt)

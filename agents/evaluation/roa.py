@@ -169,13 +169,25 @@ class RoaMap:
 
     def _savez(self, path: Path) -> None:
         np.savez_compressed(
-            path, policy=self.policy, q1=self.q1, q2=self.q2, w0=np.array(self.w0),
-            converged=self.converged, terminated=self.terminated, rms_tail=self.rms_tail,
-            duration=self.duration, dt=self.dt, tail=self.tail, threshold=self.threshold,
-            plane=self.plane, fixed=np.array(self.fixed), tau_max=self.tau_max,
-            peak_torque=np.full(self.converged.shape, np.nan) if self.peak_torque is None
+            path,
+            policy=self.policy,
+            q1=self.q1,
+            q2=self.q2,
+            w0=np.array(self.w0),
+            converged=self.converged,
+            terminated=self.terminated,
+            rms_tail=self.rms_tail,
+            duration=self.duration,
+            dt=self.dt,
+            tail=self.tail,
+            threshold=self.threshold,
+            plane=self.plane,
+            fixed=np.array(self.fixed),
+            tau_max=self.tau_max,
+            peak_torque=np.full(self.converged.shape, np.nan)
+            if self.peak_torque is None
             else self.peak_torque,
-        )  # fmt: skip
+        )
 
 
 def check_grid(grid: int) -> int:
@@ -249,9 +261,12 @@ class _PeakTorque:
         self.peak = np.zeros(n)
 
     def predict(
-        self, observation: Any, state: Any = None, episode_start: Any = None,
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: Any = None,
         deterministic: bool = True,
-    ) -> tuple[Any, Any]:  # fmt: skip
+    ) -> tuple[Any, Any]:
         act, state = self.policy.predict(
             observation, state=state, episode_start=episode_start, deterministic=deterministic
         )
@@ -340,9 +355,13 @@ def simulate_starts(
     else:
         pol = policy
     b = start_batch(
-        x0, w, duration=duration, dt=dt, params=plant,
+        x0,
+        w,
+        duration=duration,
+        dt=dt,
+        params=plant,
         exo=ExosystemParams(alpha=alpha, amplitude=amp if amp > 0 else 1.0),
-    )  # fmt: skip
+    )
     steps = b.config.max_episode_steps
     k_tail = max(1, min(steps, round(tail / b.config.dt)))
     watched = _PeakTorque(pol, n)
@@ -410,6 +429,57 @@ def region_of_attraction(
         The map's policy label (default ``policy`` when it is a name).
     """
     grid = check_grid(grid)
+    _check_plane(plane, q1_range, q2_range, dq1_range, dq2_range, angles)
+    if name is None:
+        if not isinstance(policy, str):
+            raise TypeError("a policy object needs a name= for its map")
+        name = policy
+    ranges = (q1_range, q2_range) if plane == "angles" else (dq1_range, dq2_range)
+    a1, a2, x0, fixed = _plane_starts(plane, ranges, angles, grid)
+    shape = (a2.size, a1.size)  # (G2, G1)
+    out = simulate_starts(
+        policy,
+        x0,
+        np.asarray(w0, dtype=np.float64),
+        alpha=alpha,
+        duration=duration,
+        dt=dt,
+        tail=tail,
+        threshold=threshold,
+        plant=plant,
+        tau_max=tau_max,
+    )
+    limit = (PendubotParams() if plant is None else plant).tau_max if tau_max is None else tau_max
+    return RoaMap(
+        name,
+        a1,
+        a2,
+        (float(w0[0]), float(w0[1])),
+        out.converged.reshape(shape),
+        out.terminated.reshape(shape),
+        out.rms_tail.reshape(shape),
+        float(duration),
+        float(dt),
+        float(tail),
+        float(threshold),
+        out.seconds,
+        plane,
+        fixed,
+        float(limit),
+        out.peak_torque.reshape(shape),
+    )
+
+
+def _check_plane(
+    plane: str,
+    q1_range: tuple[float, float],
+    q2_range: tuple[float, float],
+    dq1_range: tuple[float, float],
+    dq2_range: tuple[float, float],
+    angles: tuple[float, float],
+) -> None:
+    """The plane and its ranges (and, for the velocity plane, its angles) inside the env's
+    admissible region."""
     if plane not in PLANES:
         raise ValueError(f"plane must be one of {PLANES}, got {plane!r}")
     boxes = {
@@ -428,11 +498,17 @@ def region_of_attraction(
         0.0 < angles[0] < math.pi and -math.pi / 2 < angles[1] < math.pi / 2
     ):
         raise ValueError(f"angles must be inside the admissible region, got {angles}")
-    if name is None:
-        if not isinstance(policy, str):
-            raise TypeError("a policy object needs a name= for its map")
-        name = policy
-    ranges = (q1_range, q2_range) if plane == "angles" else (dq1_range, dq2_range)
+
+
+def _plane_starts(
+    plane: str,
+    ranges: tuple[tuple[float, float], tuple[float, float]],
+    angles: tuple[float, float],
+    grid: int,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], tuple[float, float]]:
+    """The grid axes ``a1``, ``a2``, the ``grid**2`` starts (row ``i`` is grid point
+    ``divmod(i, grid)`` of ``(a2, a1)``) and the plane's fixed pair (``(dq1, dq2) = 0`` on the
+    angle plane, the angles on the velocity plane)."""
     a1 = np.linspace(ranges[0][0], ranges[0][1], grid)
     a2 = np.linspace(ranges[1][0], ranges[1][1], grid)
     A1, A2 = np.meshgrid(a1, a2)  # (G2, G1)
@@ -442,23 +518,18 @@ def region_of_attraction(
     fixed = (0.0, 0.0) if plane == "angles" else (float(angles[0]), float(angles[1]))
     if plane == "velocities":
         x0[:, 0], x0[:, 1] = fixed
-    out = simulate_starts(
-        policy, x0, np.asarray(w0, dtype=np.float64), alpha=alpha, duration=duration, dt=dt,
-        tail=tail, threshold=threshold, plant=plant, tau_max=tau_max,
-    )  # fmt: skip
-    limit = (PendubotParams() if plant is None else plant).tau_max if tau_max is None else tau_max
-    return RoaMap(
-        name, a1, a2, (float(w0[0]), float(w0[1])), out.converged.reshape(A1.shape),
-        out.terminated.reshape(A1.shape), out.rms_tail.reshape(A1.shape),
-        float(duration), float(dt), float(tail), float(threshold), out.seconds,
-        plane, fixed, float(limit), out.peak_torque.reshape(A1.shape),
-    )  # fmt: skip
+    return a1, a2, x0, fixed
 
 
 def plot_maps(
-    maps: Sequence[RoaMap], path: str | Path, *, mark: tuple[float, float] | None,
-    labels: Sequence[str] | None = None, title: str | None = None, cols: int = 4,
-) -> None:  # fmt: skip
+    maps: Sequence[RoaMap],
+    path: str | Path,
+    *,
+    mark: tuple[float, float] | None,
+    labels: Sequence[str] | None = None,
+    title: str | None = None,
+    cols: int = 4,
+) -> None:
     """One panel per map: log10 tail RMS error, terminated starts grey, the converged set's
     boundary drawn, ``mark`` (e.g. the paper's initial angles) as a star.
 
@@ -512,10 +583,19 @@ def plot_maps(
 
 
 def run_maps(
-    policies: Sequence[str], *, grid: int, out: Path | None, duration: float, dt: float,
-    w0: tuple[float, float], tail: float = 2.0, threshold: float = 0.05, progress: bool = True,
-    overwrite: bool = False, tau_max: float | None = None,
-) -> list[RoaMap]:  # fmt: skip
+    policies: Sequence[str],
+    *,
+    grid: int,
+    out: Path | None,
+    duration: float,
+    dt: float,
+    w0: tuple[float, float],
+    tail: float = 2.0,
+    threshold: float = 0.05,
+    progress: bool = True,
+    overwrite: bool = False,
+    tau_max: float | None = None,
+) -> list[RoaMap]:
     """Compute (with a progress bar) and optionally save the maps of several policies.
 
     ``out`` is checked before anything is computed (:class:`agents.outputs.OutputDir`: it
@@ -531,9 +611,15 @@ def run_maps(
     maps = []
     for name in tqdm(policies, desc="region of attraction", unit="policy", disable=not progress):
         m = region_of_attraction(
-            name, grid=grid, duration=duration, dt=dt, w0=w0, tail=tail, threshold=threshold,
+            name,
+            grid=grid,
+            duration=duration,
+            dt=dt,
+            w0=w0,
+            tail=tail,
+            threshold=threshold,
             tau_max=tau_max,
-        )  # fmt: skip
+        )
         maps.append(m)
     if target is not None:
         with target:

@@ -475,9 +475,12 @@ class _RowSplitPolicy:
         self.policies, self.rows, self.n = list(policies), list(rows), n
 
     def predict(
-        self, observation: Any, state: Any = None, episode_start: Any = None,
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: Any = None,
         deterministic: bool = True,
-    ) -> tuple[NDArray[np.float64], tuple[Any, ...]]:  # fmt: skip
+    ) -> tuple[NDArray[np.float64], tuple[Any, ...]]:
         states = state if state is not None else (None,) * len(self.policies)
         actions = np.zeros((self.n, 1))
         new_states = []
@@ -613,16 +616,23 @@ def _sweep_policy(
         bar.set_postfix_str(name)
     steps = max(1, round(config.duration / config.dt))
     out = run_closed_loop(
-        policy, [_segment(g) for g in groups], steps, record=False,
-        window_from=round(config.window_start / config.dt), progress=bar,
-    )  # fmt: skip
+        policy,
+        [_segment(g) for g in groups],
+        steps,
+        record=False,
+        window_from=round(config.window_start / config.dt),
+        progress=bar,
+    )
     return _level_rows(name, config, groups, out)
 
 
 def _group_policy(
-    name: str, groups: Sequence[_Group], config: SweepConfig, nominal: PendubotParams,
+    name: str,
+    groups: Sequence[_Group],
+    config: SweepConfig,
+    nominal: PendubotParams,
     alpha: float,
-) -> _RowSplitPolicy:  # fmt: skip
+) -> _RowSplitPolicy:
     """The policy ``name`` on every group's rows: designed for the nominal model at
     ``alpha``, or for a group's design alpha (``policy_key``) where it has one."""
     from agents.policies.registry import POLICY_NAMES, make_policy
@@ -815,11 +825,16 @@ def write_outputs(
     scores = res.scores()
     labels = dict(zip(res.policies, policy_labels(res.policies), strict=True))
     score_rows = [
-        {"policy": p, "axis": a.name, "score": f"{scores[(p, a.name)]:.4f}",
-         "levels_tracked": round(scores[(p, a.name)] * len(a.levels)), "levels": len(a.levels)}
+        {
+            "policy": p,
+            "axis": a.name,
+            "score": f"{scores[(p, a.name)]:.4f}",
+            "levels_tracked": round(scores[(p, a.name)] * len(a.levels)),
+            "levels": len(a.levels),
+        }
         for p in res.policies
         for a in res.config.axes
-    ]  # fmt: skip
+    ]
     score_cols = ["policy", "axis", "score", "levels_tracked", "levels"]
     paths.append(out.write_csv("scores.csv", score_rows, score_cols))
     meta = {

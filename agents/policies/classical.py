@@ -23,23 +23,38 @@ ControllerFactory = Callable[[PendubotParams, float, float, float], Policy]
 
 def _expert(p: PendubotParams, alpha: float, dt: float, tau_max: float) -> Policy:
     return SuperTwistingExpert(
-        p, alpha=alpha, manifold="computed", gains="paper", dt=dt, tau_max=tau_max,
+        p,
+        alpha=alpha,
+        manifold="computed",
+        gains="paper",
+        dt=dt,
+        tau_max=tau_max,
         discretisation="implicit",
-    )  # fmt: skip
+    )
 
 
 def _expert_paper(p: PendubotParams, alpha: float, dt: float, tau_max: float) -> Policy:
     return SuperTwistingExpert(
-        p, alpha=alpha, manifold="paper", gains="paper", dt=dt, tau_max=tau_max,
+        p,
+        alpha=alpha,
+        manifold="paper",
+        gains="paper",
+        dt=dt,
+        tau_max=tau_max,
         discretisation="explicit",
-    )  # fmt: skip
+    )
 
 
 def _smc1(p: PendubotParams, alpha: float, dt: float, tau_max: float) -> Policy:
     return SuperTwistingExpert(
-        p, alpha=alpha, manifold="computed", gains="paper", dt=dt, tau_max=tau_max,
+        p,
+        alpha=alpha,
+        manifold="computed",
+        gains="paper",
+        dt=dt,
+        tau_max=tau_max,
         law="first_order",
-    )  # fmt: skip
+    )
 
 
 CONTROLLERS: dict[str, tuple[str, ControllerFactory]] = {

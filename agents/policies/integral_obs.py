@@ -94,9 +94,12 @@ class ErrorIntegralObservation(gym.ObservationWrapper[Any, Any, Any]):
     """
 
     def __init__(
-        self, env: gym.Env[Any, Any], leak_time: float = 5.0, clip: float = 1.0,
+        self,
+        env: gym.Env[Any, Any],
+        leak_time: float = 5.0,
+        clip: float = 1.0,
         dt: float | None = None,
-    ) -> None:  # fmt: skip
+    ) -> None:
         super().__init__(env)
         dt = float(env.unwrapped.dt) if dt is None else dt  # type: ignore[attr-defined]
         self.dt, self.decay, self.clip = integral_parameters(dt, leak_time, clip)

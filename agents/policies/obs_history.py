@@ -203,8 +203,11 @@ class ObservationHistory:
         else:
             if state.integral.shape != (n,):
                 raise ValueError(f"state holds {state.integral.shape[0]} rows, the observation {n}")
-            start = (np.zeros(n, dtype=bool) if episode_start is None
-                     else np.asarray(episode_start, dtype=bool).reshape(n))  # fmt: skip
+            start = (
+                np.zeros(n, dtype=bool)
+                if episode_start is None
+                else np.asarray(episode_start, dtype=bool).reshape(n)
+            )
         frame = np.asarray(obs, dtype=np.float32)
         integral = state.integral
         if self.integral:

@@ -144,14 +144,19 @@ def residual_observation_space() -> spaces.Box:
 
 def residual_metadata(bound: float, gate: float | None = None) -> dict[str, Any]:
     """The ``"residual"`` record of ``pendubot.json`` (what loading needs, no flag)."""
-    return {"bound": float(bound), "gate": check_gate(gate), "expert": EXPERT_NAME,
-            "features": list(RESIDUAL_FEATURES)}  # fmt: skip
+    return {
+        "bound": float(bound),
+        "gate": check_gate(gate),
+        "expert": EXPERT_NAME,
+        "features": list(RESIDUAL_FEATURES),
+    }
 
 
 def _make_expert(alpha: float, dt: float, tau_max: float) -> Policy:
     """The nominal expert, as ``make_policy(EXPERT_NAME, ...)`` builds it."""
-    alpha, dt, tau_max = (check_positive(v, n) for v, n in ((alpha, "alpha"), (dt, "dt"),
-                                                             (tau_max, "tau_max")))  # fmt: skip
+    alpha, dt, tau_max = (
+        check_positive(v, n) for v, n in ((alpha, "alpha"), (dt, "dt"), (tau_max, "tau_max"))
+    )
     return CONTROLLERS[EXPERT_NAME][1](PendubotParams(), alpha, dt, tau_max)
 
 
@@ -168,9 +173,11 @@ class ExpertBank:
     """
 
     def __init__(
-        self, dt: float, tau_max: float,
+        self,
+        dt: float,
+        tau_max: float,
         factory: Callable[[float, float, float], Policy] | None = None,
-    ) -> None:  # fmt: skip
+    ) -> None:
         self.dt, self.tau_max = float(dt), float(tau_max)
         self.factory = factory or _make_expert
         self._experts: dict[float, Policy] = {}
@@ -188,9 +195,12 @@ class ExpertBank:
         self._experts = {a: e for a, e in self._experts.items() if a in keep}
 
     def act(
-        self, obs: NDArray[np.float32], u1: FloatArray, alphas: FloatArray,
+        self,
+        obs: NDArray[np.float32],
+        u1: FloatArray,
+        alphas: FloatArray,
         gate: float | None = None,
-    ) -> tuple[NDArray[np.float32], FloatArray, FloatArray]:  # fmt: skip
+    ) -> tuple[NDArray[np.float32], FloatArray, FloatArray]:
         """The experts' actions ``tau_e / tau_max`` (N,), next integrals (N,) and the surface
         gates (N,; :func:`surface_gate`, ones without ``gate``) for ``obs`` (N, 6) and the
         integrals ``u1`` (N,), row ``i`` by the expert for ``alphas[i]``."""
@@ -255,9 +265,13 @@ class ResidualPolicy:
     """
 
     def __init__(
-        self, inner: Any, bound: float, expert: Policy, tau_max: float,
+        self,
+        inner: Any,
+        bound: float,
+        expert: Policy,
+        tau_max: float,
         gate: float | None = None,
-    ) -> None:  # fmt: skip
+    ) -> None:
         self.inner = inner
         self.tau_max = float(tau_max)
         self.bound = check_bound(bound, self.tau_max)

@@ -86,9 +86,16 @@ _ACTIVATIONS: dict[str, type[th.nn.Module]] = {
 }
 #: Pickled entries of an SB3 zip that prediction does not need: replaced by ``None``.
 _DROPPED = frozenset(
-    {"_last_obs", "_last_episode_starts", "_last_original_obs", "ep_info_buffer",
-     "ep_success_buffer", "env", "action_noise"}
-)  # fmt: skip
+    {
+        "_last_obs",
+        "_last_episode_starts",
+        "_last_original_obs",
+        "ep_info_buffer",
+        "ep_success_buffer",
+        "env",
+        "action_noise",
+    }
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -360,8 +367,11 @@ def _policy_kwargs_from_data(data: Mapping[str, Any]) -> dict[str, Any]:
         if key.startswith(":"):
             continue
         if key == "activation_fn":
-            names = [n for n, cls in _ACTIVATIONS.items() if isinstance(value, str)
-                     and value.endswith(f".{cls.__name__}'>")]  # fmt: skip
+            names = [
+                n
+                for n, cls in _ACTIVATIONS.items()
+                if isinstance(value, str) and value.endswith(f".{cls.__name__}'>")
+            ]
             if not names:
                 raise ValueError(f"unsupported activation_fn {value!r} in the SB3 data")
             out[key] = names[0]
@@ -681,9 +691,14 @@ class SB3Agent:
             raise ValueError(f"observation must be finite (no NaN or inf), got {obs!r}")
         if self.history is not None:
             action, state = history_action(
-                self.model, self.history, obs.reshape(-1, d), state, episode_start,
-                self.normalize_obs, deterministic,
-            )  # fmt: skip
+                self.model,
+                self.history,
+                obs.reshape(-1, d),
+                state,
+                episode_start,
+                self.normalize_obs,
+                deterministic,
+            )
             return (action.reshape(-1) if obs.ndim == 1 else action), state
         x = self.normalize_obs(obs)
         if self.recurrent:

@@ -55,9 +55,10 @@ def residual_eval_plants(n: int, params: PendubotParams) -> list[PendubotParams]
     (:data:`agents.policies.residual.TRAIN_RANDOMIZATION`) from seed :data:`EVAL_SEED`."""
     check_int(n, "eval_plants", minimum=0)
     dr = DomainRandomization(
-        PendubotTrackEnv(params=params), scale_ranges=TRAIN_RANDOMIZATION["scale_ranges"],
+        PendubotTrackEnv(params=params),
+        scale_ranges=TRAIN_RANDOMIZATION["scale_ranges"],
         value_ranges=TRAIN_RANDOMIZATION["value_ranges"],
-    )  # fmt: skip
+    )
     plants = [params]
     for i in range(n):
         _, info = dr.reset(seed=EVAL_SEED if i == 0 else None)
@@ -96,11 +97,18 @@ def evaluate_starts(
     task_kwargs = {k: v for k, v in kw.items() if k not in explicit}
     batches = [
         start_batch(
-            x0, w0, duration=duration, dt=dt, params=p, exo=kw.get("exo"),
-            substeps=kw.get("substeps"), tau_max=kw.get("tau_max"), task_kwargs=task_kwargs,
+            x0,
+            w0,
+            duration=duration,
+            dt=dt,
+            params=p,
+            exo=kw.get("exo"),
+            substeps=kw.get("substeps"),
+            tau_max=kw.get("tau_max"),
+            task_kwargs=task_kwargs,
         )
         for p in plant_list
-    ]  # fmt: skip
+    ]
     roll = rollout_batches(policy, batches)
     assert roll.reward is not None
     cfg = MetricsConfig()
@@ -129,13 +137,23 @@ class TrackingEvalCallback(BaseCallback):
     """
 
     def __init__(
-        self, *, x0: np.ndarray, w0: np.ndarray, env_kwargs: Mapping[str, Any], eval_freq: int,
-        run_dir: Path, save: Any, normalize_obs: Any, step_offset: int, t0: float,
-        write_json: Any = None, on_eval: Callable[[dict[str, Any]], bool] | None = None,
+        self,
+        *,
+        x0: np.ndarray,
+        w0: np.ndarray,
+        env_kwargs: Mapping[str, Any],
+        eval_freq: int,
+        run_dir: Path,
+        save: Any,
+        normalize_obs: Any,
+        step_offset: int,
+        t0: float,
+        write_json: Any = None,
+        on_eval: Callable[[dict[str, Any]], bool] | None = None,
         log: Callable[[str], None] | None = None,
         policy: Callable[[BaseAlgorithm], Any] | None = None,
         plants: Sequence[PendubotParams] | None = None,
-    ) -> None:  # fmt: skip
+    ) -> None:
         super().__init__(verbose=0)
         #: ``model -> policy`` to evaluate (default: the model on raw observations)
         self.make_policy = policy
@@ -158,9 +176,10 @@ class TrackingEvalCallback(BaseCallback):
     def evaluate(self) -> dict[str, Any]:
         """One evaluation now; appended to the curve (and ``eval_curve.json``)."""
         policy = (
-            RawObsPolicy(self.model, self.normalize_obs) if self.make_policy is None
+            RawObsPolicy(self.model, self.normalize_obs)
+            if self.make_policy is None
             else self.make_policy(self.model)
-        )  # fmt: skip
+        )
         res = evaluate_starts(policy, self.x0, self.w0, self.env_kwargs, self.plants)
         rec = {
             "timesteps": int(self.model.num_timesteps),

@@ -55,9 +55,21 @@ HYPERPARAMS_DIR = Path(__file__).resolve().parents[1] / "hyperparams"
 
 #: Hyperparameter keys that are ours (RL-Zoo conventions), not SB3 constructor arguments.
 _META_KEYS = frozenset(
-    {"n_timesteps", "n_envs", "policy", "normalize", "env_kwargs", "noise_type", "noise_std",
-     "n_groups", "eval_plants", "residual_gate", "frame_stack", "env_wrapper"}
-)  # fmt: skip
+    {
+        "n_timesteps",
+        "n_envs",
+        "policy",
+        "normalize",
+        "env_kwargs",
+        "noise_type",
+        "noise_std",
+        "n_groups",
+        "eval_plants",
+        "residual_gate",
+        "frame_stack",
+        "env_wrapper",
+    }
+)
 
 
 # ---------------------------------------------------------------------------- hyperparameters

@@ -304,10 +304,16 @@ def collect_transitions(
         )
 
     return Transitions(
-        obs=flat(o), next_obs=flat(o2), actions=flat(act), labels=flat(lab),
-        rewards=flat(rew), dones=flat(done), timeouts=flat(tout),
-        env_steps=n_envs * steps_per_env, n_envs=n_envs,
-    )  # fmt: skip
+        obs=flat(o),
+        next_obs=flat(o2),
+        actions=flat(act),
+        labels=flat(lab),
+        rewards=flat(rew),
+        dones=flat(done),
+        timeouts=flat(tout),
+        env_steps=n_envs * steps_per_env,
+        n_envs=n_envs,
+    )
 
 
 def mc_value_targets(data: Transitions, gamma: float, reward_scale: float = 1.0) -> F32:
@@ -453,23 +459,34 @@ class RawObsPolicy:
     rebuilt and carried in ``predict``'s state if it has one."""
 
     def __init__(
-        self, model: BaseAlgorithm, normalize_obs: Any = None, *,
+        self,
+        model: BaseAlgorithm,
+        normalize_obs: Any = None,
+        *,
         history: ObservationHistory | None = None,
-    ) -> None:  # fmt: skip
+    ) -> None:
         self.model = model
         self.normalize_obs = normalize_obs
         self.history = history
         self.recurrent = spec_of(model).actor == "recurrent"
 
     def predict(
-        self, observation: Any, state: Any = None, episode_start: Any = None,
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: Any = None,
         deterministic: bool = True,
-    ) -> tuple[Any, Any]:  # fmt: skip
+    ) -> tuple[Any, Any]:
         if self.history is not None:
             return history_action(
-                self.model, self.history, np.asarray(observation), state, episode_start,
-                self.normalize_obs, deterministic,
-            )  # fmt: skip
+                self.model,
+                self.history,
+                np.asarray(observation),
+                state,
+                episode_start,
+                self.normalize_obs,
+                deterministic,
+            )
         obs = observation if self.normalize_obs is None else self.normalize_obs(observation)
         if self.recurrent:
             return self.model.predict(
@@ -515,10 +532,15 @@ def dagger(
     for it in range(config.dagger_iterations + 1):
         learner = None if it == 0 else RawObsPolicy(model, norm)
         new = collect_transitions(
-            expert, n_envs=config.n_envs, steps_per_env=config.steps_per_env,
-            seed=seed + 1000 * it, env_kwargs=env_kwargs, action_noise=config.action_noise,
-            learner=learner, rng=rng,
-        )  # fmt: skip
+            expert,
+            n_envs=config.n_envs,
+            steps_per_env=config.steps_per_env,
+            seed=seed + 1000 * it,
+            env_kwargs=env_kwargs,
+            action_noise=config.action_noise,
+            learner=learner,
+            rng=rng,
+        )
         data = new if data is None else data.concat(new)
         if it == 0 and norm is not None:
             assert vec_normalize is not None
@@ -531,10 +553,16 @@ def dagger(
                 scale = _set_return_stats(vec_normalize, data, g)
             targets = mc_value_targets(data, g, scale)
         log = behaviour_clone(
-            model, data, epochs=config.epochs, batch_size=config.batch_size,
-            learning_rate=config.learning_rate, seed=seed + it, normalize_obs=norm,
-            value_targets=targets, lr_decay=config.lr_decay,
-        )  # fmt: skip
+            model,
+            data,
+            epochs=config.epochs,
+            batch_size=config.batch_size,
+            learning_rate=config.learning_rate,
+            seed=seed + it,
+            normalize_obs=norm,
+            value_targets=targets,
+            lr_decay=config.lr_decay,
+        )
         log["round"] = float(it)
         log["samples"] = float(len(data))
         logs.append(log)
@@ -572,9 +600,16 @@ class CloneFineTuneCallback(BaseCallback):
     """
 
     def __init__(
-        self, data: Transitions, normalize_obs: Any, *, critic_warmup_steps: int,
-        bc_coef: float, anneal_steps: int, batch_size: int, seed: int,
-    ) -> None:  # fmt: skip
+        self,
+        data: Transitions,
+        normalize_obs: Any,
+        *,
+        critic_warmup_steps: int,
+        bc_coef: float,
+        anneal_steps: int,
+        batch_size: int,
+        seed: int,
+    ) -> None:
         super().__init__(verbose=0)
         obs = data.obs if normalize_obs is None else normalize_obs(data.obs)
         self.obs = th.as_tensor(np.asarray(obs, np.float32))
@@ -691,8 +726,11 @@ def prefill_replay_buffer(model: OffPolicyAlgorithm, data: Transitions) -> int:
     actions = model.policy.scale_action(data.actions)
     for t in range(len(data)):
         buf.add(
-            data.obs[t : t + 1], data.next_obs[t : t + 1], actions[t : t + 1],
-            data.rewards[t : t + 1], data.dones[t : t + 1],
+            data.obs[t : t + 1],
+            data.next_obs[t : t + 1],
+            actions[t : t + 1],
+            data.rewards[t : t + 1],
+            data.dones[t : t + 1],
             [{"TimeLimit.truncated": bool(data.timeouts[t])}],
-        )  # fmt: skip
+        )
     return len(data)

@@ -80,9 +80,13 @@ class LearningCurve:
 
     @classmethod
     def from_records(
-        cls, records: Sequence[Mapping[str, Any]], name: str, *, method: str | None = None,
+        cls,
+        records: Sequence[Mapping[str, Any]],
+        name: str,
+        *,
+        method: str | None = None,
         seed: int | None = None,
-    ) -> LearningCurve:  # fmt: skip
+    ) -> LearningCurve:
         """A curve from ``eval_curve.json``'s records (``None`` or a missing value of
         ``rms_error_median`` is ``inf``: no finite median; of the others ``nan``)."""
         if isinstance(records, (str, bytes)) or not isinstance(records, Sequence):
@@ -101,10 +105,15 @@ class LearningCurve:
         if np.any(np.diff(steps) < 0):
             raise ValueError(f"learning curve {name!r}: env_steps must not decrease")
         return cls(
-            name, method, seed, steps, np.asarray(cols["wall_time"]),
-            np.asarray(cols["rms_error_median"]), np.asarray(cols["success_rate"]),
+            name,
+            method,
+            seed,
+            steps,
+            np.asarray(cols["wall_time"]),
+            np.asarray(cols["rms_error_median"]),
+            np.asarray(cols["success_rate"]),
             np.asarray(cols["mean_return"]),
-        )  # fmt: skip
+        )
 
 
 def read_curve(path: str | Path, name: str | None = None) -> LearningCurve:

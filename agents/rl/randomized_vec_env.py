@@ -100,10 +100,11 @@ class RandomizedSB3VecEnv(VecEnv):
         self.n_groups = g
         self.group_size = n // g
         self.groups = [
-            PendubotSB3VecEnv(self.group_size, full_info=full_info, episode_info=episode_info,
-                              **env_kwargs)
+            PendubotSB3VecEnv(
+                self.group_size, full_info=full_info, episode_info=episode_info, **env_kwargs
+            )
             for _ in range(g)
-        ]  # fmt: skip
+        ]
         super().__init__(n, self.template.observation_space, self.template.action_space)
         self.full_info = bool(full_info)
         self.episode_info = bool(episode_info)
@@ -210,9 +211,12 @@ class RandomizedSB3VecEnv(VecEnv):
         raise AttributeError(f"{type(self).__name__} does not set attributes ({attr_name!r})")
 
     def env_method(
-        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None,
+        self,
+        method_name: str,
+        *method_args: Any,
+        indices: VecEnvIndices = None,
         **method_kwargs: Any,
-    ) -> list[Any]:  # fmt: skip
+    ) -> list[Any]:
         """Call a method of the template env, once per selected row."""
         fn = getattr(self.template, method_name)
         return [fn(*method_args, **method_kwargs) for _ in self._indices(indices)]

@@ -53,9 +53,12 @@ class ResidualVecEnv(VecEnvWrapper):
     """
 
     def __init__(
-        self, venv: VecEnv, bound: float, bank: ExpertBank | None = None,
+        self,
+        venv: VecEnv,
+        bound: float,
+        bank: ExpertBank | None = None,
         gate: float | None = None,
-    ) -> None:  # fmt: skip
+    ) -> None:
         shape = getattr(venv.observation_space, "shape", None)
         if shape != (len(OBS_LOW),):
             raise ValueError(f"venv must have PendubotTrack's (6,) observations, got {shape}")

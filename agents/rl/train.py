@@ -176,8 +176,10 @@ def _normalize_arg(value: Any) -> dict[str, bool] | None:
     if value is True:
         return {"norm_obs": True, "norm_reward": True}
     if isinstance(value, dict) and set(value) <= {"norm_obs", "norm_reward"}:
-        out = {"norm_obs": bool(value.get("norm_obs", True)),
-               "norm_reward": bool(value.get("norm_reward", True))}  # fmt: skip
+        out = {
+            "norm_obs": bool(value.get("norm_obs", True)),
+            "norm_reward": bool(value.get("norm_reward", True)),
+        }
         return out if any(out.values()) else None
     raise ValueError(f"normalize must be a bool or {{norm_obs, norm_reward}}, got {value!r}")
 
@@ -227,9 +229,11 @@ def make_envs(opts: TrainOptions, run: RunConfig) -> Envs:
         norm = _normalize_arg(run.hp.get("normalize"))
         if norm is not None:
             venv = VecNormalize(
-                venv, gamma=float(run.hp.get("gamma", 0.99)), norm_obs=norm["norm_obs"],
+                venv,
+                gamma=float(run.hp.get("gamma", 0.99)),
+                norm_obs=norm["norm_obs"],
                 norm_reward=norm["norm_reward"],
-            )  # fmt: skip
+            )
         vn = venv if isinstance(venv, VecNormalize) else None
         if run.history is not None:
             venv = run.history.wrap_outer(venv)  # the frame stack, over the normalisation
@@ -257,9 +261,13 @@ def _batched_env(
             )
         else:
             base = RandomizedSB3VecEnv(
-                n_envs, n_groups=int(hp.get("n_groups", 8)), full_info=False,
-                episode_info=True, **TRAIN_RANDOMIZATION, **train_kwargs,
-            )  # fmt: skip
+                n_envs,
+                n_groups=int(hp.get("n_groups", 8)),
+                full_info=False,
+                episode_info=True,
+                **TRAIN_RANDOMIZATION,
+                **train_kwargs,
+            )
             inner = ResidualVecEnv(base, opts.residual, gate=hp.get("residual_gate"))
             eval_plants = residual_eval_plants(int(hp.get("eval_plants", 4)), base.template.params)
         if run.history is not None:
@@ -281,9 +289,14 @@ def build_model(
     (:func:`agents.rl.config.model_kwargs`)."""
     kwargs = model_kwargs(algo, hp, venv.num_envs)
     return ALGOS[algo](
-        get_algo(algo).policy, venv, seed=seed, device="cpu", tensorboard_log=tb_dir, verbose=0,
+        get_algo(algo).policy,
+        venv,
+        seed=seed,
+        device="cpu",
+        tensorboard_log=tb_dir,
+        verbose=0,
         **kwargs,
-    )  # fmt: skip
+    )
 
 
 def make_model(opts: TrainOptions, run: RunConfig, envs: Envs, out: Path) -> BaseAlgorithm:
@@ -308,8 +321,9 @@ def _eval_freq(opts: TrainOptions, run: RunConfig) -> int:
     if effective > run.timesteps > 0:
         print(
             f"pendubot train: note: {opts.algo} runs whole rollouts: {effective} env-steps "
-            f"instead of {run.timesteps}", file=sys.stderr,
-        )  # fmt: skip
+            f"instead of {run.timesteps}",
+            file=sys.stderr,
+        )
     return opts.eval_freq or max(run.n_envs, effective // 20)
 
 
@@ -344,8 +358,9 @@ def train(
         On ``KeyboardInterrupt``, once the model so far and the summary are saved.
     """
     th.set_num_threads(opts.threads)
-    out_dir = OutputDir(opts.out, command="train", overwrite=opts.overwrite,
-                        argv=["train", *(argv or [])])  # fmt: skip
+    out_dir = OutputDir(
+        opts.out, command="train", overwrite=opts.overwrite, argv=["train", *(argv or [])]
+    )
     run = resolve_config(opts)
     t0 = time.perf_counter()
     envs = make_envs(opts, run)
@@ -373,9 +388,15 @@ class _Experiment:
     directory, and what they share (the expert env-steps so far, the evaluation callback)."""
 
     def __init__(
-        self, opts: TrainOptions, run: RunConfig, envs: Envs, model: BaseAlgorithm,
-        out_dir: OutputDir, argv: Sequence[str] | None, t0: float,
-    ) -> None:  # fmt: skip
+        self,
+        opts: TrainOptions,
+        run: RunConfig,
+        envs: Envs,
+        model: BaseAlgorithm,
+        out_dir: OutputDir,
+        argv: Sequence[str] | None,
+        t0: float,
+    ) -> None:
         self.opts, self.run, self.envs, self.model = opts, run, envs, model
         self.out_dir, self.out, self.argv, self.t0 = out_dir, out_dir.path, argv, t0
         self.normalize_obs = envs.normalize_obs
@@ -392,17 +413,27 @@ class _Experiment:
     def save(self, path: Path) -> Path:
         """The model as it is now, with its metadata, at ``path`` (listed in the manifest)."""
         opts, model, vn = self.opts, self.model, self.envs.vn
-        extra = {"method": opts.method_name, "seed": opts.seed, "rl_env_steps":
-                 int(model.num_timesteps), "expert_env_steps": self.expert_steps}  # fmt: skip
+        extra = {
+            "method": opts.method_name,
+            "seed": opts.seed,
+            "rl_env_steps": int(model.num_timesteps),
+            "expert_env_steps": self.expert_steps,
+        }
         self.out_dir.register(path.name)
         return save_agent(
-            model, path, algo=opts.algo, env_kwargs=self.run.train_kwargs,
+            model,
+            path,
+            algo=opts.algo,
+            env_kwargs=self.run.train_kwargs,
             obs_rms=vn.obs_rms if vn is not None and vn.norm_obs else None,
             clip_obs=vn.clip_obs if vn is not None else 10.0,
-            epsilon=vn.epsilon if vn is not None else 1e-8, extra=extra, env_id=opts.env_id,
-            residual_bound=opts.residual, residual_gate=self.run.hp.get("residual_gate"),
+            epsilon=vn.epsilon if vn is not None else 1e-8,
+            extra=extra,
+            env_id=opts.env_id,
+            residual_bound=opts.residual,
+            residual_gate=self.run.hp.get("residual_gate"),
             observation_history=self.run.history,
-        )  # fmt: skip
+        )
 
     def _eval_policy(self) -> Callable[[BaseAlgorithm], Any] | None:
         """``model -> policy`` that the evaluations score: a residual agent over its expert, a
@@ -433,9 +464,10 @@ class _Experiment:
         self.out_dir.register("monitor.csv")
         monitor = self.envs.monitor
         monitor.results_writer = ResultsWriter(
-            str(monitor_tmp), header={"t_start": monitor.t_start, "env_id": self.opts.env_id},
+            str(monitor_tmp),
+            header={"t_start": monitor.t_start, "env_id": self.opts.env_id},
             extra_keys=MONITOR_INFO_KEYS,
-        )  # fmt: skip
+        )
         if self.opts.tensorboard:
             self.out_dir.register("tb")
         return monitor_tmp
@@ -450,12 +482,21 @@ class _Experiment:
             data = self.pretrain(x0, w0)
             self.bc_time = time.perf_counter() - self.t0
             self.cb = TrackingEvalCallback(
-                x0=x0, w0=w0, env_kwargs=self.run.eval_kwargs, eval_freq=eval_freq,
-                run_dir=self.out, save=self.save, normalize_obs=self.normalize_obs,
-                step_offset=self.expert_steps, t0=self.t0, write_json=self.out_dir.write_json,
-                on_eval=on_eval, log=_tqdm_line if self.opts.progress_bar else None,
-                policy=self.eval_policy, plants=self.envs.eval_plants,
-            )  # fmt: skip
+                x0=x0,
+                w0=w0,
+                env_kwargs=self.run.eval_kwargs,
+                eval_freq=eval_freq,
+                run_dir=self.out,
+                save=self.save,
+                normalize_obs=self.normalize_obs,
+                step_offset=self.expert_steps,
+                t0=self.t0,
+                write_json=self.out_dir.write_json,
+                on_eval=on_eval,
+                log=_tqdm_line if self.opts.progress_bar else None,
+                policy=self.eval_policy,
+                plants=self.envs.eval_plants,
+            )
             self.learn(self.cb, data)
         except KeyboardInterrupt:
             return True
@@ -469,8 +510,13 @@ class _Experiment:
         _write_config(self.out_dir, opts, run, self.argv, bc_logs=[], x0=x0, w0=w0)
         data = None
         if opts.bc:
-            data, bc_logs = dagger(self.model, run.bc_cfg, seed=opts.seed,
-                                   env_kwargs=run.train_kwargs, vec_normalize=vn)  # fmt: skip
+            data, bc_logs = dagger(
+                self.model,
+                run.bc_cfg,
+                seed=opts.seed,
+                env_kwargs=run.train_kwargs,
+                vec_normalize=vn,
+            )
             self.expert_steps += data.env_steps
             if vn is not None and run.bc_cfg.freeze_normalization:
                 vn.training = False  # the clone's inputs and reward scale stay fixed
@@ -491,10 +537,13 @@ class _Experiment:
             expert = make_bc_expert(bc_cfg, dt=dt, tau_max=tau_max)
             steps = math.ceil(opts.prefill / bc_cfg.n_envs)
             data = collect_transitions(
-                expert, n_envs=bc_cfg.n_envs, steps_per_env=steps,
-                seed=opts.seed + 500_000, env_kwargs=train_kwargs,
+                expert,
+                n_envs=bc_cfg.n_envs,
+                steps_per_env=steps,
+                seed=opts.seed + 500_000,
+                env_kwargs=train_kwargs,
                 action_noise=bc_cfg.action_noise,
-            )  # fmt: skip
+            )
             self.expert_steps += data.env_steps
         prefill_replay_buffer(self.model, _head(data, opts.prefill))
         return data
@@ -504,12 +553,17 @@ class _Experiment:
         opts, bc_cfg = self.opts, self.run.bc_cfg
         callbacks: list[BaseCallback] = [cb]
         if data is not None and opts.bc and _fine_tunes(opts.algo, bc_cfg):
-            callbacks.append(CloneFineTuneCallback(
-                data, self.normalize_obs, critic_warmup_steps=bc_cfg.critic_warmup_steps,
-                bc_coef=bc_cfg.finetune_bc_coef,
-                anneal_steps=bc_cfg.finetune_bc_anneal_steps,
-                batch_size=bc_cfg.batch_size, seed=opts.seed,
-            ))  # fmt: skip
+            callbacks.append(
+                CloneFineTuneCallback(
+                    data,
+                    self.normalize_obs,
+                    critic_warmup_steps=bc_cfg.critic_warmup_steps,
+                    bc_coef=bc_cfg.finetune_bc_coef,
+                    anneal_steps=bc_cfg.finetune_bc_anneal_steps,
+                    batch_size=bc_cfg.batch_size,
+                    seed=opts.seed,
+                )
+            )
         if opts.progress_bar:
             callbacks.append(TqdmCallback())
         return callbacks
@@ -557,10 +611,16 @@ class _Experiment:
     ) -> TrainResult:
         """The run's result, written to ``summary.json``."""
         result = TrainResult(
-            run_dir=self.out, model_path=model_path, rl_env_steps=int(self.model.num_timesteps),
-            expert_env_steps=self.expert_steps, wall_time=wall, bc_wall_time=self.bc_time,
-            final_eval=final or {}, eval_curve=self.curve, interrupted=interrupted,
-        )  # fmt: skip
+            run_dir=self.out,
+            model_path=model_path,
+            rl_env_steps=int(self.model.num_timesteps),
+            expert_env_steps=self.expert_steps,
+            wall_time=wall,
+            bc_wall_time=self.bc_time,
+            final_eval=final or {},
+            eval_curve=self.curve,
+            interrupted=interrupted,
+        )
         summary = {k: v for k, v in asdict(result).items() if k not in ("run_dir", "model_path")}
         summary["model_path"] = str(model_path)
         self.out_dir.write_json("summary.json", summary, indent=1)

@@ -168,15 +168,22 @@ def _rdb_storage(url: str, engine_kwargs: dict[str, Any]) -> Any:
 
 
 def open_study(
-    storage: str, study: str, out: Path, *, pruner: optuna.pruners.BasePruner | None = None,
+    storage: str,
+    study: str,
+    out: Path,
+    *,
+    pruner: optuna.pruners.BasePruner | None = None,
     sampler_seed: int | None = None,
-) -> optuna.Study:  # fmt: skip
+) -> optuna.Study:
     """Create or join the study ``study`` in ``storage`` (maximised; TPE sampler)."""
     return optuna.create_study(
-        storage=_storage(storage, out), study_name=study, direction="maximize",
-        load_if_exists=True, sampler=optuna.samplers.TPESampler(seed=sampler_seed),
+        storage=_storage(storage, out),
+        study_name=study,
+        direction="maximize",
+        load_if_exists=True,
+        sampler=optuna.samplers.TPESampler(seed=sampler_seed),
         pruner=pruner if pruner is not None else optuna.pruners.NopPruner(),
-    )  # fmt: skip
+    )
 
 
 def _pruner(name: str) -> optuna.pruners.BasePruner:
@@ -234,10 +241,18 @@ def tune(
     st.set_user_attr("algo", spec.name)
     st.set_user_attr("env_id", env_id)
     objective = _Objective(
-        spec=spec, base=base, config=dict(config or {}), out=out, env_id=env_id,
-        budget=budget, n_envs=envs, evals=evals, eval_episodes=eval_episodes, seed=seed,
+        spec=spec,
+        base=base,
+        config=dict(config or {}),
+        out=out,
+        env_id=env_id,
+        budget=budget,
+        n_envs=envs,
+        evals=evals,
+        eval_episodes=eval_episodes,
+        seed=seed,
         quiet=quiet,
-    )  # fmt: skip
+    )
     if trials:
         st.optimize(objective, n_trials=trials, timeout=timeout, catch=())
     return st
@@ -279,11 +294,18 @@ class _Objective:
         sampled = sample_hyperparams(trial, spec, self.base, envs)
         cfg = {**self.config, **sampled}
         return TrainOptions(
-            algo=spec.name, out=self.out / f"trial_{trial.number:04d}", env_id=self.env_id,
-            timesteps=budget, seed=self.seed, n_envs=envs, config=cfg,
-            eval_freq=max(envs, budget // self.evals), eval_episodes=self.eval_episodes,
-            progress_bar=False, method=f"tune:{spec.name}",
-        )  # fmt: skip
+            algo=spec.name,
+            out=self.out / f"trial_{trial.number:04d}",
+            env_id=self.env_id,
+            timesteps=budget,
+            seed=self.seed,
+            n_envs=envs,
+            config=cfg,
+            eval_freq=max(envs, budget // self.evals),
+            eval_episodes=self.eval_episodes,
+            progress_bar=False,
+            method=f"tune:{spec.name}",
+        )
 
     def run_trial(self, trial: optuna.Trial, opts: TrainOptions) -> tuple[TrainResult, bool]:
         """Train the trial's run, each evaluation reported to Optuna; the result, and whether
@@ -337,8 +359,9 @@ class _Objective:
             f"trial {trial.number}: {state} after {res.rl_env_steps} env-steps "
             f"({steps_s:.0f} env-steps/s); best eval success {best['success_rate']:.2f}, "
             f"RMS {best['rms_error_median']:.3g} rad (score {score:.4f})",
-            file=sys.stderr, flush=True,
-        )  # fmt: skip
+            file=sys.stderr,
+            flush=True,
+        )
 
 
 def export_best(study: optuna.Study, path: Path, *, algo: str, env_id: str) -> Path:
@@ -358,8 +381,10 @@ def export_best(study: optuna.Study, path: Path, *, algo: str, env_id: str) -> P
     fixed = optuna.trial.FixedTrial(best.params)
     tuned = set(sample_hyperparams(fixed, get_algo(algo), default, int(hp.get("n_envs", 1))))
     steps = best.user_attrs.get("rl_env_steps")
-    tag = (f"ours: pendubot tune, study {study.study_name}, trial {best.number} "
-           f"(score {best.value:.4f}, {steps} env-steps)")  # fmt: skip
+    tag = (
+        f"ours: pendubot tune, study {study.study_name}, trial {best.number} "
+        f"(score {best.value:.4f}, {steps} env-steps)"
+    )
     out_sources = {
         k: tag if k in tuned or default.get(k) != v else sources.get(k, "") for k, v in hp.items()
     }
