@@ -61,7 +61,7 @@ _EXPORTS: dict[str, str] = {
     "run_sweep": "agents.evaluation.robustness",
     # rl
     "shipped_curves": "agents.rl.learning_curves",
-    "TrainOptions": "agents.rl.train",
+    "TrainOptions": "agents.rl.config",
     "train": "agents.rl.train",
 }
 
@@ -133,8 +133,9 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
         policy_label,
     )
     from agents.policies.sb3_models import load_agent, save_agent, shipped_agents
+    from agents.rl.config import TrainOptions
     from agents.rl.learning_curves import shipped_curves
-    from agents.rl.train import TrainOptions, train
+    from agents.rl.train import train
 
 
 def __getattr__(name: str) -> Any:

@@ -96,7 +96,7 @@ class Variant:
     seeds : tuple of int
         The seeds the table shows.
     algo, n_envs, timesteps, eval_freq, eval_episodes
-        :class:`agents.rl.train.TrainOptions` fields (None: the entry's).
+        :class:`agents.rl.config.TrainOptions` fields (None: the entry's).
     speed_only : bool
         Record env-steps/s only (no suite scoring): the ``algo-speed`` table.
     bc : bool
@@ -235,13 +235,13 @@ def expert_scores() -> dict[str, dict[str, float]]:
 
 
 def train_options(name: str, seed: int, runs: Path) -> Any:
-    """The :class:`agents.rl.train.TrainOptions` of one (variant, seed).
+    """The :class:`agents.rl.config.TrainOptions` of one (variant, seed).
 
     The overrides are parsed as ``pendubot train --config FILE`` parses a file
     (:func:`agents.zoo.parse_entry`: ``policy_kwargs`` from the Zoo's ``"dict(...)"``
     string), so a variant reads like a line of ``ppo.yml``.
     """
-    from agents.rl.train import TrainOptions
+    from agents.rl.config import TrainOptions
     from agents.zoo import parse_entry
 
     v = VARIANTS[name]
@@ -287,8 +287,8 @@ def run_job(name: str, seed: int, runs: Path) -> dict[str, Any]:
 
 def best_step(curve: list[dict[str, Any]]) -> int | None:
     """Env-steps of the evaluation ``best_model.zip`` was saved at: the rule of
-    :func:`agents.rl.train.checkpoint_score` (the first of equals)."""
-    from agents.rl.train import checkpoint_score
+    :func:`agents.rl.callbacks.checkpoint_score` (the first of equals)."""
+    from agents.rl.callbacks import checkpoint_score
 
     best, at = None, None
     for r in curve:

@@ -56,7 +56,7 @@ def run_study(trials: int, runs: Path, export: Path) -> dict[str, Any]:
     trial written to ``export`` (its overrides as data under ``"config"``)."""
     import optuna
 
-    from agents.rl.train import read_config
+    from agents.rl.config import read_config
     from agents.rl.tune import export_best, tune
 
     out = runs / "study"
@@ -89,7 +89,8 @@ def run_study(trials: int, runs: Path, export: Path) -> dict[str, Any]:
 
 def train_and_score(name: str, config: dict[str, Any], runs: Path) -> dict[str, Any]:
     """Stage 3, one row: ``pendubot train`` at the entry's budget, then suite v1."""
-    from agents.rl.train import TrainOptions, train
+    from agents.rl.config import TrainOptions
+    from agents.rl.train import train
     from benchmarks.ppo_variants import best_step, score_policy
 
     out = runs / name
