@@ -107,3 +107,87 @@ def test_episode_result_row() -> None:
     c = quick_suite().conditions[0]
     row = EpisodeResult("zero", c, {"rms_error": 1.0}).row()
     assert row["condition"] == c.name and row["amplitude"] == pytest.approx(np.hypot(*c.w0))
+
+
+class _CountingPolicy:
+    """A policy that sees only the observation (as an SB3 agent does): a proportional law
+    on ``q2 - w2``, which records the batch size of every ``predict`` call."""
+
+    def __init__(self) -> None:
+        self.batch_sizes: list[int] = []
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        obs = np.asarray(observation)
+        self.batch_sizes.append(obs.shape[0])
+        return np.clip(-0.5 * obs[:, 1:2], -1.0, 1.0).astype(np.float32), state
+
+
+def test_an_observation_policy_runs_every_condition_in_one_closed_loop(monkeypatch) -> None:
+    """A policy object shared by every group (what ``make_policy`` returns for an SB3 model)
+    is asked once per control period for all the episodes, however many plants and
+    references the suite holds, and each episode scores what its own group alone gives."""
+    suite = quick_suite()
+    conditions = suite.conditions
+    assert len({(c.plant, c.alpha) for c in conditions}) > 1  # several groups
+    shared = _CountingPolicy()
+    monkeypatch.setattr("agents.evaluation.evaluate.make_policy", lambda *a, **k: shared)
+    together = run_conditions("ppo:any", conditions, duration=3.0, dt=suite.dt)
+    steps = round(3.0 / suite.dt)
+    assert len(shared.batch_sizes) <= steps  # one call per period (fewer once all froze)
+    assert shared.batch_sizes[0] == len(conditions)
+    alone = []
+    for c in conditions:  # a fresh object per call: every condition is a closed loop of its own
+        monkeypatch.setattr(
+            "agents.evaluation.evaluate.make_policy", lambda *a, **k: _CountingPolicy()
+        )
+        alone += run_conditions("ppo:any", [c], duration=3.0, dt=suite.dt)
+    for a, b in zip(together, alone, strict=True):
+        # the rows of one batch are independent: the same trajectory bit for bit
+        assert a.metrics == b.metrics or all(
+            a.metrics[k] == b.metrics[k] or (np.isnan(a.metrics[k]) and np.isnan(b.metrics[k]))
+            for k in a.metrics
+        )
+
+
+def test_controllers_stay_one_closed_loop_per_plant_and_frequency(monkeypatch) -> None:
+    """A regulator is designed for the frequency and the torque limit: each group gets the
+    policy built for it (a new object per call), so the groups never share a loop."""
+    suite = quick_suite()
+    made: list[object] = []
+
+    def make(*args, **kwargs):
+        made.append(_CountingPolicy())
+        return made[-1]
+
+    monkeypatch.setattr("agents.evaluation.evaluate.make_policy", make)
+    run_conditions("expert", suite.conditions, duration=1.0, dt=suite.dt)
+    groups = {(c.plant, c.alpha): 0 for c in suite.conditions}
+    for c in suite.conditions:
+        groups[(c.plant, c.alpha)] += 1
+    assert len(made) == len(groups)
+    assert sorted(p.batch_sizes[0] for p in made) == sorted(groups.values())
+
+
+@pytest.mark.parametrize("threads", ["0", "-1", "257"])
+def test_cli_evaluate_threads_out_of_range(threads: str, capsys) -> None:
+    assert main(["evaluate", "--threads", threads, "--episodes", "1"]) == 2
+    assert "--threads must be in [1, 256]" in capsys.readouterr().err
+
+
+def test_threads_are_set_for_sb3_policies_only() -> None:
+    """``--threads`` sets torch's thread count when a policy needs torch, as ``pendubot
+    train`` does, and leaves torch alone (not even imported) for the controllers."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "from agents.cli.common import use_torch_threads\n"
+        "use_torch_threads(3, ['expert', 'zero'])\n"
+        "print('torch' in sys.modules)\n"
+        "use_torch_threads(3, ['expert', 'shipped:ppo'])\n"
+        "import torch\n"
+        "print(torch.get_num_threads())\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "3"], out.stdout + out.stderr

@@ -272,3 +272,27 @@ def test_cli_writes_the_table_csv_and_one_plot_per_axis(tmp_path, capsys):
     rows = (out / "robustness.csv").read_text().splitlines()
     assert len(rows) == 1 + 2 * 4  # header + (2 policies x 4 levels)
     assert "Scores" in capsys.readouterr().out
+
+
+def test_an_sb3_policy_is_asked_once_per_period_for_every_group(monkeypatch):
+    """An SB3 agent has no design alpha: the groups of the alpha-known axis use the same
+    object as the rest, and it is asked once per control period for all the sweep's rows,
+    not once per design (which would be a forward pass per group)."""
+    calls: list[int] = []
+
+    class Shared:
+        def predict(self, observation, state=None, episode_start=None, deterministic=True):
+            calls.append(len(observation))
+            return np.clip(-0.5 * observation[:, 1:2], -1, 1).astype(np.float32), state
+
+    shared = Shared()
+    monkeypatch.setattr("agents.policies.registry.make_policy", lambda *a, **k: shared)
+    cfg = sweep(
+        Axis("alpha", "alpha", (0.6,), 0.3, "rad/s"),
+        Axis("alpha_known", "alpha_known", (0.45, 0.6), 0.3, "rad/s"),
+        duration=1.0,
+        window_start=0.5,
+    )
+    run_sweep(["ppo:any"], cfg)
+    assert 0 < len(calls) <= round(1.0 / cfg.dt)
+    assert len(set(calls)) == 1 and calls[0] >= 3  # every row, every call

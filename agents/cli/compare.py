@@ -10,6 +10,7 @@ import argparse
 import time
 from pathlib import Path
 
+from agents.cli.common import add_threads_argument, use_torch_threads
 from agents.evaluation.compare import compare
 from agents.evaluation.suite import default_suite, quick_suite
 from agents.outputs import OutputDir, UsageError
@@ -46,6 +47,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="replace a previous run in --out (the files of its manifest)",
     )
+    add_threads_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -55,6 +57,7 @@ def run(args: argparse.Namespace) -> int:
     suite = quick_suite() if args.quick else default_suite()
     grid = min(args.grid, 21) if args.quick else args.grid
     try:
+        use_torch_threads(args.threads, policies)
         if grid < 0 or grid == 1:
             raise ValueError("--grid must be 0 or >= 2")
         if grid:

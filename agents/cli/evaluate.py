@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 from agents import outputs
+from agents.cli.common import add_threads_argument, use_torch_threads
 from agents.evaluation.evaluate import (
     check_size,
     evaluate_episodes,
@@ -59,6 +60,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the first reset (0)")
     parser.add_argument("--dt", type=float, default=0.01, help="control period, s (0.01)")
     parser.add_argument("--json", type=Path, default=None, help="write the metrics here")
+    add_threads_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -67,6 +69,7 @@ def run(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     try:
+        use_torch_threads(args.threads, [args.policy])
         if args.json is not None:
             outputs.check_output_file(args.json, what="--json")
         check_int(args.episodes, "--episodes", minimum=1)

@@ -6,6 +6,7 @@ import argparse
 import math
 from pathlib import Path
 
+from agents.cli.common import add_threads_argument, use_torch_threads
 from agents.evaluation.roa import (
     check_grid,
     check_tau_max,
@@ -64,6 +65,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="replace a previous run in --out (the files of its manifest)",
     )
+    add_threads_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -72,6 +74,7 @@ def run(args: argparse.Namespace) -> int:
 
     names = args.policy or available_policies(include_shipped=False)
     try:
+        use_torch_threads(args.threads, names)
         names = check_distinct(names)
         check_grid(args.grid)
         tau_max = check_tau_max(args.tau_max, names)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from agents.cli.common import add_threads_argument, use_torch_threads
 from agents.evaluation.robustness import (
     DEFAULT_SWEEP,
     QUICK_SWEEP,
@@ -50,6 +51,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="replace a previous run in --out (the files of its manifest)",
     )
+    add_threads_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -65,6 +67,7 @@ def run(args: argparse.Namespace) -> int:
     )
 
     try:
+        use_torch_threads(args.threads, args.policy or available_policies())
         if args.quick and args.sweep is not None:
             raise ValueError("--quick and --sweep are exclusive")
         config = QUICK_SWEEP if args.quick else DEFAULT_SWEEP

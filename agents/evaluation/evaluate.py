@@ -1,5 +1,5 @@
 """Score any policy on a set of initial conditions, through one path: the batched closed loop
-(:func:`agents.evaluation.batch_rollout.batched_closed_loop`, row for row the env's own dynamics)
+(:func:`agents.evaluation.batch_rollout.rollout_batches`, row for row the env's own dynamics)
 and the metrics of :mod:`agents.evaluation.metrics`.
 
 * :func:`run_suite` runs a :class:`agents.evaluation.suite.Suite` (``pendubot compare``),
@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from agents import outputs
-from agents.evaluation.batch_rollout import batched_closed_loop
+from agents.evaluation.batch_rollout import rollout_batches, start_batch
 from agents.evaluation.metrics import (
     MetricsConfig,
     compute_metrics,
@@ -28,6 +28,7 @@ from agents.evaluation.metrics import (
 )
 from agents.evaluation.rollout import Trajectory
 from agents.evaluation.suite import Condition, Suite
+from agents.policies.base import Policy
 from agents.policies.registry import (
     make_policy,
 )
@@ -163,38 +164,55 @@ def run_conditions(
     dt = check_positive(dt, "dt")
     check_size(len(conditions), duration, dt)
     cfg = config or MetricsConfig()
+    results: list[EpisodeResult | None] = [None] * len(conditions)
+    for pol, members in _closed_loops(policy, conditions, dt, nominal):
+        batches = [
+            start_batch(
+                [conditions[i].x0 for i in idx], [conditions[i].w0 for i in idx],
+                duration=duration, dt=dt, params=plant, exo=exo, tau_max=plant.tau_max,
+            )
+            for plant, exo, idx in members
+        ]  # fmt: skip
+        out = rollout_batches(pol, batches)
+        rows = [i for _, _, idx in members for i in idx]
+        for j, i in enumerate(rows):
+            traj = out.trajectory(j)
+            results[i] = EpisodeResult(
+                policy, conditions[i], compute_metrics(traj, cfg),
+                traj if keep_trajectories else None,
+            )  # fmt: skip
+        if progress is not None:
+            progress.update(len(rows))
+    return [r for r in results if r is not None]
+
+
+_Member = tuple[PendubotParams, ExosystemParams, list[int]]
+
+
+def _closed_loops(
+    policy: str, conditions: Sequence[Condition], dt: float, nominal: PendubotParams | None
+) -> list[tuple[Policy, list[_Member]]]:
+    """The closed loops that run ``conditions``: one per policy object and torque limit.
+
+    The conditions are grouped by plant and reference frequency, and the policy is built for
+    each group (a regulator is designed for the frequency and the torque limit). Groups
+    whose policy is one and the same object (an SB3 agent, which sees only the
+    observation: :func:`~agents.policies.registry.make_policy` returns the loaded model) run
+    in one closed loop, each group a batch of its own: one forward pass per control period
+    for every episode.
+    """
     groups: dict[tuple[PendubotParams, float], list[int]] = {}
     for i, c in enumerate(conditions):
         if not isinstance(c, Condition):
             raise TypeError(f"conditions[{i}] must be a Condition, got {type(c).__name__}")
         groups.setdefault((c.plant, c.alpha), []).append(i)
-    results: list[EpisodeResult | None] = [None] * len(conditions)
+    loops: dict[tuple[int, float], tuple[Policy, list[_Member]]] = {}
     for (plant, alpha), idx in groups.items():
         pol = make_policy(policy, params=nominal, alpha=alpha, dt=dt, tau_max=plant.tau_max)
-        x0 = np.array([conditions[i].x0 for i in idx], dtype=np.float64)
-        w0 = np.array([conditions[i].w0 for i in idx], dtype=np.float64)
-        amp = float(np.hypot(w0[0, 0], w0[0, 1]))
-        out = batched_closed_loop(
-            pol,
-            x0,
-            w0,
-            duration=duration,
-            dt=dt,
-            params=plant,
-            exo=ExosystemParams(alpha=alpha, amplitude=amp),
-            tau_max=plant.tau_max,
-        )
-        for j, i in enumerate(idx):
-            traj = out.trajectory(j)
-            results[i] = EpisodeResult(
-                policy,
-                conditions[i],
-                compute_metrics(traj, cfg),
-                traj if keep_trajectories else None,
-            )
-        if progress is not None:
-            progress.update(len(idx))
-    return [r for r in results if r is not None]
+        amp = float(np.hypot(*conditions[idx[0]].w0))
+        member = (plant, ExosystemParams(alpha=alpha, amplitude=amp), idx)
+        loops.setdefault((id(pol), plant.tau_max), (pol, []))[1].append(member)
+    return list(loops.values())
 
 
 def run_suite(

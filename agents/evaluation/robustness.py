@@ -647,12 +647,14 @@ def _group_policy(
                 if name in POLICY_NAMES
                 else base  # SB3 agents have no design alpha: they only see w
             )
-    keys = list(designs)
-    row_sets = [
-        np.concatenate([g.rows for g in groups if g.policy_key == key] or [np.zeros(0, int)])
-        for key in keys
-    ]
-    return _RowSplitPolicy([designs[k] for k in keys], row_sets, n)
+    # one predict per distinct policy: an SB3 agent serves every design alpha at once
+    shared: dict[int, tuple[Policy, list[NDArray[np.int64]]]] = {}
+    for key, pol in designs.items():
+        rows = [g.rows for g in groups if g.policy_key == key]
+        shared.setdefault(id(pol), (pol, []))[1].extend(rows)
+    policies = [pol for pol, _ in shared.values()]
+    row_sets = [np.concatenate(rows or [np.zeros(0, int)]) for _, rows in shared.values()]
+    return _RowSplitPolicy(policies, row_sets, n)
 
 
 def _level_rows(
