@@ -6,41 +6,46 @@ driver. The plant (:class:`~pendubot_env.params.PendubotParams`, torque limit in
 the exosystem (:class:`~pendubot_env.params.ExosystemParams`) are separate objects, so that a
 robustness study can change the plant while the task stays the same.
 
-The compiled kernels take one float64 array built by :meth:`TaskConfig.kernel_record`; the
-``REC_*`` constants name its entries.
+Each field of :class:`TaskConfig` carries its unit, description and range
+(:class:`FieldSpec`): they validate it, make it a keyword argument of the env and a line of
+its docs, and place it in the one float64 array the compiled kernels read
+(:meth:`TaskConfig.kernel_record`, laid out by :data:`RECORD_LAYOUT`, whose entries the
+``REC_*`` constants name).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from pendubot_env.params import ExosystemParams, PendubotParams
-from pendubot_env.validation import as_state, check_int, check_positive
+from pendubot_env.validation import as_state, check_int, check_positive, check_real
 
 __all__ = [
     "HALF_PI",
     "Q1_OBS_HIGH",
     "Q1_OBS_LOW",
+    "RECORD_LAYOUT",
     "REC_ALPHA",
     "REC_AMPLITUDE",
-    "REC_ANGLE_RANGE",
-    "REC_COEFFS",
+    "REC_COEFFICIENTS",
     "REC_DT",
-    "REC_H",
-    "REC_MAX_STEPS",
-    "REC_PHASE_HI",
-    "REC_PHASE_LO",
+    "REC_EPISODE_DURATION",
+    "REC_INIT_ANGLE_RANGE",
+    "REC_INIT_VELOCITY_RANGE",
+    "REC_MAX_EPISODE_STEPS",
+    "REC_PHASE_RANGE",
     "REC_POSTURE_GATE",
     "REC_POSTURE_SCALE",
     "REC_POSTURE_WEIGHT",
     "REC_Q1_BOUND",
     "REC_Q2_BOUND",
     "REC_SIZE",
+    "REC_SUBSTEP",
     "REC_SUBSTEPS",
     "REC_TAU_MAX",
     "REC_TORQUE_WEIGHT",
@@ -48,11 +53,13 @@ __all__ = [
     "REC_TRACKING_WEIGHT",
     "REC_TRACKING_WIDE_SCALE",
     "REC_TRACKING_WIDE_WEIGHT",
-    "REC_VELOCITY_RANGE",
     "V1_REWARD",
     "V2_REWARD",
     "VELOCITY_BOUND",
+    "FieldSpec",
     "TaskConfig",
+    "default_text",
+    "task_fields",
 ]
 
 HALF_PI = 0.5 * math.pi
@@ -62,35 +69,6 @@ VELOCITY_BOUND = 40.0
 #: dtype), so that clipping in float64 and casting lands exactly on the space's bounds.
 Q1_OBS_LOW = float(np.float32(HALF_PI - math.pi))
 Q1_OBS_HIGH = float(np.float32(HALF_PI + math.pi))
-
-# The layout of TaskConfig.kernel_record: scalars first, then PendubotParams.coefficients.
-(
-    REC_DT,
-    REC_H,
-    REC_SUBSTEPS,
-    REC_MAX_STEPS,
-    REC_TAU_MAX,
-    REC_ALPHA,
-    REC_AMPLITUDE,
-    REC_TRACKING_SCALE,
-    REC_TORQUE_WEIGHT,
-    REC_Q1_BOUND,
-    REC_Q2_BOUND,
-    REC_ANGLE_RANGE,
-    REC_VELOCITY_RANGE,
-    REC_PHASE_LO,
-    REC_PHASE_HI,
-    REC_TRACKING_WEIGHT,
-    REC_TRACKING_WIDE_SCALE,
-    REC_TRACKING_WIDE_WEIGHT,
-    REC_POSTURE_SCALE,
-    REC_POSTURE_WEIGHT,
-    REC_POSTURE_GATE,
-    REC_COEFFS,
-) = range(22)
-#: Length of the record: the 21 scalars and the 9 coefficients of the dynamics.
-REC_SIZE = REC_COEFFS + 9
-
 
 #: The reward weights of ``PendubotTrack-v1`` (the other fields keep the defaults, which are
 #: v0's). The three positive terms weigh 1/3 each, so that the largest reward of a step is 1
@@ -112,43 +90,114 @@ V2_REWARD: dict[str, float | bool] = {**V1_REWARD, "posture_gate": True}
 
 
 @dataclass(frozen=True)
-class TaskConfig:
-    """The task's settings: time step, episode length, reward weights, bounds, start.
+class FieldSpec:
+    """What a :class:`TaskConfig` field means and which values it takes (its ``metadata``).
+
+    The fields of :class:`TaskConfig` are the single source of the task's settings: their
+    specs validate them, give the env its keyword arguments and the table of its docstring,
+    and lay out the kernel record (:data:`RECORD_LAYOUT`).
 
     Parameters
     ----------
-    dt : float
-        Control period, s (> 0). The torque is held over it.
-    substeps : int
-        Classical RK4 steps per control period (>= 1).
-    episode_duration : float
-        Truncation time, s: ``max_episode_steps = max(1, round(episode_duration / dt))``.
-    tracking_scale : float
-        ``sigma`` of the tracking reward ``exp(-|q2 - w2| / sigma)``, rad (> 0).
-    torque_weight : float
-        ``lambda`` of the torque penalty ``-lambda a^2`` (>= 0).
-    tracking_weight : float
-        Weight of the tracking term (>= 0; 1 in v0).
-    tracking_wide_scale, tracking_wide_weight : float
-        Scale (rad, > 0) and weight (>= 0; 0 in v0) of the wide tracking term
-        ``exp(-|q2 - w2| / tracking_wide_scale)``.
-    posture_scale, posture_weight : float
-        Scale (rad, > 0) and weight (>= 0; 0 in v0) of the posture term
-        ``exp(-|q1 + q2 - pi/2| / posture_scale)``: link 2 vertical.
-    posture_gate : bool
-        Multiply both tracking terms by the posture kernel ``exp(-|q1 + q2 - pi/2| /
-        posture_scale)`` (True in v2, False in v0 and v1): the output on the reference pays
-        only with link 2 vertical.
-    init_angle_range, init_velocity_range : float
-        Half-widths of the uniform start around upright, rad and rad/s (>= 0; the angle
-        range below pi/2 and below both bounds, the velocity range at most
-        :data:`VELOCITY_BOUND`).
-    phase_range : tuple of float
-        ``(low, high)`` of the uniform initial exosystem phase, rad.
-    q1_bound : float
-        Termination when ``|q1 - pi/2| >= q1_bound`` (in (0, pi]).
-    q2_bound : float
-        Termination when ``|q2| >= q2_bound`` (in (0, pi/2], the paper's admissible region).
+    unit : str
+        SI unit of the value (``"-"`` for none).
+    description : str
+        One line for the docs (numpydoc and the env's table).
+    kind : {"real", "int", "bool", "pair"}
+        A finite real, an integer, a bool, or a pair of finite reals ``(low, high)`` with
+        ``low <= high``.
+    low, high : float
+        Bounds of a ``"real"`` (or the smallest ``"int"``); infinite for none.
+    low_open, high_open : bool
+        Whether the bound itself is excluded.
+    bounds : str
+        The range as written in messages and docs, e.g. ``"(0, pi]"``; derived from the
+        bounds if empty.
+    """
+
+    unit: str
+    description: str
+    kind: str = "real"
+    low: float = -math.inf
+    high: float = math.inf
+    low_open: bool = False
+    high_open: bool = False
+    bounds: str = ""
+
+    def __post_init__(self) -> None:
+        if self.kind not in _KINDS:
+            raise ValueError(f"kind must be one of {_KINDS}, got {self.kind!r}")
+        if not self.bounds:
+            text = "True or False"
+            if self.kind in ("real", "int"):
+                lo = "(" if self.low_open else "["
+                hi = ")" if self.high_open or self.high == math.inf else "]"
+                text = f"{lo}{_number_text(self.low)}, {_number_text(self.high)}{hi}"
+            object.__setattr__(self, "bounds", text)
+
+    @property
+    def width(self) -> int:
+        """Entries of the kernel record the value takes (2 for a pair, else 1)."""
+        return 2 if self.kind == "pair" else 1
+
+    def check(self, value: Any, name: str) -> Any:
+        """``value`` validated and normalised (float, int, bool or a pair of floats).
+
+        Raises ``TypeError`` for a wrong type and ``ValueError`` for a value out of range,
+        both naming ``name``.
+        """
+        if self.kind == "bool":
+            if not isinstance(value, bool | np.bool_):
+                raise TypeError(f"{name} must be a bool, got {type(value).__name__}")
+            return bool(value)
+        if self.kind == "int":
+            return check_int(value, name, minimum=int(self.low))
+        if self.kind == "pair":
+            try:
+                lo, hi = (float(x) for x in value)
+            except (TypeError, ValueError):
+                raise TypeError(f"{name} must be a pair of floats (low, high)") from None
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+                raise ValueError(f"{name} must be finite with low <= high, got {value}")
+            return (lo, hi)
+        if self.low == 0.0 and self.high == math.inf:  # the common case, check_positive's words
+            return check_positive(value, name, strict=self.low_open)
+        v = check_real(value, name)
+        below = v <= self.low if self.low_open else v < self.low
+        above = v >= self.high if self.high_open else v > self.high
+        if below or above:
+            raise ValueError(f"{name} must be in {self.bounds}, got {value}")
+        return v
+
+
+_KINDS = ("real", "int", "bool", "pair")
+
+
+def _number_text(x: float) -> str:
+    """``x`` as the docs write it: pi/2, pi, 2 pi, inf, or the shortest repr."""
+    for value, text in ((HALF_PI, "pi/2"), (math.pi, "pi"), (2.0 * math.pi, "2 pi")):
+        if x == value:
+            return text
+    return "inf" if x == math.inf else f"{x:g}"
+
+
+def _task_field(default: Any, unit: str, description: str, **spec: Any) -> Any:
+    """A :class:`TaskConfig` field: its default and its :class:`FieldSpec`."""
+    return field(default=default, metadata={"spec": FieldSpec(unit, description, **spec)})
+
+
+_POSITIVE = {"low": 0.0, "low_open": True}
+_NON_NEGATIVE = {"low": 0.0}
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """The task's settings: time step, episode length, reward weights, bounds, start.
+
+    Every field carries a :class:`FieldSpec` (unit, description, range) in its metadata;
+    the Parameters below are generated from them, as are the env's keyword arguments
+    (:func:`pendubot_env.env.task_spec`), the table of its docstring and the kernel record
+    (:data:`RECORD_LAYOUT`). A new field is one line here (and its use).
 
     Raises
     ------
@@ -156,66 +205,66 @@ class TaskConfig:
         For a wrong type or a value out of range, naming the field.
     """
 
-    dt: float = 0.01
-    substeps: int = 4
-    episode_duration: float = 30.0
-    tracking_scale: float = 0.1
-    torque_weight: float = 0.01
-    init_angle_range: float = 0.2
-    init_velocity_range: float = 0.1
-    phase_range: tuple[float, float] = field(default=(0.0, 2.0 * math.pi))
-    q1_bound: float = HALF_PI
-    q2_bound: float = HALF_PI
-    tracking_weight: float = 1.0
-    tracking_wide_scale: float = 0.5
-    tracking_wide_weight: float = 0.0
-    posture_scale: float = 0.3
-    posture_weight: float = 0.0
-    posture_gate: bool = False
+    dt: float = _task_field(0.01, "s", "Control period; the torque is held over it", **_POSITIVE)
+    substeps: int = _task_field(4, "-", "Classical RK4 steps per control period", kind="int",
+                                low=1)  # fmt: skip
+    episode_duration: float = _task_field(
+        30.0, "s", "Truncation time: max_episode_steps = max(1, round(episode_duration / dt))",
+        **_POSITIVE,
+    )  # fmt: skip
+    tracking_scale: float = _task_field(
+        0.1, "rad", "Scale sigma of the tracking term exp(-abs(q2 - w2) / sigma)", **_POSITIVE
+    )
+    torque_weight: float = _task_field(
+        0.01, "-", "Weight lambda of the torque penalty -lambda a^2", **_NON_NEGATIVE
+    )
+    init_angle_range: float = _task_field(
+        0.2, "rad", "Half-width of the uniform start of q1 - pi/2 and q2 (below both bounds)",
+        low=0.0, high=HALF_PI, high_open=True,
+    )  # fmt: skip
+    init_velocity_range: float = _task_field(
+        0.1, "rad/s", "Half-width of the uniform start of dq1 and dq2", low=0.0,
+        high=VELOCITY_BOUND,
+    )  # fmt: skip
+    phase_range: tuple[float, float] = _task_field(
+        (0.0, 2.0 * math.pi), "rad", "Low and high of the uniform initial exosystem phase",
+        kind="pair", bounds="finite, low <= high",
+    )  # fmt: skip
+    q1_bound: float = _task_field(
+        HALF_PI, "rad", "Termination when abs(q1 - pi/2) >= q1_bound", low=0.0, low_open=True,
+        high=math.pi,
+    )  # fmt: skip
+    q2_bound: float = _task_field(
+        HALF_PI, "rad", "Termination when abs(q2) >= q2_bound (the paper's admissible region)",
+        low=0.0, low_open=True, high=HALF_PI,
+    )  # fmt: skip
+    tracking_weight: float = _task_field(
+        1.0, "-", "Weight of the tracking term (1 in v0)", **_NON_NEGATIVE
+    )
+    tracking_wide_scale: float = _task_field(
+        0.5, "rad", "Scale of the wide tracking term exp(-abs(q2 - w2) / scale)", **_POSITIVE
+    )
+    tracking_wide_weight: float = _task_field(
+        0.0, "-", "Weight of the wide tracking term (0 in v0)", **_NON_NEGATIVE
+    )
+    posture_scale: float = _task_field(
+        0.3, "rad", "Scale of the posture term exp(-abs(q1 + q2 - pi/2) / scale): link 2 vertical",
+        **_POSITIVE,
+    )  # fmt: skip
+    posture_weight: float = _task_field(
+        0.0, "-", "Weight of the posture term (0 in v0)", **_NON_NEGATIVE
+    )
+    posture_gate: bool = _task_field(
+        False, "-", "Multiply both tracking terms by the posture kernel (True in v2)",
+        kind="bool",
+    )  # fmt: skip
 
     def __post_init__(self) -> None:
-        def put(name: str, value: Any) -> None:
-            object.__setattr__(self, name, value)
-
-        put("dt", check_positive(self.dt, "dt"))
-        put("substeps", check_int(self.substeps, "substeps"))
-        put("episode_duration", check_positive(self.episode_duration, "episode_duration"))
-        put("tracking_scale", check_positive(self.tracking_scale, "tracking_scale"))
-        for name in ("torque_weight", "tracking_weight", "tracking_wide_weight", "posture_weight"):
-            put(name, check_positive(getattr(self, name), name, strict=False))
-        for name in ("tracking_wide_scale", "posture_scale"):
-            put(name, check_positive(getattr(self, name), name))
-        if not isinstance(self.posture_gate, bool | np.bool_):
-            raise TypeError(f"posture_gate must be a bool, got {type(self.posture_gate).__name__}")
-        put("posture_gate", bool(self.posture_gate))
-        a = check_positive(self.init_angle_range, "init_angle_range", strict=False)
-        v = check_positive(self.init_velocity_range, "init_velocity_range", strict=False)
-        if a >= HALF_PI:
-            raise ValueError(f"init_angle_range must be in [0, pi/2), got {self.init_angle_range}")
-        if v > VELOCITY_BOUND:
-            raise ValueError(f"init_velocity_range must be in [0, {VELOCITY_BOUND}], got {v}")
-        put("init_angle_range", a)
-        put("init_velocity_range", v)
-        try:
-            lo, hi = (float(x) for x in self.phase_range)
-        except (TypeError, ValueError):
-            raise TypeError("phase_range must be a pair of floats (low, high)") from None
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
-            raise ValueError(f"phase_range must be finite with low <= high, got {self.phase_range}")
-        put("phase_range", (lo, hi))
-        q1b = check_positive(self.q1_bound, "q1_bound")
-        q2b = check_positive(self.q2_bound, "q2_bound")
-        if q1b > math.pi:
-            raise ValueError(f"q1_bound must be in (0, pi], got {self.q1_bound}")
-        if q2b > HALF_PI:
-            raise ValueError(
-                f"q2_bound must be in (0, pi/2] (the paper's admissible region), got "
-                f"{self.q2_bound}"
-            )
-        if a >= min(q1b, q2b):
+        for f in fields(self):
+            value = f.metadata["spec"].check(getattr(self, f.name), f.name)
+            object.__setattr__(self, f.name, value)
+        if self.init_angle_range >= min(self.q1_bound, self.q2_bound):
             raise ValueError("init_angle_range must be smaller than q1_bound and q2_bound")
-        put("q1_bound", q1b)
-        put("q2_bound", q2b)
 
     # ------------------------------------------------------------------ derived
     @property
@@ -233,7 +282,11 @@ class TaskConfig:
         return replace(self, **changes)
 
     def kernel_record(self, params: PendubotParams, exo: ExosystemParams) -> NDArray[np.float64]:
-        """The float64 record the compiled kernels read (layout: the ``REC_*`` constants).
+        """The float64 record the compiled kernels read (layout: :data:`RECORD_LAYOUT`).
+
+        Every field in its order (a bool as 0 or 1, a pair in two entries), then the
+        derived values (``substep``, ``max_episode_steps``), the plant's ``tau_max``, the
+        exosystem's ``alpha`` and ``amplitude``, and the plant's nine coefficients.
 
         Parameters
         ----------
@@ -252,27 +305,19 @@ class TaskConfig:
         if not isinstance(exo, ExosystemParams):
             raise TypeError(f"exo must be an ExosystemParams, got {type(exo).__name__}")
         rec = np.empty(REC_SIZE)
-        rec[REC_DT] = self.dt
-        rec[REC_H] = self.substep
-        rec[REC_SUBSTEPS] = self.substeps
-        rec[REC_MAX_STEPS] = self.max_episode_steps
-        rec[REC_TAU_MAX] = params.tau_max
-        rec[REC_ALPHA] = exo.alpha
-        rec[REC_AMPLITUDE] = exo.amplitude
-        rec[REC_TRACKING_SCALE] = self.tracking_scale
-        rec[REC_TORQUE_WEIGHT] = self.torque_weight
-        rec[REC_Q1_BOUND] = self.q1_bound
-        rec[REC_Q2_BOUND] = self.q2_bound
-        rec[REC_ANGLE_RANGE] = self.init_angle_range
-        rec[REC_VELOCITY_RANGE] = self.init_velocity_range
-        rec[REC_PHASE_LO], rec[REC_PHASE_HI] = self.phase_range
-        rec[REC_TRACKING_WEIGHT] = self.tracking_weight
-        rec[REC_TRACKING_WIDE_SCALE] = self.tracking_wide_scale
-        rec[REC_TRACKING_WIDE_WEIGHT] = self.tracking_wide_weight
-        rec[REC_POSTURE_SCALE] = self.posture_scale
-        rec[REC_POSTURE_WEIGHT] = self.posture_weight
-        rec[REC_POSTURE_GATE] = 1.0 if self.posture_gate else 0.0
-        rec[REC_COEFFS:] = params.coefficients
+        for f in fields(self):
+            offset, width = RECORD_LAYOUT[f.name]
+            rec[offset : offset + width] = getattr(self, f.name)
+        for name, value in (
+            ("substep", self.substep),
+            ("max_episode_steps", self.max_episode_steps),
+            ("tau_max", params.tau_max),
+            ("alpha", exo.alpha),
+            ("amplitude", exo.amplitude),
+            ("coefficients", params.coefficients),
+        ):
+            offset, width = RECORD_LAYOUT[name]
+            rec[offset : offset + width] = value
         rec.flags.writeable = False
         return rec
 
@@ -311,3 +356,85 @@ class TaskConfig:
         if np.any(np.hypot(w[..., 0], w[..., 1]) >= HALF_PI):
             raise ValueError(f"{name} must have norm (the reference amplitude) < pi/2, got {w}")
         return w
+
+
+def _record_layout() -> dict[str, tuple[int, int]]:
+    """``{name: (offset, width)}`` of :meth:`TaskConfig.kernel_record`, from the fields."""
+    entries = [(f.name, f.metadata["spec"].width) for f in fields(TaskConfig)]
+    entries += [(name, 1) for name in ("substep", "max_episode_steps", "tau_max", "alpha",
+                                       "amplitude")]  # fmt: skip
+    entries.append(("coefficients", len(PendubotParams().coefficients)))  # last: see REC_SIZE
+    layout, offset = {}, 0
+    for name, width in entries:
+        layout[name] = (offset, width)
+        offset += width
+    return layout
+
+
+#: Where each value sits in :meth:`TaskConfig.kernel_record`: ``{name: (offset, width)}``,
+#: the fields of :class:`TaskConfig` in their order, then the derived values, the plant's
+#: ``tau_max``, the exosystem's ``alpha`` and ``amplitude``, and the plant's coefficients.
+#: The kernels read it through the ``REC_*`` constants below: module-level ints, which numba
+#: compiles in as constants. They are computed from the fields of this file, so the kernel
+#: cache, which is stamped with this file's source (:mod:`pendubot_env._kernels.cache`),
+#: follows any change of the layout.
+RECORD_LAYOUT: dict[str, tuple[int, int]] = _record_layout()
+# One name per entry, REC_ + the name in capitals (tests/test_env.py checks every field has
+# its constant and that it is the layout's offset); a pair's low is at the offset, its high
+# at the offset + 1.
+REC_DT = RECORD_LAYOUT["dt"][0]
+REC_SUBSTEPS = RECORD_LAYOUT["substeps"][0]
+REC_EPISODE_DURATION = RECORD_LAYOUT["episode_duration"][0]
+REC_TRACKING_SCALE = RECORD_LAYOUT["tracking_scale"][0]
+REC_TORQUE_WEIGHT = RECORD_LAYOUT["torque_weight"][0]
+REC_INIT_ANGLE_RANGE = RECORD_LAYOUT["init_angle_range"][0]
+REC_INIT_VELOCITY_RANGE = RECORD_LAYOUT["init_velocity_range"][0]
+REC_PHASE_RANGE = RECORD_LAYOUT["phase_range"][0]
+REC_Q1_BOUND = RECORD_LAYOUT["q1_bound"][0]
+REC_Q2_BOUND = RECORD_LAYOUT["q2_bound"][0]
+REC_TRACKING_WEIGHT = RECORD_LAYOUT["tracking_weight"][0]
+REC_TRACKING_WIDE_SCALE = RECORD_LAYOUT["tracking_wide_scale"][0]
+REC_TRACKING_WIDE_WEIGHT = RECORD_LAYOUT["tracking_wide_weight"][0]
+REC_POSTURE_SCALE = RECORD_LAYOUT["posture_scale"][0]
+REC_POSTURE_WEIGHT = RECORD_LAYOUT["posture_weight"][0]
+REC_POSTURE_GATE = RECORD_LAYOUT["posture_gate"][0]
+REC_SUBSTEP = RECORD_LAYOUT["substep"][0]
+REC_MAX_EPISODE_STEPS = RECORD_LAYOUT["max_episode_steps"][0]
+REC_TAU_MAX = RECORD_LAYOUT["tau_max"][0]
+REC_ALPHA = RECORD_LAYOUT["alpha"][0]
+REC_AMPLITUDE = RECORD_LAYOUT["amplitude"][0]
+REC_COEFFICIENTS = RECORD_LAYOUT["coefficients"][0]
+#: Length of the record.
+REC_SIZE = sum(RECORD_LAYOUT["coefficients"])
+
+
+def task_fields() -> tuple[tuple[str, Any, FieldSpec], ...]:
+    """``(name, default, spec)`` of every :class:`TaskConfig` field, in order."""
+    return tuple((f.name, f.default, f.metadata["spec"]) for f in fields(TaskConfig))
+
+
+def default_text(value: Any) -> str:
+    """A field's default as the docs write it (``pi/2``, ``(0, 2 pi)``, ``False``)."""
+    if isinstance(value, tuple):
+        return "(" + ", ".join(_number_text(v) for v in value) + ")"
+    if isinstance(value, bool | int):
+        return repr(value)
+    return _number_text(value)
+
+
+def _parameters_section() -> str:
+    """The numpydoc Parameters of :class:`TaskConfig`, from the field specs."""
+    lines = ["", "    Parameters", "    ----------"]
+    for name, default, spec in task_fields():
+        kind = {"real": "float", "int": "int", "bool": "bool", "pair": "tuple of float"}
+        lines.append(f"    {name} : {kind[spec.kind]}")
+        lines.append(f"        {spec.description}.")
+        unit = "none" if spec.unit == "-" else spec.unit
+        default_str = default_text(default)
+        lines.append(f"        Unit: {unit}. Range: {spec.bounds}. Default: {default_str}.")
+    return "\n".join(lines) + "\n"
+
+
+TaskConfig.__doc__ = (TaskConfig.__doc__ or "").replace(
+    "\n    Raises\n", _parameters_section() + "\n    Raises\n", 1
+)

@@ -3,12 +3,14 @@
 A copy of the package is compiled into an empty cache, then its ``accel_core`` (in
 ``model.py``, inlined into the kernel of ``_kernels/task.py``) is edited: the next run must
 compute with the edited dynamics, and a run after it must load that from the cache. With
-numba's own per-file stamps the kernel in ``task.py`` would keep the old dynamics.
+numba's own per-file stamps the kernel in ``task.py`` would keep the old dynamics. Likewise
+for the record layout, derived from the order of ``TaskConfig``'s fields in ``config.py``.
 """
 
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -23,12 +25,13 @@ CODE = (
 )
 
 
-def _run(root: Path, cache: Path) -> tuple[float, str]:
+def _run(root: Path, cache: Path, script: Path | None = None) -> tuple[float, str]:
     env = {**os.environ, "PYTHONPATH": str(root), "NUMBA_CACHE_DIR": str(cache)}
     env["NUMBA_DEBUG_CACHE"] = "1"
     env.pop("NUMBA_DISABLE_JIT", None)
+    args = ["-c", CODE] if script is None else [str(script)]
     out = subprocess.run(
-        [sys.executable, "-c", CODE], env=env, capture_output=True, text=True, check=True,
+        [sys.executable, *args], env=env, capture_output=True, text=True, check=True,
         cwd=root,
     )  # fmt: skip
     return float(out.stdout.strip().splitlines()[-1]), out.stdout
@@ -54,3 +57,45 @@ def test_an_edited_accel_core_takes_effect_and_is_cached_again(tmp_path):
     assert abs(edited - before) > 1e-3 * abs(before)
     cached, log = _run(root, cache)
     assert cached == edited and "data saved" not in log
+
+
+REWARD_CODE = (
+    "import numpy as np\n"
+    "from pendubot_env.batch import PendubotBatch\n"
+    "from pendubot_env.config import TaskConfig\n"
+    "from pendubot_env.params import ExosystemParams, PendubotParams\n"
+    "config = TaskConfig(tracking_scale=0.3, torque_weight=0.2)\n"
+    "b = PendubotBatch(1, config, PendubotParams(), ExosystemParams())\n"
+    "b.seed_rows(np.arange(1), [0])\n"
+    "b.reset_rows(np.arange(1))\n"
+    "b.step(np.array([0.5]))\n"
+    "print(repr(float(b.reward[0])))\n"
+)
+
+
+def test_a_reordered_task_field_moves_the_record_and_the_kernels_follow(tmp_path):
+    """The record layout is derived from the order of TaskConfig's fields: swapping two of
+    them moves their REC_* offsets, which the kernels hold as compiled constants. The next
+    run must compile again and compute the same reward (a stale kernel would read the
+    tracking scale as the torque weight and the other way round)."""
+    src = Path(pendubot_env.__file__).resolve().parent
+    root = tmp_path / "pkg"
+    shutil.copytree(src, root / "pendubot_env", ignore=shutil.ignore_patterns("__pycache__"))
+    cache = tmp_path / "cache"
+    code = root / "run.py"
+    code.write_text(REWARD_CODE)
+    before, log = _run(root, cache, code)
+    assert "data saved" in log
+
+    config = root / "pendubot_env" / "config.py"
+    text = config.read_text()
+    blocks = {
+        name: re.search(rf"    {name}: float = _task_field\(\n[^\n]*\n    \)\n", text)
+        for name in ("tracking_scale", "torque_weight")
+    }
+    a, b = blocks["tracking_scale"], blocks["torque_weight"]
+    assert a is not None and b is not None and a.end() == b.start()  # adjacent, in this order
+    config.write_text(text[: a.start()] + b.group() + a.group() + text[b.end() :])
+    after, log = _run(root, cache, code)
+    assert "data saved" in log  # compiled again with the new offsets
+    assert after == before

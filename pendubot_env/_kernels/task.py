@@ -31,15 +31,15 @@ from pendubot_env.config import (
     Q1_OBS_HIGH,
     Q1_OBS_LOW,
     REC_ALPHA,
-    REC_COEFFS,
+    REC_COEFFICIENTS,
     REC_DT,
-    REC_H,
-    REC_MAX_STEPS,
+    REC_MAX_EPISODE_STEPS,
     REC_POSTURE_GATE,
     REC_POSTURE_SCALE,
     REC_POSTURE_WEIGHT,
     REC_Q1_BOUND,
     REC_Q2_BOUND,
+    REC_SUBSTEP,
     REC_SUBSTEPS,
     REC_TORQUE_WEIGHT,
     REC_TRACKING_SCALE,
@@ -156,7 +156,7 @@ _substep_checked = _make_substep(sincos, sincos_shift_checked)
 
 @numba.njit(cache=True, forceinline=True)
 def _coeffs(rec: NDArray[np.float64]) -> tuple[float, ...]:
-    c = REC_COEFFS
+    c = REC_COEFFICIENTS
     return (
         rec[c], rec[c + 1], rec[c + 2], rec[c + 3], rec[c + 4],
         rec[c + 5], rec[c + 6], rec[c + 7], rec[c + 8],
@@ -175,7 +175,7 @@ def batch_integrate(
     outer loop and the rows the inner one, which LLVM vectorises.
     """
     m = x.shape[1]
-    h, n, coeffs = rec[REC_H], int(rec[REC_SUBSTEPS]), _coeffs(rec)
+    h, n, coeffs = rec[REC_SUBSTEP], int(rec[REC_SUBSTEPS]), _coeffs(rec)
     y = np.empty((m, 4))  # one array written in the loop: no run-time overlap checks
     for i in range(m):
         y[i, 0], y[i, 1], y[i, 2], y[i, 3] = x[0, i], x[1, i], x[2, i], x[3, i]
@@ -200,7 +200,7 @@ def batch_integrate_checked(
 ) -> None:
     """In place: the rows ``rows`` of :func:`batch_integrate`'s ``y`` computed again with the
     checked trigonometry (the C library beyond the polynomials' range)."""
-    h, n, coeffs = rec[REC_H], int(rec[REC_SUBSTEPS]), _coeffs(rec)
+    h, n, coeffs = rec[REC_SUBSTEP], int(rec[REC_SUBSTEPS]), _coeffs(rec)
     for j in range(rows.shape[0]):
         i = rows[j]
         z = (x[0, i], x[1, i], x[2, i], x[3, i])
@@ -230,7 +230,7 @@ def batch_finish(
     """
     alpha, sigma, lam = rec[REC_ALPHA], rec[REC_TRACKING_SCALE], rec[REC_TORQUE_WEIGHT]
     dt, q1b, q2b = rec[REC_DT], rec[REC_Q1_BOUND], rec[REC_Q2_BOUND]
-    kmax = int(rec[REC_MAX_STEPS])
+    kmax = int(rec[REC_MAX_EPISODE_STEPS])
     c_track, c_wide = rec[REC_TRACKING_WEIGHT], rec[REC_TRACKING_WIDE_WEIGHT]
     c_post, gated = rec[REC_POSTURE_WEIGHT], rec[REC_POSTURE_GATE] != 0.0
     sigma_wide, sigma_post = rec[REC_TRACKING_WIDE_SCALE], rec[REC_POSTURE_SCALE]
