@@ -1,8 +1,8 @@
 """``N`` tracking tasks advanced together by the compiled kernel: the core of every fast path.
 
 :class:`PendubotBatch` holds the state of ``N`` episodes of one task
-(:class:`~pendubot_env.config.TaskConfig`, plant and exosystem) and steps them with
-:func:`pendubot_env._kernels.task.batch_step`, which implements
+(:class:`~pendubot_env.config.TaskConfig`, plant and exosystem) and steps them with the
+kernels of :mod:`pendubot_env._kernels.task`, which implement
 :func:`pendubot_env.reference.step` row by row. It has no autoreset policy and no Gymnasium:
 the single env (a batch of one), the Gymnasium vector env (next-step autoreset), the SB3
 ``VecEnv`` (same-step autoreset) and the batched closed-loop driver are thin layers over it.
@@ -24,10 +24,14 @@ from pendubot_env.params import ExosystemParams, PendubotParams
 from pendubot_env.reference import TERMINATION_REASONS
 from pendubot_env.validation import check_int
 
-__all__ = ["INFO_KEYS", "PendubotBatch", "integrate"]
+__all__ = ["INFO_KEYS", "SINGLE_OUT", "SINGLE_STATE", "PendubotBatch", "integrate"]
 
 #: The keys of the env's ``info``, in order.
 INFO_KEYS = ("state", "exo_state", *_task.OUT_INFO, "termination_reason")
+#: Where :meth:`PendubotBatch.step_single`'s values are: the state's four, then the rows of
+#: ``out`` (``OUT_*``), shifted by 4.
+SINGLE_STATE = slice(0, 4)
+SINGLE_OUT = 4
 _REASONS = np.array(TERMINATION_REASONS, dtype=object)
 _EMPTY_REASONS = np.full(1 << 16, "", dtype=object)  # copied: cheaper than filling
 # the outputs of a frozen row's step: no torque, no reward
@@ -183,10 +187,21 @@ class PendubotBatch:
         self.out[_task.OUT_ERROR, rows] = x[:, 1] - w0[:, 1]
 
     def _start(self, rows: NDArray[np.int64], uniforms: NDArray[np.float64]) -> None:
-        # reference.initial in the columns rows of s
-        start = reference.initial(uniforms, self.config, self.exo)
-        self.s[:4, rows] = start.x.T
-        self.s[4:, rows] = start.w0.T
+        # reference.initial in the columns rows of s, compiled
+        _task.batch_start(rows, np.ascontiguousarray(uniforms, dtype=np.float64), self._rec, self.s)
+
+    def reset_single(
+        self, uniforms: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float32], tuple[float, ...]]:
+        """:meth:`start_rows` of a batch of one row from its five uniforms (1, 5): the single
+        env's random reset. The start by the compiled ``batch_start``, the outputs by the row
+        finish of a resetting row (those of an autoreset). Returns what :meth:`step_single`
+        does; like it, writes :attr:`out` in place and leaves :attr:`obs` as it was."""
+        _task.batch_start(self._all_rows, uniforms, self._rec, self.s)
+        obs = np.empty((1, 6), dtype=np.float32)
+        x = tuple(self.s[:4, 0].tolist())
+        _task.finish_row(self.s, self.k, self._rec, 0, x, 0.0, 0.0, True, obs, self.out)
+        return obs[0], (*x, *self.out[:, 0].tolist())
 
     def _draw(self, rows: NDArray[np.int64]) -> NDArray[np.float64]:
         # five uniforms per row from its generator (seeded on first use); the generators
@@ -252,6 +267,38 @@ class PendubotBatch:
         self.obs = np.empty((n, 6), dtype=np.float32)
         self.out = np.empty((_task.OUT_SIZE, n))
         _task.batch_finish(self.s, self.k, self._rec, y, act, resetting, self.obs, self.out)
+
+    def step_single(self, action: float) -> tuple[NDArray[np.float32], tuple[float, ...]]:
+        """:meth:`step` of a batch of one row in one compiled call: the single env's path.
+
+        Parameters
+        ----------
+        action : float
+            The row's action, finite (checked by the caller), unclipped.
+
+        Returns
+        -------
+        obs : ndarray of float32, shape (6,)
+            The observation after the step, a new array.
+        values : tuple of float
+            The state after the step and the outputs: ``(q1, q2, dq1, dq2, *out[:, 0])``
+            (the state at :data:`SINGLE_STATE`, output row ``OUT_*`` at ``OUT_* +``
+            :data:`SINGLE_OUT`).
+
+        Notes
+        -----
+        Unlike :meth:`step`, this writes :attr:`out` in place and leaves :attr:`obs` as it
+        was, so that a step allocates nothing but the observation it returns: the single
+        env, its one caller, hands out no view of either. The step is
+        :func:`pendubot_env._kernels.task.single_step`, the batch kernels' functions for
+        one row, so it equals row ``i`` of :meth:`step`; a step beyond the branch-free range
+        is done again by ``single_step_checked``, as :meth:`step` recomputes such a row.
+        """
+        obs = np.empty(6, dtype=np.float32)
+        values = _task.single_step(self.s, self.k, self._rec, action, obs, self.out)
+        if values[0] != values[0]:  # NaN: beyond the branch-free range, the rare case
+            values = _task.single_step_checked(self.s, self.k, self._rec, action, obs, self.out)
+        return obs, values
 
     # ------------------------------------------------------------------ outputs
     @property

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import inspect
 import math
+import operator
 from collections.abc import Mapping
 from typing import Any, SupportsFloat, TypeVar
 
@@ -13,10 +14,18 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from pendubot_env._kernels.task import OUT_CODE, OUT_REWARD, OUT_TRUNCATED
-from pendubot_env.batch import PendubotBatch
+from pendubot_env._kernels.task import (
+    OUT_CODE,
+    OUT_INFO,
+    OUT_REWARD,
+    OUT_TRUNCATED,
+    OUT_W1,
+    OUT_W2,
+)
+from pendubot_env.batch import SINGLE_OUT, PendubotBatch
 from pendubot_env.config import HALF_PI, VELOCITY_BOUND, TaskConfig, default_text, task_fields
 from pendubot_env.params import ExosystemParams, PendubotParams
+from pendubot_env.reference import TERMINATION_REASONS
 from pendubot_env.validation import (
     check_mapping,
     check_positive,
@@ -37,6 +46,34 @@ OBS_HIGH = np.array(
     dtype=np.float32,
 )
 _OPTION_KEYS = frozenset({"state", "exo_state", "params", "exo"})
+# where PendubotBatch.step_single's values hold the outputs the step returns and the info
+_REWARD, _CODE, _TRUNCATED = (SINGLE_OUT + row for row in (OUT_REWARD, OUT_CODE, OUT_TRUNCATED))
+_W1, _W2 = SINGLE_OUT + OUT_W1, SINGLE_OUT + OUT_W2 + 1
+_info_floats = operator.itemgetter(*(SINGLE_OUT + row for row in OUT_INFO.values()))
+
+
+def _info(v: tuple[float, ...]) -> dict[str, Any]:
+    """The single env's ``info`` from the values of :meth:`PendubotBatch.step_single`: new
+    float64 arrays and Python floats.
+
+    A dict display, the cheapest way to build it (it is a good part of a step's cost); its
+    keys are :data:`pendubot_env.batch.INFO_KEYS` and its floats the rows of ``OUT_INFO``, in
+    that order (``tests/test_env.py`` checks both against ``PendubotBatch.info_row``).
+    """
+    f = _info_floats(v)
+    return {
+        "state": np.array(v[:4]),
+        "exo_state": np.array(v[_W1:_W2]),
+        "reference": f[0],
+        "tracking_error": f[1],
+        "torque": f[2],
+        "time": f[3],
+        "reward_tracking": f[4],
+        "reward_torque": f[5],
+        "reward_tracking_wide": f[6],
+        "reward_posture": f[7],
+        "termination_reason": TERMINATION_REASONS[int(v[_CODE])],
+    }
 
 
 def as_params(
@@ -379,11 +416,18 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self.episode_params, self.episode_exo = params, exo
         # one draw for all five random numbers, exactly as a vector env's sub-env does
         u = self.np_random.random((1, 5))
-        b.start_rows(self._row, u, None if x is None else x[None], None if w is None else w[None])
         self._needs_reset = False
+        if x is None and w is None:  # the random start: one compiled call
+            obs, values = b.reset_single(u)
+            info = _info(values)
+        else:
+            b.start_rows(
+                self._row, u, None if x is None else x[None], None if w is None else w[None]
+            )
+            obs, info = b.obs[0], b.info_row(0)
         if self.render_mode == "human":
             self.render()
-        return b.obs[0], self._info()
+        return obs, info
 
     def step(
         self, action: NDArray[np.float32]
@@ -391,15 +435,13 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         """Apply ``tau = tau_max * clip(action, -1, 1)`` for one control period ``dt``."""
         if self._needs_reset:
             raise RuntimeError("step() called before reset() or after the episode ended")
-        b = self._batch
-        b.step(np.array([self._action_value(action)]))
-        out = b.out[:, 0]
-        terminated = bool(out[OUT_CODE] != 0.0)
-        truncated = bool(out[OUT_TRUNCATED] != 0.0)
-        self._needs_reset = terminated or truncated
+        obs, v = self._batch.step_single(self._action_value(action))
+        code = int(v[_CODE])
+        truncated = v[_TRUNCATED] != 0.0
+        self._needs_reset = code != 0 or truncated
         if self.render_mode == "human":
             self.render()
-        return b.obs[0], float(out[OUT_REWARD]), terminated, truncated, self._info()
+        return obs, v[_REWARD], code != 0, truncated, _info(v)
 
     def render(self) -> NDArray[np.uint8] | None:
         """Draw both links and the reference direction of link 2 (pygame, imported lazily)."""
@@ -463,9 +505,6 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         if not math.isfinite(a):
             raise ValueError(f"action must be finite, got {a}")
         return a
-
-    def _info(self) -> dict[str, Any]:
-        return self._batch.info_row(0)
 
 
 PendubotTrackEnv.__doc__ = (PendubotTrackEnv.__doc__ or "").replace(

@@ -229,6 +229,30 @@ def test_terminates_when_leaving_the_admissible_region():
         env.unwrapped.step(np.array([0.0], np.float32))
 
 
+def test_step_raises_before_reset_and_after_the_end_of_an_episode():
+    """The single env's fused step keeps the checks: before the first reset, after a
+    termination and after a truncation a step is a RuntimeError that changes nothing, and a
+    reset starts again."""
+    env = pendubot_env.PendubotTrackEnv(episode_duration=0.03)  # truncated after 3 steps
+    with pytest.raises(RuntimeError, match="before reset"):
+        env.step(np.array([0.0], np.float32))
+    env.reset(seed=0)
+    for _ in range(3):
+        *_, term, trunc, _ = env.step(np.array([0.0], np.float32))
+    assert trunc and not term
+    state = env.state
+    with pytest.raises(RuntimeError, match="after the episode ended"):
+        env.step(np.array([0.0], np.float32))
+    np.testing.assert_array_equal(env.state, state)
+    env.reset(options={"state": (np.pi / 2, 1.5, 0.0, 10.0)})
+    *_, term, trunc, _ = env.step(np.array([1.0], np.float32))
+    assert term and not trunc
+    with pytest.raises(RuntimeError, match="after the episode ended"):
+        env.step(np.array([0.0], np.float32))
+    _, info = env.reset()
+    assert info["time"] == 0.0 and env.step(np.array([0.0], np.float32))[4]["time"] == 0.01
+
+
 class _Balancer:
     """A crude stabiliser (LQR on the Jacobian at upright) so episodes can run to the end."""
 

@@ -1,12 +1,13 @@
 """Every fast path against the executable specification, :mod:`pendubot_env.reference`.
 
-The single env, the Gymnasium vector env, the SB3 ``VecEnv`` and the batched closed loop all
-run the compiled kernel. Here each of them is run for a long stretch of random actions with
-resets, on several plants, and **every step** is recomputed by the plain-numpy reference from
-the state the fast path was in before it (teacher forcing: the falling Pendubot is chaotic,
-so two correct implementations drift apart from the last bit on; one step from the same state
-must agree). A reset is recomputed from the same five uniforms, drawn from a copy of the
-sub-env's generator.
+The single env (its fused one-call step and reset), the Gymnasium vector env, the SB3
+``VecEnv`` and the batched closed loop all run the compiled kernels; the single env must also
+equal row ``i`` of a batch to the last bit. Here each of them is run for a long stretch of
+random actions with resets, on several plants, and **every step** is recomputed by the
+plain-numpy reference from the state the fast path was in before it (teacher forcing: the
+falling Pendubot is chaotic, so two correct implementations drift apart from the last bit
+on; one step from the same state must agree). A reset is recomputed from the same five
+uniforms, drawn from a copy of the sub-env's generator.
 
 Tolerances, stated once:
 
@@ -34,6 +35,7 @@ import pytest
 
 import pendubot_env  # noqa: F401
 from pendubot_env import reference as R  # noqa: N812 (the spec, read as R.step)
+from pendubot_env.batch import INFO_KEYS, PendubotBatch
 from pendubot_env.config import HALF_PI, V1_REWARD
 from pendubot_env.env import PendubotTrackEnv, task_spec
 from pendubot_env.vector import PendubotTrackVectorEnv
@@ -223,3 +225,56 @@ def test_batched_closed_loop_follows_the_reference(policy_name, plant):
         if res.terminated[i]:
             assert (res.state[i, end:] == res.state[i, end]).all()
             assert (res.torque[i, end:] == 0.0).all()
+
+
+#: A task whose steps leave the branch-free arithmetic's range (RK4 blows up): the fused
+#: step recomputes them with the checked functions, as the batch does.
+BLOW_UP = {"tau_max": 1e300, "dt": 0.5, "substeps": 1}
+
+
+@pytest.mark.parametrize("plant", [*PLANTS, "blow-up"])
+def test_single_env_equals_row_i_of_a_batch_bit_for_bit(plant, monkeypatch):
+    """The single env's fused step and reset (one compiled call each) against row ``i`` of
+    the vector env (the batch kernels, with next-step autoresets): every observation, reward,
+    flag and info entry equal to the last bit, through resets, also for the steps that
+    leave the branch-free range (the coarse and the blow-up tasks). The single env never
+    takes the batch path."""
+    kwargs = BLOW_UP if plant == "blow-up" else PLANTS[plant]
+    n = 3
+    batch_steps = []
+    batch_step = PendubotBatch.step
+
+    def counted(self, *args, **kw):
+        batch_steps.append(self.num_envs)
+        return batch_step(self, *args, **kw)
+
+    monkeypatch.setattr(PendubotBatch, "step", counted)
+    vec = PendubotTrackVectorEnv(n, **kwargs)
+    singles = [PendubotTrackEnv(**kwargs) for _ in range(n)]
+    obs_v, info_v = vec.reset(seed=40)
+    for i, env in enumerate(singles):
+        obs, info = env.reset(seed=40 + i)
+        np.testing.assert_array_equal(obs, obs_v[i])
+        np.testing.assert_array_equal(info["state"], info_v["state"][i])
+    rng = np.random.default_rng(12)
+    done = np.zeros(n, dtype=bool)
+    resets = 0
+    for t in range(400):
+        a = rng.uniform(-1.5, 1.5, (n, 1)).astype(np.float32)
+        obs_v, rew_v, term_v, trunc_v, info_v = vec.step(a)
+        for i, env in enumerate(singles):
+            if done[i]:  # the vector env's autoreset: the single env resets
+                obs, info = env.reset()
+                rew, term, trunc = 0.0, False, False
+                resets += 1
+            else:
+                obs, rew, term, trunc, info = env.step(a[i])
+            where = f"{plant} row {i} step {t}"
+            np.testing.assert_array_equal(obs, obs_v[i], err_msg=where)
+            assert (rew, term, trunc) == (rew_v[i], term_v[i], trunc_v[i]), where
+            assert list(info) == list(INFO_KEYS), where
+            for key in INFO_KEYS:
+                np.testing.assert_array_equal(info[key], info_v[key][i], err_msg=f"{where} {key}")
+        done = term_v | trunc_v
+    assert resets >= 1
+    assert batch_steps.count(1) == 0  # every single-env step was the fused one

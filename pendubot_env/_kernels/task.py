@@ -5,8 +5,9 @@ One step of :func:`pendubot_env.reference.step` for ``N`` rows is :func:`batch_i
 branch-free trigonometry left its range, :func:`batch_integrate_checked`, then
 :func:`batch_finish` (termination, exosystem, reward terms, observation, outputs). Rows
 flagged ``resetting`` (Gymnasium's next-step autoreset; their new start already in ``s``,
-drawn by :mod:`pendubot_env.reference` from :func:`draw_uniforms`) get the outputs of a reset.
-The single env runs the same functions on a batch of one, so a single env and row ``i`` of a
+drawn by :func:`batch_start` from :func:`draw_uniforms`) get the outputs of a reset.
+The single env's :func:`single_step` composes the same functions for one row into one call
+(its reset: :func:`batch_start` and :func:`finish_row`), so a single env and row ``i`` of a
 batch agree bit for bit (``README.md`` beside this file lists the invariants).
 
 Layout: ``s`` (6, N) holds ``q1, q2, dq1, dq2, w1(0), w2(0)`` per column; ``k`` (N,) the step
@@ -31,9 +32,13 @@ from pendubot_env.config import (
     Q1_OBS_HIGH,
     Q1_OBS_LOW,
     REC_ALPHA,
+    REC_AMPLITUDE,
     REC_COEFFICIENTS,
     REC_DT,
+    REC_INIT_ANGLE_RANGE,
+    REC_INIT_VELOCITY_RANGE,
     REC_MAX_EPISODE_STEPS,
+    REC_PHASE_RANGE,
     REC_POSTURE_GATE,
     REC_POSTURE_SCALE,
     REC_POSTURE_WEIGHT,
@@ -41,6 +46,7 @@ from pendubot_env.config import (
     REC_Q2_BOUND,
     REC_SUBSTEP,
     REC_SUBSTEPS,
+    REC_TAU_MAX,
     REC_TORQUE_WEIGHT,
     REC_TRACKING_SCALE,
     REC_TRACKING_WEIGHT,
@@ -68,7 +74,11 @@ __all__ = [
     "batch_finish",
     "batch_integrate",
     "batch_integrate_checked",
+    "batch_start",
     "draw_uniforms",
+    "finish_row",
+    "single_step",
+    "single_step_checked",
 ]
 
 # rows of ``out``
@@ -210,6 +220,71 @@ def batch_integrate_checked(
 
 
 @numba.njit(cache=True, error_model="numpy")
+def finish_row(
+    s: NDArray[np.float64],
+    k: NDArray[np.int64],
+    rec: NDArray[np.float64],
+    i: int,
+    z: tuple[float, float, float, float],
+    a: float,
+    tau: float,
+    rs: bool,
+    obs: NDArray[np.float32],
+    out: NDArray[np.float64],
+) -> None:
+    """Column ``i`` of :func:`batch_finish`: the integrated state ``z``, the clipped action
+    ``a`` and the torque ``tau`` (N m) of the row; ``rs`` if it is resetting.
+
+    Called, not inlined: :func:`batch_finish`, :func:`single_step`,
+    :func:`single_step_checked` and the single env's reset (from Python) share one compiled
+    copy, which keeps the cold start of ``gym.make`` to one compilation of it (a row's
+    finish calls the C library's ``exp``, so inlining would not let a loop vectorise
+    anyway)."""
+    alpha, sigma, lam = rec[REC_ALPHA], rec[REC_TRACKING_SCALE], rec[REC_TORQUE_WEIGHT]
+    dt, q1b, q2b = rec[REC_DT], rec[REC_Q1_BOUND], rec[REC_Q2_BOUND]
+    kmax = int(rec[REC_MAX_EPISODE_STEPS])
+    c_track, c_wide = rec[REC_TRACKING_WEIGHT], rec[REC_TRACKING_WIDE_WEIGHT]
+    c_post, gated = rec[REC_POSTURE_WEIGHT], rec[REC_POSTURE_GATE] != 0.0
+    sigma_wide, sigma_post = rec[REC_TRACKING_WIDE_SCALE], rec[REC_POSTURE_SCALE]
+    vb = VELOCITY_BOUND
+    x = (s[0, i], s[1, i], s[2, i], s[3, i])
+    finite = math.isfinite(z[0] + z[1] + z[2] + z[3])
+    q = x if rs or not finite else z
+    code = 1 if abs(q[1]) >= q2b else (2 if abs(q[0] - HALF_PI) >= q1b else 0)
+    code = 0 if rs else (code if finite else 3)
+    kk = 0 if rs else k[i] + 1
+    st, ct = sincos(alpha * kk * dt)
+    w1 = fma(ct, s[4, i], st * s[5, i])
+    w2 = fma(-st, s[4, i], ct * s[5, i])
+    e = q[1] - w2
+    off = rs or code == 3
+    kp = math.exp(-abs(q[0] + q[1] - HALF_PI) / sigma_post)
+    gate = kp if gated else 1.0  # v2's posture gate of the tracking terms
+    r_track = 0.0 if off else c_track * math.exp(-abs(e) / sigma) * gate
+    r_wide = 0.0 if off else c_wide * math.exp(-abs(e) / sigma_wide) * gate
+    r_post = 0.0 if off else c_post * kp
+    r_torque = 0.0 if rs else -lam * a * a
+    s[0, i], s[1, i], s[2, i], s[3, i] = q
+    k[i] = kk
+    obs[i, 0] = min(max(q[0], Q1_OBS_LOW), Q1_OBS_HIGH)
+    obs[i, 1] = min(max(q[1], -math.pi), math.pi)
+    obs[i, 2] = min(max(q[2], -vb), vb)
+    obs[i, 3] = min(max(q[3], -vb), vb)
+    obs[i, 4], obs[i, 5] = w1, w2
+    out[OUT_REWARD, i] = ((r_track + r_wide) + r_post) + r_torque
+    out[OUT_TORQUE, i] = tau
+    out[OUT_ERROR, i] = e
+    out[OUT_R_TRACK, i] = r_track
+    out[OUT_R_TORQUE, i] = r_torque
+    out[OUT_R_WIDE, i] = r_wide
+    out[OUT_R_POSTURE, i] = r_post
+    out[OUT_W1, i], out[OUT_W2, i] = w1, w2
+    out[OUT_TIME, i] = kk * dt
+    out[OUT_CODE, i] = code
+    out[OUT_TRUNCATED, i] = 1.0 if code == 0 and kk >= kmax and not rs else 0.0
+
+
+@numba.njit(cache=True, error_model="numpy")
 def batch_finish(
     s: NDArray[np.float64],
     k: NDArray[np.int64],
@@ -228,52 +303,108 @@ def batch_finish(
     reward 0, not done. Writes the new ``s`` and ``k``, ``obs`` (N, 6) float32 and ``out``
     (``OUT_SIZE``, N).
     """
-    alpha, sigma, lam = rec[REC_ALPHA], rec[REC_TRACKING_SCALE], rec[REC_TORQUE_WEIGHT]
-    dt, q1b, q2b = rec[REC_DT], rec[REC_Q1_BOUND], rec[REC_Q2_BOUND]
-    kmax = int(rec[REC_MAX_EPISODE_STEPS])
-    c_track, c_wide = rec[REC_TRACKING_WEIGHT], rec[REC_TRACKING_WIDE_WEIGHT]
-    c_post, gated = rec[REC_POSTURE_WEIGHT], rec[REC_POSTURE_GATE] != 0.0
-    sigma_wide, sigma_post = rec[REC_TRACKING_WIDE_SCALE], rec[REC_POSTURE_SCALE]
-    vb = VELOCITY_BOUND
     for i in range(s.shape[1]):
-        rs = resetting[i]
-        x = (s[0, i], s[1, i], s[2, i], s[3, i])
         z = (y[i, 0], y[i, 1], y[i, 2], y[i, 3])
-        finite = math.isfinite(z[0] + z[1] + z[2] + z[3])
-        q = x if rs or not finite else z
-        code = 1 if abs(q[1]) >= q2b else (2 if abs(q[0] - HALF_PI) >= q1b else 0)
-        code = 0 if rs else (code if finite else 3)
-        kk = 0 if rs else k[i] + 1
-        st, ct = sincos(alpha * kk * dt)
-        w1 = fma(ct, s[4, i], st * s[5, i])
-        w2 = fma(-st, s[4, i], ct * s[5, i])
-        e = q[1] - w2
-        off = rs or code == 3
-        kp = math.exp(-abs(q[0] + q[1] - HALF_PI) / sigma_post)
-        gate = kp if gated else 1.0  # v2's posture gate of the tracking terms
-        r_track = 0.0 if off else c_track * math.exp(-abs(e) / sigma) * gate
-        r_wide = 0.0 if off else c_wide * math.exp(-abs(e) / sigma_wide) * gate
-        r_post = 0.0 if off else c_post * kp
-        a = act[0, i]
-        r_torque = 0.0 if rs else -lam * a * a
-        s[0, i], s[1, i], s[2, i], s[3, i] = q
-        k[i] = kk
-        obs[i, 0] = min(max(q[0], Q1_OBS_LOW), Q1_OBS_HIGH)
-        obs[i, 1] = min(max(q[1], -math.pi), math.pi)
-        obs[i, 2] = min(max(q[2], -vb), vb)
-        obs[i, 3] = min(max(q[3], -vb), vb)
-        obs[i, 4], obs[i, 5] = w1, w2
-        out[OUT_REWARD, i] = ((r_track + r_wide) + r_post) + r_torque
-        out[OUT_TORQUE, i] = act[1, i]
-        out[OUT_ERROR, i] = e
-        out[OUT_R_TRACK, i] = r_track
-        out[OUT_R_TORQUE, i] = r_torque
-        out[OUT_R_WIDE, i] = r_wide
-        out[OUT_R_POSTURE, i] = r_post
-        out[OUT_W1, i], out[OUT_W2, i] = w1, w2
-        out[OUT_TIME, i] = kk * dt
-        out[OUT_CODE, i] = code
-        out[OUT_TRUNCATED, i] = 1.0 if code == 0 and kk >= kmax and not rs else 0.0
+        finish_row(s, k, rec, i, z, act[0, i], act[1, i], resetting[i], obs, out)
+
+
+@numba.njit(cache=True, forceinline=True)
+def _values(s: NDArray[np.float64], out: NDArray[np.float64]) -> tuple[float, ...]:
+    """``(q1, q2, dq1, dq2, out[0, 0], ..., out[OUT_SIZE - 1, 0])``."""
+    return (
+        s[0, 0], s[1, 0], s[2, 0], s[3, 0],
+        out[0, 0], out[1, 0], out[2, 0], out[3, 0], out[4, 0], out[5, 0],
+        out[6, 0], out[7, 0], out[8, 0], out[9, 0], out[10, 0], out[11, 0],
+    )  # fmt: skip
+
+
+@numba.njit(cache=True, error_model="numpy")
+def single_step(
+    s: NDArray[np.float64],
+    k: NDArray[np.int64],
+    rec: NDArray[np.float64],
+    action: float,
+    obs: NDArray[np.float32],
+    out: NDArray[np.float64],
+) -> tuple[float, ...]:
+    """One step of the single env (column 0 of ``s``, ``k``, ``out``) in one call.
+
+    The same functions as :func:`batch_integrate` and :func:`batch_finish` for one row, so
+    that it equals row ``i`` of a batch to the last bit: the action (finite) clipped to
+    [-1, 1] and the torque ``tau_max a``, ``substeps`` RK4 steps with the branch-free
+    trigonometry, then the finish. ``obs`` (6,) float32 gets the observation and ``out``
+    (``OUT_SIZE``, 1) the outputs, in place; returns :func:`_values`.
+
+    If the integration leaves the branch-free range (a NaN or an overflow), nothing is
+    written and all values are NaN: the caller then calls :func:`single_step_checked`
+    (the same step with the checked trigonometry, compiled on first need, as the batch's
+    :func:`batch_integrate_checked`).
+    """
+    a = min(max(action, -1.0), 1.0)
+    tau = a * rec[REC_TAU_MAX]
+    h, n, coeffs = rec[REC_SUBSTEP], int(rec[REC_SUBSTEPS]), _coeffs(rec)
+    z = (s[0, 0], s[1, 0], s[2, 0], s[3, 0])
+    for _ in range(n):
+        z = _substep_fast(z, tau, h, coeffs)
+    if not math.isfinite(z[0] + z[1] + z[2] + z[3]):  # for single_step_checked
+        return _NAN_VALUES
+    finish_row(s, k, rec, 0, z, a, tau, False, obs.reshape((1, 6)), out)
+    return _values(s, out)
+
+
+_NAN_VALUES = (math.nan,) * 16
+
+
+@numba.njit(cache=True, error_model="numpy")
+def single_step_checked(
+    s: NDArray[np.float64],
+    k: NDArray[np.int64],
+    rec: NDArray[np.float64],
+    action: float,
+    obs: NDArray[np.float32],
+    out: NDArray[np.float64],
+) -> tuple[float, ...]:
+    """:func:`single_step` with the checked trigonometry, as :func:`batch_integrate_checked`,
+    for the rare step that :func:`single_step` leaves undone (compiled on first need)."""
+    a = min(max(action, -1.0), 1.0)
+    tau = a * rec[REC_TAU_MAX]
+    h, n, coeffs = rec[REC_SUBSTEP], int(rec[REC_SUBSTEPS]), _coeffs(rec)
+    z = (s[0, 0], s[1, 0], s[2, 0], s[3, 0])
+    for _ in range(n):
+        z = _substep_checked(z, tau, h, coeffs)
+    finish_row(s, k, rec, 0, z, a, tau, False, obs.reshape((1, 6)), out)
+    return _values(s, out)
+
+
+@numba.njit(cache=True, forceinline=True)
+def _start_row(
+    u: NDArray[np.float64], j: int, rec: NDArray[np.float64]
+) -> tuple[float, float, float, float, float, float]:
+    """:func:`pendubot_env.reference.initial` from the uniforms ``u[j]``: the start
+    ``(q1, q2, dq1, dq2, w1(0), w2(0))``, with numpy's operations in numpy's order (the
+    phase's sine and cosine from the C library, as ``np.sin`` and ``np.cos``)."""
+    a, v = rec[REC_INIT_ANGLE_RANGE], rec[REC_INIT_VELOCITY_RANGE]
+    lo, hi, amp = rec[REC_PHASE_RANGE], rec[REC_PHASE_RANGE + 1], rec[REC_AMPLITUDE]
+    phase = lo + (hi - lo) * u[j, 4]
+    return (
+        HALF_PI + a * (2.0 * u[j, 0] - 1.0), a * (2.0 * u[j, 1] - 1.0),
+        v * (2.0 * u[j, 2] - 1.0), v * (2.0 * u[j, 3] - 1.0),
+        amp * math.sin(phase), amp * math.cos(phase),
+    )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def batch_start(
+    rows: NDArray[np.int64],
+    u: NDArray[np.float64],
+    rec: NDArray[np.float64],
+    s: NDArray[np.float64],
+) -> None:
+    """In place: the columns ``rows`` of ``s`` (6, N) get the starts drawn from the uniforms
+    ``u`` (len(rows), 5) (:func:`pendubot_env.reference.initial`)."""
+    for j in range(rows.shape[0]):
+        i = rows[j]
+        s[0, i], s[1, i], s[2, i], s[3, i], s[4, i], s[5, i] = _start_row(u, j, rec)
 
 
 @numba.njit(cache=True)
