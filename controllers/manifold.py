@@ -24,6 +24,7 @@ coefficient of ``w1**i * w2**j`` (entries with ``i + j > n`` are zero).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -419,7 +420,13 @@ def computed_manifold(
     out of eq. (23); the sliding-mode loop treats it as a disturbance.
     """
     params, alpha = _check_alpha_params(params, alpha)
-    order = check_int(order, "order", minimum=1)
+    return _computed_manifold(params, alpha, check_int(order, "order", minimum=1))
+
+
+@functools.lru_cache(maxsize=64)
+def _computed_manifold(params: PendubotParams, alpha: float, order: int) -> ZeroOutputManifold:
+    # one solve per (model, alpha, order): the suites build an expert per group of episodes
+    # with the same nominal model; the manifold is immutable (read-only arrays), so shared
     p = _solve_taylor(order, alpha, params)
     p[0, 0] = 0.5 * math.pi
     return ZeroOutputManifold(p, alpha, params, name="computed")

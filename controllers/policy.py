@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from controllers._compiled import implicit_super_twisting_batch
 from controllers.gains import PAPER_POLES, SlidingGains, make_gains
 from controllers.manifold import PAPER_ALPHA, ZeroOutputManifold, make_manifold
 from controllers.super_twisting import (
@@ -135,6 +136,26 @@ class SuperTwistingExpert:
             )
         self.first_order_gain = k
         self._fast: tuple[Any, ...] | None = None
+        self._fast_implicit: tuple[NDArray[np.float64], ...] | None = None
+        if law == "super_twisting" and discretisation == "implicit":
+            n1 = self.manifold.pi1_coefficients.shape[0]
+            stack = self.manifold.coefficient_stack
+            g = self.gains
+            implicit = (
+                self.manifold.alpha,
+                g.k1,
+                g.k2,
+                g.k3,
+                self.dt,
+                self.st_gains.M1,
+                self.st_gains.M2,
+                self.tau_max,
+            )  # fmt: skip (IMPLICIT_BATCH_CONSTANTS)
+            self._fast_implicit = (
+                *(np.ascontiguousarray(stack[:, i * n1 : (i + 1) * n1]) for i in range(3)),
+                np.array(self.manifold.params.coefficients, dtype=np.float64),
+                np.array(implicit, dtype=np.float64),
+            )
         if law == "super_twisting" and discretisation == "explicit":
             n1 = self.manifold.pi1_coefficients.shape[0]
             _, th2, th3, _, _ = self.manifold.params.theta
@@ -242,15 +263,25 @@ class SuperTwistingExpert:
             if es.size != n:
                 raise ValueError(f"episode_start must have {n} entries, got shape {es.shape}")
             u1[es.reshape(n).astype(bool)] = 0.0
-        if (
-            self._fast is not None
-            and isinstance(observation, np.ndarray)
-            and observation.dtype in (np.float32, np.float64)
-        ):
+        compiled = isinstance(observation, np.ndarray) and observation.dtype in (
+            np.float32,
+            np.float64,
+        )
+        if compiled and self._fast_implicit is not None:
+            # the implicit super-twisting law: one compiled pass over the batch
+            action = np.empty((n, 1), dtype=np.float32)
+            scratch = np.empty((2, n))  # the torques and sliding variables, not returned
+            fast: tuple[Any, ...] = self._fast_implicit
+            implicit_super_twisting_batch(  # type: ignore[call-arg]
+                np.ascontiguousarray(np.asarray(observation).reshape(n, -1)), u1,
+                *fast, scratch[0], scratch[1], action,
+            )  # fmt: skip
+            new_state = u1.reshape(n, 1)
+        elif compiled and self._fast is not None:
             # the default law (explicit super-twisting): one compiled pass over the batch
             action = np.empty((n, 1), dtype=np.float32)
             super_twisting_explicit_batch(  # type: ignore[call-arg]
-                np.ascontiguousarray(observation.reshape(n, -1)),
+                np.ascontiguousarray(np.asarray(observation).reshape(n, -1)),
                 u1, *self._fast, action,
             )  # fmt: skip
             new_state = u1.reshape(n, 1)

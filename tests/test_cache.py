@@ -99,3 +99,17 @@ def test_a_reordered_task_field_moves_the_record_and_the_kernels_follow(tmp_path
     after, log = _run(root, cache, code)
     assert "data saved" in log  # compiled again with the new offsets
     assert after == before
+
+
+def test_the_controllers_compiled_law_is_stamped_with_the_kernel_sources():
+    """controllers/_compiled.py inlines the model's accel_core, so its cache must follow an
+    edit of model.py: its functions get the kernel stamp, and the file is one of the
+    sources (an edit of it recompiles the kernels too, which is harmless)."""
+    import controllers._compiled as compiled
+    from pendubot_env._kernels import cache
+
+    path = Path(compiled.__file__).resolve()
+    assert path in cache.KERNEL_SOURCES
+    fn = compiled.implicit_super_twisting_batch
+    locator = cache._InTree.from_function(fn.py_func, str(path))
+    assert locator is not None and locator.get_source_stamp() == cache.source_stamp()

@@ -175,3 +175,66 @@ def test_first_order_law_chatters_and_super_twisting_does_not() -> None:
             "torque_tv_per_s"
         ] == pytest.approx(tv[law], rel=1e-3)
     assert tv["first_order"] >= 10.0 * tv["super_twisting"]
+
+
+@pytest.mark.parametrize("manifold", ["paper", "computed", "constraint"])
+@pytest.mark.parametrize("dt", [0.01, 0.001])
+def test_compiled_implicit_law_equals_the_numpy_definition(manifold, dt) -> None:
+    """controllers/_compiled.py against sigma_dynamics + super_twisting_implicit (numpy), on
+    20000 random rows each: starts far from the manifold, wound-up integrals, torques both
+    saturated and not, samples inside and outside the implicit solve's zero set.
+
+    Tolerance 1e-10 absolute on sigma, tau (N m) and u1 (N m), 1e-10 relative: the two differ
+    only by rounding (the compiled dynamics fuse their products, the manifold polynomials are
+    summed in another order), which reaches ~1e-13 in sigma (terms up to ~1e2 rad/s) and in
+    the drift a (~1e4, times h) and is not amplified by more than ~1e2 in the implicit solve
+    (d tau / d xi <= 1 / (h K1), d u1 / d xi = 1 / (h g) inside the zero set), so 1e-10
+    leaves a margin of ~200 over the largest difference seen (5e-13 in tau) while a wrong
+    sign, gain or term gives differences far above it.
+    """
+    from controllers._compiled import implicit_super_twisting_batch
+
+    expert = SuperTwistingExpert(manifold=manifold, discretisation="implicit", dt=dt)
+    rng = np.random.default_rng(17)
+    n = 20000
+    obs = np.column_stack([
+        np.pi / 2 + rng.uniform(-0.6, 0.6, n), rng.uniform(-1.2, 1.2, n),
+        rng.uniform(-3.0, 3.0, (n, 2)), rng.uniform(-1.1, 1.1, (n, 2)),
+    ])  # fmt: skip
+    u1 = rng.uniform(-4.5, 4.5, n)
+    sigma, drift, gain = expert.surface.sigma_dynamics(obs[:, :4], obs[:, 4:6])
+    st = expert.st_gains
+    # a third of the rows with the integral that puts the prediction xi near 0 (the zero
+    # set of the implicit solve, |xi| <= h^2 K2) or just outside it
+    near = rng.random(n) < 0.3
+    thr = dt * dt * gain[near] * st.M2
+    xi = rng.normal(0.0, 1.5, near.sum()) * thr
+    u1[near] = ((xi - sigma[near]) / dt - drift[near]) / gain[near]
+    tau, u1_next = super_twisting_implicit(sigma, drift, gain, u1, dt, st, expert.tau_max)
+
+    fast = expert._fast_implicit
+    assert fast is not None
+    got_u1 = u1.copy()
+    got_tau, got_sigma = np.empty(n), np.empty(n)
+    action = np.empty((n, 1), dtype=np.float32)
+    implicit_super_twisting_batch(obs, got_u1, *fast, got_tau, got_sigma, action)
+    for got, ref in ((got_sigma, sigma), (got_tau, tau), (got_u1, u1_next)):
+        np.testing.assert_allclose(got, ref, rtol=1e-10, atol=1e-10)
+    np.testing.assert_array_equal(action[:, 0], np.clip(got_tau / expert.tau_max, -1, 1)
+                                  .astype(np.float32))  # fmt: skip
+    # the run covered the cases: both saturations, the zero set and outside it
+    thr = dt * dt * np.maximum(gain * st.M2, 1e-12)
+    xi = sigma + dt * (drift + gain * u1)
+    inside = np.abs(xi) <= thr
+    assert inside.sum() > 100 and (~inside).sum() > 100
+    assert (tau == expert.tau_max).any() and (tau == -expert.tau_max).any()
+    assert (np.abs(tau) < expert.tau_max).mean() > 0.2
+    # and predict takes the compiled pass (float32 observations, the SB3 edge)
+    a, s = expert.predict(obs.astype(np.float32), u1[:, None])
+    o32 = obs.astype(np.float32).astype(np.float64)
+    sg32, dr32, g32 = expert.surface.sigma_dynamics(o32[:, :4], o32[:, 4:6])
+    t32, u32 = super_twisting_implicit(sg32, dr32, g32, u1, dt, st, expert.tau_max)
+    np.testing.assert_allclose(s[:, 0], u32, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(
+        a[:, 0], np.clip(t32 / expert.tau_max, -1, 1), rtol=0, atol=6e-8
+    )  # fmt: skip (one float32 ulp of an action <= 1)

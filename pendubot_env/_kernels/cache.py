@@ -3,7 +3,9 @@
 numba keys a cached function on the hash of the one file that defines it. Our kernels inline
 code from other files (the dynamics of :mod:`pendubot_env.model`, the record layout of
 :mod:`pendubot_env.config`, the arithmetic of this package), so an edit there would leave
-stale machine code running. The locators below give every function defined in one of
+stale machine code running; so does the controllers' compiled law
+(``controllers/_compiled.py``, which inlines the dynamics), whose file is therefore one of the
+sources too. The locators below give every function defined in one of
 :data:`KERNEL_SOURCES` the same source stamp: the SHA-256 of all of them together. Any edit
 to any of them makes every cached kernel stale, and numba compiles again.
 
@@ -25,11 +27,15 @@ from numba.core import caching
 __all__ = ["KERNEL_SOURCES", "install", "source_stamp"]
 
 _PKG = Path(__file__).resolve().parent.parent
+#: The compiled law of the controllers, which inlines the model's ``accel_core`` too (a path,
+#: not an import: the controllers sit above the env's layers).
+_CONTROLLERS_COMPILED = _PKG.parent / "controllers" / "_compiled.py"
 #: The files whose code the compiled kernels contain.
 KERNEL_SOURCES: tuple[Path, ...] = (
     _PKG / "model.py",
     _PKG / "config.py",
     *sorted(Path(__file__).resolve().parent.glob("*.py")),
+    *((_CONTROLLERS_COMPILED,) if _CONTROLLERS_COMPILED.exists() else ()),
 )
 _SOURCES = frozenset(str(p) for p in KERNEL_SOURCES)
 
