@@ -135,48 +135,47 @@ class SuperTwistingExpert:
                 f"first_order_gain must be finite and non-zero, got {first_order_gain}"
             )
         self.first_order_gain = k
-        self._fast: tuple[Any, ...] | None = None
-        self._fast_implicit: tuple[NDArray[np.float64], ...] | None = None
-        if law == "super_twisting" and discretisation == "implicit":
-            n1 = self.manifold.pi1_coefficients.shape[0]
-            stack = self.manifold.coefficient_stack
-            g = self.gains
-            implicit = (
-                self.manifold.alpha,
-                g.k1,
-                g.k2,
-                g.k3,
-                self.dt,
-                self.st_gains.M1,
-                self.st_gains.M2,
-                self.tau_max,
-            )  # fmt: skip (IMPLICIT_BATCH_CONSTANTS)
-            self._fast_implicit = (
-                *(np.ascontiguousarray(stack[:, i * n1 : (i + 1) * n1]) for i in range(3)),
-                np.array(self.manifold.params.coefficients, dtype=np.float64),
-                np.array(implicit, dtype=np.float64),
-            )
-        if law == "super_twisting" and discretisation == "explicit":
-            n1 = self.manifold.pi1_coefficients.shape[0]
-            _, th2, th3, _, _ = self.manifold.params.theta
-            g = self.gains
-            constants = (
-                th2,
-                th3,
-                self.manifold.alpha,
-                g.k1,
-                g.k2,
-                g.k3,
-                self.dt,
-                self.st_gains.M1,
-                self.st_gains.M2,
-                self.tau_max,
-            )  # fmt: skip (the order of EXPLICIT_BATCH_CONSTANTS)
-            self._fast = (
-                np.ascontiguousarray(self.manifold.coefficient_stack[:, :n1]),
-                np.ascontiguousarray(self.manifold.coefficient_stack[:, n1 : 2 * n1]),
-                np.array(constants, dtype=np.float64),
-            )
+        st = law == "super_twisting"
+        self._fast = self._explicit_pack() if st and discretisation == "explicit" else None
+        self._fast_implicit = self._implicit_pack() if st and discretisation == "implicit" else None
+
+    def _implicit_pack(self) -> tuple[NDArray[np.float64], ...]:
+        """The compiled implicit law's arguments: the manifold's three coefficient blocks,
+        the model's coefficients and the constants in the order of
+        ``IMPLICIT_BATCH_CONSTANTS``."""
+        n1 = self.manifold.pi1_coefficients.shape[0]
+        stack = self.manifold.coefficient_stack
+        g, st = self.gains, self.st_gains
+        implicit = (self.manifold.alpha, g.k1, g.k2, g.k3, self.dt, st.M1, st.M2, self.tau_max)
+        return (
+            *(np.ascontiguousarray(stack[:, i * n1 : (i + 1) * n1]) for i in range(3)),
+            np.array(self.manifold.params.coefficients, dtype=np.float64),
+            np.array(implicit, dtype=np.float64),
+        )
+
+    def _explicit_pack(self) -> tuple[Any, ...]:
+        """The compiled explicit law's arguments: two coefficient blocks and the constants
+        in the order of ``EXPLICIT_BATCH_CONSTANTS``."""
+        n1 = self.manifold.pi1_coefficients.shape[0]
+        _, th2, th3, _, _ = self.manifold.params.theta
+        g, st = self.gains, self.st_gains
+        constants = (
+            th2,
+            th3,
+            self.manifold.alpha,
+            g.k1,
+            g.k2,
+            g.k3,
+            self.dt,
+            st.M1,
+            st.M2,
+            self.tau_max,
+        )  # the order of EXPLICIT_BATCH_CONSTANTS
+        return (
+            np.ascontiguousarray(self.manifold.coefficient_stack[:, :n1]),
+            np.ascontiguousarray(self.manifold.coefficient_stack[:, n1 : 2 * n1]),
+            np.array(constants, dtype=np.float64),
+        )
 
     def __repr__(self) -> str:
         return (

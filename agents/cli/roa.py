@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
+from typing import Any
 
 from agents.cli.common import add_threads_argument, use_torch_threads
 from agents.evaluation.roa import (
@@ -68,43 +69,36 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_threads_argument(parser)
 
 
-def run(args: argparse.Namespace) -> int:
-    """``pendubot roa``: maps, a table of converged fractions and run times."""
-    from agents.evaluation.evaluate import format_table
+def _map_options(args: argparse.Namespace, tau_max: float | None) -> dict[str, Any]:
+    """The options every map of the command shares."""
+    return {
+        "duration": args.duration, "dt": args.dt, "w0": tuple(args.w0), "tail": args.tail,
+        "threshold": args.threshold, "tau_max": tau_max,
+    }  # fmt: skip
 
-    names = args.policy or available_policies(include_shipped=False)
+
+def _check(args: argparse.Namespace, names: list[str]) -> tuple[list[str], float | None, OutputDir]:
+    """Every option, on a 2x2 grid of the first policy, before the real work."""
     try:
         use_torch_threads(args.threads, names)
         names = check_distinct(names)
         check_grid(args.grid)
         tau_max = check_tau_max(args.tau_max, names)
         out = OutputDir(args.out, command="roa", overwrite=args.overwrite)
-        # every option is checked on a 2x2 grid of the first policy before the real work
         for name in names:
             make_policy(name, dt=check_positive(args.dt, "dt"))
-        region_of_attraction(
-            names[0],
-            grid=2,
-            duration=args.duration,
-            dt=args.dt,
-            w0=tuple(args.w0),
-            tail=args.tail,
-            threshold=args.threshold,
-            tau_max=tau_max,
-        )
+        region_of_attraction(names[0], grid=2, **_map_options(args, tau_max))
     except (ValueError, TypeError, FileNotFoundError) as exc:
         raise UsageError(str(exc)) from None
-    maps = run_maps(
-        names,
-        grid=args.grid,
-        out=None,
-        duration=args.duration,
-        dt=args.dt,
-        w0=tuple(args.w0),
-        tail=args.tail,
-        threshold=args.threshold,
-        tau_max=tau_max,
-    )
+    return names, tau_max, out
+
+
+def run(args: argparse.Namespace) -> int:
+    """``pendubot roa``: maps, a table of converged fractions and run times."""
+    from agents.evaluation.evaluate import format_table
+
+    names, tau_max, out = _check(args, args.policy or available_policies(include_shipped=False))
+    maps = run_maps(names, grid=args.grid, out=None, **_map_options(args, tau_max))
     labels = policy_labels(names)
     rows = [
         {
