@@ -14,9 +14,10 @@ complete, whatever happens to the process (an interrupt, a full disk, a file-siz
   entering it creates the directory and writes the run's manifest
   (:data:`MANIFEST_NAME`), which lists every file of the run *before* it is written. With
   ``overwrite`` the files that the previous run's manifest lists are removed first, so one
-  directory never mixes two runs. Leaving it records the run's status (``complete``,
-  ``interrupted`` or ``failed``), or removes the directory again if the run failed before
-  writing anything.
+  directory never mixes two runs; an entry that leaves the directory (absolute, ``..``,
+  through a symlinked directory) or names the directory itself (``.``) is never removed.
+  Leaving it records the run's status (``complete``, ``interrupted`` or ``failed``), or
+  removes the directory again if the run failed before writing anything.
 * JSON is strict everywhere (:func:`json_safe`): non-finite floats become ``null``.
 
 Exit codes of the command line: :data:`EXIT_OK`, :data:`EXIT_FAILED`, :data:`EXIT_USAGE`,
@@ -329,7 +330,7 @@ class OutputDir:
                 "pendubot run that --overwrite may replace; empty it or choose another --out"
             )
         listed = prev.get("files", [])
-        self._stale = [f for f in listed if _inside(f) and f != MANIFEST_NAME]
+        self._stale = [f for f in listed if _stale_target(p, f) is not None]
         self._stale += [e for e in entries if e.startswith(TMP_PREFIX)]
 
     # -- the run
@@ -342,11 +343,13 @@ class OutputDir:
         self.path.mkdir(parents=True, exist_ok=True)
         self._created = missing  # innermost first
         for name in self._stale:
-            target = self.path / name
+            target = _stale_target(self.path, name)  # again: the tree may have changed
+            if target is None:
+                continue
             if target.is_dir() and not target.is_symlink():
-                shutil.rmtree(target)
+                shutil.rmtree(target)  # removes links inside it, never what they point to
             else:
-                target.unlink(missing_ok=True)
+                target.unlink(missing_ok=True)  # a symlink: the link, not its target
         self.status = "running"
         self._started = _now()
         self._write_manifest()
@@ -440,10 +443,32 @@ class OutputDir:
 
 
 def _inside(name: object) -> bool:
-    """``name`` is a relative path that stays inside its directory."""
+    """``name`` is a relative path that stays inside its directory and is not the directory
+    itself (``"."``, ``"./"`` name it)."""
     if not isinstance(name, str) or not name or os.path.isabs(name):
         return False
-    return ".." not in Path(name).parts
+    parts = Path(name).parts
+    return bool(parts) and ".." not in parts
+
+
+def _stale_target(root: Path, name: object) -> Path | None:
+    """The path that ``--overwrite`` may remove for the manifest entry ``name``, or None.
+
+    None for what is not a file of the run: an absolute path, ``..``, the directory itself
+    (``.``), the manifest, and any entry whose *parent* directories are not
+    plain directories inside ``root`` (a symlinked directory: ``link/file`` would remove a
+    file outside ``root``). An entry that is itself a symlink is returned: removing it
+    removes the link only.
+    """
+    if not _inside(name) or _is_ours(Path(str(name)).name):
+        return None
+    parts = Path(str(name)).parts
+    parent = root
+    for part in parts[:-1]:
+        parent = parent / part
+        if parent.is_symlink() or not parent.is_dir():
+            return None
+    return parent / parts[-1]
 
 
 def _read_manifest(path: Path) -> dict[str, Any] | None:

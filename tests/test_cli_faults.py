@@ -209,6 +209,50 @@ def test_train_refuses_a_directory_holding_an_interrupted_run(tmp_path, tiny_con
     assert json.loads((out / "config.json").read_text()) == {"from": "an interrupted run"}
 
 
+def _previous_run(out: Path, files: list[str]) -> None:
+    """A finished run in ``out`` whose manifest lists ``files`` (as a hostile one could)."""
+    out.mkdir(parents=True, exist_ok=True)
+    manifest = {"command": "compare", "status": "complete", "files": files}
+    (out / MANIFEST_NAME).write_text(json.dumps(manifest))
+
+
+def test_overwrite_never_follows_a_symlink_out_of_the_directory(tmp_path):
+    from agents.outputs import OutputDir
+
+    outside = tmp_path / "outside"
+    (outside / "subdir").mkdir(parents=True)
+    (outside / "file.txt").write_text("keep\n")
+    (outside / "subdir" / "data.txt").write_text("keep\n")
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "link").symlink_to("../outside")
+    _previous_run(out, ["link/file.txt", "link/subdir", "link/./subdir/data.txt"])
+    with OutputDir(out, command="compare", overwrite=True) as run:
+        run.write_text("summary.md", "new run\n")
+    assert (outside / "file.txt").read_text() == "keep\n"
+    assert (outside / "subdir" / "data.txt").read_text() == "keep\n"
+    # the link itself is inside --out: listed, it is removed as a link, its target stays
+    _previous_run(out, ["link", "summary.md"])
+    with OutputDir(out, command="compare", overwrite=True) as run:
+        run.write_text("summary.md", "third run\n")
+    assert not (out / "link").exists() and (outside / "file.txt").is_file()
+
+
+@pytest.mark.parametrize("entry", [".", "./", "./."])
+def test_overwrite_never_removes_the_run_directory_itself(tmp_path, entry):
+    from agents.outputs import OutputDir
+
+    out = tmp_path / "run"
+    _previous_run(out, [entry, "old.md"])
+    (out / "old.md").write_text("the previous run's\n")
+    (out / "notes.txt").write_text("not the run's\n")
+    with OutputDir(out, command="compare", overwrite=True) as run:
+        run.write_text("summary.md", "new run\n")
+    assert (out / "notes.txt").read_text() == "not the run's\n"
+    assert not (out / "old.md").exists()
+    assert json.loads((out / MANIFEST_NAME).read_text())["status"] == "complete"
+
+
 # ---------------------------------------------------------------- unusable outputs
 #: As root, run the child without the capabilities that bypass permission bits
 #: (``setpriv`` from util-linux), so that a mode-0555 directory is unwritable for it too.
