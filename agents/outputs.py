@@ -16,8 +16,10 @@ complete, whatever happens to the process (an interrupt, a full disk, a file-siz
   ``overwrite`` the files that the previous run's manifest lists are removed first, so one
   directory never mixes two runs; an entry that leaves the directory (absolute, ``..``,
   through a symlinked directory) or names the directory itself (``.``) is never removed.
-  Leaving it records the run's status (``complete``, ``interrupted`` or ``failed``), or
-  removes the directory again if the run failed before writing anything.
+  While the run is entered it holds an exclusive ``flock`` on :data:`LOCK_NAME` in the
+  directory: a second run into it is a :class:`UsageError`. Leaving it records the run's
+  status (``complete``, ``interrupted`` or ``failed``) and releases the lock, or removes
+  the directory again if the run failed before writing anything.
 * JSON is strict everywhere (:func:`json_safe`): non-finite floats become ``null``.
 
 Exit codes of the command line: :data:`EXIT_OK`, :data:`EXIT_FAILED`, :data:`EXIT_USAGE`,
@@ -29,12 +31,14 @@ from __future__ import annotations
 import contextlib
 import csv
 import datetime
+import fcntl
 import io
 import json
 import math
 import os
 import shutil
 import tempfile
+import time
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
@@ -48,6 +52,7 @@ __all__ = [
     "EXIT_OK",
     "EXIT_OUTPUT",
     "EXIT_USAGE",
+    "LOCK_NAME",
     "MANIFEST_NAME",
     "TMP_PREFIX",
     "OutputDir",
@@ -80,6 +85,8 @@ EXIT_INTERRUPTED = 130
 MANIFEST_NAME = "run_manifest.json"
 #: Prefix of the temporary files of :func:`atomic_path`.
 TMP_PREFIX = ".pendubot-tmp-"
+#: The lock file of a run, inside its output directory: held (``flock``) while it runs.
+LOCK_NAME = ".pendubot-lock"
 
 
 class UsageError(ValueError):
@@ -246,7 +253,70 @@ def check_output_file(path: str | Path, *, what: str = "output file") -> Path:
 
 
 def _is_ours(name: str) -> bool:
-    return name == MANIFEST_NAME or name.startswith(TMP_PREFIX)
+    return name in (MANIFEST_NAME, LOCK_NAME) or name.startswith(TMP_PREFIX)
+
+
+# ---------------------------------------------------------------------------- lock
+def _lock_holder(directory: Path) -> str | None:
+    """The pid recorded in ``directory``'s lock file if a live process holds the lock, else
+    None (no lock file, or one left by a killed run: ``flock`` ends with its process)."""
+    try:
+        fd = os.open(directory / LOCK_NAME, os.O_RDONLY | os.O_NOFOLLOW | os.O_CLOEXEC)
+    except OSError:
+        return None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return os.read(fd, 32).decode("ascii", "replace").strip() or "?"
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        return None
+    finally:
+        os.close(fd)
+
+
+def _in_use(path: Path, holder: str) -> UsageError:
+    return UsageError(
+        f"--out {path} is in use by another pendubot run (pid {holder}); wait for it to end, "
+        "or choose another --out"
+    )
+
+
+def _take_lock(directory: Path) -> int:
+    """Hold ``directory``'s lock: an open file descriptor with an exclusive ``flock``.
+
+    Raises :class:`UsageError` if another process holds it (retried for a moment: a
+    concurrent :func:`_lock_holder` check holds it shortly too).
+    """
+    path = directory / LOCK_NAME
+    for attempt in range(20):
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.read(fd, 32).decode("ascii", "replace").strip() or "?"
+            os.close(fd)
+            if attempt >= 4:
+                raise _in_use(directory, holder) from None
+            time.sleep(0.05)
+            continue
+        try:  # the previous holder may have removed the file between open and flock
+            current = os.stat(path, follow_symlinks=False).st_ino
+        except FileNotFoundError:
+            current = -1
+        if current != os.fstat(fd).st_ino:
+            os.close(fd)
+            continue
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        return fd
+    raise _in_use(directory, "?")  # pragma: no cover - the file kept being replaced
+
+
+def _release_lock(directory: Path, fd: int) -> None:
+    with contextlib.suppress(OSError):
+        (directory / LOCK_NAME).unlink()  # while still held: no one locks a stale inode
+    os.close(fd)
 
 
 class OutputDir:
@@ -268,9 +338,11 @@ class OutputDir:
     ------
     UsageError
         From the constructor, before anything is computed: ``path`` is a file or lies under
-        a file; it (or the ancestor it would be created in) is not writable; it is not empty
-        and ``overwrite`` is false; or, with ``overwrite``, it holds files and no manifest
-        (files that no pendubot run claims, which are never deleted).
+        a file; it (or the ancestor it would be created in) is not writable; another
+        process's run holds its lock; it is not empty and ``overwrite`` is false; or, with
+        ``overwrite``, it holds files and no manifest (files that no pendubot run claims,
+        which are never deleted). From entering: the same checks, repeated under the lock
+        (another run may have started in between).
 
     Examples
     --------
@@ -296,12 +368,14 @@ class OutputDir:
         self.status = "new"
         self._created: list[Path] = []
         self._stale: list[str] = []
+        self._lock: int | None = None
         self.check()
 
     # -- checks (no side effects)
     def check(self) -> None:
         """Re-run the constructor's checks (nothing is written)."""
         p = self.path
+        self._stale = []
         if p.exists() and not p.is_dir():
             raise UsageError(f"--out {p} is a file, not a directory")
         if not p.exists():
@@ -309,7 +383,10 @@ class OutputDir:
             return
         if not os.access(p, os.W_OK | os.X_OK):
             raise UsageError(f"--out {p} is not writable")
-        entries = sorted(e.name for e in p.iterdir())
+        holder = _lock_holder(p)
+        if holder is not None and self._lock is None:
+            raise _in_use(p, holder)
+        entries = sorted(e.name for e in p.iterdir() if e.name != LOCK_NAME)
         if not entries:
             return
         manifest = p / MANIFEST_NAME
@@ -342,6 +419,20 @@ class OutputDir:
             p = p.parent
         self.path.mkdir(parents=True, exist_ok=True)
         self._created = missing  # innermost first
+        try:
+            self._lock = _take_lock(self.path)
+            # again, under the lock: another run may have written here since the constructor
+            self.check()
+            self._remove_stale()
+            self.status = "running"
+            self._started = _now()
+            self._write_manifest()
+        except BaseException:
+            self.discard()
+            raise
+        return self
+
+    def _remove_stale(self) -> None:
         for name in self._stale:
             target = _stale_target(self.path, name)  # again: the tree may have changed
             if target is None:
@@ -350,10 +441,6 @@ class OutputDir:
                 shutil.rmtree(target)  # removes links inside it, never what they point to
             else:
                 target.unlink(missing_ok=True)  # a symlink: the link, not its target
-        self.status = "running"
-        self._started = _now()
-        self._write_manifest()
-        return self
 
     def __exit__(
         self,
@@ -370,17 +457,35 @@ class OutputDir:
         if exc_type is not None and not self.files:
             self.discard()
             return
-        # a failing disk may refuse the manifest too: the files stay complete either way
-        with contextlib.suppress(OSError):
-            self._write_manifest()
+        try:
+            # a failing disk may refuse the manifest too: the files stay complete either way
+            with contextlib.suppress(OSError):
+                self._write_manifest()
+        finally:
+            self._unlock()
+
+    def _unlock(self) -> None:
+        if self._lock is not None:
+            fd, self._lock = self._lock, None
+            _release_lock(self.path, fd)
 
     def discard(self) -> None:
-        """Remove the manifest and the directories this run created, if nothing else is in
-        them (a run that failed before its first file leaves nothing behind)."""
-        (self.path / MANIFEST_NAME).unlink(missing_ok=True)
+        """Remove the manifest, the lock and the directories this run created, if nothing
+        else is in them (a run that failed before its first file leaves nothing behind)."""
+        if self._lock is not None and self.status != "new":  # the manifest is this run's
+            (self.path / MANIFEST_NAME).unlink(missing_ok=True)
+        self._unlock()
         for d in self._created:
             with contextlib.suppress(OSError):
                 d.rmdir()
+
+    def temp_path(self, name: str) -> Path:
+        """A new, empty temporary file in the directory for a file written in place (a log)
+        and moved onto ``name`` later: a unique name, removed by a later ``--overwrite``."""
+        fd, tmp = tempfile.mkstemp(prefix=TMP_PREFIX, suffix="." + Path(name).name,
+                                   dir=self.path)  # fmt: skip
+        os.close(fd)
+        return Path(tmp)
 
     def mark(self, status: str) -> None:
         """Set the status recorded in the manifest (e.g. ``"interrupted"``) and write it."""
@@ -455,7 +560,7 @@ def _stale_target(root: Path, name: object) -> Path | None:
     """The path that ``--overwrite`` may remove for the manifest entry ``name``, or None.
 
     None for what is not a file of the run: an absolute path, ``..``, the directory itself
-    (``.``), the manifest, and any entry whose *parent* directories are not
+    (``.``), the manifest and the lock, and any entry whose *parent* directories are not
     plain directories inside ``root`` (a symlinked directory: ``link/file`` would remove a
     file outside ``root``). An entry that is itself a symlink is returned: removing it
     removes the link only.

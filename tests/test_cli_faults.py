@@ -253,6 +253,67 @@ def test_overwrite_never_removes_the_run_directory_itself(tmp_path, entry):
     assert json.loads((out / MANIFEST_NAME).read_text())["status"] == "complete"
 
 
+def _train_argv(out: Path, config: Path, seed: int, timesteps: int = 256) -> list[str]:
+    return ["train", "--algo", "ppo", "--timesteps", str(timesteps), "--seed", str(seed),
+            "--config", str(config), "--out", str(out), *TRAIN_FAST]  # fmt: skip
+
+
+def _popen(args: Sequence[str], cwd: Path) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [sys.executable, "-m", "agents.cli", *args], cwd=cwd, stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE, text=True, preexec_fn=_sigint_default,
+    )  # fmt: skip
+
+
+def test_two_concurrent_runs_into_one_directory_one_is_refused(tmp_path, tiny_config):
+    from agents.policies.sb3_models import read_metadata
+
+    out = tmp_path / "run"
+    first = _popen(_train_argv(out, tiny_config, seed=1), tmp_path)
+    time.sleep(0.3)
+    second = _popen(_train_argv(out, tiny_config, seed=2), tmp_path)
+    results = {}
+    for seed, proc in ((1, first), (2, second)):
+        _, err = proc.communicate(timeout=TIMEOUT)
+        results[seed] = (proc.returncode, err)
+    codes = sorted(code for code, _ in results.values())
+    assert codes == [0, EXIT_USAGE], results
+    ((refused, err),) = [(s, e) for s, (c, e) in results.items() if c == EXIT_USAGE]
+    line = _one_line(err)
+    assert "in use by another pendubot run" in line or "already holds" in line, line
+    winner = 3 - refused
+    # one run's files only: the model, the summary and the config are the winner's
+    _assert_complete(out)
+    assert read_metadata(out / "model.zip")["extra"]["seed"] == winner
+    assert json.loads((out / "config.json").read_text())["seed"] == winner
+    manifest = json.loads((out / MANIFEST_NAME).read_text())
+    assert manifest["status"] == "complete" and f"{winner}" in manifest["argv"]
+    assert sorted(p.name for p in out.iterdir() if p.name.startswith(".")) == []
+
+
+def test_a_running_run_refuses_a_second_one_even_with_overwrite(tmp_path):
+    from agents.outputs import LOCK_NAME, OutputDir, UsageError
+
+    out = tmp_path / "run"
+    with OutputDir(out, command="compare") as run:
+        run.write_text("summary.md", "running\n")
+        held = f"in use by another pendubot run \\(pid {os.getpid()}\\)"
+        for overwrite in (False, True):
+            with pytest.raises(UsageError, match=held):
+                OutputDir(out, command="compare", overwrite=overwrite)
+        # another process too (flock is per open file; the CLI is another process)
+        res = _cli(["compare", "--quick", "--policy", "zero", "--grid", "3", "--out", str(out),
+                    "--overwrite"], cwd=tmp_path)  # fmt: skip
+        assert res.returncode == EXIT_USAGE, res.stderr
+        assert "in use by another pendubot run" in _one_line(res.stderr)
+        assert (out / "summary.md").read_text() == "running\n"
+    # released when the run ends; a lock file left by a killed run does not count
+    assert not (out / LOCK_NAME).exists()
+    (out / LOCK_NAME).write_text("12345\n")
+    with OutputDir(out, command="compare", overwrite=True) as run:
+        run.write_text("summary.md", "next\n")
+
+
 # ---------------------------------------------------------------- unusable outputs
 #: As root, run the child without the capabilities that bypass permission bits
 #: (``setpriv`` from util-linux), so that a mode-0555 directory is unwritable for it too.

@@ -87,7 +87,7 @@ import pendubot_env
 from agents.algos import get_algo
 from agents.evaluation.batch_rollout import rollout_batches, start_batch
 from agents.evaluation.metrics import MetricsConfig, compute_metrics, summarize
-from agents.outputs import TMP_PREFIX, OutputDir, UsageError, write_json
+from agents.outputs import OutputDir, UsageError, write_json
 from agents.policies.obs_history import ObservationHistory
 from agents.policies.residual import (
     TRAIN_RANDOMIZATION,
@@ -864,7 +864,7 @@ def train(
             return RawObsPolicy(m, normalize_obs, history=history)
 
     with out_dir:
-        monitor_tmp = out / (TMP_PREFIX + "monitor.csv")
+        monitor_tmp = out_dir.temp_path("monitor.csv")  # unique: never another run's
         out_dir.register("monitor.csv")
         assert isinstance(monitor, VecMonitor)
         monitor.results_writer = ResultsWriter(
