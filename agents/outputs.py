@@ -20,6 +20,8 @@ complete, whatever happens to the process (an interrupt, a full disk, a file-siz
   directory: a second run into it is a :class:`UsageError`. Leaving it records the run's
   status (``complete``, ``interrupted`` or ``failed``) and releases the lock, or removes
   the directory again if the run failed before writing anything.
+* :func:`signals_as_interrupt` turns SIGTERM and SIGHUP into ``KeyboardInterrupt``, so that
+  they stop a run as Ctrl-C does.
 * JSON is strict everywhere (:func:`json_safe`): non-finite floats become ``null``.
 
 Exit codes of the command line: :data:`EXIT_OK`, :data:`EXIT_FAILED`, :data:`EXIT_USAGE`,
@@ -37,7 +39,9 @@ import json
 import math
 import os
 import shutil
+import signal
 import tempfile
+import threading
 import time
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
@@ -63,6 +67,7 @@ __all__ = [
     "check_output_file",
     "dumps_json",
     "json_safe",
+    "signals_as_interrupt",
     "write_csv",
     "write_json",
 ]
@@ -78,7 +83,8 @@ EXIT_USAGE = 2
 #: An output could not be written (disk full, file-size limit, permissions changed during
 #: the run): one line on stderr; the files already written are complete, none is partial.
 EXIT_OUTPUT = 3
-#: Interrupted (SIGINT, Ctrl-C): 128 + 2, the shell's convention.
+#: Interrupted (SIGINT, Ctrl-C; also SIGTERM and SIGHUP, :func:`signals_as_interrupt`):
+#: 128 + 2, the shell's convention for SIGINT.
 EXIT_INTERRUPTED = 130
 
 #: The manifest of a run, inside its output directory.
@@ -87,6 +93,8 @@ MANIFEST_NAME = "run_manifest.json"
 TMP_PREFIX = ".pendubot-tmp-"
 #: The lock file of a run, inside its output directory: held (``flock``) while it runs.
 LOCK_NAME = ".pendubot-lock"
+#: Signals that :func:`signals_as_interrupt` turns into ``KeyboardInterrupt``.
+INTERRUPT_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
 
 
 class UsageError(ValueError):
@@ -254,6 +262,38 @@ def check_output_file(path: str | Path, *, what: str = "output file") -> Path:
 
 def _is_ours(name: str) -> bool:
     return name in (MANIFEST_NAME, LOCK_NAME) or name.startswith(TMP_PREFIX)
+
+
+# ------------------------------------------------------------------------- signals
+@contextlib.contextmanager
+def signals_as_interrupt(signals: Sequence[int] = INTERRUPT_SIGNALS) -> Iterator[None]:
+    """Inside the block, SIGTERM and SIGHUP raise ``KeyboardInterrupt`` as SIGINT does.
+
+    Batch schedulers, ``timeout`` and a closed terminal stop a process with SIGTERM or
+    SIGHUP, whose default action kills it at once: no model saved, a manifest left
+    ``running``. Turned into the interrupt, they take the Ctrl-C path (save what there is,
+    mark the run ``interrupted``, exit :data:`EXIT_INTERRUPTED`). A signal that is ignored
+    when the block starts (``nohup`` ignores SIGHUP) stays ignored, and outside the main
+    thread (where Python cannot install handlers) nothing changes. The previous handlers
+    are restored when the block ends.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum: int, frame: object) -> None:
+        del frame
+        raise KeyboardInterrupt(signal.Signals(signum).name)
+
+    previous = {}
+    for sig in signals:
+        if signal.getsignal(sig) == signal.SIG_DFL:
+            previous[sig] = signal.signal(sig, interrupt)
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 # ---------------------------------------------------------------------------- lock

@@ -314,6 +314,61 @@ def test_a_running_run_refuses_a_second_one_even_with_overwrite(tmp_path):
         run.write_text("summary.md", "next\n")
 
 
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
+def test_sigterm_and_sighup_during_train_save_as_ctrl_c_does(tmp_path, tiny_config, sig):
+    from agents.policies.sb3_models import load_agent
+
+    out = tmp_path / "run"
+    proc = _popen([*_train_argv(out, tiny_config, seed=0, timesteps=10_000_000),
+                   "--eval-freq", "256"], tmp_path)  # fmt: skip
+    try:
+        deadline = time.monotonic() + TIMEOUT
+        while not (out / "eval_curve.json").exists() and proc.poll() is None:
+            assert time.monotonic() < deadline, "training did not start"
+            time.sleep(0.2)
+        time.sleep(1.0)
+        proc.send_signal(sig)
+        _, stderr = proc.communicate(timeout=TIMEOUT)
+    finally:
+        proc.kill()
+    assert proc.returncode == EXIT_INTERRUPTED, stderr
+    line = _one_line(stderr)
+    assert line.startswith("pendubot train: interrupted") and "model.zip" in line
+    names = _assert_complete(out)  # no .pendubot-tmp-monitor.csv left
+    assert {"model.zip", "summary.json", "monitor.csv"} <= set(names)
+    assert load_agent("ppo", out / "model.zip").metadata["extra"]["rl_env_steps"] > 0
+    assert json.loads((out / "summary.json").read_text())["interrupted"] is True
+    assert json.loads((out / MANIFEST_NAME).read_text())["status"] == "interrupted"
+
+
+def test_sigterm_during_tune_leaves_no_trial_running(tmp_path, tiny_config):
+    import optuna
+
+    out = tmp_path / "tune"
+    proc = _popen(["tune", "--algo", "ppo", "--trials", "1", "--timesteps", "10000000",
+                   "--evals", "10000", "--n-envs", "2", "--eval-episodes", "1", "--config",
+                   str(tiny_config), "--out", str(out), "--pruner", "none"], tmp_path)  # fmt: skip
+    trial = out / "trial_0000"
+    try:
+        deadline = time.monotonic() + TIMEOUT
+        while not (trial / "eval_curve.json").exists() and proc.poll() is None:
+            assert time.monotonic() < deadline, "the trial did not start"
+            time.sleep(0.2)
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGTERM)
+        _, stderr = proc.communicate(timeout=TIMEOUT)
+    finally:
+        proc.kill()
+    assert proc.returncode == EXIT_INTERRUPTED, stderr
+    assert _one_line(stderr).startswith("pendubot tune: interrupted"), stderr
+    (t,) = optuna.load_study(study_name="pendubot-ppo-PendubotTrack-v2",
+                             storage=f"sqlite:///{out / 'study.db'}").trials  # fmt: skip
+    assert t.state != optuna.trial.TrialState.RUNNING
+    _assert_complete(trial)
+    assert json.loads((trial / "summary.json").read_text())["interrupted"] is True
+    assert json.loads((trial / MANIFEST_NAME).read_text())["status"] == "interrupted"
+
+
 # ---------------------------------------------------------------- unusable outputs
 #: As root, run the child without the capabilities that bypass permission bits
 #: (``setpriv`` from util-linux), so that a mode-0555 directory is unwritable for it too.

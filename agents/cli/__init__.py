@@ -6,7 +6,7 @@ only by that subcommand.
 
 Errors end as one line on stderr with the exit codes of :mod:`agents.outputs`: a user error
 (:class:`agents.outputs.UsageError`) exits 2 before any work, an output that cannot be
-written 3, an interrupt (Ctrl-C) 130; ``docs/cli.md`` has the details.
+written 3, an interrupt (Ctrl-C, SIGTERM, SIGHUP) 130; ``docs/cli.md`` has the details.
 """
 
 from __future__ import annotations
@@ -18,7 +18,13 @@ import warnings
 from collections.abc import Sequence
 from typing import Any, TextIO
 
-from agents.outputs import EXIT_INTERRUPTED, EXIT_OUTPUT, EXIT_USAGE, UsageError
+from agents.outputs import (
+    EXIT_INTERRUPTED,
+    EXIT_OUTPUT,
+    EXIT_USAGE,
+    UsageError,
+    signals_as_interrupt,
+)
 
 #: subcommand -> module providing ``add_arguments(parser)`` and ``run(args) -> int``
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
@@ -118,7 +124,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     _one_line_warnings(name)
     try:
         module: Any = importlib.import_module(SUBCOMMANDS[name][0])
-        return int(module.run(args))
+        with signals_as_interrupt():  # SIGTERM, SIGHUP: saved and marked as Ctrl-C is
+            return int(module.run(args))
     except UsageError as exc:
         print(f"pendubot {name}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

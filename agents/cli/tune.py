@@ -1,14 +1,23 @@
-"""``pendubot tune``: an Optuna study of an RL agent's hyperparameters."""
+"""``pendubot tune``: an Optuna study of an RL agent's hyperparameters.
+
+An interrupt (Ctrl-C, SIGTERM, SIGHUP) stops the running trial as it stops ``pendubot
+train`` (its run directory holds the model so far, marked interrupted); Optuna records the
+trial as failed, and the command exits 130 with one line.
+"""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import logging
+import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 from agents.algos import ALGO_NAMES
-from agents.outputs import UsageError
-from agents.rl.train import read_config
+from agents.outputs import EXIT_INTERRUPTED, UsageError
+from agents.rl.train import TrainingInterrupted, read_config
 from agents.rl.tune import export_best, tune
 from pendubot_env import ENV_ID_V2, ENV_KWARGS
 
@@ -46,21 +55,60 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no per-trial lines")
 
 
+class _ReportedHere(logging.Filter):
+    """Drops Optuna's log (a traceback, then the trial's value) of a trial stopped by an
+    interrupt or a user error: the command says it in one line of its own."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._value_line = False
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        exc = record.exc_info[1] if record.exc_info else None
+        if isinstance(exc, KeyboardInterrupt | UsageError):
+            self._value_line = True
+            return False
+        if self._value_line and "failed with value" in record.getMessage():
+            self._value_line = False
+            return False
+        return True
+
+
+@contextlib.contextmanager
+def _one_line_trial_errors() -> Iterator[None]:
+    log = logging.getLogger("optuna.study._optimize")
+    quiet = _ReportedHere()
+    log.addFilter(quiet)
+    try:
+        yield
+    finally:
+        log.removeFilter(quiet)
+
+
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``pendubot tune``."""
     t0 = time.perf_counter()
     out = args.out or Path("runs") / f"tune_{args.algo}"
     try:
         config = {} if args.config is None else read_config(args.config, args.env_id)
-        study = tune(
-            args.algo, trials=args.trials, out=out, storage=args.storage, study=args.study,
-            timeout=args.timeout, env_id=args.env_id, timesteps=args.timesteps,
-            n_envs=args.n_envs, evals=args.evals, eval_episodes=args.eval_episodes,
-            config=config, pruner=args.pruner, sampler_seed=args.sampler_seed, seed=args.seed,
-            quiet=args.quiet,
-        )  # fmt: skip
+        with _one_line_trial_errors():
+            study = tune(
+                args.algo, trials=args.trials, out=out, storage=args.storage, study=args.study,
+                timeout=args.timeout, env_id=args.env_id, timesteps=args.timesteps,
+                n_envs=args.n_envs, evals=args.evals, eval_episodes=args.eval_episodes,
+                config=config, pruner=args.pruner, sampler_seed=args.sampler_seed,
+                seed=args.seed, quiet=args.quiet,
+            )  # fmt: skip
     except (ValueError, TypeError, FileNotFoundError) as exc:
         raise UsageError(str(exc)) from None
+    except TrainingInterrupted as exc:
+        r = exc.result
+        print(
+            f"pendubot tune: interrupted after {r.rl_env_steps} RL env-steps of the trial in "
+            f"{r.run_dir} (saved there, marked interrupted; the study records it as failed)",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
     states = [t.state.name.lower() for t in study.trials]
     counts = {s: states.count(s) for s in sorted(set(states))}
     print(
