@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pendubot_env.params import ExosystemParams, PendubotParams
-from pendubot_env.validation import as_state, check_int, check_positive
+from pendubot_env.validation import as_state, check_horizon, check_int, check_positive
 
 __all__ = [
     "HALF_PI",
@@ -180,6 +180,7 @@ class TaskConfig:
         put("dt", check_positive(self.dt, "dt"))
         put("substeps", check_int(self.substeps, "substeps"))
         put("episode_duration", check_positive(self.episode_duration, "episode_duration"))
+        check_horizon(self.substeps, self.episode_duration)
         put("tracking_scale", check_positive(self.tracking_scale, "tracking_scale"))
         for name in ("torque_weight", "tracking_weight", "tracking_wide_weight", "posture_weight"):
             put(name, check_positive(getattr(self, name), name, strict=False))

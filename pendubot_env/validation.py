@@ -10,10 +10,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
+    "MAX_EPISODE_DURATION",
+    "MAX_SUBSTEPS",
     "as_float_array",
     "as_observation",
     "as_state",
     "as_state_and_exo",
+    "check_horizon",
     "check_int",
     "check_mapping",
     "check_positive",
@@ -21,6 +24,24 @@ __all__ = [
     "check_reset_options",
     "check_seed",
 ]
+
+#: Most RK4 steps per control period (``substeps``; default 4): one ``step()`` stays well
+#: under a second, so Ctrl-C is answered at once.
+MAX_SUBSTEPS = 1000
+#: Longest episode, s (``episode_duration``; default 30): an hour of simulated time.
+MAX_EPISODE_DURATION = 3600.0
+
+
+def check_horizon(substeps: int, episode_duration: float) -> None:
+    """The upper bounds of ``substeps`` (:data:`MAX_SUBSTEPS`) and ``episode_duration``
+    (:data:`MAX_EPISODE_DURATION`), checked after their types and lower bounds: beyond them
+    one ``step()`` or one episode runs for minutes to forever."""
+    if substeps > MAX_SUBSTEPS:
+        raise ValueError(f"substeps must be an integer in [1, {MAX_SUBSTEPS}], got {substeps}")
+    if episode_duration > MAX_EPISODE_DURATION:
+        raise ValueError(
+            f"episode_duration must be in (0, {MAX_EPISODE_DURATION:g}] s, got {episode_duration:g}"
+        )
 
 
 def as_float_array(value: ArrayLike, name: str) -> NDArray[np.float64]:

@@ -293,6 +293,24 @@ def test_from_dict_round_trips_and_rejects_truncated_or_foreign_data():
         e.replace(omega=1.0)
 
 
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"substeps": 10**9}, r"substeps must be an integer in \[1, 1000\]"),
+        ({"substeps": 1001}, r"substeps must be an integer in \[1, 1000\]"),
+        ({"episode_duration": 1e300}, r"episode_duration must be in \(0, 3600\] s"),
+        ({"episode_duration": 3600.5}, r"episode_duration must be in \(0, 3600\] s"),
+    ],
+)
+def test_substeps_and_episode_duration_have_upper_bounds(kwargs, match):
+    # before: one step() with 10**9 substeps ran for minutes (Ctrl-C could not stop it),
+    # and an episode of 1e300 s never truncated
+    with pytest.raises(ValueError, match=match):
+        gym.make("PendubotTrack-v0", **kwargs)
+    env = gym.make("PendubotTrack-v0", substeps=1000, episode_duration=3600.0)
+    assert env.unwrapped.max_episode_steps == 360_000
+
+
 def test_validation_helpers():
     assert check_seed(None) is None and check_seed(np.int64(3)) == 3
     with pytest.raises(ValueError, match="seed must be None or an integer >= 0"):
