@@ -136,6 +136,53 @@ def test_unbounded_inputs_are_refused_up_front_with_the_size(tmp_path, args, lim
     assert len(lines) == 1 and limit in lines[0] and "GB" in lines[0], lines
 
 
+# ------------------------------------------- hyperparameters that fail or never end: exit 2
+#: A tiny YAML entry; each case below changes one value of it.
+TINY_YAML = {**TINY_PPO, "n_timesteps": 64}
+BAD_HYPERPARAMS = {
+    # before the fix: torch RuntimeError, OverflowError, ValueError mid-training (a run
+    # marked failed), MemoryError, MemoryError, training until killed (three), exit 0
+    "net_arch-negative": ({"policy_kwargs": {"net_arch": [-5]}}, "net_arch.pi[0]"),
+    "n_timesteps-inf": ({"n_timesteps": float("inf")}, "n_timesteps must be finite"),
+    "gamma-nan": ({"gamma": float("nan")}, "gamma must be finite"),
+    "n_steps-1e12": ({"n_steps": 10**12}, "the limit is"),
+    "frame_stack-1e8": ({"frame_stack": 10**8}, "the limit is"),
+    "n_epochs-1e9": ({"n_epochs": 10**9}, "n_epochs must be an integer >= 1 and <= 1,000"),
+    "n_timesteps-1e30": ({"n_timesteps": 1e30}, "<= 1,000,000,000"),
+    "n_timesteps-negative": ({"n_timesteps": -100}, "n_timesteps must be an integer >= 1"),
+    "gamma-above-1": ({"gamma": 1.5}, "gamma must be in [0, 1]"),
+    "episode_duration-1e300": ({"env_kwargs": {"episode_duration": 1e300}}, "episode_duration"),
+    "substeps-1e9": ({"env_kwargs": {"substeps": 10**9}}, "substeps must be an integer in"),
+}
+
+
+@pytest.mark.parametrize("name", list(BAD_HYPERPARAMS))
+def test_hyperparameters_that_fail_or_never_end_are_refused_before_any_work(name, tmp_path, capsys):
+    import yaml
+
+    change, message = BAD_HYPERPARAMS[name]
+    config = tmp_path / "bad.yml"
+    config.write_text(yaml.safe_dump({**TINY_YAML, **change}))
+    out = tmp_path / "out" / "run"
+    capsys.readouterr()
+    rc = main(["train", "--algo", "ppo", *FAST, "--n-envs", "2", "--config", str(config),
+               "--out", str(out)])  # fmt: skip
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert rc == 2, err
+    assert len(err) == 1 and err[0].startswith("pendubot train: error: "), err
+    assert message in err[0], err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_training_budget_beyond_the_limit_is_refused(tmp_path, files, capsys):
+    out = tmp_path / "run"
+    rc = main(["train", "--algo", "ppo", *FAST, "--timesteps", "1" + "0" * 30, "--config",
+               str(files["tiny"]), "--out", str(out)])  # fmt: skip
+    assert rc == 2
+    assert "timesteps must be an integer >= 0 and <= 1,000,000,000" in capsys.readouterr().err
+    assert not out.exists()
+
+
 # ---------------------------------------------------------------- nonsense runs
 def test_evaluate_warns_when_an_agent_runs_at_another_dt(model_dir, capsys):
     assert main(["evaluate", "--policy", f"ppo:{model_dir}", "--dt", "0.02", "--episodes",

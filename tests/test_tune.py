@@ -151,6 +151,22 @@ def test_a_bad_storage_url_is_a_one_line_error(tmp_path, capsys, url):
     assert not out.exists()
 
 
+def _err_line(capsys) -> str:
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("pendubot tune: error: "), lines
+    return lines[0]
+
+
+def test_bad_hyperparameters_are_refused_before_the_study_opens(tmp_path, capsys):
+    bad = tmp_path / "bad.yml"
+    bad.write_text("gamma: .nan\nn_timesteps: -100\n")
+    out = tmp_path / "t"
+    assert main(["tune", "--algo", "ppo", "--trials", "1", "--config", str(bad), "--out",
+                 str(out), *FAST]) == 2  # fmt: skip
+    assert "gamma must be finite" in _err_line(capsys)
+    assert not out.exists()
+
+
 def test_the_best_trial_exports_for_train_and_the_zoo(tmp_path, capsys):
     export = tmp_path / "best.yml"
     rc = main(["tune", "--algo", "ppo", "--env", ENV_ID, "--trials", "2", "--out",

@@ -101,6 +101,7 @@ from agents.policies.sb3_models import (
     policy_kwargs_from_json,
     save_agent,
 )
+from agents.rl.checks import check_hyperparams
 from agents.rl.imitation import (
     BCConfig,
     CloneFineTuneCallback,
@@ -742,6 +743,7 @@ def train(
         hp, sources = load_hyperparams(
             opts.algo, cfg, opts.env_id, residual=opts.residual is not None
         )
+        check_hyperparams(opts.algo, hp, n_envs=opts.n_envs, timesteps=opts.timesteps)
         bc_cfg = load_bc_config(bc_over)
         if opts.dagger is not None:
             bc_cfg = BCConfig.from_dict({**asdict(bc_cfg), "dagger_iterations": opts.dagger})

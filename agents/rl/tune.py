@@ -48,6 +48,7 @@ import optuna
 
 from agents.algos import AlgoSpec, get_algo
 from agents.outputs import UsageError, atomic_write_text
+from agents.rl.checks import check_hyperparams
 from agents.rl.train import TrainOptions, load_hyperparams, train
 from agents.zoo import entry_to_yaml
 from pendubot_env import ENV_ID_V2, ENV_KWARGS
@@ -220,6 +221,7 @@ def tune(
     if timeout is not None and not timeout > 0:
         raise ValueError(f"timeout must be > 0 seconds, got {timeout!r}")
     base, _ = load_hyperparams(spec.name, dict(config or {}), env_id)
+    check_hyperparams(spec.name, base, n_envs=n_envs, timesteps=timesteps)
     envs = int(n_envs or base.get("n_envs", 1))
     budget = int(timesteps if timesteps is not None else max(1, int(base["n_timesteps"]) // 3))
     check_int(budget, "timesteps")
