@@ -157,6 +157,40 @@ def _err_line(capsys) -> str:
     return lines[0]
 
 
+def test_a_second_study_into_the_same_out_is_refused_before_it_runs(tmp_path, capsys):
+    out, cfg = tmp_path / "t", str(_cfg(tmp_path))
+    args = ["tune", "--algo", "ppo", "--env", ENV_ID, "--trials", "1", "--out", str(out),
+            "--config", cfg, "--pruner", "none", "--quiet", *FAST]  # fmt: skip
+    assert main([*args, "--study", "first"]) == 0
+    capsys.readouterr()
+    # before: an Optuna traceback, a FAIL trial in study "second" (on trial_0000), exit 2
+    assert main([*args, "--study", "second"]) == 2
+    assert "not trials of study 'second'" in _err_line(capsys)
+    storage = f"sqlite:///{out / 'study.db'}"
+    assert optuna.get_all_study_names(storage) == ["first"]
+    # the same study resumes into its own directory
+    assert main([*args, "--study", "first"]) == 0
+    assert sorted(p.name for p in out.glob("trial_*")) == ["trial_0000", "trial_0001"]
+
+
+def test_export_only_from_a_missing_study_writes_nothing(tmp_path, capsys):
+    out = tmp_path / "new" / "t"
+    rc = main(["tune", "--algo", "ppo", "--trials", "0", "--out", str(out), "--export",
+               str(tmp_path / "exp" / "best.yml")])  # fmt: skip
+    assert rc == 2
+    assert "does not exist" in _err_line(capsys)
+    assert sorted(p.name for p in tmp_path.iterdir()) == []  # no directory, no .db
+
+
+@pytest.mark.parametrize("name", ["", "   "])
+def test_an_empty_study_name_is_refused(tmp_path, capsys, name):
+    out = tmp_path / "t"
+    assert main(["tune", "--algo", "ppo", "--trials", "1", "--study", name, "--out",
+                 str(out), *FAST]) == 2  # fmt: skip
+    assert "--study must be a non-empty name" in _err_line(capsys)
+    assert not out.exists()
+
+
 def test_bad_hyperparameters_are_refused_before_the_study_opens(tmp_path, capsys):
     bad = tmp_path / "bad.yml"
     bad.write_text("gamma: .nan\nn_timesteps: -100\n")

@@ -16,7 +16,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from agents.algos import ALGO_NAMES
-from agents.outputs import EXIT_INTERRUPTED, UsageError
+from agents.outputs import EXIT_INTERRUPTED, UsageError, check_output_file
 from agents.rl.train import TrainingInterrupted, read_config
 from agents.rl.tune import export_best, tune
 from pendubot_env import ENV_ID_V2, ENV_KWARGS
@@ -90,6 +90,8 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     out = args.out or Path("runs") / f"tune_{args.algo}"
     try:
+        if args.export is not None:
+            check_output_file(args.export, what="--export")
         config = {} if args.config is None else read_config(args.config, args.env_id)
         with _one_line_trial_errors():
             study = tune(

@@ -17,6 +17,11 @@ the key, before the run directory is touched:
 * the memory that the buffers and networks need, estimated from these sizes
   (:func:`estimate_memory`), is at most :data:`MAX_MEMORY_BYTES`.
 
+:func:`check_study_start` and :func:`check_study` do the same for ``pendubot tune``'s study:
+an empty ``--study``, ``--trials 0`` (export only) on a storage or study that does not exist
+(which opening would create), and an ``--out`` that holds another study's trial directories
+(whose first trial would fail on ``trial_0000``) are refused before anything is written.
+
 The env's own keyword arguments (``env_kwargs``: ``dt``, ``substeps``, ``episode_duration``)
 are checked by the env (:mod:`pendubot_env.validation`) when it is built, also before any
 work.
@@ -27,7 +32,9 @@ from __future__ import annotations
 import itertools
 import math
 import numbers
+import re
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 from agents.algos import get_algo
@@ -37,6 +44,8 @@ __all__ = [
     "MAX_MEMORY_BYTES",
     "MAX_TIMESTEPS",
     "check_hyperparams",
+    "check_study",
+    "check_study_start",
     "check_timesteps",
     "estimate_memory",
 ]
@@ -211,4 +220,63 @@ def check_hyperparams(
             f"the run would need about {need / 1e9:,.1f} GB for its buffers and networks "
             f"(n_envs {envs}); the limit is {MAX_MEMORY_BYTES / 1e9:.1f} GB: lower n_steps, "
             "n_envs, buffer_size, batch_size, frame_stack or the net_arch widths"
+        )
+
+
+# ------------------------------------------------------------------------ tune's study
+_TRIAL_DIR = re.compile(r"trial_(\d+)")
+
+
+def _storage_file(url: str) -> Path | None:
+    """The local file of a SQLite or journal storage URL (None: a server, or in memory)."""
+    if url.startswith("journal:"):
+        return Path(url[len("journal:") :].removeprefix("//"))
+    if url.startswith("sqlite:") and ":///" in url:
+        target = url.split(":///", 1)[1]
+        return Path(target) if target and target != ":memory:" else None
+    return None
+
+
+def check_study_start(url: str, name: str, trials: int) -> None:
+    """Before the storage is opened: a study name, and for ``--trials 0`` (export only) a
+    storage file that exists (opening a SQLite or journal storage creates its file).
+    ``ValueError`` otherwise."""
+    if not isinstance(name, str) or not name.strip():
+        raise ValueError(f"--study must be a non-empty name, got {name!r}")
+    if trials == 0:
+        path = _storage_file(url)
+        in_memory = url.startswith("sqlite:") and path is None
+        if in_memory or (path is not None and not path.is_file()):
+            raise ValueError(
+                f"--trials 0 reads an existing study, and storage {url!r} does not exist "
+                "(give the --storage/--out of the study, or --trials N to run one)"
+            )
+
+
+def check_study(storage: Any, name: str, out: Path, trials: int) -> None:
+    """Once the storage is open, before the study is created or joined: for ``--trials 0``
+    the study exists, and every ``trial_NNNN`` directory in ``out`` is a trial of this
+    study (a second study into the same ``--out`` would fail on ``trial_0000``).
+
+    ``storage`` is an Optuna storage. The directories are listed before the trials are
+    read: a worker of the same study creates a trial before its directory, so a trial
+    directory made by a concurrent worker is always one of the trials read.
+    """
+    dirs = sorted(d.name for d in Path(out).glob("trial_*") if _TRIAL_DIR.fullmatch(d.name))
+    try:
+        study_id = storage.get_study_id_from_name(name)
+    except KeyError:
+        study_id = None
+    if study_id is None and trials == 0:
+        raise ValueError(f"study {name!r} does not exist in the storage; --trials 0 reads one")
+    if not dirs:
+        return
+    trials_known = [] if study_id is None else storage.get_all_trials(study_id, deepcopy=False)
+    known = {t.number for t in trials_known}
+    foreign = [d for d in dirs if int(d.removeprefix("trial_")) not in known]
+    if foreign:
+        raise ValueError(
+            f"--out {out} holds trial directories that are not trials of study {name!r} "
+            f"({', '.join(foreign[:3])}{', ...' if len(foreign) > 3 else ''}): another study's; "
+            "choose another --out, or the --study and --storage that wrote them"
         )

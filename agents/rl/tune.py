@@ -48,7 +48,7 @@ import optuna
 
 from agents.algos import AlgoSpec, get_algo
 from agents.outputs import UsageError, atomic_write_text
-from agents.rl.checks import check_hyperparams
+from agents.rl.checks import check_hyperparams, check_study, check_study_start
 from agents.rl.train import TrainOptions, load_hyperparams, train
 from agents.zoo import entry_to_yaml
 from pendubot_env import ENV_ID_V2, ENV_KWARGS
@@ -168,11 +168,14 @@ def _rdb_storage(url: str, engine_kwargs: dict[str, Any]) -> Any:
 
 def open_study(
     storage: str, study: str, out: Path, *, pruner: optuna.pruners.BasePruner | None = None,
-    sampler_seed: int | None = None,
+    sampler_seed: int | None = None, trials: int | None = None,
 ) -> optuna.Study:  # fmt: skip
-    """Create or join the study ``study`` in ``storage`` (maximised; TPE sampler)."""
+    """Create or join the study ``study`` in ``storage`` (maximised; TPE sampler), once
+    :func:`agents.rl.checks.check_study` accepts it (``trials``: this worker's)."""
+    opened = _storage(storage, out)
+    check_study(opened, study, out, 1 if trials is None else trials)
     return optuna.create_study(
-        storage=_storage(storage, out), study_name=study, direction="maximize",
+        storage=opened, study_name=study, direction="maximize",
         load_if_exists=True, sampler=optuna.samplers.TPESampler(seed=sampler_seed),
         pruner=pruner if pruner is not None else optuna.pruners.NopPruner(),
     )  # fmt: skip
@@ -229,8 +232,9 @@ def tune(
     out = Path(out)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     url = storage or f"sqlite:///{(out / 'study.db').as_posix()}"
-    name = study or f"pendubot-{spec.name}-{env_id}"
-    st = open_study(url, name, out, pruner=pr, sampler_seed=sampler_seed)
+    name = f"pendubot-{spec.name}-{env_id}" if study is None else study
+    check_study_start(url, name, trials)  # nothing is written before these checks
+    st = open_study(url, name, out, pruner=pr, sampler_seed=sampler_seed, trials=trials)
     st.set_user_attr("algo", spec.name)
     st.set_user_attr("env_id", env_id)
 
