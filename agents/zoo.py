@@ -10,7 +10,8 @@ comment lines indented below it). The same file is read by ``pendubot train`` (h
 
 The Zoo runs ``eval`` on ``policy_kwargs``; this module never does: :func:`policy_kwargs_from_zoo`
 parses the string with :mod:`ast` and accepts only literals, ``dict(...)`` and the activation
-classes ``nn.ReLU``, ``nn.Tanh``, ... (anything else is a ``ValueError``).
+classes ``nn.ReLU``, ``nn.Tanh``, ... (also spelled ``torch.nn.ReLU``; anything else, such as
+``f(...).ReLU``, is a ``ValueError``).
 
 :func:`zoo_run_metadata` turns the run directory that the Zoo writes
 (``logs/ALGO/ENV_N/ENV.zip`` with ``ENV/args.yml``, ``ENV/config.yml`` and, with
@@ -56,6 +57,17 @@ _KEY_LINE = re.compile(r"^(?P<indent> +)(?P<key>[A-Za-z_][\w-]*):(?P<rest>.*)$")
 
 
 # ------------------------------------------------------------------------- policy_kwargs
+def _is_nn(node: ast.AST) -> bool:
+    """``nn`` or ``torch.nn``: the only modules an activation class may come from (the Zoo
+    evaluates the string, so ``f(...).ReLU`` would run ``f`` there)."""
+    if isinstance(node, ast.Name):
+        return node.id == "nn"
+    return (
+        isinstance(node, ast.Attribute) and node.attr == "nn"
+        and isinstance(node.value, ast.Name) and node.value.id == "torch"
+    )  # fmt: skip
+
+
 def _literal(node: ast.AST, where: str) -> Any:
     if isinstance(node, ast.Constant) and isinstance(node.value, int | float | str | bool):
         return node.value
@@ -77,7 +89,7 @@ def _literal(node: ast.AST, where: str) -> Any:
         if node.args or any(k.arg is None for k in node.keywords):
             raise ValueError(f"{where}: dict() takes keyword arguments only")
         return {str(k.arg): _literal(k.value, where) for k in node.keywords}
-    if isinstance(node, ast.Attribute) and node.attr in ACTIVATION_CLASSES:
+    if isinstance(node, ast.Attribute) and node.attr in ACTIVATION_CLASSES and _is_nn(node.value):
         return ACTIVATION_CLASSES[node.attr]
     raise ValueError(
         f"{where}: unsupported expression {ast.unparse(node)!r} (literals, dict(...) and "

@@ -93,6 +93,23 @@ def test_policy_kwargs_are_parsed_without_eval():
             policy_kwargs_from_zoo(bad)
 
 
+@pytest.mark.parametrize(
+    "expr",
+    [
+        "__import__('os').system('touch pwned').ReLU",  # the Zoo evals this string
+        "os.ReLU",
+        "x.nn.ReLU",
+        "torch.nn.functional.ReLU",
+        "nn.Module.ReLU",
+    ],
+)
+def test_only_nn_and_torch_nn_activation_classes_are_accepted(expr):
+    with pytest.raises(ValueError, match="unsupported expression"):
+        policy_kwargs_from_zoo(f"dict(activation_fn={expr})")
+    for ok in ("nn.ReLU", "torch.nn.ReLU"):
+        assert policy_kwargs_from_zoo(f"dict(activation_fn={ok})") == {"activation_fn": "relu"}
+
+
 def test_an_entry_written_reads_back_with_its_sources(tmp_path):
     hp, sources = load_hyperparams("sac", env_id=ENV_ID_V1)
     hp = {**hp, "learning_rate": 1e-05, "train_freq": [1, "episode"]}
