@@ -200,6 +200,54 @@ def test_unknown_pickled_entry_is_refused(saved, tmp_path):
         load_agent("ppo", bad)
 
 
+def _rewrite_member(src: Path, dst: Path, member: str, change) -> Path:
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            zout.writestr(item, change(data) if item.filename == member else data)
+    return dst
+
+
+def test_a_malicious_pickle_in_the_weights_is_a_one_line_value_error(saved, tmp_path):
+    import os
+    import pickle
+
+    class Evil:
+        def __reduce__(self):
+            return (os.system, (f"touch {tmp_path / 'pwned'}",))
+
+    _, path = saved["ppo"]
+    bad = _rewrite_member(path, tmp_path / "evil.zip", "policy.pth", lambda _: pickle.dumps(Evil()))
+    # before: a traceback ending in pickle.UnpicklingError (weights_only blocked the code)
+    with pytest.raises(ValueError, match="refusing to unpickle"):
+        load_agent("ppo", bad)
+    assert not (tmp_path / "pwned").exists()
+
+
+@pytest.mark.parametrize("value", ["cuda:7", "cpu", 3])
+def test_sb3_data_with_a_device_entry_is_refused(saved, tmp_path, value):
+    def add_device(data: bytes) -> bytes:
+        return json.dumps({**json.loads(data), "device": value}).encode()
+
+    _, path = saved["sac"]
+    bad = _rewrite_member(path, tmp_path / "device.zip", "data", add_device)
+    # before: AttributeError (or AssertionError: "Torch not compiled with CUDA enabled")
+    with pytest.raises(ValueError, match="'device', which SB3 never saves"):
+        load_agent("sac", bad)
+
+
+def test_a_model_file_error_is_one_line_with_exit_code_2(saved, tmp_path, capsys):
+    from agents.cli import main
+
+    _, path = saved["ppo"]
+    bad = _rewrite_member(
+        path, tmp_path / "evil.zip", "policy.pth", lambda _: b"\x80\x04cos\nsystem\n."
+    )
+    assert main(["evaluate", "--policy", f"ppo:{bad}", "--episodes", "1"]) == 2
+    err = [ln for ln in capsys.readouterr().err.splitlines() if "error" in ln]
+    assert len(err) == 1 and "refusing to unpickle" in err[0], err
+
+
 def test_read_metadata_records_env_and_policy(saved):
     _, path = saved["sac"]
     meta = read_metadata(path)

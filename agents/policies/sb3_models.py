@@ -9,6 +9,8 @@ self-contained agent: :func:`load_agent` checks it against the installed env and
 
 Security
 --------
+A model file that cannot be loaded (corrupt, crafted, written by another SB3) is a
+one-line ``ValueError``, never a traceback of SB3 or torch.
 An SB3 zip can hold cloudpickled Python objects (the policy class, schedules, spaces), and
 ``BaseAlgorithm.load`` unpickles them, which can run arbitrary code. :func:`load_agent`
 passes SB3 a replacement (``custom_objects``) for every pickled entry it knows, rebuilt from
@@ -24,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import pickle
 import zipfile
 from collections.abc import Mapping
 from pathlib import Path
@@ -498,9 +501,14 @@ def _custom_objects(
         # prediction needs no replay memory
         "buffer_size": 1,
     }
+    # what SB3 never saves (the device, the policy object, the buffers): loaded, such an
+    # entry would replace the model's own attribute
+    excluded = set(cls._excluded_save_params(cls.__new__(cls)))
     out: dict[str, Any] = {}
     for key, value in data.items():
         pickled = isinstance(value, dict) and ":serialized:" in value
+        if key in excluded and key not in _DROPPED:
+            raise ValueError(f"{p}: the SB3 data holds {key!r}, which SB3 never saves; refusing it")
         if key in known:
             out[key] = known[key]
         elif key in _DROPPED:
@@ -723,6 +731,10 @@ class SB3Agent:
             )
 
 
+def _first_line(err: BaseException) -> str:
+    return (str(err).strip().splitlines() or [type(err).__name__])[0]
+
+
 def load_agent(algo: str, path: str | Path) -> SB3Agent | ResidualPolicy:
     """Load a model written by :func:`save_agent`, on CPU, checked.
 
@@ -771,8 +783,15 @@ def load_agent(algo: str, path: str | Path) -> SB3Agent | ResidualPolicy:
     custom = _custom_objects(algo, meta, data, p)
     try:
         model = ALGOS[algo].load(p, device="cpu", custom_objects=custom)
-    except (RuntimeError, KeyError, EOFError, OSError) as err:
-        raise ValueError(f"{p}: could not load the {algo} model: {err}") from None
+    except pickle.UnpicklingError as err:  # torch.load(weights_only=True) refused a pickle
+        raise ValueError(
+            f"{p}: its weights hold pickled objects that are not tensors; refusing to unpickle "
+            f"them ({_first_line(err)})"
+        ) from None
+    except Exception as err:  # an untrusted file can break SB3's loader anywhere: one line
+        raise ValueError(
+            f"{p}: could not load the {algo} model: {type(err).__name__}: {_first_line(err)}"
+        ) from None
     model.policy.set_training_mode(False)
     agent = SB3Agent(algo, model, meta, p)
     residual = meta.get("residual")
