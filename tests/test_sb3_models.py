@@ -248,6 +248,51 @@ def test_a_model_file_error_is_one_line_with_exit_code_2(saved, tmp_path, capsys
     assert len(err) == 1 and "refusing to unpickle" in err[0], err
 
 
+def _normalized(tmp_path: Path, **changes) -> Path:
+    model = _model("ppo")
+    rms = RunningMeanStd(shape=(6,))
+    good = save_agent(model, tmp_path / "good.zip", algo="ppo", env_kwargs={}, obs_rms=rms)
+    norm = read_metadata(good)["obs_normalization"]
+    return _rewrite_metadata_to(good, tmp_path / "bad.zip", obs_normalization={**norm, **changes})
+
+
+def _rewrite_metadata_to(src: Path, dst: Path, **changes) -> Path:
+    _rewrite_metadata(src, dst, **changes)
+    return dst
+
+
+@pytest.mark.parametrize(
+    "changes",
+    [
+        {"clip_obs": float("nan")},
+        {"clip_obs": -1.0},
+        {"var": [-1.0] + [1.0] * 5},
+        {"var": [float("nan")] * 6},
+        {"mean": [float("inf")] + [0.0] * 5},
+        {"var": [0.0] * 6, "epsilon": 0.0},
+    ],
+    ids=["nan-clip", "negative-clip", "negative-var", "nan-var", "inf-mean", "zero-std"],
+)
+def test_bad_normalisation_statistics_are_refused_at_load(tmp_path, changes):
+    # before: they loaded, and predict() returned NaN for every observation
+    with pytest.raises(ValueError, match="obs_normalization"):
+        load_agent("ppo", _normalized(tmp_path, **changes))
+
+
+def test_a_zoo_vecnormalize_with_nan_statistics_is_refused_at_load(tmp_path):
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    run = tmp_path / "ppo" / f"{ENV_ID}_1"
+    (run / ENV_ID).mkdir(parents=True)
+    _model("ppo").save(run / f"{ENV_ID}.zip")
+    (run / ENV_ID / "args.yml").write_text(f"algo: ppo\nenv: {ENV_ID}\n")
+    venv = VecNormalize(DummyVecEnv([lambda: gym.make(ENV_ID)]))
+    venv.obs_rms.mean = np.full(6, np.nan)
+    venv.save(str(run / ENV_ID / "vecnormalize.pkl"))
+    with pytest.raises(ValueError, match="mean and var must be finite"):
+        load_agent("ppo", run / f"{ENV_ID}.zip")
+
+
 def test_read_metadata_records_env_and_policy(saved):
     _, path = saved["sac"]
     meta = read_metadata(path)

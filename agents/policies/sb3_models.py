@@ -10,7 +10,8 @@ self-contained agent: :func:`load_agent` checks it against the installed env and
 Security
 --------
 A model file that cannot be loaded (corrupt, crafted, written by another SB3) is a
-one-line ``ValueError``, never a traceback of SB3 or torch.
+one-line ``ValueError``, never a traceback of SB3 or torch; so are observation statistics
+that would make ``predict`` return NaN (a NaN ``clip_obs`` or mean, a negative variance).
 An SB3 zip can hold cloudpickled Python objects (the policy class, schedules, spaces), and
 ``BaseAlgorithm.load`` unpickles them, which can run arbitrary code. :func:`load_agent`
 passes SB3 a replacement (``custom_objects``) for every pickled entry it knows, rebuilt from
@@ -456,6 +457,26 @@ def _check_metadata(meta: Any, data: Any, p: Path) -> None:
         )
         if not ok:
             raise ValueError(f"{p}: obs_normalization must hold mean and var of length {n}")
+        _check_statistics(norm, p)
+
+
+def _check_statistics(norm: Mapping[str, Any], p: Path) -> None:
+    """Observation statistics that normalise to finite numbers: ``predict`` would return NaN
+    for every observation otherwise (a NaN mean or ``clip_obs``, a negative variance)."""
+    try:
+        mean, var = (np.asarray(norm[k], dtype=np.float64) for k in ("mean", "var"))
+        clip, eps = float(norm.get("clip_obs", 10.0)), float(norm.get("epsilon", 1e-8))
+    except (TypeError, ValueError):
+        raise ValueError(f"{p}: obs_normalization must hold numbers") from None
+    if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(var))):
+        raise ValueError(f"{p}: obs_normalization mean and var must be finite (no NaN or inf)")
+    if not (math.isfinite(eps) and eps >= 0.0 and np.all(var >= 0.0) and np.all(var + eps > 0)):
+        raise ValueError(
+            f"{p}: obs_normalization var must be >= 0 and var + epsilon > 0, got var "
+            f"{var.tolist()}, epsilon {eps}"
+        )
+    if not (math.isfinite(clip) and clip > 0.0):
+        raise ValueError(f"{p}: obs_normalization clip_obs must be finite and > 0, got {clip}")
 
 
 def history_of(meta: Mapping[str, Any], p: Path | str = "model") -> ObservationHistory | None:
