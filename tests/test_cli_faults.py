@@ -345,7 +345,8 @@ def test_sigterm_during_tune_leaves_no_trial_running(tmp_path, tiny_config):
     import optuna
 
     out = tmp_path / "tune"
-    proc = _popen(["tune", "--algo", "ppo", "--trials", "1", "--timesteps", "10000000",
+    # a multiple of every sampled rollout (n_steps 32-128 x 2 envs): no "whole rollouts" note
+    proc = _popen(["tune", "--algo", "ppo", "--trials", "1", "--timesteps", "10240000",
                    "--evals", "10000", "--n-envs", "2", "--eval-episodes", "1", "--config",
                    str(tiny_config), "--out", str(out), "--pruner", "none"], tmp_path)  # fmt: skip
     trial = out / "trial_0000"
