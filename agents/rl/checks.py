@@ -96,7 +96,8 @@ def _size(value: Any, name: str, minimum: int = 1, maximum: float = math.inf) ->
     n = int(value)
     if not minimum <= n <= maximum:
         top = "" if maximum == math.inf else f" and <= {maximum:,}"
-        raise ValueError(f"hyperparameter {name} must be an integer >= {minimum}{top}, got {value}")
+        got = value if abs(n) < 10**15 else f"{float(n):.3g}"
+        raise ValueError(f"hyperparameter {name} must be an integer >= {minimum}{top}, got {got}")
     return n
 
 
@@ -217,8 +218,8 @@ def check_hyperparams(
     need = estimate_memory(algo, hp, envs)
     if need > MAX_MEMORY_BYTES:
         raise ValueError(
-            f"the run would need about {need / 1e9:,.1f} GB for its buffers and networks "
-            f"(n_envs {envs}); the limit is {MAX_MEMORY_BYTES / 1e9:.1f} GB: lower n_steps, "
+            f"the run would need about {need / 2**30:,.1f} GiB for its buffers and networks "
+            f"(n_envs {envs}); the limit is {MAX_MEMORY_BYTES / 2**30:g} GiB: lower n_steps, "
             "n_envs, buffer_size, batch_size, frame_stack or the net_arch widths"
         )
 
