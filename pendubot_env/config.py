@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pendubot_env.params import ExosystemParams, PendubotParams
-from pendubot_env.validation import as_state, check_int, check_positive, check_real
+from pendubot_env.validation import as_state, check_horizon, check_int, check_positive, check_real
 
 __all__ = [
     "HALF_PI",
@@ -263,6 +263,7 @@ class TaskConfig:
         for f in fields(self):
             value = f.metadata["spec"].check(getattr(self, f.name), f.name)
             object.__setattr__(self, f.name, value)
+        check_horizon(self.substeps, self.episode_duration)
         if self.init_angle_range >= min(self.q1_bound, self.q2_bound):
             raise ValueError("init_angle_range must be smaller than q1_bound and q2_bound")
 

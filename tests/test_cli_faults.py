@@ -209,6 +209,167 @@ def test_train_refuses_a_directory_holding_an_interrupted_run(tmp_path, tiny_con
     assert json.loads((out / "config.json").read_text()) == {"from": "an interrupted run"}
 
 
+def _previous_run(out: Path, files: list[str]) -> None:
+    """A finished run in ``out`` whose manifest lists ``files`` (as a hostile one could)."""
+    out.mkdir(parents=True, exist_ok=True)
+    manifest = {"command": "compare", "status": "complete", "files": files}
+    (out / MANIFEST_NAME).write_text(json.dumps(manifest))
+
+
+def test_overwrite_never_follows_a_symlink_out_of_the_directory(tmp_path):
+    from agents.outputs import OutputDir
+
+    outside = tmp_path / "outside"
+    (outside / "subdir").mkdir(parents=True)
+    (outside / "file.txt").write_text("keep\n")
+    (outside / "subdir" / "data.txt").write_text("keep\n")
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "link").symlink_to("../outside")
+    _previous_run(out, ["link/file.txt", "link/subdir", "link/./subdir/data.txt"])
+    with OutputDir(out, command="compare", overwrite=True) as run:
+        run.write_text("summary.md", "new run\n")
+    assert (outside / "file.txt").read_text() == "keep\n"
+    assert (outside / "subdir" / "data.txt").read_text() == "keep\n"
+    # the link itself is inside --out: listed, it is removed as a link, its target stays
+    _previous_run(out, ["link", "summary.md"])
+    with OutputDir(out, command="compare", overwrite=True) as run:
+        run.write_text("summary.md", "third run\n")
+    assert not (out / "link").exists() and (outside / "file.txt").is_file()
+
+
+@pytest.mark.parametrize("entry", [".", "./", "./."])
+def test_overwrite_never_removes_the_run_directory_itself(tmp_path, entry):
+    from agents.outputs import OutputDir
+
+    out = tmp_path / "run"
+    _previous_run(out, [entry, "old.md"])
+    (out / "old.md").write_text("the previous run's\n")
+    (out / "notes.txt").write_text("not the run's\n")
+    with OutputDir(out, command="compare", overwrite=True) as run:
+        run.write_text("summary.md", "new run\n")
+    assert (out / "notes.txt").read_text() == "not the run's\n"
+    assert not (out / "old.md").exists()
+    assert json.loads((out / MANIFEST_NAME).read_text())["status"] == "complete"
+
+
+def _train_argv(out: Path, config: Path, seed: int, timesteps: int = 256) -> list[str]:
+    return ["train", "--algo", "ppo", "--timesteps", str(timesteps), "--seed", str(seed),
+            "--config", str(config), "--out", str(out), *TRAIN_FAST]  # fmt: skip
+
+
+def _popen(args: Sequence[str], cwd: Path) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [sys.executable, "-m", "agents.cli", *args], cwd=cwd, stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE, text=True, preexec_fn=_sigint_default,
+    )  # fmt: skip
+
+
+def test_two_concurrent_runs_into_one_directory_one_is_refused(tmp_path, tiny_config):
+    from agents.policies.sb3_models import read_metadata
+
+    out = tmp_path / "run"
+    first = _popen(_train_argv(out, tiny_config, seed=1), tmp_path)
+    time.sleep(0.3)
+    second = _popen(_train_argv(out, tiny_config, seed=2), tmp_path)
+    results = {}
+    for seed, proc in ((1, first), (2, second)):
+        _, err = proc.communicate(timeout=TIMEOUT)
+        results[seed] = (proc.returncode, err)
+    codes = sorted(code for code, _ in results.values())
+    assert codes == [0, EXIT_USAGE], results
+    ((refused, err),) = [(s, e) for s, (c, e) in results.items() if c == EXIT_USAGE]
+    line = _one_line(err)
+    assert "in use by another pendubot run" in line or "already holds" in line, line
+    winner = 3 - refused
+    # one run's files only: the model, the summary and the config are the winner's
+    _assert_complete(out)
+    assert read_metadata(out / "model.zip")["extra"]["seed"] == winner
+    assert json.loads((out / "config.json").read_text())["seed"] == winner
+    manifest = json.loads((out / MANIFEST_NAME).read_text())
+    assert manifest["status"] == "complete" and f"{winner}" in manifest["argv"]
+    assert sorted(p.name for p in out.iterdir() if p.name.startswith(".")) == []
+
+
+def test_a_running_run_refuses_a_second_one_even_with_overwrite(tmp_path):
+    from agents.outputs import LOCK_NAME, OutputDir, UsageError
+
+    out = tmp_path / "run"
+    with OutputDir(out, command="compare") as run:
+        run.write_text("summary.md", "running\n")
+        held = f"in use by another pendubot run \\(pid {os.getpid()}\\)"
+        for overwrite in (False, True):
+            with pytest.raises(UsageError, match=held):
+                OutputDir(out, command="compare", overwrite=overwrite)
+        # another process too (flock is per open file; the CLI is another process)
+        res = _cli(["compare", "--quick", "--policy", "zero", "--grid", "3", "--out", str(out),
+                    "--overwrite"], cwd=tmp_path)  # fmt: skip
+        assert res.returncode == EXIT_USAGE, res.stderr
+        assert "in use by another pendubot run" in _one_line(res.stderr)
+        assert (out / "summary.md").read_text() == "running\n"
+    # released when the run ends; a lock file left by a killed run does not count
+    assert not (out / LOCK_NAME).exists()
+    (out / LOCK_NAME).write_text("12345\n")
+    with OutputDir(out, command="compare", overwrite=True) as run:
+        run.write_text("summary.md", "next\n")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
+def test_sigterm_and_sighup_during_train_save_as_ctrl_c_does(tmp_path, tiny_config, sig):
+    from agents.policies.sb3_models import load_agent
+
+    out = tmp_path / "run"
+    proc = _popen([*_train_argv(out, tiny_config, seed=0, timesteps=10_000_000),
+                   "--eval-freq", "256"], tmp_path)  # fmt: skip
+    try:
+        deadline = time.monotonic() + TIMEOUT
+        while not (out / "eval_curve.json").exists() and proc.poll() is None:
+            assert time.monotonic() < deadline, "training did not start"
+            time.sleep(0.2)
+        time.sleep(1.0)
+        proc.send_signal(sig)
+        _, stderr = proc.communicate(timeout=TIMEOUT)
+    finally:
+        proc.kill()
+    assert proc.returncode == EXIT_INTERRUPTED, stderr
+    line = _one_line(stderr)
+    assert line.startswith("pendubot train: interrupted") and "model.zip" in line
+    names = _assert_complete(out)  # no .pendubot-tmp-monitor.csv left
+    assert {"model.zip", "summary.json", "monitor.csv"} <= set(names)
+    assert load_agent("ppo", out / "model.zip").metadata["extra"]["rl_env_steps"] > 0
+    assert json.loads((out / "summary.json").read_text())["interrupted"] is True
+    assert json.loads((out / MANIFEST_NAME).read_text())["status"] == "interrupted"
+
+
+def test_sigterm_during_tune_leaves_no_trial_running(tmp_path, tiny_config):
+    import optuna
+
+    out = tmp_path / "tune"
+    # a multiple of every sampled rollout (n_steps 32-128 x 2 envs): no "whole rollouts" note
+    proc = _popen(["tune", "--algo", "ppo", "--trials", "1", "--timesteps", "10240000",
+                   "--evals", "10000", "--n-envs", "2", "--eval-episodes", "1", "--config",
+                   str(tiny_config), "--out", str(out), "--pruner", "none"], tmp_path)  # fmt: skip
+    trial = out / "trial_0000"
+    try:
+        deadline = time.monotonic() + TIMEOUT
+        while not (trial / "eval_curve.json").exists() and proc.poll() is None:
+            assert time.monotonic() < deadline, "the trial did not start"
+            time.sleep(0.2)
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGTERM)
+        _, stderr = proc.communicate(timeout=TIMEOUT)
+    finally:
+        proc.kill()
+    assert proc.returncode == EXIT_INTERRUPTED, stderr
+    assert _one_line(stderr).startswith("pendubot tune: interrupted"), stderr
+    (t,) = optuna.load_study(study_name="pendubot-ppo-PendubotTrack-v2",
+                             storage=f"sqlite:///{out / 'study.db'}").trials  # fmt: skip
+    assert t.state != optuna.trial.TrialState.RUNNING
+    _assert_complete(trial)
+    assert json.loads((trial / "summary.json").read_text())["interrupted"] is True
+    assert json.loads((trial / MANIFEST_NAME).read_text())["status"] == "interrupted"
+
+
 # ---------------------------------------------------------------- unusable outputs
 #: As root, run the child without the capabilities that bypass permission bits
 #: (``setpriv`` from util-linux), so that a mode-0555 directory is unwritable for it too.

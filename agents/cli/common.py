@@ -23,9 +23,11 @@ MAX_THREADS = 256
 def add_threads_argument(parser: argparse.ArgumentParser) -> None:
     """``--threads N``: torch's intra-op threads for the SB3 policies (default 1)."""
     parser.add_argument(
-        "--threads", type=int, default=1,
+        "--threads",
+        type=int,
+        default=1,
         help="torch threads for the SB3 policies (default 1, as pendubot train)",
-    )  # fmt: skip
+    )
 
 
 def use_torch_threads(threads: int, policies: Sequence[str]) -> None:

@@ -72,9 +72,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _map_options(args: argparse.Namespace, tau_max: float | None) -> dict[str, Any]:
     """The options every map of the command shares."""
     return {
-        "duration": args.duration, "dt": args.dt, "w0": tuple(args.w0), "tail": args.tail,
-        "threshold": args.threshold, "tau_max": tau_max,
-    }  # fmt: skip
+        "duration": args.duration,
+        "dt": args.dt,
+        "w0": tuple(args.w0),
+        "tail": args.tail,
+        "threshold": args.threshold,
+        "tau_max": tau_max,
+    }
 
 
 def _check(args: argparse.Namespace, names: list[str]) -> tuple[list[str], float | None, OutputDir]:

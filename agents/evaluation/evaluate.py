@@ -168,19 +168,26 @@ def run_conditions(
     for pol, members in _closed_loops(policy, conditions, dt, nominal):
         batches = [
             start_batch(
-                [conditions[i].x0 for i in idx], [conditions[i].w0 for i in idx],
-                duration=duration, dt=dt, params=plant, exo=exo, tau_max=plant.tau_max,
+                [conditions[i].x0 for i in idx],
+                [conditions[i].w0 for i in idx],
+                duration=duration,
+                dt=dt,
+                params=plant,
+                exo=exo,
+                tau_max=plant.tau_max,
             )
             for plant, exo, idx in members
-        ]  # fmt: skip
+        ]
         out = rollout_batches(pol, batches)
         rows = [i for _, _, idx in members for i in idx]
         for j, i in enumerate(rows):
             traj = out.trajectory(j)
             results[i] = EpisodeResult(
-                policy, conditions[i], compute_metrics(traj, cfg),
+                policy,
+                conditions[i],
+                compute_metrics(traj, cfg),
                 traj if keep_trajectories else None,
-            )  # fmt: skip
+            )
         if progress is not None:
             progress.update(len(rows))
     return [r for r in results if r is not None]

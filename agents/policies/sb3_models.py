@@ -9,6 +9,9 @@ self-contained agent: :func:`load_agent` checks it against the installed env and
 
 Security
 --------
+A model file that cannot be loaded (corrupt, crafted, written by another SB3) is a
+one-line ``ValueError``, never a traceback of SB3 or torch; so are observation statistics
+that would make ``predict`` return NaN (a NaN ``clip_obs`` or mean, a negative variance).
 An SB3 zip can hold cloudpickled Python objects (the policy class, schedules, spaces), and
 ``BaseAlgorithm.load`` unpickles them, which can run arbitrary code. :func:`load_agent`
 passes SB3 a replacement (``custom_objects``) for every pickled entry it knows, rebuilt from
@@ -24,6 +27,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import pickle
 import zipfile
 from collections.abc import Mapping
 from pathlib import Path
@@ -463,6 +467,26 @@ def _check_metadata(meta: Any, data: Any, p: Path) -> None:
         )
         if not ok:
             raise ValueError(f"{p}: obs_normalization must hold mean and var of length {n}")
+        _check_statistics(norm, p)
+
+
+def _check_statistics(norm: Mapping[str, Any], p: Path) -> None:
+    """Observation statistics that normalise to finite numbers: ``predict`` would return NaN
+    for every observation otherwise (a NaN mean or ``clip_obs``, a negative variance)."""
+    try:
+        mean, var = (np.asarray(norm[k], dtype=np.float64) for k in ("mean", "var"))
+        clip, eps = float(norm.get("clip_obs", 10.0)), float(norm.get("epsilon", 1e-8))
+    except (TypeError, ValueError):
+        raise ValueError(f"{p}: obs_normalization must hold numbers") from None
+    if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(var))):
+        raise ValueError(f"{p}: obs_normalization mean and var must be finite (no NaN or inf)")
+    if not (math.isfinite(eps) and eps >= 0.0 and np.all(var >= 0.0) and np.all(var + eps > 0)):
+        raise ValueError(
+            f"{p}: obs_normalization var must be >= 0 and var + epsilon > 0, got var "
+            f"{var.tolist()}, epsilon {eps}"
+        )
+    if not (math.isfinite(clip) and clip > 0.0):
+        raise ValueError(f"{p}: obs_normalization clip_obs must be finite and > 0, got {clip}")
 
 
 def history_of(meta: Mapping[str, Any], p: Path | str = "model") -> ObservationHistory | None:
@@ -508,9 +532,14 @@ def _custom_objects(
         # prediction needs no replay memory
         "buffer_size": 1,
     }
+    # what SB3 never saves (the device, the policy object, the buffers): loaded, such an
+    # entry would replace the model's own attribute
+    excluded = set(cls._excluded_save_params(cls.__new__(cls)))
     out: dict[str, Any] = {}
     for key, value in data.items():
         pickled = isinstance(value, dict) and ":serialized:" in value
+        if key in excluded and key not in _DROPPED:
+            raise ValueError(f"{p}: the SB3 data holds {key!r}, which SB3 never saves; refusing it")
         if key in known:
             out[key] = known[key]
         elif key in _DROPPED:
@@ -738,6 +767,10 @@ class SB3Agent:
             )
 
 
+def _first_line(err: BaseException) -> str:
+    return (str(err).strip().splitlines() or [type(err).__name__])[0]
+
+
 def load_agent(algo: str, path: str | Path) -> SB3Agent | ResidualPolicy:
     """Load a model written by :func:`save_agent`, on CPU, checked.
 
@@ -786,8 +819,15 @@ def load_agent(algo: str, path: str | Path) -> SB3Agent | ResidualPolicy:
     custom = _custom_objects(algo, meta, data, p)
     try:
         model = ALGOS[algo].load(p, device="cpu", custom_objects=custom)
-    except (RuntimeError, KeyError, EOFError, OSError) as err:
-        raise ValueError(f"{p}: could not load the {algo} model: {err}") from None
+    except pickle.UnpicklingError as err:  # torch.load(weights_only=True) refused a pickle
+        raise ValueError(
+            f"{p}: its weights hold pickled objects that are not tensors; refusing to unpickle "
+            f"them ({_first_line(err)})"
+        ) from None
+    except Exception as err:  # an untrusted file can break SB3's loader anywhere: one line
+        raise ValueError(
+            f"{p}: could not load the {algo} model: {type(err).__name__}: {_first_line(err)}"
+        ) from None
     model.policy.set_training_mode(False)
     agent = SB3Agent(algo, model, meta, p)
     residual = meta.get("residual")

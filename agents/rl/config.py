@@ -31,6 +31,7 @@ from agents.policies.obs_history import ObservationHistory
 from agents.policies.residual import check_bound
 from agents.policies.sb3_models import ALGOS, policy_kwargs_from_json
 from agents.rl.callbacks import EVAL_SEED
+from agents.rl.checks import check_hyperparams
 from agents.rl.imitation import BCConfig
 from agents.zoo import parse_entry, read_hyperparams_file
 from pendubot_env import ENV_ID_V2, ENV_KWARGS
@@ -336,6 +337,7 @@ def resolve_config(opts: TrainOptions) -> RunConfig:
         hp, sources = load_hyperparams(
             opts.algo, cfg, opts.env_id, residual=opts.residual is not None
         )
+        check_hyperparams(opts.algo, hp, n_envs=opts.n_envs, timesteps=opts.timesteps)
         bc_cfg = load_bc_config(bc_over)
         if opts.dagger is not None:
             bc_cfg = BCConfig.from_dict({**asdict(bc_cfg), "dagger_iterations": opts.dagger})

@@ -88,7 +88,7 @@ from tqdm import tqdm
 
 import pendubot_env
 from agents.algos import get_algo
-from agents.outputs import TMP_PREFIX, OutputDir, UsageError
+from agents.outputs import OutputDir, UsageError
 from agents.policies.residual import TRAIN_RANDOMIZATION, ExpertBank, ResidualPolicy
 from agents.policies.sb3_models import ALGOS, env_kwargs_to_json, save_agent
 from agents.rl.callbacks import (
@@ -460,7 +460,7 @@ class _Experiment:
     def open_monitor(self) -> Path:
         """Attach the monitor to ``monitor.csv``, under a temporary name until the run ends
         (returned), and list the run's files and directories in the manifest."""
-        monitor_tmp = self.out / (TMP_PREFIX + "monitor.csv")
+        monitor_tmp = self.out_dir.temp_path("monitor.csv")  # unique: never another run's
         self.out_dir.register("monitor.csv")
         monitor = self.envs.monitor
         monitor.results_writer = ResultsWriter(

@@ -49,6 +49,7 @@ import optuna
 
 from agents.algos import AlgoSpec, get_algo
 from agents.outputs import UsageError, atomic_write_text
+from agents.rl.checks import check_hyperparams, check_study, check_study_start
 from agents.rl.config import TrainOptions, load_hyperparams
 from agents.rl.train import TrainResult, train
 from agents.zoo import entry_to_yaml
@@ -174,10 +175,14 @@ def open_study(
     *,
     pruner: optuna.pruners.BasePruner | None = None,
     sampler_seed: int | None = None,
+    trials: int | None = None,
 ) -> optuna.Study:
-    """Create or join the study ``study`` in ``storage`` (maximised; TPE sampler)."""
+    """Create or join the study ``study`` in ``storage`` (maximised; TPE sampler), once
+    :func:`agents.rl.checks.check_study` accepts it (``trials``: this worker's)."""
+    opened = _storage(storage, out)
+    check_study(opened, study, out, 1 if trials is None else trials)
     return optuna.create_study(
-        storage=_storage(storage, out),
+        storage=opened,
         study_name=study,
         direction="maximize",
         load_if_exists=True,
@@ -229,6 +234,7 @@ def tune(
     if timeout is not None and not timeout > 0:
         raise ValueError(f"timeout must be > 0 seconds, got {timeout!r}")
     base, _ = load_hyperparams(spec.name, dict(config or {}), env_id)
+    check_hyperparams(spec.name, base, n_envs=n_envs, timesteps=timesteps)
     envs = int(n_envs or base.get("n_envs", 1))
     budget = int(timesteps if timesteps is not None else max(1, int(base["n_timesteps"]) // 3))
     check_int(budget, "timesteps")
@@ -236,8 +242,9 @@ def tune(
     out = Path(out)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     url = storage or f"sqlite:///{(out / 'study.db').as_posix()}"
-    name = study or f"pendubot-{spec.name}-{env_id}"
-    st = open_study(url, name, out, pruner=pr, sampler_seed=sampler_seed)
+    name = f"pendubot-{spec.name}-{env_id}" if study is None else study
+    check_study_start(url, name, trials)  # nothing is written before these checks
+    st = open_study(url, name, out, pruner=pr, sampler_seed=sampler_seed, trials=trials)
     st.set_user_attr("algo", spec.name)
     st.set_user_attr("env_id", env_id)
     objective = _Objective(
