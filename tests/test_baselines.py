@@ -47,6 +47,7 @@ def test_nonlinear_regulator_keeps_the_model_on_its_manifold() -> None:
     np.testing.assert_allclose(reg.torque(x_ss, w), c, rtol=0, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_nonlinear_regulator_feedback_sign_is_stabilising() -> None:
     """With the LQR feedback the closed loop converges to the manifold from the paper's case:
     median tail RMS error below 1e-3 rad at dt = 0.01. A wrong sign of K or c(w) makes it fall.

@@ -16,6 +16,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 import pendubot_env
 
 CODE = (
@@ -37,6 +39,7 @@ def _run(root: Path, cache: Path, script: Path | None = None) -> tuple[float, st
     return float(out.stdout.strip().splitlines()[-1]), out.stdout
 
 
+@pytest.mark.slow
 def test_an_edited_accel_core_takes_effect_and_is_cached_again(tmp_path):
     src = Path(pendubot_env.__file__).resolve().parent
     root = tmp_path / "pkg"
@@ -73,6 +76,7 @@ REWARD_CODE = (
 )
 
 
+@pytest.mark.slow
 def test_a_reordered_task_field_moves_the_record_and_the_kernels_follow(tmp_path):
     """The record layout is derived from the order of TaskConfig's fields: swapping two of
     them moves their REC_* offsets, which the kernels hold as compiled constants. The next

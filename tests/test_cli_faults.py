@@ -113,6 +113,7 @@ def test_the_documented_constants_are_the_modules():
 
 
 # ----------------------------------------------------------------------------- SIGINT
+@pytest.mark.slow
 def test_sigint_during_train_saves_a_loadable_model(tmp_path, tiny_config):
     from agents.policies.sb3_models import load_agent
 
@@ -163,6 +164,7 @@ def test_file_size_limit_during_compare_leaves_no_partial_file(tmp_path):
     assert manifest["status"] == "failed"
 
 
+@pytest.mark.slow
 def test_file_size_limit_during_train_leaves_no_partial_file(tmp_path, tiny_config):
     out = tmp_path / "run"
     # 12 kB: config.json and env_spec.json fit, best_model.zip (about 20 kB) does not
@@ -177,6 +179,7 @@ def test_file_size_limit_during_train_leaves_no_partial_file(tmp_path, tiny_conf
 
 
 # ------------------------------------------------------------------------- reruns
+@pytest.mark.slow
 def test_rerun_into_a_used_directory_is_refused_and_overwrite_removes_stale_files(tmp_path):
     out = tmp_path / "cmp"
     base = ["compare", "--quick", "--grid", "3", "--out", str(out)]
@@ -196,6 +199,7 @@ def test_rerun_into_a_used_directory_is_refused_and_overwrite_removes_stale_file
     assert names == set(json.loads((out / MANIFEST_NAME).read_text())["files"]) | {MANIFEST_NAME}
 
 
+@pytest.mark.slow
 def test_train_refuses_a_directory_holding_an_interrupted_run(tmp_path, tiny_config):
     out = tmp_path / "run"
     out.mkdir()
@@ -265,6 +269,7 @@ def _popen(args: Sequence[str], cwd: Path) -> subprocess.Popen[str]:
     )  # fmt: skip
 
 
+@pytest.mark.slow
 def test_two_concurrent_runs_into_one_directory_one_is_refused(tmp_path, tiny_config):
     from agents.policies.sb3_models import read_metadata
 
@@ -291,6 +296,7 @@ def test_two_concurrent_runs_into_one_directory_one_is_refused(tmp_path, tiny_co
     assert sorted(p.name for p in out.iterdir() if p.name.startswith(".")) == []
 
 
+@pytest.mark.slow
 def test_a_running_run_refuses_a_second_one_even_with_overwrite(tmp_path):
     from agents.outputs import LOCK_NAME, OutputDir, UsageError
 
@@ -314,6 +320,7 @@ def test_a_running_run_refuses_a_second_one_even_with_overwrite(tmp_path):
         run.write_text("summary.md", "next\n")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
 def test_sigterm_and_sighup_during_train_save_as_ctrl_c_does(tmp_path, tiny_config, sig):
     from agents.policies.sb3_models import load_agent
@@ -341,6 +348,7 @@ def test_sigterm_and_sighup_during_train_save_as_ctrl_c_does(tmp_path, tiny_conf
     assert json.loads((out / MANIFEST_NAME).read_text())["status"] == "interrupted"
 
 
+@pytest.mark.slow
 def test_sigterm_during_tune_leaves_no_trial_running(tmp_path, tiny_config):
     import optuna
 

@@ -158,6 +158,7 @@ def test_contract_env_default_dt_tracks() -> None:
     assert np.sqrt(np.mean(e**2)) < 2e-2
 
 
+@pytest.mark.slow
 def test_contract_computed_manifold_beats_the_paper() -> None:
     """Contract: dt = 0.001, computed manifold: RMS tracking error over [10, 30] s < 5e-4."""
     e = SuperTwistingExpert(dt=0.001, manifold="computed")

@@ -43,6 +43,7 @@ def test_committed_without_outputs(path: Path) -> None:
         assert cell.execution_count is None, f"cell {i} has an execution count"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
 def test_runs_in_quick_mode(path: Path, tmp_path: Path) -> None:
     nb = nbformat.read(path, as_version=4)

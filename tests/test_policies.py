@@ -96,6 +96,7 @@ def test_missing_model_file_is_a_clear_error(tmp_path: object) -> None:
         make_policy(f"ppo:{tmp_path}/missing/model.zip")
 
 
+@pytest.mark.slow
 def test_a_shipped_agent_without_the_rl_extra_names_the_extra() -> None:
     """Without stable-baselines3 the command says which extra to install, in one line with
     exit 2, instead of "shipped agents: none" (``sys.modules[name] = None`` makes an import

@@ -45,6 +45,14 @@ OBS_TOL = 4e-6
 TERM_KEYS = ("reward_tracking", "reward_tracking_wide", "reward_posture", "reward_torque")
 
 #: The plants and tasks every fast path is checked on.
+
+
+def SLOW(*values):
+    """A parameter set of the slow run (``.ci/run`` runs them with ``-m slow``): the fast
+    suite keeps one case of each check."""
+    return pytest.param(*values, marks=pytest.mark.slow)
+
+
 PLANTS = {
     "default": {},
     "friction": {"params": {"mu1": 0.05, "mu2": 0.02, "coulomb1": 0.03, "coulomb2": 0.01}},
@@ -124,7 +132,7 @@ def test_single_env_follows_the_reference(plant):
     assert resets >= 3  # the run crossed several episodes
 
 
-@pytest.mark.parametrize("plant", list(PLANTS))
+@pytest.mark.parametrize("plant", [p if p == "default" else SLOW(p) for p in PLANTS])
 def test_vector_env_follows_the_reference_through_autoresets(plant):
     kwargs = PLANTS[plant]
     spec = task_spec(**kwargs)
@@ -157,6 +165,7 @@ def test_vector_env_follows_the_reference_through_autoresets(plant):
     assert resets >= 1
 
 
+@pytest.mark.slow
 def test_sb3_vec_env_follows_the_reference_through_same_step_resets():
     from agents.rl.vec_env import PendubotSB3VecEnv
 
@@ -189,8 +198,18 @@ def test_sb3_vec_env_follows_the_reference_through_same_step_resets():
         assert resets >= 1, plant
 
 
-@pytest.mark.parametrize("policy_name", ["expert", "linear-regulator"])
-@pytest.mark.parametrize("plant", ["default", "shoulder-friction", "weak-motor"])
+@pytest.mark.parametrize(
+    ("policy_name", "plant"),
+    [
+        ("expert", "default"),
+        *(
+            SLOW(policy, plant)
+            for plant in ("default", "shoulder-friction", "weak-motor")
+            for policy in ("expert", "linear-regulator")
+            if (policy, plant) != ("expert", "default")
+        ),
+    ],
+)
 def test_batched_closed_loop_follows_the_reference(policy_name, plant):
     """Each recorded period of the driver is one reference step from the recorded state
     under the recorded torque; a frozen row stays put after its termination. (The elbow

@@ -12,6 +12,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from benchmarks import regenerate_docs as rd
 from benchmarks.tables.common import PROVENANCE, provenance_line
 
@@ -25,6 +27,7 @@ def _check(root: Path) -> subprocess.CompletedProcess[str]:
     return subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
 
 
+@pytest.mark.slow
 def test_check_fails_on_a_deliberately_stale_table_and_a_rewrite_gives_the_docs(tmp_path):
     """A copy of docs/expert.md with one wrong row: --check exits 1 naming the table; the
     rewrite restores exactly the committed file (so the committed table matches the code)."""

@@ -52,6 +52,7 @@ def _block(text: str, name: str) -> str:
     return m.group(2)
 
 
+@pytest.mark.slow
 def test_a_stale_returns_table_fails_check_and_the_rewrite_gives_the_docs(tmp_path):
     """rl-returns-v2 (cheap, deterministic, checked in CI): one wrong number is stale; the
     rewrite restores exactly the committed docs/rl.md (so the committed table is current)."""

@@ -118,6 +118,7 @@ def _suite_conditions():
     return [c for c in default_suite().conditions if c.name in names]
 
 
+@pytest.mark.slow
 def test_the_untrained_residual_agent_scores_exactly_as_the_expert(tmp_path):
     """The zeroed last layer makes the residual exactly 0, so ``expert + 0`` is the expert's
     float32 action bit for bit: tolerance 0 on every metric (and a perturbed agent differs,
@@ -358,6 +359,7 @@ def test_options_validate_the_residual(tmp_path):
         TrainOptions(algo="ppo_lstm", out=tmp_path, residual=0.5)
 
 
+@pytest.mark.slow
 def test_cli_residual_training_run_and_evaluate(tmp_path, capsys):
     cfg = tmp_path / "cfg.json"
     cfg.write_text(json.dumps({"n_steps": 16, "batch_size": 64, "n_epochs": 1, "n_groups": 2,

@@ -81,6 +81,7 @@ def _small_suite() -> Suite:
     return Suite("test", 11.0, q.dt, tuple(picked))
 
 
+@pytest.mark.slow
 def test_compare_writes_tables_plots_and_suite(tmp_path: Path) -> None:
     suite = _small_suite()
     rows = compare(["expert", "zero"], suite=suite, out=tmp_path, grid=3, progress=False)
@@ -134,6 +135,7 @@ def test_policy_option_is_the_same_everywhere(command: str) -> None:
     assert args.policy == ["expert", "zero", "x"]
 
 
+@pytest.mark.slow
 def test_cli_imports_only_the_command_it_runs() -> None:
     """``pendubot reproduce`` must not import torch or SB3 (they are the optional ``rl``
     extra, and slow to import): the parser imports the chosen subcommand's module only."""

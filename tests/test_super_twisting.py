@@ -167,6 +167,7 @@ def test_st_gains_validation() -> None:
         super_twisting_explicit(np.nan, 0.0, 0.01, ST, 4.0)
 
 
+@pytest.mark.slow
 def test_first_order_law_chatters_and_super_twisting_does_not() -> None:
     """Contract: at the same dt the first-order law's torque TV/s is >= 10x the ST's."""
     dt = 0.002  # a 30 s run costs ~1.5 s per law at this rate

@@ -68,6 +68,7 @@ def _two_workers_share_one_study(tmp_path: Path, storage: str) -> None:
     ]
 
 
+@pytest.mark.slow
 def test_two_workers_share_one_sqlite_study(tmp_path):
     _two_workers_share_one_study(tmp_path, f"sqlite:///{tmp_path / 'study.db'}")
 
@@ -119,6 +120,7 @@ def postgres_url() -> Iterator[str]:
         shutil.rmtree(base, ignore_errors=True)
 
 
+@pytest.mark.slow
 def test_two_workers_share_one_postgresql_study(tmp_path, postgres_url):
     """The multi-machine set-up of docs/rl.md, with both workers on this machine."""
     _two_workers_share_one_study(tmp_path, postgres_url)
@@ -157,6 +159,7 @@ def _err_line(capsys) -> str:
     return lines[0]
 
 
+@pytest.mark.slow
 def test_a_second_study_into_the_same_out_is_refused_before_it_runs(tmp_path, capsys):
     out, cfg = tmp_path / "t", str(_cfg(tmp_path))
     args = ["tune", "--algo", "ppo", "--env", ENV_ID, "--trials", "1", "--out", str(out),
@@ -201,6 +204,7 @@ def test_bad_hyperparameters_are_refused_before_the_study_opens(tmp_path, capsys
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_the_best_trial_exports_for_train_and_the_zoo(tmp_path, capsys):
     export = tmp_path / "best.yml"
     rc = main(["tune", "--algo", "ppo", "--env", ENV_ID, "--trials", "2", "--out",

@@ -45,6 +45,7 @@ def zoo_train(conf: Path, cwd: Path, algo: str = "ppo", n: int = 2000) -> Path:
     return model
 
 
+@pytest.mark.slow
 def test_the_zoo_trains_from_our_file_and_its_model_loads_and_evaluates(tmp_path, capsys):
     model = zoo_train(HYPERPARAMS_DIR / "ppo.yml", tmp_path)
     agent = load_agent("ppo", model)
