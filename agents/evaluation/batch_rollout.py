@@ -41,6 +41,7 @@ __all__ = [
     "MAX_SUBSTEP",
     "BatchedRollout",
     "ClosedLoopResult",
+    "RowSplitPolicy",
     "Segment",
     "batched_closed_loop",
     "rollout_batches",
@@ -113,6 +114,38 @@ class BatchedRollout:
             truncated=False,
             termination_reason=str(self.termination_reason[i]),
         )
+
+
+class RowSplitPolicy:
+    """Several policies acting on disjoint rows of one closed loop, behind one ``predict``.
+
+    ``policies[j]`` acts on the rows ``rows[j]`` of the ``n`` rows (disjoint index arrays);
+    each keeps its own recurrent state, returned as a tuple in the same order. The rows of
+    one closed loop are independent, so each row gets exactly what its policy would give it
+    in a loop of its own, at one loop's cost per control period.
+    """
+
+    def __init__(self, policies: Sequence[Policy], rows: Sequence[NDArray[np.int64]], n: int):
+        self.policies, self.rows, self.n = list(policies), list(rows), n
+
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[NDArray[np.float64], tuple[Any, ...]]:
+        states = state if state is not None else (None,) * len(self.policies)
+        actions = np.zeros((self.n, 1))
+        new_states = []
+        for pol, rows, s in zip(self.policies, self.rows, states, strict=True):
+            es = None if episode_start is None else np.asarray(episode_start)[rows]
+            a, s2 = pol.predict(
+                observation[rows], state=s, episode_start=es, deterministic=deterministic
+            )
+            actions[rows] = np.asarray(a, dtype=np.float64).reshape(len(rows), 1)
+            new_states.append(s2)
+        return actions, tuple(new_states)
 
 
 @dataclass

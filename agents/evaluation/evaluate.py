@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from agents import outputs
-from agents.evaluation.batch_rollout import rollout_batches, start_batch
+from agents.evaluation.batch_rollout import RowSplitPolicy, rollout_batches, start_batch
 from agents.evaluation.metrics import (
     MetricsConfig,
     compute_metrics,
@@ -176,10 +176,10 @@ def run_conditions(
                 exo=exo,
                 tau_max=plant.tau_max,
             )
-            for plant, exo, idx in members
+            for plant, exo, idx, _ in members
         ]
         out = rollout_batches(pol, batches)
-        rows = [i for _, _, idx in members for i in idx]
+        rows = [i for _, _, idx, _ in members for i in idx]
         for j, i in enumerate(rows):
             traj = out.trajectory(j)
             results[i] = EpisodeResult(
@@ -193,33 +193,49 @@ def run_conditions(
     return [r for r in results if r is not None]
 
 
-_Member = tuple[PendubotParams, ExosystemParams, list[int]]
+_Member = tuple[PendubotParams, ExosystemParams, list[int], Policy]
 
 
 def _closed_loops(
     policy: str, conditions: Sequence[Condition], dt: float, nominal: PendubotParams | None
 ) -> list[tuple[Policy, list[_Member]]]:
-    """The closed loops that run ``conditions``: one per policy object and torque limit.
+    """The closed loops that run ``conditions``: one per torque limit.
 
     The conditions are grouped by plant and reference frequency, and the policy is built for
-    each group (a regulator is designed for the frequency and the torque limit). Groups
-    whose policy is one and the same object (an SB3 agent, which sees only the
-    observation: :func:`~agents.policies.registry.make_policy` returns the loaded model) run
-    in one closed loop, each group a batch of its own: one forward pass per control period
-    for every episode.
+    each group (a regulator is designed for the frequency and the torque limit; an SB3
+    agent, which sees only the observation, is one object for all: what
+    :func:`~agents.policies.registry.make_policy` returns for a loaded model). The groups of
+    one torque limit run in one closed loop, each a batch of its own, behind a
+    :class:`~agents.evaluation.batch_rollout.RowSplitPolicy`: each distinct policy is asked
+    once per control period for all its rows, and the loop's own cost is paid once.
     """
     groups: dict[tuple[PendubotParams, float], list[int]] = {}
     for i, c in enumerate(conditions):
         if not isinstance(c, Condition):
             raise TypeError(f"conditions[{i}] must be a Condition, got {type(c).__name__}")
         groups.setdefault((c.plant, c.alpha), []).append(i)
-    loops: dict[tuple[int, float], tuple[Policy, list[_Member]]] = {}
+    loops: dict[float, list[_Member]] = {}
     for (plant, alpha), idx in groups.items():
         pol = make_policy(policy, params=nominal, alpha=alpha, dt=dt, tau_max=plant.tau_max)
         amp = float(np.hypot(*conditions[idx[0]].w0))
-        member = (plant, ExosystemParams(alpha=alpha, amplitude=amp), idx)
-        loops.setdefault((id(pol), plant.tau_max), (pol, []))[1].append(member)
-    return list(loops.values())
+        exo = ExosystemParams(alpha=alpha, amplitude=amp)
+        loops.setdefault(plant.tau_max, []).append((plant, exo, idx, pol))
+    return [(_row_split(members), members) for members in loops.values()]
+
+
+def _row_split(members: Sequence[_Member]) -> Policy:
+    """The members' policies on their rows (in member order), one ``predict`` per distinct
+    policy object; the policy itself when there is only one."""
+    shared: dict[int, tuple[Policy, list[int]]] = {}
+    start = 0
+    for _, _, idx, pol in members:
+        shared.setdefault(id(pol), (pol, []))[1].extend(range(start, start + len(idx)))
+        start += len(idx)
+    if len(shared) == 1:
+        return next(iter(shared.values()))[0]
+    policies = [pol for pol, _ in shared.values()]
+    rows = [np.array(r, dtype=np.int64) for _, r in shared.values()]
+    return RowSplitPolicy(policies, rows, start)
 
 
 def run_suite(

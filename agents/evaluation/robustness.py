@@ -58,7 +58,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.evaluation.batch_rollout import ClosedLoopResult, Segment, run_closed_loop, start_batch
+from agents.evaluation.batch_rollout import (
+    ClosedLoopResult,
+    RowSplitPolicy,
+    Segment,
+    run_closed_loop,
+    start_batch,
+)
 from agents.outputs import OutputDir, atomic_path
 from agents.policies.base import Policy
 from pendubot_env.batch import PendubotBatch
@@ -468,32 +474,6 @@ def _build_groups(cfg: SweepConfig, nominal: PendubotParams) -> list[_Group]:
     return groups
 
 
-class _RowSplitPolicy:
-    """Several policies acting on disjoint rows of one batch, behind one ``predict``."""
-
-    def __init__(self, policies: Sequence[Policy], rows: Sequence[NDArray[np.int64]], n: int):
-        self.policies, self.rows, self.n = list(policies), list(rows), n
-
-    def predict(
-        self,
-        observation: Any,
-        state: Any = None,
-        episode_start: Any = None,
-        deterministic: bool = True,
-    ) -> tuple[NDArray[np.float64], tuple[Any, ...]]:
-        states = state if state is not None else (None,) * len(self.policies)
-        actions = np.zeros((self.n, 1))
-        new_states = []
-        for pol, rows, s in zip(self.policies, self.rows, states, strict=True):
-            es = None if episode_start is None else np.asarray(episode_start)[rows]
-            a, s2 = pol.predict(
-                observation[rows], state=s, episode_start=es, deterministic=deterministic
-            )
-            actions[rows] = np.asarray(a, dtype=np.float64).reshape(len(rows), 1)
-            new_states.append(s2)
-        return actions, tuple(new_states)
-
-
 def _segment(g: _Group) -> Segment:
     """The group's rows with its signal-path perturbations, for the closed-loop driver."""
     observe = actuate = None
@@ -632,7 +612,7 @@ def _group_policy(
     config: SweepConfig,
     nominal: PendubotParams,
     alpha: float,
-) -> _RowSplitPolicy:
+) -> RowSplitPolicy:
     """The policy ``name`` on every group's rows: designed for the nominal model at
     ``alpha``, or for a group's design alpha (``policy_key``) where it has one."""
     from agents.policies.registry import POLICY_NAMES, make_policy
@@ -654,7 +634,7 @@ def _group_policy(
         shared.setdefault(id(pol), (pol, []))[1].extend(rows)
     policies = [pol for pol, _ in shared.values()]
     row_sets = [np.concatenate(rows or [np.zeros(0, int)]) for _, rows in shared.values()]
-    return _RowSplitPolicy(policies, row_sets, n)
+    return RowSplitPolicy(policies, row_sets, n)
 
 
 def _level_rows(
