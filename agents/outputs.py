@@ -260,6 +260,9 @@ class OutputDir:
     overwrite : bool
         Replace a previous run in ``path``: the files its manifest lists are removed when
         the run is entered. Without it a non-empty ``path`` is a :class:`UsageError`.
+    resume : bool
+        Continue a previous run of the same ``command`` in ``path`` (``pendubot train
+        --resume``): its files stay and stay listed; only temporary files are removed.
     argv : sequence of str, optional
         The command line, recorded in the manifest.
 
@@ -286,10 +289,12 @@ class OutputDir:
         command: str,
         overwrite: bool = False,
         argv: Sequence[str] | None = None,
+        resume: bool = False,
     ) -> None:
         self.path = Path(path)
         self.command = command
         self.overwrite = bool(overwrite)
+        self.resume = bool(resume)
         self.argv = list(argv or [])
         self.files: list[str] = []
         self.status = "new"
@@ -312,6 +317,9 @@ class OutputDir:
         if not entries:
             return
         manifest = p / MANIFEST_NAME
+        if self.resume:
+            self._check_resume(manifest, entries)
+            return
         if not self.overwrite:
             prev = _read_manifest(manifest)
             what = (
@@ -331,6 +339,15 @@ class OutputDir:
         listed = prev.get("files", [])
         self._stale = [f for f in listed if _inside(f) and f != MANIFEST_NAME]
         self._stale += [e for e in entries if e.startswith(TMP_PREFIX)]
+
+    def _check_resume(self, manifest: Path, entries: list[str]) -> None:
+        """``resume``: continue a previous run of the same command, keeping its files."""
+        prev = _read_manifest(manifest)
+        if prev is None or prev.get("command") != self.command:
+            what = f"a {prev.get('command', '?')} run" if prev else f"{len(entries)} file(s)"
+            raise UsageError(f"--out {self.path} holds {what}, not a {self.command} run to resume")
+        self.files = [f for f in prev.get("files", []) if _inside(f)]
+        self._stale = [e for e in entries if e.startswith(TMP_PREFIX)]
 
     # -- the run
     def __enter__(self) -> OutputDir:

@@ -74,6 +74,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--overwrite", action="store_true",
         help="replace a previous run in --out (the files of its manifest)",
     )  # fmt: skip
+    parser.add_argument(
+        "--resume", action="store_true",
+        help="continue the interrupted run in --out from its checkpoint (model, optimiser, "
+        "normalisation, replay buffer, step count); without one, start it there",
+    )  # fmt: skip
 
 
 def run(args: argparse.Namespace) -> int:
@@ -94,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
             prefill=args.prefill, eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
             eval_duration=args.eval_duration, tensorboard=args.tensorboard,
             progress_bar=args.progress_bar, threads=args.threads, overwrite=args.overwrite,
-            residual=args.residual,
+            residual=args.residual, resume=args.resume,
         )  # fmt: skip
     except (ValueError, TypeError, FileNotFoundError) as exc:
         raise UsageError(str(exc)) from None

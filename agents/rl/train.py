@@ -4,7 +4,7 @@
 
     pendubot train --algo ALGO [--env ID] [--timesteps N] [--seed S] [--n-envs K]
                    [--config FILE] [--out DIR] [--bc] [--dagger N] [--prefill N]
-                   [--residual [BOUND]] [--tensorboard] [--quiet]
+                   [--residual [BOUND]] [--tensorboard] [--resume] [--quiet]
 
 ``--residual [BOUND]`` trains a bounded correction of the expert's torque instead of a
 policy of its own (:mod:`agents.policies.residual`; hyperparameters ``residual_ALGO.yml``), on
@@ -36,11 +36,14 @@ writes), whose ``--env`` entry is taken. Its optional ``bc`` mapping overrides
                     rates, return)
 ``summary.json``    steps, wall times, the final evaluation, ``interrupted``
 ``run_manifest.json`` the files of the run and its status (:mod:`agents.outputs`)
+``checkpoint/``     while the run is under way or interrupted: what ``--resume``
+                    continues from (:mod:`agents.rl.checkpoint`); removed at the end
 ==================  ============================================================
 
 ``--out`` must be empty unless ``--overwrite`` is given; every file is written atomically.
 On Ctrl-C the model so far is saved as ``model.zip`` with a ``summary.json`` marked
-interrupted, and the command exits with 130 (``docs/cli.md``).
+interrupted, and the command exits with 130 (``docs/cli.md``); ``--resume`` continues it
+from its checkpoint (``docs/sweep.md``).
 
 Training runs on the batched :class:`agents.rl.vec_env.PendubotSB3VecEnv` without per-step info
 (the env's info keys only at episode ends, for ``monitor.csv``). For SAC and TD3,
@@ -100,6 +103,13 @@ from agents.policies.sb3_models import (
     env_kwargs_to_json,
     policy_kwargs_from_json,
     save_agent,
+)
+from agents.rl.checkpoint import (
+    CHECKPOINT_DIR,
+    ResumeCheckpoint,
+    check_resumable,
+    load_checkpoint,
+    remove_checkpoint,
 )
 from agents.rl.imitation import (
     BCConfig,
@@ -309,6 +319,10 @@ class TrainOptions:
         Train a residual agent over the expert (:mod:`agents.policies.residual`) whose correction is
         bounded by this many N m (``--residual [BOUND]``), on randomised plants and
         references (:class:`agents.rl.randomized_vec_env.RandomizedSB3VecEnv`); None: no.
+    resume : bool
+        Continue the run in ``out`` from its checkpoint (:mod:`agents.rl.checkpoint`): the
+        model, its optimiser, the ``VecNormalize`` statistics, the replay buffer, the step
+        count and the evaluation curve; without a checkpoint the run starts afresh there.
     """
 
     algo: str
@@ -330,6 +344,7 @@ class TrainOptions:
     method: str | None = None
     overwrite: bool = False
     residual: float | None = None
+    resume: bool = False
 
     def __post_init__(self) -> None:
         spec = get_algo(self.algo)
@@ -368,6 +383,7 @@ class TrainOptions:
         check_int(self.eval_episodes, "eval_episodes")
         check_positive(self.eval_duration, "eval_duration")
         check_int(self.threads, "threads")
+        _check_resume_options(self)
         if self.tensorboard and importlib.util.find_spec("tensorboard") is None:
             raise ValueError(
                 "--tensorboard needs the tensorboard package (pip install tensorboard)"
@@ -712,12 +728,15 @@ def train(
     argv: Sequence[str] | None = None,
     *,
     on_eval: Callable[[dict[str, Any]], bool] | None = None,
+    callbacks: Sequence[BaseCallback] = (),
 ) -> TrainResult:
     """Train (and/or clone) one agent into ``opts.out``; see the module docstring.
 
     ``on_eval``, if given, is called with each evaluation's record (an ``eval_curve.json``
     entry) after the first; returning ``False`` stops the training there (``pendubot tune``
-    prunes trials this way). The run is then saved as at its planned end.
+    prunes trials this way). The run is then saved as at its planned end. ``callbacks``
+    are more SB3 callbacks for ``model.learn`` (``pendubot sweep``'s wall-clock budget and
+    stop request); one returning ``False`` ends the training as at its planned end too.
 
     Everything the run needs (the output directory, the hyperparameters, the BC settings,
     the env and the SB3 model) is checked and built before the first file is written; a
@@ -734,8 +753,10 @@ def train(
     """
     th.set_num_threads(opts.threads)
     out_dir = OutputDir(opts.out, command="train", overwrite=opts.overwrite,
-                        argv=["train", *(argv or [])])  # fmt: skip
+                        argv=["train", *(argv or [])], resume=opts.resume)  # fmt: skip
     out = out_dir.path
+    if opts.resume:
+        check_resumable(out)
     cfg = dict(opts.config)
     bc_over = cfg.pop("bc", None) or {}
     try:
@@ -824,6 +845,9 @@ def train(
     except (ValueError, TypeError, AssertionError) as err:
         venv.close()
         raise _setup_error(err, f"invalid {opts.algo} hyperparameters") from None
+    model, resumed = _resumed_model(opts, out, model, vn)
+    if resumed is not None:
+        t0 -= float(resumed["wall_time"])  # the wall time counts the training before too
     normalize_obs = vn.normalize_obs if vn is not None and vn.norm_obs else None
     effective = effective_timesteps(opts.algo, timesteps, n_envs, hp)
     if effective > timesteps > 0:
@@ -833,7 +857,7 @@ def train(
         )  # fmt: skip
     eval_freq = opts.eval_freq or max(n_envs, effective // 20)
 
-    expert_steps = 0
+    expert_steps = 0 if resumed is None else int(resumed["expert_env_steps"])
     curve: list[dict[str, Any]] = []
 
     def save(path: Path) -> Path:
@@ -876,6 +900,7 @@ def train(
         interrupted = False
         bc_time = 0.0
         cb: TrackingEvalCallback | None = None
+        ckpt: ResumeCheckpoint | None = None
         try:
             try:
                 bc_logs: list[dict[str, float]] = []
@@ -894,7 +919,7 @@ def train(
                     if vn is not None and bc_cfg.freeze_normalization:
                         vn.training = False  # the clone's inputs and reward scale stay fixed
                     _write_config(out_dir, opts, bc_logs=bc_logs, **run_config)
-                if opts.prefill:
+                if opts.prefill and resumed is None:  # a resumed buffer holds the expert's
                     assert isinstance(model, OffPolicyAlgorithm)
                     if data is None or len(data) < opts.prefill:
                         dt = float(train_kwargs.get("dt", 0.01))
@@ -917,24 +942,30 @@ def train(
                     log=_tqdm_line if opts.progress_bar else None, policy=eval_policy,
                     plants=eval_plants,
                 )  # fmt: skip
+                _restore_eval(cb, resumed)
                 curve = cb.curve
-                if timesteps > 0:
-                    callbacks: list[BaseCallback] = [cb]
+                remaining = timesteps - (0 if resumed is None else int(model.num_timesteps))
+                if timesteps > 0 and remaining > 0:
+                    ckpt = _checkpointer(out_dir, eval_freq, cb, vn, lambda: expert_steps, t0)
+                    learn_cbs: list[BaseCallback] = [cb, ckpt, *callbacks]
                     if data is not None and opts.bc and _fine_tunes(opts.algo, bc_cfg):
-                        callbacks.append(CloneFineTuneCallback(
+                        learn_cbs.append(CloneFineTuneCallback(
                             data, normalize_obs, critic_warmup_steps=bc_cfg.critic_warmup_steps,
                             bc_coef=bc_cfg.finetune_bc_coef,
                             anneal_steps=bc_cfg.finetune_bc_anneal_steps,
                             batch_size=bc_cfg.batch_size, seed=opts.seed,
                         ))  # fmt: skip
                     if opts.progress_bar:
-                        callbacks.append(TqdmCallback())
-                    model.learn(timesteps, callback=CallbackList(callbacks), tb_log_name="run")
+                        learn_cbs.append(TqdmCallback())
+                    model.learn(remaining, callback=CallbackList(learn_cbs), tb_log_name="run",
+                                reset_num_timesteps=resumed is None)  # fmt: skip
                 else:
                     model.set_logger(Logger(folder=None, output_formats=[]))
                     cb.init_callback(model)
             except KeyboardInterrupt:
                 interrupted = True
+                if ckpt is not None:
+                    ckpt.interrupted()
             stopped = cb is not None and cb.stopped
             final = cb.evaluate() if cb is not None and not (interrupted or stopped) else None
             if final is None and curve:
@@ -961,7 +992,56 @@ def train(
         out_dir.write_json("summary.json", summary, indent=1)
         if interrupted:
             raise TrainingInterrupted(result)
+        _drop_checkpoint(out_dir)
     return result
+
+
+# ---------------------------------------------------------------------------------- resuming
+# (agents.rl.checkpoint writes and reads the checkpoint; these are the few hooks of train())
+def _check_resume_options(opts: TrainOptions) -> None:
+    if opts.resume and opts.overwrite:
+        raise ValueError("resume and overwrite exclude each other (--resume, --overwrite)")
+    if opts.resume and opts.bc:
+        raise ValueError("resume does not support bc (the clone's data is not checkpointed)")
+
+
+def _resumed_model(
+    opts: TrainOptions, out: Path, model: BaseAlgorithm, vn: VecNormalize | None
+) -> tuple[BaseAlgorithm, dict[str, Any] | None]:
+    """``opts.resume``: the checkpoint's model and the run's saved state (or ``model``, None)."""
+    got = load_checkpoint(out, model, vn) if opts.resume else None
+    return (model, None) if got is None else got
+
+
+def _restore_eval(cb: TrackingEvalCallback, state: Mapping[str, Any] | None) -> None:
+    """The evaluations made before the interruption (no new first evaluation)."""
+    if state is None:
+        return
+    for rec in state["curve"]:  # JSON has null for an infinite RMS (no steady state reached)
+        cb.curve.append({k: math.inf if v is None else v for k, v in rec.items()})
+    cb.best = max((checkpoint_score(r) for r in cb.curve), default=None)
+    cb._last = int(state["last_eval"])
+
+
+def _checkpointer(
+    out_dir: OutputDir, every: int, cb: TrackingEvalCallback, vn: VecNormalize | None,
+    expert_steps: Callable[[], int], t0: float,
+) -> ResumeCheckpoint:  # fmt: skip
+    """The checkpoint callback: every ``every`` env-steps, with the evaluation state."""
+
+    def state() -> dict[str, Any]:
+        return {"expert_env_steps": expert_steps(), "wall_time": time.perf_counter() - t0,
+                "curve": cb.curve, "last_eval": cb._last}  # fmt: skip
+
+    out_dir.register(CHECKPOINT_DIR)
+    return ResumeCheckpoint(out_dir.path, every, state, vn)
+
+
+def _drop_checkpoint(out_dir: OutputDir) -> None:
+    """A complete run needs no checkpoint (the replay buffer is large): removed, unlisted."""
+    if CHECKPOINT_DIR in out_dir.files:
+        remove_checkpoint(out_dir.path)
+        out_dir.files.remove(CHECKPOINT_DIR)
 
 
 def _fine_tunes(algo: str, bc_cfg: BCConfig) -> bool:
