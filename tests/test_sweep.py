@@ -112,3 +112,216 @@ def test_resume_of_a_complete_run_is_refused(tmp_path):
     train(_opts(tmp_path / "done", "ppo", timesteps=128))
     code = main(["train", "--algo", "ppo", "--out", str(tmp_path / "done"), "--resume"])
     assert code == 2
+
+
+# ------------------------------------------------------------------------------ the grid
+def _spec(out: Path, **kw):
+    from agents.rl.sweep import SweepSpec
+
+    base = {"algos": ("ppo",), "seeds": (0, 1), "out": out, "timesteps": 512,
+            "config": {"ppo": TINY["ppo"]}, "eval_episodes": 1, "eval_freq": 128,
+            "eval_duration": 0.5}  # fmt: skip
+    return SweepSpec(**{**base, **kw})
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--algos", "ppo,dqn", "--seeds", "0"], "--algos"),
+        (["--algos", "ppo,ppo", "--seeds", "0"], "duplicate ppo"),
+        (["--algos", "ppo", "--seeds", "0,1,0"], "duplicate 0"),
+        (["--algos", "ppo", "--seeds", "0,x"], "--seeds"),
+        (["--algos", "ppo", "--seeds", "0", "--scheduler", "tcp://127.0.0.1:9"], "cannot connect"),
+        (["--algos", "ppo", "--seeds", "0", "--scheduler", "127.0.0.1"], "tcp://HOST:PORT"),
+        (["--algos", "ppo", "--seeds", "0", "--timesteps", "0"], "--timesteps"),
+        (["--algos", "ppo", "--seeds", "0", "--workers", "0"], "--workers"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2_before_any_job(tmp_path, capsys, args, message):
+    from agents.cli import main
+
+    out = tmp_path / "sweep"
+    assert main(["sweep", *args, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and err.startswith("pendubot sweep: error:") and message in err
+    assert not out.exists()  # nothing written
+
+
+def test_an_out_holding_another_grid_is_refused(tmp_path, capsys):
+    from agents.cli import main
+    from agents.rl.sweep import GRID_FILE
+
+    out = tmp_path / "sweep"
+    out.mkdir()
+    grid = _spec(out, seeds=(0,)).identity()
+    (out / GRID_FILE).write_text(json.dumps(grid))
+    before = (out / GRID_FILE).read_text()
+    code = main(["sweep", "--algos", "ppo", "--seeds", "0,1", "--timesteps", "512",
+                 "--out", str(out), "--quiet"])  # fmt: skip
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "another grid" in err and "seeds" in err and "hyperparameters" in err
+    assert (out / GRID_FILE).read_text() == before and sorted(out.iterdir()) == [out / GRID_FILE]
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "notes.txt").write_text("x")
+    assert main(["sweep", "--algos", "ppo", "--seeds", "0", "--out", str(tmp_path / "other")]) == 2
+
+
+def test_a_rerun_trains_no_finished_job_and_starts_no_cluster(tmp_path):
+    from agents.rl.sweep import GRID_FILE, RESULT_FILE, run_sweep
+
+    spec = _spec(tmp_path / "sweep")
+    identity = spec.identity()
+    spec.out.mkdir()
+    (spec.out / GRID_FILE).write_text(json.dumps(identity))
+    for job in spec.jobs(identity):
+        job.run_dir.mkdir(parents=True)
+        (job.run_dir / RESULT_FILE).write_text(json.dumps({"status": "complete", "algo": job.algo,
+                                                           "seed": job.seed}))  # fmt: skip
+    outcome = run_sweep(spec, workers=2)
+    assert outcome.count("complete", skipped=True) == 2 and outcome.count("complete") == 2
+    assert outcome.wall_time < 5.0  # no Dask cluster was started for nothing
+
+
+def test_the_wall_clock_budget_ends_a_run_as_planned(tmp_path):
+    import time
+
+    from agents.rl.sweep import SweepCallback
+
+    res = train(_opts(tmp_path / "r", "ppo", timesteps=4096),
+                callbacks=[SweepCallback(deadline=time.perf_counter())])  # fmt: skip
+    assert res.rl_env_steps < 4096 and not res.interrupted
+    assert res.final_eval  # evaluated and saved as at its planned end
+
+
+def test_a_grid_completes_when_a_worker_dies_mid_job_and_failed_jobs_are_recorded(tmp_path):
+    """Two local workers; one is killed (SIGKILL) once its job has a checkpoint: the scheduler
+    runs the job again on the restarted worker, which resumes it; every job has exactly one
+    result. td3's jobs fail (a layer of -1 units) and are recorded, the others go on."""
+    import os
+    import signal
+    import time
+
+    from agents.rl.sweep import RESULT_FILE, run_sweep
+
+    spec = _spec(tmp_path / "sweep", algos=("ppo", "td3"), timesteps=1536,
+                 config={"ppo": TINY["ppo"],
+                         "td3": {**TINY["td3"], "policy_kwargs": {"net_arch": [-1]}}})  # fmt: skip
+    killed = {}
+
+    def kill_one(client, futures):
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline:
+            cuts = [
+                s
+                for s in (0, 1)
+                if (spec.out / "ppo" / f"s{s}" / "checkpoint" / "latest.json").exists()
+            ]
+            if cuts:
+                key = next(f.key for f in futures if f.key.endswith(f"ppo-s{cuts[0]}"))
+                for addr, keys in client.processing().items():
+                    if key in keys:
+                        pid = client.run(os.getpid, workers=[addr])[addr]
+                        os.kill(pid, signal.SIGKILL)
+                        killed["seed"] = cuts[0]
+                        return
+            time.sleep(0.05)
+
+    t0 = time.monotonic()
+    outcome = run_sweep(spec, workers=2, client_hook=kill_one)
+    elapsed = time.monotonic() - t0
+    assert killed, "no job was killed mid-way"
+    by_job = {(r["algo"], r["seed"]): r for r in outcome.results}
+    assert len(outcome.results) == len(by_job) == 4  # one result per job
+    for seed in (0, 1):
+        res = json.loads((spec.out / "ppo" / f"s{seed}" / RESULT_FILE).read_text())
+        assert res["status"] == "complete" and res["rl_env_steps"] == 1536
+        assert (spec.out / "ppo" / f"s{seed}" / "model.zip").is_file()
+        assert len(res["curve"]) >= 2 and res["final"] and res["best"]
+    assert by_job[("ppo", killed["seed"])]["resumed_from"] > 0  # resumed, not restarted
+    for seed in (0, 1):
+        res = json.loads((spec.out / "td3" / f"s{seed}" / RESULT_FILE).read_text())
+        assert res["status"] == "failed" and res["error"] and "\n" not in res["error"]
+    assert elapsed < 120, elapsed
+
+
+# ------------------------------------------------------------------------------ statistics
+def test_iqm_and_probability_of_improvement_by_hand():
+    import numpy as np
+
+    from agents.rl.sweep_report import interval_estimate, iqm, probability_of_improvement
+
+    assert iqm(np.arange(1.0, 9.0)) == 4.5  # the middle half of 1..8: mean(3, 4, 5, 6)
+    assert iqm(np.array([0.0, 1, 2, 3, 100])) == 2.0  # one cut off each end of five
+    assert iqm(np.array([[1.0, 2], [3, 4], [5, 6], [7, 8]])) == 4.5  # all runs and tasks
+    # 3 of 4 pairs better, one tie: (1 + 1 + 1 + 0.5) / 4
+    assert probability_of_improvement([2.0, 3.0], [1.0, 2.0], reps=100)[0] == 0.875
+    assert probability_of_improvement([1.0, 1.0], [1.0, 1.0], reps=100) == (0.5, 0.5, 0.5)
+    point, lo, hi = interval_estimate(np.arange(1.0, 9.0), reps=5000)
+    assert point == 4.5 and 1.0 < lo < 4.5 < hi < 8.0
+    assert interval_estimate(np.full(5, 0.25), reps=100) == (0.25, 0.25, 0.25)
+    # a run that never reached a steady state (infinite RMS) is a valid order statistic
+    point, lo, hi = interval_estimate(-np.array([0.1, 0.2, np.inf, 0.3]), reps=2000)
+    assert point == -0.25 and hi <= -0.1 and lo == -np.inf
+
+
+def _synthetic(out: Path, finals: dict[str, list[float]], best_offset: float = 0.5) -> None:
+    from agents.rl.sweep import GRID_FILE, RESULT_FILE
+
+    seeds = list(range(len(next(iter(finals.values())))))
+    out.mkdir()
+    grid = {"algos": list(finals), "seeds": seeds, "budget": {"kind": "timesteps", "value": 100}}
+    (out / GRID_FILE).write_text(json.dumps(grid))
+    for algo, values in finals.items():
+        for seed, v in zip(seeds, values, strict=True):
+
+            def rec(x, steps):
+                return {"env_steps": steps, "success_rate": x / 10, "mean_return": x,
+                        "rms_error_median": 1.0 / (1 + x)}  # fmt: skip
+
+            curve = [rec(0.0, 0), rec(v + best_offset, 50), rec(v, 100)]
+            res = {"status": "complete", "algo": algo, "seed": seed, "final": curve[-1],
+                   "best": curve[1], "curve": curve}  # fmt: skip
+            (out / algo / f"s{seed}").mkdir(parents=True)
+            (out / algo / f"s{seed}" / RESULT_FILE).write_text(json.dumps(res))
+    (out / "td3" / "s9").mkdir(parents=True)  # a failed job outside the grid is ignored
+
+
+def test_the_report_of_known_results(tmp_path, capsys):
+    import csv
+
+    from agents.cli import main
+
+    out = tmp_path / "sweep"
+    _synthetic(out, {"ppo": [1.0, 2, 3, 4, 5, 6, 7, 8], "sac": [3.0, 4, 5, 6, 7, 8, 9, 10]})
+    assert main(["sweep", "--report", str(out), "--quiet"]) == 0
+    rep = out / "report"
+    rows = list(csv.DictReader((rep / "scores.csv").open()))
+    get = {(r["algo"], r["checkpoint"], r["metric"]): r for r in rows}
+    assert float(get["ppo", "final", "mean_return"]["iqm"]) == pytest.approx(4.5)
+    assert float(get["sac", "final", "mean_return"]["iqm"]) == pytest.approx(6.5)
+    assert float(get["ppo", "best", "mean_return"]["iqm"]) == pytest.approx(5.0)
+    assert float(get["ppo", "final", "success_rate"]["iqm"]) == pytest.approx(0.45)
+    # lower is better for the RMS: its IQM is that of the values, the CI around it
+    rms = get["ppo", "final", "rms_error_median"]
+    assert float(rms["iqm"]) == pytest.approx(sum(1 / (1 + x) for x in (3, 4, 5, 6)) / 4) and float(
+        rms["ci_low"]
+    ) <= float(rms["iqm"]) <= float(rms["ci_high"])
+    for r in rows:
+        assert float(r["ci_low"]) <= float(r["iqm"]) <= float(r["ci_high"]) and r["runs"] == "8"
+    poi = {
+        (r["checkpoint"], r["metric"]): r for r in csv.DictReader((rep / "improvement.csv").open())
+    }
+    # sac = ppo + 2 on 8 runs: sac s_i = i + 2 beats ppo s_j for j <= i + 1, 43 of the 64
+    # pairs, and ties 6 (j = i + 2): (43 + 6 / 2) / 64
+    assert float(poi["final", "mean_return"]["poi"]) == pytest.approx(46 / 64)
+    assert float(poi["final", "rms_error_median"]["poi"]) == pytest.approx(46 / 64)
+    text = (rep / "report.md").read_text()
+    assert "IQM" in text and "95 % CI" in text and "Probability of improvement over ppo" in text
+    assert (rep / "curves.png").read_bytes().startswith(b"\x89PNG")
+
+
+def test_the_report_needs_a_sweep(tmp_path):
+    from agents.cli import main
+
+    assert main(["sweep", "--report", str(tmp_path)]) == 2

@@ -41,11 +41,15 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
         "agents.cli.tune",
         "tune an RL agent's hyperparameters with Optuna (one or many workers)",
     ),
+    "sweep": (
+        "agents.cli.sweep",
+        "a grid of training runs (algorithms x seeds) on Dask; its IQM report",
+    ),
 }
 
 
 #: subcommands whose module needs the ``rl`` extra (stable-baselines3, torch)
-_NEEDS_RL = frozenset({"train", "tune"})
+_NEEDS_RL = frozenset({"train", "tune", "sweep"})
 
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:

@@ -6,8 +6,9 @@ A run directory holds, while the run is under way, ``checkpoint/``:
 ``latest.json``         which generation is current, and the run's state at that point:
                         RL env-steps, expert env-steps, training wall time so far, the
                         evaluation curve, the best evaluation's score
-``gN/model.zip``        the SB3 model as ``model.save`` writes it: the networks, their
-                        optimisers, ``num_timesteps``, the learning-rate schedule
+``gN/model.sb3``        the SB3 model as ``model.save`` writes it (a zip without the
+                        ``pendubot.json`` of a run's models, so not named like them): the
+                        networks, their optimisers, ``num_timesteps``, the schedules
 ``gN/replay_buffer.pkl`` off-policy algorithms: the replay buffer (SB3's
                         ``save_replay_buffer``)
 ``gN/vecnormalize.pkl`` the ``VecNormalize`` statistics (if the run normalises)
@@ -113,7 +114,7 @@ def load_checkpoint(
     env = model.get_env()
     assert env is not None
     loaded = type(model).load(
-        gen / "model.zip", env=env, device="cpu", tensorboard_log=model.tensorboard_log
+        gen / "model.sb3", env=env, device="cpu", tensorboard_log=model.tensorboard_log
     )
     if isinstance(loaded, OffPolicyAlgorithm) and (gen / "replay_buffer.pkl").is_file():
         loaded.load_replay_buffer(gen / "replay_buffer.pkl")
@@ -196,7 +197,7 @@ class ResumeCheckpoint(BaseCallback):
         real = self.model.num_timesteps
         self.model.num_timesteps = steps
         try:
-            with atomic_path(gen / "model.zip") as tmp:
+            with atomic_path(gen / "model.sb3") as tmp:
                 self.model.save(tmp)
         finally:
             self.model.num_timesteps = real

@@ -1,0 +1,92 @@
+"""``pendubot sweep``: a grid of training runs (algorithms x seeds) on Dask, and its report.
+
+::
+
+    pendubot sweep --algos ppo,sac,td3 --seeds 0,1,2,3,4 [--timesteps N | --budget-minutes M]
+                   [--workers K] [--scheduler tcp://HOST:PORT] --out DIR [--quiet]
+    pendubot sweep --report DIR
+
+The grid's jobs run in :func:`agents.rl.sweep.run_sweep`; the report is
+:func:`agents.rl.sweep_report.write_report`. ``docs/sweep.md`` has the protocol, the resume
+and the runs on several machines. Exit codes: 0 every job complete, 1 some job failed (its
+``result.json`` says why), 2 a bad option before any job, 130 interrupted (rerun the same
+command to resume).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from agents.outputs import EXIT_FAILED, EXIT_INTERRUPTED, UsageError
+from pendubot_env import ENV_ID_V2, ENV_KWARGS
+
+__all__ = ["add_arguments", "run"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``pendubot sweep``."""
+    parser.add_argument("--algos", help="comma-separated algorithms, e.g. ppo,sac,td3")
+    parser.add_argument("--seeds", help="comma-separated seeds, e.g. 0,1,2,3,4")
+    budget = parser.add_mutually_exclusive_group()
+    budget.add_argument("--timesteps", type=int, default=None,
+                        help="RL env-steps of every job (default: each algorithm's "
+                             "n_timesteps)")  # fmt: skip
+    budget.add_argument("--budget-minutes", type=float, default=None, dest="budget_minutes",
+                        help="wall-clock minutes of one core per job")  # fmt: skip
+    parser.add_argument("--env", default=ENV_ID_V2, choices=sorted(ENV_KWARGS), dest="env_id")
+    parser.add_argument("--eval-episodes", type=int, default=8, dest="eval_episodes",
+                        help="held-out starts per evaluation (default 8)")  # fmt: skip
+    parser.add_argument("--workers", type=int, default=2,
+                        help="local single-threaded worker processes (default 2)")  # fmt: skip
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="a running Dask scheduler, tcp://HOST:PORT (instead of local "
+                             "workers)")  # fmt: skip
+    parser.add_argument("--out", type=Path, default=None, help="the sweep directory")
+    parser.add_argument("--quiet", action="store_true", help="no line per finished job")
+    parser.add_argument("--report", type=Path, default=None, metavar="DIR",
+                        help="write DIR/report/ (IQM, CIs, probability of improvement, "
+                             "learning curves) instead of running jobs")  # fmt: skip
+
+
+def _log(line: str) -> None:
+    print(f"pendubot sweep: {line}", file=sys.stderr, flush=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Entry point of ``pendubot sweep``."""
+    if args.report is not None:
+        if args.algos or args.seeds or args.out:
+            raise UsageError("--report DIR takes no grid options (--algos, --seeds, --out)")
+        from agents.rl.sweep_report import write_report
+
+        path = write_report(args.report, log=None if args.quiet else print)
+        print(f"report: {path / 'report.md'}, {path / 'scores.csv'}, {path / 'curves.png'}")
+        return 0
+    missing = [o for o, v in (("--algos", args.algos), ("--seeds", args.seeds),
+                              ("--out", args.out)) if not v]  # fmt: skip
+    if missing:
+        raise UsageError(f"needs {', '.join(missing)} (or --report DIR)")
+    from agents.rl.sweep import SweepSpec, parse_list, run_sweep
+
+    spec = SweepSpec(
+        algos=tuple(a.lower() for a in parse_list(args.algos, "--algos")),
+        seeds=parse_list(args.seeds, "--seeds", int), out=args.out, timesteps=args.timesteps,
+        budget_minutes=args.budget_minutes, env_id=args.env_id,
+        eval_episodes=args.eval_episodes,
+    )  # fmt: skip
+    outcome = run_sweep(spec, workers=args.workers, scheduler=args.scheduler,
+                        log=None if args.quiet else _log)  # fmt: skip
+    n = len(outcome.results)
+    trained = outcome.count("complete", skipped=False)
+    before = outcome.count("complete", skipped=True)
+    failed = outcome.count("failed")
+    total = len(spec.algos) * len(spec.seeds)
+    print(f"sweep {args.out}: {trained} job(s) trained, {before} complete before, "
+          f"{failed} failed, of {total}; {outcome.wall_time:.1f} s")  # fmt: skip
+    if outcome.interrupted:
+        print(f"pendubot sweep: interrupted; {n - trained - before - failed} job(s) "
+              "checkpointed: run the same command to resume", file=sys.stderr)  # fmt: skip
+        return EXIT_INTERRUPTED
+    return EXIT_FAILED if failed else 0

@@ -1,0 +1,601 @@
+"""``pendubot sweep``: a grid of independent training runs (algorithms x seeds) on Dask.
+
+::
+
+    pendubot sweep --algos ppo,sac,td3 --seeds 0,1,2,3,4 [--timesteps N | --budget-minutes M]
+                   [--workers K | --scheduler tcp://HOST:PORT] --out DIR [--quiet]
+
+Each job is one :func:`agents.rl.train.train` run, the very training of ``pendubot train``,
+into ``DIR/ALGO/sSEED/`` (``model.zip``, ``best_model.zip``, ``summary.json``, ...), and ends
+with ``DIR/ALGO/sSEED/result.json`` (:func:`job_result`, written atomically): the final and
+the best-checkpoint scores on the held-out starts, the learning curve, env-steps, wall time,
+hyperparameters and versions. ``DIR/sweep.json`` holds the grid's identity
+(:meth:`SweepSpec.identity`): algorithms, seeds, budget, the resolved hyperparameters of each
+algorithm, evaluation settings and versions; a ``DIR`` that holds another grid is refused
+before any job starts.
+
+The budget is one of (``docs/sweep.md``, the protocol):
+
+* ``timesteps``: the same RL env-steps for every algorithm;
+* ``budget_minutes``: the same wall-clock minutes of one core for every job (the algorithm's
+  standard ``n_timesteps`` is the horizon of its schedules and evaluations, and its end if
+  reached first);
+* neither: each algorithm's standard budget (``n_timesteps`` of its hyperparameter file).
+
+The engine is Dask distributed: a ``LocalCluster`` of single-threaded worker processes, or a
+running scheduler (``--scheduler``) with workers on several machines. A job is one Dask task,
+and idempotent: ``result.json`` with status ``complete`` means done (the job returns it
+without training), a checkpoint means resume (:mod:`agents.rl.checkpoint`). A task whose
+worker dies is run again on another worker by the scheduler (up to :data:`ALLOWED_FAILURES`
+times), and resumes from the last checkpoint; so no job is lost, and none runs twice to
+completion. A job that raises is recorded as ``result.json`` with status ``failed`` and its
+message; the other jobs go on, and the next run of the command tries it again.
+
+Stopping: Ctrl-C or SIGTERM of the command asks every worker to stop
+(:func:`request_stop`); the running jobs checkpoint and return ``interrupted``, and the same
+command resumes them. A worker stopped on its own (SIGINT, SIGTERM of ``dask worker``, its
+close) checkpoints its job and hands it back to the scheduler (``distributed.Reschedule``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import platform
+import signal
+import socket
+import threading
+import time
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import stable_baselines3
+import torch as th
+from distributed import WorkerPlugin
+from stable_baselines3.common.callbacks import BaseCallback
+
+import pendubot_env
+from agents.algos import get_algo
+from agents.outputs import MANIFEST_NAME, UsageError, dumps_json, write_json
+from agents.rl.train import (
+    EVAL_SEED,
+    TrainingInterrupted,
+    TrainOptions,
+    checkpoint_score,
+    load_hyperparams,
+    train,
+)
+from pendubot_env import ENV_ID_V2, ENV_KWARGS
+
+__all__ = [
+    "ALLOWED_FAILURES",
+    "GRID_FILE",
+    "RESULT_FILE",
+    "Job",
+    "SweepOutcome",
+    "SweepSpec",
+    "job_result",
+    "parse_list",
+    "read_results",
+    "request_stop",
+    "run_job",
+    "run_sweep",
+    "versions",
+]
+
+#: The grid's identity, in ``--out``.
+GRID_FILE = "sweep.json"
+#: A job's result, in its run directory.
+RESULT_FILE = "result.json"
+#: How often the scheduler runs a task again whose worker died (Dask's ``allowed-failures``).
+ALLOWED_FAILURES = 3
+#: How often a task that raised is run again (Dask's ``retries``; a job records its own
+#: errors as ``failed``, so these are errors of the job machinery itself).
+RETRIES = 2
+
+
+def versions() -> dict[str, str]:
+    """The versions a result depends on (recorded in the grid and in every result)."""
+    import dask
+
+    return {
+        "pendubot": pendubot_env.__version__,
+        "stable_baselines3": stable_baselines3.__version__,
+        "torch": th.__version__,
+        "numpy": np.__version__,
+        "python": platform.python_version(),
+        "dask": dask.__version__,
+    }
+
+
+def parse_list(text: str, what: str, kind: Callable[[str], Any] = str) -> tuple[Any, ...]:
+    """``"a,b,c"`` as a tuple (``kind`` of each item); empty items or duplicates are errors."""
+    items = [t.strip() for t in str(text).split(",")]
+    if not all(items):
+        raise UsageError(f"{what}: empty item in {text!r}")
+    try:
+        values = tuple(kind(t) for t in items)
+    except ValueError:
+        raise UsageError(f"{what}: not a list of {kind.__name__} values: {text!r}") from None
+    dup = sorted({str(v) for v in values if values.count(v) > 1})
+    if dup:
+        raise UsageError(f"{what}: duplicate {', '.join(dup)}")
+    return values
+
+
+# ------------------------------------------------------------------------------------ the grid
+@dataclass(frozen=True)
+class SweepSpec:
+    """The grid of a sweep (validated on construction: :class:`UsageError`).
+
+    ``config`` maps an algorithm to overrides of its hyperparameters (what ``--config`` is
+    to ``pendubot train``); ``eval_*`` are :class:`agents.rl.train.TrainOptions`'s.
+    """
+
+    algos: tuple[str, ...]
+    seeds: tuple[int, ...]
+    out: Path
+    timesteps: int | None = None
+    budget_minutes: float | None = None
+    env_id: str = ENV_ID_V2
+    config: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    eval_episodes: int = 8
+    eval_freq: int | None = None
+    eval_duration: float = 30.0
+
+    def __post_init__(self) -> None:
+        if not self.algos or not self.seeds:
+            raise UsageError("a sweep needs at least one algorithm and one seed")
+        for name, values in (("--algos", self.algos), ("--seeds", self.seeds)):
+            dup = sorted({str(v) for v in values if list(values).count(v) > 1})
+            if dup:
+                raise UsageError(f"{name}: duplicate {', '.join(dup)}")
+        try:
+            for a in self.algos:
+                get_algo(a)
+        except ValueError as err:
+            raise UsageError(f"--algos: {err}") from None
+        bad = [s for s in self.seeds if isinstance(s, bool) or not isinstance(s, int)]
+        if bad or any(not 0 <= s < EVAL_SEED for s in self.seeds):
+            raise UsageError(f"--seeds must be integers in [0, {EVAL_SEED}), got {self.seeds}")
+        if self.timesteps is not None and self.budget_minutes is not None:
+            raise UsageError("--timesteps and --budget-minutes exclude each other")
+        if self.timesteps is not None and self.timesteps <= 0:
+            raise UsageError(f"--timesteps must be positive, got {self.timesteps}")
+        if self.budget_minutes is not None and not self.budget_minutes > 0:
+            raise UsageError(f"--budget-minutes must be positive, got {self.budget_minutes}")
+        if self.env_id not in ENV_KWARGS:
+            raise UsageError(f"--env must be one of {sorted(ENV_KWARGS)}, got {self.env_id!r}")
+        unknown = sorted(set(self.config) - set(self.algos))
+        if unknown:
+            raise UsageError(f"config for algorithms outside the grid: {unknown}")
+
+    @property
+    def budget(self) -> dict[str, Any]:
+        """``{"kind": "timesteps"|"minutes"|"standard", "value": ...}``."""
+        if self.timesteps is not None:
+            return {"kind": "timesteps", "value": int(self.timesteps)}
+        if self.budget_minutes is not None:
+            return {"kind": "minutes", "value": float(self.budget_minutes)}
+        return {"kind": "standard", "value": None}
+
+    def hyperparameters(self) -> dict[str, dict[str, Any]]:
+        """Each algorithm's resolved hyperparameters (file entry and overrides)."""
+        out = {}
+        for algo in self.algos:
+            try:
+                hp, _ = load_hyperparams(algo, dict(self.config.get(algo, {})), self.env_id)
+            except (ValueError, TypeError) as err:
+                raise UsageError(f"{algo}: {err}") from None
+            out[algo] = hp
+        return out
+
+    def identity(self) -> dict[str, Any]:
+        """What makes two grids the same one (``DIR/sweep.json``)."""
+        return json.loads(dumps_json({
+            "algos": list(self.algos), "seeds": list(self.seeds), "env_id": self.env_id,
+            "budget": self.budget, "hyperparameters": self.hyperparameters(),
+            "eval": {"episodes": self.eval_episodes, "freq": self.eval_freq,
+                     "duration": self.eval_duration},
+            "versions": versions(),
+        }))  # fmt: skip
+
+    def jobs(self, identity: Mapping[str, Any]) -> list[Job]:
+        """One job per (algorithm, seed), algorithms outermost."""
+        digest = hashlib.sha256(dumps_json(identity).encode()).hexdigest()[:12]
+        hps = identity["hyperparameters"]
+        out = []
+        for algo in self.algos:
+            horizon = int(hps[algo]["n_timesteps"])
+            for seed in self.seeds:
+                out.append(Job(
+                    algo=algo, seed=seed, run_dir=self.out / algo / f"s{seed}", grid=digest,
+                    timesteps=horizon if self.timesteps is None else int(self.timesteps),
+                    minutes=self.budget_minutes, env_id=self.env_id,
+                    config=dict(self.config.get(algo, {})), eval_episodes=self.eval_episodes,
+                    eval_freq=self.eval_freq, eval_duration=self.eval_duration,
+                    versions=dict(identity["versions"]),
+                ))  # fmt: skip
+        return out
+
+
+@dataclass(frozen=True)
+class Job:
+    """One training run of the grid (plain data: it travels to a Dask worker)."""
+
+    algo: str
+    seed: int
+    run_dir: Path
+    grid: str
+    timesteps: int
+    minutes: float | None
+    env_id: str
+    config: dict[str, Any]
+    eval_episodes: int
+    eval_freq: int | None
+    eval_duration: float
+    versions: dict[str, str]
+
+    @property
+    def key(self) -> str:
+        """The Dask task key: one task per job of this grid."""
+        return f"pendubot-sweep-{self.grid}-{self.algo}-s{self.seed}"
+
+    def options(self) -> TrainOptions:
+        return TrainOptions(
+            algo=self.algo, out=self.run_dir, env_id=self.env_id, timesteps=self.timesteps,
+            seed=self.seed, config=dict(self.config), eval_episodes=self.eval_episodes,
+            eval_freq=self.eval_freq, eval_duration=self.eval_duration, progress_bar=False,
+            threads=1, resume=True,
+        )  # fmt: skip
+
+
+def check_out(out: Path, identity: Mapping[str, Any]) -> bool:
+    """Whether ``out`` already holds this grid; :class:`UsageError` if it holds another
+    grid or files of something else (nothing is written)."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out} is a file, not a directory")
+    grid = out / GRID_FILE
+    if not grid.is_file():
+        if out.is_dir() and any(out.iterdir()):
+            raise UsageError(f"--out {out} is not empty and holds no {GRID_FILE}: not a sweep")
+        return False
+    try:
+        prev = json.loads(grid.read_text())
+    except (OSError, ValueError) as err:
+        raise UsageError(f"--out {out}: unreadable {GRID_FILE}: {err}") from None
+    diff = [k for k in sorted(set(prev) | set(identity)) if prev.get(k) != identity.get(k)]
+    if diff:
+        raise UsageError(
+            f"--out {out} holds another grid (different {', '.join(diff)}); choose another --out"
+        )
+    return True
+
+
+# ------------------------------------------------------------------------------------ one job
+#: Set on a worker to stop its jobs (they checkpoint): ``"client"`` (the sweep's request) or
+#: ``"worker"`` (the worker itself is stopping: the job goes back to the scheduler).
+_STOP: dict[str, str | None] = {"reason": None}
+_RUNNING: list[int] = [0]
+_LOCK = threading.Lock()
+
+
+def request_stop(reason: str = "client") -> None:
+    """Ask the jobs of this process to checkpoint and stop (run on every worker)."""
+    _STOP["reason"] = _STOP["reason"] or reason
+
+
+def clear_stop() -> None:
+    """Forget a previous stop request (a new sweep on a worker that outlived one)."""
+    _STOP["reason"] = None
+
+
+class SweepCallback(BaseCallback):
+    """Stops the training at a stop request (``KeyboardInterrupt``: the run checkpoints)
+    or when the wall-clock budget is spent (``False``: the run ends as planned)."""
+
+    def __init__(self, deadline: float | None) -> None:
+        super().__init__(verbose=0)
+        self.deadline = deadline
+
+    def _on_step(self) -> bool:
+        if _STOP["reason"] is not None:
+            raise KeyboardInterrupt
+        return self.deadline is None or time.perf_counter() < self.deadline
+
+
+def read_results(path: Path) -> dict[str, Any] | None:
+    """A job's ``result.json`` (None if absent or unreadable)."""
+    try:
+        data = json.loads((Path(path) / RESULT_FILE).read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def _stopped(job: Job, status: str = "interrupted") -> dict[str, Any]:
+    if _STOP["reason"] == "worker":
+        from distributed import Reschedule
+
+        raise Reschedule(f"{job.key}: the worker is stopping")
+    return {"status": status, "algo": job.algo, "seed": job.seed, "skipped": False}
+
+
+def _checkpoint_state(run_dir: Path) -> dict[str, Any]:
+    try:
+        data = json.loads((run_dir / "checkpoint" / "latest.json").read_text())
+        return dict(data["state"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return {}
+
+
+def _train_finished(run_dir: Path) -> bool:
+    """The training wrote a complete run (the job died before its ``result.json``)."""
+    try:
+        manifest = json.loads((run_dir / MANIFEST_NAME).read_text())
+        summary = json.loads((run_dir / "summary.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return manifest.get("status") == "complete" and not summary.get("interrupted", True)
+
+
+def run_job(job: Job) -> dict[str, Any]:
+    """Run one job on this process (a Dask task; see the module docstring).
+
+    Returns the job's result (``"skipped": True`` if it was complete before), or
+    ``{"status": "interrupted"}`` after a stop request (the run is checkpointed).
+    """
+    t0 = time.perf_counter()
+    prev = read_results(job.run_dir)
+    if prev is not None and prev.get("status") == "complete":
+        return {**prev, "skipped": True}
+    if _STOP["reason"] is not None:
+        return _stopped(job)
+    with _LOCK:
+        _RUNNING[0] += 1
+    try:
+        return _run_job(job, prev, t0)
+    finally:
+        with _LOCK:
+            _RUNNING[0] -= 1
+
+
+def _run_job(job: Job, prev: Mapping[str, Any] | None, t0: float) -> dict[str, Any]:
+    if prev is not None:  # a failed attempt: tried again
+        (job.run_dir / RESULT_FILE).unlink(missing_ok=True)
+    state = _checkpoint_state(job.run_dir)
+    resumed_from = int(state.get("rl_env_steps", 0))
+    try:
+        mismatch = {k: v for k, v in versions().items() if job.versions.get(k) != v}
+        if mismatch:
+            raise RuntimeError(f"this worker's versions {mismatch} differ from the grid's")
+        if not _train_finished(job.run_dir):
+            deadline = None
+            if job.minutes is not None:
+                deadline = t0 + 60.0 * job.minutes - float(state.get("wall_time", 0.0))
+            train(job.options(), callbacks=[SweepCallback(deadline)])
+    except TrainingInterrupted:
+        return _stopped(job)
+    except Exception as err:
+        result = {"status": "failed", "algo": job.algo, "seed": job.seed, "grid": job.grid,
+                  "error": f"{type(err).__name__}: {err}".splitlines()[0],
+                  "worker": socket.gethostname()}  # fmt: skip
+        job.run_dir.mkdir(parents=True, exist_ok=True)
+        write_json(job.run_dir / RESULT_FILE, result, indent=1)
+        return {**result, "skipped": False}
+    result = job_result(job, resumed_from=resumed_from, job_wall_time=time.perf_counter() - t0)
+    write_json(job.run_dir / RESULT_FILE, result, indent=1)
+    return {**result, "skipped": False}
+
+
+def job_result(job: Job, *, resumed_from: int = 0, job_wall_time: float = 0.0) -> dict[str, Any]:
+    """``result.json`` of a finished job, from its run directory's files."""
+    d = job.run_dir
+    summary = json.loads((d / "summary.json").read_text())
+    config = json.loads((d / "config.json").read_text())
+    curve = summary["eval_curve"]
+    finite = [{k: float("inf") if v is None else v for k, v in r.items()} for r in curve]
+    best = max(range(len(curve)), key=lambda i: checkpoint_score(finite[i])) if curve else None
+    return {
+        "status": "complete", "algo": job.algo, "seed": job.seed, "grid": job.grid,
+        "budget": {"timesteps": job.timesteps, "minutes": job.minutes},
+        "final": summary["final_eval"], "best": None if best is None else curve[best],
+        "curve": curve, "rl_env_steps": summary["rl_env_steps"],
+        "expert_env_steps": summary["expert_env_steps"],
+        "env_steps": summary["rl_env_steps"] + summary["expert_env_steps"],
+        "wall_time": summary["wall_time"], "job_wall_time": job_wall_time,
+        "resumed_from": resumed_from, "hyperparameters": config["hyperparams"],
+        "versions": {**config["versions"], **versions()},
+        "model": "model.zip", "best_model": "best_model.zip", "worker": socket.gethostname(),
+    }  # fmt: skip
+
+
+# ------------------------------------------------------------------------------ the engine
+class SweepWorkerPlugin(WorkerPlugin):
+    """On each Dask worker: SIGINT/SIGTERM and the worker's close stop its jobs (they
+    checkpoint and go back to the scheduler); a second signal acts as usual."""
+
+    name = "pendubot-sweep"
+
+    def setup(self, worker: Any) -> None:
+        clear_stop()
+        if threading.current_thread() is not threading.main_thread():
+            return
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            previous = signal.getsignal(sig)
+
+            def handler(signum: int, frame: Any, previous: Any = previous) -> None:
+                if _STOP["reason"] is None:
+                    request_stop("worker")
+                    return
+                signal.signal(signum, previous)
+                signal.raise_signal(signum)
+
+            signal.signal(sig, handler)
+
+    def teardown(self, worker: Any) -> None:
+        request_stop("worker")
+        end = time.monotonic() + 30.0
+        while _RUNNING[0] and time.monotonic() < end:  # the jobs checkpoint meanwhile
+            time.sleep(0.1)
+
+
+@dataclass
+class SweepOutcome:
+    """What :func:`run_sweep` did: the results of this run, one per job."""
+
+    results: list[dict[str, Any]]
+    wall_time: float
+    interrupted: bool = False
+
+    def count(self, status: str, skipped: bool | None = None) -> int:
+        return sum(
+            r.get("status") == status and (skipped is None or r.get("skipped") is skipped)
+            for r in self.results
+        )
+
+
+@contextlib.contextmanager
+def connect(workers: int, scheduler: str | None) -> Iterator[Any]:
+    """A Dask client: on ``scheduler``, or on a new ``LocalCluster`` of ``workers``
+    single-threaded processes. An unreachable scheduler is a :class:`UsageError`."""
+    import dask
+    from distributed import Client, LocalCluster
+
+    dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES})
+    if scheduler is not None:
+        if "://" not in scheduler:
+            raise UsageError(
+                f"--scheduler must be an address like tcp://HOST:PORT, not {scheduler!r}"
+            )
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError, ValueError) as err:
+            raise UsageError(f"--scheduler {scheduler}: cannot connect: {err}") from None
+        with client:
+            yield client
+        return
+    if workers < 1:
+        raise UsageError(f"--workers must be positive, got {workers}")
+    _fork_warm_workers()
+    cluster = LocalCluster(
+        n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+        silence_logs=50,
+    )  # fmt: skip
+    try:
+        with Client(cluster) as client:
+            yield client
+    finally:
+        cluster.close()
+
+
+def _fork_warm_workers() -> None:
+    """Local workers forked from a server that has imported the training (torch, SB3, the
+    env) once, instead of each worker importing it afresh, and again after each restart."""
+    import multiprocessing
+
+    import dask
+    from distributed.utils import get_mp_context
+
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return  # spawn (Windows): every worker imports on its own
+    dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"})
+    get_mp_context().set_forkserver_preload(["distributed", "agents.rl.sweep"])
+
+
+def _raise_keyboard_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
+def run_sweep(
+    spec: SweepSpec,
+    *,
+    workers: int = 2,
+    scheduler: str | None = None,
+    log: Callable[[str], None] | None = None,
+    client_hook: Callable[[Any, Sequence[Any]], None] | None = None,
+) -> SweepOutcome:
+    """Run the grid's jobs that are not complete yet; see the module docstring.
+
+    Everything (the grid, ``--out``, the scheduler) is checked before the first job
+    starts; a problem is a :class:`UsageError`. ``log`` gets one line per finished job.
+    ``client_hook(client, futures)``, if given, is called once the jobs are submitted
+    (tests use it to kill a worker).
+    """
+    t0 = time.perf_counter()
+    identity = spec.identity()
+    check_out(spec.out, identity)
+    jobs = spec.jobs(identity)
+    done = []
+    for job in jobs:
+        r = read_results(job.run_dir)
+        if r is not None and r.get("status") == "complete":
+            done.append({**r, "skipped": True})
+    todo = [j for j in jobs if not any(d["algo"] == j.algo and d["seed"] == j.seed for d in done)]
+    outcome = SweepOutcome(results=list(done), wall_time=0.0)
+    if not todo and scheduler is None:  # nothing to run: no cluster to start
+        write_json(spec.out / GRID_FILE, identity, indent=1)
+    else:
+        with connect(workers, scheduler) as client:
+            spec.out.mkdir(parents=True, exist_ok=True)
+            write_json(spec.out / GRID_FILE, identity, indent=1)
+            if todo:
+                _run_jobs(client, todo, outcome, log, client_hook)
+    outcome.wall_time = time.perf_counter() - t0
+    return outcome
+
+
+def _run_jobs(
+    client: Any, todo: Sequence[Job], outcome: SweepOutcome,
+    log: Callable[[str], None] | None, hook: Callable[[Any, Sequence[Any]], None] | None,
+) -> None:  # fmt: skip
+    from distributed import as_completed, wait
+
+    client.register_plugin(SweepWorkerPlugin(), name=SweepWorkerPlugin.name)
+    client.run(clear_stop)
+    futures = [client.submit(run_job, j, key=j.key, pure=False, retries=RETRIES) for j in todo]
+    consumed: set[str] = set()
+    previous = signal.getsignal(signal.SIGTERM)
+    in_main = threading.current_thread() is threading.main_thread()
+    if in_main:
+        signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
+    try:
+        if hook is not None:
+            hook(client, futures)
+        for fut in as_completed(futures):
+            res = fut.result()
+            consumed.add(fut.key)
+            outcome.results.append(res)
+            if log is not None:
+                log(_job_line(res))
+    except KeyboardInterrupt:
+        # the running jobs checkpoint and return; the queued ones return at once
+        outcome.interrupted = True
+        with contextlib.suppress(Exception):
+            client.run(request_stop)
+            wait(futures, timeout=120)
+        for fut in futures:
+            if fut.key not in consumed and fut.status == "finished":
+                outcome.results.append(fut.result())
+    finally:
+        if in_main:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _job_line(res: Mapping[str, Any]) -> str:
+    name = f"{res.get('algo')} s{res.get('seed')}"
+    if res.get("status") == "failed":
+        return f"{name}: failed: {res.get('error')}"
+    if res.get("status") != "complete":
+        return f"{name}: {res.get('status')}"
+    fin = res.get("final") or {}
+    resumed = f", resumed at {res['resumed_from']:,}" if res.get("resumed_from") else ""
+    return (
+        f"{name}: {res['env_steps']:,} env-steps in {res['wall_time']:.1f} s{resumed}; "
+        f"final success {fin.get('success_rate')}, return {fin.get('mean_return')}"
+    )
