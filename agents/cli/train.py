@@ -108,6 +108,12 @@ def _add_evaluation_options(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="replace a previous run in --out (the files of its manifest)",
     )
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the interrupted run in --out from its checkpoint (model, optimiser, "
+        "normalisation, replay buffer, step count); without one, start it there",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -147,6 +153,7 @@ def run(args: argparse.Namespace) -> int:
             threads=args.threads,
             overwrite=args.overwrite,
             residual=args.residual,
+            resume=args.resume,
         )
     except (ValueError, TypeError, FileNotFoundError) as exc:
         raise UsageError(str(exc)) from None
