@@ -16,15 +16,32 @@ from agents.rl.config import TrainOptions
 from agents.rl.train import TrainingInterrupted, train
 
 TINY = {
-    "ppo": {"n_steps": 64, "batch_size": 64, "n_epochs": 1, "n_envs": 2,
-            "learning_rate": "lin_0.001", "policy_kwargs": {"net_arch": [8, 8]},
-            "env_kwargs": {"episode_duration": 0.5}},
-    "td3": {"learning_starts": 50, "buffer_size": 1000, "batch_size": 32, "gradient_steps": 1,
-            "learning_rate": "lin_0.001", "policy_kwargs": {"net_arch": [8, 8]},
-            "env_kwargs": {"episode_duration": 0.5}},
-}  # fmt: skip
-RUN = {"timesteps": 512, "eval_episodes": 1, "eval_freq": 128, "eval_duration": 0.5,
-       "progress_bar": False}  # fmt: skip
+    "ppo": {
+        "n_steps": 64,
+        "batch_size": 64,
+        "n_epochs": 1,
+        "n_envs": 2,
+        "learning_rate": "lin_0.001",
+        "policy_kwargs": {"net_arch": [8, 8]},
+        "env_kwargs": {"episode_duration": 0.5},
+    },
+    "td3": {
+        "learning_starts": 50,
+        "buffer_size": 1000,
+        "batch_size": 32,
+        "gradient_steps": 1,
+        "learning_rate": "lin_0.001",
+        "policy_kwargs": {"net_arch": [8, 8]},
+        "env_kwargs": {"episode_duration": 0.5},
+    },
+}
+RUN = {
+    "timesteps": 512,
+    "eval_episodes": 1,
+    "eval_freq": 128,
+    "eval_duration": 0.5,
+    "progress_bar": False,
+}
 
 
 class InterruptAt(BaseCallback):
@@ -50,9 +67,11 @@ class Watch(BaseCallback):
         return True
 
     def _on_training_end(self) -> None:
-        self.lr = float(self.model.policy.optimizer.param_groups[0]["lr"]) if hasattr(
-            self.model.policy, "optimizer") else float(
-            self.model.actor.optimizer.param_groups[0]["lr"])  # fmt: skip
+        self.lr = (
+            float(self.model.policy.optimizer.param_groups[0]["lr"])
+            if hasattr(self.model.policy, "optimizer")
+            else float(self.model.actor.optimizer.param_groups[0]["lr"])
+        )
 
 
 def _opts(out: Path, algo: str, **kw) -> TrainOptions:
@@ -82,6 +101,12 @@ def test_an_interrupted_run_resumes_its_step_count_and_schedule(tmp_path, algo):
     assert not (tmp_path / "cut" / "checkpoint").exists()  # a complete run keeps none
     names = json.loads((tmp_path / "cut" / "run_manifest.json").read_text())["files"]
     assert "checkpoint" not in names and "model.zip" in names
+    # one monitor.csv: the episodes before the interruption, then the resumed run's
+    lines = (tmp_path / "cut" / "monitor.csv").read_text().splitlines()
+    full_lines = (tmp_path / "full" / "monitor.csv").read_text().splitlines()
+    assert sum(ln.startswith("#") for ln in lines) == 1 and lines[1] == full_lines[1]
+    times = [float(ln.split(",")[2]) for ln in lines[2:]]
+    assert len(times) >= len(full_lines) - 2 and times == sorted(times)
 
 
 def test_resume_restores_the_replay_buffer_and_the_normalisation(tmp_path):
@@ -101,8 +126,10 @@ def test_resume_restores_the_replay_buffer_and_the_normalisation(tmp_path):
         def _on_step(self) -> bool:
             return True
 
-    train(TrainOptions(algo="td3", out=tmp_path / "r", config=cfg, **RUN, resume=True),
-          callbacks=[Look()])  # fmt: skip
+    train(
+        TrainOptions(algo="td3", out=tmp_path / "r", config=cfg, **RUN, resume=True),
+        callbacks=[Look()],
+    )
     assert seen["pos"] == saved == 192  # the transitions up to the checkpoint, one env
     assert seen["count"] > 150  # the statistics of those steps, not a fresh start
 
@@ -119,9 +146,16 @@ def test_resume_of_a_complete_run_is_refused(tmp_path):
 def _spec(out: Path, **kw):
     from agents.rl.sweep import SweepSpec
 
-    base = {"algos": ("ppo",), "seeds": (0, 1), "out": out, "timesteps": 512,
-            "config": {"ppo": TINY["ppo"]}, "eval_episodes": 1, "eval_freq": 128,
-            "eval_duration": 0.5}  # fmt: skip
+    base = {
+        "algos": ("ppo",),
+        "seeds": (0, 1),
+        "out": out,
+        "timesteps": 512,
+        "config": {"ppo": TINY["ppo"]},
+        "eval_episodes": 1,
+        "eval_freq": 128,
+        "eval_duration": 0.5,
+    }
     return SweepSpec(**{**base, **kw})
 
 
@@ -157,8 +191,20 @@ def test_an_out_holding_another_grid_is_refused(tmp_path, capsys):
     grid = _spec(out, seeds=(0,)).identity()
     (out / GRID_FILE).write_text(json.dumps(grid))
     before = (out / GRID_FILE).read_text()
-    code = main(["sweep", "--algos", "ppo", "--seeds", "0,1", "--timesteps", "512",
-                 "--out", str(out), "--quiet"])  # fmt: skip
+    code = main(
+        [
+            "sweep",
+            "--algos",
+            "ppo",
+            "--seeds",
+            "0,1",
+            "--timesteps",
+            "512",
+            "--out",
+            str(out),
+            "--quiet",
+        ]
+    )
     assert code == 2
     err = capsys.readouterr().err
     assert "another grid" in err and "seeds" in err and "hyperparameters" in err
@@ -177,8 +223,9 @@ def test_a_rerun_trains_no_finished_job_and_starts_no_cluster(tmp_path):
     (spec.out / GRID_FILE).write_text(json.dumps(identity))
     for job in spec.jobs(identity):
         job.run_dir.mkdir(parents=True)
-        (job.run_dir / RESULT_FILE).write_text(json.dumps({"status": "complete", "algo": job.algo,
-                                                           "seed": job.seed}))  # fmt: skip
+        (job.run_dir / RESULT_FILE).write_text(
+            json.dumps({"status": "complete", "algo": job.algo, "seed": job.seed})
+        )
     outcome = run_sweep(spec, workers=2)
     assert outcome.count("complete", skipped=True) == 2 and outcome.count("complete") == 2
     assert outcome.wall_time < 5.0  # no Dask cluster was started for nothing
@@ -189,8 +236,10 @@ def test_the_wall_clock_budget_ends_a_run_as_planned(tmp_path):
 
     from agents.rl.sweep import SweepCallback
 
-    res = train(_opts(tmp_path / "r", "ppo", timesteps=4096),
-                callbacks=[SweepCallback(deadline=time.perf_counter())])  # fmt: skip
+    res = train(
+        _opts(tmp_path / "r", "ppo", timesteps=4096),
+        callbacks=[SweepCallback(deadline=time.perf_counter())],
+    )
     assert res.rl_env_steps < 4096 and not res.interrupted
     assert res.final_eval  # evaluated and saved as at its planned end
 
@@ -205,9 +254,12 @@ def test_a_grid_completes_when_a_worker_dies_mid_job_and_failed_jobs_are_recorde
 
     from agents.rl.sweep import RESULT_FILE, run_sweep
 
-    spec = _spec(tmp_path / "sweep", algos=("ppo", "td3"), timesteps=1536,
-                 config={"ppo": TINY["ppo"],
-                         "td3": {**TINY["td3"], "policy_kwargs": {"net_arch": [-1]}}})  # fmt: skip
+    spec = _spec(
+        tmp_path / "sweep",
+        algos=("ppo", "td3"),
+        timesteps=1536,
+        config={"ppo": TINY["ppo"], "td3": {**TINY["td3"], "policy_kwargs": {"net_arch": [-1]}}},
+    )
     killed = {}
 
     def kill_one(client, futures):
@@ -246,6 +298,69 @@ def test_a_grid_completes_when_a_worker_dies_mid_job_and_failed_jobs_are_recorde
     assert elapsed < 120, elapsed
 
 
+def test_sigterm_checkpoints_the_running_job_and_the_same_command_completes_it(tmp_path):
+    """The real command in a child process, SIGTERM once its job has a checkpoint (what a
+    batch scheduler or ``timeout`` sends): the command line's main turns it into Ctrl-C, the
+    worker's job checkpoints and returns, the command exits 130 saying so; the same command
+    then resumes the job from that checkpoint to its end."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "sweep"
+    argv = [
+        sys.executable,
+        "-m",
+        "agents.cli",
+        "sweep",
+        "--algos",
+        "td3",
+        "--seeds",
+        "0",
+        "--timesteps",
+        "2000",
+        "--workers",
+        "1",
+        "--eval-episodes",
+        "1",
+        "--out",
+        str(out),
+        "--quiet",
+    ]
+    run = out / "td3" / "s0"
+    latest = run / "checkpoint" / "latest.json"
+    proc = subprocess.Popen(
+        argv, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    try:
+        deadline = time.monotonic() + 240
+        while not latest.exists() and proc.poll() is None:
+            assert time.monotonic() < deadline, "no checkpoint appeared"
+            time.sleep(0.1)
+        first = json.loads(latest.read_text())["state"]["rl_env_steps"]
+        proc.send_signal(signal.SIGTERM)
+        _, stderr = proc.communicate(timeout=180)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, stderr
+    assert "interrupted; 1 job(s) checkpointed: run the same command to resume" in stderr
+    saved = json.loads(latest.read_text())["state"]["rl_env_steps"]
+    assert 0 < first <= saved < 2000 and not (run / "result.json").exists()
+    assert json.loads((run / "summary.json").read_text())["interrupted"] is True
+    assert json.loads((run / "run_manifest.json").read_text())["status"] == "interrupted"
+    assert not (run / ".pendubot-lock").exists()  # the job's run released its lock
+
+    again = subprocess.run(argv, cwd=tmp_path, capture_output=True, text=True, timeout=240)
+    assert again.returncode == 0, again.stderr
+    res = json.loads((run / "result.json").read_text())
+    assert res["status"] == "complete" and res["resumed_from"] == saved
+    assert res["rl_env_steps"] == 2000 and (run / "model.zip").is_file()
+    assert not (run / "checkpoint").exists()
+    steps = [r["timesteps"] for r in res["curve"]]
+    assert steps[0] == 0 and steps == sorted(steps)  # one curve across the two runs
+
+
 # ------------------------------------------------------------------------------ statistics
 def test_iqm_and_probability_of_improvement_by_hand():
     import numpy as np
@@ -277,12 +392,22 @@ def _synthetic(out: Path, finals: dict[str, list[float]], best_offset: float = 0
         for seed, v in zip(seeds, values, strict=True):
 
             def rec(x, steps):
-                return {"env_steps": steps, "success_rate": x / 10, "mean_return": x,
-                        "rms_error_median": 1.0 / (1 + x)}  # fmt: skip
+                return {
+                    "env_steps": steps,
+                    "success_rate": x / 10,
+                    "mean_return": x,
+                    "rms_error_median": 1.0 / (1 + x),
+                }
 
             curve = [rec(0.0, 0), rec(v + best_offset, 50), rec(v, 100)]
-            res = {"status": "complete", "algo": algo, "seed": seed, "final": curve[-1],
-                   "best": curve[1], "curve": curve}  # fmt: skip
+            res = {
+                "status": "complete",
+                "algo": algo,
+                "seed": seed,
+                "final": curve[-1],
+                "best": curve[1],
+                "curve": curve,
+            }
             (out / algo / f"s{seed}").mkdir(parents=True)
             (out / algo / f"s{seed}" / RESULT_FILE).write_text(json.dumps(res))
     (out / "td3" / "s9").mkdir(parents=True)  # a failed job outside the grid is ignored

@@ -69,6 +69,9 @@ evaluation and its callbacks :mod:`agents.rl.callbacks`'.
 from __future__ import annotations
 
 import contextlib
+import csv
+import io
+import json
 import math
 import os
 import pickle
@@ -683,13 +686,15 @@ class _Experiment:
 
     def save_trained_model(self, monitor_tmp: Path) -> Path:
         """``model.zip`` (returned), ``vecnormalize.pkl``, and ``monitor.csv`` closed and in
-        place."""
+        place (a resumed run's after the episodes of the attempts before)."""
         model_path = self.save(self.out / "model.zip")
         vn = self.envs.vn
         if vn is not None:
             with self.out_dir.file("vecnormalize.pkl") as tmp:
                 vn.save(str(tmp))
         self.envs.venv.close()  # closes the monitor file
+        if self.resumed is not None:
+            _continue_monitor(self.out / "monitor.csv", monitor_tmp)
         os.replace(monitor_tmp, self.out / "monitor.csv")
         return model_path
 
@@ -724,6 +729,23 @@ class _Experiment:
         summary["model_path"] = str(model_path)
         self.out_dir.write_json("summary.json", summary, indent=1)
         return result
+
+
+def _continue_monitor(previous: Path, tmp: Path) -> None:
+    """Put the episodes of ``previous`` (the ``monitor.csv`` of the attempts before a resumed
+    one) before those of ``tmp`` (the resumed run's), in ``tmp``: one file, one header, the
+    times ``t`` of the new episodes counted from the first attempt's ``t_start``."""
+    try:
+        old = previous.read_text().splitlines(keepends=True)
+        new = tmp.read_text().splitlines(keepends=True)
+        shift = json.loads(new[0][1:])["t_start"] - json.loads(old[0][1:])["t_start"]
+    except (OSError, ValueError, IndexError, KeyError, TypeError):
+        return  # no previous monitor (or not one): the resumed run's alone
+    buf = io.StringIO(newline="")
+    writer = csv.DictWriter(buf, fieldnames=next(csv.reader(new[1:2])))
+    for row in csv.DictReader(new[1:]):
+        writer.writerow({**row, "t": round(float(row["t"]) + shift, 6)})
+    tmp.write_text("".join(old) + buf.getvalue())
 
 
 def _fine_tunes(algo: str, bc_cfg: BCConfig) -> bool:
