@@ -134,6 +134,69 @@ def test_resume_restores_the_replay_buffer_and_the_normalisation(tmp_path):
     assert seen["count"] > 150  # the statistics of those steps, not a fresh start
 
 
+def test_a_resumed_run_takes_the_lock_and_a_killed_holder_leaves_it_free(tmp_path):
+    """A live process holding the run's lock refuses the resumed run (nothing changed); once
+    it is killed (SIGKILL: no clean-up, its lock file stays with its pid) the kernel has
+    released its ``flock``, and the resumed run takes the lock and goes on."""
+    import os
+    import subprocess
+    import sys
+
+    from agents.outputs import LOCK_NAME, RunInUseError
+
+    out = tmp_path / "r"
+    with pytest.raises(TrainingInterrupted):
+        train(_opts(out, "ppo"), callbacks=[InterruptAt(300)])
+    before = (out / "checkpoint" / "latest.json").read_text()
+    code = (
+        "import sys, time; from pathlib import Path; from agents.outputs import _take_lock; "
+        "_take_lock(Path(sys.argv[1])); print('locked', flush=True); time.sleep(600)"
+    )
+    holder = subprocess.Popen(
+        [sys.executable, "-c", code, str(out)], stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert holder.stdout is not None and holder.stdout.readline().strip() == "locked"
+        with pytest.raises(RunInUseError, match=f"pid {holder.pid}"):
+            train(_opts(out, "ppo", resume=True))
+    finally:
+        holder.kill()
+        holder.wait()
+    assert (out / "checkpoint" / "latest.json").read_text() == before
+    assert (out / LOCK_NAME).read_text().strip() == str(holder.pid)  # stale, not held
+    seen = {}
+
+    class Holder(BaseCallback):
+        def _on_training_start(self) -> None:
+            seen["pid"] = (out / LOCK_NAME).read_text().strip()
+
+        def _on_step(self) -> bool:
+            return True
+
+    res = train(_opts(out, "ppo", resume=True), callbacks=[Holder()])
+    assert seen["pid"] == str(os.getpid()) and res.rl_env_steps == 512
+    assert not (out / LOCK_NAME).exists()  # released at the end
+
+
+def test_a_resume_is_refused_if_another_run_wrote_there_meanwhile(tmp_path):
+    """The checkpoint is read before the lock is taken: a run that entered the directory in
+    between (its manifest rewritten) makes the resumed run stop at the lock, unwritten."""
+    from agents.outputs import OutputDir, UsageError
+
+    out = tmp_path / "r"
+    with OutputDir(out, command="train") as first:
+        first.write_text("a.txt", "1\n")
+    resumed = OutputDir(out, command="train", resume=True)
+    with OutputDir(out, command="train", resume=True) as other:
+        other.write_text("a.txt", "2\n")
+    manifest = (out / "run_manifest.json").read_text()
+    with pytest.raises(UsageError, match="changed while this run was being set up"), resumed:
+        pass
+    assert (out / "run_manifest.json").read_text() == manifest  # untouched
+    with OutputDir(out, command="train", resume=True) as again:  # set up afresh: goes on
+        assert again.files == ["a.txt"]
+
+
 def test_resume_of_a_complete_run_is_refused(tmp_path):
     from agents.cli import main
 
