@@ -60,6 +60,7 @@ __all__ = [
     "MANIFEST_NAME",
     "TMP_PREFIX",
     "OutputDir",
+    "RunInUseError",
     "UsageError",
     "atomic_path",
     "atomic_write_bytes",
@@ -99,6 +100,10 @@ INTERRUPT_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
 
 class UsageError(ValueError):
     """A user mistake that the command line reports as one line with :data:`EXIT_USAGE`."""
+
+
+class RunInUseError(UsageError):
+    """The output directory's lock is held by another live process (:class:`OutputDir`)."""
 
 
 def _umask() -> int:
@@ -316,8 +321,8 @@ def _lock_holder(directory: Path) -> str | None:
         os.close(fd)
 
 
-def _in_use(path: Path, holder: str) -> UsageError:
-    return UsageError(
+def _in_use(path: Path, holder: str) -> RunInUseError:
+    return RunInUseError(
         f"--out {path} is in use by another pendubot run (pid {holder}); wait for it to end, "
         "or choose another --out"
     )
@@ -372,6 +377,12 @@ class OutputDir:
     overwrite : bool
         Replace a previous run in ``path``: the files its manifest lists are removed when
         the run is entered. Without it a non-empty ``path`` is a :class:`UsageError`.
+    resume : bool
+        Continue a previous run of the same ``command`` in ``path`` (``pendubot train
+        --resume``): its files stay and stay listed; only temporary files are removed. The
+        resumed run takes the lock like any other (one left by a killed run is free: the
+        kernel ends a ``flock`` with its process), and is refused if the directory changed
+        between the constructor and entering.
     argv : sequence of str, optional
         The command line, recorded in the manifest.
 
@@ -400,16 +411,19 @@ class OutputDir:
         command: str,
         overwrite: bool = False,
         argv: Sequence[str] | None = None,
+        resume: bool = False,
     ) -> None:
         self.path = Path(path)
         self.command = command
         self.overwrite = bool(overwrite)
+        self.resume = bool(resume)
         self.argv = list(argv or [])
         self.files: list[str] = []
         self.status = "new"
         self._created: list[Path] = []
         self._stale: list[str] = []
         self._lock: int | None = None
+        self._seen: tuple[int, int] | None = None
         self.check()
 
     # -- checks (no side effects)
@@ -428,9 +442,12 @@ class OutputDir:
         if holder is not None and self._lock is None:
             raise _in_use(p, holder)
         entries = sorted(e.name for e in p.iterdir() if e.name != LOCK_NAME)
+        manifest = p / MANIFEST_NAME
+        if self.resume:
+            self._check_resume(manifest, entries)
+            return
         if not entries:
             return
-        manifest = p / MANIFEST_NAME
         if not self.overwrite:
             prev = _read_manifest(manifest)
             what = (
@@ -451,6 +468,30 @@ class OutputDir:
         listed = prev.get("files", [])
         self._stale = [f for f in listed if _stale_target(p, f) is not None]
         self._stale += [e for e in entries if e.startswith(TMP_PREFIX)]
+
+    def _check_resume(self, manifest: Path, entries: list[str]) -> None:
+        """``resume``: continue a previous run of the same command, keeping its files.
+
+        The run continues what the directory held when it was constructed (a command reads
+        its checkpoint before it enters): under the lock, a manifest that changed since (a
+        run that started or ended meanwhile rewrote it) is a :class:`UsageError`.
+        """
+        seen = _stamp(manifest)
+        if self._lock is None:
+            self._seen = seen
+        elif seen != self._seen:
+            raise UsageError(
+                f"--out {self.path} changed while this run was being set up (another run "
+                "wrote to it); run the command again"
+            )
+        if not entries:
+            return
+        prev = _read_manifest(manifest)
+        if prev is None or prev.get("command") != self.command:
+            what = f"a {prev.get('command', '?')} run" if prev else f"{len(entries)} file(s)"
+            raise UsageError(f"--out {self.path} holds {what}, not a {self.command} run to resume")
+        self.files = [f for f in prev.get("files", []) if _inside(f)]
+        self._stale = [e for e in entries if e.startswith(TMP_PREFIX)]
 
     # -- the run
     def __enter__(self) -> OutputDir:
@@ -557,6 +598,13 @@ class OutputDir:
             self._write_manifest()
         return self.path / name
 
+    def unregister(self, name: str) -> None:
+        """Drop ``name`` from the manifest (once the run removed it: a resumed run's
+        checkpoint)."""
+        if name in self.files:
+            self.files.remove(name)
+            self._write_manifest()
+
     @contextlib.contextmanager
     def file(self, name: str) -> Iterator[Path]:
         """:func:`atomic_path` for ``name`` inside the directory, registered first."""
@@ -615,6 +663,16 @@ def _stale_target(root: Path, name: object) -> Path | None:
         if parent.is_symlink() or not parent.is_dir():
             return None
     return parent / parts[-1]
+
+
+def _stamp(path: Path) -> tuple[int, int] | None:
+    """``path``'s inode and modification time (None if absent): the manifest is replaced
+    whole at every write (:func:`atomic_path`), so a write changes its inode."""
+    try:
+        st = os.stat(path, follow_symlinks=False)
+    except OSError:
+        return None
+    return (st.st_ino, st.st_mtime_ns)
 
 
 def _read_manifest(path: Path) -> dict[str, Any] | None:

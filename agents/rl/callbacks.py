@@ -211,6 +211,20 @@ class TrackingEvalCallback(BaseCallback):
             self.log(_eval_line(self.curve))
         return rec
 
+    def resume_state(self) -> dict[str, Any]:
+        """What a resumed run needs to go on with this curve (:mod:`agents.rl.checkpoint`):
+        the evaluations so far and the step count of the latest."""
+        return {"curve": self.curve, "last_eval": self._last}
+
+    def restore(self, curve: Sequence[Mapping[str, Any]], last_eval: int) -> None:
+        """Go on from a checkpoint's evaluations (:meth:`resume_state`): the curve, the best
+        score so far and the step of the latest evaluation (so no new first evaluation).
+        JSON has null for an infinite RMS (no steady state reached): read back as inf."""
+        for rec in curve:
+            self.curve.append({k: math.inf if v is None else v for k, v in rec.items()})
+        self.best = max((checkpoint_score(r) for r in self.curve), default=None)
+        self._last = int(last_eval)
+
     def _on_training_start(self) -> None:
         if self._last < 0:
             self.evaluate()

@@ -217,6 +217,10 @@ class TrainOptions:
         Train a residual agent over the expert (:mod:`agents.policies.residual`) whose correction is
         bounded by this many N m (``--residual [BOUND]``), on randomised plants and
         references (:class:`agents.rl.randomized_vec_env.RandomizedSB3VecEnv`); None: no.
+    resume : bool
+        Continue the run in ``out`` from its checkpoint (:mod:`agents.rl.checkpoint`): the
+        model, its optimiser, the ``VecNormalize`` statistics, the replay buffer, the step
+        count and the evaluation curve; without a checkpoint the run starts afresh there.
     """
 
     algo: str
@@ -238,6 +242,7 @@ class TrainOptions:
     method: str | None = None
     overwrite: bool = False
     residual: float | None = None
+    resume: bool = False
 
     def __post_init__(self) -> None:
         spec = get_algo(self.algo)
@@ -276,6 +281,7 @@ class TrainOptions:
         check_int(self.eval_episodes, "eval_episodes")
         check_positive(self.eval_duration, "eval_duration")
         check_int(self.threads, "threads")
+        _check_resume_options(self)
         if self.tensorboard and importlib.util.find_spec("tensorboard") is None:
             raise ValueError(
                 "--tensorboard needs the tensorboard package (pip install tensorboard)"
@@ -292,6 +298,15 @@ class TrainOptions:
             return f"residual+{self.algo}"
         name = f"bc+{self.algo}" if self.bc else self.algo
         return f"{name}+prefill" if self.prefill else name
+
+
+def _check_resume_options(opts: TrainOptions) -> None:
+    """``resume`` continues a run as it is: not with ``overwrite``, not with ``bc`` (the
+    clone's data is not in the checkpoint)."""
+    if opts.resume and opts.overwrite:
+        raise ValueError("resume and overwrite exclude each other (--resume, --overwrite)")
+    if opts.resume and opts.bc:
+        raise ValueError("resume does not support bc (the clone's data is not checkpointed)")
 
 
 # ------------------------------------------------------------------------------ the run's

@@ -4,7 +4,7 @@
 
     pendubot train --algo ALGO [--env ID] [--timesteps N] [--seed S] [--n-envs K]
                    [--config FILE] [--out DIR] [--bc] [--dagger N] [--prefill N]
-                   [--residual [BOUND]] [--tensorboard] [--quiet]
+                   [--residual [BOUND]] [--tensorboard] [--resume] [--quiet]
 
 ``--residual [BOUND]`` trains a bounded correction of the expert's torque instead of a
 policy of its own (:mod:`agents.policies.residual`; hyperparameters ``residual_ALGO.yml``), on
@@ -36,11 +36,14 @@ writes), whose ``--env`` entry is taken. Its optional ``bc`` mapping overrides
                     rates, return)
 ``summary.json``    steps, wall times, the final evaluation, ``interrupted``
 ``run_manifest.json`` the files of the run and its status (:mod:`agents.outputs`)
+``checkpoint/``     while the run is under way or interrupted: what ``--resume``
+                    continues from (:mod:`agents.rl.checkpoint`); removed at the end
 ==================  ============================================================
 
-``--out`` must be empty unless ``--overwrite`` is given; every file is written atomically.
-On Ctrl-C the model so far is saved as ``model.zip`` with a ``summary.json`` marked
-interrupted, and the command exits with 130 (``docs/cli.md``).
+``--out`` must be empty unless ``--overwrite`` (or ``--resume``) is given; every file is
+written atomically. On Ctrl-C (SIGTERM, SIGHUP) the model so far is saved as ``model.zip``
+with a ``summary.json`` marked interrupted, and the command exits with 130 (``docs/cli.md``);
+``--resume`` continues it from its checkpoint (``docs/sweep.md``).
 
 Training runs on the batched :class:`agents.rl.vec_env.PendubotSB3VecEnv` without per-step info
 (the env's info keys only at episode ends, for ``monitor.csv``). For SAC and TD3,
@@ -56,17 +59,22 @@ Evaluation runs on a held-out set of seeded starting states
 :func:`train` is a sequence of named steps, as the RL Zoo's ``ExperimentManager`` is
 (``setup_experiment``, ``create_envs``, ``learn``, ``save_trained_model``): resolve the
 configuration (:func:`agents.rl.config.resolve_config`), make the envs (:func:`make_envs`) and
-the model (:func:`make_model`), then, in the run directory, pretrain (BC, DAgger, the
-replay-buffer prefill), make the callbacks, learn, save and summarise. The options and the
-hyperparameters are :mod:`agents.rl.config`'s, the held-out evaluation and its callbacks
-:mod:`agents.rl.callbacks`'.
+the model (:func:`make_model`; with ``--resume``, the checkpoint's), then, in the run
+directory, pretrain (BC, DAgger, the replay-buffer prefill), make the callbacks (the
+evaluation, the checkpoint of :mod:`agents.rl.checkpoint`, the caller's), learn, save and
+summarise. The options and the hyperparameters are :mod:`agents.rl.config`'s, the held-out
+evaluation and its callbacks :mod:`agents.rl.callbacks`'.
 """
 
 from __future__ import annotations
 
 import contextlib
+import csv
+import io
+import json
 import math
 import os
+import pickle
 import platform
 import sys
 import time
@@ -97,6 +105,14 @@ from agents.rl.callbacks import (
     TrackingEvalCallback,
     eval_starts,
     residual_eval_plants,
+)
+from agents.rl.checkpoint import (
+    CHECKPOINT_DIR,
+    ResumeCheckpoint,
+    ResumeState,
+    check_resumable,
+    load_checkpoint,
+    remove_checkpoint,
 )
 from agents.rl.config import (
     RunConfig,
@@ -299,10 +315,15 @@ def build_model(
     )
 
 
-def make_model(opts: TrainOptions, run: RunConfig, envs: Envs, out: Path) -> BaseAlgorithm:
+def make_model(
+    opts: TrainOptions, run: RunConfig, envs: Envs, out: Path
+) -> tuple[BaseAlgorithm, ResumeState | None]:
     """The third step of a run: the SB3 model on ``envs.venv`` (TensorBoard logs in
-    ``out/tb`` with ``--tensorboard``); a residual agent's starts as the expert. A problem
-    closes the envs and is a :class:`agents.outputs.UsageError`."""
+    ``out/tb`` with ``--tensorboard``); a residual agent's starts as the expert. With
+    ``opts.resume`` and a checkpoint in ``out``, the checkpoint's model (weights, optimisers,
+    step count, schedules, replay buffer; ``envs.vn`` gets its statistics) and the run's state
+    there; otherwise the new model and None. A problem closes the envs and is a
+    :class:`agents.outputs.UsageError`."""
     try:
         tb_dir = str(out / "tb") if opts.tensorboard else None
         model = build_model(opts.algo, run.hp, envs.venv, opts.seed, tb_dir)
@@ -311,7 +332,14 @@ def make_model(opts: TrainOptions, run: RunConfig, envs: Envs, out: Path) -> Bas
     except (ValueError, TypeError, AssertionError) as err:
         envs.venv.close()
         raise _setup_error(err, f"invalid {opts.algo} hyperparameters") from None
-    return model
+    if not opts.resume:
+        return model, None
+    try:
+        got = load_checkpoint(out, model, envs.vn)
+    except (OSError, ValueError, KeyError, TypeError, EOFError, pickle.UnpicklingError) as err:
+        envs.venv.close()
+        raise UsageError(f"--out {out}: unreadable {CHECKPOINT_DIR}/: {err}") from None
+    return (model, None) if got is None else got
 
 
 def _eval_freq(opts: TrainOptions, run: RunConfig) -> int:
@@ -337,12 +365,21 @@ def train(
     argv: Sequence[str] | None = None,
     *,
     on_eval: Callable[[dict[str, Any]], bool] | None = None,
+    callbacks: Sequence[BaseCallback] = (),
 ) -> TrainResult:
     """Train (and/or clone) one agent into ``opts.out``; see the module docstring.
 
     ``on_eval``, if given, is called with each evaluation's record (an ``eval_curve.json``
     entry) after the first; returning ``False`` stops the training there (``pendubot tune``
-    prunes trials this way). The run is then saved as at its planned end.
+    prunes trials this way). The run is then saved as at its planned end. ``callbacks``
+    are more SB3 callbacks for ``model.learn`` (``pendubot sweep``'s wall-clock budget and
+    stop request); one returning ``False`` ends the training as at its planned end too.
+
+    With ``opts.resume`` the run goes on from the checkpoint in ``opts.out``
+    (:mod:`agents.rl.checkpoint`): the step count, the schedules, the expert env-steps, the
+    wall time and the evaluation curve continue where they were; a complete run there is a
+    :class:`agents.outputs.UsageError`. The resumed run holds the directory's lock as any run
+    does; a lock left by a killed run is no obstacle (``flock`` ends with its process).
 
     Everything the run needs (the output directory, the hyperparameters, the BC settings,
     the env and the SB3 model) is checked and built before the first file is written; a
@@ -359,20 +396,26 @@ def train(
     """
     th.set_num_threads(opts.threads)
     out_dir = OutputDir(
-        opts.out, command="train", overwrite=opts.overwrite, argv=["train", *(argv or [])]
+        opts.out,
+        command="train",
+        overwrite=opts.overwrite,
+        argv=["train", *(argv or [])],
+        resume=opts.resume,
     )
+    if opts.resume:
+        check_resumable(out_dir.path)
     run = resolve_config(opts)
     t0 = time.perf_counter()
     envs = make_envs(opts, run)
-    model = make_model(opts, run, envs, out_dir.path)
+    model, resumed = make_model(opts, run, envs, out_dir.path)
     eval_freq = _eval_freq(opts, run)
-    exp = _Experiment(opts, run, envs, model, out_dir, argv, t0)
-    with out_dir:
+    exp = _Experiment(opts, run, envs, model, out_dir, argv, t0, resumed)
+    with out_dir:  # the lock; a resumed run: refused if another run wrote here meanwhile
         monitor_tmp = exp.open_monitor()
         try:
-            interrupted = exp.pretrain_and_learn(eval_freq, on_eval)
+            interrupted = exp.pretrain_and_learn(eval_freq, on_eval, callbacks)
             final = exp.final_eval(interrupted)
-            wall = time.perf_counter() - t0
+            wall = time.perf_counter() - exp.t0
             model_path = exp.save_trained_model(monitor_tmp)
         except BaseException:
             exp.discard(monitor_tmp)
@@ -380,12 +423,15 @@ def train(
         result = exp.summarise(model_path, final, wall, interrupted)
         if interrupted:
             raise TrainingInterrupted(result)
+        exp.drop_checkpoint()
     return result
 
 
 class _Experiment:
     """A run of :func:`train` once its envs and model are built: the steps that write the run
-    directory, and what they share (the expert env-steps so far, the evaluation callback)."""
+    directory, and what they share (the expert env-steps so far, the evaluation callback, the
+    checkpoint callback). A resumed run (``resumed``, the checkpoint's state) starts from the
+    expert env-steps, the wall time and the evaluation curve saved there."""
 
     def __init__(
         self,
@@ -396,14 +442,19 @@ class _Experiment:
         out_dir: OutputDir,
         argv: Sequence[str] | None,
         t0: float,
+        resumed: ResumeState | None = None,
     ) -> None:
         self.opts, self.run, self.envs, self.model = opts, run, envs, model
-        self.out_dir, self.out, self.argv, self.t0 = out_dir, out_dir.path, argv, t0
+        self.out_dir, self.out, self.argv = out_dir, out_dir.path, argv
+        self.resumed = resumed
+        # a resumed run's clock counts the training before the interruption too
+        self.t0 = t0 if resumed is None else t0 - resumed.wall_time
         self.normalize_obs = envs.normalize_obs
         self.eval_policy = self._eval_policy()
-        self.expert_steps = 0
-        self.bc_time = 0.0
+        self.expert_steps = 0 if resumed is None else resumed.expert_env_steps
+        self.bc_time = 0.0 if resumed is None else resumed.bc_wall_time
         self.cb: TrackingEvalCallback | None = None
+        self.ckpt: ResumeCheckpoint | None = None
 
     @property
     def curve(self) -> list[dict[str, Any]]:
@@ -473,14 +524,19 @@ class _Experiment:
         return monitor_tmp
 
     def pretrain_and_learn(
-        self, eval_freq: int, on_eval: Callable[[dict[str, Any]], bool] | None
+        self,
+        eval_freq: int,
+        on_eval: Callable[[dict[str, Any]], bool] | None,
+        extra: Sequence[BaseCallback] = (),
     ) -> bool:
-        """The held-out starts, the expert's data (BC, DAgger, prefill), the callbacks and the
-        learning; whether Ctrl-C stopped them (the run is then saved as it is)."""
+        """The held-out starts, the expert's data (BC, DAgger, prefill), the callbacks (with
+        ``extra``) and the learning; whether Ctrl-C stopped them (the run is then saved as it
+        is, and checkpointed for ``--resume``)."""
         try:
             x0, w0 = eval_starts(self.opts.eval_episodes, self.run.eval_kwargs)
             data = self.pretrain(x0, w0)
-            self.bc_time = time.perf_counter() - self.t0
+            if self.resumed is None:
+                self.bc_time = time.perf_counter() - self.t0
             self.cb = TrackingEvalCallback(
                 x0=x0,
                 w0=w0,
@@ -497,8 +553,12 @@ class _Experiment:
                 policy=self.eval_policy,
                 plants=self.envs.eval_plants,
             )
-            self.learn(self.cb, data)
+            if self.resumed is not None:
+                self.cb.restore(self.resumed.curve, self.resumed.last_eval)
+            self.learn(self.cb, data, eval_freq, extra)
         except KeyboardInterrupt:
+            if self.ckpt is not None:
+                self.ckpt.interrupted()
             return True
         return False
 
@@ -521,7 +581,7 @@ class _Experiment:
             if vn is not None and run.bc_cfg.freeze_normalization:
                 vn.training = False  # the clone's inputs and reward scale stay fixed
             _write_config(self.out_dir, opts, run, self.argv, bc_logs=bc_logs, x0=x0, w0=w0)
-        if opts.prefill:
+        if opts.prefill and self.resumed is None:  # a resumed buffer holds the expert's
             data = self.prefill(data)
         return data
 
@@ -548,10 +608,34 @@ class _Experiment:
         prefill_replay_buffer(self.model, _head(data, opts.prefill))
         return data
 
-    def callbacks(self, cb: TrackingEvalCallback, data: Transitions | None) -> list[BaseCallback]:
-        """The evaluation, the fine-tuning of a clone (PPO) and the progress bar."""
+    def checkpointer(self, every: int) -> ResumeCheckpoint:
+        """The checkpoint callback (``checkpoint/``, listed in the manifest): every ``every``
+        env-steps and at an interruption, with the run's state that :func:`train` resumes."""
+        cb = self.cb
+        assert cb is not None
+
+        def state() -> dict[str, Any]:
+            return {
+                "expert_env_steps": self.expert_steps,
+                "wall_time": time.perf_counter() - self.t0,
+                "bc_wall_time": self.bc_time,
+                **cb.resume_state(),
+            }
+
+        self.out_dir.register(CHECKPOINT_DIR)
+        return ResumeCheckpoint(self.out, every, state, self.envs.vn)
+
+    def callbacks(
+        self,
+        cb: TrackingEvalCallback,
+        data: Transitions | None,
+        ckpt: ResumeCheckpoint,
+        extra: Sequence[BaseCallback] = (),
+    ) -> list[BaseCallback]:
+        """The evaluation, the checkpoint, the caller's ``extra``, the fine-tuning of a clone
+        (PPO) and the progress bar."""
         opts, bc_cfg = self.opts, self.run.bc_cfg
-        callbacks: list[BaseCallback] = [cb]
+        callbacks: list[BaseCallback] = [cb, ckpt, *extra]
         if data is not None and opts.bc and _fine_tunes(opts.algo, bc_cfg):
             callbacks.append(
                 CloneFineTuneCallback(
@@ -568,12 +652,24 @@ class _Experiment:
             callbacks.append(TqdmCallback())
         return callbacks
 
-    def learn(self, cb: TrackingEvalCallback, data: Transitions | None) -> None:
-        """``model.learn`` for the RL env-steps; none (BC alone): the callback set up for the
-        final evaluation."""
-        if self.run.timesteps > 0:
-            callbacks = CallbackList(self.callbacks(cb, data))
-            self.model.learn(self.run.timesteps, callback=callbacks, tb_log_name="run")
+    def learn(
+        self,
+        cb: TrackingEvalCallback,
+        data: Transitions | None,
+        eval_freq: int,
+        extra: Sequence[BaseCallback] = (),
+    ) -> None:
+        """``model.learn`` for the RL env-steps (a resumed run: those left, its step count and
+        schedules going on), checkpointed every ``eval_freq`` env-steps; none (BC alone, or a
+        resumed run with none left): the callback set up for the final evaluation."""
+        model, resumed = self.model, self.resumed is not None
+        remaining = self.run.timesteps - (int(model.num_timesteps) if resumed else 0)
+        if self.run.timesteps > 0 and remaining > 0:
+            self.ckpt = self.checkpointer(eval_freq)
+            callbacks = CallbackList(self.callbacks(cb, data, self.ckpt, extra))
+            model.learn(
+                remaining, callback=callbacks, tb_log_name="run", reset_num_timesteps=not resumed
+            )
         else:
             self.model.set_logger(Logger(folder=None, output_formats=[]))
             cb.init_callback(self.model)
@@ -590,13 +686,15 @@ class _Experiment:
 
     def save_trained_model(self, monitor_tmp: Path) -> Path:
         """``model.zip`` (returned), ``vecnormalize.pkl``, and ``monitor.csv`` closed and in
-        place."""
+        place (a resumed run's after the episodes of the attempts before)."""
         model_path = self.save(self.out / "model.zip")
         vn = self.envs.vn
         if vn is not None:
             with self.out_dir.file("vecnormalize.pkl") as tmp:
                 vn.save(str(tmp))
         self.envs.venv.close()  # closes the monitor file
+        if self.resumed is not None:
+            _continue_monitor(self.out / "monitor.csv", monitor_tmp)
         os.replace(monitor_tmp, self.out / "monitor.csv")
         return model_path
 
@@ -605,6 +703,12 @@ class _Experiment:
         with contextlib.suppress(Exception):
             self.envs.venv.close()
         monitor_tmp.unlink(missing_ok=True)
+
+    def drop_checkpoint(self) -> None:
+        """A complete run needs no checkpoint (the replay buffer is large): removed, unlisted."""
+        if CHECKPOINT_DIR in self.out_dir.files:
+            remove_checkpoint(self.out)
+            self.out_dir.unregister(CHECKPOINT_DIR)
 
     def summarise(
         self, model_path: Path, final: dict[str, Any] | None, wall: float, interrupted: bool
@@ -625,6 +729,23 @@ class _Experiment:
         summary["model_path"] = str(model_path)
         self.out_dir.write_json("summary.json", summary, indent=1)
         return result
+
+
+def _continue_monitor(previous: Path, tmp: Path) -> None:
+    """Put the episodes of ``previous`` (the ``monitor.csv`` of the attempts before a resumed
+    one) before those of ``tmp`` (the resumed run's), in ``tmp``: one file, one header, the
+    times ``t`` of the new episodes counted from the first attempt's ``t_start``."""
+    try:
+        old = previous.read_text().splitlines(keepends=True)
+        new = tmp.read_text().splitlines(keepends=True)
+        shift = json.loads(new[0][1:])["t_start"] - json.loads(old[0][1:])["t_start"]
+    except (OSError, ValueError, IndexError, KeyError, TypeError):
+        return  # no previous monitor (or not one): the resumed run's alone
+    buf = io.StringIO(newline="")
+    writer = csv.DictWriter(buf, fieldnames=next(csv.reader(new[1:2])))
+    for row in csv.DictReader(new[1:]):
+        writer.writerow({**row, "t": round(float(row["t"]) + shift, 6)})
+    tmp.write_text("".join(old) + buf.getvalue())
 
 
 def _fine_tunes(algo: str, bc_cfg: BCConfig) -> bool:
