@@ -39,6 +39,10 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     ),
     "roa": ("agents.cli.roa", "region-of-attraction maps over initial (q1, q2)"),
     "robustness": ("agents.cli.robustness", "robustness sweep: every policy under perturbations"),
+    "render": (
+        "agents.cli.render",
+        "a video of each policy's rollout (MP4 or GIF), side by side for several",
+    ),
     "train": (
         "agents.cli.train",
         "train an RL agent (optionally expert-guided) on PendubotTrack-v2 (or -v1, -v0)",
