@@ -30,12 +30,18 @@ page; :data:`WHERE` says which file each block stands in. Two kinds:
     python -m benchmarks.regenerate_docs                 # rewrite the tables
     python -m benchmarks.regenerate_docs --check         # exit 1 if one is stale
     python -m benchmarks.regenerate_docs --only expert-discretisation --root DIR
+    python -m benchmarks.regenerate_docs --check --only media   # the README's GIF and figure
     taskset -c 1 python -m benchmarks.regenerate_docs --slow --only roa-limits   # ~15 min
     taskset -c 1 python -m benchmarks.regenerate_docs --slow --only readme-compare \
         --only readme-robustness                          # compare + robustness, ~4 min
     taskset -c 0 python -m benchmarks.regenerate_docs --slow --only performance-vector \
         --only performance-step-profile --only performance-cold-start  # the speed, ~4 min
     taskset -c 1 python -m benchmarks.regenerate_docs --slow --only rl-v2-prototypes  # ~1 h
+
+The README's media (the GIF of the expert and the shipped PPO, the RL comparison's figure) are
+made by :mod:`benchmarks.make_media`, which stamps them with a hash of their inputs; this
+script checks that stamp (``--check``: exit 1 if an input changed since) and, in a run that
+is not ``--check``, regenerates stale media (about a minute).
 
 ``--slow`` without ``--only`` re-measures everything (several hours: the RL comparison and
 the RL runs of ``docs/rl.md``).
@@ -53,6 +59,7 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
+from benchmarks import make_media
 from benchmarks.provenance import ROOT, module_env, write_text
 from benchmarks.tables import comparison, expert, notebooks, performance, readme, rl, robustness
 from benchmarks.tables.common import PENDING, PROVENANCE, REGENERATE, SlowTable
@@ -123,6 +130,10 @@ WHERE: dict[str, str] = {
     "rl-tuned-vs-default": "docs/rl.md",
 }
 assert WHERE.keys() == TABLES.keys() | SLOW_TABLES.keys(), "every table has one file"
+
+#: ``--only media``: the README's GIF and figure (:mod:`benchmarks.make_media`), stale when
+#: their inputs changed since their stamp; a run that is not ``--check`` regenerates them
+MEDIA = "media"
 assert not TABLES.keys() & SLOW_TABLES.keys(), "a table is cheap or slow"
 
 
@@ -217,7 +228,9 @@ def parse_args(argv: list[str] | None) -> tuple[argparse.ArgumentParser, argpars
     parser.add_argument(
         "--slow", action="store_true", help="re-measure the slow tables (minutes to an hour)"
     )
-    parser.add_argument("--only", action="append", choices=sorted(WHERE), help="these tables")
+    parser.add_argument(
+        "--only", action="append", choices=sorted([*WHERE, MEDIA]), help="these tables (media)"
+    )
     parser.add_argument("--root", type=Path, default=ROOT, help="the repository (default: this)")
     args = parser.parse_args(argv)
     if args.check and args.slow:
@@ -292,35 +305,46 @@ def render(
     return stale, malformed
 
 
-def report_check(stale: list[str], malformed: list[str], count: int) -> int:
-    """``--check``'s verdict: 1 (and what is wrong, on stderr) or 0."""
+def report_check(
+    stale: list[str], malformed: list[str], count: int, media: list[str] | None = None
+) -> int:
+    """``--check``'s verdict: 1 (and what is wrong, on stderr) or 0. ``media``: what makes
+    the media stale (None: not checked)."""
     if malformed:
         print("malformed provenance lines: " + "; ".join(malformed), file=sys.stderr)
     if stale:
         print("stale tables: " + ", ".join(stale), file=sys.stderr)
         print(f"regenerate: {REGENERATE}", file=sys.stderr)
-    if stale or malformed:
+    if media:
+        print("stale media: " + "; ".join(media), file=sys.stderr)
+        print(f"regenerate: {make_media.COMMAND}", file=sys.stderr)
+    if stale or malformed or media:
         return 1
-    print(f"{count} tables up to date")
+    print(f"{count} tables up to date" + ("" if media is None else ", and the media"))
     return 0
 
 
 def main(argv: list[str] | None = None) -> int:
     parser, args = parse_args(argv)
-    names = args.only or list(WHERE)
+    chosen = args.only or [*WHERE, MEDIA]
+    names = [name for name in chosen if name != MEDIA]
     files = read_files(parser, args.root, names)  # markers first: before any computing
     if args.slow:
         measure(args.root, names)
         # the files may have been edited while measuring: render into the new text
         files = {path: path.read_text() for path in files}
     stale, malformed = render(parser, args, names, files)
+    media = make_media.stale(args.root) if MEDIA in chosen else None
     if args.check:
-        return report_check(stale, malformed, len(names))
+        return report_check(stale, malformed, len(names), media)
     for path, text in files.items():
         write_text(path, text)
     print(
         f"rewrote {len(stale)} of {len(names)} tables" + (": " + ", ".join(stale) if stale else "")
     )
+    if media:
+        print(f"media stale ({'; '.join(media)}): {make_media.COMMAND} ...", flush=True)
+        make_media.make(args.root)
     return 0
 
 

@@ -122,7 +122,7 @@ def _summary(traj: Any, name: str, label: str, file: str, frames: int) -> dict[s
         "simulated_s": len(traj.torque) * traj.dt,
         "terminated": traj.terminated,
         "termination_reason": traj.termination_reason,
-        "rms_error": float(np.sqrt(np.mean(e**2))),
+        "rms_error_whole_episode": float(np.sqrt(np.mean(e**2))),
         "max_abs_error": float(np.max(np.abs(e))),
     }
 
