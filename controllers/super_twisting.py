@@ -205,7 +205,7 @@ def super_twisting_explicit(
     Anti-windup: the integral is clamped to ``[-tau_max, tau_max]`` (it is the part of the
     torque that compensates the drift, which the actuator cannot exceed), so it cannot wind
     up while the torque saturates. The accuracy of this scheme is ``sigma = O(dt^2)``, with
-    a band that grows with the effective gain ``|g4| |M1|`` (about 84 |M1| near upright).
+    a band that grows with the effective gain ``|g4| |M1|`` (about 84 ``|M1|`` near upright).
     """
     sigma = as_float_array(sigma, "sigma")
     u1 = as_float_array(u1, "u1")

@@ -71,7 +71,7 @@ def accel_core(
     tau : float or ndarray
         Shoulder torque, N m.
     coeffs : tuple of float
-        :attr:`PendubotParams.coefficients`:
+        :attr:`~pendubot_env.params.PendubotParams.coefficients`:
         ``(theta1, ..., theta5, mu1, mu2, coulomb1, coulomb2)``.
 
     Returns

@@ -698,8 +698,8 @@ class ReferenceVariation(_SeededWrapper):
     Passed to the env as ``options["exo"]`` (and ``options["exo_state"]`` for a phase);
     passing ``options["exo"]`` too is a ``ValueError``, and so is ``options["exo_state"]``
     when the amplitude or the phase is drawn. ``info["exo_params"]`` holds the
-    episode's :class:`ExosystemParams`. The policy is not told: one designed for another
-    ``alpha`` keeps its own (that is the test).
+    episode's :class:`~pendubot_env.params.ExosystemParams`. The policy is not told: one
+    designed for another ``alpha`` keeps its own (that is the test).
     """
 
     _TAG = 7

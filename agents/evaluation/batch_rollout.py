@@ -465,7 +465,7 @@ def batched_closed_loop(
     record : bool
         Keep the time series; False keeps only the summary (for region-of-attraction maps).
     tail : float
-        Window of :attr:`BatchedRollout.rms_error_tail`, s.
+        Window of :class:`BatchedRollout`'s ``rms_error_tail``, s.
     task_kwargs : mapping or None
         The env's other keywords, validated as the env does: its reward (``tracking_scale``,
         ``posture_gate``, ...; ``pendubot_env.ENV_KWARGS[env_id]`` for the rewards of a

@@ -1,7 +1,8 @@
 """The super-twisting expert at the RL edge: construction from an env, rollouts and metrics.
 
-* :func:`make_expert` builds a :class:`controllers.policy.SuperTwistingExpert` whose control
-  period and torque limit are read from the environment (they must match).
+* :func:`~agents.policies.classical.make_expert` builds a
+  :class:`controllers.policy.SuperTwistingExpert` whose control period and torque limit are
+  read from the environment (they must match).
 * :func:`rollout_env` runs one episode of ``PendubotTrack-v0`` through the expert's
   ``predict`` and records the float64 trajectory from ``info``.
 * :func:`simulate_closed_loop` runs the same loop without the env, batched over initial

@@ -193,9 +193,11 @@ class SweepConfig:
     dt : float
         Control period, s (default 0.01, the env's default).
     window_start : float
-        Start of the steady-state window, s (default 10, as :class:`MetricsConfig`).
+        Start of the steady-state window, s (default 10, as
+        :class:`~agents.evaluation.metrics.MetricsConfig`).
     success_rms : float
-        Steady-state RMS threshold, rad (default 0.05, as :class:`MetricsConfig`).
+        Steady-state RMS threshold, rad (default 0.05, as
+        :class:`~agents.evaluation.metrics.MetricsConfig`).
     random_starts : int
         Episodes per level besides the paper's initial condition, drawn from the env's start
         distribution with seeds ``seed, seed + 1, ...`` (default 3).

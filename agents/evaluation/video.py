@@ -41,6 +41,7 @@ __all__ = [
     "VIDEO_FORMATS",
     "Scenario",
     "VideoSpec",
+    "VideoWriter",
     "frame_indices",
     "open_writer",
     "parse_scenario",

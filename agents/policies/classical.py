@@ -57,6 +57,7 @@ def _smc1(p: PendubotParams, alpha: float, dt: float, tau_max: float) -> Policy:
     )
 
 
+#: Each controller's name -> (description, factory ``(params, alpha, dt, tau_max) -> policy``).
 CONTROLLERS: dict[str, tuple[str, ControllerFactory]] = {
     "expert": (
         "super-twisting expert (computed manifold, paper gains, implicit)",
@@ -84,7 +85,8 @@ CONTROLLERS: dict[str, tuple[str, ControllerFactory]] = {
 
 
 def make_expert(env: gym.Env[Any, Any], **kwargs: Any) -> SuperTwistingExpert:
-    """A :class:`SuperTwistingExpert` with ``dt`` and ``tau_max`` taken from ``env.unwrapped``.
+    """A :class:`~controllers.policy.SuperTwistingExpert` with ``dt`` and ``tau_max`` taken
+    from ``env.unwrapped``.
 
     Other keyword arguments go to the constructor (an unknown one is a ``TypeError``);
     passing ``dt`` or ``tau_max`` is a ``ValueError`` (they are the env's). The nominal

@@ -7,8 +7,7 @@ neither. Two RL Zoo hyperparameter keys give a ``pendubot train`` policy a memor
   SB3's ``VecFrameStack`` after ``VecNormalize``, so each frame is normalised and the stack
   of a new episode is zeros but for its reset observation.
 * ``env_wrapper: agents.policies.integral_obs.ErrorIntegralObservation`` (optionally with its
-keyword
-  arguments ``leak_time`` and ``clip``, in the Zoo's ``- NAME: {kwargs}`` form) appends the
+  keyword arguments ``leak_time`` and ``clip``, in the Zoo's ``- NAME: {kwargs}`` form) appends the
   leaky, clipped error integral of :mod:`agents.policies.integral_obs`. The batched training env
   runs its vector form, :class:`agents.policies.integral_obs.VecErrorIntegral`, which gives the same
   values bit for bit; ``python -m rl_zoo3.train`` applies the Gymnasium wrapper itself.

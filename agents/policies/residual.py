@@ -22,13 +22,15 @@ where the expert is exact for its model, it acts alone) rising to 1 at ``|sigma|
   (:data:`RESIDUAL_FEATURES`): ``tau_e`` depends on ``u1``, which is not in the observation,
   so the policy could not compute it; and the correction the task needs is relative to what
   the expert does (a falling start saturates it).
-* The policy's mean is zero at the start (:func:`zero_init_residual` zeroes its last layer),
-  so the untrained residual agent *is* the expert, bit for bit (tested).
+* The policy's mean is zero at the start
+  (:func:`~agents.rl.residual_env.zero_init_residual` zeroes its last layer), so the
+  untrained residual agent *is* the expert, bit for bit (tested).
 
-:class:`ResidualVecEnv` is the training side (an SB3 ``VecEnvWrapper`` over the batched
-envs), :class:`ResidualPolicy` the predicting side (SB3's ``predict``, the expert's ``u1``
-threaded through ``state`` as the expert does); :func:`agents.policies.sb3_models.load_agent`
-returns a :class:`ResidualPolicy` for a file whose ``pendubot.json`` holds a ``"residual"`` record.
+:class:`~agents.rl.residual_env.ResidualVecEnv` is the training side (an SB3
+``VecEnvWrapper`` over the batched envs), :class:`ResidualPolicy` the predicting side (SB3's
+``predict``, the expert's ``u1`` threaded through ``state`` as the expert does);
+:func:`agents.policies.sb3_models.load_agent` returns a :class:`ResidualPolicy` for a file
+whose ``pendubot.json`` holds a ``"residual"`` record.
 """
 
 from __future__ import annotations

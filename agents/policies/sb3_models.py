@@ -618,8 +618,9 @@ def history_action(
     deterministic: bool,
 ) -> tuple[NDArray[np.float32], Any]:
     """The action of a model trained with an observation history, for raw observations
-    ``(N, D)``: the inputs rebuilt by :meth:`ObservationHistory.inputs` (``normalize``: one
-    frame's saved ``VecNormalize`` transform), then the deterministic action or a sample.
+    ``(N, D)``: the inputs rebuilt by
+    :meth:`~agents.policies.obs_history.ObservationHistory.inputs` (``normalize``: one frame's
+    saved ``VecNormalize`` transform), then the deterministic action or a sample.
     Returns the actions ``(N, 1)`` and the new :class:`agents.policies.obs_history.HistoryState`."""
     x, state = history.inputs(observation, state, episode_start, normalize)
     if deterministic:

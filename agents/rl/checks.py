@@ -208,7 +208,7 @@ def check_hyperparams(
     algo : str
         A name of :data:`agents.algos.ALGORITHMS`.
     hp : mapping
-        Resolved hyperparameters (:func:`agents.rl.train.load_hyperparams`).
+        Resolved hyperparameters (:func:`agents.rl.config.load_hyperparams`).
     n_envs, timesteps : int, optional
         The command line's ``--n-envs`` and ``--timesteps`` (None: the entry's).
 

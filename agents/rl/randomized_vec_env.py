@@ -1,25 +1,26 @@
 """Domain randomisation and reference variation on the batched SB3 ``VecEnv``.
 
-:class:`PendubotSB3VecEnv` runs one task (one plant, one exosystem) on all its rows: the
-compiled kernel reads the task as one record. :class:`RandomizedSB3VecEnv` runs ``n_groups``
-of them side by side, each group with its own plant and exosystem, and draws every group's
-task anew at the start of each *block* of ``block_steps`` control periods (by default the
-training episode's length). The draws come from the package's own wrappers,
+:class:`~agents.rl.vec_env.PendubotSB3VecEnv` runs one task (one plant, one exosystem) on
+all its rows: the compiled kernel reads the task as one record. :class:`RandomizedSB3VecEnv`
+runs ``n_groups`` of them side by side, each group with its own plant and exosystem, and
+draws every group's task anew at the start of each *block* of ``block_steps`` control
+periods (by default the training episode's length). The draws come from the package's own wrappers,
 :class:`pendubot_env.wrappers.DomainRandomization` (plant parameters) and
 :class:`pendubot_env.wrappers.ReferenceVariation` (frequency and amplitude of the reference),
 applied to a template env that serves as the sampler, so the distributions are theirs.
 
 Semantics
 ---------
-* Within a block a group's rows behave exactly as :class:`PendubotSB3VecEnv`'s (same-step
-  autoreset, ``terminal_observation``, ``TimeLimit.truncated``); a row that terminates
+* Within a block a group's rows behave exactly as
+  :class:`~agents.rl.vec_env.PendubotSB3VecEnv`'s (same-step autoreset,
+  ``terminal_observation``, ``TimeLimit.truncated``); a row that terminates
   restarts on its group's current task.
 * At a block's end every row of every group ends its episode: a row that did not end by
   itself is reported as truncated (``dones[i]`` True, ``infos[i]["TimeLimit.truncated"]``
   True, its ``terminal_observation``), so SB3 bootstraps its value as for a time limit; then
   the groups get their new tasks and all rows restart. With ``block_steps`` equal to the
   episode length, a row that never terminated ends there by its own time limit anyway.
-* :attr:`row_alpha` and :attr:`row_params` hold each row's current exosystem frequency and
+* ``row_alpha`` and ``row_params`` hold each row's current exosystem frequency and
   plant (what a regulator that is told the exosystem, such as the residual agent's expert,
   needs; see :mod:`agents.policies.residual`).
 
@@ -67,7 +68,7 @@ class RandomizedSB3VecEnv(VecEnv):
     block_steps : int, optional
         Control periods between draws (default: the episode's length).
     full_info, episode_info : bool
-        As for :class:`PendubotSB3VecEnv`.
+        As for :class:`~agents.rl.vec_env.PendubotSB3VecEnv`.
     **env_kwargs
         The keyword arguments of :class:`pendubot_env.env.PendubotTrackEnv`.
     """

@@ -38,18 +38,20 @@ class ResidualVecEnv(VecEnvWrapper):
     The wrapped ``venv`` (:class:`agents.rl.vec_env.PendubotSB3VecEnv` or
     :class:`agents.rl.randomized_vec_env.RandomizedSB3VecEnv`, whose ``row_alpha`` gives each
     row's exosystem frequency) receives ``clip(tau_e + bound a, +-tau_max) / tau_max``; the
-    agent sees :func:`residual_observation_space` (also in ``terminal_observation``).
+    agent sees :func:`~agents.policies.residual.residual_observation_space` (also in
+    ``terminal_observation``).
 
     Parameters
     ----------
     venv : VecEnv
         Over PendubotTrack rows (six observations, ``dt`` and ``tau_max`` attributes).
     bound : float
-        N m (:func:`check_bound`).
+        N m (:func:`~agents.policies.residual.check_bound`).
     bank : ExpertBank, optional
         Default: the package's expert at ``venv``'s ``dt`` and ``tau_max``.
     gate : float, optional
-        The surface gate ``sigma_0`` (:func:`surface_gate`); None: the full bound everywhere.
+        The surface gate ``sigma_0`` (:func:`~agents.policies.residual.surface_gate`); None:
+        the full bound everywhere.
     """
 
     def __init__(

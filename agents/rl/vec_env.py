@@ -1,7 +1,7 @@
 """Stable-Baselines3 ``VecEnv`` over the batched PendubotTrack-v0/v1/v2 core.
 
 SB3 does not accept a Gymnasium ``VectorEnv``; :class:`PendubotSB3VecEnv` exposes the same
-compiled batch (:class:`pendubot_env.vector.PendubotBatch`) with SB3's semantics: a sub-env
+compiled batch (:class:`pendubot_env.batch.PendubotBatch`) with SB3's semantics: a sub-env
 that terminates or truncates is reset within the same ``step_wait``, its last observation is
 in ``infos[i]["terminal_observation"]`` and ``infos[i]["TimeLimit.truncated"]`` is
 ``truncated and not terminated``, exactly as ``DummyVecEnv`` over the single env does.
