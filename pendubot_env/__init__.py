@@ -38,7 +38,8 @@ __all__ = [
 ]
 __version__ = "0.2.0"
 
-#: The registered id of the tracking task's first version (the reward of issue 15's bug).
+#: The registered id of the tracking task's first version (kept for the record of its
+#: reward's flaw: a tracking fall pays more than a balance; see the Version History).
 ENV_ID = "PendubotTrack-v0"
 #: The registered id of the tracking task with the reward that encodes the task.
 ENV_ID_V1 = "PendubotTrack-v1"

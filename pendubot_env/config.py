@@ -73,7 +73,7 @@ Q1_OBS_HIGH = float(np.float32(HALF_PI + math.pi))
 #: The reward weights of ``PendubotTrack-v1`` (the other fields keep the defaults, which are
 #: v0's). The three positive terms weigh 1/3 each, so that the largest reward of a step is 1
 #: (on the reference, link 2 vertical, no torque); the torque weight is v0's 0.01 scaled by
-#: the same 1/3, so the reward is the one the PPO experiments of issue 15 measured (v0's
+#: the same 1/3, so the reward is the one the PPO experiments that designed v1 measured (v0's
 #: reward plus the posture and wide tracking terms, each of weight 1), divided by 3.
 V1_REWARD: dict[str, float] = {
     "tracking_weight": 1.0 / 3.0,

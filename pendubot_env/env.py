@@ -273,7 +273,7 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     per step once converged. With PPO's gamma 0.99 (a 1-s horizon, as long as a fall) a
     perfectly tracking fall is still worth more than a balance 1 rad off the reference, but
     less than the solution, which earns the most for every discount. This is the reward of
-    the PPO experiments of issue 15 (v0's reward plus the two terms at weight 1) divided by 3.
+    the PPO experiments that designed v1 (v0's reward plus the two terms at weight 1) divided by 3.
 
     **v2** closes that last gap: the tracking terms are multiplied by the posture kernel
     (``posture_gate=True``, the weights of v1), so the output on the reference pays only while
@@ -284,7 +284,7 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     of ``tests/test_reward_v2.py``, where v1 gives the fall 54. PPO trained with
     v1 fell into a local optimum on one seed of three: the arm balanced 0.3-0.4 rad RMS off
     the reference for the whole run, earning the 1/3 posture term and part of the wide
-    kernel (issue 15's experiments); gated, the tracking terms are worth learning only
+    kernel (the experiments that designed v2); gated, the tracking terms are worth learning only
     together with the balance.
 
     ## Starting State

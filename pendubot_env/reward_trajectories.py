@@ -64,7 +64,7 @@ def reward_trajectories(
     -------
     dict
         ``falling``: v0's cheat, ``q2 = w2`` exactly while ``q1`` falls from pi/2 to 0 in
-        1.2 s (the slowest fall seen in issue 15); ``balancing``: the arm up, link 2
+        1.2 s (the slowest fall seen in the PPO runs on v0); ``balancing``: the arm up, link 2
         vertical, ``q2 = 0`` (no tracking: ``abs(e) = abs(w2)``); ``solved``: the task's
         solution, ``q2 = w2`` with link 2 vertical. Each of shape (T, 4).
     """

@@ -143,7 +143,7 @@ def test_every_policy_sees_the_same_noise():
 
 
 # ------------------------------------------------------------------ definitions
-def test_default_sweep_covers_the_issue_axes():
+def test_default_sweep_covers_its_axes():
     names = {a.name for a in DEFAULT_SWEEP.axes}
     kinds = {a.kind for a in DEFAULT_SWEEP.axes}
     assert {"m1", "m2", "I1", "I2", "mu1", "mu2", "coulomb1", "coulomb2", "delay", "alpha"} <= names
