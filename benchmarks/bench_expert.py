@@ -6,10 +6,12 @@
    the implicit discretisation; Acrobot-v1 (unwrapped, random actions) is measured in the
    same process, window by window in turn, and the ratio is printed. Resets are in the
    timing.
-2. The wall time of ``agents.evaluate.run_suite("expert", default_suite())``: the default
+2. The wall time of ``agents.evaluation.evaluate.run_suite("expert", default_suite())``: the default
    suite's 89 episodes of 2000 steps through the batched closed loop, metrics included.
 
-Rates are medians over the windows, by wall clock and by process CPU time. Pin it to one
+Rates are medians over the windows, by wall clock and by process CPU time. To measure
+another checkout with this script (the one before a change, say): ``cd /tmp &&
+PYTHONPATH=OLD:NEW python -m benchmarks.bench_expert``, OLD's packages first. Pin it to one
 core::
 
     taskset -c 0 python -m benchmarks.bench_expert [--steps 20000] [--windows 5]
@@ -19,16 +21,24 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import sys
 import time
 import warnings
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 import pendubot_env  # noqa: F401  (registers the ids)
-from agents.evaluation.evaluate import run_suite
-from agents.evaluation.suite import default_suite
+
+try:
+    from agents.evaluation.evaluate import run_suite
+    from agents.evaluation.suite import default_suite
+except ImportError:  # a checkout from before the wings of agents/, measured for comparison
+    from agents.evaluate import run_suite  # type: ignore[import-not-found, no-redef]
+    from agents.suite import default_suite  # type: ignore[import-not-found, no-redef]
+from benchmarks.provenance import provenance, write_results
 from controllers.policy import SuperTwistingExpert
 
 LAWS = ("explicit", "implicit")
@@ -116,7 +126,9 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=20_000, help="steps per window")
     parser.add_argument("--windows", type=int, default=5, help="windows per row (median)")
     parser.add_argument("--suite-repeats", type=int, default=3, help="suite runs (median)")
+    parser.add_argument("--json", type=Path, default=None, help="write the figures here")
     args = parser.parse_args()
+    prov = provenance("python -m benchmarks.bench_expert " + " ".join(sys.argv[1:]))
     rates = closed_loop_rates(args.steps, args.windows)
     base_wall, base_cpu = rates["Acrobot-v1 (random actions)"]
     print(f"closed loop through predict, one row: median of {args.windows} windows of "
@@ -131,6 +143,13 @@ def main() -> None:
     print(f"default suite, expert, batched closed loop (median of {args.suite_repeats} runs)")
     print(f"{'episodes':<10}{'steps':>8}{'wall s':>10}{'CPU s':>10}")
     print(f"{episodes:<10}{2000:>8}{wall:>10.2f}{cpu:>10.2f}")
+    if args.json is not None:
+        rows = [{"loop": k, "wall": w, "cpu": c} for k, (w, c) in rates.items()]
+        suite = {"episodes": episodes, "wall_s": wall, "cpu_s": cpu, "runs": args.suite_repeats}
+        write_results(args.json, {"provenance": prov, "steps": args.steps,
+                                  "windows": args.windows, "rows": rows,
+                                  "suite": suite})  # fmt: skip
+        print(f"wrote {args.json}")
 
 
 if __name__ == "__main__":

@@ -14,14 +14,17 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import sys
 import time
 import warnings
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 import pendubot_env  # noqa: F401  (registers the ids)
+from benchmarks.provenance import provenance, write_results
 
 PENDUBOT_IDS = ("PendubotTrack-v0", "PendubotTrack-v1", "PendubotTrack-v2")
 BASELINE_ID = "Acrobot-v1"
@@ -68,7 +71,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("--steps", type=int, default=50_000, help="steps per window")
     parser.add_argument("--windows", type=int, default=7, help="windows per env (median)")
+    parser.add_argument("--json", type=Path, default=None, help="write the rates here")
     args = parser.parse_args()
+    prov = provenance("python -m benchmarks.bench_single_env " + " ".join(sys.argv[1:]))
     rates = measure(args.steps, args.windows)
     base_wall, base_cpu = rates[BASELINE_ID]
     print(f"single env, unwrapped: median of {args.windows} windows of {args.steps} steps")
@@ -77,6 +82,12 @@ def main() -> None:
     for env_id, (wall, cpu) in rates.items():
         print(f"{env_id:<20}{wall:>16,.0f}{cpu:>16,.0f}{wall / base_wall:>18.2f}"
               f"{cpu / base_cpu:>17.2f}")  # fmt: skip
+    if args.json is not None:
+        rows = [{"env": k, "wall": w, "cpu": c} for k, (w, c) in rates.items()]
+        write_results(args.json, {"provenance": prov, "steps": args.steps,
+                                  "windows": args.windows, "baseline": BASELINE_ID,
+                                  "rows": rows})  # fmt: skip
+        print(f"wrote {args.json}")
 
 
 if __name__ == "__main__":

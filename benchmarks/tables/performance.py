@@ -4,9 +4,11 @@ in CI) and the speed benchmarks (slow: the cold start, the vector env against
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from typing import Any
 
+from benchmarks.provenance import ROOT
 from benchmarks.tables.common import SlowTable, json_script_measure, script_measure, script_table
 
 
@@ -73,10 +75,131 @@ def performance_step_profile(res: dict[str, Any]) -> str:
             + table(res))  # fmt: skip
 
 
+# --- the waits users see: the single env, the expert, the commands (speed, minutes)
+#: the checkout the "before" columns measured: main before the fused single env, the
+#: compiled expert and the batched evaluation
+BEFORE_COMMIT = "31c9894"
+SINGLE_ENV_RESULTS = "benchmarks/results/bench_single_env/results.json"
+SINGLE_ENV_BEFORE = "benchmarks/results/bench_single_env/before.json"
+EXPERT_RESULTS = "benchmarks/results/bench_expert/results.json"
+EXPERT_BEFORE = "benchmarks/results/bench_expert/before.json"
+COMMANDS_RESULTS = "benchmarks/results/bench_commands/results.json"
+measure_single_env = json_script_measure("bench_single_env", (), SINGLE_ENV_RESULTS)
+measure_expert = json_script_measure("bench_expert", (), EXPERT_RESULTS)
+COMMANDS_BEFORE = "benchmarks/results/bench_commands/before.json"
+measure_commands = json_script_measure("bench_commands", (), COMMANDS_RESULTS)
+
+
+def _before(rel: str) -> dict[str, Any] | None:
+    path = ROOT / rel
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def _ratios(res: dict[str, Any], key: str, base: str) -> dict[str, tuple[float, float]]:
+    """Each row's (CPU steps/s, CPU ratio to the row named ``base``)."""
+    rows = {r[key]: r["cpu"] for r in res["rows"]}
+    return {k: (v, v / rows[base]) for k, v in rows.items()}
+
+
+def _stamp(res: dict[str, Any]) -> str:
+    p = res["provenance"]
+    return (
+        f"{p['date']}, commit {p['commit']}, CPU affinity {p['cpu_affinity']}, "
+        f"load {p['load_average']}"
+    )
+
+
+def performance_single_env(res: dict[str, Any]) -> str:
+    """``bench_single_env``: the single env's steps/s against Acrobot-v1, before and after."""
+    after = _ratios(res, "env", res["baseline"])
+    old = _before(SINGLE_ENV_BEFORE)
+    before = _ratios(old, "env", old["baseline"]) if old else {}
+    lines = [
+        f"| env (unwrapped, random actions) | steps/s, {BEFORE_COMMIT} | steps/s, now "
+        f"| x Acrobot-v1, {BEFORE_COMMIT} | x Acrobot-v1, now |",
+        "|---|---|---|---|---|",
+    ]
+    for env, (rate, ratio) in after.items():
+        b_rate, b_ratio = before.get(env, (float("nan"), float("nan")))
+        lines.append(f"| {env} | {b_rate:,.0f} | {rate:,.0f} | {b_ratio:.2f} | {ratio:.2f} |")
+    v2 = after["PendubotTrack-v2"][1]
+    lines += ["", f"Process CPU time, median of {res['windows']} windows of {res['steps']} steps, "
+              f"both columns in one session ({_stamp(res)}). Target: v2 at 8x Acrobot-v1 or "
+              f"more: {'met' if v2 >= 8 else '**not met**'} ({v2:.1f}x)."]  # fmt: skip
+    return "\n".join(lines)
+
+
+def performance_expert(res: dict[str, Any]) -> str:
+    """``bench_expert``: the expert's closed loop through ``predict`` and the default suite."""
+    base = "Acrobot-v1 (random actions)"
+    after = _ratios(res, "loop", base)
+    old = _before(EXPERT_BEFORE)
+    before = _ratios(old, "loop", base) if old else {}
+    lines = [
+        f"| closed loop, one row | steps/s, {BEFORE_COMMIT} | steps/s, now "
+        f"| x Acrobot-v1, {BEFORE_COMMIT} | x Acrobot-v1, now |",
+        "|---|---|---|---|---|",
+    ]
+    for loop, (rate, ratio) in after.items():
+        b_rate, b_ratio = before.get(loop, (float("nan"), float("nan")))
+        lines.append(f"| {loop} | {b_rate:,.0f} | {rate:,.0f} | {b_ratio:.2f} | {ratio:.2f} |")
+    s, bs = res["suite"], (old or {}).get("suite", {})
+    implicit = after["expert (implicit) + PendubotTrack-v0"][1]
+    lines += [
+        "",
+        "| default suite, expert, batched | wall s | CPU s |",
+        "|---|---|---|",
+        f"| {BEFORE_COMMIT} | {bs.get('wall_s', float('nan')):.2f} | "
+        f"{bs.get('cpu_s', float('nan')):.2f} |",
+        f"| now | {s['wall_s']:.2f} | {s['cpu_s']:.2f} |",
+        "",
+        f"{s['episodes']} episodes of 2000 steps, median of {s['runs']} runs ({_stamp(res)}). "
+        f"Targets: the implicit expert through `predict` at 1x Acrobot-v1 or more: "
+        f"{'met' if implicit >= 1 else '**not met**'} ({implicit:.2f}x, CPU time); the suite in "
+        f"2 s or less: {'met' if s['wall_s'] <= 2 else '**not met**'} by wall clock "
+        f"({s['wall_s']:.2f} s), {'met' if s['cpu_s'] <= 2 else '**not met**'} by CPU time.",
+    ]
+    return "\n".join(lines)
+
+
+#: the command -> its target, s
+COMMAND_TARGETS = {"compare": 30.0, "tests": 150.0}
+
+
+def performance_commands(res: dict[str, Any]) -> str:
+    """``bench_commands``: the commands a user waits for, this checkout and the one before."""
+    old_rows = (_before(COMMANDS_BEFORE) or {}).get("rows", [])
+    by = {(r["command"], r["tree"]): r for r in [*old_rows, *res["rows"]]}
+    lines = [
+        f"| command | what | {BEFORE_COMMIT}, s | now, s | target |",
+        "|---|---|---|---|---|",
+    ]
+    from benchmarks.bench_commands import COMMANDS
+
+    for name in dict.fromkeys(r["command"] for r in res["rows"]):
+        now = by[(name, "this")]["median_s"]
+        old = by.get((name, "other"), {}).get("median_s", float("nan"))
+        target = COMMAND_TARGETS.get(name)
+        verdict = (
+            ""
+            if target is None
+            else (f"<= {target:g} s: {'met' if now <= target else '**not met**'}")
+        )
+        lines.append(f"| `{name}` | {COMMANDS[name][1]} | {old:.1f} | {now:.1f} | {verdict} |")
+    lines += ["", f"Whole processes, median of {res['rows'][0]['runs']} alternating run(s) of "
+              f"each checkout in one session ({_stamp(res)})."]  # fmt: skip
+    return "\n".join(lines)
+
+
 SLOW_TABLES: dict[str, SlowTable] = {
     "performance-cold-start": SlowTable(COLD_START_RESULTS, script_table, measure_cold_start),
     "performance-vector": SlowTable(VECTOR_RESULTS, performance_vector, measure_vector),
     "performance-step-profile": SlowTable(
         STEP_PROFILE_RESULTS, performance_step_profile, measure_step_profile
     ),
+    "performance-single-env": SlowTable(
+        SINGLE_ENV_RESULTS, performance_single_env, measure_single_env
+    ),
+    "performance-expert": SlowTable(EXPERT_RESULTS, performance_expert, measure_expert),
+    "performance-commands": SlowTable(COMMANDS_RESULTS, performance_commands, measure_commands),
 }
