@@ -2,17 +2,17 @@
 
 A run directory holds, while the run is under way, ``checkpoint/``:
 
-======================  ==================================================================
-``latest.json``         which generation is current, and the run's state at that point:
-                        RL env-steps, expert env-steps, training wall time so far, the
-                        evaluation curve, the best evaluation's score
-``gN/model.sb3``        the SB3 model as ``model.save`` writes it (a zip without the
-                        ``pendubot.json`` of a run's models, so not named like them): the
-                        networks, their optimisers, ``num_timesteps``, the schedules
-``gN/replay_buffer.pkl`` off-policy algorithms: the replay buffer (SB3's
-                        ``save_replay_buffer``)
-``gN/vecnormalize.pkl`` the ``VecNormalize`` statistics (if the run normalises)
-======================  ==================================================================
+========================  ==================================================================
+``latest.json``           which generation is current, and the run's state at that point:
+                          RL env-steps, expert env-steps, training wall time so far, the
+                          evaluation curve, the best evaluation's score
+``gN/model.sb3``          the SB3 model as ``model.save`` writes it (a zip without the
+                          ``pendubot.json`` of a run's models, so not named like them): the
+                          networks, their optimisers, ``num_timesteps``, the schedules
+``gN/replay_buffer.pkl``  off-policy algorithms: the replay buffer (SB3's
+                          ``save_replay_buffer``)
+``gN/vecnormalize.pkl``   the ``VecNormalize`` statistics (if the run normalises)
+========================  ==================================================================
 
 A generation ``gN`` (``N`` the RL env-steps) is written in full before ``latest.json`` names it
 (atomically), and only then are the older generations removed: an interruption at any moment
@@ -20,13 +20,13 @@ leaves the previous generation or the new one, never a mix.
 
 :class:`ResumeCheckpoint` writes one at the first rollout boundary after every ``every``
 env-steps (where the model, its optimiser and the replay buffer agree: the previous update
-is done and no transition of the next rollout is collected yet), and :meth:`interrupted` one
-when the run is cut short (Ctrl-C, SIGTERM). A run cut short while collecting a rollout is
-saved as at that rollout's start: ``num_timesteps`` and, off-policy, the replay buffer's
-position are those of the boundary, so that the transitions of the partial rollout are
-discarded (PPO never trains on them anyway), the resumed run collects the rollout again, and
-its step count ends where an uninterrupted run's does (whole rollouts of ``n_steps`` or
-``train_freq``). Cut short in an update, it is saved as it is.
+is done and no transition of the next rollout is collected yet), and
+:meth:`ResumeCheckpoint.interrupted` one when the run is cut short (Ctrl-C, SIGTERM). A run cut
+short while collecting a rollout is saved as at that rollout's start: ``num_timesteps`` and,
+off-policy, the replay buffer's position are those of the boundary, so that the transitions of the
+partial rollout are discarded (PPO never trains on them anyway), the resumed run collects the
+rollout again, and its step count ends where an uninterrupted run's does (whole rollouts of
+``n_steps`` or ``train_freq``). Cut short in an update, it is saved as it is.
 
 :func:`load_checkpoint` restores a model built for the same run (``pendubot train --resume``):
 the learning continues with ``reset_num_timesteps=False``, so neither the step count nor the

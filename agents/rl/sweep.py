@@ -126,10 +126,10 @@ def parse_list(text: str, what: str, kind: Callable[[str], Any] = str) -> tuple[
 # ------------------------------------------------------------------------------------ the grid
 @dataclass(frozen=True)
 class SweepSpec:
-    """The grid of a sweep (validated on construction: :class:`UsageError`).
+    """The grid of a sweep (validated on construction: :class:`~agents.outputs.UsageError`).
 
     ``config`` maps an algorithm to overrides of its hyperparameters (what ``--config`` is
-    to ``pendubot train``); ``eval_*`` are :class:`agents.rl.train.TrainOptions`'s.
+    to ``pendubot train``); ``eval_*`` are :class:`agents.rl.config.TrainOptions`'s.
     """
 
     algos: tuple[str, ...]
@@ -277,8 +277,8 @@ class Job:
 
 
 def check_out(out: Path, identity: Mapping[str, Any]) -> bool:
-    """Whether ``out`` already holds this grid; :class:`UsageError` if it holds another
-    grid or files of something else (nothing is written)."""
+    """Whether ``out`` already holds this grid; :class:`~agents.outputs.UsageError` if it holds
+    another grid or files of something else (nothing is written)."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {out} is a file, not a directory")
@@ -511,7 +511,7 @@ class SweepOutcome:
 @contextlib.contextmanager
 def connect(workers: int, scheduler: str | None) -> Iterator[Any]:
     """A Dask client: on ``scheduler``, or on a new ``LocalCluster`` of ``workers``
-    single-threaded processes. An unreachable scheduler is a :class:`UsageError`."""
+    single-threaded processes. An unreachable scheduler is a :class:`~agents.outputs.UsageError`."""
     import dask
     from distributed import Client, LocalCluster
 
@@ -570,8 +570,8 @@ def run_sweep(
     """Run the grid's jobs that are not complete yet; see the module docstring.
 
     Everything (the grid, ``--out``, the scheduler) is checked before the first job
-    starts; a problem is a :class:`UsageError`. ``log`` gets one line per finished job.
-    ``client_hook(client, futures)``, if given, is called once the jobs are submitted
+    starts; a problem is a :class:`~agents.outputs.UsageError`. ``log`` gets one line per finished
+    job. ``client_hook(client, futures)``, if given, is called once the jobs are submitted
     (tests use it to kill a worker).
     """
     t0 = time.perf_counter()

@@ -172,7 +172,7 @@ def collect(sweep_dir: Path) -> tuple[dict[str, list[dict[str, Any]]], list[dict
 
 
 def read_grid(sweep_dir: Path) -> dict[str, Any]:
-    """``DIR/sweep.json`` (:class:`UsageError` if ``DIR`` is not a sweep)."""
+    """``DIR/sweep.json`` (:class:`~agents.outputs.UsageError` if ``DIR`` is not a sweep)."""
     import json
 
     path = Path(sweep_dir) / GRID_FILE

@@ -19,26 +19,6 @@ hyperparameters, or a Zoo YAML file keyed by env id (such as ``pendubot tune --e
 writes), whose ``--env`` entry is taken. Its optional ``bc`` mapping overrides
 ``agents/hyperparams/bc.yml``. The run directory holds:
 
-``model.zip``       the final model, with ``pendubot.json`` metadata inside
-                    (:func:`agents.policies.sb3_models.save_agent`)
-``best_model.zip``  the model at the best evaluation (success rate, RMS, return)
-``config.json``     algorithm, method, seed, resolved hyperparameters and their
-                    sources, BC settings, versions, the command line
-``env_spec.json``   env id, training and evaluation env kwargs, evaluation starts
-``eval_curve.json`` one record per evaluation: env-steps (expert data included),
-                    wall time, median steady-state RMS error, success rate, ...
-``monitor.csv``     SB3 ``VecMonitor`` episodes with the env's info keys
-``vecnormalize.pkl`` ``VecNormalize`` state for resuming with SB3 (if used)
-``tb/``             TensorBoard event files (``--tensorboard``): SB3's training
-                    scalars, ``rollout/ep_rew_mean`` (the episode return) and the
-                    held-out ``eval/*`` (tracking RMS, success and termination
-                    rates, return)
-``summary.json``    steps, wall times, the final evaluation, ``interrupted``
-``run_manifest.json`` the files of the run and its status (:mod:`agents.outputs`)
-``checkpoint/``     while the run is under way or interrupted: what ``--resume``
-                    continues from (:mod:`agents.rl.checkpoint`); removed at the end
-==================  ============================================================
-=======
 =====================  ============================================================
 ``model.zip``          the final model, with ``pendubot.json`` metadata inside
                        (:func:`agents.policies.sb3_models.save_agent`)
