@@ -81,6 +81,11 @@ _TUNED_TRIAL5 = {"learning_rate": 0.00097405125185842, "batch_size": 8192, "gae_
                  "policy_kwargs": _policy_kwargs(-0.2701916124608199)}  # fmt: skip
 
 
+#: the stability study's seeds and its linear lr decay from trial 5's learning rate to 0
+_FIVE = (0, 1, 2, 3, 4)
+_LIN_T5 = {"learning_rate": f"lin_{_TUNED_TRIAL5['learning_rate']}"}
+
+
 @dataclass(frozen=True)
 class Variant:
     """One training set-up of a table row.
@@ -165,6 +170,18 @@ VARIANTS: dict[str, Variant] = {
                           "`log_std_init` -2)", config=_V2_ENTRY_1218),
     "v2-tuned-trial5": Variant("`pendubot tune`'s best trial (lr 9.7e-4, 2 minibatches, GAE "
                                "0.98, `log_std_init` -0.27)", config=_TUNED_TRIAL5),
+    # PendubotTrack-v2, the stability study: the entry as it is (pendubot tune's trial 5) and
+    # annealing or a trust region on top of it, on five seeds; the final model.zip is what counts
+    "v2-stable-entry": Variant("the entry (trial 5, constant lr 9.7e-4)", seeds=_FIVE),
+    "v2-stable-lin": Variant("lr linear from 9.7e-4 to 0", seeds=_FIVE, config=_LIN_T5),
+    "v2-stable-lin-clip": Variant("lr and `clip_range` linear to 0 (from 9.7e-4, 0.2)",
+                                  seeds=_FIVE, config={**_LIN_T5, "clip_range": "lin_0.2"}),
+    "v2-stable-lin-kl": Variant("lr linear to 0, `target_kl` 0.02", seeds=_FIVE,
+                                config={**_LIN_T5, "target_kl": 0.02}),
+    "v2-stable-lin-std1": Variant("lr linear to 0, `log_std_init` -1", seeds=_FIVE,
+                                  config={**_LIN_T5, "policy_kwargs": _policy_kwargs(-1.0)}),
+    "v2-stable-lin-4.5M": Variant("lr linear to 0 over 4.5M env-steps", seeds=_FIVE,
+                                  config={**_LIN_T5, "n_timesteps": 4_500_000}),
     # BC, then PPO fine-tuning on v2 from the seed-0 clone: what keeps the clone (docs/rl.md,
     # "Fine-tuning the clone on v2"), 300k RL env-steps, a held-out evaluation every 50 176
     "bc-entry": Variant("the entry (lr 3e-4, `log_std` -2)", **_BC,
@@ -206,6 +223,8 @@ TABLES: dict[str, tuple[tuple[str, ...], str]] = {
     "v2-lin6": (("v2-lin6",), "about 20 min: 3 runs of 6M env-steps"),
     "v2-history": (_HISTORY, "about 20 min: 9 runs of 3M env-steps"),
     "v2-tuned": (("v2-default", "v2-tuned-trial5"), "about 12 min: 6 runs of 3M env-steps"),
+    "v2-stable": (tuple(k for k in VARIANTS if k.startswith("v2-stable-")),
+                  "about 1 h 10 min: 30 runs of 3M (4.5M) env-steps and their scoring"),
     "bc-finetune": (tuple(k for k in VARIANTS if k.startswith("bc-")),
                     "about 10 min: 7 clones of 32k expert env-steps, each fine-tuned 300k"),
     "algo-speed": (tuple(k for k in VARIANTS if k.startswith("speed-")),
@@ -296,6 +315,32 @@ def best_step(curve: list[dict[str, Any]]) -> int | None:
         if best is None or score > best:
             best, at = score, int(r["env_steps"])
     return at
+
+
+def iqm(values: Any) -> float:
+    """The interquartile mean: the mean after a quarter of the values (rounded down) is cut
+    from each end, as ``scipy.stats.trim_mean(values, 0.25)`` and rliable's IQM.
+
+    >>> iqm([0.0, 0.29, 1.0, 1.0, 1.0]), iqm([0.5])
+    (0.7633333333333333, 0.5)
+    """
+    import numpy as np
+
+    x = np.sort(np.asarray(values, dtype=float))
+    cut = int(0.25 * x.size)
+    return float(x[cut : x.size - cut].mean())
+
+
+def iqm_ci(values: Any, n_boot: int = 10_000, seed: int = 0) -> tuple[float, float]:
+    """A 95 % percentile-bootstrap interval of :func:`iqm` over ``values`` (one per seed;
+    the seeds resampled with replacement, ``n_boot`` times, from ``numpy``'s ``seed``)."""
+    import numpy as np
+
+    x = np.asarray(values, dtype=float)
+    draws = np.random.default_rng(seed).integers(0, x.size, size=(n_boot, x.size))
+    boot = [iqm(x[d]) for d in draws]
+    lo, hi = np.percentile(boot, [2.5, 97.5])
+    return float(lo), float(hi)
 
 
 def load_results(path: Path) -> dict[str, Any]:

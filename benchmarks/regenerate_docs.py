@@ -115,6 +115,8 @@ WHERE: dict[str, str] = {
     "rl-v2-prototypes": "docs/rl-experiments.md",
     "rl-v2-lin6": "docs/rl.md",
     "rl-v2-tuned": "docs/rl-experiments.md",
+    "rl-v2-stable": "docs/rl.md",
+    "rl-v2-stable-seeds": "docs/rl-experiments.md",
     "rl-v2-history": "docs/rl-experiments.md",
     "rl-algo-speed": "docs/rl-experiments.md",
     "rl-bc-finetune": "docs/rl-experiments.md",

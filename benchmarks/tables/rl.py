@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks.ppo_variants import TABLES as VARIANT_TABLES
-from benchmarks.ppo_variants import VARIANTS, results_file
+from benchmarks.ppo_variants import VARIANTS, iqm, iqm_ci, results_file
 from benchmarks.provenance import provenance, write_results
 from benchmarks.tables.common import (
     SlowTable,
@@ -295,6 +295,51 @@ variants_table = _variants_table(
 )
 
 
+#: the success rate a final model must reach on the nominal suite, and on how many seeds of
+#: five (docs/rl.md, "Stable learning")
+_TARGET_SUCCESS, _TARGET_SEEDS = 0.9, 4
+
+
+def _stable_cells(jobs: list[dict[str, Any]]) -> str:
+    """A variant's cells of :func:`stable_table` from its measured jobs."""
+    final = [j["final"] for j in jobs]
+    sr = [m["nominal"]["success_rate"] for m in final]
+    lo, hi = iqm_ci(sr)
+    rms = sorted(float(m["nominal"]["rms_error_median"]) for m in final)
+    ref = iqm([m["reference"]["success_rate"] for m in final])
+    plant = iqm([m["plant"]["success_rate"] for m in final])
+    best = " / ".join("-" if j["best"] is None else _sr(j["best"]["nominal"]) for j in jobs)
+    hits = sum(v >= _TARGET_SUCCESS for v in sr)
+    return (f"{' / '.join(f'{v:.2f}' for v in sr)} | **{hits}** of {len(sr)} | "
+            f"{iqm(sr):.2f} [{lo:.2f}, {hi:.2f}] | {num(rms[len(rms) // 2], 3)} | "
+            f"{ref:.2f} | {plant:.2f} | {best} |")  # fmt: skip
+
+
+def stable_table(res: dict[str, Any]) -> str:
+    """The stability study, one row per variant of table ``v2-stable``: the final model's
+    nominal success per seed, the seeds at >= 0.9, its IQM with a 95 % bootstrap interval
+    over the seeds, the median over seeds of the nominal RMS, the IQMs of the reference and
+    plant success, and the best checkpoints' nominal success for comparison."""
+    lines = [
+        "| variant (on the v2 entry) | seeds | final: nominal success per seed | final: seeds "
+        f">= {_TARGET_SUCCESS} | final: nominal success IQM [95 % CI] | final: nominal RMS "
+        "(rad), median | final: reference success IQM | final: plant success IQM | best: "
+        "nominal success per seed |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name in VARIANT_TABLES["v2-stable"][0]:
+        v = VARIANTS[name]
+        seeds = [s for s in v.seeds if f"{name}:{s}" in res["jobs"]]
+        if not seeds:
+            cmd = f"python -m benchmarks.ppo_variants --table v2-stable --variants {name}"
+            lines.append(f"| {v.label} | - | not measured yet: `{cmd}` |" + " |" * 6)
+            continue
+        jobs = [res["jobs"][f"{name}:{s}"] for s in seeds]
+        shown = " / ".join(str(s) for s in seeds)
+        lines.append(f"| {v.label} | {shown} | {_stable_cells(jobs)}")
+    return "\n".join(lines)
+
+
 def bc_finetune_table(res: dict[str, Any]) -> str:
     """PPO fine-tuning of the seed-0 clone, one row per variant: the held-out RMS at the
     clone, half-way and at the end, and the best and final checkpoints on suite v1."""
@@ -461,6 +506,8 @@ SLOW_TABLES: dict[str, SlowTable] = {
     "rl-v2-history": _variants_slow(
         "v2-history", _variants_table("v2-history", "observation history (PendubotTrack-v2)")
     ),
+    "rl-v2-stable": _variants_slow("v2-stable", stable_table),
+    "rl-v2-stable-seeds": _variants_slow("v2-stable", _default_runs("v2-stable")),
     "rl-algo-speed": _variants_slow("algo-speed", algo_speed),
     "rl-bc-finetune": _variants_slow("bc-finetune", bc_finetune_table),
     "rl-residual-speed": SlowTable(
