@@ -113,7 +113,7 @@ WHERE: dict[str, str] = {
     "rl-v1-default": "docs/rl-experiments.md",
     "rl-v1-lin6": "docs/rl-experiments.md",
     "rl-v2-prototypes": "docs/rl-experiments.md",
-    "rl-v2-lin6": "docs/rl.md",
+    "rl-v2-lin6": "docs/rl-experiments.md",
     "rl-v2-tuned": "docs/rl-experiments.md",
     "rl-v2-stable": "docs/rl.md",
     "rl-v2-stable-seeds": "docs/rl-experiments.md",

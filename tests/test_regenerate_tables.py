@@ -146,14 +146,42 @@ def test_variants_table_joins_the_seeds_of_a_variant():
     assert "| `log_std_init` -1 (v1's) | 2 | not measured yet:" in text
 
 
+def test_stable_table_counts_the_final_models_at_the_target_and_their_iqm():
+    res = _variants_results({f"v2-stable-lin:{s}": 100.0 for s in (0, 1, 2)})
+    rates = (0.0, 1.0, 0.9412)
+    for s, rate in enumerate(rates):
+        job = res["jobs"][f"v2-stable-lin:{s}"]
+        job["final"] = {
+            **job["final"],
+            "nominal": {**job["final"]["nominal"], "success_rate": rate},
+        }
+    text = rl_tables.stable_table(res)
+    lo, hi = ppo_variants.iqm_ci(rates)
+    assert (
+        f"| lr linear from 9.7e-4 to 0 | 0 / 1 / 2 | 0.00 / 1.00 / 0.94 | **2** of 3 | "
+        f"0.65 [{lo:.2f}, {hi:.2f}] | 0.0195 | 0.34 | 0.34 | 0.94 / 0.94 / 0.94 |"
+    ) in text
+    assert "| `log_std_init` -1 (v1's)" not in text  # only the v2-stable variants
+    assert "| the entry (trial 5, constant lr 9.7e-4) | - | not measured yet:" in text
+
+
+def test_iqm_is_the_trimmed_mean_and_its_interval_holds_it():
+    scipy_stats = pytest.importorskip("scipy.stats")
+    for values in ([0.0, 0.29, 1.0, 1.0, 1.0], [0.76, 0.0, 1.0, 0.94], [0.5]):
+        assert ppo_variants.iqm(values) == pytest.approx(scipy_stats.trim_mean(values, 0.25))
+        lo, hi = ppo_variants.iqm_ci(values)
+        assert min(values) <= lo <= ppo_variants.iqm(values) <= hi <= max(values)
+    assert ppo_variants.iqm_ci([0.0, 1.0, 1.0]) == ppo_variants.iqm_ci([0.0, 1.0, 1.0])  # seeded
+
+
 def test_an_unmeasured_slow_table_says_so_and_a_number_in_it_is_stale(tmp_path):
     """No results file: the block is the one line saying how to measure it, --check accepts
     it; a table pasted under that line is stale (no unsourced numbers in a block)."""
-    root = _doc_root(tmp_path, "rl.md")
+    root = _doc_root(tmp_path, "rl-experiments.md")
     name = "rl-v2-lin6"
     assert not (root / ppo_variants.results_file("v2-lin6")).exists()
     assert _run(root, name).returncode == 0
-    doc = root / "docs" / "rl.md"
+    doc = root / "docs" / "rl-experiments.md"
     text = doc.read_text()
     block = _block(text, name)
     assert block == pending_line(name, ppo_variants.TABLES["v2-lin6"][1]) + "\n"
@@ -230,10 +258,10 @@ def test_ppo_variants_keeps_each_job_and_skips_the_measured_ones(tmp_path, monke
 def test_a_results_file_without_runs_is_still_pending(tmp_path):
     """ppo_variants writes the expert's scores before the first run: until a run is in the
     file the block stays the one line (no expert row without the runs it is compared to)."""
-    root = _doc_root(tmp_path, "rl.md")
+    root = _doc_root(tmp_path, "rl-experiments.md")
     _write(root, ppo_variants.results_file("v2-lin6"), {"jobs": {}, "expert": {}})
     assert _run(root, "rl-v2-lin6").returncode == 0
-    block = _block((root / "docs" / "rl.md").read_text(), "rl-v2-lin6")
+    block = _block((root / "docs" / "rl-experiments.md").read_text(), "rl-v2-lin6")
     assert PENDING.match(block.strip())
 
 
