@@ -198,7 +198,8 @@ def test_ppo_defaults_are_the_fast_batched_set_up():
     hp, sources = load_hyperparams("ppo")
     assert hp["n_envs"] == 256 and hp["n_steps"] == 64 and hp["batch_size"] == 8192
     assert (hp["n_epochs"], hp["gamma"], hp["clip_range"]) == (10, 0.99, 0.2)
-    assert hp["learning_rate"] == pytest.approx(9.74e-4, rel=1e-3)
+    assert hp["learning_rate"] == "lin_0.00097405125185842"  # tuned 9.74e-4, linear to 0
+    assert hp["n_timesteps"] == 4_500_000  # the stability study's budget
     assert hp["normalize"] == {"norm_obs": True, "norm_reward": True}
     pk = hp["policy_kwargs"]
     assert pk["log_std_init"] == pytest.approx(-0.27, abs=0.005) and pk["activation_fn"] == "tanh"
@@ -210,14 +211,19 @@ def test_ppo_defaults_are_the_fast_batched_set_up():
 
 
 def test_the_tuned_ppo_defaults_are_the_studys_export():
-    """Every value the study tuned is the entry's, to the digit: the default cannot drift
+    """Every value the study tuned is the entry's, to the digit (the learning rate as the start
+    of its linear decay): the default cannot drift
     from the study its comments cite (benchmarks/results/tune/best_ppo.yml, written by
     benchmarks/tune_study.py)."""
     export = read_config(ROOT / "benchmarks/results/tune/best_ppo.yml", "PendubotTrack-v2")
     hp, _ = load_hyperparams("ppo")
-    for key in ("learning_rate", "batch_size", "gae_lambda", "ent_coef", "n_steps", "gamma",
-                "n_epochs", "clip_range", "policy_kwargs"):  # fmt: skip
+    for key in ("batch_size", "gae_lambda", "ent_coef", "n_steps", "gamma", "n_epochs",
+                "clip_range", "policy_kwargs"):  # fmt: skip
         assert hp[key] == export[key], key
+    # the stability study (docs/rl.md, "Stable learning") anneals the tuned learning rate
+    # linearly to 0 from the study's value, to the digit, over 4.5M env-steps instead of 3M
+    assert hp["learning_rate"] == f"lin_{export['learning_rate']}"
+    assert (export["n_timesteps"], hp["n_timesteps"]) == (3_000_000, 4_500_000)
 
 
 def test_off_policy_schedule_keeps_gradient_steps_per_transition():
