@@ -218,7 +218,8 @@ TABLES: dict[str, tuple[tuple[str, ...], str]] = {
     "v1-default": (("v1-default",), "about 10 min: 3 runs of 3M env-steps and their scoring"),
     "v1-lin6": (("v1-lin6",), "about 15 min: 3 runs of 6M env-steps"),
     "v2-prototypes": (tuple(k for k in VARIANTS if k.startswith("v2-") and k not in
-                            ("v2-lin6", "v2-default", "v2-tuned-trial5", *_HISTORY)),
+                            ("v2-lin6", "v2-default", "v2-tuned-trial5", *_HISTORY)
+                            and not k.startswith("v2-stable-")),
                       "about 1 h 15 min: 15 runs, 49M env-steps"),
     "v2-lin6": (("v2-lin6",), "about 20 min: 3 runs of 6M env-steps"),
     "v2-history": (_HISTORY, "about 20 min: 9 runs of 3M env-steps"),
