@@ -218,6 +218,7 @@ def _spec(out: Path, **kw):
         "eval_episodes": 1,
         "eval_freq": 128,
         "eval_duration": 0.5,
+        "suite": "quick",
     }
     return SweepSpec(**{**base, **kw})
 
@@ -270,11 +271,46 @@ def test_an_out_holding_another_grid_is_refused(tmp_path, capsys):
     )
     assert code == 2
     err = capsys.readouterr().err
-    assert "another grid" in err and "seeds" in err and "hyperparameters" in err
+    # more seeds would be welcome; PPO's default hyperparameters are not the grid's tiny ones
+    assert "another grid" in err and "hyperparameters of ppo" in err and "seeds" not in err
     assert (out / GRID_FILE).read_text() == before and sorted(out.iterdir()) == [out / GRID_FILE]
     (tmp_path / "other").mkdir()
     (tmp_path / "other" / "notes.txt").write_text("x")
     assert main(["sweep", "--algos", "ppo", "--seeds", "0", "--out", str(tmp_path / "other")]) == 2
+
+
+def test_a_directory_grows_by_seeds_and_algorithms_but_keeps_its_settings(tmp_path):
+    from agents.outputs import UsageError
+    from agents.rl.sweep import GRID_FILE, RESULT_FILE, check_out, run_sweep
+
+    out = tmp_path / "sweep"
+    first = _spec(out, seeds=(0, 2))
+    out.mkdir()
+    (out / GRID_FILE).write_text(json.dumps(first.identity()))
+    wider = _spec(out, algos=("ppo", "td3"), seeds=(1, 2), config=TINY)
+    merged = check_out(out, wider.identity())
+    assert merged["jobs"] == {"ppo": [0, 1, 2], "td3": [1, 2]}
+    assert merged["algos"] == ["ppo", "td3"] and merged["seeds"] == [0, 1, 2]
+    assert set(merged["hyperparameters"]) == {"ppo", "td3"}
+    # adding jobs leaves the identity (the Dask key) of the jobs already there alone
+    assert {j.grid for j in first.jobs(first.identity()) if j.algo == "ppo"} == {
+        j.grid for j in wider.jobs(wider.identity()) if j.algo == "ppo"
+    }
+    for change, what in (
+        ({"timesteps": 1024}, "budget"),
+        ({"eval_episodes": 2}, "eval"),
+        ({"config": {"ppo": {**TINY["ppo"], "n_epochs": 2}}}, "hyperparameters of ppo"),
+    ):
+        with pytest.raises(UsageError, match=f"another grid .*{what}"):
+            check_out(out, _spec(out, **change).identity())
+    # a run with only finished jobs records the wider grid without starting a cluster
+    for job in wider.jobs(wider.identity()):
+        job.run_dir.mkdir(parents=True, exist_ok=True)
+        (job.run_dir / RESULT_FILE).write_text(
+            json.dumps({"status": "complete", "algo": job.algo, "seed": job.seed})
+        )
+    assert run_sweep(wider, workers=1).count("complete", skipped=True) == 4
+    assert json.loads((out / GRID_FILE).read_text())["jobs"] == merged["jobs"]
 
 
 def test_a_rerun_trains_no_finished_job_and_starts_no_cluster(tmp_path):
@@ -315,6 +351,7 @@ def test_a_grid_completes_when_a_worker_dies_mid_job_and_failed_jobs_are_recorde
     import signal
     import time
 
+    from agents.evaluation.suite import quick_suite
     from agents.rl.sweep import RESULT_FILE, run_sweep
 
     spec = _spec(
@@ -354,6 +391,13 @@ def test_a_grid_completes_when_a_worker_dies_mid_job_and_failed_jobs_are_recorde
         assert res["status"] == "complete" and res["rl_env_steps"] == 1536
         assert (spec.out / "ppo" / f"s{seed}" / "model.zip").is_file()
         assert len(res["curve"]) >= 2 and res["final"] and res["best"]
+        # both models scored on every condition of the quick suite, by category
+        scored = res["suite"]
+        assert scored["suite"].endswith("-quick") and set(scored) == {"suite", "final", "best"}
+        for which in ("final", "best"):
+            assert set(scored[which]) == {"nominal", "reference", "plant", "all"}
+            assert scored[which]["all"]["episodes"] == len(quick_suite().conditions)
+            assert 0.0 <= scored[which]["nominal"]["success_rate"] <= 1.0
     assert by_job[("ppo", killed["seed"])]["resumed_from"] > 0  # resumed, not restarted
     for seed in (0, 1):
         res = json.loads((spec.out / "td3" / f"s{seed}" / RESULT_FILE).read_text())
@@ -387,6 +431,8 @@ def test_sigterm_checkpoints_the_running_job_and_the_same_command_completes_it(t
         "1",
         "--eval-episodes",
         "1",
+        "--suite",
+        "none",
         "--out",
         str(out),
         "--quiet",
@@ -419,6 +465,7 @@ def test_sigterm_checkpoints_the_running_job_and_the_same_command_completes_it(t
     res = json.loads((run / "result.json").read_text())
     assert res["status"] == "complete" and res["resumed_from"] == saved
     assert res["rl_env_steps"] == 2000 and (run / "model.zip").is_file()
+    assert res["suite"] == {}  # --suite none
     assert not (run / "checkpoint").exists()
     steps = [r["timesteps"] for r in res["curve"]]
     assert steps[0] == 0 and steps == sorted(steps)  # one curve across the two runs

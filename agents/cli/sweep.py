@@ -52,6 +52,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="held-out starts per evaluation (default 8)",
     )
     parser.add_argument(
+        "--suite",
+        default="default",
+        choices=("default", "quick", "none"),
+        help="the benchmark suite each finished job's final and best models are scored on "
+        "(default: the suite of pendubot compare)",
+    )
+    parser.add_argument(
         "--workers", type=int, default=2, help="local single-threaded worker processes (default 2)"
     )
     parser.add_argument(
@@ -103,6 +110,7 @@ def run(args: argparse.Namespace) -> int:
         budget_minutes=args.budget_minutes,
         env_id=args.env_id,
         eval_episodes=args.eval_episodes,
+        suite=args.suite,
     )
     outcome = run_sweep(
         spec, workers=args.workers, scheduler=args.scheduler, log=None if args.quiet else _log

@@ -11,8 +11,10 @@ with ``DIR/ALGO/sSEED/result.json`` (:func:`job_result`, written atomically): th
 the best-checkpoint scores on the held-out starts, the learning curve, env-steps, wall time,
 hyperparameters and versions. ``DIR/sweep.json`` holds the grid's identity
 (:meth:`SweepSpec.identity`): algorithms, seeds, budget, the resolved hyperparameters of each
-algorithm, evaluation settings and versions; a ``DIR`` that holds another grid is refused
-before any job starts.
+algorithm, evaluation settings and versions. A ``DIR`` grows: a later command may add
+seeds or algorithms (:func:`merge_grids`), but one that differs in the budget, the env, the
+evaluation, the versions or an algorithm's hyperparameters is another grid, refused before
+any job starts.
 
 The budget is one of (``docs/sweep.md``, the protocol):
 
@@ -71,15 +73,21 @@ __all__ = [
     "ALLOWED_FAILURES",
     "GRID_FILE",
     "RESULT_FILE",
+    "SHARED_KEYS",
+    "SUITES",
     "Job",
     "SweepOutcome",
     "SweepSpec",
+    "grid_jobs",
+    "job_digest",
     "job_result",
+    "merge_grids",
     "parse_list",
     "read_results",
     "request_stop",
     "run_job",
     "run_sweep",
+    "suite_scores",
     "versions",
 ]
 
@@ -87,6 +95,8 @@ __all__ = [
 GRID_FILE = "sweep.json"
 #: A job's result, in its run directory.
 RESULT_FILE = "result.json"
+#: The benchmark suites a finished job is scored on (``--suite``; see :func:`suite_scores`).
+SUITES = ("default", "quick", "none")
 #: How often the scheduler runs a task again whose worker died (Dask's ``allowed-failures``).
 ALLOWED_FAILURES = 3
 #: How often a task that raised is run again (Dask's ``retries``; a job records its own
@@ -142,6 +152,7 @@ class SweepSpec:
     eval_episodes: int = 8
     eval_freq: int | None = None
     eval_duration: float = 30.0
+    suite: str = "default"
 
     def __post_init__(self) -> None:
         if not self.algos or not self.seeds:
@@ -166,6 +177,8 @@ class SweepSpec:
             raise UsageError(f"--budget-minutes must be positive, got {self.budget_minutes}")
         if self.env_id not in ENV_KWARGS:
             raise UsageError(f"--env must be one of {sorted(ENV_KWARGS)}, got {self.env_id!r}")
+        if self.suite not in SUITES:
+            raise UsageError(f"--suite must be one of {list(SUITES)}, got {self.suite!r}")
         unknown = sorted(set(self.config) - set(self.algos))
         if unknown:
             raise UsageError(f"config for algorithms outside the grid: {unknown}")
@@ -191,12 +204,14 @@ class SweepSpec:
         return out
 
     def identity(self) -> dict[str, Any]:
-        """What makes two grids the same one (``DIR/sweep.json``)."""
+        """What this command's grid is (``DIR/sweep.json``): the settings every job shares
+        (:data:`SHARED_KEYS`), each algorithm's hyperparameters, and the jobs."""
         return json.loads(
             dumps_json(
                 {
                     "algos": list(self.algos),
                     "seeds": list(self.seeds),
+                    "jobs": {a: list(self.seeds) for a in self.algos},
                     "env_id": self.env_id,
                     "budget": self.budget,
                     "hyperparameters": self.hyperparameters(),
@@ -204,6 +219,7 @@ class SweepSpec:
                         "episodes": self.eval_episodes,
                         "freq": self.eval_freq,
                         "duration": self.eval_duration,
+                        "suite": self.suite,
                     },
                     "versions": versions(),
                 }
@@ -211,8 +227,7 @@ class SweepSpec:
         )
 
     def jobs(self, identity: Mapping[str, Any]) -> list[Job]:
-        """One job per (algorithm, seed), algorithms outermost."""
-        digest = hashlib.sha256(dumps_json(identity).encode()).hexdigest()[:12]
+        """One job per (algorithm, seed) of this command, algorithms outermost."""
         hps = identity["hyperparameters"]
         out = []
         for algo in self.algos:
@@ -223,7 +238,7 @@ class SweepSpec:
                         algo=algo,
                         seed=seed,
                         run_dir=self.out / algo / f"s{seed}",
-                        grid=digest,
+                        grid=job_digest(identity, algo),
                         timesteps=horizon if self.timesteps is None else int(self.timesteps),
                         minutes=self.budget_minutes,
                         env_id=self.env_id,
@@ -231,10 +246,59 @@ class SweepSpec:
                         eval_episodes=self.eval_episodes,
                         eval_freq=self.eval_freq,
                         eval_duration=self.eval_duration,
+                        suite=self.suite,
                         versions=dict(identity["versions"]),
                     )
                 )
         return out
+
+
+#: The settings of ``sweep.json`` that every job of a directory shares: a command that
+#: differs in any of them is another grid. Algorithms and seeds may be added.
+SHARED_KEYS = ("env_id", "budget", "eval", "versions")
+
+
+def job_digest(identity: Mapping[str, Any], algo: str) -> str:
+    """What identifies one algorithm's jobs: the shared settings and its hyperparameters
+    (so that adding seeds or algorithms to a directory changes no job's identity)."""
+    own = {k: identity.get(k) for k in SHARED_KEYS}
+    own["hyperparameters"] = identity["hyperparameters"][algo]
+    return hashlib.sha256(dumps_json({"algo": algo, **own}).encode()).hexdigest()[:12]
+
+
+def grid_jobs(grid: Mapping[str, Any]) -> dict[str, list[int]]:
+    """``{algo: seeds}`` of a ``sweep.json`` (one written before ``jobs`` existed: every
+    algorithm with every seed)."""
+    jobs = grid.get("jobs")
+    if isinstance(jobs, dict):
+        return {str(a): [int(s) for s in seeds] for a, seeds in jobs.items()}
+    return {str(a): [int(s) for s in grid.get("seeds", [])] for a in grid.get("algos", [])}
+
+
+def merge_grids(prev: Mapping[str, Any], new: Mapping[str, Any]) -> dict[str, Any]:
+    """``new`` added to the grid ``prev`` of a directory: the same shared settings and the
+    same hyperparameters for the algorithms both have (else
+    :class:`~agents.outputs.UsageError` names what differs), the union of the jobs."""
+    diff = [k for k in SHARED_KEYS if prev.get(k) != new.get(k)]
+    old_hp = prev.get("hyperparameters")
+    old_hp = old_hp if isinstance(old_hp, dict) else {}
+    changed = [
+        a for a in new["hyperparameters"] if a in old_hp and old_hp[a] != new["hyperparameters"][a]
+    ]
+    if changed:
+        diff.append(f"hyperparameters of {', '.join(changed)}")
+    if diff:
+        raise UsageError(f"holds another grid (different {', '.join(diff)})")
+    jobs = grid_jobs(prev)
+    for algo, seeds in grid_jobs(new).items():
+        jobs[algo] = sorted(set(jobs.get(algo, [])) | set(seeds))
+    return {
+        **{k: prev[k] for k in SHARED_KEYS},
+        "algos": list(jobs),
+        "seeds": sorted({s for seeds in jobs.values() for s in seeds}),
+        "jobs": jobs,
+        "hyperparameters": {**old_hp, **new["hyperparameters"]},
+    }
 
 
 @dataclass(frozen=True)
@@ -252,6 +316,7 @@ class Job:
     eval_episodes: int
     eval_freq: int | None
     eval_duration: float
+    suite: str
     versions: dict[str, str]
 
     @property
@@ -276,9 +341,11 @@ class Job:
         )
 
 
-def check_out(out: Path, identity: Mapping[str, Any]) -> bool:
-    """Whether ``out`` already holds this grid; :class:`~agents.outputs.UsageError` if it holds
-    another grid or files of something else (nothing is written)."""
+def check_out(out: Path, identity: Mapping[str, Any]) -> dict[str, Any]:
+    """The ``sweep.json`` that ``out`` will hold with this command's grid: ``identity``, or
+    :func:`merge_grids` of the one it holds already (a directory grows by algorithms and
+    seeds). :class:`~agents.outputs.UsageError` if it holds another grid or files of
+    something else (nothing is written)."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {out} is a file, not a directory")
@@ -286,17 +353,17 @@ def check_out(out: Path, identity: Mapping[str, Any]) -> bool:
     if not grid.is_file():
         if out.is_dir() and any(out.iterdir()):
             raise UsageError(f"--out {out} is not empty and holds no {GRID_FILE}: not a sweep")
-        return False
+        return dict(identity)
     try:
         prev = json.loads(grid.read_text())
+        if not isinstance(prev, dict):
+            raise ValueError("not a JSON object")
     except (OSError, ValueError) as err:
         raise UsageError(f"--out {out}: unreadable {GRID_FILE}: {err}") from None
-    diff = [k for k in sorted(set(prev) | set(identity)) if prev.get(k) != identity.get(k)]
-    if diff:
-        raise UsageError(
-            f"--out {out} holds another grid (different {', '.join(diff)}); choose another --out"
-        )
-    return True
+    try:
+        return merge_grids(prev, identity)
+    except UsageError as err:
+        raise UsageError(f"--out {out} {err}; choose another --out") from None
 
 
 # ------------------------------------------------------------------------------------ one job
@@ -427,13 +494,51 @@ def _run_job(job: Job, prev: Mapping[str, Any] | None, t0: float) -> dict[str, A
         job.run_dir.mkdir(parents=True, exist_ok=True)
         write_json(job.run_dir / RESULT_FILE, result, indent=1)
         return {**result, "skipped": False}
-    result = job_result(job, resumed_from=resumed_from, job_wall_time=time.perf_counter() - t0)
+    try:
+        suite = suite_scores(job.algo, job.run_dir, job.suite)
+    except Exception as err:  # the training stands; the next run of the command retries
+        return {
+            "status": "failed",
+            "algo": job.algo,
+            "seed": job.seed,
+            "skipped": False,
+            "error": f"scoring on the benchmark suite: {type(err).__name__}: {err}".splitlines()[0],
+        }
+    result = job_result(
+        job, resumed_from=resumed_from, job_wall_time=time.perf_counter() - t0, suite=suite
+    )
     write_json(job.run_dir / RESULT_FILE, result, indent=1)
     return {**result, "skipped": False}
 
 
-def job_result(job: Job, *, resumed_from: int = 0, job_wall_time: float = 0.0) -> dict[str, Any]:
-    """``result.json`` of a finished job, from its run directory's files."""
+def suite_scores(algo: str, run_dir: Path, suite: str = "default") -> dict[str, Any]:
+    """The final model and the best checkpoint of a run on a benchmark suite (``default``:
+    :func:`agents.evaluation.suite.default_suite`, the table of ``pendubot compare``;
+    ``quick``: its small subset; ``none``: no scores): the metrics of each category
+    (``nominal``, ``reference``, ``plant``) and of ``all``."""
+    from agents.evaluation import suite as suites
+    from agents.evaluation.evaluate import run_suite, summarize_results
+
+    if suite == "none":
+        return {}
+    conditions = suites.default_suite() if suite == "default" else suites.quick_suite()
+    out: dict[str, Any] = {"suite": conditions.version}
+    for name, file in (("final", "model.zip"), ("best", "best_model.zip")):
+        if (Path(run_dir) / file).is_file():
+            policy = f"{algo}:{Path(run_dir) / file}"
+            out[name] = summarize_results(run_suite(policy, conditions))
+    return out
+
+
+def job_result(
+    job: Job,
+    *,
+    resumed_from: int = 0,
+    job_wall_time: float = 0.0,
+    suite: Mapping[str, Any] | None = None,
+) -> dict[str, Any]:
+    """``result.json`` of a finished job, from its run directory's files (and its scores on
+    the benchmark suite, :func:`suite_scores`, if given)."""
     d = job.run_dir
     summary = json.loads((d / "summary.json").read_text())
     config = json.loads((d / "config.json").read_text())
@@ -448,6 +553,7 @@ def job_result(job: Job, *, resumed_from: int = 0, job_wall_time: float = 0.0) -
         "budget": {"timesteps": job.timesteps, "minutes": job.minutes},
         "final": summary["final_eval"],
         "best": None if best is None else curve[best],
+        "suite": dict(suite or {}),
         "curve": curve,
         "rl_env_steps": summary["rl_env_steps"],
         "expert_env_steps": summary["expert_env_steps"],
@@ -576,7 +682,7 @@ def run_sweep(
     """
     t0 = time.perf_counter()
     identity = spec.identity()
-    check_out(spec.out, identity)
+    grid = check_out(spec.out, identity)
     jobs = spec.jobs(identity)
     done = []
     for job in jobs:
@@ -586,11 +692,11 @@ def run_sweep(
     todo = [j for j in jobs if not any(d["algo"] == j.algo and d["seed"] == j.seed for d in done)]
     outcome = SweepOutcome(results=list(done), wall_time=0.0)
     if not todo and scheduler is None:  # nothing to run: no cluster to start
-        write_json(spec.out / GRID_FILE, identity, indent=1)
+        write_json(spec.out / GRID_FILE, grid, indent=1)
     else:
         with connect(workers, scheduler) as client:
             spec.out.mkdir(parents=True, exist_ok=True)
-            write_json(spec.out / GRID_FILE, identity, indent=1)
+            write_json(spec.out / GRID_FILE, grid, indent=1)
             if todo:
                 _run_jobs(client, todo, outcome, log, client_hook)
     outcome.wall_time = time.perf_counter() - t0

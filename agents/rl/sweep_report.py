@@ -37,7 +37,7 @@ import numpy as np
 from scipy import stats
 
 from agents.outputs import OutputDir, UsageError
-from agents.rl.sweep import GRID_FILE, RESULT_FILE, read_results
+from agents.rl.sweep import GRID_FILE, RESULT_FILE, grid_jobs, read_results
 
 __all__ = [
     "METRICS",
@@ -151,10 +151,11 @@ def collect(sweep_dir: Path) -> tuple[dict[str, list[dict[str, Any]]], list[dict
     jobs that are not complete (failed, or without a result yet)."""
     sweep_dir = Path(sweep_dir)
     grid = read_grid(sweep_dir)
-    by_algo: dict[str, list[dict[str, Any]]] = {a: [] for a in grid["algos"]}
+    jobs = grid_jobs(grid)
+    by_algo: dict[str, list[dict[str, Any]]] = {a: [] for a in jobs}
     missing: list[dict[str, Any]] = []
-    for algo in grid["algos"]:
-        for seed in grid["seeds"]:
+    for algo, seeds in jobs.items():
+        for seed in seeds:
             res = read_results(sweep_dir / algo / f"s{seed}")
             if res is not None and res.get("status") == "complete":
                 by_algo[algo].append(res)
