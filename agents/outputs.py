@@ -564,9 +564,11 @@ class OutputDir:
 
     def temp_path(self, name: str) -> Path:
         """A new, empty temporary file in the directory for a file written in place (a log)
-        and moved onto ``name`` later: a unique name, removed by a later ``--overwrite``."""
+        and moved onto ``name`` later: a unique name, removed by a later ``--overwrite``, and
+        the mode of the package's other files (``mkstemp``'s own is 0600)."""
         fd, tmp = tempfile.mkstemp(prefix=TMP_PREFIX, suffix="." + Path(name).name, dir=self.path)
         os.close(fd)
+        os.chmod(tmp, _FILE_MODE)
         return Path(tmp)
 
     def mark(self, status: str) -> None:

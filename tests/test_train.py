@@ -58,6 +58,10 @@ def test_smoke_training_writes_a_complete_run_directory(tmp_path, algo):
     for name in ("model.zip", "best_model.zip", "config.json", "env_spec.json",
                  "eval_curve.json", "monitor.csv", "summary.json"):  # fmt: skip
         assert (run / name).is_file(), name
+    # every file of the run is readable as its neighbours are (the monitor log, written in
+    # place under a temporary name, was left 0600)
+    modes = {name: (run / name).stat().st_mode & 0o777 for name in ("monitor.csv", "config.json")}
+    assert modes["monitor.csv"] == modes["config.json"], modes
     assert res.rl_env_steps >= 256
     config = json.loads((run / "config.json").read_text())
     assert config["algo"] == algo and config["method"] == algo
