@@ -561,3 +561,22 @@ def test_the_report_needs_a_sweep(tmp_path):
     from agents.cli import main
 
     assert main(["sweep", "--report", str(tmp_path)]) == 2
+
+
+def test_a_resumed_run_keeps_counting_its_wall_time(tmp_path):
+    """The wall time of the evaluations after a resume, and the run's, count the time before
+    the interruption: the checkpoint's wall time is moved 1000 s on, and every later record
+    is past it (a clock started afresh would give a few seconds)."""
+    with pytest.raises(TrainingInterrupted):
+        train(_opts(tmp_path / "cut", "ppo"), callbacks=[InterruptAt(300)])
+    latest_path = tmp_path / "cut" / "checkpoint" / "latest.json"
+    latest = json.loads(latest_path.read_text())
+    before = len(latest["state"]["curve"])
+    latest["state"]["wall_time"] += 1000.0
+    latest_path.write_text(json.dumps(latest))
+    res = train(_opts(tmp_path / "cut", "ppo", resume=True))
+    walls = [r["wall_time"] for r in res.eval_curve]
+    assert walls == sorted(walls) and len(walls) > before
+    assert all(w > 1000.0 for w in walls[before:]) and all(w < 1000.0 for w in walls[:before])
+    assert res.wall_time > 1000.0
+    assert json.loads((tmp_path / "cut" / "summary.json").read_text())["wall_time"] > 1000.0
