@@ -544,6 +544,8 @@ def test_the_report_of_known_results(tmp_path, capsys):
         rms["ci_low"]
     ) <= float(rms["iqm"]) <= float(rms["ci_high"])
     for r in rows:
+        if r["section"] != "held-out":  # the suite's rows are missing here (no suite entry)
+            continue
         assert float(r["ci_low"]) <= float(r["iqm"]) <= float(r["ci_high"]) and r["runs"] == "8"
     poi = {
         (r["checkpoint"], r["metric"]): r for r in csv.DictReader((rep / "improvement.csv").open())
@@ -561,6 +563,249 @@ def test_the_report_needs_a_sweep(tmp_path):
     from agents.cli import main
 
     assert main(["sweep", "--report", str(tmp_path)]) == 2
+
+
+# ------------------------------------------------------------------ the report: suite, budgets
+def _rec(steps: float, wall: float, ret: float, success: float = 0.5, rms: float = 0.1) -> dict:
+    """A held-out evaluation record of a learning curve."""
+    return {"env_steps": steps, "timesteps": steps, "wall_time": wall, "mean_return": ret,
+            "success_rate": success, "rms_error_median": rms}  # fmt: skip
+
+
+def _suite_entry(nominal: float, reference: float, plant: float, rms, version: str = "1"):
+    """A result's ``suite`` entry: the same scores for the final and the best model."""
+    cats = {
+        "nominal": {"success_rate": nominal, "rms_error_median": rms},
+        "reference": {"success_rate": reference, "rms_error_median": 0.1},
+        "plant": {"success_rate": plant, "rms_error_median": 0.1},
+    }
+    return {"suite": version, "final": cats, "best": cats}
+
+
+def _sweep(out: Path, runs: dict[str, list[dict]]) -> None:
+    """A sweep directory by hand: ``runs[algo][seed]`` is merged into a complete result
+    (``curve`` given or one evaluation; final = the curve's last record)."""
+    from agents.rl.sweep import GRID_FILE, RESULT_FILE
+
+    out.mkdir(parents=True)
+    jobs = {a: list(range(len(r))) for a, r in runs.items()}
+    grid = {"algos": list(runs), "seeds": sorted({s for v in jobs.values() for s in v}),
+            "jobs": jobs, "env_id": "PendubotTrack-v2", "budget": {"kind": "standard"}}  # fmt: skip
+    (out / GRID_FILE).write_text(json.dumps(grid))
+    for algo, results in runs.items():
+        for seed, extra in enumerate(results):
+            if extra is None:  # a job not run yet
+                continue
+            curve = extra.get("curve", [_rec(100, 1.0, 0.0)])
+            res = {"status": "complete", "algo": algo, "seed": seed, "curve": curve,
+                   "final": curve[-1], "best": curve[-1], "env_steps": curve[-1]["env_steps"],
+                   "wall_time": curve[-1]["wall_time"] + 1.0, **extra}  # fmt: skip
+            (out / algo / f"s{seed}").mkdir(parents=True)
+            (out / algo / f"s{seed}" / RESULT_FILE).write_text(json.dumps(res))
+
+
+def _csv(path: Path) -> dict[tuple[str, str, str], dict]:
+    import csv
+
+    return {(r["algo"], r["checkpoint"], r["metric"]): r for r in csv.DictReader(path.open())}
+
+
+@pytest.fixture
+def fake_expert(monkeypatch):
+    """The expert's run on the suite replaced by known scores; the calls are counted."""
+    import agents.evaluation.evaluate as ev
+
+    calls = []
+    scores = {
+        "nominal": {"success_rate": 0.25, "rms_error_median": 5e-4},
+        "reference": {"success_rate": 0.5, "rms_error_median": 1e-3},
+        "plant": {"success_rate": 0.3, "rms_error_median": 2e-3},
+        "all": {"success_rate": 0.35, "rms_error_median": 1e-3},
+    }
+    monkeypatch.setattr(ev, "run_suite", lambda policy, suite, **kw: calls.append(policy) or [])
+    monkeypatch.setattr(ev, "summarize_results", lambda rows: scores)
+    return calls
+
+
+@pytest.mark.slow  # a few reports of 50,000 resamples and a figure each
+def test_the_suite_scores_by_hand_with_older_results_missing_and_the_cached_expert(
+    tmp_path, fake_expert
+):
+    """Suite rows: IQM of five runs drops one at each end; an older result (no ``suite``)
+    is left out and counted; an arm without any is 'missing', not a crash; the expert's
+    row is computed once, then read from the report directory's cache."""
+    from agents.cli import main
+
+    nominal = [0.0, 0.5, 0.75, 1.0, 1.0]
+    rms = [1e-3, 2e-3, 3e-3, 4e-3, None]  # None: no steady state, an infinite RMS
+    ppo = [{"suite": _suite_entry(n, 0.2, 0.6, r)} for n, r in zip(nominal, rms, strict=True)]
+    ppo.append({})  # seed 5: written before the suite was scored
+    td3 = [{"suite": _suite_entry(1.0, 0.2, 0.6, 1e-3)} for _ in range(3)]
+    out = tmp_path / "sweep"
+    _sweep(out, {"ppo": ppo, "td3": td3, "sac": [{}, {}]})
+    assert main(["sweep", "--report", str(out), "--quiet"]) == 0
+    rows = _csv(out / "report" / "scores.csv")
+    nom = rows["ppo", "final", "suite_nominal_success_rate"]
+    assert float(nom["iqm"]) == pytest.approx(0.75)  # mean(0.5, 0.75, 1.0)
+    assert (nom["runs"], nom["of"]) == ("5", "6")  # seed 5 has no suite entry
+    ref = rows["ppo", "best", "suite_reference_success_rate"]
+    # five equal values: the interval is the value (to the rounding of a mean of 0.2s)
+    assert [float(ref[k]) for k in ("iqm", "ci_low", "ci_high")] == pytest.approx([0.2] * 3)
+    # the RMS without steady state is the worst value: mean(2e-3, 3e-3, 4e-3) after the cut
+    assert float(rows["ppo", "final", "suite_nominal_rms_error_median"]["iqm"]) == pytest.approx(
+        3e-3
+    )
+    assert rows["sac", "final", "suite_plant_success_rate"]["runs"] == "0"
+    assert rows["sac", "final", "suite_plant_success_rate"]["iqm"] == ""
+    poi = _csv(out / "report" / "improvement.csv")
+    # td3's three 1.0 against ppo's five: 9 wins and 6 ties of 15 pairs
+    assert float(poi["td3", "final", "suite_nominal_success_rate"]["poi"]) == pytest.approx(0.8)
+    assert poi["sac", "final", "suite_nominal_success_rate"]["poi"] == ""
+    text = (out / "report" / "report.md").read_text()
+    assert "| ppo | final | 6 of 6 | 0.75 [" in text and "(5 of 6 runs)" in text
+    assert "| sac | final | 2 of 2 | missing | missing | missing | missing |" in text
+    assert "| expert | - | deterministic | 0.25 | 0.50 | 0.30 | 5e-4 | - |" in text
+    assert fake_expert == ["expert"]
+    cached = json.loads((out / "report" / "expert.json").read_text())
+    assert cached["suite"] == "1" and cached["scores"]["nominal"]["success_rate"] == 0.25
+    assert main(["sweep", "--report", str(out), "--quiet"]) == 0
+    assert fake_expert == ["expert"]  # the second report read the cache
+    assert "| expert | - | deterministic | 0.25 |" in (out / "report" / "report.md").read_text()
+
+
+@pytest.mark.slow
+def test_the_expert_reference_row_is_the_experts_suite_v1_scores(tmp_path):
+    """The real expert on suite v1 (about 7 s in a fresh process): the scores docs/rl.md
+    states for it, 16 of 17 nominal, 32 of 32 reference, 35 of 40 plant episodes, nominal
+    RMS 1.98e-4 rad (to the 3 digits the docs give)."""
+    from agents.rl.sweep_report import expert_scores
+
+    found = expert_scores("1", cache=tmp_path / "expert.json")
+    assert found is not None
+    sc = found["scores"]
+    assert sc["nominal"]["success_rate"] == pytest.approx(16 / 17)
+    assert sc["reference"]["success_rate"] == 1.0 and sc["plant"]["success_rate"] == 0.875
+    assert sc["nominal"]["rms_error_median"] == pytest.approx(1.98e-4, abs=5e-7)
+    assert expert_scores("another-suite") is None  # not a suite the package has
+
+
+def test_the_curve_is_read_at_the_last_evaluation_at_or_before_the_point():
+    from agents.rl.sweep_report import curve_at
+
+    res = {"curve": [_rec(0, 1, 0), _rec(1000, 10, 10), _rec(2000, 20, 20)],
+           "env_steps": 2000, "wall_time": 21.0}  # fmt: skip
+    assert curve_at(res, "env_steps", 1500)["mean_return"] == 10  # not interpolated
+    assert curve_at(res, "env_steps", 1000)["mean_return"] == 10  # at: included
+    assert curve_at(res, "env_steps", 2000)["mean_return"] == 20
+    assert curve_at(res, "env_steps", 2001) is None  # the run ended before the point
+    assert curve_at(res, "wall_time", 19.9)["mean_return"] == 10
+    assert curve_at(res, "wall_time", 21.0)["mean_return"] == 20  # its own end
+    assert curve_at(res, "wall_time", 0.5) is None  # no evaluation yet
+
+
+def _budget_sweep(out: Path) -> None:
+    """ppo: 3000 env-steps in 32 and 33 s; sac: 1000 env-steps in 101 s (two seeds each;
+    a run's training wall time is its last evaluation's and 1 s, :func:`_sweep`)."""
+    ppo = [
+        {"curve": [_rec(k * 1000, 1 + 10 * k + s, 10 * k + s) for k in range(4)]} for s in (0, 1)
+    ]
+    sac = [{"curve": [_rec(0, 2, s), _rec(500, 50, 5 + s), _rec(1000, 100, 7 + s)]} for s in (0, 1)]
+    _sweep(out, {"ppo": ppo, "sac": sac})
+
+
+@pytest.mark.slow  # a few reports of 50,000 resamples and a figure each
+def test_equal_budgets_default_to_the_shortest_run_and_take_chosen_points(tmp_path):
+    """Default: the smallest final env-steps (sac's 1000) and the smallest training wall time
+    (ppo s0's 32 s); chosen points leave out the runs that ended before them."""
+    from agents.cli import main
+
+    out = tmp_path / "sweep"
+    _budget_sweep(out)
+    assert main(["sweep", "--report", str(out), "--quiet"]) == 0
+    rows = _csv(out / "report" / "scores.csv")
+    # at 1000 env-steps: ppo's evaluation there (10, 11), sac's last (7, 8)
+    assert float(rows["ppo", "at_steps", "mean_return"]["iqm"]) == 10.5
+    assert float(rows["sac", "at_steps", "mean_return"]["iqm"]) == 7.5
+    assert float(rows["ppo", "at_steps", "mean_return"]["at"]) == 1000
+    # at 32 s: ppo s0's last evaluation (31 s: 30) and s1's at 32 s (31); sac's at 2 s (0, 1)
+    assert float(rows["ppo", "at_minutes", "mean_return"]["iqm"]) == 30.5
+    assert float(rows["sac", "at_minutes", "mean_return"]["iqm"]) == 0.5
+    assert float(rows["sac", "at_minutes", "mean_return"]["at"]) == pytest.approx(32 / 60)
+    text = (out / "report" / "report.md").read_text()
+    assert "last held-out evaluation at or before the point" in text
+    assert "held-out starts of `pendubot train`, not the benchmark suite" in text
+    argv = ["sweep", "--report", str(out), "--at-steps", "1500", "--at-minutes", "1", "--quiet"]
+    assert main(argv) == 0
+    rows = _csv(out / "report" / "scores.csv")
+    assert float(rows["ppo", "at_steps", "mean_return"]["iqm"]) == 10.5  # 1000 <= 1500 < 2000
+    assert rows["sac", "at_steps", "mean_return"]["runs"] == "0"  # ended at 1000
+    assert rows["ppo", "at_minutes", "mean_return"]["runs"] == "0"  # ended at 32 s
+    assert float(rows["sac", "at_minutes", "mean_return"]["iqm"]) == 5.5  # at 50 s of 60
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--at-steps", "0"], "--at-steps must be a positive int"),
+        (["--at-steps", "-5"], "--at-steps must be a positive int"),
+        (["--at-steps", "1.5"], "--at-steps must be a positive number"),
+        (["--at-steps", "many"], "--at-steps must be a positive number"),
+        (["--at-minutes", "nan"], "--at-minutes must be a positive float"),
+        (["--at-minutes", "0"], "--at-minutes must be a positive float"),
+        (["--at-steps", "5000"], "--at-steps 5000 is beyond every run's end"),
+        (["--at-minutes", "2"], "--at-minutes 2 is beyond every run's end"),
+    ],
+)
+def test_bad_equal_budgets_are_one_line_and_exit_2_before_writing(tmp_path, capsys, args, message):
+    from agents.cli import main
+
+    out = tmp_path / "sweep"
+    _budget_sweep(out)
+    assert main(["sweep", "--report", str(out), *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and message in err, err
+    assert not (out / "report").exists()
+
+
+@pytest.mark.slow  # a few reports of 50,000 resamples and a figure each
+def test_several_directories_compare_in_one_report_over_the_first_ones_ppo(tmp_path, capsys):
+    from agents.cli import main
+
+    a, dr = tmp_path / "grid-a", tmp_path / "ppo-dr"
+    _sweep(a, {"ppo": [{"curve": [_rec(100, 1, v)]} for v in (1, 2, 3, 4, 5)]})
+    _sweep(dr, {"ppo": [{"curve": [_rec(100, 1, v)]} for v in (3, 4, 5, 6, 7)], "td3": [None]})
+    assert main(["sweep", "--report", str(a), str(dr), "--quiet"]) == 0
+    rep = tmp_path / "report"  # several directories in one parent: PARENT/report
+    rows = _csv(rep / "scores.csv")
+    assert {k[0] for k in rows} == {"ppo (grid-a)", "ppo (ppo-dr)", "td3 (ppo-dr)"}
+    assert float(rows["ppo (ppo-dr)", "final", "mean_return"]["iqm"]) == 5.0
+    poi = _csv(rep / "improvement.csv")
+    # 3..7 against 1..5: 20.5 of 25 pairs (ties a half), over the first directory's ppo
+    row = poi["ppo (ppo-dr)", "final", "mean_return"]
+    assert row["reference"] == "ppo (grid-a)" and float(row["poi"]) == pytest.approx(20.5 / 25)
+    text = (rep / "report.md").read_text()
+    assert "td3 (ppo-dr): s0 not run yet" in text and "| ppo (grid-a) | final | 5 of 5 |" in text
+    # one directory keeps its plain labels and its own report directory
+    assert main(["sweep", "--report", str(dr), "--out", str(tmp_path / "one"), "--quiet"]) == 0
+    assert {k[0] for k in _csv(tmp_path / "one" / "scores.csv")} == {"ppo", "td3"}
+    assert "No `ppo`" not in (tmp_path / "one" / "report.md").read_text()
+    capsys.readouterr()
+    other = tmp_path / "elsewhere" / "grid-a"
+    _sweep(other, {"ppo": [{}]})
+    for argv in ([str(a), str(other)], [str(a), str(a)], [str(dr), str(a)]):
+        code = main(["sweep", "--report", *argv, "--out", str(tmp_path / "x"), "--quiet"])
+        if argv[0] == str(dr):  # the first directory has ppo too: fine, over its ppo
+            assert code == 0
+            assert (
+                _csv(tmp_path / "x" / "improvement.csv")["ppo (grid-a)", "final", "mean_return"][
+                    "reference"
+                ]
+                == "ppo (ppo-dr)"
+            )
+            continue
+        assert code == 2
+        assert capsys.readouterr().err.count("\n") == 1  # one line
+    assert main(["sweep", "--report", str(a), str(other), "--quiet"]) == 2  # no common parent
 
 
 def test_a_resumed_run_keeps_counting_its_wall_time(tmp_path):

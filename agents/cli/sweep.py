@@ -4,7 +4,7 @@
 
     pendubot sweep --algos ppo,sac,td3 --seeds 0,1,2,3,4 [--timesteps N | --budget-minutes M]
                    [--workers K] [--scheduler tcp://HOST:PORT] --out DIR [--quiet]
-    pendubot sweep --report DIR
+    pendubot sweep --report DIR [DIR ...] [--out REPORT_DIR] [--at-steps N] [--at-minutes M]
 
 The grid's jobs run in :func:`agents.rl.sweep.run_sweep`; the report is
 :func:`agents.rl.sweep_report.write_report`. ``docs/sweep.md`` has the protocol, the resume
@@ -67,15 +67,43 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="ADDRESS",
         help="a running Dask scheduler, tcp://HOST:PORT (instead of local workers)",
     )
-    parser.add_argument("--out", type=Path, default=None, help="the sweep directory")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="the sweep directory; with --report, the report's directory (default: DIR/report, "
+        "or PARENT/report for several directories in one parent)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no line per finished job")
+    _add_report_arguments(parser)
+
+
+def _add_report_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``pendubot sweep --report``."""
     parser.add_argument(
         "--report",
         type=Path,
+        nargs="+",
         default=None,
         metavar="DIR",
-        help="write DIR/report/ (IQM, CIs, probability of improvement, "
-        "learning curves) instead of running jobs",
+        help="write the report of these sweep directories (IQM, CIs, probability of "
+        "improvement over the first one's ppo, learning curves) instead of running jobs",
+    )
+    parser.add_argument(
+        "--at-steps",
+        default=None,
+        dest="at_steps",
+        metavar="N",
+        help="with --report: the equal env-steps budget (default: the smallest final "
+        "env-steps of any run)",
+    )
+    parser.add_argument(
+        "--at-minutes",
+        default=None,
+        dest="at_minutes",
+        metavar="M",
+        help="with --report: the equal wall-clock budget, minutes of training (default: the "
+        "smallest training wall time of any run)",
     )
 
 
@@ -86,13 +114,21 @@ def _log(line: str) -> None:
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``pendubot sweep``."""
     if args.report is not None:
-        if args.algos or args.seeds or args.out:
-            raise UsageError("--report DIR takes no grid options (--algos, --seeds, --out)")
+        if args.algos or args.seeds:
+            raise UsageError("--report DIR takes no grid options (--algos, --seeds)")
         from agents.rl.sweep_report import write_report
 
-        path = write_report(args.report, log=None if args.quiet else print)
+        path = write_report(
+            args.report,
+            out=args.out,
+            at_steps=args.at_steps,
+            at_minutes=args.at_minutes,
+            log=None if args.quiet else print,
+        )
         print(f"report: {path / 'report.md'}, {path / 'scores.csv'}, {path / 'curves.png'}")
         return 0
+    if args.at_steps is not None or args.at_minutes is not None:
+        raise UsageError("--at-steps and --at-minutes go with --report")
     missing = [
         o
         for o, v in (("--algos", args.algos), ("--seeds", args.seeds), ("--out", args.out))
