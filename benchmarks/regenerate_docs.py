@@ -9,7 +9,7 @@ A generated table stands between two markers in a Markdown file::
 This script recomputes every table it knows and rewrites what stands between its markers
 (and the begin marker's command: the one that regenerates the block); the prose around them
 is left alone. The tables are defined by the modules of :mod:`benchmarks.tables`, one per
-page; :data:`WHERE` says which file each block stands in. Two kinds:
+page; :data:`WHERE` says which file each block stands in. Three kinds:
 
 * :data:`TABLES`, cheap and deterministic (the manifold and gains, the paper's scenario
   through the expert, the RK4 substeps' accuracy, the reward's returns on prescribed
@@ -26,6 +26,11 @@ page; :data:`WHERE` says which file each block stands in. Two kinds:
   well-formed, without measuring anything. A table whose results were never measured (the
   RL runs: an hour each) is one line, ``*Not yet regenerated: `python -m
   benchmarks.regenerate_docs --slow --only NAME` measures it (COST).*``, and no numbers.
+* :data:`RESULTS_TABLES`, rendered on every run from committed results that other commands
+  produce over several sessions (the sweeps of ``benchmarks/results/sweep/``,
+  :mod:`benchmarks.tables.sweep`), with the files derived from them (the sweep's report and
+  its figure, seconds to compute): a run rewrites those when they are not of the committed
+  results, ``--check`` exits 1 naming them. Without results the block says so.
 
     python -m benchmarks.regenerate_docs                 # rewrite the tables
     python -m benchmarks.regenerate_docs --check         # exit 1 if one is stale
@@ -61,8 +66,17 @@ from pathlib import Path
 
 from benchmarks import make_media
 from benchmarks.provenance import ROOT, module_env, write_text
-from benchmarks.tables import comparison, expert, notebooks, performance, readme, rl, robustness
-from benchmarks.tables.common import PENDING, PROVENANCE, REGENERATE, SlowTable
+from benchmarks.tables import (
+    comparison,
+    expert,
+    notebooks,
+    performance,
+    readme,
+    rl,
+    robustness,
+    sweep,
+)
+from benchmarks.tables.common import PENDING, PROVENANCE, REGENERATE, ResultsTable, SlowTable
 
 #: name -> the function returning the table (cheap, recomputed on every run)
 TABLES: dict[str, Callable[[], str]] = {
@@ -80,6 +94,10 @@ SLOW_TABLES: dict[str, SlowTable] = {
     **notebooks.SLOW_TABLES,
     **rl.SLOW_TABLES,
 }
+
+#: name -> the table rendered from committed results on every run, with the files derived
+#: from them (the sweep's report and figure: rewritten when stale, ``--check`` fails then)
+RESULTS_TABLES: dict[str, ResultsTable] = {**sweep.RESULTS_TABLES}
 
 #: name -> the file (relative to the repository) its block stands in: the one place to change
 #: when a block moves to another page
@@ -133,19 +151,23 @@ WHERE: dict[str, str] = {
     "rl-residual-speed": "docs/rl-experiments.md",
     "rl-tune-trials": "docs/rl.md",
     "rl-tuned-vs-default": "docs/rl.md",
+    "rl-sweep": "docs/rl.md",
 }
-assert WHERE.keys() == TABLES.keys() | SLOW_TABLES.keys(), "every table has one file"
+assert WHERE.keys() == TABLES.keys() | SLOW_TABLES.keys() | RESULTS_TABLES.keys(), (
+    "every table has one file"
+)
 
 #: ``--only media``: the README's GIF and figure (:mod:`benchmarks.make_media`), stale when
 #: their inputs changed since their stamp; a run that is not ``--check`` regenerates them
 MEDIA = "media"
 assert not TABLES.keys() & SLOW_TABLES.keys(), "a table is cheap or slow"
+assert not RESULTS_TABLES.keys() & (TABLES.keys() | SLOW_TABLES.keys()), "one kind each"
 
 
 def marker_command(name: str) -> str:
     """The command the begin marker of the block ``name`` names: the one that regenerates
     it (for a slow table, that re-measures it)."""
-    return REGENERATE if name in TABLES else f"{REGENERATE} --slow --only {name}"
+    return REGENERATE if name not in SLOW_TABLES else f"{REGENERATE} --slow --only {name}"
 
 
 def _block(name: str) -> re.Pattern[str]:
@@ -300,6 +322,8 @@ def render(
         path = args.root / WHERE[name]
         if name in TABLES:
             table = cheap[name]
+        elif name in RESULTS_TABLES:
+            table = RESULTS_TABLES[name].block(args.root)
         else:
             table, bad = slow_block(parser, args, name, files[path])
             malformed += [bad] if bad else []
@@ -311,10 +335,18 @@ def render(
 
 
 def report_check(
-    stale: list[str], malformed: list[str], count: int, media: list[str] | None = None
+    stale: list[str],
+    malformed: list[str],
+    count: int,
+    media: list[str] | None = None,
+    derived: list[str] | None = None,
 ) -> int:
     """``--check``'s verdict: 1 (and what is wrong, on stderr) or 0. ``media``: what makes
-    the media stale (None: not checked)."""
+    the media stale (None: not checked); ``derived``: what makes the files of the results
+    tables stale (the sweep's report)."""
+    if derived:
+        print("stale reports: " + "; ".join(derived), file=sys.stderr)
+        print(f"regenerate: {REGENERATE}", file=sys.stderr)
     if malformed:
         print("malformed provenance lines: " + "; ".join(malformed), file=sys.stderr)
     if stale:
@@ -323,10 +355,25 @@ def report_check(
     if media:
         print("stale media: " + "; ".join(media), file=sys.stderr)
         print(f"regenerate: {make_media.COMMAND}", file=sys.stderr)
-    if stale or malformed or media:
+    if stale or malformed or media or derived:
         return 1
     print(f"{count} tables up to date" + ("" if media is None else ", and the media"))
     return 0
+
+
+def refresh_results(args: argparse.Namespace, names: list[str]) -> list[str]:
+    """The results tables' derived files (the sweep's report): with ``--check`` what is
+    stale in them (returned); else those stale are rewritten (nothing returned)."""
+    found = []
+    for name in names:
+        if name not in RESULTS_TABLES:
+            continue
+        what = RESULTS_TABLES[name].stale(args.root)
+        if what and not args.check:
+            print(f"{name}: {'; '.join(what)}: rewriting ...", flush=True)
+            RESULTS_TABLES[name].write(args.root)
+        found += [f"{name} ({w})" for w in what]
+    return found if args.check else []
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -338,10 +385,11 @@ def main(argv: list[str] | None = None) -> int:
         measure(args.root, names)
         # the files may have been edited while measuring: render into the new text
         files = {path: path.read_text() for path in files}
+    derived = refresh_results(args, names)
     stale, malformed = render(parser, args, names, files)
     media = make_media.stale(args.root) if MEDIA in chosen else None
     if args.check:
-        return report_check(stale, malformed, len(names), media)
+        return report_check(stale, malformed, len(names), media, derived)
     for path, text in files.items():
         write_text(path, text)
     print(

@@ -136,10 +136,12 @@ def test_the_begin_marker_names_the_command_that_regenerates_the_block():
     end = "<!-- END GENERATED readme-rl -->"
     assert new == f"<!-- BEGIN GENERATED readme-rl: {cmd} -->\n| t |\n{end}"
     assert rd.marker_command(NAME) == "python -m benchmarks.regenerate_docs"
+    # a block rendered from committed results on every run names the plain run too
+    assert rd.marker_command("rl-sweep") == "python -m benchmarks.regenerate_docs"
 
 
 def test_every_table_has_one_file_and_every_file_its_markers():
     """:data:`WHERE` names each table once; its file holds the table's pair of markers."""
-    assert set(rd.WHERE) == set(rd.TABLES) | set(rd.SLOW_TABLES)
+    assert set(rd.WHERE) == set(rd.TABLES) | set(rd.SLOW_TABLES) | set(rd.RESULTS_TABLES)
     for name, rel in rd.WHERE.items():
         rd.replace_block((ROOT / rel).read_text(), name, "")  # ValueError if not one pair

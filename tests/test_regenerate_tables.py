@@ -406,3 +406,66 @@ def test_seed_tables_of_the_comparison_skip_a_missing_final_model():
     text = rl_tables.rl_seeds("residual")(res)
     assert "| 0 | 92 | 1015808 | best | 0.94 (16/17) | 1.98e-4 | 0.97 | 0.97 | 0.0157 |" in text
     assert "final" not in text
+
+
+def _sweep_job(root: Path, seed: int, nominal: float) -> None:
+    """One complete PPO job of the committed grid ``standard`` (scored on a suite that is
+    not the package's, so that no expert row is computed)."""
+    cats = {c: {"success_rate": nominal, "rms_error_median": 0.02}
+            for c in ("nominal", "reference", "plant")}  # fmt: skip
+    rec = {"env_steps": 1000, "wall_time": 5.0, "success_rate": nominal, "mean_return": 10.0,
+           "rms_error_median": 0.02}  # fmt: skip
+    _write(root, f"benchmarks/results/sweep/standard/ppo/s{seed}/result.json",
+           {"status": "complete", "algo": "ppo", "seed": seed, "curve": [rec], "final": rec,
+            "best": rec, "env_steps": 1000, "wall_time": 6.0,
+            "suite": {"suite": "test-only", "final": cats, "best": cats}})  # fmt: skip
+
+
+@pytest.mark.slow  # three reports of 50,000 resamples with a figure
+def test_the_sweep_section_follows_the_committed_results_and_check_fails_when_stale(
+    tmp_path, capsys
+):
+    """rl-sweep: without results it says so; with a grid it names the jobs not run yet;
+    a new result makes both the committed report and the table stale for --check; the
+    rewrite brings them back; a wrong number in the block is stale too. (In this process:
+    the block needs no child process, unlike the cheap tables.)"""
+
+    def run(*args: str):
+        code = rd.main([*args, "--only", "rl-sweep", "--root", str(root)])
+        return subprocess.CompletedProcess(args, code, *capsys.readouterr())
+
+    root = _doc_root(tmp_path, "rl.md")
+    doc = root / "docs" / "rl.md"
+    assert run("--check").returncode == 0  # as committed: no results
+    assert "No sweep results are committed yet" in _block(doc.read_text(), "rl-sweep")
+    _write(root, "benchmarks/results/sweep/standard/sweep.json",
+           {"algos": ["ppo"], "seeds": [0, 1, 2, 3, 4], "jobs": {"ppo": [0, 1, 2, 3, 4]},
+            "budget": {"kind": "standard", "value": None}})  # fmt: skip
+    assert run("--check").returncode == 1  # the block says "no results"
+    assert run().returncode == 0
+    block = _block(doc.read_text(), "rl-sweep")
+    assert "No sweep job has a complete result yet" in block and "0 of 5 jobs" in block
+    assert "ppo: s0, s1, s2, s3, s4 not run yet" in block and "|" not in block  # no numbers
+    for seed, nominal in ((0, 1.0), (1, 0.5)):
+        _sweep_job(root, seed, nominal)
+    stale = run("--check")
+    assert stale.returncode == 1 and "report.json is missing" in stale.stderr
+    assert run().returncode == 0
+    report = root / "benchmarks/results/sweep/report"
+    assert (report / "curves.png").read_bytes().startswith(b"\x89PNG")
+    block = _block(doc.read_text(), "rl-sweep")
+    # two runs: the IQM is their mean, (1.0 + 0.5) / 2
+    assert "| ppo | final | 2 of 5 | 0.75 [0.50, 1.00] |" in block
+    assert "ppo: s2, s3, s4 not run yet" in block
+    assert "](../benchmarks/results/sweep/report/curves.png)" in block
+    assert run("--check").returncode == 0
+    _sweep_job(root, 2, 0.0)  # a job finished and committed, the docs not regenerated
+    stale = run("--check")
+    assert stale.returncode == 1 and "is not the report of the results" in stale.stderr
+    assert run().returncode == 0
+    assert "| ppo | final | 3 of 5 | 0.50 [" in _block(doc.read_text(), "rl-sweep")
+    assert run("--check").returncode == 0
+    text = doc.read_text()
+    doc.write_text(text.replace("| 3 of 5 | 0.50 [", "| 3 of 5 | 0.60 ["))
+    stale = run("--check")
+    assert stale.returncode == 1 and "stale tables: rl-sweep" in stale.stderr

@@ -173,3 +173,15 @@ def script_table(res: dict[str, Any]) -> str:
 def run_module(module: str, *args: str, cwd: Path | None = None) -> None:
     """``python -m benchmarks.MODULE ARGS`` in a child process; an error if it fails."""
     subprocess.run(module_command(module, *args), env=module_env(), check=True, cwd=cwd)
+
+
+@dataclass(frozen=True)
+class ResultsTable:
+    """A block rendered on every run from committed results and the files derived from them
+    (a report with a figure): ``stale(root)`` says what of the derived files no longer
+    matches the results (``--check`` fails on it), ``write(root)`` rewrites them (any other
+    run does when they are stale), ``block(root)`` is the block's text."""
+
+    block: Callable[[Path], str]
+    stale: Callable[[Path], list[str]]
+    write: Callable[[Path], None]

@@ -1,0 +1,147 @@
+"""The sweep's section of ``docs/rl.md``: the report of the committed sweep results
+(``benchmarks/results/sweep/DIR/``: ``sweep.json`` and ``ALGO/sSEED/result.json``).
+
+Unlike a slow table it needs no ``--slow``: the report is a few seconds of bootstrap over
+committed files (the expert's scores are cached in the report directory). Every run of
+``python -m benchmarks.regenerate_docs`` checks that the committed report,
+``benchmarks/results/sweep/report/`` (``report.json``, ``report.md``, the CSVs and
+``curves.png``, the figure of the docs), is the report of the committed results
+(:func:`agents.rl.sweep_report.is_current`: a digest of every ``sweep.json`` and
+``result.json`` and of the report's code), rewrites it if not (``--check``: exit 1 naming
+it), and renders the block from its ``report.json``. Without any committed result the block
+says so, and names the jobs not run yet.
+
+The directories are ``standard`` (the grid at each algorithm's standard budget) first, then
+the others in alphabetical order; the probability of improvement is over the first one's
+``ppo``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from benchmarks.tables.common import REGENERATE, ResultsTable
+
+#: the committed sweeps, relative to the repository
+SWEEP_ROOT = "benchmarks/results/sweep"
+#: the committed report of them (its figure is the docs')
+REPORT_DIR = f"{SWEEP_ROOT}/report"
+#: the directory that comes first (the reference's)
+FIRST = "standard"
+#: the docs page's way to the repository (the block stands in docs/rl.md)
+UP = ".."
+
+
+def sweep_dirs(root: Path) -> list[Path]:
+    """The committed sweep directories (those with a ``sweep.json``): ``standard`` first."""
+    base = root / SWEEP_ROOT
+    if not base.is_dir():
+        return []
+    found = sorted(d for d in base.iterdir() if (d / "sweep.json").is_file())
+    return sorted(found, key=lambda d: d.name != FIRST)
+
+
+def report_command(dirs: list[Path]) -> str:
+    """The ``pendubot sweep --report`` command line of the committed report."""
+    names = " ".join(f"{SWEEP_ROOT}/{d.name}" for d in dirs)
+    return f"pendubot sweep --report {names} --out {REPORT_DIR}"
+
+
+def _collect(dirs: list[Path]) -> tuple[list[Any], list[dict[str, Any]], list[dict[str, Any]]]:
+    from agents.rl.sweep_report import collect_arms
+
+    return collect_arms(dirs)
+
+
+def _report(root: Path) -> dict[str, Any] | None:
+    try:
+        data = json.loads((root / REPORT_DIR / "report.json").read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def stale(root: Path) -> list[str]:
+    """What makes the committed report stale (empty: it is the report of the committed
+    results, or there is no complete result to report)."""
+    from agents.rl.sweep_report import is_current
+
+    dirs = sweep_dirs(root)
+    if not dirs or not any(a.results for a in _collect(dirs)[0]):
+        return []
+    report = _report(root)
+    if report is None:
+        return [f"{REPORT_DIR}/report.json is missing"]
+    if not is_current(report, dirs):
+        return [f"{REPORT_DIR}/report.json is not the report of the results in {SWEEP_ROOT}/"]
+    return []
+
+
+def write(root: Path) -> None:
+    """Rewrite the committed report (``pendubot sweep --report ... --out REPORT_DIR``)."""
+    from agents.rl.sweep_report import write_report
+
+    write_report(sweep_dirs(root), out=root / REPORT_DIR)
+
+
+def _pending(dirs: list[Path]) -> str:
+    """The block while no job has a complete result: the grids and their jobs."""
+    if not dirs:
+        return (
+            f"*No sweep results are committed yet under `{SWEEP_ROOT}/`.* "
+            f"`pendubot sweep --algos ppo --seeds 0,1,2,3,4 --out {SWEEP_ROOT}/{FIRST}` runs "
+            f"the grid; `{REGENERATE}` then puts its report here."
+        )
+    _, missing, grids = _collect(dirs)
+    lines = [
+        f"*No sweep job has a complete result yet under `{SWEEP_ROOT}/`: no numbers.*",
+        "",
+        *[f"- `{g['name']}`: {g['complete']} of {g['jobs']} jobs complete." for g in grids],
+    ]
+    return "\n".join(lines + _missing_lines(missing))
+
+
+def _missing_lines(missing: list[dict[str, Any]]) -> list[str]:
+    from agents.rl.sweep_report import missing_summary
+
+    gone = missing_summary({"missing": missing})
+    if not gone:
+        return ["", "Every job of the grids is complete."]
+    return ["", "Jobs missing from the statistics (the grid spans several sessions):", ""] + [
+        f"- {g}" for g in gone
+    ]
+
+
+def block(root: Path) -> str:
+    """The block of ``docs/rl.md``: the committed report's main table, the jobs missing,
+    the figure (or, without complete results, what there is)."""
+    from agents.rl.sweep_report import main_table
+
+    dirs = sweep_dirs(root)
+    if not dirs or not any(a.results for a in _collect(dirs)[0]):
+        return _pending(dirs)
+    report = _report(root)
+    if report is None:
+        return f"*The report of the committed sweep results is missing: `{REGENERATE}` writes it.*"
+    grids = "; ".join(f"{g['name']}, {g['complete']} of {g['jobs']} jobs" for g in report["grids"])
+    lines = [
+        f"*The report of the committed results in `{SWEEP_ROOT}/` ({grids}): "
+        f"`{report_command(dirs)}` (by `{REGENERATE}`), {report['suite_note']}; IQM over runs "
+        f"[95 % stratified-bootstrap CI, {report['settings']['reps']:,} resamples].*",
+        "",
+        main_table(report),
+        *_missing_lines(report["missing"]),
+        "",
+        f"At equal env-steps and equal wall-clock, and the probability of improvement over "
+        f"PPO: [`{REPORT_DIR}/report.md`]({UP}/{REPORT_DIR}/report.md).",
+        "",
+        f"![the sweep's learning curves]({UP}/{REPORT_DIR}/curves.png)",
+    ]
+    return "\n".join(lines)
+
+
+RESULTS_TABLES: dict[str, ResultsTable] = {
+    "rl-sweep": ResultsTable(block=block, stale=stale, write=write),
+}
