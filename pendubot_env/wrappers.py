@@ -597,6 +597,12 @@ class DomainRandomization(_SeededWrapper):
         in the nominal model, so scaling it does nothing).
     base : PendubotParams, optional
         The parameters that are scaled (default: the env's constructor ``params``).
+    tied : mapping of field name to field name, optional
+        Fields scaled by another field's drawn factor (times their own, if they have a scale
+        range), e.g. ``{"lc1": "l1"}``: a link drawn 20 % longer has its centre of mass 20 %
+        further out, as a scaled link would, so ``lc1 <= l1`` holds for any draw (drawn
+        independently, ``l1`` x0.8 and ``lc1`` x1.2 would put the centre of mass beyond the
+        link's end). The field it follows must have a scale range and not follow another.
 
     Notes
     -----
@@ -614,6 +620,7 @@ class DomainRandomization(_SeededWrapper):
         scale_ranges: Mapping[str, tuple[float, float]] | None = None,
         value_ranges: Mapping[str, tuple[float, float]] | None = None,
         base: PendubotParams | None = None,
+        tied: Mapping[str, str] | None = None,
     ) -> None:
         super().__init__(env)
         if base is None:
@@ -628,6 +635,7 @@ class DomainRandomization(_SeededWrapper):
             raise ValueError(f"fields {sorted(both)} are in both scale_ranges and value_ranges")
         if any(lo <= 0.0 for lo, _ in self.scale_ranges.values()):
             raise ValueError("scale_ranges factors must be > 0")
+        self.tied = self._tied(tied)
         # the corners: every field low, every field high, and lc_i high with l_i low
         for corner in ("low", "high", "lc"):
             try:
@@ -649,6 +657,27 @@ class DomainRandomization(_SeededWrapper):
             raise ValueError(f"{name}: unknown PendubotParams field(s) {unknown}")
         return {k: _range_arg(value[k], f"{name}[{k!r}]", low, math.inf) for k in sorted(value)}
 
+    def _tied(self, tied: Mapping[str, str] | None) -> dict[str, str]:
+        """``tied`` checked: known fields, each following a scaled field that follows none."""
+        if tied is None:
+            return {}
+        if not isinstance(tied, Mapping) or not all(
+            isinstance(k, str) and isinstance(v, str) for k, v in tied.items()
+        ):
+            raise TypeError(f"tied must be a dict of field -> field, got {tied!r}")
+        unknown = sorted((set(tied) | set(tied.values())) - set(_FIELDS))
+        if unknown:
+            raise ValueError(f"tied: unknown PendubotParams field(s) {unknown}")
+        for field, source in sorted(tied.items()):
+            if field in self.value_ranges:
+                raise ValueError(f"tied: {field!r} has a value range (it cannot be scaled)")
+            if source not in self.scale_ranges or source in tied:
+                raise ValueError(
+                    f"tied: {field!r} follows {source!r}, which needs a scale range of its "
+                    "own and must not follow another field"
+                )
+        return {k: tied[k] for k in sorted(tied)}
+
     def _params(self, corner: str | NDArray[np.float64]) -> PendubotParams:
         def pick(k: str, lo: float, hi: float, i: int) -> float:
             if isinstance(corner, np.ndarray):
@@ -660,6 +689,8 @@ class DomainRandomization(_SeededWrapper):
         items = [*self.scale_ranges.items(), *self.value_ranges.items()]
         factors = {k: pick(k, lo, hi, i) for i, (k, (lo, hi)) in enumerate(items)}
         values = {k: factors.pop(k) for k in self.value_ranges}
+        for field, source in self.tied.items():
+            factors[field] = factors.get(field, 1.0) * factors[source]
         return self.base.scaled(**factors).replace(**values)
 
     def reset(

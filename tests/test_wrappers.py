@@ -176,6 +176,33 @@ def test_torque_pulses_times_amplitudes_and_durations():
     assert (p > 0).any() and (p < 0).any()
 
 
+def test_tied_fields_follow_their_links_factor_so_any_draw_is_a_valid_plant():
+    """Lengths x[0.8, 1.2] drawn on their own are refused (l1 x0.8 with lc1 x1.2 puts the
+    centre of mass beyond the link's end); tied, each lc_i takes l_i's factor, times its own
+    range if it has one."""
+    lengths = {"l1": (0.8, 1.2), "l2": (0.8, 1.2)}
+    with pytest.raises(ValueError, match="lc1 must be in"):
+        DomainRandomization(PendubotTrackEnv(), {**lengths, "lc1": (0.8, 1.2)})
+    nominal = PendubotParams()
+    env = DomainRandomization(PendubotTrackEnv(), lengths, tied={"lc1": "l1", "lc2": "l2"})
+    own = DomainRandomization(
+        PendubotTrackEnv(), {**lengths, "lc2": (0.9, 1.1)}, tied={"lc1": "l1", "lc2": "l2"}
+    )
+    factors = []
+    for seed in range(20):
+        p = env.reset(seed=seed)[1]["plant_params"]
+        f1, f2 = p.l1 / nominal.l1, p.l2 / nominal.l2
+        assert 0.8 <= f1 <= 1.2 and 0.8 <= f2 <= 1.2
+        # the same factor up to the rounding of two products
+        assert p.lc1 / nominal.lc1 == pytest.approx(f1, rel=1e-12)
+        assert p.lc2 / nominal.lc2 == pytest.approx(f2, rel=1e-12)
+        factors.append(f1)
+        q = own.reset(seed=seed)[1]["plant_params"]
+        extra = (q.lc2 / nominal.lc2) / (q.l2 / nominal.l2)
+        assert 0.9 - 1e-12 <= extra <= 1.1 + 1e-12
+    assert len(set(factors)) == 20
+
+
 def test_domain_randomisation_draws_within_ranges_and_is_seeded():
     env = DomainRandomization(
         PendubotTrackEnv(), scale_ranges={"m2": (0.5, 1.5), "I2": (0.8, 1.2)},
@@ -267,6 +294,35 @@ def test_two_wrappers_draw_independent_streams():
         (lambda e: DomainRandomization(e, {"m2": (0.0, 2)}), ValueError, "factors must be > 0"),
         (lambda e: DomainRandomization(e, {"lc2": (1.0, 3.0)}), ValueError, "lc2 must be in"),
         (lambda e: DomainRandomization(e, {"m2": "x"}), TypeError, "pair"),
+        (
+            lambda e: DomainRandomization(e, {"m1": (0.8, 1.2)}, tied={"lc1": "l1"}),
+            ValueError,
+            "needs a scale range",
+        ),
+        (
+            lambda e: DomainRandomization(
+                e, {"l1": (0.8, 1.2), "lc1": (1, 1)}, tied={"lc1": "l1", "l1": "lc1"}
+            ),
+            ValueError,
+            "must not follow another",
+        ),
+        (
+            lambda e: DomainRandomization(
+                e, {"l1": (0.8, 1.2)}, {"mu1": (0, 0.1)}, tied={"mu1": "l1"}
+            ),
+            ValueError,
+            "value range",
+        ),
+        (
+            lambda e: DomainRandomization(e, {"l1": (0.8, 1.2)}, tied={"lc": "l1"}),
+            ValueError,
+            "unknown",
+        ),
+        (
+            lambda e: DomainRandomization(e, {"l1": (0.8, 1.2)}, tied=["lc1"]),
+            TypeError,
+            "field -> field",
+        ),
         (lambda e: ReferenceVariation(e, amplitude=(0.5, 2.0)), ValueError, "amplitude"),
         (lambda e: ReferenceVariation(e, alpha=0.0), ValueError, "alpha must be > 0"),
         (lambda e: ObservationNoise("env", 0.1), TypeError, "gymnasium.Env"),
