@@ -1,8 +1,8 @@
 """The held-out evaluation of ``pendubot train``: its starts, its score and its callbacks.
 
 Evaluation runs on a held-out set of seeded starting states (:data:`EVAL_SEED`, the env's
-default 30 s episodes at the training ``dt``; a residual run also on held-out plants,
-:func:`residual_eval_plants`) with
+default 30 s episodes at the training ``dt``; a residual run and one with
+``domain_randomization`` also on held-out plants, :func:`eval_plants`) with
 :func:`agents.evaluation.batch_rollout.batched_closed_loop` and scores with
 :mod:`agents.evaluation.metrics`, like every other policy of the package
 (:func:`evaluate_starts`). :class:`TrackingEvalCallback` runs it every ``eval_freq``
@@ -39,6 +39,7 @@ __all__ = [
     "TqdmCallback",
     "TrackingEvalCallback",
     "checkpoint_score",
+    "eval_plants",
     "eval_starts",
     "evaluate_starts",
     "residual_eval_plants",
@@ -50,14 +51,33 @@ EVAL_SEED = 1_000_000
 
 
 def residual_eval_plants(n: int, params: PendubotParams) -> list[PendubotParams]:
-    """The held-out plants of a residual run: ``params`` and ``n`` plants drawn by
-    :class:`pendubot_env.wrappers.DomainRandomization` with the training ranges
-    (:data:`agents.policies.residual.TRAIN_RANDOMIZATION`) from seed :data:`EVAL_SEED`."""
+    """The held-out plants of a residual run: :func:`eval_plants` with the training ranges
+    (:data:`agents.policies.residual.TRAIN_RANDOMIZATION`)."""
+    return eval_plants(
+        n,
+        params,
+        scale_ranges=TRAIN_RANDOMIZATION["scale_ranges"],
+        value_ranges=TRAIN_RANDOMIZATION["value_ranges"],
+    )
+
+
+def eval_plants(
+    n: int,
+    params: PendubotParams,
+    *,
+    scale_ranges: Mapping[str, tuple[float, float]] | None = None,
+    value_ranges: Mapping[str, tuple[float, float]] | None = None,
+    tied: Mapping[str, str] | None = None,
+) -> list[PendubotParams]:
+    """The held-out plants of a run on randomised plants: ``params`` and ``n`` plants drawn
+    by :class:`pendubot_env.wrappers.DomainRandomization` with the training ranges from seed
+    :data:`EVAL_SEED` (the same for every run with these ranges)."""
     check_int(n, "eval_plants", minimum=0)
     dr = DomainRandomization(
         PendubotTrackEnv(params=params),
-        scale_ranges=TRAIN_RANDOMIZATION["scale_ranges"],
-        value_ranges=TRAIN_RANDOMIZATION["value_ranges"],
+        scale_ranges=scale_ranges,
+        value_ranges=value_ranges,
+        tied=tied,
     )
     plants = [params]
     for i in range(n):

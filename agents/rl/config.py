@@ -33,6 +33,7 @@ from agents.policies.sb3_models import ALGOS, policy_kwargs_from_json
 from agents.rl.callbacks import EVAL_SEED
 from agents.rl.checks import check_hyperparams
 from agents.rl.imitation import BCConfig
+from agents.rl.randomized_vec_env import TrainingRandomization
 from agents.zoo import parse_entry, read_hyperparams_file
 from pendubot_env import ENV_ID_V2, ENV_KWARGS
 from pendubot_env.validation import check_int, check_positive
@@ -46,6 +47,7 @@ __all__ = [
     "load_hyperparams",
     "model_kwargs",
     "off_policy_schedule",
+    "randomization",
     "read_config",
     "resolve_config",
     "vec_train_schedule",
@@ -69,6 +71,7 @@ _META_KEYS = frozenset(
         "residual_gate",
         "frame_stack",
         "env_wrapper",
+        "domain_randomization",
     }
 )
 
@@ -122,8 +125,10 @@ def load_hyperparams(
     """The ``env_id`` entry of ``agents/hyperparams/ALGO.yml`` (RL Zoo YAML) with overrides
     (``residual_ALGO.yml`` for a residual agent, :mod:`agents.policies.residual`).
 
-    Returns the hyperparameters (``policy_kwargs`` and ``normalize`` as data) and, per key,
-    where its value comes from: the comment on its line, or "--config" for an override.
+    Returns the hyperparameters (``policy_kwargs`` and ``normalize`` as data; a
+    ``domain_randomization`` as the full mapping it resolves to,
+    :class:`agents.rl.randomized_vec_env.TrainingRandomization`) and, per key, where its value
+    comes from: the comment on its line, or "--config" for an override.
     """
     spec = get_algo(algo)
     if env_id not in ENV_KWARGS:
@@ -150,6 +155,9 @@ def load_hyperparams(
         )
     if hp.get("policy", spec.policy) != spec.policy:
         raise ValueError(f"{spec.name}'s policy must be {spec.policy!r}, got {hp['policy']!r}")
+    if "domain_randomization" in hp:
+        dr = TrainingRandomization.from_hyperparam(hp["domain_randomization"])
+        hp["domain_randomization"] = False if dr is None else dr.to_hyperparam()
     return hp, sources
 
 
@@ -331,6 +339,9 @@ class RunConfig:
         The kwargs of the training and of the evaluation env.
     history : ObservationHistory or None
         The observation history of the hyperparameters (``frame_stack``, ``env_wrapper``).
+    randomization : TrainingRandomization or None
+        The hyperparameters' ``domain_randomization`` (None: off, the nominal plant and
+        reference).
     """
 
     hp: dict[str, Any]
@@ -341,6 +352,7 @@ class RunConfig:
     train_kwargs: dict[str, Any]
     eval_kwargs: dict[str, Any]
     history: ObservationHistory | None
+    randomization: TrainingRandomization | None = None
 
 
 def resolve_config(opts: TrainOptions) -> RunConfig:
@@ -372,7 +384,35 @@ def resolve_config(opts: TrainOptions) -> RunConfig:
     if opts.prefill and "learning_starts" not in cfg:
         hp["learning_starts"] = 0
         sources["learning_starts"] = "ours: expert-prefilled runs learn from the first step"
-    return RunConfig(hp, sources, bc_cfg, n_envs, timesteps, train_kwargs, eval_kwargs, history)
+    dr = _randomization(opts, hp, n_envs)
+    return RunConfig(hp, sources, bc_cfg, n_envs, timesteps, train_kwargs, eval_kwargs, history, dr)
+
+
+def _randomization(
+    opts: TrainOptions, hp: Mapping[str, Any], n_envs: int
+) -> TrainingRandomization | None:
+    """The hyperparameters' ``domain_randomization`` (:func:`randomization`), and not with an
+    option it cannot go with."""
+    if hp.get("domain_randomization") and opts.residual is not None:
+        raise UsageError(
+            "domain_randomization cannot be combined with --residual (a residual agent trains "
+            "on randomised plants already: residual_ALGO.yml's n_groups and eval_plants)"
+        )
+    try:
+        return randomization(hp, n_envs)
+    except (ValueError, TypeError) as err:
+        raise UsageError(str(err)) from None
+
+
+def randomization(hp: Mapping[str, Any], n_envs: int | None = None) -> TrainingRandomization | None:
+    """The ``domain_randomization`` of resolved hyperparameters ``hp`` (None: off), checked
+    against the run's ``n_envs`` (default: the hyperparameters'), whose multiple its
+    ``groups`` must be. ``ValueError``/``TypeError`` otherwise."""
+    dr = TrainingRandomization.from_hyperparam(hp.get("domain_randomization"))
+    envs = int(hp.get("n_envs", 1) if n_envs is None else n_envs)
+    if dr is not None and envs % dr.groups:
+        raise ValueError(f"domain_randomization.groups ({dr.groups}) must divide n_envs ({envs})")
+    return dr
 
 
 def _observation_history(

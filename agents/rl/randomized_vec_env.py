@@ -24,6 +24,11 @@ Semantics
   plant (what a regulator that is told the exosystem, such as the residual agent's expert,
   needs; see :mod:`agents.policies.residual`).
 
+:class:`TrainingRandomization` is the ``domain_randomization`` hyperparameter of
+``pendubot train`` (any algorithm): the ranges, the group count and the held-out plants,
+validated, with :data:`DEFAULT_RANDOMIZATION` (``domain_randomization: true``) covering the
+benchmark suite's reference and plant categories (``docs/rl.md``, "Domain randomisation").
+
 Why groups and not per-row tasks: the kernels take one task record per call; per-row records
 would change the compiled kernels, which the reference tests pin. ``benchmarks/bench_residual.py``
 measures the env-steps/s of this VecEnv against single Gymnasium envs wrapped in the two
@@ -33,6 +38,7 @@ wrappers under ``DummyVecEnv``.
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -46,7 +52,181 @@ from pendubot_env.params import ExosystemParams, PendubotParams
 from pendubot_env.validation import check_int
 from pendubot_env.wrappers import DomainRandomization, ReferenceVariation
 
-__all__ = ["RandomizedSB3VecEnv"]
+__all__ = ["DEFAULT_RANDOMIZATION", "RandomizedSB3VecEnv", "TrainingRandomization"]
+
+#: ``domain_randomization: true``: the ranges of every draw (uniform; ``docs/rl.md``, "Domain
+#: randomisation"). Masses and link lengths x[0.8, 1.2] (each link's centre of mass moves with
+#: its length: ``tied``), inertias x[0.8, 1.6], viscous friction in [0, 0.015] N m s, the
+#: reference's frequency in [0.15, 0.6] rad/s and amplitude in [0.5, 1.3] rad: they hold
+#: every condition of the benchmark suite's ``reference`` and ``plant`` categories
+#: (:func:`agents.evaluation.suite.default_suite`: masses x0.8 and x1.2, inertias x1.5,
+#: ``lc2`` x1.1, friction 0.01; alpha 0.15 and 0.6, amplitude 0.5 and 1.3).
+DEFAULT_RANDOMIZATION: dict[str, Any] = {
+    "scale_ranges": {"m1": [0.8, 1.2], "m2": [0.8, 1.2], "l1": [0.8, 1.2], "l2": [0.8, 1.2],
+                     "I1": [0.8, 1.6], "I2": [0.8, 1.6]},
+    "tied": {"lc1": "l1", "lc2": "l2"},
+    "value_ranges": {"mu1": [0.0, 0.015], "mu2": [0.0, 0.015]},
+    "alpha": [0.15, 0.6],
+    "amplitude": [0.5, 1.3],
+    "groups": 8,
+    "eval_plants": 4,
+}  # fmt: skip
+
+
+def _pair(value: Any, where: str) -> list[float]:
+    """``[low, high]`` of two real numbers (their order and range are the wrappers' checks)."""
+    ok = isinstance(value, list | tuple) and len(value) == 2
+    if not ok or any(isinstance(x, bool) or not isinstance(x, int | float) for x in value):
+        raise TypeError(f"domain_randomization.{where} must be [low, high], got {value!r}")
+    return [float(value[0]), float(value[1])]
+
+
+def _pair_or_none(value: Any, name: str) -> list[float] | float | None:
+    """``alpha``/``amplitude``: None (the env's), a number, or a ``[low, high]`` list."""
+    if value is None:
+        return None
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        return float(value)
+    if not isinstance(value, list | tuple):
+        raise TypeError(
+            f"domain_randomization.{name} must be [low, high], a number or null, got {value!r}"
+        )
+    return _pair(value, name)
+
+
+def _count(value: Any, name: str, minimum: int) -> int:
+    """An integer >= ``minimum`` (an integral float too)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise TypeError(f"domain_randomization.{name} must be an integer, got {value!r}")
+    if not float(value).is_integer() or int(value) < minimum:
+        raise ValueError(
+            f"domain_randomization.{name} must be an integer >= {minimum}, got {value!r}"
+        )
+    return int(value)
+
+
+def _ranges(value: Any, name: str) -> dict[str, list[float]]:
+    """A mapping ``field -> [low, high]`` as plain data (the wrapper checks the values)."""
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise TypeError(
+            f"domain_randomization.{name} must be a mapping field -> [low, high], got {value!r}"
+        )
+    return {str(k): _pair(v, f"{name}.{k}") for k, v in value.items()}
+
+
+@dataclass(frozen=True)
+class TrainingRandomization:
+    """The ``domain_randomization`` hyperparameter: train on :class:`RandomizedSB3VecEnv`.
+
+    Attributes
+    ----------
+    scale_ranges, value_ranges, tied : dict
+        :class:`~pendubot_env.wrappers.DomainRandomization`'s plant ranges (factors of, and
+        values for, ``PendubotParams`` fields; fields scaled with another's factor).
+    alpha, amplitude : [low, high], float or None
+        :class:`~pendubot_env.wrappers.ReferenceVariation`'s reference frequency (rad/s) and
+        amplitude (rad); None keeps the env's.
+    groups : int
+        Plants and references at a time (``n_envs`` must be a multiple): each group's are
+        drawn anew at every training episode's end.
+    eval_plants : int
+        Randomised plants (drawn from the same ranges, seed
+        :data:`agents.rl.callbacks.EVAL_SEED`) on which the held-out evaluation runs, next
+        to the nominal one, so ``best_model.zip`` is chosen on perturbed plants too.
+    """
+
+    scale_ranges: dict[str, list[float]]
+    value_ranges: dict[str, list[float]]
+    tied: dict[str, str]
+    alpha: list[float] | float | None
+    amplitude: list[float] | float | None
+    groups: int
+    eval_plants: int
+
+    @classmethod
+    def from_hyperparam(cls, value: Any) -> TrainingRandomization | None:
+        """The hyperparameter's value checked: ``false``/``null`` (off: None), ``true``
+        (:data:`DEFAULT_RANDOMIZATION`) or a mapping of some of its keys (the defaults with
+        these replaced). A bad value is a one-line ``ValueError`` or ``TypeError``."""
+        if value is None or value is False:
+            return None
+        if value is True:
+            value = {}
+        if not isinstance(value, Mapping):
+            raise TypeError(
+                f"domain_randomization must be true, false or a mapping of "
+                f"{sorted(DEFAULT_RANDOMIZATION)}, got {value!r}"
+            )
+        unknown = sorted(set(value) - set(DEFAULT_RANDOMIZATION))
+        if unknown:
+            raise ValueError(
+                f"domain_randomization: unknown key(s) {unknown}; allowed: "
+                f"{sorted(DEFAULT_RANDOMIZATION)}"
+            )
+        v = {**DEFAULT_RANDOMIZATION, **value}
+        tied = v["tied"] or {}
+        if not isinstance(tied, Mapping):
+            raise TypeError("domain_randomization.tied must be a mapping field -> field")
+        out = cls(
+            scale_ranges=_ranges(v["scale_ranges"], "scale_ranges"),
+            value_ranges=_ranges(v["value_ranges"], "value_ranges"),
+            tied={str(k): t for k, t in tied.items()},
+            alpha=_pair_or_none(v["alpha"], "alpha"),
+            amplitude=_pair_or_none(v["amplitude"], "amplitude"),
+            groups=_count(v["groups"], "groups", 1),
+            eval_plants=_count(v["eval_plants"], "eval_plants", 0),
+        )
+        out.sampler(PendubotTrackEnv())  # the wrappers' own checks of the ranges
+        return out
+
+    def to_hyperparam(self) -> dict[str, Any]:
+        """Plain data (what ``config.json`` and a sweep's ``sweep.json`` record)."""
+        return {
+            "scale_ranges": {k: list(r) for k, r in self.scale_ranges.items()},
+            "tied": dict(self.tied),
+            "value_ranges": {k: list(r) for k, r in self.value_ranges.items()},
+            "alpha": self.alpha if not isinstance(self.alpha, list) else list(self.alpha),
+            "amplitude": (
+                self.amplitude if not isinstance(self.amplitude, list) else list(self.amplitude)
+            ),
+            "groups": self.groups,
+            "eval_plants": self.eval_plants,
+        }
+
+    def plant_ranges(self) -> dict[str, Any]:
+        """:class:`~pendubot_env.wrappers.DomainRandomization`'s keyword arguments."""
+        return {
+            "scale_ranges": {k: (r[0], r[1]) for k, r in self.scale_ranges.items()},
+            "value_ranges": {k: (r[0], r[1]) for k, r in self.value_ranges.items()},
+            "tied": dict(self.tied),
+        }
+
+    def vec_env_kwargs(self) -> dict[str, Any]:
+        """:class:`RandomizedSB3VecEnv`'s keyword arguments (but the env's)."""
+
+        def pair(x: list[float] | float | None) -> tuple[float, float] | float | None:
+            return (x[0], x[1]) if isinstance(x, list) else x
+
+        return {
+            "n_groups": self.groups,
+            **self.plant_ranges(),
+            "alpha": pair(self.alpha),
+            "amplitude": pair(self.amplitude),
+        }
+
+    def sampler(self, env: PendubotTrackEnv) -> ReferenceVariation:
+        """The two wrappers around ``env``, with these ranges (a bad range: one-line
+        ``ValueError``/``TypeError`` prefixed ``domain_randomization``)."""
+        kw = self.vec_env_kwargs()
+        try:
+            dr = DomainRandomization(env, **self.plant_ranges())
+            return ReferenceVariation(dr, alpha=kw["alpha"], amplitude=kw["amplitude"])
+        except ValueError as err:
+            raise ValueError(f"domain_randomization: {err}") from None
+        except TypeError as err:
+            raise TypeError(f"domain_randomization: {err}") from None
 
 
 class RandomizedSB3VecEnv(VecEnv):
@@ -59,9 +239,10 @@ class RandomizedSB3VecEnv(VecEnv):
         Rows in all; a multiple of ``n_groups``.
     n_groups : int
         Groups (tasks drawn at once), >= 1.
-    scale_ranges, value_ranges : mapping, optional
+    scale_ranges, value_ranges, tied : mapping, optional
         :class:`~pendubot_env.wrappers.DomainRandomization`'s ranges (factors of, and values
-        for, ``PendubotParams`` fields); neither: the plant stays the env's.
+        for, ``PendubotParams`` fields) and its fields scaled with another's factor; no
+        ranges: the plant stays the env's.
     alpha, amplitude : float or (low, high), optional
         :class:`~pendubot_env.wrappers.ReferenceVariation`'s frequency (rad/s) and
         amplitude (rad); ``None`` keeps the env's.
@@ -80,6 +261,7 @@ class RandomizedSB3VecEnv(VecEnv):
         n_groups: int,
         scale_ranges: Mapping[str, tuple[float, float]] | None = None,
         value_ranges: Mapping[str, tuple[float, float]] | None = None,
+        tied: Mapping[str, str] | None = None,
         alpha: float | tuple[float, float] | None = None,
         amplitude: float | tuple[float, float] | None = None,
         block_steps: int | None = None,
@@ -93,7 +275,7 @@ class RandomizedSB3VecEnv(VecEnv):
             raise ValueError(f"num_envs ({n}) must be a multiple of n_groups ({g})")
         self.template = PendubotTrackEnv(**env_kwargs)
         sampler: Any = DomainRandomization(
-            self.template, scale_ranges=scale_ranges, value_ranges=value_ranges
+            self.template, scale_ranges=scale_ranges, value_ranges=value_ranges, tied=tied
         )
         self.sampler = ReferenceVariation(sampler, alpha=alpha, amplitude=amplitude)
         steps = self.template.config.max_episode_steps

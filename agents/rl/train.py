@@ -46,7 +46,10 @@ with a ``summary.json`` marked interrupted, and the command exits with 130 (``do
 ``--resume`` continues it from its checkpoint (``docs/sweep.md``).
 
 Training runs on the batched :class:`agents.rl.vec_env.PendubotSB3VecEnv` without per-step info
-(the env's info keys only at episode ends, for ``monitor.csv``). For SAC and TD3,
+(the env's info keys only at episode ends, for ``monitor.csv``); with the ``domain_randomization``
+hyperparameter (any algorithm; :class:`agents.rl.randomized_vec_env.TrainingRandomization`) on
+:class:`agents.rl.randomized_vec_env.RandomizedSB3VecEnv`, randomised plants and references,
+and evaluated on held-out randomised plants too. For SAC and TD3,
 ``train_freq`` and ``gradient_steps`` count env-steps: with ``n_envs`` envs,
 :func:`agents.rl.config.vec_train_schedule` turns them into vector steps with the same gradient
 steps per transition.
@@ -99,6 +102,7 @@ from agents.algos import get_algo
 from agents.outputs import OutputDir, UsageError
 from agents.policies.residual import TRAIN_RANDOMIZATION, ExpertBank, ResidualPolicy
 from agents.policies.sb3_models import ALGOS, env_kwargs_to_json, save_agent
+from agents.rl import callbacks
 from agents.rl.callbacks import (
     EVAL_SEED,
     TqdmCallback,
@@ -218,7 +222,8 @@ class Envs:
     vn : VecNormalize or None
         The normalisation, if any (saved as ``vecnormalize.pkl``).
     eval_plants : list of PendubotParams or None
-        A residual run's held-out plants (:func:`agents.rl.callbacks.residual_eval_plants`).
+        The held-out plants of a residual run and of one with ``domain_randomization``
+        (:func:`agents.rl.callbacks.eval_plants`); None: the evaluation env's plant alone.
     """
 
     base: PendubotSB3VecEnv | RandomizedSB3VecEnv
@@ -262,16 +267,24 @@ def make_envs(opts: TrainOptions, run: RunConfig) -> Envs:
 def _batched_env(
     opts: TrainOptions, run: RunConfig
 ) -> tuple[PendubotSB3VecEnv | RandomizedSB3VecEnv, VecEnv, list[PendubotParams] | None]:
-    """The batched training env, the same with the wrappers that go under the monitor (a
-    residual agent's, an observation history's integral), and a residual run's held-out
-    plants (None for the others)."""
+    """The batched training env (randomised plants and references for a residual agent and
+    with ``domain_randomization``), the same with the wrappers that go under the monitor (a
+    residual agent's, an observation history's integral), and the held-out plants of a run
+    on randomised plants (None for the others)."""
     hp, n_envs, train_kwargs = run.hp, run.n_envs, run.train_kwargs
     eval_plants: list[PendubotParams] | None = None
     try:
         # no per-step info (10-30x faster at 256 envs); the monitor's keys at episode ends
         base: PendubotSB3VecEnv | RandomizedSB3VecEnv
         inner: VecEnv
-        if opts.residual is None:
+        if run.randomization is not None:
+            dr = run.randomization
+            base = inner = RandomizedSB3VecEnv(
+                n_envs, full_info=False, episode_info=True, **dr.vec_env_kwargs(), **train_kwargs
+            )
+            plants = dr.plant_ranges()
+            eval_plants = callbacks.eval_plants(dr.eval_plants, base.template.params, **plants)
+        elif opts.residual is None:
             base = inner = PendubotSB3VecEnv(
                 n_envs, full_info=False, episode_info=True, **train_kwargs
             )
@@ -592,8 +605,9 @@ class _Experiment:
         assert isinstance(self.model, OffPolicyAlgorithm)
         if data is None or len(data) < opts.prefill:
             dt = float(train_kwargs.get("dt", 0.01))
-            assert isinstance(self.envs.base, PendubotSB3VecEnv)
-            tau_max = float(self.envs.base.batch.params.tau_max)
+            base = self.envs.base  # the nominal plant's limit (also under randomisation)
+            nominal = base.template if isinstance(base, RandomizedSB3VecEnv) else base.batch
+            tau_max = float(nominal.params.tau_max)
             expert = make_bc_expert(bc_cfg, dt=dt, tau_max=tau_max)
             steps = math.ceil(opts.prefill / bc_cfg.n_envs)
             data = collect_transitions(
