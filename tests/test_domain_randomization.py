@@ -211,3 +211,92 @@ def test_the_variant_file_is_the_default_randomisation_with_a_source_for_every_v
     ]
     assert len(lines) == len(DEFAULT_RANDOMIZATION)
     assert all(" # ours: " in line for line in lines)
+
+
+# ------------------------------------------------------------------------- the sweep
+@pytest.mark.parametrize(
+    ("configs", "message"),
+    [
+        (["ppo"], "must be ALGO=FILE"),
+        (["dqn={variant}"], "--config dqn="),
+        (["sac={variant}"], "sac is not in --algos (ppo)"),
+        (["ppo={variant}", "PPO={variant}"], "ppo given twice"),
+        (["ppo={missing}"], "not found"),
+        (["ppo={bad}"], "unknown key(s) ['plant']"),
+        (["ppo={bc}"], "no 'bc' settings"),
+        # checked as pendubot train checks it, before the first job (not in every job)
+        (["ppo={badhp}"], "net_arch.pi[0] must be an integer >= 1"),
+        (["ppo={groups}"], "groups (3) must divide n_envs (256)"),
+    ],
+)
+def test_sweep_config_errors_are_one_line_exit_2_before_any_job(tmp_path, capsys, configs, message):
+    from agents.cli import main
+
+    bad = tmp_path / "bad.yml"
+    bad.write_text("domain_randomization: {plant: 0.2}\n")
+    bc = tmp_path / "bc.json"
+    bc.write_text(json.dumps({"bc": {"epochs": 2}}))
+    badhp = tmp_path / "badhp.json"
+    badhp.write_text(json.dumps({"policy_kwargs": {"net_arch": [-1]}}))
+    groups = tmp_path / "groups.yml"
+    groups.write_text("domain_randomization: {groups: 3}\n")
+    paths = {"variant": VARIANT, "missing": tmp_path / "none.yml", "bad": bad, "bc": bc,
+             "badhp": badhp, "groups": groups}  # fmt: skip
+    args = []
+    for c in configs:
+        args += ["--config", c.format(**paths)]
+    out = tmp_path / "sweep"
+    rc = main(["sweep", "--algos", "ppo", "--seeds", "0", *args, "--out", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and err.count("\n") == 0 and message in err, err
+    assert err.startswith("pendubot sweep: error:")
+    assert not out.exists()
+
+
+def test_sweep_config_reaches_the_grid_identity(tmp_path, monkeypatch):
+    import agents.rl.sweep as sweep
+    from agents.cli import main
+
+    got = {}
+
+    def fake_run_sweep(spec, **kw):
+        got["spec"] = spec
+        return sweep.SweepOutcome(results=[], wall_time=0.0)
+
+    monkeypatch.setattr(sweep, "run_sweep", fake_run_sweep)
+    argv = ["sweep", "--algos", "ppo,td3", "--seeds", "0,1", "--config", f"ppo={VARIANT}",
+            "--out", str(tmp_path / "s")]  # fmt: skip
+    assert main(argv) == 0
+    spec = got["spec"]
+    assert spec.config == {"ppo": read_config(VARIANT)}
+    hps = spec.identity()["hyperparameters"]
+    assert hps["ppo"]["domain_randomization"] == DEFAULT_RANDOMIZATION
+    assert "domain_randomization" not in hps["td3"]
+    # the variant is another grid than the plain entry: its jobs have another identity
+    plain = sweep.SweepSpec(algos=("ppo",), seeds=(0,), out=tmp_path / "p")
+    assert sweep.job_digest(spec.identity(), "ppo") != sweep.job_digest(plain.identity(), "ppo")
+
+
+@pytest.mark.slow
+def test_a_sweep_job_trains_with_the_configs_randomisation(tmp_path):
+    from agents.rl.sweep import SweepSpec, read_configs, run_sweep
+
+    variant = tmp_path / "variant.yml"
+    variant.write_text(
+        "PendubotTrack-v2:\n"
+        "  n_steps: 32\n  batch_size: 64\n  n_epochs: 1\n  n_envs: 4\n"
+        '  policy_kwargs: "dict(net_arch=[8, 8])"\n'
+        "  env_kwargs: {episode_duration: 0.2}\n"
+        "  domain_randomization: {groups: 2, eval_plants: 1}\n"
+    )
+    config = read_configs([f"ppo={variant}"], ("ppo",))
+    spec = SweepSpec(algos=("ppo",), seeds=(0,), out=tmp_path / "s", timesteps=128,
+                     config=config, eval_episodes=1, eval_freq=128, eval_duration=0.3,
+                     suite="none")  # fmt: skip
+    outcome = run_sweep(spec, workers=1)
+    assert outcome.count("complete") == 1, outcome.results
+    run = tmp_path / "s" / "ppo" / "s0"
+    result = json.loads((run / "result.json").read_text())
+    assert result["hyperparameters"]["domain_randomization"]["groups"] == 2
+    grid = json.loads((tmp_path / "s" / "sweep.json").read_text())
+    assert grid["hyperparameters"]["ppo"]["domain_randomization"]["eval_plants"] == 1

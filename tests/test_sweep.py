@@ -346,7 +346,9 @@ def test_the_wall_clock_budget_ends_a_run_as_planned(tmp_path):
 def test_a_grid_completes_when_a_worker_dies_mid_job_and_failed_jobs_are_recorded(tmp_path):
     """Two local workers; one is killed (SIGKILL) once its job has a checkpoint: the scheduler
     runs the job again on the restarted worker, which resumes it; every job has exactly one
-    result. td3's jobs fail (a layer of -1 units) and are recorded, the others go on."""
+    result. td3's jobs fail (0 RK4 substeps, which the env refuses when the job builds it;
+    hyperparameters that checks.py refuses never start a job) and are recorded, the others go
+    on."""
     import os
     import signal
     import time
@@ -358,7 +360,7 @@ def test_a_grid_completes_when_a_worker_dies_mid_job_and_failed_jobs_are_recorde
         tmp_path / "sweep",
         algos=("ppo", "td3"),
         timesteps=1536,
-        config={"ppo": TINY["ppo"], "td3": {**TINY["td3"], "policy_kwargs": {"net_arch": [-1]}}},
+        config={"ppo": TINY["ppo"], "td3": {**TINY["td3"], "env_kwargs": {"substeps": 0}}},
     )
     killed = {}
 

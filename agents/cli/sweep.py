@@ -3,8 +3,14 @@
 ::
 
     pendubot sweep --algos ppo,sac,td3 --seeds 0,1,2,3,4 [--timesteps N | --budget-minutes M]
-                   [--workers K] [--scheduler tcp://HOST:PORT] --out DIR [--quiet]
+                   [--config ALGO=FILE ...] [--workers K] [--scheduler tcp://HOST:PORT]
+                   --out DIR [--quiet]
     pendubot sweep --report DIR [DIR ...] [--out REPORT_DIR] [--at-steps N] [--at-minutes M]
+
+``--config ALGO=FILE`` (repeatable, one per algorithm) overrides ``ALGO``'s hyperparameters
+as ``pendubot train --config FILE`` does (:func:`agents.rl.sweep.read_configs`): a variant,
+such as ``agents/hyperparams/variants/ppo_dr.yml`` (domain randomisation), is a grid of its
+own.
 
 The grid's jobs run in :func:`agents.rl.sweep.run_sweep`; the report is
 :func:`agents.rl.sweep_report.write_report`. ``docs/sweep.md`` has the protocol, the resume
@@ -44,6 +50,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="wall-clock minutes of one core per job",
     )
     parser.add_argument("--env", default=ENV_ID_V2, choices=sorted(ENV_KWARGS), dest="env_id")
+    parser.add_argument(
+        "--config",
+        action="append",
+        default=[],
+        metavar="ALGO=FILE",
+        dest="configs",
+        help="override ALGO's hyperparameters with FILE, as pendubot train --config does "
+        "(JSON, a YAML mapping, or a Zoo YAML file keyed by env id); repeatable, one per "
+        "algorithm of --algos",
+    )
     parser.add_argument(
         "--eval-episodes",
         type=int,
@@ -114,8 +130,8 @@ def _log(line: str) -> None:
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``pendubot sweep``."""
     if args.report is not None:
-        if args.algos or args.seeds:
-            raise UsageError("--report DIR takes no grid options (--algos, --seeds)")
+        if args.algos or args.seeds or args.configs:
+            raise UsageError("--report DIR takes no grid options (--algos, --seeds, --config)")
         from agents.rl.sweep_report import write_report
 
         path = write_report(
@@ -136,15 +152,17 @@ def run(args: argparse.Namespace) -> int:
     ]
     if missing:
         raise UsageError(f"needs {', '.join(missing)} (or --report DIR)")
-    from agents.rl.sweep import SweepSpec, parse_list, run_sweep
+    from agents.rl.sweep import SweepSpec, parse_list, read_configs, run_sweep
 
+    algos = tuple(a.lower() for a in parse_list(args.algos, "--algos"))
     spec = SweepSpec(
-        algos=tuple(a.lower() for a in parse_list(args.algos, "--algos")),
+        algos=algos,
         seeds=parse_list(args.seeds, "--seeds", int),
         out=args.out,
         timesteps=args.timesteps,
         budget_minutes=args.budget_minutes,
         env_id=args.env_id,
+        config=read_configs(args.configs, algos, args.env_id),
         eval_episodes=args.eval_episodes,
         suite=args.suite,
     )

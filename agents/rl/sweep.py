@@ -65,7 +65,8 @@ from agents.algos import get_algo
 from agents.outputs import RunInUseError, UsageError, dumps_json, signals_as_interrupt, write_json
 from agents.rl.callbacks import EVAL_SEED, checkpoint_score
 from agents.rl.checkpoint import CHECKPOINT_DIR
-from agents.rl.config import TrainOptions, load_hyperparams
+from agents.rl.checks import check_hyperparams
+from agents.rl.config import TrainOptions, load_hyperparams, randomization, read_config
 from agents.rl.train import TrainingInterrupted, train
 from pendubot_env import ENV_ID_V2, ENV_KWARGS
 
@@ -83,6 +84,7 @@ __all__ = [
     "job_result",
     "merge_grids",
     "parse_list",
+    "read_configs",
     "read_results",
     "request_stop",
     "run_job",
@@ -118,6 +120,34 @@ def versions() -> dict[str, str]:
     }
 
 
+def read_configs(
+    items: Sequence[str], algos: Sequence[str], env_id: str = ENV_ID_V2
+) -> dict[str, dict[str, Any]]:
+    """``--config ALGO=FILE`` items as ``{algo: overrides}``: each ``FILE`` read as
+    ``pendubot train --config`` reads it (:func:`agents.rl.config.read_config`, the ``env_id``
+    entry of a Zoo file), each ``ALGO`` one of ``algos``, at most once. A problem is a
+    one-line :class:`~agents.outputs.UsageError` naming the item."""
+    out: dict[str, dict[str, Any]] = {}
+    for item in items:
+        algo, sep, path = str(item).partition("=")
+        algo = algo.strip().lower()
+        if not sep or not algo or not path:
+            raise UsageError(f"--config must be ALGO=FILE, got {item!r}")
+        try:
+            get_algo(algo)
+        except ValueError as err:
+            raise UsageError(f"--config {item}: {err}") from None
+        if algo not in algos:
+            raise UsageError(f"--config {item}: {algo} is not in --algos ({','.join(algos)})")
+        if algo in out:
+            raise UsageError(f"--config: {algo} given twice")
+        try:
+            out[algo] = read_config(Path(path), env_id)
+        except (OSError, ValueError, TypeError) as err:
+            raise UsageError(f"--config {item}: {err}") from None
+    return out
+
+
 def parse_list(text: str, what: str, kind: Callable[[str], Any] = str) -> tuple[Any, ...]:
     """``"a,b,c"`` as a tuple (``kind`` of each item); empty items or duplicates are errors."""
     items = [t.strip() for t in str(text).split(",")]
@@ -139,7 +169,9 @@ class SweepSpec:
     """The grid of a sweep (validated on construction: :class:`~agents.outputs.UsageError`).
 
     ``config`` maps an algorithm to overrides of its hyperparameters (what ``--config`` is
-    to ``pendubot train``); ``eval_*`` are :class:`agents.rl.config.TrainOptions`'s.
+    to ``pendubot train``; the command's ``--config ALGO=FILE``, :func:`read_configs`), which
+    enter the grid's identity with the resolved hyperparameters; ``eval_*`` are
+    :class:`agents.rl.config.TrainOptions`'s.
     """
 
     algos: tuple[str, ...]
@@ -196,8 +228,13 @@ class SweepSpec:
         """Each algorithm's resolved hyperparameters (file entry and overrides)."""
         out = {}
         for algo in self.algos:
+            over = dict(self.config.get(algo, {}))
+            if "bc" in over:  # a sweep's jobs clone no expert
+                raise UsageError(f"{algo}: a sweep's config takes no 'bc' settings (no --bc)")
             try:
-                hp, _ = load_hyperparams(algo, dict(self.config.get(algo, {})), self.env_id)
+                hp, _ = load_hyperparams(algo, over, self.env_id)
+                check_hyperparams(algo, hp, timesteps=self.timesteps)
+                randomization(hp)
             except (ValueError, TypeError) as err:
                 raise UsageError(f"{algo}: {err}") from None
             out[algo] = hp
