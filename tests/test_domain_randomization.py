@@ -143,6 +143,35 @@ def _assert_within_ranges(params: PendubotParams, exo=None) -> None:
         assert dr["amplitude"][0] <= exo.amplitude <= dr["amplitude"][1]
 
 
+def test_with_nothing_to_draw_the_training_env_steps_as_the_nominal_one_within_a_block():
+    """The option's plumbing adds nothing but the draws: with empty ranges and the env's
+    reference, ``RandomizedSB3VecEnv`` (2 groups) gives the nominal ``PendubotSB3VecEnv``'s
+    observations, rewards and dones bit for bit, from the same seed and actions, until its
+    first block ends (200 steps of a 2-s episode), where every row restarts."""
+    import numpy as np
+
+    from agents.rl.vec_env import PendubotSB3VecEnv
+    from pendubot_env import ENV_ID_V2, ENV_KWARGS
+
+    dr = TrainingRandomization.from_hyperparam(
+        {"scale_ranges": {}, "tied": {}, "value_ranges": {}, "alpha": None, "amplitude": None,
+         "groups": 2}
+    )  # fmt: skip
+    assert dr is not None
+    kw = {**ENV_KWARGS[ENV_ID_V2], "episode_duration": 2.0}
+    nominal = PendubotSB3VecEnv(8, full_info=False, episode_info=True, **kw)
+    drawn = RandomizedSB3VecEnv(8, full_info=False, episode_info=True, **dr.vec_env_kwargs(), **kw)
+    nominal.seed(3)
+    drawn.seed(3)
+    assert np.array_equal(nominal.reset(), drawn.reset())
+    rng = np.random.default_rng(0)
+    for _ in range(199):
+        act = rng.uniform(-1, 1, (8, 1)).astype(np.float32)
+        a, b = nominal.step(act), drawn.step(act)
+        for x, y in zip(a[:3], b[:3], strict=True):
+            assert np.array_equal(x, y)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("algo", ["ppo", "sac"])
 def test_a_tiny_training_runs_on_randomised_tasks_and_evaluates_on_perturbed_plants(
