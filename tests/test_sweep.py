@@ -404,7 +404,9 @@ def test_a_grid_completes_when_a_worker_dies_mid_job_and_failed_jobs_are_recorde
     for seed in (0, 1):
         res = json.loads((spec.out / "td3" / f"s{seed}" / RESULT_FILE).read_text())
         assert res["status"] == "failed" and res["error"] and "\n" not in res["error"]
-    assert elapsed < 120, elapsed
+    # a guard against a grid that waits forever for the killed job, not a speed claim: the
+    # test takes about 60 s on a quiet machine and up to 170 s with both cores loaded
+    assert elapsed < 600, elapsed
 
 
 def test_sigterm_checkpoints_the_running_job_and_the_same_command_completes_it(tmp_path):
