@@ -9,7 +9,7 @@
 # written out so that the grid's identity (sweep.json) holds the ranges. docs/rl.md, "Domain
 # randomisation", says what is drawn, when, and what it costs.
 PendubotTrack-v2:
-  domain_randomization:
+  domain_randomization:  # ours: the package's option (no Zoo key), with the ranges below
     scale_ranges: {m1: [0.8, 1.2], m2: [0.8, 1.2], l1: [0.8, 1.2], l2: [0.8, 1.2], I1: [0.8, 1.6], I2: [0.8, 1.6]}  # ours: masses and link lengths +-20 %, inertias x[0.8, 1.6] as the residual agent's (agents/policies/residual.py, TRAIN_RANDOMIZATION): they hold suite v1's perturbed plants (masses x0.8 and x1.2, inertias x1.5)
     tied: {lc1: l1, lc2: l2}  # ours: each link's centre of mass moves with its length, as a scaled link's does (drawn on its own, l1 x0.8 with lc1 x1.2 would put it beyond the link's end, lc1 > l1); lc2 then spans x[0.8, 1.2], which holds suite v1's lc2 x1.1
     value_ranges: {mu1: [0.0, 0.015], mu2: [0.0, 0.015]}  # ours: viscous friction, N m s, as the residual agent's (TRAIN_RANDOMIZATION); the nominal model has none, so a factor cannot vary it; holds suite v1's 0.01

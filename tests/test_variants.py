@@ -1,0 +1,59 @@
+"""The variant files of ``agents/hyperparams/variants/``: each is a valid set of overrides of
+its algorithm's entry (what ``pendubot sweep --config ALGO=FILE`` would run), every value
+names its source, and each changes what its comments say it changes and nothing else."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from agents.rl.config import load_hyperparams, read_config
+from agents.zoo import read_hyperparams_file
+
+VARIANTS = Path(__file__).resolve().parents[1] / "agents" / "hyperparams" / "variants"
+FILES = sorted(VARIANTS.glob("*.yml"))
+
+
+def test_there_are_variant_files():
+    assert {"ppo_dr.yml", "ppo_narrow.yml", "ppo_big.yml", "ppo_lowstd.yml"} <= {
+        f.name for f in FILES
+    }
+
+
+@pytest.mark.parametrize("path", FILES, ids=lambda p: p.name)
+def test_a_variant_overrides_its_algorithms_entry_with_sourced_values(path):
+    algo = path.stem.split("_")[0]
+    overrides = read_config(path)
+    assert overrides, "a variant with no override"
+    _, sources = load_hyperparams(algo, overrides)
+    for key in overrides:
+        assert sources[key] == "--config"
+    # each value line carries its source, as the entries' files do
+    values, comments = read_hyperparams_file(path)["PendubotTrack-v2"]
+    assert set(comments) == set(values)
+    for key, comment in comments.items():
+        assert comment and ("ours" in comment or "Zoo" in comment), (path.name, key)
+
+
+def test_the_precision_variants_change_one_thing_each():
+    base, _ = load_hyperparams("ppo")
+
+    def changed(name):
+        hp, _ = load_hyperparams("ppo", read_config(VARIANTS / name))
+        return {k for k in set(hp) | set(base) if hp.get(k) != base.get(k)}, hp
+
+    keys, narrow = changed("ppo_narrow.yml")
+    assert keys == {"env_kwargs"}
+    assert narrow["env_kwargs"] == {**base["env_kwargs"], "tracking_scale": 0.03}
+    keys, big = changed("ppo_big.yml")
+    pk = {k: v for k, v in big["policy_kwargs"].items() if k != "net_arch"}
+    assert keys == {"policy_kwargs"} and pk == {
+        k: v for k, v in base["policy_kwargs"].items() if k != "net_arch"
+    }
+    assert big["policy_kwargs"]["net_arch"] == {"pi": [256, 256], "vf": [256, 256]}
+    keys, low = changed("ppo_lowstd.yml")
+    assert keys == {"policy_kwargs"} and low["policy_kwargs"] == {
+        **base["policy_kwargs"],
+        "log_std_init": -2.0,
+    }
