@@ -226,6 +226,7 @@ def table(results: dict[str, Any]) -> str:
     lines.append(
         f"{prov['date']}, commit {prov['commit']}, CPU {prov['cpu']}, cores "
         f"{prov['cpu_affinity']}, load average {prov['load_average']} at the start, "
+        f"{results.get('load_average_after_throughput', '?')} after the timed runs, "
         f"{results.get('load_average_end', '?')} at the end; learning: "
         f"{sorted(steps)} env-steps, seed {results.get('seed')}, "
         f"{results.get('eval_starts')} held-out starts; versions {prov['versions']}"
@@ -254,18 +255,22 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "learning": [],
     }
     results["provenance"]["versions"].update(_more_versions())
-    for algo in args.algos:
-        for backend in args.backends:
-            for n_envs, grad in () if args.no_throughput else SETTINGS:
-                r = throughput(algo, backend, n_envs, grad, args.throughput_steps)
-                results["throughput"].append(r)
-                print(f"{algo} {backend} n_envs {n_envs}: {r['env_steps_per_s']:.0f} env-steps/s")
-                _save(args.json, results)
-            if args.learn_steps > 0:
-                r = learning(algo, backend, args.learn_steps, args.seed, args.eval_starts)
-                results["learning"].append(r)
-                print(f"{algo} {backend} learning: {r}")
-                _save(args.json, results)
+    runs = [(a, b) for a in args.algos for b in args.backends]
+    # every timed window first (short), then the learning runs, whose score does not depend
+    # on the machine's load
+    for algo, backend in runs:
+        for n_envs, grad in () if args.no_throughput else SETTINGS:
+            r = throughput(algo, backend, n_envs, grad, args.throughput_steps)
+            results["throughput"].append(r)
+            print(f"{algo} {backend} n_envs {n_envs}: {r['env_steps_per_s']:.0f} env-steps/s")
+            _save(args.json, results)
+    results["load_average_after_throughput"] = round(os.getloadavg()[0], 2)
+    for algo, backend in runs:
+        if args.learn_steps > 0:
+            r = learning(algo, backend, args.learn_steps, args.seed, args.eval_starts)
+            results["learning"].append(r)
+            print(f"{algo} {backend} learning: {r}")
+            _save(args.json, results)
     results["load_average_end"] = round(os.getloadavg()[0], 2)
     _save(args.json, results)
     print(table(results))
