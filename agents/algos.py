@@ -1,4 +1,5 @@
-"""The one table of RL algorithms: name -> SB3 class, hyperparameter file, actor, replay buffer.
+"""The one table of RL algorithms: name -> class, hyperparameter file, actor, replay buffer,
+back-end.
 
 ``pendubot train``, :func:`agents.policies.sb3_models.load_agent`, the ``ALGO:PATH`` policy names of
 :mod:`agents.policies.registry`, behaviour cloning (:mod:`agents.rl.imitation`) and ``pendubot
@@ -6,8 +7,17 @@ tune`` all read :data:`ALGORITHMS`; nothing else lists algorithms. The names are
 (``rl_zoo3.utils.ALGOS``: RecurrentPPO is ``ppo_lstm``), so that ``--algo`` means the same in
 ``pendubot train`` and ``python -m rl_zoo3.train`` and one hyperparameter file serves both.
 
-This module imports neither stable-baselines3 nor torch (the policy names work without the RL
-extra); :meth:`AlgoSpec.sb3_class` imports the class on first use.
+Two back-ends (:data:`BACKENDS`): ``sb3``, the torch algorithms of stable-baselines3 and
+sb3-contrib (the ``rl`` extra), and ``sbx``, the JAX re-implementations of SBX (``sbx-rl``, the
+``sbx`` extra) of the off-policy ones, named ``sbx_sac``, ``sbx_td3``, ``sbx_tqc`` and
+``sbx_crossq``. An SBX model is another file (JAX parameters, not torch weights:
+:mod:`agents.policies.sbx_models`), so it has its own name: ``ALGO:PATH`` says which loader
+reads the file. The RL Zoo runs SBX under its SB3 names (SBX's ``train_sbx.py`` puts the SBX
+classes into ``rl_zoo3.ALGOS``): ``agents/hyperparams/sbx_sac.yml`` is a Zoo file for
+``--algo sac`` there, as ``sac.yml`` is for the Zoo's own SAC.
+
+This module imports neither stable-baselines3, torch nor jax (the policy names work without the
+RL extra); :meth:`AlgoSpec.sb3_class` imports the class on first use.
 
 Adding an algorithm whose actor is one of :data:`ACTOR_KINDS` is one entry here and one
 hyperparameter file ``agents/hyperparams/NAME.yml`` (``docs/architecture.md``).
@@ -19,7 +29,7 @@ import importlib
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["ACTOR_KINDS", "ALGORITHMS", "ALGO_NAMES", "AlgoSpec", "get_algo"]
+__all__ = ["ACTOR_KINDS", "ALGORITHMS", "ALGO_NAMES", "BACKENDS", "AlgoSpec", "get_algo"]
 
 #: How the deterministic action (for evaluation) and behaviour cloning reach the actor:
 #:
@@ -37,6 +47,22 @@ __all__ = ["ACTOR_KINDS", "ALGORITHMS", "ALGO_NAMES", "AlgoSpec", "get_algo"]
 #:     (RecurrentPPO); no behaviour cloning (it would need sequences of the expert's data).
 ACTOR_KINDS = ("gaussian", "squashed", "deterministic", "recurrent")
 
+#: Where an algorithm's implementation comes from, and the extra that installs it:
+#:
+#: ``sb3``
+#:     stable-baselines3 / sb3-contrib (torch): ``pip install 'pendubot[rl]'``.
+#: ``sbx``
+#:     SBX (``sbx-rl``, JAX): ``pip install 'pendubot[rl,sbx]'``. The training loop, the replay
+#:     buffer and the ``VecEnv`` are SB3's; the networks, their updates and the model file are
+#:     JAX's. The deterministic action is the SBX policy's own (``predict``); no behaviour
+#:     cloning (it trains torch actors).
+BACKENDS = ("sb3", "sbx")
+_EXTRAS = {
+    "stable_baselines3": ("rl", "stable-baselines3"),
+    "sb3_contrib": ("rl", "sb3-contrib"),
+    "sbx": ("rl,sbx", "sbx-rl and jax"),
+}
+
 
 @dataclass(frozen=True)
 class AlgoSpec:
@@ -47,7 +73,7 @@ class AlgoSpec:
     name : str
         ``--algo`` and the ``ALGO:PATH`` prefix; the RL Zoo's name.
     cls : str
-        ``"module:Class"`` of the SB3 (or sb3-contrib) algorithm.
+        ``"module:Class"`` of the algorithm (stable-baselines3, sb3-contrib or sbx).
     policy : str
         The policy alias built by ``pendubot train`` and rebuilt by the loader.
     hyperparams : str
@@ -56,6 +82,8 @@ class AlgoSpec:
         One of :data:`ACTOR_KINDS`.
     replay_buffer : bool
         Off-policy (replay pre-fill, ``train_freq``/``gradient_steps`` scaled to the envs).
+    backend : str
+        One of :data:`BACKENDS`.
     """
 
     name: str
@@ -64,26 +92,38 @@ class AlgoSpec:
     hyperparams: str
     actor: str
     replay_buffer: bool
+    backend: str = "sb3"
 
     def __post_init__(self) -> None:
         if self.actor not in ACTOR_KINDS:
             raise ValueError(f"{self.name}: actor must be one of {ACTOR_KINDS}, got {self.actor!r}")
+        if self.backend not in BACKENDS:
+            raise ValueError(
+                f"{self.name}: backend must be one of {BACKENDS}, got {self.backend!r}"
+            )
+
+    @property
+    def module(self) -> str:
+        """The module that defines :attr:`cls` (``"sbx"``, ``"sb3_contrib"``, ...)."""
+        return self.cls.partition(":")[0]
 
     def sb3_class(self) -> Any:
-        """The algorithm class (imports stable-baselines3 / sb3-contrib)."""
+        """The algorithm class (imports stable-baselines3, sb3-contrib or sbx and jax)."""
         module, _, name = self.cls.partition(":")
         try:
             return getattr(importlib.import_module(module), name)
         except ImportError as exc:
-            extra = "rl" if module.startswith("stable_baselines3") else "rl (sb3-contrib)"
+            extra, what = _EXTRAS.get(module.split(".")[0], ("rl", module))
             raise ImportError(
-                f"algorithm {self.name} needs {module}: pip install 'pendubot[rl]' ({extra}): {exc}"
+                f"algorithm {self.name} needs {module}: pip install 'pendubot[{extra}]' "
+                f"({what}): {exc}"
             ) from exc
 
     @property
     def supports_bc(self) -> bool:
-        """Behaviour cloning reaches this actor (every kind but ``recurrent``)."""
-        return self.actor != "recurrent"
+        """Behaviour cloning reaches this actor (every SB3 kind but ``recurrent``; not SBX's
+        JAX actors)."""
+        return self.actor != "recurrent" and self.backend == "sb3"
 
 
 _ENTRIES = (
@@ -100,6 +140,12 @@ _ENTRIES = (
         "recurrent",
         False,
     ),
+    # SBX (JAX): the off-policy algorithms again, faster on this CPU (docs/rl.md, "The SBX
+    # back-end": benchmarks/bench_offpolicy.py)
+    AlgoSpec("sbx_sac", "sbx:SAC", "MlpPolicy", "sbx_sac.yml", "squashed", True, "sbx"),
+    AlgoSpec("sbx_td3", "sbx:TD3", "MlpPolicy", "sbx_td3.yml", "deterministic", True, "sbx"),
+    AlgoSpec("sbx_tqc", "sbx:TQC", "MlpPolicy", "sbx_tqc.yml", "squashed", True, "sbx"),
+    AlgoSpec("sbx_crossq", "sbx:CrossQ", "MlpPolicy", "sbx_crossq.yml", "squashed", True, "sbx"),
 )
 
 #: Algorithm name -> its entry, in table order.

@@ -1,4 +1,4 @@
-"""Saving and loading Stable-Baselines3 agents for ``PendubotTrack-v0``.
+"""Saving and loading Stable-Baselines3 (and SBX) agents for ``PendubotTrack-v0``.
 
 A model written by :func:`save_agent` (``pendubot train`` uses it) is an ordinary SB3 zip
 with one extra member, ``pendubot.json``: the env id, the env's keyword arguments, the
@@ -6,6 +6,12 @@ observation and action spaces, the algorithm, the policy's keyword arguments in 
 and, if the training used ``VecNormalize``, its observation statistics. One file is thus a
 self-contained agent: :func:`load_agent` checks it against the installed env and returns a
 :class:`SB3Agent` whose ``predict`` takes *raw* observations.
+
+An SBX (JAX) model (the ``sbx_*`` algorithms, :data:`agents.algos.BACKENDS`) is a zip of the same
+``pendubot.json`` and its networks' states in msgpack (:mod:`agents.policies.sbx_models`):
+:func:`save_agent` writes it, :func:`read_metadata` and :func:`load_agent` check and load it as
+they do an SB3 zip, with the same one-line errors. A file written by SBX's own ``save`` (its
+JAX parameters pickled inside ``data``, no ``pendubot.json``) is refused with a line saying so.
 
 Security
 --------
@@ -28,8 +34,9 @@ import dataclasses
 import json
 import math
 import pickle
+import sys
 import zipfile
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -71,10 +78,35 @@ __all__ = [
     "spec_of",
 ]
 
-#: Algorithm name -> SB3 class (from the registry, :data:`agents.algos.ALGORITHMS`).
-ALGOS: dict[str, type[BaseAlgorithm]] = {n: s.sb3_class() for n, s in ALGORITHMS.items()}
+
+class _Classes(Mapping[str, type[BaseAlgorithm]]):
+    """Algorithm name -> class: the SB3 ones imported now, the SBX ones (jax) on first use."""
+
+    def __init__(self) -> None:
+        self._cache = {n: s.sb3_class() for n, s in ALGORITHMS.items() if s.backend == "sb3"}
+
+    def __getitem__(self, name: str) -> type[BaseAlgorithm]:
+        if name not in self._cache:
+            self._cache[name] = ALGORITHMS[name].sb3_class()
+        return self._cache[name]
+
+    def __contains__(self, name: object) -> bool:
+        return name in ALGORITHMS
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(ALGORITHMS)
+
+    def __len__(self) -> int:
+        return len(ALGORITHMS)
+
+
+#: Algorithm name -> class (from the registry, :data:`agents.algos.ALGORITHMS`); an SBX class
+#: is imported (with jax) when first looked up.
+ALGOS: Mapping[str, type[BaseAlgorithm]] = _Classes()
 #: Name of the metadata member inside the model zip.
 METADATA_NAME = "pendubot.json"
+#: The member of an SBX model zip with its networks' states (:mod:`agents.policies.sbx_models`).
+SBX_STATE_NAME = "sbx_state.msgpack"
 #: Version of the metadata layout.
 METADATA_FORMAT = 1
 #: Directory of the agents shipped with the package, and its manifest.
@@ -126,16 +158,25 @@ def env_kwargs_to_json(env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
-def policy_kwargs_to_json(policy_kwargs: Mapping[str, Any]) -> dict[str, Any]:
-    """SB3 ``policy_kwargs`` with the activation class replaced by its name (JSON only)."""
+def _activations(backend: str) -> Mapping[str, Any]:
+    """Activation names -> torch classes (SB3) or flax functions (SBX)."""
+    if backend == "sbx":
+        from agents.policies.sbx_models import ACTIVATIONS
+
+        return ACTIVATIONS
+    return _ACTIVATIONS
+
+
+def policy_kwargs_to_json(policy_kwargs: Mapping[str, Any], backend: str = "sb3") -> dict[str, Any]:
+    """SB3 ``policy_kwargs`` with the activation class replaced by its name (JSON only);
+    ``backend`` ``"sbx"``: SBX's, whose activation is a flax function."""
+    table = _activations(backend)
     out: dict[str, Any] = {}
     for key, value in policy_kwargs.items():
         if key == "activation_fn":
-            names = [n for n, cls in _ACTIVATIONS.items() if cls is value]
+            names = [n for n, cls in table.items() if cls is value]
             if not names:
-                raise TypeError(
-                    f"unsupported activation_fn {value!r}; use one of {list(_ACTIVATIONS)}"
-                )
+                raise TypeError(f"unsupported activation_fn {value!r}; use one of {list(table)}")
             out[key] = names[0]
         else:
             json.dumps(value)  # raises TypeError for anything that is not plain data
@@ -143,14 +184,15 @@ def policy_kwargs_to_json(policy_kwargs: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
-def policy_kwargs_from_json(data: Mapping[str, Any]) -> dict[str, Any]:
+def policy_kwargs_from_json(data: Mapping[str, Any], backend: str = "sb3") -> dict[str, Any]:
     """Inverse of :func:`policy_kwargs_to_json`."""
     out = dict(data)
     if "activation_fn" in out:
+        table = _activations(backend)
         name = out["activation_fn"]
-        if name not in _ACTIVATIONS:
-            raise ValueError(f"activation_fn must be one of {list(_ACTIVATIONS)}, got {name!r}")
-        out["activation_fn"] = _ACTIVATIONS[name]
+        if name not in table:
+            raise ValueError(f"activation_fn must be one of {list(table)}, got {name!r}")
+        out["activation_fn"] = table[name]
     return out
 
 
@@ -247,6 +289,7 @@ def save_agent(
         The written file.
     """
     algo = _check_algo(algo)
+    backend = ALGORITHMS[algo].backend
     if env_id not in ENV_KWARGS:
         raise ValueError(f"env_id must be one of {sorted(ENV_KWARGS)}, got {env_id!r}")
     if not isinstance(model, ALGOS[algo]):
@@ -271,10 +314,12 @@ def save_agent(
         "env_kwargs": env_kwargs_to_json(env_kwargs),
         "observation_space": _model_space(model.observation_space, "observation_space"),
         "action_space": _model_space(model.action_space, "action_space"),
-        "policy_kwargs": policy_kwargs_to_json(model.policy_kwargs),
+        "policy_kwargs": policy_kwargs_to_json(model.policy_kwargs, backend),
         "obs_normalization": norm,
         "extra": dict(extra or {}),
     }
+    if backend != "sb3":
+        meta["backend"] = backend
     if residual_bound is not None:
         meta["residual"] = residual_metadata(check_bound(residual_bound), residual_gate)
     if observation_history is not None:
@@ -285,6 +330,11 @@ def save_agent(
     # the SB3 zip and its metadata go to a temporary file that replaces ``path`` only when
     # both are complete: an interrupt never leaves a model that load_agent rejects
     with atomic_path(path) as tmp:
+        if backend == "sbx":  # the networks' states in msgpack, no pickle (sbx_models)
+            from agents.policies.sbx_models import write_sbx
+
+            write_sbx(model, tmp, {METADATA_NAME: text})
+            return path
         model.save(tmp)
         with zipfile.ZipFile(tmp, "a", compression=zipfile.ZIP_DEFLATED) as archive:
             archive.writestr(METADATA_NAME, text)
@@ -297,12 +347,14 @@ def _check_algo(algo: str) -> str:
 
 
 def spec_of(model: BaseAlgorithm) -> AlgoSpec:
-    """The registry entry of ``model``'s class (``TypeError`` for a class not in it)."""
+    """The registry entry of ``model``'s class (``TypeError`` for a class not in it); an
+    algorithm whose module is not imported yet (SBX before its first use) is none."""
     for spec in ALGORITHMS.values():
-        if type(model) is ALGOS[spec.name]:
+        module = sys.modules.get(spec.module)
+        if module is not None and type(model) is getattr(module, spec.cls.partition(":")[2], None):
             return spec
     raise TypeError(
-        f"model must be one of {[c.__name__ for c in ALGOS.values()]}, got {type(model).__name__}"
+        f"model must be one of {[s.cls for s in ALGORITHMS.values()]}, got {type(model).__name__}"
     )
 
 
@@ -342,16 +394,16 @@ def read_metadata(path: str | Path) -> dict[str, Any]:
             if bad is not None:
                 raise ValueError(f"{p}: member {bad!r} is corrupt (CRC mismatch)")
             names = set(archive.namelist())
-            missing = {"data", "policy.pth"} - names
+            meta = json.loads(archive.read(METADATA_NAME)) if METADATA_NAME in names else None
+            backend = _backend_of(meta)
+            required = (
+                {METADATA_NAME, SBX_STATE_NAME} if backend == "sbx" else {"data", "policy.pth"}
+            )
+            missing = required - names
             if missing:
-                raise ValueError(
-                    f"{p} is not a complete SB3 model (truncated, corrupt or not an SB3 zip): "
-                    f"missing {sorted(missing)}"
-                )
-            data = json.loads(archive.read("data"))
-            if METADATA_NAME in names:
-                meta = json.loads(archive.read(METADATA_NAME))
-            else:
+                raise ValueError(_incomplete(p, archive, backend, missing))
+            data = json.loads(archive.read("data")) if backend == "sb3" else {}
+            if meta is None:
                 meta = _zoo_metadata(p, data)
     except zipfile.BadZipFile as err:
         raise ValueError(f"{p} is not a valid zip file (truncated or corrupt): {err}") from None
@@ -359,6 +411,46 @@ def read_metadata(path: str | Path) -> dict[str, Any]:
         raise ValueError(f"{p} could not be read (truncated or corrupt): {err}") from None
     _check_metadata(meta, data, p)
     return dict(meta)
+
+
+def _backend_of(meta: Any) -> str:
+    """The back-end of the file's metadata: that of its algorithm (``"sb3"`` for anything
+    else, which :func:`_check_metadata` then judges)."""
+    algo = meta.get("algo") if isinstance(meta, dict) else None
+    spec = ALGORITHMS.get(algo) if isinstance(algo, str) else None
+    return "sb3" if spec is None else spec.backend
+
+
+def _incomplete(p: Path, archive: zipfile.ZipFile, backend: str, missing: set[str]) -> str:
+    """The one line for a zip without the members its back-end needs; a zip that SBX's own
+    ``save`` wrote (``data`` holding the pickled policy, no ``policy.pth``) is named as such."""
+    if backend == "sbx":
+        return (
+            f"{p} is not a complete SBX model of pendubot's save_agent (truncated or corrupt): "
+            f"missing {sorted(missing)}"
+        )
+    if SBX_STATE_NAME in archive.namelist():
+        return (
+            f"{p} holds an SBX state but no {METADATA_NAME} (truncated, or not written by "
+            f"save_agent): missing [{METADATA_NAME!r}]"
+        )
+    if missing == {"policy.pth"} and METADATA_NAME not in archive.namelist():
+        try:
+            data = json.loads(archive.read("data"))
+        except (ValueError, UnicodeDecodeError):
+            data = None
+        if isinstance(data, dict) and "policy" in data:  # SB3 never saves its policy in data
+            return (
+                f"{p} was saved by SBX's own save: its JAX parameters are pickled inside "
+                "'data' and it has no pendubot.json, so its env cannot be checked and loading "
+                "it would unpickle code; if you trust it, load it with sbx's ALGO.load and "
+                "write it again with agents.policies.sb3_models.save_agent(model, path, "
+                "algo='sbx_...', env_kwargs=...)"
+            )
+    return (
+        f"{p} is not a complete SB3 model (truncated, corrupt or not an SB3 zip): "
+        f"missing {sorted(missing)}"
+    )
 
 
 def _policy_kwargs_from_data(data: Mapping[str, Any]) -> dict[str, Any]:
@@ -503,18 +595,24 @@ def history_of(meta: Mapping[str, Any], p: Path | str = "model") -> ObservationH
         raise ValueError(f"{p}: {err}") from None
 
 
+def _observation_space(meta: Mapping[str, Any], p: Path) -> Any:
+    """The model's observation space: the env's, a residual agent's or an observation
+    history's (checked against the metadata by :func:`_check_metadata`)."""
+    history = history_of(meta, p)
+    if meta.get("residual"):
+        return residual_observation_space()
+    if history is not None:
+        return history.observation_space(_env_space())
+    return _env_space()
+
+
 def _custom_objects(
     algo: str, meta: Mapping[str, Any], data: Mapping[str, Any], p: Path
 ) -> dict[str, Any]:
     """Replacements for every cloudpickled entry of the zip's ``data`` (see module docstring)."""
     cls = ALGOS[algo]
     probe = pendubot_env.PendubotTrackEnv()
-    history = history_of(meta, p)
-    obs_space = probe.observation_space
-    if meta.get("residual"):
-        obs_space = residual_observation_space()
-    elif history is not None:
-        obs_space = history.observation_space(_env_space())
+    obs_space = _observation_space(meta, p)
     known: dict[str, Any] = {
         "policy_class": cls.policy_aliases[ALGORITHMS[algo].policy],
         "policy_kwargs": policy_kwargs_from_json(meta.get("policy_kwargs", {})),
@@ -558,7 +656,8 @@ def deterministic_action(model: BaseAlgorithm, obs: NDArray[np.float32]) -> NDAr
     Equal to ``model.predict(obs, deterministic=True)[0]`` for a ``Box(-1, 1)`` action space
     (tested), by the registry's actor kind (:data:`agents.algos.ACTOR_KINDS`): PPO's Gaussian
     mean clipped to [-1, 1], the squashed mean of SAC, TQC and CrossQ, TD3's actor. A
-    recurrent policy (RecurrentPPO) needs its state: use ``predict``.
+    recurrent policy (RecurrentPPO) needs its state: use ``predict``. An SBX model's is its
+    ``predict(obs, deterministic=True)`` (jit-compiled already).
 
     Parameters
     ----------
@@ -569,9 +668,14 @@ def deterministic_action(model: BaseAlgorithm, obs: NDArray[np.float32]) -> NDAr
     -------
     ndarray, float32, shape (1,) or (N, 1)
     """
-    kind = spec_of(model).actor
+    spec = spec_of(model)
+    kind = spec.actor
     x = np.asarray(obs, dtype=np.float32)
     unbatched = x.ndim == 1
+    if spec.backend == "sbx":  # the SBX policy's own deterministic action (sbx_models)
+        from agents.policies.sbx_models import sbx_action
+
+        return _as_action(sbx_action(model, x.reshape(-1, x.shape[-1])), unbatched)
     # evaluation mode, as predict() sets it: CrossQ's batch renormalisation must use its
     # running statistics, not those of this batch (restored after, mid-training)
     was_training = bool(model.policy.training)
@@ -772,6 +876,38 @@ def _first_line(err: BaseException) -> str:
     return (str(err).strip().splitlines() or [type(err).__name__])[0]
 
 
+def _load_model(algo: str, meta: Mapping[str, Any], p: Path) -> BaseAlgorithm:
+    """The model of a checked file: SB3's loader with the replacements of
+    :func:`_custom_objects`, or an SBX model with the states of its msgpack member
+    (:func:`agents.policies.sbx_models.load_sbx`); any failure is one ``ValueError`` line."""
+    spec = ALGORITHMS[algo]
+    try:
+        if spec.backend == "sbx":
+            from agents.policies.sbx_models import load_sbx
+
+            with zipfile.ZipFile(p) as archive:
+                blob = archive.read(SBX_STATE_NAME)
+            kwargs = policy_kwargs_from_json(meta.get("policy_kwargs", {}), "sbx")
+            action_space = pendubot_env.PendubotTrackEnv().action_space
+            obs_space = _observation_space(meta, p)
+            return load_sbx(ALGOS[algo], spec.policy, obs_space, action_space, kwargs, blob)
+        with zipfile.ZipFile(p) as archive:
+            data = json.loads(archive.read("data"))
+        custom = _custom_objects(algo, meta, data, p)
+        return ALGOS[algo].load(p, device="cpu", custom_objects=custom)
+    except pickle.UnpicklingError as err:  # torch.load(weights_only=True) refused a pickle
+        raise ValueError(
+            f"{p}: its weights hold pickled objects that are not tensors; refusing to unpickle "
+            f"them ({_first_line(err)})"
+        ) from None
+    except ImportError:  # the missing extra's own message (agents.algos)
+        raise
+    except Exception as err:  # an untrusted file can break SB3's loader anywhere: one line
+        raise ValueError(
+            f"{p}: could not load the {algo} model: {type(err).__name__}: {_first_line(err)}"
+        ) from None
+
+
 def load_agent(algo: str, path: str | Path) -> SB3Agent | ResidualPolicy:
     """Load a model written by :func:`save_agent`, on CPU, checked.
 
@@ -815,20 +951,7 @@ def load_agent(algo: str, path: str | Path) -> SB3Agent | ResidualPolicy:
         algo = file_algo
     elif algo != file_algo:
         raise ValueError(f"{p} holds a {file_algo} model, not {algo}")
-    with zipfile.ZipFile(p) as archive:
-        data = json.loads(archive.read("data"))
-    custom = _custom_objects(algo, meta, data, p)
-    try:
-        model = ALGOS[algo].load(p, device="cpu", custom_objects=custom)
-    except pickle.UnpicklingError as err:  # torch.load(weights_only=True) refused a pickle
-        raise ValueError(
-            f"{p}: its weights hold pickled objects that are not tensors; refusing to unpickle "
-            f"them ({_first_line(err)})"
-        ) from None
-    except Exception as err:  # an untrusted file can break SB3's loader anywhere: one line
-        raise ValueError(
-            f"{p}: could not load the {algo} model: {type(err).__name__}: {_first_line(err)}"
-        ) from None
+    model = _load_model(algo, meta, p)
     model.policy.set_training_mode(False)
     agent = SB3Agent(algo, model, meta, p)
     residual = meta.get("residual")

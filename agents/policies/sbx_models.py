@@ -1,0 +1,142 @@
+"""The model file of an SBX (``sbx-rl``, JAX) agent: its networks' state without a pickle.
+
+SBX's own ``model.save`` writes an SB3 zip whose ``data`` holds the whole policy object,
+cloudpickled (the flax modules, the parameters, the optimiser states): loading it unpickles
+code. :func:`agents.policies.sb3_models.save_agent` writes an SBX model instead as a zip of
+
+``pendubot.json``
+    the package's metadata, as for an SB3 model (its ``"algo"`` an ``sbx_*`` name of
+    :data:`agents.algos.ALGORITHMS`, and ``"backend": "sbx"``);
+``sbx_state.msgpack``
+    the policy's train states (:data:`STATE_NAME`): for each ``*_state`` of the policy
+    (``actor_state``, ``qf_state``; TQC's ``qf1_state`` and ``qf2_state``) its parameters,
+    batch statistics (CrossQ), target parameters and optimiser state, as flax's
+    ``msgpack_serialize`` writes nested dicts of arrays: data only, read with
+    ``msgpack_restore``, which builds arrays and never runs code.
+
+:func:`load_sbx` builds a fresh model of the recorded policy keywords on the recorded spaces
+and restores every state into it, refusing a state whose keys, shapes or dtypes differ from
+the fresh model's. This module imports jax and flax: :mod:`agents.policies.sb3_models`
+imports it only for an SBX algorithm.
+"""
+
+from __future__ import annotations
+
+import zipfile
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import flax.linen as nn
+import flax.serialization as fs
+import gymnasium as gym
+import jax
+import numpy as np
+
+__all__ = ["ACTIVATIONS", "STATE_NAME", "load_sbx", "sbx_action", "state_names", "write_sbx"]
+
+#: The member of the zip that holds the policy's train states.
+STATE_NAME = "sbx_state.msgpack"
+#: ``policy_kwargs["activation_fn"]`` names and SBX's (flax) functions.
+ACTIVATIONS: dict[str, Callable[..., Any]] = {
+    "relu": nn.relu,
+    "tanh": nn.tanh,
+    "elu": nn.elu,
+    "gelu": nn.gelu,
+    "leaky_relu": nn.leaky_relu,
+}
+
+
+def state_names(policy: Any) -> list[str]:
+    """The policy's train states, by attribute name (``actor_state``, ``qf_state``, ...)."""
+    return sorted(k for k in vars(policy) if k.endswith("_state"))
+
+
+def write_sbx(model: Any, path: Path, members: Mapping[str, str]) -> None:
+    """Write ``model``'s policy states and the text ``members`` (the metadata) as a zip."""
+    policy = model.policy
+    state = {name: fs.to_state_dict(getattr(policy, name)) for name in state_names(policy)}
+    blob = fs.msgpack_serialize(jax.device_get(state))
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr(STATE_NAME, blob)
+        for name, text in members.items():
+            archive.writestr(name, text)
+
+
+class _SpacesEnv(gym.Env):
+    """An env that only has spaces: what an SBX model is built on to be loaded."""
+
+    def __init__(self, observation_space: gym.Space, action_space: gym.Space) -> None:
+        self.observation_space = observation_space
+        self.action_space = action_space
+
+    def reset(self, *, seed: int | None = None, options: Any = None) -> Any:
+        raise RuntimeError("a loaded model has no env: it only predicts")
+
+    def step(self, action: Any) -> Any:
+        raise RuntimeError("a loaded model has no env: it only predicts")
+
+
+def _leaves(tree: Any) -> list[tuple[tuple[int, ...], str]]:
+    """Each leaf's shape and kind of number (a fresh state's step counters are Python ints,
+    a restored one's int32 arrays: the same kind)."""
+    return [(np.shape(x), np.asarray(x).dtype.kind) for x in jax.tree_util.tree_leaves(tree)]
+
+
+def load_sbx(
+    cls: type,
+    policy: str,
+    observation_space: gym.Space,
+    action_space: gym.Space,
+    policy_kwargs: Mapping[str, Any],
+    blob: bytes,
+) -> Any:
+    """A model of SBX class ``cls`` with the states of ``blob`` (a :data:`STATE_NAME` member).
+
+    Raises
+    ------
+    ValueError
+        ``blob`` is not a msgpack state, names other states than the model's, or holds
+        arrays of other shapes or dtypes than the model's (another net_arch, another
+        algorithm's networks).
+    """
+    model = cls(
+        policy,
+        _SpacesEnv(observation_space, action_space),
+        buffer_size=1,
+        learning_starts=0,
+        policy_kwargs=dict(policy_kwargs),
+        device="cpu",
+        verbose=0,
+        seed=0,
+    )
+    try:
+        saved = fs.msgpack_restore(blob)
+    except Exception as err:  # msgpack's own errors: one line
+        raise ValueError(f"{STATE_NAME} is not a msgpack state: {type(err).__name__}") from None
+    names = state_names(model.policy)
+    if not isinstance(saved, dict) or sorted(saved) != names:
+        got = sorted(saved) if isinstance(saved, dict) else type(saved).__name__
+        raise ValueError(f"{STATE_NAME} holds {got}, the {cls.__name__} policy has {names}")
+    for name in names:
+        template = getattr(model.policy, name)
+        try:
+            restored = fs.from_state_dict(template, saved[name])
+        except (KeyError, TypeError, ValueError) as err:
+            first = (str(err).strip().splitlines() or [type(err).__name__])[0]
+            raise ValueError(f"{STATE_NAME}: {name} does not fit the model: {first}") from None
+        if _leaves(restored) != _leaves(template):
+            raise ValueError(
+                f"{STATE_NAME}: {name} has arrays of other shapes or types than the model's "
+                f"(another net_arch or algorithm?)"
+            )
+        setattr(model.policy, name, restored)
+    return model
+
+
+def sbx_action(model: Any, x: np.ndarray) -> np.ndarray:
+    """The SBX policy's deterministic action for a batch ``x`` (N, D): ``predict``'s, the
+    squashed mean (SAC, TQC, CrossQ, with CrossQ's batch statistics in evaluation mode) or
+    TD3's actor, clipped and rescaled to the action space as SBX does."""
+    action, _ = model.predict(x, deterministic=True)
+    return np.asarray(action)
