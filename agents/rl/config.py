@@ -48,6 +48,7 @@ __all__ = [
     "off_policy_schedule",
     "read_config",
     "resolve_config",
+    "update_to_data",
     "vec_train_schedule",
 ]
 
@@ -450,6 +451,32 @@ def off_policy_schedule(algo: str, hp: Mapping[str, Any], n_envs: int) -> dict[s
     return {"train_freq": list(f) if isinstance(f, tuple) else f, "gradient_steps": g}
 
 
+def update_to_data(algo: str, hp: Mapping[str, Any], n_envs: int) -> float | None:
+    """The update-to-data ratio of an off-policy run: gradient steps per collected transition.
+
+    With the schedule SB3 gets (:func:`off_policy_schedule`: ``train_freq`` ``f'`` vector steps,
+    ``gradient_steps`` ``g'`` per update) on ``n_envs`` envs, ``g' / (f' n_envs)``; in the
+    hyperparameter file's own terms (both counted in env-steps) ``gradient_steps /
+    train_freq`` up to the rounding. ``gradient_steps = -1`` (as many as collected) is 1.
+    None on-policy and for a ``[n, "episode"]`` frequency (it depends on the episodes' length).
+
+    Examples
+    --------
+    >>> hp = {"train_freq": 16, "gradient_steps": 4}
+    >>> update_to_data("sac", hp, 1), update_to_data("sac", hp, 16), update_to_data("ppo", hp, 1)
+    (0.25, 0.25, None)
+    """
+    sched = off_policy_schedule(algo, hp, n_envs)
+    if not sched:
+        return None
+    freq, grad = sched["train_freq"], sched["gradient_steps"]
+    if isinstance(freq, list | tuple):
+        if freq[1] == "episode":
+            return None
+        freq = freq[0]
+    return 1.0 if grad == -1 else float(grad) / (int(freq) * n_envs)
+
+
 def model_kwargs(algo: str, hp: Mapping[str, Any], n_envs: int) -> dict[str, Any]:
     """The SB3 constructor's keywords (but the policy, env, seed and logging) of ``algo`` from
     resolved hyperparameters ``hp`` (what :func:`load_hyperparams` returns), for ``n_envs``
@@ -463,7 +490,8 @@ def model_kwargs(algo: str, hp: Mapping[str, Any], n_envs: int) -> dict[str, Any
         kwargs["clip_range"] = _schedule(kwargs["clip_range"], "clip_range")
     if isinstance(kwargs.get("train_freq"), list | tuple):
         kwargs["train_freq"] = tuple(kwargs["train_freq"])
-    kwargs["policy_kwargs"] = policy_kwargs_from_json(kwargs.get("policy_kwargs") or {})
+    backend = get_algo(algo).backend
+    kwargs["policy_kwargs"] = policy_kwargs_from_json(kwargs.get("policy_kwargs") or {}, backend)
     noise = hp.get("noise_type")
     if noise is not None:
         if noise != "normal":

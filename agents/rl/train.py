@@ -121,6 +121,7 @@ from agents.rl.config import (
     model_kwargs,
     off_policy_schedule,
     resolve_config,
+    update_to_data,
 )
 from agents.rl.imitation import (
     BCConfig,
@@ -395,6 +396,8 @@ def train(
         On ``KeyboardInterrupt``, once the model so far and the summary are saved.
     """
     th.set_num_threads(opts.threads)
+    if get_algo(opts.algo).backend == "sbx":
+        _xla_threads(opts.threads)
     out_dir = OutputDir(
         opts.out,
         command="train",
@@ -768,6 +771,21 @@ def _head(data: Any, n: int) -> Any:
     return type(data)(**kw, env_steps=data.env_steps, n_envs=data.n_envs)
 
 
+def _xla_threads(threads: int) -> None:
+    """Limit XLA (an SBX run's JAX) to ``threads`` CPU threads, as ``torch.set_num_threads``
+    does torch: through ``XLA_FLAGS``, which jax reads when it is first imported (a flag set
+    already in the environment is kept; once jax is imported nothing changes)."""
+    if "jax" in sys.modules:
+        return
+    flags = os.environ.get("XLA_FLAGS", "")
+    more = []
+    if "xla_cpu_multi_thread_eigen" not in flags and threads == 1:
+        more.append("--xla_cpu_multi_thread_eigen=false")
+    if "intra_op_parallelism_threads" not in flags:
+        more.append(f"intra_op_parallelism_threads={int(threads)}")
+    os.environ["XLA_FLAGS"] = " ".join([flags, *more]).strip()
+
+
 def _write_config(
     out: OutputDir,
     opts: TrainOptions,
@@ -793,8 +811,10 @@ def _write_config(
         "residual_bound": opts.residual,
         "hyperparams": dict(run.hp),
         "sources": dict(run.sources),
-        # SAC/TD3: train_freq and gradient_steps per vector step, as SB3 got them
+        # SAC/TD3: train_freq and gradient_steps per vector step, as SB3 got them, and the
+        # gradient steps per transition they make (docs/rl.md)
         "vec_schedule": off_policy_schedule(opts.algo, run.hp, run.n_envs),
+        "update_to_data": update_to_data(opts.algo, run.hp, run.n_envs),
         "bc_config": asdict(run.bc_cfg) if (opts.bc or opts.prefill) else None,
         "bc_log": bc_logs,
         "threads": opts.threads,

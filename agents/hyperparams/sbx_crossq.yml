@@ -1,0 +1,59 @@
+# CrossQ on the SBX back-end (sbx-rl, JAX) for PendubotTrack, in the RL Zoo's YAML dialect:
+# read by `pendubot train --algo sbx_crossq`, and by the Zoo under SBX (SBX's train_sbx.py puts
+# sbx.CrossQ into rl_zoo3.ALGOS) as `--algo crossq --conf-file` this file. The values and their
+# sources are crossq.yml's (its SB3 twin), but where SBX does not implement one, and each such
+# line says so: SBX's actors have no gSDE (use_sde false) and no log_std_init (their log std is
+# an output of the network).
+# Vectorised collection and the update-to-data ratio (docs/rl.md): n_envs envs step together;
+# train_freq and gradient_steps count env-steps, so UTD = gradient_steps / train_freq
+# gradient steps per transition (here 8 / 8 = 1) for any n_envs (pendubot train converts them
+# to vector steps, agents.rl.config.vec_train_schedule). benchmarks/bench_offpolicy.py measures
+# n_envs 1 / UTD 1 and n_envs 16 / UTD 0.25 (--n-envs 16 with train_freq 16, gradient_steps 4).
+PendubotTrack-v0:
+  n_timesteps: 50000  # ours: the budget of sac.yml
+  n_envs: 1  # Zoo (no n_envs: 1)
+  policy: MlpPolicy  # Zoo MountainCarContinuous-v0
+  normalize: false  # Zoo MountainCarContinuous-v0 (none)
+  learning_rate: 0.0007  # Zoo MountainCarContinuous-v0 (7e-4)
+  buffer_size: 300000  # ours: sac.yml's (the Zoo's 50000 is for a 5e4-step budget too, but ours keeps every transition of a longer run)
+  gamma: 0.98  # ours: sac.yml's Zoo value (the Zoo's MountainCar 0.9999 is for a sparse goal reward)
+  train_freq: 8  # Zoo MountainCarContinuous-v0 uses 32; ours: 8 as sac.yml, the same gradient steps per transition
+  gradient_steps: 8  # ours: 8 (see train_freq)
+  learning_starts: 5000  # ours: a tenth of the budget (as sac.yml)
+  use_sde: false  # ours: SBX's CrossQ has no gSDE (crossq.yml: true, Zoo MountainCarContinuous-v0 (True))
+  policy_delay: 2  # Zoo MountainCarContinuous-v0 (2)
+  policy_kwargs: "dict(net_arch=[64, 64])"  # ours: crossq.yml's without log_std_init=-1, which SBX's actor does not use; crossq.yml: Zoo MountainCarContinuous-v0 (log_std_init -1, net_arch [64, 64]; its use_expln left out, SB3's default)
+  env_kwargs: {episode_duration: 10.0}  # ours: 10 s training episodes (evaluation: the default 30 s)
+
+PendubotTrack-v1:
+  n_timesteps: 50000  # ours: the budget of sac.yml
+  n_envs: 1  # Zoo (no n_envs: 1)
+  policy: MlpPolicy  # Zoo MountainCarContinuous-v0
+  normalize: false  # Zoo MountainCarContinuous-v0 (none)
+  learning_rate: 0.0007  # Zoo MountainCarContinuous-v0 (7e-4)
+  buffer_size: 300000  # ours: sac.yml's (the Zoo's 50000 is for a 5e4-step budget too, but ours keeps every transition of a longer run)
+  gamma: 0.98  # ours: sac.yml's Zoo value (the Zoo's MountainCar 0.9999 is for a sparse goal reward)
+  train_freq: 8  # Zoo MountainCarContinuous-v0 uses 32; ours: 8 as sac.yml, the same gradient steps per transition
+  gradient_steps: 8  # ours: 8 (see train_freq)
+  learning_starts: 5000  # ours: a tenth of the budget (as sac.yml)
+  use_sde: false  # ours: SBX's CrossQ has no gSDE (crossq.yml: true, Zoo MountainCarContinuous-v0 (True))
+  policy_delay: 2  # Zoo MountainCarContinuous-v0 (2)
+  policy_kwargs: "dict(net_arch=[64, 64])"  # ours: crossq.yml's without log_std_init=-1, which SBX's actor does not use; crossq.yml: Zoo MountainCarContinuous-v0 (log_std_init -1, net_arch [64, 64]; its use_expln left out, SB3's default)
+  env_kwargs: {episode_duration: 10.0}  # ours: 10 s training episodes (evaluation: the default 30 s); the reward is v1's (registration kwargs of PendubotTrack-v1)
+
+# PendubotTrack-v2 (the tracking reward gated by the posture): v1's entry; the gate changes the reward only
+PendubotTrack-v2:
+  n_timesteps: 50000  # ours: the budget of sac.yml
+  n_envs: 1  # Zoo (no n_envs: 1)
+  policy: MlpPolicy  # Zoo MountainCarContinuous-v0
+  normalize: false  # Zoo MountainCarContinuous-v0 (none)
+  learning_rate: 0.0007  # Zoo MountainCarContinuous-v0 (7e-4)
+  buffer_size: 300000  # ours: sac.yml's (the Zoo's 50000 is for a 5e4-step budget too, but ours keeps every transition of a longer run)
+  gamma: 0.98  # ours: sac.yml's Zoo value (the Zoo's MountainCar 0.9999 is for a sparse goal reward)
+  train_freq: 8  # Zoo MountainCarContinuous-v0 uses 32; ours: 8 as sac.yml, the same gradient steps per transition
+  gradient_steps: 8  # ours: 8 (see train_freq)
+  learning_starts: 5000  # ours: a tenth of the budget (as sac.yml)
+  use_sde: false  # ours: SBX's CrossQ has no gSDE (crossq.yml: true, Zoo MountainCarContinuous-v0 (True))
+  policy_delay: 2  # Zoo MountainCarContinuous-v0 (2)
+  policy_kwargs: "dict(net_arch=[64, 64])"  # ours: crossq.yml's without log_std_init=-1, which SBX's actor does not use; crossq.yml: Zoo MountainCarContinuous-v0 (log_std_init -1, net_arch [64, 64]; its use_expln left out, SB3's default)
+  env_kwargs: {episode_duration: 10.0}  # ours: 10 s training episodes (evaluation: the default 30 s); the reward is v1's (registration kwargs of PendubotTrack-v1)

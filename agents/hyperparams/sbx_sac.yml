@@ -1,0 +1,65 @@
+# SAC on the SBX back-end (sbx-rl, JAX) for PendubotTrack, in the RL Zoo's YAML dialect:
+# read by `pendubot train --algo sbx_sac`, and by the Zoo under SBX (SBX's train_sbx.py puts
+# sbx.SAC into rl_zoo3.ALGOS) as `--algo sac --conf-file` this file. The values and their
+# sources are sac.yml's (its SB3 twin), but where SBX does not implement one, and each such
+# line says so: SBX's actors have no gSDE (use_sde false) and no log_std_init (their log std is
+# an output of the network).
+# Vectorised collection and the update-to-data ratio (docs/rl.md): n_envs envs step together;
+# train_freq and gradient_steps count env-steps, so UTD = gradient_steps / train_freq
+# gradient steps per transition (here 8 / 8 = 1) for any n_envs (pendubot train converts them
+# to vector steps, agents.rl.config.vec_train_schedule). benchmarks/bench_offpolicy.py measures
+# n_envs 1 / UTD 1 and n_envs 16 / UTD 0.25 (--n-envs 16 with train_freq 16, gradient_steps 4).
+PendubotTrack-v0:
+  n_timesteps: 50000  # ours: the budget of benchmarks/rl_comparison.py (the Zoo's InvertedDoublePendulumBulletEnv-v0 uses 5e5)
+  n_envs: 1  # Zoo (no n_envs: 1)
+  policy: MlpPolicy  # Zoo InvertedDoublePendulumBulletEnv-v0
+  normalize: false  # Zoo InvertedDoublePendulumBulletEnv-v0 (none)
+  learning_rate: 0.00073  # Zoo InvertedDoublePendulumBulletEnv-v0 (7.3e-4)
+  buffer_size: 300000  # Zoo InvertedDoublePendulumBulletEnv-v0 (300000)
+  batch_size: 256  # Zoo InvertedDoublePendulumBulletEnv-v0 (256)
+  ent_coef: auto  # Zoo InvertedDoublePendulumBulletEnv-v0 (auto)
+  gamma: 0.98  # Zoo InvertedDoublePendulumBulletEnv-v0 (0.98)
+  tau: 0.02  # Zoo InvertedDoublePendulumBulletEnv-v0 (0.02)
+  train_freq: 8  # Zoo InvertedDoublePendulumBulletEnv-v0 (8)
+  gradient_steps: 8  # Zoo InvertedDoublePendulumBulletEnv-v0 (8)
+  learning_starts: 5000  # ours: 5000 instead of the Zoo's 10000, a tenth of the small budget
+  use_sde: false  # ours: SBX's SAC has no gSDE (sac.yml: true, Zoo InvertedDoublePendulumBulletEnv-v0 (True))
+  policy_kwargs: "dict(net_arch=[64, 64])"  # ours: sac.yml's without log_std_init=-3.0, which SBX's actor does not use; sac.yml: Zoo InvertedDoublePendulumBulletEnv-v0 for log_std_init -3; Zoo MountainCarContinuous-v0 for net_arch [64, 64] (ours: the pybullet 400x300 trains at 21 env-steps/s here against 95 for 64x64, measured with train_freq = gradient_steps = 8)
+  env_kwargs: {episode_duration: 10.0}  # ours: 10 s training episodes (evaluation: the default 30 s)
+
+PendubotTrack-v1:
+  n_timesteps: 50000  # ours: the budget of benchmarks/rl_comparison.py (the Zoo's InvertedDoublePendulumBulletEnv-v0 uses 5e5)
+  n_envs: 1  # Zoo (no n_envs: 1)
+  policy: MlpPolicy  # Zoo InvertedDoublePendulumBulletEnv-v0
+  normalize: false  # Zoo InvertedDoublePendulumBulletEnv-v0 (none)
+  learning_rate: 0.00073  # Zoo InvertedDoublePendulumBulletEnv-v0 (7.3e-4)
+  buffer_size: 300000  # Zoo InvertedDoublePendulumBulletEnv-v0 (300000)
+  batch_size: 256  # Zoo InvertedDoublePendulumBulletEnv-v0 (256)
+  ent_coef: auto  # Zoo InvertedDoublePendulumBulletEnv-v0 (auto)
+  gamma: 0.98  # Zoo InvertedDoublePendulumBulletEnv-v0 (0.98)
+  tau: 0.02  # Zoo InvertedDoublePendulumBulletEnv-v0 (0.02)
+  train_freq: 8  # Zoo InvertedDoublePendulumBulletEnv-v0 (8)
+  gradient_steps: 8  # Zoo InvertedDoublePendulumBulletEnv-v0 (8)
+  learning_starts: 5000  # ours: 5000 instead of the Zoo's 10000, a tenth of the small budget
+  use_sde: false  # ours: SBX's SAC has no gSDE (sac.yml: true, Zoo InvertedDoublePendulumBulletEnv-v0 (True))
+  policy_kwargs: "dict(net_arch=[64, 64])"  # ours: sac.yml's without log_std_init=-3.0, which SBX's actor does not use; sac.yml: Zoo InvertedDoublePendulumBulletEnv-v0 for log_std_init -3; Zoo MountainCarContinuous-v0 for net_arch [64, 64] (ours: the pybullet 400x300 trains at 21 env-steps/s here against 95 for 64x64, measured with train_freq = gradient_steps = 8)
+  env_kwargs: {episode_duration: 10.0}  # ours: 10 s training episodes (evaluation: the default 30 s); the reward is v1's (registration kwargs of PendubotTrack-v1)
+
+# PendubotTrack-v2 (the tracking reward gated by the posture): v1's entry; the gate changes the reward only
+PendubotTrack-v2:
+  n_timesteps: 50000  # ours: the budget of benchmarks/rl_comparison.py (the Zoo's InvertedDoublePendulumBulletEnv-v0 uses 5e5)
+  n_envs: 1  # Zoo (no n_envs: 1)
+  policy: MlpPolicy  # Zoo InvertedDoublePendulumBulletEnv-v0
+  normalize: false  # Zoo InvertedDoublePendulumBulletEnv-v0 (none)
+  learning_rate: 0.00073  # Zoo InvertedDoublePendulumBulletEnv-v0 (7.3e-4)
+  buffer_size: 300000  # Zoo InvertedDoublePendulumBulletEnv-v0 (300000)
+  batch_size: 256  # Zoo InvertedDoublePendulumBulletEnv-v0 (256)
+  ent_coef: auto  # Zoo InvertedDoublePendulumBulletEnv-v0 (auto)
+  gamma: 0.98  # Zoo InvertedDoublePendulumBulletEnv-v0 (0.98)
+  tau: 0.02  # Zoo InvertedDoublePendulumBulletEnv-v0 (0.02)
+  train_freq: 8  # Zoo InvertedDoublePendulumBulletEnv-v0 (8)
+  gradient_steps: 8  # Zoo InvertedDoublePendulumBulletEnv-v0 (8)
+  learning_starts: 5000  # ours: 5000 instead of the Zoo's 10000, a tenth of the small budget
+  use_sde: false  # ours: SBX's SAC has no gSDE (sac.yml: true, Zoo InvertedDoublePendulumBulletEnv-v0 (True))
+  policy_kwargs: "dict(net_arch=[64, 64])"  # ours: sac.yml's without log_std_init=-3.0, which SBX's actor does not use; sac.yml: Zoo InvertedDoublePendulumBulletEnv-v0 for log_std_init -3; Zoo MountainCarContinuous-v0 for net_arch [64, 64] (ours: the pybullet 400x300 trains at 21 env-steps/s here against 95 for 64x64, measured with train_freq = gradient_steps = 8)
+  env_kwargs: {episode_duration: 10.0}  # ours: 10 s training episodes (evaluation: the default 30 s); the reward is v1's (registration kwargs of PendubotTrack-v1)

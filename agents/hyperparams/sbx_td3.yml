@@ -1,0 +1,59 @@
+# TD3 on the SBX back-end (sbx-rl, JAX) for PendubotTrack, in the RL Zoo's YAML dialect:
+# read by `pendubot train --algo sbx_td3`, and by the Zoo under SBX (SBX's train_sbx.py puts
+# sbx.TD3 into rl_zoo3.ALGOS) as `--algo td3 --conf-file` this file. The values and their
+# sources are td3.yml's (its SB3 twin), but where SBX does not implement one, and each such
+# line says so: SBX's actors have no gSDE (use_sde false) and no log_std_init (their log std is
+# an output of the network).
+# Vectorised collection and the update-to-data ratio (docs/rl.md): n_envs envs step together;
+# train_freq and gradient_steps count env-steps, so UTD = gradient_steps / train_freq
+# gradient steps per transition (here 8 / 8 = 1) for any n_envs (pendubot train converts them
+# to vector steps, agents.rl.config.vec_train_schedule). benchmarks/bench_offpolicy.py measures
+# n_envs 1 / UTD 1 and n_envs 16 / UTD 0.25 (--n-envs 16 with train_freq 16, gradient_steps 4).
+PendubotTrack-v0:
+  n_timesteps: 50000  # ours: the budget of benchmarks/rl_comparison.py (the Zoo uses 1e6)
+  n_envs: 1  # Zoo (no n_envs: 1)
+  policy: MlpPolicy  # Zoo InvertedDoublePendulumBulletEnv-v0
+  normalize: false  # Zoo InvertedDoublePendulumBulletEnv-v0 (none)
+  gamma: 0.98  # Zoo InvertedDoublePendulumBulletEnv-v0 (0.98)
+  buffer_size: 200000  # Zoo InvertedDoublePendulumBulletEnv-v0 (200000)
+  learning_starts: 5000  # ours: 5000 instead of the Zoo's 10000, a tenth of the small budget
+  noise_type: normal  # Zoo InvertedDoublePendulumBulletEnv-v0 (normal)
+  noise_std: 0.1  # Zoo InvertedDoublePendulumBulletEnv-v0 (0.1)
+  train_freq: 8  # ours: 8 steps; the Zoo's [1, episode] with gradient_steps -1 is the same one gradient step per env-step, done in smaller chunks (and the same as SAC's)
+  gradient_steps: 8  # ours: 8 (see train_freq)
+  learning_rate: 0.001  # Zoo InvertedDoublePendulumBulletEnv-v0 (1e-3)
+  policy_kwargs: "dict(net_arch=[64, 64])"  # ours: net_arch [64, 64] instead of the Zoo's [400, 300] (20 against 176 env-steps/s here, measured with train_freq = gradient_steps = 8)
+  env_kwargs: {episode_duration: 10.0}  # ours: 10 s training episodes (evaluation: the default 30 s); the Zoo's TimeFeatureWrapper is left out because SB3 bootstraps on the env's TimeLimit.truncated
+
+PendubotTrack-v1:
+  n_timesteps: 50000  # ours: the budget of benchmarks/rl_comparison.py (the Zoo uses 1e6)
+  n_envs: 1  # Zoo (no n_envs: 1)
+  policy: MlpPolicy  # Zoo InvertedDoublePendulumBulletEnv-v0
+  normalize: false  # Zoo InvertedDoublePendulumBulletEnv-v0 (none)
+  gamma: 0.98  # Zoo InvertedDoublePendulumBulletEnv-v0 (0.98)
+  buffer_size: 200000  # Zoo InvertedDoublePendulumBulletEnv-v0 (200000)
+  learning_starts: 5000  # ours: 5000 instead of the Zoo's 10000, a tenth of the small budget
+  noise_type: normal  # Zoo InvertedDoublePendulumBulletEnv-v0 (normal)
+  noise_std: 0.1  # Zoo InvertedDoublePendulumBulletEnv-v0 (0.1)
+  train_freq: 8  # ours: 8 steps; the Zoo's [1, episode] with gradient_steps -1 is the same one gradient step per env-step, done in smaller chunks (and the same as SAC's)
+  gradient_steps: 8  # ours: 8 (see train_freq)
+  learning_rate: 0.001  # Zoo InvertedDoublePendulumBulletEnv-v0 (1e-3)
+  policy_kwargs: "dict(net_arch=[64, 64])"  # ours: net_arch [64, 64] instead of the Zoo's [400, 300] (20 against 176 env-steps/s here, measured with train_freq = gradient_steps = 8)
+  env_kwargs: {episode_duration: 10.0}  # ours: 10 s training episodes (evaluation: the default 30 s); the Zoo's TimeFeatureWrapper is left out because SB3 bootstraps on the env's TimeLimit.truncated; the reward is v1's (registration kwargs of PendubotTrack-v1)
+
+# PendubotTrack-v2 (the tracking reward gated by the posture): v1's entry; the gate changes the reward only
+PendubotTrack-v2:
+  n_timesteps: 50000  # ours: the budget of benchmarks/rl_comparison.py (the Zoo uses 1e6)
+  n_envs: 1  # Zoo (no n_envs: 1)
+  policy: MlpPolicy  # Zoo InvertedDoublePendulumBulletEnv-v0
+  normalize: false  # Zoo InvertedDoublePendulumBulletEnv-v0 (none)
+  gamma: 0.98  # Zoo InvertedDoublePendulumBulletEnv-v0 (0.98)
+  buffer_size: 200000  # Zoo InvertedDoublePendulumBulletEnv-v0 (200000)
+  learning_starts: 5000  # ours: 5000 instead of the Zoo's 10000, a tenth of the small budget
+  noise_type: normal  # Zoo InvertedDoublePendulumBulletEnv-v0 (normal)
+  noise_std: 0.1  # Zoo InvertedDoublePendulumBulletEnv-v0 (0.1)
+  train_freq: 8  # ours: 8 steps; the Zoo's [1, episode] with gradient_steps -1 is the same one gradient step per env-step, done in smaller chunks (and the same as SAC's)
+  gradient_steps: 8  # ours: 8 (see train_freq)
+  learning_rate: 0.001  # Zoo InvertedDoublePendulumBulletEnv-v0 (1e-3)
+  policy_kwargs: "dict(net_arch=[64, 64])"  # ours: net_arch [64, 64] instead of the Zoo's [400, 300] (20 against 176 env-steps/s here, measured with train_freq = gradient_steps = 8)
+  env_kwargs: {episode_duration: 10.0}  # ours: 10 s training episodes (evaluation: the default 30 s); the Zoo's TimeFeatureWrapper is left out because SB3 bootstraps on the env's TimeLimit.truncated; the reward is v1's (registration kwargs of PendubotTrack-v1)
