@@ -113,7 +113,12 @@ def test_one_registry_is_used_everywhere():
     (an ``ast`` scan for a literal tuple/list/dict of algorithm names elsewhere)."""
     assert registry.SB3_ALGOS == ALGO_NAMES == tuple(ALGORITHMS)
     assert set(ALGOS) == set(ALGORITHMS)
-    assert {"ppo", "sac", "td3", "tqc", "crossq", "ppo_lstm"} == set(ALGO_NAMES)
+    assert {"ppo", "sac", "td3", "tqc", "crossq", "ppo_lstm"} | {
+        "sbx_sac",
+        "sbx_td3",
+        "sbx_tqc",
+        "sbx_crossq",
+    } == set(ALGO_NAMES)
     names = set(ALGO_NAMES)
     for mod in (sb3_models, registry, imitation, config, callbacks, train):
         tree = ast.parse(Path(mod.__file__).read_text())

@@ -1,0 +1,309 @@
+"""The SBX (sbx-rl, JAX) back-end: the registry's ``sbx_*`` entries, their model file (save,
+load, refusals), ``pendubot train``/``evaluate``/``compare`` on it and ``--resume``.
+
+The trainings are a few hundred env-steps on 8x8 nets: these tests check the plumbing, never
+learning. The ``sbx`` extra is part of the test install (``.ci/run``): nothing here is skipped."""
+
+from __future__ import annotations
+
+import json
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+import sbx
+from stable_baselines3.common.callbacks import BaseCallback
+
+from agents.algos import ALGO_NAMES, ALGORITHMS, BACKENDS, AlgoSpec, get_algo
+from agents.cli import main
+from agents.policies.registry import make_policy
+from agents.policies.sb3_models import (
+    METADATA_NAME,
+    deterministic_action,
+    load_agent,
+    read_metadata,
+    save_agent,
+)
+from agents.rl.config import TrainOptions, load_hyperparams, update_to_data
+from agents.rl.train import TrainingInterrupted, train
+from agents.rl.vec_env import PendubotSB3VecEnv
+
+SBX = {"sbx_sac": sbx.SAC, "sbx_td3": sbx.TD3, "sbx_tqc": sbx.TQC, "sbx_crossq": sbx.CrossQ}
+#: observations inside the env's box (angles, rates, reference states)
+OBS = np.array(
+    [[1.5, 0.1, 0.0, 0.0, 0.0, 1.0], [1.6, -0.2, 0.3, -0.5, 0.5, 0.8], [1.2, 0.4, 1.0, 2.0, -1, 0]],
+    np.float32,
+)
+TINY = {
+    "learning_starts": 50,
+    "buffer_size": 1000,
+    "batch_size": 32,
+    "train_freq": 8,
+    "gradient_steps": 2,
+    "policy_kwargs": {"net_arch": [8, 8]},
+    "env_kwargs": {"episode_duration": 0.5},
+}
+RUN = {"eval_episodes": 1, "eval_freq": 128, "eval_duration": 0.5, "progress_bar": False}
+
+
+def _model(algo: str, steps: int = 200, seed: int = 0, net: int = 8):
+    """A model of ``algo`` trained ``steps`` env-steps on 2 batched envs."""
+    env = PendubotSB3VecEnv(2, episode_duration=0.5)
+    model = SBX[algo](
+        "MlpPolicy",
+        env,
+        learning_starts=50,
+        buffer_size=1000,
+        batch_size=32,
+        policy_kwargs={"net_arch": [net, net]},
+        seed=seed,
+        verbose=0,
+    )
+    return model.learn(steps)
+
+
+@pytest.fixture(scope="module")
+def crossq_file(tmp_path_factory):
+    """A trained sbx_crossq model saved by save_agent, and the model itself."""
+    model = _model("sbx_crossq")
+    path = save_agent(model, tmp_path_factory.mktemp("m") / "model", algo="sbx_crossq",
+                      env_kwargs={"episode_duration": 0.5})  # fmt: skip
+    return path, model
+
+
+# ------------------------------------------------------------------------------- registry
+def test_the_registry_has_the_four_sbx_entries_with_their_backend():
+    sbx_names = {n for n, s in ALGORITHMS.items() if s.backend == "sbx"}
+    assert sbx_names == set(SBX) and set(SBX) <= set(ALGO_NAMES)
+    assert BACKENDS == ("sb3", "sbx")
+    for name, cls in SBX.items():
+        spec = get_algo(name)
+        twin = get_algo(name.removeprefix("sbx_"))
+        assert spec.sb3_class() is cls and spec.replay_buffer and twin.backend == "sb3"
+        assert spec.actor == twin.actor and spec.policy in cls.policy_aliases
+        assert not spec.supports_bc  # BC trains torch actors
+    with pytest.raises(ValueError, match="backend must be one of"):
+        AlgoSpec("x", "sbx:SAC", "MlpPolicy", "x.yml", "squashed", True, "jax")
+
+
+def test_a_missing_sbx_names_its_extra(monkeypatch):
+    monkeypatch.setitem(sys.modules, "sbx", None)  # import sbx now raises ImportError
+    with pytest.raises(ImportError, match=r"pip install 'pendubot\[rl,sbx\]' \(sbx-rl and jax\)"):
+        get_algo("sbx_sac").sb3_class()
+
+
+@pytest.mark.parametrize("algo", sorted(SBX))
+def test_an_sbx_entry_has_its_twins_values_but_gsde(algo):
+    """The same values as the SB3 twin's file, but gSDE (off) and log_std_init (absent),
+    which SBX's actors do not implement."""
+    twin = algo.removeprefix("sbx_")
+    for env_id in ("PendubotTrack-v0", "PendubotTrack-v1", "PendubotTrack-v2"):
+        hp, sources = load_hyperparams(algo, env_id=env_id)
+        ref, _ = load_hyperparams(twin, env_id=env_id)
+        differ = {k for k in set(hp) | set(ref) if hp.get(k) != ref.get(k)}
+        assert differ <= {"use_sde", "policy_kwargs"}, differ
+        assert hp.get("use_sde", False) is False
+        ref_pk = {k: v for k, v in ref["policy_kwargs"].items() if k != "log_std_init"}
+        assert hp["policy_kwargs"] == ref_pk
+        for key in differ:
+            assert "SBX" in sources[key]  # the comment says why
+
+
+def test_the_update_to_data_ratio_is_gradient_steps_per_transition():
+    # by hand: 8 env-steps between updates of 8 gradient steps = 1 per transition; 16
+    # env-steps and 4 gradient steps = 0.25, whether in 1 env or 16 (one vector step)
+    assert update_to_data("sbx_sac", {"train_freq": 8, "gradient_steps": 8}, 1) == 1.0
+    assert update_to_data("sbx_sac", {"train_freq": 8, "gradient_steps": 8}, 16) == 1.0
+    assert update_to_data("sac", {"train_freq": 16, "gradient_steps": 4}, 16) == 0.25
+    assert update_to_data("td3", {"train_freq": 16, "gradient_steps": 4}, 1) == 0.25
+    assert update_to_data("sac", {"train_freq": [1, "episode"], "gradient_steps": 4}, 1) is None
+    assert update_to_data("ppo", {}, 4) is None
+
+
+# ------------------------------------------------------------------------- save and load
+@pytest.mark.slow
+@pytest.mark.parametrize("algo", sorted(SBX))
+def test_a_saved_sbx_model_loads_and_predicts_as_the_model(tmp_path, algo):
+    model = _model(algo)
+    path = save_agent(model, tmp_path / "m.zip", algo=algo, env_kwargs={"dt": 0.01})
+    agent = load_agent(algo, path)
+    assert agent.algo == algo and isinstance(agent.model, SBX[algo])
+    expected = model.predict(OBS, deterministic=True)[0]
+    # the same parameters through the same jitted function: equal to float32 rounding
+    np.testing.assert_allclose(agent.predict(OBS)[0], expected, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(deterministic_action(model, OBS), expected, rtol=0, atol=1e-6)
+    # ... and the parameters are the trained ones: a model of another seed acts otherwise
+    other = _model(algo, steps=0, seed=1).predict(OBS, deterministic=True)[0]
+    assert np.max(np.abs(other - expected)) > 1e-3
+
+
+def test_the_sbx_file_holds_metadata_and_msgpack_states_but_no_pickle(crossq_file):
+    path, model = crossq_file
+    with zipfile.ZipFile(path) as archive:
+        assert sorted(archive.namelist()) == [METADATA_NAME, "sbx_state.msgpack"]
+    meta = read_metadata(path)
+    assert meta["algo"] == "sbx_crossq" and meta["backend"] == "sbx"
+    assert meta["policy_kwargs"]["net_arch"] == [8, 8]
+    assert meta["env_kwargs"] == {"episode_duration": 0.5}
+    agent = load_agent("auto", path)
+    np.testing.assert_allclose(
+        agent.predict(OBS[0])[0], model.predict(OBS[0], deterministic=True)[0], atol=1e-6
+    )
+    assert agent.predict(OBS[0])[0].shape == (1,)  # unbatched in, unbatched out
+
+
+@pytest.mark.slow
+def test_evaluate_and_compare_load_an_sbx_model(crossq_file, tmp_path, capsys):
+    path, _ = crossq_file
+    rc = main(["evaluate", "--policy", f"sbx_crossq:{path}", "--episodes", "1"])
+    assert rc == 0 and "sbx_crossq" in capsys.readouterr().out
+    out = tmp_path / "cmp"
+    rc = main(["compare", "--policy", f"sbx_crossq:{path}", "--quick", "--grid", "0",
+               "--out", str(out)])  # fmt: skip
+    assert rc == 0
+    assert any("sbx_crossq" in p.read_text() for p in out.glob("*.md"))
+    policy = make_policy(f"sbx_crossq:{path}", dt=0.01)
+    assert np.all(np.abs(policy.predict(OBS)[0]) <= 1.0)
+
+
+def _rewrite(src: Path, dst: Path, drop=(), meta=None) -> Path:
+    with zipfile.ZipFile(src) as a, zipfile.ZipFile(dst, "w") as b:
+        for name in a.namelist():
+            if name in drop:
+                continue
+            data = a.read(name)
+            if name == METADATA_NAME and meta is not None:
+                data = json.dumps(meta(json.loads(data))).encode()
+            b.writestr(name, data)
+    return dst
+
+
+def _bad_files(src: Path, tmp: Path) -> dict[str, tuple[Path, str, str]]:
+    """name -> (file, algo asked for, what the one-line error says)."""
+    wide = {"net_arch": [16, 16]}
+    nan = {"mean": [float("nan")] * 6, "var": [1.0] * 6, "clip_obs": 10.0, "epsilon": 1e-8}
+    notzip = tmp / "notzip.zip"
+    notzip.write_bytes(b"this is not a zip")
+    truncated = tmp / "truncated.zip"
+    truncated.write_bytes(src.read_bytes()[:300])
+    return {
+        "not a zip": (notzip, "sbx_crossq", "not a valid zip"),
+        "truncated": (truncated, "sbx_crossq", "not a valid zip"),
+        "wrong algo": (src, "sbx_sac", "holds a sbx_crossq model, not sbx_sac"),
+        "the SB3 twin": (src, "crossq", "holds a sbx_crossq model, not crossq"),
+        "no state": (
+            _rewrite(src, tmp / "nostate.zip", drop={"sbx_state.msgpack"}),
+            "sbx_crossq",
+            "missing ['sbx_state.msgpack']",
+        ),
+        "no metadata": (
+            _rewrite(src, tmp / "nometa.zip", drop={METADATA_NAME}),
+            "sbx_crossq",
+            "missing ['pendubot.json']",
+        ),
+        "another env": (
+            _rewrite(src, tmp / "env.zip", meta=lambda m: {**m, "env_id": "PendubotTrack-v9"}),
+            "sbx_crossq",
+            "trained on env 'PendubotTrack-v9'",
+        ),
+        "another net": (
+            _rewrite(src, tmp / "net.zip", meta=lambda m: {**m, "policy_kwargs": wide}),
+            "sbx_crossq",
+            "actor_state has arrays of other shapes",
+        ),
+        "NaN statistics": (
+            _rewrite(src, tmp / "nan.zip", meta=lambda m: {**m, "obs_normalization": nan}),
+            "sbx_crossq",
+            "must be finite",
+        ),
+    }
+
+
+def test_bad_sbx_files_are_one_line_value_errors_and_exit_2(crossq_file, tmp_path, capsys):
+    path, _ = crossq_file
+    for case, (bad, algo, says) in _bad_files(path, tmp_path).items():
+        with pytest.raises(ValueError) as exc:
+            load_agent(algo, bad)
+        assert says in str(exc.value) and "\n" not in str(exc.value), (case, exc.value)
+        rc = main(["evaluate", "--policy", f"{algo}:{bad}", "--episodes", "1"])
+        err = capsys.readouterr().err.strip()
+        assert rc == 2 and says in err and len(err.splitlines()) == 1, (case, err)
+        assert "Traceback" not in err
+
+
+def test_a_file_of_sbxs_own_save_is_refused_saying_why(crossq_file, tmp_path, capsys):
+    _, model = crossq_file
+    model.save(tmp_path / "native.zip")  # SBX's own save: the policy pickled in data
+    with pytest.raises(ValueError, match="saved by SBX's own save") as exc:
+        load_agent("sbx_crossq", tmp_path / "native.zip")
+    assert "pendubot.json" in str(exc.value) and "save_agent" in str(exc.value)
+    rc = main(["evaluate", "--policy", f"sbx_crossq:{tmp_path / 'native.zip'}"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "saved by SBX's own save" in err and len(err.splitlines()) == 1
+
+
+# --------------------------------------------------------------------- train and resume
+@pytest.mark.slow
+def test_pendubot_train_writes_an_sbx_model_with_its_metadata(tmp_path, capsys):
+    out = tmp_path / "run"
+    cfg = tmp_path / "cfg.json"
+    cfg.write_text(json.dumps(TINY))
+    rc = main(["train", "--algo", "sbx_td3", "--timesteps", "256", "--n-envs", "2",
+               "--config", str(cfg), "--out", str(out), "--eval-episodes", "1",
+               "--eval-duration", "0.5", "--quiet"])  # fmt: skip
+    assert rc == 0, capsys.readouterr().err
+    config = json.loads((out / "config.json").read_text())
+    # train_freq 8 env-steps on 2 envs = 4 vector steps, 2 gradient steps: 2 / 8 transitions
+    assert config["vec_schedule"] == {"train_freq": 4, "gradient_steps": 2}
+    assert config["update_to_data"] == 0.25
+    for name in ("model.zip", "best_model.zip"):
+        agent = load_agent("sbx_td3", out / name)
+        assert agent.metadata["env_id"] == "PendubotTrack-v2"
+        assert agent.metadata["extra"]["seed"] == 0
+        assert isinstance(agent.model, sbx.TD3) and agent.predict(OBS)[0].shape == (3, 1)
+
+
+class _InterruptAt(BaseCallback):
+    def __init__(self, steps: int) -> None:
+        super().__init__()
+        self.steps = steps
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self.steps:
+            raise KeyboardInterrupt
+        return True
+
+
+class _Look(BaseCallback):
+    """The step count, the replay buffer's position and the actor's optimiser step at the
+    start of training."""
+
+    def _on_training_start(self) -> None:
+        self.start = int(self.model.num_timesteps)
+        self.pos = int(self.model.replay_buffer.pos)
+        self.actor_step = int(self.model.policy.actor_state.step)
+        self.qf_step = int(self.model.policy.qf_state.step)
+
+    def _on_step(self) -> bool:
+        return True
+
+
+@pytest.mark.slow
+def test_an_interrupted_sbx_run_resumes_with_its_optimiser_and_buffer(tmp_path):
+    opts = {"algo": "sbx_sac", "out": tmp_path / "r", "config": TINY, "timesteps": 512, **RUN}
+    with pytest.raises(TrainingInterrupted):
+        train(TrainOptions(**opts), callbacks=[_InterruptAt(300)])
+    latest = json.loads((tmp_path / "r" / "checkpoint" / "latest.json").read_text())
+    saved = latest["state"]["rl_env_steps"]
+    assert 50 < saved <= 300 and saved % 8 == 0  # whole rollouts of train_freq 8
+    look = _Look()
+    res = train(TrainOptions(**opts, resume=True), callbacks=[look])
+    assert look.start == saved and res.rl_env_steps == 512
+    assert look.pos == saved  # one env: one transition per env-step, all kept
+    # the optimiser states go on: 2 gradient steps per 8 env-steps after learning_starts
+    # (a fresh model's count would be 0)
+    assert look.qf_step >= 2 * ((saved - 50) // 8)
+    assert look.actor_step > 0
+    assert load_agent("sbx_sac", tmp_path / "r").metadata["algo"] == "sbx_sac"
