@@ -37,6 +37,7 @@ os.environ.setdefault("JAX_PLATFORMS", "cpu")
 
 import argparse
 import importlib
+import json
 import math
 import time
 from pathlib import Path
@@ -200,9 +201,11 @@ def table(results: dict[str, Any]) -> str:
     """The Markdown table: per algorithm and back-end, the two rates and the learning scores."""
     rate = {(r["algo"], r["backend"], r["n_envs"]): r for r in results.get("throughput", [])}
     learn = {(r["algo"], r["backend"]): r for r in results.get("learning", [])}
-    prov = results["provenance"]
+    prov = results.get("throughput_provenance", results["provenance"])
+    lprov = results.get("learning_provenance", prov)
     lines = [
-        "| algo | back-end | env-steps/s, 1 env, UTD 1 | env-steps/s, 16 envs, UTD 0.25 "
+        "| algo | back-end | env-steps/s (per CPU s), 1 env, UTD 1 "
+        "| env-steps/s (per CPU s), 16 envs, UTD 0.25 "
         "| success | mean return | median RMS (rad) |",
         "| --- | --- | ---: | ---: | ---: | ---: | ---: |",
     ]
@@ -211,7 +214,8 @@ def table(results: dict[str, Any]) -> str:
             cells = [algo, backend]
             for n_envs, _ in SETTINGS:
                 r = rate.get((algo, backend, n_envs))
-                cells.append(f"{r['env_steps_per_s']:.0f}" if r else "")
+                rates = (r["env_steps_per_s"], r["env_steps_per_cpu_s"]) if r else None
+                cells.append(f"{rates[0]:.0f} ({rates[1]:.0f})" if rates else "")
             r = learn.get((algo, backend))
             if r:
                 rms = r["rms_error_median"]
@@ -227,7 +231,8 @@ def table(results: dict[str, Any]) -> str:
         f"{prov['date']}, commit {prov['commit']}, CPU {prov['cpu']}, cores "
         f"{prov['cpu_affinity']}, load average {prov['load_average']} at the start, "
         f"{results.get('load_average_after_throughput', '?')} after the timed runs, "
-        f"{results.get('load_average_end', '?')} at the end; learning: "
+        f"{results.get('load_average_end', '?')} at the end; learning ({lprov['date']}, commit "
+        f"{lprov['commit']}, load average {lprov['load_average']} at its start): "
         f"{sorted(steps)} env-steps, seed {results.get('seed')}, "
         f"{results.get('eval_starts')} held-out starts; versions {prov['versions']}"
     )
@@ -244,9 +249,21 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--eval-starts", type=int, default=32)
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument(
+        "--update",
+        action="store_true",
+        help="keep the --json file's part this run does not measure (throughput or learning)",
+    )
+    parser.add_argument("--table", type=Path, default=None, help="print a results file's table")
     args = parser.parse_args(argv)
+    if args.table is not None:
+        saved = json.loads(args.table.read_text())
+        print(table(saved))
+        return dict(saved)
+    stamp = provenance("python -m benchmarks.bench_offpolicy")
+    stamp["versions"].update(_more_versions())
     results: dict[str, Any] = {
-        "provenance": provenance("python -m benchmarks.bench_offpolicy"),
+        "provenance": stamp,
         "xla_flags": os.environ.get("XLA_FLAGS"),
         "hyperparams": {a: common_hyperparams(a)[0] for a in args.algos},
         "seed": args.seed,
@@ -254,7 +271,17 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "throughput": [],
         "learning": [],
     }
-    results["provenance"]["versions"].update(_more_versions())
+    if args.update and args.json is not None and _path(args.json).is_file():
+        old = json.loads(_path(args.json).read_text())
+        part = "learning" if args.no_throughput else "throughput"
+        results[part] = old.get(part, [])
+        results[f"{part}_provenance"] = old.get(f"{part}_provenance", old["provenance"])
+        if part == "throughput":
+            results["load_average_after_throughput"] = old.get("load_average_after_throughput")
+    if not args.no_throughput:
+        results["throughput_provenance"] = stamp
+    if args.learn_steps > 0:
+        results["learning_provenance"] = stamp
     runs = [(a, b) for a in args.algos for b in args.backends]
     # every timed window first (short), then the learning runs, whose score does not depend
     # on the machine's load
@@ -264,7 +291,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             results["throughput"].append(r)
             print(f"{algo} {backend} n_envs {n_envs}: {r['env_steps_per_s']:.0f} env-steps/s")
             _save(args.json, results)
-    results["load_average_after_throughput"] = round(os.getloadavg()[0], 2)
+    if not args.no_throughput:
+        results["load_average_after_throughput"] = round(os.getloadavg()[0], 2)
     for algo, backend in runs:
         if args.learn_steps > 0:
             r = learning(algo, backend, args.learn_steps, args.seed, args.eval_starts)
@@ -289,11 +317,13 @@ def _more_versions() -> dict[str, str]:
     return out
 
 
+def _path(path: Path) -> Path:
+    return path if path.is_absolute() else ROOT / path
+
+
 def _save(path: Path | None, results: dict[str, Any]) -> None:
-    if path is None:
-        return
-    path = path if path.is_absolute() else ROOT / path
-    write_results(path, results)
+    if path is not None:
+        write_results(_path(path), results)
 
 
 if __name__ == "__main__":
