@@ -307,3 +307,11 @@ def test_an_interrupted_sbx_run_resumes_with_its_optimiser_and_buffer(tmp_path):
     assert look.qf_step >= 2 * ((saved - 50) // 8)
     assert look.actor_step > 0
     assert load_agent("sbx_sac", tmp_path / "r").metadata["algo"] == "sbx_sac"
+
+
+def test_behaviour_cloning_and_residuals_are_refused_for_sbx(tmp_path):
+    with pytest.raises(ValueError, match="--bc does not support sbx_sac"):
+        TrainOptions(algo="sbx_sac", out=tmp_path, bc=True)
+    TrainOptions(algo="sbx_sac", out=tmp_path, prefill=10)  # SB3's replay buffer: accepted
+    with pytest.raises(ValueError, match="--residual has no hyperparameters for sbx_td3"):
+        load_hyperparams("sbx_td3", residual=True)

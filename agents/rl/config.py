@@ -276,7 +276,10 @@ class TrainOptions:
                 f"prefill needs an off-policy algorithm (one with a replay buffer), not {spec.name}"
             )
         if self.bc and not spec.supports_bc:
-            raise ValueError(f"--bc does not support {spec.name} (a {spec.actor} actor)")
+            kind = "a JAX actor (BC trains torch actors)" if spec.backend == "sbx" else None
+            raise ValueError(
+                f"--bc does not support {spec.name} ({kind or f'a {spec.actor} actor'})"
+            )
         if self.eval_freq is not None:
             check_int(self.eval_freq, "eval_freq")
         check_int(self.eval_episodes, "eval_episodes")
