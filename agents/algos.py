@@ -104,7 +104,7 @@ class AlgoSpec:
 
     @property
     def module(self) -> str:
-        """The module that defines :attr:`cls` (``"sbx"``, ``"sb3_contrib"``, ...)."""
+        """The module that defines the class (``cls`` before its colon: ``"sbx"``, ...)."""
         return self.cls.partition(":")[0]
 
     def sb3_class(self) -> Any:
