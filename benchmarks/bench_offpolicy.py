@@ -273,11 +273,16 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     }
     if args.update and args.json is not None and _path(args.json).is_file():
         old = json.loads(_path(args.json).read_text())
-        part = "learning" if args.no_throughput else "throughput"
+        part = "throughput" if args.no_throughput else "learning"  # the part not measured
         results[part] = old.get(part, [])
         results[f"{part}_provenance"] = old.get(f"{part}_provenance", old["provenance"])
         if part == "throughput":
             results["load_average_after_throughput"] = old.get("load_average_after_throughput")
+            # the learning rows of the algorithms this run does not train stay
+            mine = {(a, b) for a in args.algos for b in args.backends}
+            kept = [r for r in old.get("learning", []) if (r["algo"], r["backend"]) not in mine]
+            results["learning"] = kept
+            results["hyperparams"] = {**old.get("hyperparams", {}), **results["hyperparams"]}
     if not args.no_throughput:
         results["throughput_provenance"] = stamp
     if args.learn_steps > 0:
@@ -296,6 +301,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     for algo, backend in runs:
         if args.learn_steps > 0:
             r = learning(algo, backend, args.learn_steps, args.seed, args.eval_starts)
+            r["commit"], r["load_average_start"] = stamp["commit"], stamp["load_average"]
             results["learning"].append(r)
             print(f"{algo} {backend} learning: {r}")
             _save(args.json, results)
