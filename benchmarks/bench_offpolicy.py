@@ -272,17 +272,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "learning": [],
     }
     if args.update and args.json is not None and _path(args.json).is_file():
-        old = json.loads(_path(args.json).read_text())
-        part = "throughput" if args.no_throughput else "learning"  # the part not measured
-        results[part] = old.get(part, [])
-        results[f"{part}_provenance"] = old.get(f"{part}_provenance", old["provenance"])
-        if part == "throughput":
-            results["load_average_after_throughput"] = old.get("load_average_after_throughput")
-            # the learning rows of the algorithms this run does not train stay
-            mine = {(a, b) for a in args.algos for b in args.backends}
-            kept = [r for r in old.get("learning", []) if (r["algo"], r["backend"]) not in mine]
-            results["learning"] = kept
-            results["hyperparams"] = {**old.get("hyperparams", {}), **results["hyperparams"]}
+        _keep(results, json.loads(_path(args.json).read_text()), args)
     if not args.no_throughput:
         results["throughput_provenance"] = stamp
     if args.learn_steps > 0:
@@ -309,6 +299,20 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     _save(args.json, results)
     print(table(results))
     return results
+
+
+def _keep(results: dict[str, Any], old: dict[str, Any], args: argparse.Namespace) -> None:
+    """``--update``: the old file's part that this run does not measure, with its provenance
+    (and the learning rows of the algorithms it does not train)."""
+    part = "throughput" if args.no_throughput else "learning"  # the part not measured
+    results[part] = old.get(part, [])
+    results[f"{part}_provenance"] = old.get(f"{part}_provenance", old["provenance"])
+    if part == "throughput":
+        results["load_average_after_throughput"] = old.get("load_average_after_throughput")
+        mine = {(a, b) for a in args.algos for b in args.backends}
+        kept = [r for r in old.get("learning", []) if (r["algo"], r["backend"]) not in mine]
+        results["learning"] = kept
+        results["hyperparams"] = {**old.get("hyperparams", {}), **results["hyperparams"]}
 
 
 def _more_versions() -> dict[str, str]:
