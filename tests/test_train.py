@@ -246,8 +246,10 @@ def test_off_policy_schedule_keeps_gradient_steps_per_transition():
 def test_sac_with_several_envs_scales_its_schedule(tmp_path):
     res = train(_opts(tmp_path, "sac", "s4", n_envs=4))
     cfg = json.loads((res.run_dir / "config.json").read_text())
-    # TINY: train_freq 8 env-steps (the entry's), gradient_steps 1 -> 2 vector steps, 1
-    assert cfg["vec_schedule"] == {"train_freq": 2, "gradient_steps": 1}
+    # TINY: train_freq 16 env-steps (the entry's), gradient_steps 1 -> 4 vector steps of 4
+    # envs, 1 gradient step: still one per 16 transitions
+    assert cfg["vec_schedule"] == {"train_freq": 4, "gradient_steps": 1}
+    assert cfg["update_to_data"] == pytest.approx(1 / 16)
 
 
 def test_bad_options_are_clear_errors(tmp_path):
