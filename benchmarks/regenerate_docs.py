@@ -104,6 +104,7 @@ RESULTS_TABLES: dict[str, ResultsTable] = {**sweep.RESULTS_TABLES}
 WHERE: dict[str, str] = {
     "readme-compare": "README.md",
     "readme-rl": "README.md",
+    "readme-sweep": "README.md",
     "readme-robustness": "README.md",
     "compare-controllers": "docs/comparison.md",
     "compare-agents": "docs/comparison.md",

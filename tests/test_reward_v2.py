@@ -111,3 +111,16 @@ def test_kernel_follows_the_reference_on_v2_with_random_actions():
         for key in ("tracking", "tracking_wide", "posture", "torque"):
             np.testing.assert_allclose(info[f"reward_{key}"][live], ref.terms[key], rtol=1e-9,
                                        atol=1e-10)  # fmt: skip
+
+
+@pytest.mark.slow  # two 30-s episodes step by step and the shipped model's torch: 10-20 s
+def test_the_reward_pays_the_expert_more_than_the_shipped_ppo_on_the_papers_start():
+    """The check made before tuning the learner for precision (benchmarks/reward_ranking.py):
+    over the steady state the expert, 100x more precise, earns more reward per step than the
+    shipped PPO; a step earns at most 1 (the three positive terms weigh 1/3 each)."""
+    from benchmarks.reward_ranking import score
+
+    expert, ppo = score("expert"), score("shipped:ppo")
+    assert expert["steps"] == ppo["steps"] == 2000  # 20 s at dt = 0.01, neither fell
+    assert expert["rms_error"] < 1e-3 < 1e-2 < ppo["rms_error"]
+    assert ppo["mean_reward"] < expert["mean_reward"] <= 1.0

@@ -114,9 +114,10 @@ def _missing_lines(missing: list[dict[str, Any]]) -> list[str]:
     ]
 
 
-def block(root: Path) -> str:
-    """The block of ``docs/rl.md``: the committed report's main table, the jobs missing,
-    the figure (or, without complete results, what there is)."""
+def block(root: Path, up: str = UP) -> str:
+    """The block of ``docs/rl.md`` (``up`` the way from the page to the repository, ``"."``
+    for the README): the committed report's main table, the jobs missing, the figure (or,
+    without complete results, what there is)."""
     from agents.rl.sweep_report import main_table
 
     dirs = sweep_dirs(root)
@@ -135,13 +136,19 @@ def block(root: Path) -> str:
         *_missing_lines(report["missing"]),
         "",
         f"At equal env-steps and equal wall-clock, and the probability of improvement over "
-        f"PPO: [`{REPORT_DIR}/report.md`]({UP}/{REPORT_DIR}/report.md).",
+        f"PPO: [`{REPORT_DIR}/report.md`]({up}/{REPORT_DIR}/report.md).",
         "",
-        f"![the sweep's learning curves]({UP}/{REPORT_DIR}/curves.png)",
+        f"![the sweep's learning curves]({up}/{REPORT_DIR}/curves.png)",
     ]
     return "\n".join(lines)
 
 
+def readme_block(root: Path) -> str:
+    """The same block in the README (its links from the repository's root)."""
+    return block(root, up=".")
+
+
 RESULTS_TABLES: dict[str, ResultsTable] = {
     "rl-sweep": ResultsTable(block=block, stale=stale, write=write),
+    "readme-sweep": ResultsTable(block=readme_block, stale=stale, write=write),
 }
