@@ -149,23 +149,29 @@ def test_an_observation_policy_runs_every_condition_in_one_closed_loop(monkeypat
         )
 
 
-def test_controllers_stay_one_closed_loop_per_plant_and_frequency(monkeypatch) -> None:
-    """A regulator is designed for the frequency and the torque limit: each group gets the
-    policy built for it (a new object per call), so the groups never share a loop."""
+def test_controllers_are_built_once_per_frequency_and_torque_limit(monkeypatch) -> None:
+    """A regulator is designed for the frequency and the torque limit, not the plant: one
+    policy per (alpha, tau_max) (a new object per call of ``make_policy``), asked once per
+    control period for the rows of every plant group with that frequency."""
     suite = quick_suite()
-    made: list[object] = []
+    made: list[tuple[float, _CountingPolicy]] = []
 
     def make(*args, **kwargs):
-        made.append(_CountingPolicy())
-        return made[-1]
+        made.append((kwargs["alpha"], _CountingPolicy()))
+        return made[-1][1]
 
     monkeypatch.setattr("agents.evaluation.evaluate.make_policy", make)
     run_conditions("expert", suite.conditions, duration=1.0, dt=suite.dt)
-    groups = {(c.plant, c.alpha): 0 for c in suite.conditions}
+    rows: dict[tuple[float, float], int] = {}
     for c in suite.conditions:
-        groups[(c.plant, c.alpha)] += 1
-    assert len(made) == len(groups)
-    assert sorted(p.batch_sizes[0] for p in made) == sorted(groups.values())
+        rows[(c.alpha, c.plant.tau_max)] = rows.get((c.alpha, c.plant.tau_max), 0) + 1
+    assert len({(c.plant, c.alpha) for c in suite.conditions}) > len(rows)  # plants shared
+    assert len(made) == len(rows)
+    for alpha, pol in made:
+        assert pol.batch_sizes[0] == sum(n for (a, _), n in rows.items() if a == alpha)
+    # one loop, each policy once per control period (fewer than 100 once all rows froze)
+    assert len({len(pol.batch_sizes) for _, pol in made}) == 1
+    assert len(made[0][1].batch_sizes) <= round(1.0 / suite.dt)
 
 
 @pytest.mark.parametrize("threads", ["0", "-1", "257"])

@@ -343,6 +343,92 @@ def test_expert_bank_uses_the_expert_of_each_rows_alpha():
     assert action[0] != make_policy("expert", alpha=0.6).predict(obs[:1])[0][0, 0]
 
 
+# ------------------------------------------------------- one inner call for every expert
+class _RowWise:
+    """An inner policy whose action depends on its own row only (an elementwise numpy
+    function, so a row's action cannot depend on the batch), counting its calls."""
+
+    def __init__(self) -> None:
+        self.calls = 0
+        self.w = np.linspace(-1.0, 1.0, 7, dtype=np.float32)
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        self.calls += 1
+        return np.tanh((obs * self.w).sum(axis=1)).astype(np.float32).reshape(-1, 1), state
+
+
+def test_residuals_on_rows_act_row_for_row_as_each_alone():
+    """``on_rows`` (what the evaluation's closed loop uses for an agent's experts of several
+    frequencies): every row's action and expert state equal those of its own residual alone,
+    bit for bit (tolerance 0), over steps that thread the state and reset some rows, the gate
+    on; and the inner model is asked once per call instead of once per expert."""
+    inner = _RowWise()
+    alphas = (0.3, 0.6, 0.15)
+    parts = [
+        ResidualPolicy(inner, 0.5, make_policy("expert", alpha=a), TAU_MAX, gate=0.05)
+        for a in alphas
+    ]
+    rows = [np.array([0, 3, 4, 9]), np.array([1, 2, 5]), np.array([6, 7, 8, 10, 11])]
+    merged = ResidualPolicy.on_rows(parts, rows, 12)
+    assert merged is not None
+    state, alone = None, [None, None, None]
+    for k in range(4):
+        obs = _obs(12, seed=10 + k)
+        start = np.zeros(12, dtype=bool) if k != 2 else np.arange(12) % 3 == 0
+        calls = inner.calls
+        action, state = merged.predict(obs, state, start if k else None)
+        assert inner.calls == calls + 1
+        for j, (pol, r) in enumerate(zip(parts, rows, strict=True)):
+            a, alone[j] = pol.predict(obs[r], alone[j], start[r] if k else None)
+            assert np.array_equal(action[r], a) and np.array_equal(state[r], alone[j])
+    assert not np.array_equal(make_policy("expert", alpha=0.6).predict(obs)[0],
+                              make_policy("expert", alpha=0.3).predict(obs)[0])  # fmt: skip
+
+
+def test_residuals_on_rows_keep_the_checks_and_refuse_other_policies():
+    """The merged residual refuses what one residual refuses (a non-finite observation, a
+    wrong shape) before acting; residuals that differ by more than their expert, or other
+    policies, are not merged."""
+    inner = _RowWise()
+    experts = [make_policy("expert", alpha=a) for a in (0.3, 0.6)]
+    parts = [ResidualPolicy(inner, 0.5, e, TAU_MAX) for e in experts]
+    rows = [np.array([0, 1]), np.array([2, 3])]
+    merged = ResidualPolicy.on_rows(parts, rows, 4)
+    assert merged is not None
+    bad = _obs(4)
+    bad[2, 3] = np.nan
+    calls = inner.calls
+    with pytest.raises(ValueError, match="finite"):
+        merged.predict(bad)
+    with pytest.raises(ValueError, match="shape"):
+        merged.predict(np.zeros((4, 7), np.float32))
+    assert inner.calls == calls
+    other_bound = ResidualPolicy(inner, 0.25, make_policy("expert", alpha=0.6), TAU_MAX)
+    other_inner = ResidualPolicy(_RowWise(), 0.5, make_policy("expert", alpha=0.6), TAU_MAX)
+    for second in (other_bound, other_inner, make_policy("expert", alpha=0.6)):
+        assert ResidualPolicy.on_rows([parts[0], second], rows, 4) is None
+
+
+def test_the_suite_asks_a_residual_agent_once_per_control_period(tmp_path, monkeypatch):
+    """Conditions of three frequencies and two plants (three experts, four env batches) in
+    one closed loop: the agent's model is called once per control period."""
+    from agents.policies.sb3_models import SB3Agent
+
+    path = _save(_model(), tmp_path / "zero.zip")
+    calls = []
+    predict = SB3Agent.predict
+
+    def counting(self, *args, **kwargs):
+        calls.append(np.asarray(args[0]).shape[0])
+        return predict(self, *args, **kwargs)
+
+    monkeypatch.setattr(SB3Agent, "predict", counting)
+    names = {"nominal/paper", "alpha-0.6/seed2000", "alpha-0.15/seed2000", "lc2+10%/seed2000"}
+    conds = [c for c in default_suite().conditions if c.name in names]
+    res = run_conditions(f"ppo:{path}", conds, duration=0.5, dt=0.01)
+    assert len(res) == 4 and calls == [4] * 50
+
+
 # ------------------------------------------------------------------------------ training
 def test_residual_hyperparameters_cite_a_source_for_every_value():
     hp, sources = load_hyperparams("ppo", env_id=ENV_ID_V2, residual=True)

@@ -32,6 +32,7 @@ from agents.policies.base import Policy
 from agents.policies.registry import (
     make_policy,
 )
+from agents.policies.residual import ResidualPolicy
 from pendubot_env.env import PendubotTrackEnv
 from pendubot_env.params import ExosystemParams, PendubotParams
 from pendubot_env.validation import check_int, check_positive
@@ -201,11 +202,13 @@ def _closed_loops(
 ) -> list[tuple[Policy, list[_Member]]]:
     """The closed loops that run ``conditions``: one per torque limit.
 
-    The conditions are grouped by plant and reference frequency, and the policy is built for
-    each group (a regulator is designed for the frequency and the torque limit; an SB3
-    agent, which sees only the observation, is one object for all: what
-    :func:`~agents.policies.registry.make_policy` returns for a loaded model). The groups of
-    one torque limit run in one closed loop, each a batch of its own, behind a
+    The conditions are grouped by plant and reference frequency (a batch of the env per
+    group). The policy depends only on the frequency and the torque limit (a regulator is
+    designed for them; an SB3 agent, which sees only the observation, is one object for all:
+    what :func:`~agents.policies.registry.make_policy` returns for a loaded model), so it is
+    built once per frequency and torque limit and shared by the groups that differ only by
+    their plant: its recurrent state is per row. The groups of one torque limit run in one
+    closed loop, each a batch of its own, behind a
     :class:`~agents.evaluation.batch_rollout.RowSplitPolicy`: each distinct policy is asked
     once per control period for all its rows, and the loop's own cost is paid once.
     """
@@ -215,8 +218,14 @@ def _closed_loops(
             raise TypeError(f"conditions[{i}] must be a Condition, got {type(c).__name__}")
         groups.setdefault((c.plant, c.alpha), []).append(i)
     loops: dict[float, list[_Member]] = {}
+    built: dict[tuple[float, float], Policy] = {}
     for (plant, alpha), idx in groups.items():
-        pol = make_policy(policy, params=nominal, alpha=alpha, dt=dt, tau_max=plant.tau_max)
+        key = (alpha, plant.tau_max)
+        if key not in built:
+            built[key] = make_policy(
+                policy, params=nominal, alpha=alpha, dt=dt, tau_max=plant.tau_max
+            )
+        pol = built[key]
         amp = float(np.hypot(*conditions[idx[0]].w0))
         exo = ExosystemParams(alpha=alpha, amplitude=amp)
         loops.setdefault(plant.tau_max, []).append((plant, exo, idx, pol))
@@ -225,7 +234,9 @@ def _closed_loops(
 
 def _row_split(members: Sequence[_Member]) -> Policy:
     """The members' policies on their rows (in member order), one ``predict`` per distinct
-    policy object; the policy itself when there is only one."""
+    policy object (a residual agent's: one per expert, one inner call,
+    :meth:`~agents.policies.residual.ResidualPolicy.on_rows`); the policy itself when there
+    is only one."""
     shared: dict[int, tuple[Policy, list[int]]] = {}
     start = 0
     for _, _, idx, pol in members:
@@ -235,7 +246,9 @@ def _row_split(members: Sequence[_Member]) -> Policy:
         return next(iter(shared.values()))[0]
     policies = [pol for pol, _ in shared.values()]
     rows = [np.array(r, dtype=np.int64) for _, r in shared.values()]
-    return RowSplitPolicy(policies, rows, start)
+    # a residual agent's policies differ by their expert only: its inner model asked once
+    merged = ResidualPolicy.on_rows(policies, rows, start)
+    return RowSplitPolicy(policies, rows, start) if merged is None else merged
 
 
 def run_suite(

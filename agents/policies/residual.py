@@ -36,7 +36,7 @@ whose ``pendubot.json`` holds a ``"residual"`` record.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -224,8 +224,45 @@ class ExpertBank:
 
 def _sigma(expert: Any, obs: NDArray[Any]) -> FloatArray:
     """The expert's sliding variable at ``obs`` (N, 6), on the float64 of what it saw."""
+    if isinstance(expert, _ExpertsOnRows):
+        return expert.sigma(obs)
     o = np.asarray(obs, dtype=np.float64)
     return np.asarray(expert.surface.sigma(o[:, :4], o[:, 4:6]), dtype=np.float64)
+
+
+class _ExpertsOnRows:
+    """Experts acting on disjoint rows of one batch, with the expert's own ``(N, 1)`` state
+    (``u1``): the expert of a residual that serves several frequencies at once
+    (:meth:`ResidualPolicy.on_rows`). Row ``i`` gets exactly what its expert gives it alone."""
+
+    def __init__(self, experts: Sequence[Policy], rows: Sequence[NDArray[np.int64]], n: int):
+        self.experts, self.rows, self.n = list(experts), list(rows), n
+
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[NDArray[np.float32], FloatArray]:
+        """SB3's ``predict`` on all ``n`` rows, each expert on its own."""
+        obs = np.asarray(observation)
+        u1 = np.zeros((self.n, 1)) if state is None else np.asarray(state, dtype=np.float64)
+        action = np.empty((self.n, 1), dtype=np.float32)
+        u1_next = np.empty((self.n, 1))
+        for expert, rows in zip(self.experts, self.rows, strict=True):
+            es = None if episode_start is None else np.asarray(episode_start)[rows]
+            a, s = expert.predict(obs[rows], u1[rows], es, deterministic)
+            action[rows] = np.asarray(a).reshape(-1, 1)
+            u1_next[rows] = np.asarray(s).reshape(-1, 1)
+        return action, u1_next
+
+    def sigma(self, obs: NDArray[Any]) -> FloatArray:
+        """Each row's sliding variable, by its expert (:func:`_sigma`)."""
+        out = np.empty(self.n)
+        for expert, rows in zip(self.experts, self.rows, strict=True):
+            out[rows] = _sigma(expert, obs[rows])
+        return out
 
 
 def augment_observation(
@@ -295,6 +332,28 @@ class ResidualPolicy:
         (:func:`agents.policies.registry.make_policy` calls it, as it tells every regulator)."""
         expert = _make_expert(alpha, dt, tau_max)
         return ResidualPolicy(self.inner, self.bound, expert, tau_max, self.gate)
+
+    @staticmethod
+    def on_rows(
+        parts: Sequence[Any], rows: Sequence[NDArray[np.int64]], n: int
+    ) -> ResidualPolicy | None:
+        """The residuals ``parts`` acting on the disjoint ``rows`` of ``n`` rows as one
+        policy, or None unless they are all residuals that differ only by their expert (one
+        inner model, bound, gate and torque limit: what :meth:`with_task` makes for several
+        frequencies).
+
+        Each expert acts on its own rows (and the gate uses its sliding variable), and the
+        inner model is asked once for all ``n`` rows instead of once per expert: the same
+        actions, row for row, at one inner call per control period.
+        """
+        if not parts or not all(isinstance(p, ResidualPolicy) for p in parts):
+            return None
+        first = parts[0]
+        same = (first.inner, first.bound, first.gate, first.tau_max)
+        if any((p.inner, p.bound, p.gate, p.tau_max) != same for p in parts):
+            return None
+        experts = _ExpertsOnRows([p.expert for p in parts], rows, n)
+        return ResidualPolicy(first.inner, first.bound, experts, first.tau_max, first.gate)
 
     def predict(
         self,
