@@ -54,24 +54,42 @@ def _check(root: Path, *, regenerate_docs: bool = False) -> subprocess.Completed
 @pytest.mark.parametrize(
     "changed", ["pendubot_env/rendering.py", "agents/shipped/ppo.zip", mm.RL_RESULTS.as_posix()]
 )
-def test_a_changed_input_makes_the_media_stale(tmp_path, changed):
+def test_a_changed_input_makes_the_media_stale(tmp_path, changed, capsys):
+    """``make_media --check`` (its ``main``, in this process) passes, then fails naming the
+    input once one more byte is appended to it."""
     root = _copy(tmp_path)
-    assert _check(root).returncode == 0
+    assert mm.main(["--check", "--root", str(root)]) == 0
     with open(root / changed, "ab") as fh:  # one more byte: new content, same pixels
         fh.write(b"\n")
-    for regenerate_docs in (False, True):
-        out = _check(root, regenerate_docs=regenerate_docs)
-        assert out.returncode == 1, out.stdout
-        assert "stale media" in out.stderr and changed in out.stderr
-        assert "python -m benchmarks.make_media" in out.stderr
+    capsys.readouterr()
+    assert mm.main(["--check", "--root", str(root)]) == 1
+    err = capsys.readouterr().err
+    assert "stale media" in err and changed in err
+    assert "python -m benchmarks.make_media" in err
 
 
-def test_a_media_file_that_is_not_the_stamped_one_is_stale(tmp_path):
+@pytest.mark.parametrize("regenerate_docs", [False, True])
+def test_both_check_commands_exit_1_on_stale_media(tmp_path, regenerate_docs):
+    """The commands themselves, in a child process: ``make_media --check`` and
+    ``regenerate_docs --check --only media`` exit 1 naming the changed input and the command
+    that regenerates the media (up to date before the change)."""
+    root = _copy(tmp_path)
+    assert mm.stale(root) == []
+    changed = "pendubot_env/rendering.py"
+    with open(root / changed, "ab") as fh:
+        fh.write(b"\n")
+    out = _check(root, regenerate_docs=regenerate_docs)
+    assert out.returncode == 1, out.stdout
+    assert "stale media" in out.stderr and changed in out.stderr
+    assert "python -m benchmarks.make_media" in out.stderr
+
+
+def test_a_media_file_that_is_not_the_stamped_one_is_stale(tmp_path, capsys):
     root = _copy(tmp_path)
     gif = root / mm.MEDIA_DIR / mm.GIF
     gif.write_bytes(gif.read_bytes()[:-1])
-    out = _check(root)
-    assert out.returncode == 1 and f"{mm.GIF} is not the file the stamp names" in out.stderr
+    assert mm.main(["--check", "--root", str(root)]) == 1
+    assert f"{mm.GIF} is not the file the stamp names" in capsys.readouterr().err
 
 
 def test_a_missing_stamp_is_stale(tmp_path):

@@ -343,6 +343,7 @@ def test_the_wall_clock_budget_ends_a_run_as_planned(tmp_path):
     assert res.final_eval  # evaluated and saved as at its planned end
 
 
+@pytest.mark.slow  # a Dask grid of real trainings: 30-120 s
 def test_a_grid_completes_when_a_worker_dies_mid_job_and_failed_jobs_are_recorded(tmp_path):
     """Two local workers; one is killed (SIGKILL) once its job has a checkpoint: the scheduler
     runs the job again on the restarted worker, which resumes it; every job has exactly one
@@ -405,6 +406,7 @@ def test_a_grid_completes_when_a_worker_dies_mid_job_and_failed_jobs_are_recorde
     assert elapsed < 120, elapsed
 
 
+@pytest.mark.slow  # a Dask grid of real trainings: 30-120 s
 def test_sigterm_checkpoints_the_running_job_and_the_same_command_completes_it(tmp_path):
     """The real command in a child process, SIGTERM once its job has a checkpoint (what a
     batch scheduler or ``timeout`` sends): the command line's main turns it into Ctrl-C, the
