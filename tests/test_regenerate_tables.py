@@ -84,6 +84,45 @@ def test_vector_table_renders_the_floors_from_the_results():
     assert "load average 2.5 at the start" in text and "shared the core" in text
 
 
+def _command_row(command, tree, wall, cpu, load):
+    return {"command": command, "tree": tree, "runs": 1, "median_s": wall, "min_s": wall,
+            "max_s": wall, "cpu_s": cpu, "load_average": load,
+            "date": PROV["date"], "commit": PROV["commit"]}  # fmt: skip
+
+
+def test_commands_table_gives_wall_and_cpu_before_and_after_and_each_verdict():
+    """Rows of two sessions: the verdict follows the wall clock against each target (30 s
+    for compare, none for roa), and each number is the one of its row."""
+    rows = [_command_row("compare", "this", 41.5, 38.2, 1.0),
+            _command_row("roa", "this", 12.25, 11.5, 2.0),
+            _command_row("roa", "other", 30.0, 28.75, 2.0)]  # fmt: skip
+    text = performance.performance_commands({"provenance": PROV, "rows": rows})
+    compare = next(line for line in text.splitlines() if line.startswith("| `compare`"))
+    roa = next(line for line in text.splitlines() if line.startswith("| `roa`"))
+    assert "| 41.5 |" in compare and "| 38.2 |" in compare and "**not met**" in compare
+    assert roa.split("|")[3:7] == [" 30.0 ", " 12.2 ", " 28.8 ", " 11.5 "]
+    assert roa.rstrip().endswith("|  |")  # no target for roa
+    quick = [_command_row("compare", "this", 29.0, 28.0, 1.0)]
+    fast = performance.performance_commands({"provenance": PROV, "rows": quick})
+    assert "<= 30 s: met" in fast
+
+
+def test_commands_merge_keeps_the_rows_of_commands_not_measured(tmp_path):
+    from benchmarks.bench_commands import merged_rows
+
+    path = tmp_path / "results.json"
+    old = [
+        _command_row("compare", "this", 50.0, 45.0, 3.0),
+        _command_row("roa", "this", 20.0, 19.0, 3.0),
+    ]
+    path.write_text(json.dumps({"rows": old}))
+    new = [_command_row("roa", "this", 10.0, 9.0, 1.0)]
+    prov = {**PROV, "date": "2026-12-24", "commit": "def5678"}
+    rows = merged_rows(path, new, prov)
+    assert [(r["command"], r["median_s"]) for r in rows] == [("compare", 50.0), ("roa", 10.0)]
+    assert rows[1]["commit"] == "def5678" and rows[0]["commit"] == PROV["commit"]
+
+
 def test_step_profile_table_gives_ns_per_env_step_and_shares():
     res = {"num_envs": 1000, "reps": 10, "provenance": PROV,
            "rows": [["whole `step`", 200.0], ["info()", 50.0]]}  # fmt: skip

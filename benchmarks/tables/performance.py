@@ -166,28 +166,45 @@ def performance_expert(res: dict[str, Any]) -> str:
 COMMAND_TARGETS = {"compare": 30.0, "tests": 150.0}
 
 
+def _command_row(name: str, now: dict[str, Any], old: dict[str, Any]) -> str:
+    """One command's line: wall and CPU seconds before and now, the load of each run, and
+    the verdict on its target (wall clock)."""
+    from benchmarks.bench_commands import COMMANDS
+
+    nan = float("nan")
+    target = COMMAND_TARGETS.get(name)
+    wall = now["median_s"]
+    verdict = (
+        "" if target is None else f"<= {target:g} s: {'met' if wall <= target else '**not met**'}"
+    )
+    load = f"{old.get('load_average', nan):.1f} / {now.get('load_average', nan):.1f}"
+    return (
+        f"| `{name}` | {COMMANDS[name][1]} | {old.get('median_s', nan):.1f} | {wall:.1f} | "
+        f"{old.get('cpu_s', nan):.1f} | {now.get('cpu_s', nan):.1f} | {load} | {verdict} |"
+    )
+
+
 def performance_commands(res: dict[str, Any]) -> str:
-    """``bench_commands``: the commands a user waits for, this checkout and the one before."""
+    """``bench_commands``: the commands a user waits for, this checkout and the one before
+    (``before.json``: an earlier session's rows of the checkout before, for a command whose
+    rows hold none)."""
     old_rows = (_before(COMMANDS_BEFORE) or {}).get("rows", [])
     by = {(r["command"], r["tree"]): r for r in [*old_rows, *res["rows"]]}
     lines = [
-        f"| command | what | {BEFORE_COMMIT}, s | now, s | target |",
-        "|---|---|---|---|---|",
+        f"| command | what | {BEFORE_COMMIT}, wall s | now, wall s | {BEFORE_COMMIT}, CPU s "
+        "| now, CPU s | load (before / now) | target |",
+        "|---|---|---|---|---|---|---|---|",
     ]
-    from benchmarks.bench_commands import COMMANDS
-
     for name in dict.fromkeys(r["command"] for r in res["rows"]):
-        now = by[(name, "this")]["median_s"]
-        old = by.get((name, "other"), {}).get("median_s", float("nan"))
-        target = COMMAND_TARGETS.get(name)
-        verdict = (
-            ""
-            if target is None
-            else (f"<= {target:g} s: {'met' if now <= target else '**not met**'}")
-        )
-        lines.append(f"| `{name}` | {COMMANDS[name][1]} | {old:.1f} | {now:.1f} | {verdict} |")
-    lines += ["", f"Whole processes, median of {res['rows'][0]['runs']} alternating run(s) of "
-              f"each checkout in one session ({_stamp(res)})."]  # fmt: skip
+        lines.append(_command_row(name, by[(name, "this")], by.get((name, "other"), {})))
+    stamps = sorted({f"{r.get('date', '?')}, commit {r.get('commit', '?')}"
+                     for r in res["rows"] if r["tree"] == "this"})  # fmt: skip
+    runs = sorted({r["runs"] for r in res["rows"]})
+    lines += ["", f"Whole processes, median of {'/'.join(map(str, runs))} run(s), alternating "
+              f"with the checkout before where both columns come from one session "
+              f"({'; '.join(stamps)}; CPU affinity {res['provenance']['cpu_affinity']}). CPU "
+              "s: the process and its children (user + system); the load average is the "
+              "machine's at the start of each command's runs."]  # fmt: skip
     return "\n".join(lines)
 
 
