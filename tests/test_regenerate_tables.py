@@ -90,9 +90,10 @@ def _command_row(command, tree, wall, cpu, load):
             "date": PROV["date"], "commit": PROV["commit"]}  # fmt: skip
 
 
-def test_commands_table_gives_wall_and_cpu_before_and_after_and_each_verdict():
+def test_commands_table_gives_wall_and_cpu_before_and_after_and_each_verdict(monkeypatch):
     """Rows of two sessions: the verdict follows the wall clock against each target (30 s
-    for compare, none for roa), and each number is the one of its row."""
+    for compare, none for roa), and each number is the one of its row (no before.json)."""
+    monkeypatch.setattr(performance, "_before", lambda rel: None)
     rows = [_command_row("compare", "this", 41.5, 38.2, 1.0),
             _command_row("roa", "this", 12.25, 11.5, 2.0),
             _command_row("roa", "other", 30.0, 28.75, 2.0)]  # fmt: skip
@@ -102,6 +103,7 @@ def test_commands_table_gives_wall_and_cpu_before_and_after_and_each_verdict():
     assert "| 41.5 |" in compare and "| 38.2 |" in compare and "**not met**" in compare
     assert roa.split("|")[3:7] == [" 30.0 ", " 12.2 ", " 28.8 ", " 11.5 "]
     assert roa.rstrip().endswith("|  |")  # no target for roa
+    assert "| - | 41.5 | - | 38.2 | - / 1.0 |" in compare  # no before row: dashes, no nan
     quick = [_command_row("compare", "this", 29.0, 28.0, 1.0)]
     fast = performance.performance_commands({"provenance": PROV, "rows": quick})
     assert "<= 30 s: met" in fast

@@ -166,21 +166,25 @@ def performance_expert(res: dict[str, Any]) -> str:
 COMMAND_TARGETS = {"compare": 30.0, "tests": 150.0}
 
 
+def _num(row: dict[str, Any], key: str) -> str:
+    """``row[key]`` to one decimal, ``-`` where the row or the key is missing."""
+    return "-" if key not in row else f"{row[key]:.1f}"
+
+
 def _command_row(name: str, now: dict[str, Any], old: dict[str, Any]) -> str:
     """One command's line: wall and CPU seconds before and now, the load of each run, and
     the verdict on its target (wall clock)."""
     from benchmarks.bench_commands import COMMANDS
 
-    nan = float("nan")
     target = COMMAND_TARGETS.get(name)
     wall = now["median_s"]
     verdict = (
         "" if target is None else f"<= {target:g} s: {'met' if wall <= target else '**not met**'}"
     )
-    load = f"{old.get('load_average', nan):.1f} / {now.get('load_average', nan):.1f}"
     return (
-        f"| `{name}` | {COMMANDS[name][1]} | {old.get('median_s', nan):.1f} | {wall:.1f} | "
-        f"{old.get('cpu_s', nan):.1f} | {now.get('cpu_s', nan):.1f} | {load} | {verdict} |"
+        f"| `{name}` | {COMMANDS[name][1]} | {_num(old, 'median_s')} | {wall:.1f} | "
+        f"{_num(old, 'cpu_s')} | {_num(now, 'cpu_s')} | "
+        f"{_num(old, 'load_average')} / {_num(now, 'load_average')} | {verdict} |"
     )
 
 
@@ -197,13 +201,17 @@ def performance_commands(res: dict[str, Any]) -> str:
     ]
     for name in dict.fromkeys(r["command"] for r in res["rows"]):
         lines.append(_command_row(name, by[(name, "this")], by.get((name, "other"), {})))
-    stamps = sorted({f"{r.get('date', '?')}, commit {r.get('commit', '?')}"
-                     for r in res["rows"] if r["tree"] == "this"})  # fmt: skip
+    mine = [r for r in res["rows"] if r["tree"] == "this"]
+    stamps = sorted({f"{r.get('date', '?')}, commit {r.get('commit', '?')}" for r in mine})
+    cores: dict[str, list[str]] = {}
+    for r in mine:
+        cores.setdefault(str(r.get("cpu_affinity", "?")), []).append(f"`{r['command']}`")
+    affinity = "; ".join(f"{', '.join(c)} on CPUs {a}" for a, c in cores.items())
     runs = sorted({r["runs"] for r in res["rows"]})
     lines += ["", f"Whole processes, median of {'/'.join(map(str, runs))} run(s), alternating "
               f"with the checkout before where both columns come from one session "
-              f"({'; '.join(stamps)}; CPU affinity {res['provenance']['cpu_affinity']}). CPU "
-              "s: the process and its children (user + system); the load average is the "
+              f"({'; '.join(stamps)}; {affinity}). CPU s: the process and its children "
+              "(user + system, summed over the cores it used); the load average is the "
               "machine's at the start of each command's runs."]  # fmt: skip
     return "\n".join(lines)
 
