@@ -25,7 +25,9 @@ TINY = {
         "policy_kwargs": {"net_arch": [8, 8]},
         "env_kwargs": {"episode_duration": 0.5},
     },
-    "td3": {
+    "td3": {  # one env and train_freq 8, as the resume tests count transitions and steps
+        "n_envs": 1,
+        "train_freq": 8,
         "learning_starts": 50,
         "buffer_size": 1000,
         "batch_size": 32,
