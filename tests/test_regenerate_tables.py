@@ -477,7 +477,8 @@ def test_the_sweep_section_follows_the_committed_results_and_check_fails_when_st
 
     root = _doc_root(tmp_path, "rl.md")
     doc = root / "docs" / "rl.md"
-    assert run("--check").returncode == 0  # as committed: no results
+    # the committed page holds the committed results' block; this root has no results
+    assert run().returncode == 0 and run("--check").returncode == 0
     assert "No sweep results are committed yet" in _block(doc.read_text(), "rl-sweep")
     _write(root, "benchmarks/results/sweep/standard/sweep.json",
            {"algos": ["ppo"], "seeds": [0, 1, 2, 3, 4], "jobs": {"ppo": [0, 1, 2, 3, 4]},

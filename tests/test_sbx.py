@@ -36,7 +36,8 @@ OBS = np.array(
     [[1.5, 0.1, 0.0, 0.0, 0.0, 1.0], [1.6, -0.2, 0.3, -0.5, 0.5, 0.8], [1.2, 0.4, 1.0, 2.0, -1, 0]],
     np.float32,
 )
-TINY = {
+TINY = {  # one env (the v2 entries collect on 16): the resume test counts transitions
+    "n_envs": 1,
     "learning_starts": 50,
     "buffer_size": 1000,
     "batch_size": 32,
