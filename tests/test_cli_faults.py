@@ -63,9 +63,11 @@ def _fsize_limit(nbytes: int) -> Callable[[], None]:
 
 
 def _sigint_default() -> None:
-    # a shell may start background jobs with SIGINT ignored; Python then never raises
-    # KeyboardInterrupt. Restore the default so that the child installs its handler.
+    # a shell may start background jobs with SIGINT ignored, and nohup ignores SIGHUP; the
+    # command rightly leaves an ignored signal alone. Restore the defaults so that the
+    # child installs its handlers, as it does when started from a terminal.
     signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGHUP, signal.SIG_DFL)
 
 
 def _assert_complete(directory: Path) -> list[str]:
