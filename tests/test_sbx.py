@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 import sbx
 from stable_baselines3.common.callbacks import BaseCallback
+from training_callbacks import InterruptAt
 
 from agents.algos import ALGO_NAMES, ALGORITHMS, BACKENDS, AlgoSpec, get_algo
 from agents.cli import main
@@ -266,17 +267,6 @@ def test_pendubot_train_writes_an_sbx_model_with_its_metadata(tmp_path, capsys):
         assert isinstance(agent.model, sbx.TD3) and agent.predict(OBS)[0].shape == (3, 1)
 
 
-class _InterruptAt(BaseCallback):
-    def __init__(self, steps: int) -> None:
-        super().__init__()
-        self.steps = steps
-
-    def _on_step(self) -> bool:
-        if self.num_timesteps >= self.steps:
-            raise KeyboardInterrupt
-        return True
-
-
 class _Look(BaseCallback):
     """The step count, the replay buffer's position and the actor's optimiser step at the
     start of training."""
@@ -295,7 +285,7 @@ class _Look(BaseCallback):
 def test_an_interrupted_sbx_run_resumes_with_its_optimiser_and_buffer(tmp_path):
     opts = {"algo": "sbx_sac", "out": tmp_path / "r", "config": TINY, "timesteps": 512, **RUN}
     with pytest.raises(TrainingInterrupted):
-        train(TrainOptions(**opts), callbacks=[_InterruptAt(300)])
+        train(TrainOptions(**opts), callbacks=[InterruptAt(300)])
     latest = json.loads((tmp_path / "r" / "checkpoint" / "latest.json").read_text())
     saved = latest["state"]["rl_env_steps"]
     assert 50 < saved <= 300 and saved % 8 == 0  # whole rollouts of train_freq 8

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 from stable_baselines3.common.callbacks import BaseCallback
+from training_callbacks import InterruptAt
 
 from agents.rl.config import TrainOptions
 from agents.rl.train import TrainingInterrupted, train
@@ -44,19 +45,6 @@ RUN = {
     "eval_duration": 0.5,
     "progress_bar": False,
 }
-
-
-class InterruptAt(BaseCallback):
-    """Ctrl-C at the first step at or after ``steps`` env-steps."""
-
-    def __init__(self, steps: int) -> None:
-        super().__init__()
-        self.steps = steps
-
-    def _on_step(self) -> bool:
-        if self.num_timesteps >= self.steps:
-            raise KeyboardInterrupt
-        return True
 
 
 class Watch(BaseCallback):
