@@ -109,19 +109,25 @@ def _stamp(res: dict[str, Any]) -> str:
     )
 
 
+def _rate_rows(what: str, after: dict[str, Any], before: dict[str, Any]) -> list[str]:
+    """Steps/s and the ratio to Acrobot-v1 of each row, before and now, as Markdown rows."""
+    lines = [
+        f"| {what} | steps/s, {BEFORE_COMMIT} | steps/s, now "
+        f"| x Acrobot-v1, {BEFORE_COMMIT} | x Acrobot-v1, now |",
+        "|---|---|---|---|---|",
+    ]
+    for name, (rate, ratio) in after.items():
+        b_rate, b_ratio = before.get(name, (float("nan"), float("nan")))
+        lines.append(f"| {name} | {b_rate:,.0f} | {rate:,.0f} | {b_ratio:.2f} | {ratio:.2f} |")
+    return lines
+
+
 def performance_single_env(res: dict[str, Any]) -> str:
     """``bench_single_env``: the single env's steps/s against Acrobot-v1, before and after."""
     after = _ratios(res, "env", res["baseline"])
     old = _before(SINGLE_ENV_BEFORE)
     before = _ratios(old, "env", old["baseline"]) if old else {}
-    lines = [
-        f"| env (unwrapped, random actions) | steps/s, {BEFORE_COMMIT} | steps/s, now "
-        f"| x Acrobot-v1, {BEFORE_COMMIT} | x Acrobot-v1, now |",
-        "|---|---|---|---|---|",
-    ]
-    for env, (rate, ratio) in after.items():
-        b_rate, b_ratio = before.get(env, (float("nan"), float("nan")))
-        lines.append(f"| {env} | {b_rate:,.0f} | {rate:,.0f} | {b_ratio:.2f} | {ratio:.2f} |")
+    lines = _rate_rows("env (unwrapped, random actions)", after, before)
     v2 = after["PendubotTrack-v2"][1]
     lines += ["", f"Process CPU time, median of {res['windows']} windows of {res['steps']} steps, "
               f"both columns in one session ({_stamp(res)}). Target: v2 at 8x Acrobot-v1 or "
@@ -135,14 +141,7 @@ def performance_expert(res: dict[str, Any]) -> str:
     after = _ratios(res, "loop", base)
     old = _before(EXPERT_BEFORE)
     before = _ratios(old, "loop", base) if old else {}
-    lines = [
-        f"| closed loop, one row | steps/s, {BEFORE_COMMIT} | steps/s, now "
-        f"| x Acrobot-v1, {BEFORE_COMMIT} | x Acrobot-v1, now |",
-        "|---|---|---|---|---|",
-    ]
-    for loop, (rate, ratio) in after.items():
-        b_rate, b_ratio = before.get(loop, (float("nan"), float("nan")))
-        lines.append(f"| {loop} | {b_rate:,.0f} | {rate:,.0f} | {b_ratio:.2f} | {ratio:.2f} |")
+    lines = _rate_rows("closed loop, one row", after, before)
     s, bs = res["suite"], (old or {}).get("suite", {})
     implicit = after["expert (implicit) + PendubotTrack-v0"][1]
     lines += [
