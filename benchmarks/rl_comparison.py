@@ -53,9 +53,16 @@ from agents.evaluation.suite import default_suite
 from agents.rl.callbacks import eval_starts, evaluate_starts
 from agents.rl.config import TrainOptions, load_bc_config, load_hyperparams
 from agents.rl.imitation import make_bc_expert
-from agents.rl.learning_curves import CURVES_FILE, shipped_curves_document
+from agents.rl.learning_curves import shipped_curves_document
 from agents.rl.train import train
 from benchmarks.provenance import ROOT
+from benchmarks.ship_agents import (
+    MANIFEST_NOTE,
+    SWEEP_RECORD,
+    read_shipped,
+    ship_file,
+    write_shipped,
+)
 from pendubot_env import ENV_ID, ENV_ID_V2, ENV_KWARGS
 
 
@@ -159,16 +166,11 @@ V2 = Comparison(
     default_methods=("ppo", "sac", "td3", "bc", "bc+dagger", "bc+ppo", "residual"),
     evaluated="best_model.zip",
     out=Path("benchmarks/results/rl_comparison_v2"),
-    shipped=("ppo", "sac", "td3", "bc", "bc+dagger", "bc+ppo", "residual"),
+    # the methods pendubot sweep does not train; PPO and the off-policy agents are shipped from
+    # the sweep's grid (benchmarks.ship_agents: its median seed's final model)
+    shipped=("bc", "bc+dagger", "bc+ppo", "residual"),
 )
 COMPARISONS = {c.env_id: c for c in (V0, V2)}
-
-
-def ship_file(method: str) -> str:
-    """The file name of a method's shipped agent: ``bc+dagger`` -> ``bc_dagger.zip``,
-    ``ppo-1M`` -> ``ppo_1m.zip`` (:func:`agents.policies.registry.make_policy` also finds an agent
-    by it)."""
-    return method.replace("+", "_").replace("-", "_").lower() + ".zip"
 
 
 def _job_dir(out: Path, method: str, seed: int) -> Path:
@@ -495,29 +497,25 @@ def _finite(obj: Any) -> Any:
 
 
 def ship(cmp: Comparison, out: Path, jobs: list[dict[str, Any]], dest: Path) -> dict[str, Any]:
-    """Copy each method's best seed (nominal success, then nominal RMS on the suite) to
-    ``dest`` and write ``dest/manifest.json`` with its config and measured metrics, and
-    ``dest/curves.json`` with its learning curve (:mod:`agents.rl.learning_curves`). The agents
-    of an earlier manifest that this one does not list are removed."""
+    """Copy each shipped method's best seed (nominal success, then nominal RMS on the suite)
+    to ``dest`` and write its entry in ``dest/manifest.json`` (config and measured metrics) and
+    its learning curve in ``dest/curves.json`` (:mod:`agents.rl.learning_curves`), atomically
+    (:func:`benchmarks.ship_agents.write_shipped`). The manifest's other entries are kept:
+    those that ``benchmarks.ship_agents`` shipped from a sweep (their ``"sweep"`` record), which
+    this never replaces (a ``ValueError`` if a method would), and those of methods that the
+    comparison no longer ships."""
     dest.mkdir(parents=True, exist_ok=True)
     command = f"python -m benchmarks.rl_comparison --env {cmp.env_id} --out {cmp.out}"
-    manifest: dict[str, Any] = {
-        "note": f"Best seed of each method of benchmarks.rl_comparison on {cmp.env_id}, "
-                "selected by the suite's nominal success rate, then its nominal RMS error. "
-                "Metrics: agents.evaluation.suite.default_suite (version below) through "
-                "agents.evaluation.evaluate.run_suite.",
-        "command": f"{command} && {command} --report --ship",
-        "env_id": cmp.env_id,
-        "agents": {},
-    }  # fmt: skip
-    old = dest / "manifest.json"
-    stale = set()
-    if old.is_file():
-        stale = {a["file"] for a in json.loads(old.read_text())["agents"].values()}
+    old, old_curves = read_shipped(dest)
+    agents: dict[str, Any] = dict(old["agents"])
+    copies: dict[str, Path] = {}
+    shipped: list[str] = []
     for m in cmp.methods:
         entries = [j for j in jobs if j["method"] == m]
         if not entries or m not in cmp.shipped:
             continue
+        if SWEEP_RECORD in agents.get(m, {}):
+            raise ValueError(f"{m} was shipped from a sweep (benchmarks.ship_agents); not replaced")
 
         def key(j: dict[str, Any]) -> tuple[float, float]:
             nom = j["suite"]["nominal"]
@@ -525,10 +523,10 @@ def ship(cmp: Comparison, out: Path, jobs: list[dict[str, Any]], dest: Path) -> 
 
         best = max(entries, key=key)
         src = Path(best["evaluated_model"])
-        shutil.copyfile(src, dest / ship_file(m))
-        stale.discard(ship_file(m))
+        copies[ship_file(m)] = src
+        shipped.append(m)
         run_cfg = json.loads((src.parent / "config.json").read_text())
-        manifest["agents"][m] = {
+        agents[m] = {
             "file": ship_file(m),
             "algo": best["algo"],
             "env_id": cmp.env_id,
@@ -543,14 +541,18 @@ def ship(cmp: Comparison, out: Path, jobs: list[dict[str, Any]], dest: Path) -> 
             "hyperparams": run_cfg["hyperparams"],
             "bc_config": run_cfg["bc_config"],
         }
-    for name in stale:
-        (dest / name).unlink(missing_ok=True)
-    text = json.dumps(_finite(manifest), indent=1, allow_nan=False)
-    (dest / "manifest.json").write_text(text + "\n")
+    manifest = {
+        "note": MANIFEST_NOTE,
+        "command": f"{command} && {command} --report --ship",
+        "env_id": cmp.env_id,
+        "agents": agents,
+    }
     # their learning curves, package data for agents.rl.learning_curves (report() wrote results)
-    curves = shipped_curves_document(json.loads((out / "results.json").read_text()), manifest)
-    text = json.dumps(_finite(curves), indent=1, allow_nan=False)
-    (dest / CURVES_FILE).write_text(text + "\n")
+    ours = {"agents": {m: agents[m] for m in shipped}}
+    curves = shipped_curves_document(json.loads((out / "results.json").read_text()), ours)
+    every = {**old_curves["agents"], **curves["agents"]}  # the kept entries' curves too
+    curves["agents"] = {n: every[n] for n in agents if n in every}
+    write_shipped(dest, _finite(manifest), _finite(curves), copies)
     return manifest
 
 
@@ -587,7 +589,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--ship",
         action="store_true",
-        help="copy each method's best seed to agents/shipped/ (manifest.json)",
+        help="copy each shipped method's best seed to agents/shipped/ (manifest.json; the "
+        "methods the sweep does not train, the others kept)",
     )
     parser.add_argument(
         "--reverse",

@@ -313,7 +313,10 @@ def test_check_compatible(saved):
 
 def test_shipped_agents_load_and_act():
     shipped = shipped_agents()
-    assert {"ppo", "sac", "td3", "bc", "bc+ppo", "bc+dagger"} <= set(shipped)
+    # PPO and the methods the sweep does not train; the off-policy agents are SB3's (sac, td3)
+    # or, once shipped from a sweep, SBX's (benchmarks.ship_agents retires the SB3 ones)
+    assert {"ppo", "bc", "bc+ppo", "bc+dagger", "residual"} <= set(shipped)
+    assert {"sac", "sbx_sac"} & set(shipped) and {"td3", "sbx_td3"} & set(shipped)
     for name, path in shipped.items():
         assert path.is_file(), name
         agent = load_agent("auto", path)

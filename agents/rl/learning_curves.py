@@ -4,12 +4,13 @@ A curve is the list of records that ``pendubot train`` writes to ``eval_curve.js
 evaluation: ``env_steps``, ``wall_time``, ``rms_error_median``, ``success_rate``,
 ``mean_return``, ...). :func:`read_curve` reads one from a run directory.
 
-The curves of the agents shipped in ``agents/shipped/`` (the best seed of each method of
-``benchmarks/rl_comparison.py``) are shipped next to them as package data,
+The curves of the agents shipped in ``agents/shipped/`` (the run of each agent that
+``agents/shipped/manifest.json`` names) are shipped next to them as package data,
 ``agents/shipped/curves.json``, with the expert's level on the same held-out starts;
 :func:`shipped_curves` and :func:`expert_level` read them from the installed package
-(``importlib.resources``), so they need no source checkout. ``benchmarks/rl_comparison.py
---ship`` writes the file (:func:`shipped_curves_document`).
+(``importlib.resources``), so they need no source checkout. ``python -m benchmarks.ship_agents``
+(the agents shipped from a ``pendubot sweep``) and ``benchmarks/rl_comparison.py --ship`` (the
+others, :func:`shipped_curves_document`) write their agents' curves into the file.
 
 >>> from agents.rl.learning_curves import shipped_curves
 >>> curves = shipped_curves()
@@ -35,6 +36,8 @@ from numpy.typing import NDArray
 
 __all__ = [
     "CURVES_FILE",
+    "CURVES_NOTE",
+    "CURVE_FIELDS",
     "LearningCurve",
     "expert_level",
     "read_curve",
@@ -44,7 +47,14 @@ __all__ = [
 
 #: Name of the shipped curves' file in ``agents/shipped/``.
 CURVES_FILE = "curves.json"
-_FIELDS = ("env_steps", "wall_time", "rms_error_median", "success_rate", "mean_return")
+#: The ``note`` of ``curves.json``.
+CURVES_NOTE = (
+    "Held-out evaluation curves of the shipped agents (the eval_curve.json of the run that "
+    "manifest.json names for each: benchmarks.ship_agents from a pendubot sweep, or "
+    "benchmarks/rl_comparison.py); read them with agents.rl.learning_curves.shipped_curves()."
+)
+#: The fields of an evaluation record that a shipped curve keeps.
+CURVE_FIELDS = ("env_steps", "wall_time", "rms_error_median", "success_rate", "mean_return")
 
 
 @dataclass(frozen=True)
@@ -93,11 +103,11 @@ class LearningCurve:
             raise TypeError(f"records must be a list of dicts, got {type(records).__name__}")
         if not records:
             raise ValueError(f"learning curve {name!r} has no records")
-        cols: dict[str, list[float]] = {f: [] for f in _FIELDS}
+        cols: dict[str, list[float]] = {f: [] for f in CURVE_FIELDS}
         for i, r in enumerate(records):
             if not isinstance(r, Mapping) or "env_steps" not in r:
                 raise ValueError(f"learning curve {name!r}: record {i} has no 'env_steps'")
-            for f in _FIELDS:
+            for f in CURVE_FIELDS:
                 v = r.get(f)
                 missing = math.inf if f == "rms_error_median" else math.nan
                 cols[f].append(missing if v is None else float(v))
@@ -168,8 +178,7 @@ def shipped_curves_document(
         A shipped agent whose method and seed have no job in ``results``.
     """
     out: dict[str, Any] = {
-        "note": "Held-out evaluation curves of the shipped agents (benchmarks/rl_comparison.py"
-        "); read them with agents.rl.learning_curves.shipped_curves().",
+        "note": CURVES_NOTE,
         "expert": {"heldout_rms_error_median": results["expert"]["heldout_rms_error_median"]},
         "agents": {},
     }
@@ -178,6 +187,6 @@ def shipped_curves_document(
         job = next((j for j in jobs if j["seed"] == entry["seed"]), None)
         if job is None:
             raise ValueError(f"shipped agent {name!r}: no job of seed {entry['seed']} in results")
-        keep = [{k: r.get(k) for k in _FIELDS} for r in job["eval_curve"]]
+        keep = [{k: r.get(k) for k in CURVE_FIELDS} for r in job["eval_curve"]]
         out["agents"][name] = {"method": name, "seed": entry["seed"], "curve": keep}
     return out
