@@ -26,6 +26,7 @@ hyperparameter file ``agents/hyperparams/NAME.yml`` (``docs/architecture.md``).
 from __future__ import annotations
 
 import importlib
+import importlib.util
 from dataclasses import dataclass
 from typing import Any
 
@@ -118,6 +119,20 @@ class AlgoSpec:
                 f"algorithm {self.name} needs {module}: pip install 'pendubot[{extra}]' "
                 f"({what}): {exc}"
             ) from exc
+
+    def missing_extra(self) -> str | None:
+        """Why the class cannot be imported here, one line naming the extra to install, or
+        ``None`` if its package is installed; found without importing it
+        (``importlib.util.find_spec``: no jax is imported to know that SBX is there)."""
+        top = self.module.split(".")[0]
+        try:
+            found = importlib.util.find_spec(top) is not None
+        except (ImportError, ValueError):  # a broken or half-imported package
+            found = False
+        if found:
+            return None
+        extra, what = _EXTRAS.get(top, ("rl", top))
+        return f"algorithm {self.name} needs {top}: pip install 'pendubot[{extra}]' ({what})"
 
     @property
     def supports_bc(self) -> bool:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import json
 import shutil
+import sys
 import zipfile
 from pathlib import Path
 
@@ -24,6 +25,8 @@ import torch as th
 from stable_baselines3 import PPO
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 
+from agents.cli import main as pendubot
+from agents.cli.common import default_policies
 from agents.outputs import TMP_PREFIX
 from agents.policies import registry, sb3_models
 from agents.policies.sb3_models import load_agent, save_agent
@@ -370,6 +373,46 @@ def test_an_sbx_agent_replaces_its_sb3_twin_and_the_shipped_files_load_and_act(s
     # the shipped PPO normalises with seed 4's final statistics (mean 0.04, variance 1);
     # relative 1e-6: its output is float32
     np.testing.assert_allclose(ppo.normalize_obs(OBS), (OBS - 0.04) / np.sqrt(1 + 1e-8), rtol=1e-6)
+
+
+def _sbx_file(path: Path, like: Path) -> None:
+    """An SBX model file that is never loaded: the metadata of ``like`` (a PPO file of the same
+    env) as an ``sbx_td3`` one, and an empty state."""
+    with zipfile.ZipFile(like) as z:
+        meta = json.loads(z.read("pendubot.json"))
+    meta.update(algo="sbx_td3", backend="sbx", policy_kwargs={"net_arch": [8, 8]})
+    meta["obs_normalization"] = None
+    with zipfile.ZipFile(path, "w") as z:
+        z.writestr("pendubot.json", json.dumps(meta))
+        z.writestr("sbx_state.msgpack", b"\x80")
+
+
+def test_without_the_sbx_extra_compare_skips_the_sbx_agents_with_a_note(
+    sweep, dest, level, monkeypatch, capsys, tmp_path
+):
+    assert _run("--sweep", str(sweep), "--algos", "ppo", dest=dest) == 0
+    manifest = json.loads((dest / "manifest.json").read_text())
+    manifest["agents"]["sbx_td3"] = {"file": "sbx_td3.zip", "algo": "sbx_td3"}
+    (dest / "manifest.json").write_text(json.dumps(manifest))
+    _sbx_file(dest / "sbx_td3.zip", dest / "ppo.zip")
+    monkeypatch.setattr(sb3_models, "SHIPPED_DIR", dest)
+    monkeypatch.setattr(sb3_models, "SHIPPED_MANIFEST", dest / "manifest.json")
+    monkeypatch.setitem(sys.modules, "sbx", None)  # import sbx now raises ImportError
+    classes = sb3_models.ALGOS._cache  # the classes imported so far: forget the SBX ones
+    monkeypatch.setattr(
+        sb3_models.ALGOS, "_cache", {k: v for k, v in classes.items() if "sbx" not in k}
+    )
+    policies = default_policies("compare")
+    assert "shipped:ppo" in policies and "shipped:sbx_td3" not in policies
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        "pendubot compare: skipped shipped:sbx_td3: algorithm sbx_td3 needs sbx: "
+        "pip install 'pendubot[rl,sbx]' (sbx-rl and jax)"
+    ]
+    # named explicitly, it is an error that names the extra, before any work
+    code = pendubot(["compare", "--policy", "shipped:sbx_td3", "--out", str(tmp_path / "c")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "pip install 'pendubot[rl,sbx]'" in err[0], err
 
 
 # ------------------------------------------------------------------------------ the comparison

@@ -1,4 +1,4 @@
-"""What the evaluation commands share: torch's thread count.
+"""What the evaluation commands share: torch's thread count, and the default policies.
 
 torch's default is a thread per core. Evaluating a small MLP on one batch per control
 period, those threads mostly wait on each other, and beside another process they fight it
@@ -9,12 +9,13 @@ for the cores; ``pendubot train`` therefore runs torch on one thread (``--thread
 from __future__ import annotations
 
 import argparse
+import sys
 from collections.abc import Sequence
 
 from agents.outputs import UsageError
-from agents.policies.registry import POLICY_NAMES
+from agents.policies.registry import POLICY_NAMES, available_policies, unavailable_shipped
 
-__all__ = ["MAX_THREADS", "add_threads_argument", "use_torch_threads"]
+__all__ = ["MAX_THREADS", "add_threads_argument", "default_policies", "use_torch_threads"]
 
 #: The most torch threads accepted (far above any core count this package is run on).
 MAX_THREADS = 256
@@ -51,3 +52,14 @@ def use_torch_threads(threads: int, policies: Sequence[str]) -> None:
     except ImportError:  # the policy's own loading names the missing extra
         return
     torch.set_num_threads(threads)
+
+
+def default_policies(command: str) -> list[str]:
+    """The policies of ``pendubot COMMAND`` without ``--policy``: every controller and every
+    shipped agent that can load here (:func:`agents.policies.registry.available_policies`).
+    Each shipped agent left out (its algorithm's extra is not installed: an SBX agent without
+    the ``sbx`` extra) is one line on stderr, ``pendubot COMMAND: skipped shipped:NAME: ...``;
+    named with ``--policy``, such an agent is an error that names the extra."""
+    for name, why in unavailable_shipped().items():
+        print(f"pendubot {command}: skipped {name}: {why}", file=sys.stderr)
+    return available_policies()

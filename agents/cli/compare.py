@@ -10,15 +10,11 @@ import argparse
 import time
 from pathlib import Path
 
-from agents.cli.common import add_threads_argument, use_torch_threads
+from agents.cli.common import add_threads_argument, default_policies, use_torch_threads
 from agents.evaluation.compare import compare
 from agents.evaluation.suite import default_suite, quick_suite
 from agents.outputs import OutputDir, UsageError
-from agents.policies.registry import (
-    available_policies,
-    check_distinct,
-    make_policy,
-)
+from agents.policies.registry import check_distinct, make_policy
 
 __all__ = ["add_arguments", "run"]
 
@@ -31,7 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="extend",
         default=None,
         metavar="NAME",
-        help="policies (default: every controller and every shipped agent)",
+        help="policies (default: every controller and every shipped agent; without the sbx "
+        "extra the SBX agents are skipped, with a note)",
     )
     parser.add_argument("--out", type=Path, default=Path("pendubot_compare"), help="output dir")
     parser.add_argument(
@@ -53,7 +50,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """``pendubot compare``."""
     t0 = time.perf_counter()
-    policies = args.policy or available_policies()
+    policies = args.policy or default_policies("compare")
     suite = quick_suite() if args.quick else default_suite()
     grid = min(args.grid, 21) if args.quick else args.grid
     try:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from agents.cli.common import add_threads_argument, use_torch_threads
+from agents.cli.common import add_threads_argument, default_policies, use_torch_threads
 from agents.evaluation.robustness import (
     DEFAULT_SWEEP,
     QUICK_SWEEP,
@@ -60,20 +60,17 @@ def run(args: argparse.Namespace) -> int:
     The options, the sweep file, the policies and ``--out`` are checked before the sweep
     runs: a problem is one line and exit code 2.
     """
-    from agents.policies.registry import (
-        available_policies,
-        check_distinct,
-        make_policy,
-    )
+    from agents.policies.registry import check_distinct, make_policy
 
+    policies = args.policy or default_policies("robustness")
     try:
-        use_torch_threads(args.threads, args.policy or available_policies())
+        use_torch_threads(args.threads, policies)
         if args.quick and args.sweep is not None:
             raise ValueError("--quick and --sweep are exclusive")
         config = QUICK_SWEEP if args.quick else DEFAULT_SWEEP
         if args.sweep is not None:
             config = load_sweep(args.sweep)
-        policies = check_distinct(args.policy or available_policies())
+        policies = check_distinct(policies)
         for name in policies:
             make_policy(name, dt=config.dt)
         out = OutputDir(args.out, command="robustness", overwrite=args.overwrite)

@@ -31,7 +31,7 @@ import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
-from agents.algos import ALGO_NAMES
+from agents.algos import ALGO_NAMES, ALGORITHMS
 from agents.policies.base import Policy
 from agents.policies.classical import CONTROLLERS
 from controllers.manifold import PAPER_ALPHA
@@ -48,6 +48,7 @@ __all__ = [
     "make_policy",
     "policy_label",
     "policy_labels",
+    "unavailable_shipped",
 ]
 
 #: The controllers available by name, in table order.
@@ -68,6 +69,24 @@ def _shipped() -> dict[str, Path]:
     except ImportError:  # the RL extra (stable-baselines3, torch) is not installed
         return {}
     return dict(shipped_agents())
+
+
+def unavailable_shipped() -> dict[str, str]:
+    """The shipped agents that cannot load here: ``"shipped:NAME"`` -> one line saying why
+    (their algorithm's extra is not installed: an SBX agent without ``pip install
+    'pendubot[rl,sbx]'``, :meth:`agents.algos.AlgoSpec.missing_extra`). Empty without the RL
+    extra (then no agent is shipped at all, :func:`available_policies`)."""
+    try:
+        from agents.policies.sb3_models import shipped_algorithms
+    except ImportError:  # the RL extra (stable-baselines3, torch) is not installed
+        return {}
+    out = {}
+    for name, algo in shipped_algorithms().items():
+        spec = ALGORITHMS.get(algo)
+        why = None if spec is None else spec.missing_extra()  # an unknown one: its load says
+        if why is not None:
+            out[f"shipped:{name}"] = why
+    return out
 
 
 def _rl_extra_installed() -> bool:
@@ -221,10 +240,12 @@ def describe_policy(name: str) -> str:
 
 def available_policies(*, include_shipped: bool = True) -> list[str]:
     """The controllers of :data:`POLICY_NAMES` followed by ``"shipped:NAME"`` for each
-    agent shipped with the package (none if the RL extra is not installed)."""
+    agent shipped with the package that can load here: none if the RL extra is not installed,
+    and not those of :func:`unavailable_shipped` (an SBX agent without the ``sbx`` extra)."""
     names = list(POLICY_NAMES)
     if include_shipped:
-        names += [f"shipped:{k}" for k in sorted(_shipped())]
+        skipped = unavailable_shipped()
+        names += [f"shipped:{k}" for k in sorted(_shipped()) if f"shipped:{k}" not in skipped]
     return names
 
 

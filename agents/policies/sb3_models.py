@@ -75,6 +75,7 @@ __all__ = [
     "read_metadata",
     "save_agent",
     "shipped_agents",
+    "shipped_algorithms",
     "spec_of",
 ]
 
@@ -883,6 +884,7 @@ def _load_model(algo: str, meta: Mapping[str, Any], p: Path) -> BaseAlgorithm:
     spec = ALGORITHMS[algo]
     try:
         if spec.backend == "sbx":
+            cls = ALGOS[algo]  # first: without the sbx extra, its one line with the pip hint
             from agents.policies.sbx_models import load_sbx
 
             with zipfile.ZipFile(p) as archive:
@@ -890,7 +892,7 @@ def _load_model(algo: str, meta: Mapping[str, Any], p: Path) -> BaseAlgorithm:
             kwargs = policy_kwargs_from_json(meta.get("policy_kwargs", {}), "sbx")
             action_space = pendubot_env.PendubotTrackEnv().action_space
             obs_space = _observation_space(meta, p)
-            return load_sbx(ALGOS[algo], spec.policy, obs_space, action_space, kwargs, blob)
+            return load_sbx(cls, spec.policy, obs_space, action_space, kwargs, blob)
         with zipfile.ZipFile(p) as archive:
             data = json.loads(archive.read("data"))
         custom = _custom_objects(algo, meta, data, p)
@@ -963,6 +965,15 @@ def load_agent(algo: str, path: str | Path) -> SB3Agent | ResidualPolicy:
     bank = ExpertBank(float(kw.get("dt", 0.01)), float(tau_max))
     bound, gate = float(residual["bound"]), residual.get("gate")
     return ResidualPolicy(agent, bound, bank.expert(exo.alpha), float(tau_max), gate)
+
+
+def shipped_algorithms() -> dict[str, str]:
+    """Agents shipped with the package: name -> the algorithm of its file (a name of
+    :data:`agents.algos.ALGORITHMS`, as ``manifest.json`` records it); empty if none."""
+    if not SHIPPED_MANIFEST.is_file():
+        return {}
+    manifest = json.loads(SHIPPED_MANIFEST.read_text())
+    return {name: str(entry.get("algo")) for name, entry in manifest["agents"].items()}
 
 
 def shipped_agents() -> dict[str, Path]:
