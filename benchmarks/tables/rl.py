@@ -486,6 +486,13 @@ def _tune_slow(render: Callable[[dict[str, Any]], str]) -> SlowTable:
 RESIDUAL_SPEED_RESULTS = "benchmarks/results/bench_residual/speed.json"
 measure_residual_speed = script_measure("bench_residual", ("--speed",), RESIDUAL_SPEED_RESULTS)
 
+# --- benchmarks/training_survival.py on the standard grid (seconds; it reads the runs'
+# monitor.csv, which only the machine that trained them holds)
+SURVIVAL_RESULTS = "benchmarks/results/training_survival/standard.json"
+SURVIVAL_ARGS = ("--sweep", "benchmarks/results/sweep/standard", "--bin", "250000",
+                 "--until", "1000000")  # fmt: skip
+measure_survival = script_measure("training_survival", SURVIVAL_ARGS, SURVIVAL_RESULTS)
+
 #: name -> the function returning the table
 TABLES: dict[str, Callable[[], str]] = {
     "rl-returns-v1": rl_returns_v1,
@@ -512,6 +519,12 @@ SLOW_TABLES: dict[str, SlowTable] = {
     "rl-bc-finetune": _variants_slow("bc-finetune", bc_finetune_table),
     "rl-residual-speed": SlowTable(
         RESIDUAL_SPEED_RESULTS, script_table, measure_residual_speed, pending="about 1 min"
+    ),
+    "rl-survival": SlowTable(
+        SURVIVAL_RESULTS,
+        script_table,
+        measure_survival,
+        pending="seconds, where the standard grid's runs (their monitor.csv) are on disk",
     ),
     "rl-tune-trials": _tune_slow(tune_trials),
     "rl-tuned-vs-default": _tune_slow(tuned_vs_default),
