@@ -272,16 +272,21 @@ def _is_ours(name: str) -> bool:
 
 # ------------------------------------------------------------------------- signals
 @contextlib.contextmanager
-def signals_as_interrupt(signals: Sequence[int] = INTERRUPT_SIGNALS) -> Iterator[None]:
+def signals_as_interrupt(
+    signals: Sequence[int] = INTERRUPT_SIGNALS, *, even_if_ignored: bool = False
+) -> Iterator[None]:
     """Inside the block, SIGTERM and SIGHUP raise ``KeyboardInterrupt`` as SIGINT does.
 
     Batch schedulers, ``timeout`` and a closed terminal stop a process with SIGTERM or
     SIGHUP, whose default action kills it at once: no model saved, a manifest left
     ``running``. Turned into the interrupt, they take the Ctrl-C path (save what there is,
     mark the run ``interrupted``, exit :data:`EXIT_INTERRUPTED`). A signal that is ignored
-    when the block starts (``nohup`` ignores SIGHUP) stays ignored, and outside the main
-    thread (where Python cannot install handlers) nothing changes. The previous handlers
-    are restored when the block ends.
+    when the block starts (``nohup`` ignores SIGHUP) stays ignored, unless
+    ``even_if_ignored`` (``pendubot sweep``'s SIGINT: a shell without job control starts a
+    background command with SIGINT ignored, which is no choice of the user's); a signal with
+    a handler of its own (Python's for SIGINT) keeps it. Outside the main thread (where
+    Python cannot install handlers) nothing changes. The previous handlers are restored when
+    the block ends.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -293,7 +298,8 @@ def signals_as_interrupt(signals: Sequence[int] = INTERRUPT_SIGNALS) -> Iterator
 
     previous = {}
     for sig in signals:
-        if signal.getsignal(sig) == signal.SIG_DFL:
+        handler = signal.getsignal(sig)
+        if handler == signal.SIG_DFL or (even_if_ignored and handler == signal.SIG_IGN):
             previous[sig] = signal.signal(sig, interrupt)
     try:
         yield

@@ -400,6 +400,37 @@ def test_a_grid_completes_when_a_worker_dies_mid_job_and_failed_jobs_are_recorde
     assert elapsed < 600, elapsed
 
 
+def _sweep_argv(out: Path, timesteps: int) -> list[str]:
+    """The command line of a one-job sweep (td3 s0) into ``out``."""
+    import sys
+
+    return [sys.executable, "-m", "agents.cli", "sweep", "--algos", "td3", "--seeds", "0",
+            "--timesteps", str(timesteps), "--workers", "1", "--eval-episodes", "1",
+            "--suite", "none", "--out", str(out), "--quiet"]  # fmt: skip
+
+
+def _signal_at_first_checkpoint(argv, cwd: Path, latest: Path, send, **popen) -> tuple:
+    """Start the command; once ``latest`` exists, ``send(proc)``; wait for the end. The
+    checkpoint's RL env-steps at the signal, the return code and stderr."""
+    import subprocess
+    import time
+
+    proc = subprocess.Popen(
+        argv, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **popen
+    )
+    try:
+        deadline = time.monotonic() + 240
+        while not latest.exists() and proc.poll() is None:
+            assert time.monotonic() < deadline, "no checkpoint appeared"
+            time.sleep(0.1)
+        first = json.loads(latest.read_text())["state"]["rl_env_steps"]
+        send(proc)
+        _, stderr = proc.communicate(timeout=180)
+    finally:
+        proc.kill()
+    return first, proc.returncode, stderr
+
+
 @pytest.mark.slow  # a Dask grid of real trainings: 30-120 s
 def test_sigterm_checkpoints_the_running_job_and_the_same_command_completes_it(tmp_path):
     """The real command in a child process, SIGTERM once its job has a checkpoint (what a
@@ -408,47 +439,15 @@ def test_sigterm_checkpoints_the_running_job_and_the_same_command_completes_it(t
     then resumes the job from that checkpoint to its end."""
     import signal
     import subprocess
-    import sys
-    import time
 
     out = tmp_path / "sweep"
-    argv = [
-        sys.executable,
-        "-m",
-        "agents.cli",
-        "sweep",
-        "--algos",
-        "td3",
-        "--seeds",
-        "0",
-        "--timesteps",
-        "2000",
-        "--workers",
-        "1",
-        "--eval-episodes",
-        "1",
-        "--suite",
-        "none",
-        "--out",
-        str(out),
-        "--quiet",
-    ]
+    argv = _sweep_argv(out, 2000)
     run = out / "td3" / "s0"
     latest = run / "checkpoint" / "latest.json"
-    proc = subprocess.Popen(
-        argv, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    first, rc, stderr = _signal_at_first_checkpoint(
+        argv, tmp_path, latest, lambda proc: proc.send_signal(signal.SIGTERM)
     )
-    try:
-        deadline = time.monotonic() + 240
-        while not latest.exists() and proc.poll() is None:
-            assert time.monotonic() < deadline, "no checkpoint appeared"
-            time.sleep(0.1)
-        first = json.loads(latest.read_text())["state"]["rl_env_steps"]
-        proc.send_signal(signal.SIGTERM)
-        _, stderr = proc.communicate(timeout=180)
-    finally:
-        proc.kill()
-    assert proc.returncode == 130, stderr
+    assert rc == 130, stderr
     assert "interrupted; 1 job(s) checkpointed: run the same command to resume" in stderr
     saved = json.loads(latest.read_text())["state"]["rl_env_steps"]
     assert 0 < first <= saved < 2000 and not (run / "result.json").exists()
@@ -465,6 +464,57 @@ def test_sigterm_checkpoints_the_running_job_and_the_same_command_completes_it(t
     assert not (run / "checkpoint").exists()
     steps = [r["timesteps"] for r in res["curve"]]
     assert steps[0] == 0 and steps == sorted(steps)  # one curve across the two runs
+
+
+def _ignore_sigint() -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@pytest.mark.slow  # a Dask grid of a real training: 30-90 s
+def test_sigint_to_the_command_alone_checkpoints_also_where_it_came_ignored(tmp_path):
+    """``kill -INT`` of the command's process alone, started as a script's ``pendubot sweep
+    ... &`` starts it (a shell without job control ignores SIGINT in its background
+    commands): the command stops as on SIGTERM, its job checkpointed, exit 130. (It used to
+    keep the inherited ignore and train to the end.) The workers get no signal: the command
+    asks them to stop."""
+    import signal
+
+    out = tmp_path / "sweep"
+    run = out / "td3" / "s0"
+    latest = run / "checkpoint" / "latest.json"
+    # 4,000 env-steps: without the fix the job would end a few seconds after its first
+    # checkpoint, rc 0; with it the interrupt comes well before
+    first, rc, stderr = _signal_at_first_checkpoint(
+        _sweep_argv(out, 4000),
+        tmp_path,
+        latest,
+        lambda proc: proc.send_signal(signal.SIGINT),
+        preexec_fn=_ignore_sigint,
+    )
+    assert rc == 130, stderr
+    assert "interrupted; 1 job(s) checkpointed: run the same command to resume" in stderr
+    saved = json.loads(latest.read_text())["state"]["rl_env_steps"]
+    assert 0 < first <= saved < 4000 and not (run / "result.json").exists()
+    assert json.loads((run / "run_manifest.json").read_text())["status"] == "interrupted"
+
+
+def test_the_commands_stop_request_wins_over_a_workers_own():
+    """A signal to the whole process group (Ctrl-C) reaches the local workers with the
+    command: the worker's own stop would hand its job back to the closing scheduler, over
+    and over, until the command gave up waiting (two minutes, the job counted as not
+    checkpointed); the command's request, which follows, turns it into ``interrupted``."""
+    from agents.rl import sweep
+
+    try:
+        sweep.request_stop("worker")
+        sweep.request_stop("client")
+        assert sweep._STOP["reason"] == "client"
+        sweep.request_stop("worker")  # the worker's signal after the command's request
+        assert sweep._STOP["reason"] == "client"
+    finally:
+        sweep.clear_stop()
 
 
 # ------------------------------------------------------------------------------ statistics

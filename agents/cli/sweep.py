@@ -22,10 +22,11 @@ command to resume).
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
-from agents.outputs import EXIT_FAILED, EXIT_INTERRUPTED, UsageError
+from agents.outputs import EXIT_FAILED, EXIT_INTERRUPTED, UsageError, signals_as_interrupt
 from pendubot_env import ENV_ID_V2, ENV_KWARGS
 
 __all__ = ["add_arguments", "run"]
@@ -127,22 +128,27 @@ def _log(line: str) -> None:
     print(f"pendubot sweep: {line}", file=sys.stderr, flush=True)
 
 
+def _report(args: argparse.Namespace) -> int:
+    """``pendubot sweep --report DIR ...``."""
+    if args.algos or args.seeds or args.configs:
+        raise UsageError("--report DIR takes no grid options (--algos, --seeds, --config)")
+    from agents.rl.sweep_report import write_report
+
+    path = write_report(
+        args.report,
+        out=args.out,
+        at_steps=args.at_steps,
+        at_minutes=args.at_minutes,
+        log=None if args.quiet else print,
+    )
+    print(f"report: {path / 'report.md'}, {path / 'scores.csv'}, {path / 'curves.png'}")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``pendubot sweep``."""
     if args.report is not None:
-        if args.algos or args.seeds or args.configs:
-            raise UsageError("--report DIR takes no grid options (--algos, --seeds, --config)")
-        from agents.rl.sweep_report import write_report
-
-        path = write_report(
-            args.report,
-            out=args.out,
-            at_steps=args.at_steps,
-            at_minutes=args.at_minutes,
-            log=None if args.quiet else print,
-        )
-        print(f"report: {path / 'report.md'}, {path / 'scores.csv'}, {path / 'curves.png'}")
-        return 0
+        return _report(args)
     if args.at_steps is not None or args.at_minutes is not None:
         raise UsageError("--at-steps and --at-minutes go with --report")
     missing = [
@@ -166,9 +172,13 @@ def run(args: argparse.Namespace) -> int:
         eval_episodes=args.eval_episodes,
         suite=args.suite,
     )
-    outcome = run_sweep(
-        spec, workers=args.workers, scheduler=args.scheduler, log=None if args.quiet else _log
-    )
+    # SIGINT stops the grid as SIGTERM does, also where it came ignored: a shell without job
+    # control (a script's `pendubot sweep ... &`) starts its background commands so, and a
+    # `kill -INT` of the command was then lost while the jobs ran on
+    with signals_as_interrupt((signal.SIGINT,), even_if_ignored=True):
+        outcome = run_sweep(
+            spec, workers=args.workers, scheduler=args.scheduler, log=None if args.quiet else _log
+        )
     n = len(outcome.results)
     trained = outcome.count("complete", skipped=False)
     before = outcome.count("complete", skipped=True)

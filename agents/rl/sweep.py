@@ -412,8 +412,14 @@ _LOCK = threading.Lock()
 
 
 def request_stop(reason: str = "client") -> None:
-    """Ask the jobs of this process to checkpoint and stop (run on every worker)."""
-    _STOP["reason"] = _STOP["reason"] or reason
+    """Ask the jobs of this process to checkpoint and stop (run on every worker).
+
+    The sweep's own request (``"client"``) wins over the worker's: when a signal reaches the
+    whole process group (Ctrl-C in a terminal, SIGTERM of a batch job), the local workers
+    receive it with the command, and their jobs return ``interrupted`` to the stopping
+    command instead of going back to its closing scheduler again and again."""
+    if reason == "client" or _STOP["reason"] is None:
+        _STOP["reason"] = reason
 
 
 def clear_stop() -> None:
