@@ -400,18 +400,19 @@ def test_a_grid_completes_when_a_worker_dies_mid_job_and_failed_jobs_are_recorde
     assert elapsed < 600, elapsed
 
 
-def _sweep_argv(out: Path, timesteps: int) -> list[str]:
-    """The command line of a one-job sweep (td3 s0) into ``out``."""
+def _sweep_argv(out: Path, timesteps: int, seeds: str = "0") -> list[str]:
+    """The command line of a td3 sweep on one worker into ``out``."""
     import sys
 
-    return [sys.executable, "-m", "agents.cli", "sweep", "--algos", "td3", "--seeds", "0",
+    return [sys.executable, "-m", "agents.cli", "sweep", "--algos", "td3", "--seeds", seeds,
             "--timesteps", str(timesteps), "--workers", "1", "--eval-episodes", "1",
             "--suite", "none", "--out", str(out), "--quiet"]  # fmt: skip
 
 
-def _signal_at_first_checkpoint(argv, cwd: Path, latest: Path, send, **popen) -> tuple:
-    """Start the command; once ``latest`` exists, ``send(proc)``; wait for the end. The
-    checkpoint's RL env-steps at the signal, the return code and stderr."""
+def _signal_at_first_checkpoint(argv, cwd: Path, out: Path, send, **popen) -> tuple:
+    """Start the command; once a job of ``out`` has a checkpoint, ``send(proc)``; wait for
+    the end. That job's run directory, its checkpoint's RL env-steps at the signal, the
+    return code and stderr."""
     import subprocess
     import time
 
@@ -420,15 +421,15 @@ def _signal_at_first_checkpoint(argv, cwd: Path, latest: Path, send, **popen) ->
     )
     try:
         deadline = time.monotonic() + 240
-        while not latest.exists() and proc.poll() is None:
-            assert time.monotonic() < deadline, "no checkpoint appeared"
+        while not (found := sorted(out.glob("td3/s*/checkpoint/latest.json"))):
+            assert proc.poll() is None and time.monotonic() < deadline, "no checkpoint appeared"
             time.sleep(0.1)
-        first = json.loads(latest.read_text())["state"]["rl_env_steps"]
+        first = json.loads(found[0].read_text())["state"]["rl_env_steps"]
         send(proc)
         _, stderr = proc.communicate(timeout=180)
     finally:
         proc.kill()
-    return first, proc.returncode, stderr
+    return found[0].parents[1], first, proc.returncode, stderr
 
 
 @pytest.mark.slow  # a Dask grid of real trainings: 30-120 s
@@ -442,14 +443,16 @@ def test_sigterm_checkpoints_the_running_job_and_the_same_command_completes_it(t
 
     out = tmp_path / "sweep"
     argv = _sweep_argv(out, 2000)
-    run = out / "td3" / "s0"
-    latest = run / "checkpoint" / "latest.json"
-    first, rc, stderr = _signal_at_first_checkpoint(
-        argv, tmp_path, latest, lambda proc: proc.send_signal(signal.SIGTERM)
+    run, first, rc, stderr = _signal_at_first_checkpoint(
+        argv, tmp_path, out, lambda proc: proc.send_signal(signal.SIGTERM)
     )
+    latest = run / "checkpoint" / "latest.json"
     assert rc == 130, stderr
-    assert "interrupted; 1 job(s) checkpointed: run the same command to resume" in stderr
     saved = json.loads(latest.read_text())["state"]["rl_env_steps"]
+    assert (
+        f"interrupted; 1 job(s) interrupted with a checkpoint (td3 s0 at {saved:,} env-steps), "
+        "0 not started: run the same command to resume"
+    ) in stderr
     assert 0 < first <= saved < 2000 and not (run / "result.json").exists()
     assert json.loads((run / "summary.json").read_text())["interrupted"] is True
     assert json.loads((run / "run_manifest.json").read_text())["status"] == "interrupted"
@@ -476,28 +479,61 @@ def _ignore_sigint() -> None:
 def test_sigint_to_the_command_alone_checkpoints_also_where_it_came_ignored(tmp_path):
     """``kill -INT`` of the command's process alone, started as a script's ``pendubot sweep
     ... &`` starts it (a shell without job control ignores SIGINT in its background
-    commands): the command stops as on SIGTERM, its job checkpointed, exit 130. (It used to
-    keep the inherited ignore and train to the end.) The workers get no signal: the command
-    asks them to stop."""
+    commands): the command stops as on SIGTERM, exit 130. (It used to keep the inherited
+    ignore and train to the end.) Two jobs on one worker: the running one is checkpointed, the
+    queued one never starts, and the closing line counts each as what it is."""
     import signal
 
     out = tmp_path / "sweep"
-    run = out / "td3" / "s0"
-    latest = run / "checkpoint" / "latest.json"
-    # 4,000 env-steps: without the fix the job would end a few seconds after its first
-    # checkpoint, rc 0; with it the interrupt comes well before
-    first, rc, stderr = _signal_at_first_checkpoint(
-        _sweep_argv(out, 4000),
+    # 4,000 env-steps: without the fix the first job would end a few seconds after its first
+    # checkpoint; with it the interrupt comes well before
+    run, first, rc, stderr = _signal_at_first_checkpoint(
+        _sweep_argv(out, 4000, seeds="0,1"),
         tmp_path,
-        latest,
+        out,
         lambda proc: proc.send_signal(signal.SIGINT),
         preexec_fn=_ignore_sigint,
     )
     assert rc == 130, stderr
-    assert "interrupted; 1 job(s) checkpointed: run the same command to resume" in stderr
-    saved = json.loads(latest.read_text())["state"]["rl_env_steps"]
+    saved = json.loads((run / "checkpoint" / "latest.json").read_text())["state"]["rl_env_steps"]
     assert 0 < first <= saved < 4000 and not (run / "result.json").exists()
     assert json.loads((run / "run_manifest.json").read_text())["status"] == "interrupted"
+    assert (
+        f"interrupted; 1 job(s) interrupted with a checkpoint (td3 {run.name} at {saved:,} "
+        "env-steps), 1 not started: run the same command to resume"
+    ) in stderr
+    other = out / "td3" / ("s1" if run.name == "s0" else "s0")
+    assert not (other / "checkpoint").exists()  # the queued job never trained
+
+
+def test_the_interrupt_summary_counts_each_job_as_what_it_is(tmp_path):
+    """By hand: 6 jobs; 2 complete (one before), one interrupted with a checkpoint at 1,216
+    env-steps, one interrupted before any, one queued, one without an answer; a queued job
+    returns "not started" (run_job with a stop request, as the worker runs it)."""
+    from agents.rl import sweep
+
+    job = _spec(tmp_path / "sweep").jobs(_spec(tmp_path / "sweep").identity())[0]
+    try:
+        sweep.request_stop("client")
+        queued = sweep.run_job(job)
+    finally:
+        sweep.clear_stop()
+    assert queued["status"] == "not started" and queued["checkpoint_steps"] is None
+    assert not job.run_dir.exists()  # nothing written for it
+    results = [
+        {"status": "complete", "skipped": True},
+        {"status": "complete", "skipped": False},
+        {"status": "interrupted", "algo": "td3", "seed": 3, "checkpoint_steps": 1216},
+        {"status": "interrupted", "algo": "td3", "seed": 4, "checkpoint_steps": None},
+        queued,
+    ]
+    summary = sweep.SweepOutcome(results, 0.0, interrupted=True).stopped_summary(6)
+    assert summary == (
+        "1 job(s) interrupted with a checkpoint (td3 s3 at 1,216 env-steps), 1 interrupted "
+        "before their first checkpoint, 1 not started, 1 still running when the wait ended"
+    )
+    two = sweep.SweepOutcome([queued, queued], 0.0).stopped_summary(2)
+    assert two == "0 job(s) interrupted with a checkpoint, 2 not started"
 
 
 def test_the_commands_stop_request_wins_over_a_workers_own():

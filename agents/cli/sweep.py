@@ -179,7 +179,6 @@ def run(args: argparse.Namespace) -> int:
         outcome = run_sweep(
             spec, workers=args.workers, scheduler=args.scheduler, log=None if args.quiet else _log
         )
-    n = len(outcome.results)
     trained = outcome.count("complete", skipped=False)
     before = outcome.count("complete", skipped=True)
     failed = outcome.count("failed")
@@ -190,8 +189,8 @@ def run(args: argparse.Namespace) -> int:
     )
     if outcome.interrupted:
         print(
-            f"pendubot sweep: interrupted; {n - trained - before - failed} job(s) "
-            "checkpointed: run the same command to resume",
+            f"pendubot sweep: interrupted; {outcome.stopped_summary(total)}: run the same "
+            "command to resume",
             file=sys.stderr,
         )
         return EXIT_INTERRUPTED

@@ -450,12 +450,22 @@ def read_results(path: Path) -> dict[str, Any] | None:
     return data if isinstance(data, dict) else None
 
 
-def _stopped(job: Job, status: str = "interrupted") -> dict[str, Any]:
+def _stopped(job: Job, *, started: bool = True) -> dict[str, Any]:
+    """The result of a job stopped by a stop request: ``"interrupted"`` (it trained, and its
+    checkpoint's RL env-steps are ``checkpoint_steps``, None if it has none) or ``"not
+    started"`` (it was queued). A stopping worker hands the job back to the scheduler instead."""
     if _STOP["reason"] == "worker":
         from distributed import Reschedule
 
         raise Reschedule(f"{job.key}: the worker is stopping")
-    return {"status": status, "algo": job.algo, "seed": job.seed, "skipped": False}
+    steps = _checkpoint_state(job.run_dir).get("rl_env_steps")
+    return {
+        "status": "interrupted" if started else "not started",
+        "algo": job.algo,
+        "seed": job.seed,
+        "skipped": False,
+        "checkpoint_steps": None if steps is None else int(steps),
+    }
 
 
 def _checkpoint_state(run_dir: Path) -> dict[str, Any]:
@@ -481,15 +491,16 @@ def _train_finished(run_dir: Path) -> bool:
 def run_job(job: Job) -> dict[str, Any]:
     """Run one job on this process (a Dask task; see the module docstring).
 
-    Returns the job's result (``"skipped": True`` if it was complete before), or
-    ``{"status": "interrupted"}`` after a stop request (the run is checkpointed).
+    Returns the job's result (``"skipped": True`` if it was complete before), or after a stop
+    request ``{"status": "interrupted", "checkpoint_steps": N}`` (the run is checkpointed at
+    ``N`` RL env-steps) or ``{"status": "not started"}`` (the job was still queued).
     """
     t0 = time.perf_counter()
     prev = read_results(job.run_dir)
     if prev is not None and prev.get("status") == "complete":
         return {**prev, "skipped": True}
     if _STOP["reason"] is not None:
-        return _stopped(job)
+        return _stopped(job, started=False)
     with _LOCK:
         _RUNNING[0] += 1
     try:
@@ -655,6 +666,26 @@ class SweepOutcome:
             r.get("status") == status and (skipped is None or r.get("skipped") is skipped)
             for r in self.results
         )
+
+    def stopped_summary(self, jobs: int) -> str:
+        """What an interrupt left of the ``jobs`` jobs of the grid: ``"1 job(s) interrupted
+        with a checkpoint (td3 s0 at 1,216 env-steps), 3 not started"``, and the jobs stopped
+        before any checkpoint or still running when the command stopped waiting for them
+        (:func:`_stop_jobs`), if any."""
+        stopped = [r for r in self.results if r.get("status") == "interrupted"]
+        saved = [r for r in stopped if r.get("checkpoint_steps") is not None]
+        where = ", ".join(
+            f"{r['algo']} s{r['seed']} at {r['checkpoint_steps']:,} env-steps" for r in saved
+        )
+        parts = [f"{len(saved)} job(s) interrupted with a checkpoint"]
+        if saved:
+            parts[0] += f" ({where})"
+        if len(stopped) > len(saved):
+            parts.append(f"{len(stopped) - len(saved)} interrupted before their first checkpoint")
+        parts.append(f"{self.count('not started')} not started")
+        if jobs > len(self.results):
+            parts.append(f"{jobs - len(self.results)} still running when the wait ended")
+        return ", ".join(parts)
 
 
 @contextlib.contextmanager
