@@ -68,6 +68,7 @@ __all__ = [
     "check_output_file",
     "dumps_json",
     "json_safe",
+    "lock_holder",
     "signals_as_interrupt",
     "write_csv",
     "write_json",
@@ -309,7 +310,7 @@ def signals_as_interrupt(
 
 
 # ---------------------------------------------------------------------------- lock
-def _lock_holder(directory: Path) -> str | None:
+def lock_holder(directory: Path) -> str | None:
     """The pid recorded in ``directory``'s lock file if a live process holds the lock, else
     None (no lock file, or one left by a killed run: ``flock`` ends with its process)."""
     try:
@@ -338,7 +339,7 @@ def _take_lock(directory: Path) -> int:
     """Hold ``directory``'s lock: an open file descriptor with an exclusive ``flock``.
 
     Raises :class:`UsageError` if another process holds it (retried for a moment: a
-    concurrent :func:`_lock_holder` check holds it shortly too).
+    concurrent :func:`lock_holder` check holds it shortly too).
     """
     path = directory / LOCK_NAME
     for attempt in range(20):
@@ -444,7 +445,7 @@ class OutputDir:
             return
         if not os.access(p, os.W_OK | os.X_OK):
             raise UsageError(f"--out {p} is not writable")
-        holder = _lock_holder(p)
+        holder = lock_holder(p)
         if holder is not None and self._lock is None:
             raise _in_use(p, holder)
         entries = sorted(e.name for e in p.iterdir() if e.name != LOCK_NAME)

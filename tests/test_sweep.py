@@ -641,6 +641,46 @@ def test_the_report_of_known_results(tmp_path, capsys):
     assert (rep / "curves.png").read_bytes().startswith(b"\x89PNG")
 
 
+def test_the_report_shows_a_checkpointed_job_as_interrupted_or_in_progress(tmp_path):
+    """Of a grid of five seeds, two complete; s2 a real run interrupted at its checkpoint;
+    s3 the same checkpoint with a live run holding its lock (this process); s4 nothing. The
+    report says each as it is, at the checkpoint's env-steps (``latest.json``, as the training
+    wrote it), and keeps them out of the statistics."""
+    import fcntl
+    import os
+    import shutil
+
+    from agents.cli import main
+    from agents.outputs import LOCK_NAME
+    from agents.rl.sweep import GRID_FILE
+
+    out = tmp_path / "sweep"
+    _synthetic(out, {"ppo": [1.0, 2.0]})
+    grid = json.loads((out / GRID_FILE).read_text())
+    (out / GRID_FILE).write_text(json.dumps({**grid, "seeds": [0, 1, 2, 3, 4]}))
+    cut, live = out / "ppo" / "s2", out / "ppo" / "s3"
+    with pytest.raises(TrainingInterrupted):
+        train(_opts(cut, "ppo"), callbacks=[InterruptAt(300)])
+    steps = json.loads((cut / "checkpoint" / "latest.json").read_text())["state"]["rl_env_steps"]
+    assert steps > 0
+    shutil.copytree(cut / "checkpoint", live / "checkpoint")
+    fd = os.open(live / LOCK_NAME, os.O_RDWR | os.O_CREAT)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)  # a run in progress holds it
+        os.write(fd, str(os.getpid()).encode())
+        assert main(["sweep", "--report", str(out), "--quiet"]) == 0
+    finally:
+        os.close(fd)
+    text = (out / "report" / "report.md").read_text()
+    assert f"- ppo: s2 (at {steps:,} env-steps) interrupted\n" in text
+    assert f"- ppo: s3 (at {steps:,} env-steps) in progress\n" in text
+    assert "- ppo: s4 not run yet\n" in text
+    report = json.loads((out / "report" / "report.json").read_text())
+    state = {m["seed"]: (m["status"], m["checkpoint_steps"]) for m in report["missing"]}
+    assert state == {2: ("interrupted", steps), 3: ("in progress", steps), 4: ("not run yet", None)}
+    assert report["grids"][0]["complete"] == 2  # the statistics hold the two complete runs
+
+
 def test_the_report_needs_a_sweep(tmp_path):
     from agents.cli import main
 

@@ -79,6 +79,7 @@ __all__ = [
     "Job",
     "SweepOutcome",
     "SweepSpec",
+    "checkpoint_steps",
     "grid_jobs",
     "job_digest",
     "job_result",
@@ -458,22 +459,31 @@ def _stopped(job: Job, *, started: bool = True) -> dict[str, Any]:
         from distributed import Reschedule
 
         raise Reschedule(f"{job.key}: the worker is stopping")
-    steps = _checkpoint_state(job.run_dir).get("rl_env_steps")
     return {
         "status": "interrupted" if started else "not started",
         "algo": job.algo,
         "seed": job.seed,
         "skipped": False,
-        "checkpoint_steps": None if steps is None else int(steps),
+        "checkpoint_steps": checkpoint_steps(job.run_dir),
     }
 
 
 def _checkpoint_state(run_dir: Path) -> dict[str, Any]:
     try:
-        data = json.loads((run_dir / CHECKPOINT_DIR / "latest.json").read_text())
+        data = json.loads((Path(run_dir) / CHECKPOINT_DIR / "latest.json").read_text())
         return dict(data["state"])
     except (OSError, ValueError, KeyError, TypeError):
         return {}
+
+
+def checkpoint_steps(run_dir: Path) -> int | None:
+    """The RL env-steps of a job's checkpoint (``RUN/checkpoint/latest.json``, where a
+    resume starts), None without a readable one."""
+    steps = _checkpoint_state(run_dir).get("rl_env_steps")
+    try:
+        return None if steps is None else int(steps)
+    except (TypeError, ValueError):
+        return None
 
 
 def _train_finished(run_dir: Path) -> bool:

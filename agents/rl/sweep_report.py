@@ -59,8 +59,8 @@ import numpy as np
 from scipy import stats
 
 import pendubot_env
-from agents.outputs import OutputDir, UsageError, dumps_json
-from agents.rl.sweep import GRID_FILE, RESULT_FILE, grid_jobs, read_results
+from agents.outputs import OutputDir, UsageError, dumps_json, lock_holder
+from agents.rl.sweep import GRID_FILE, RESULT_FILE, checkpoint_steps, grid_jobs, read_results
 
 __all__ = [
     "CHECKPOINTS",
@@ -222,26 +222,40 @@ def read_grid(sweep_dir: Path) -> dict[str, Any]:
     return grid
 
 
+def _pending_job(run_dir: Path) -> dict[str, Any]:
+    """The state of a job without a result: ``in progress`` (a live run holds its lock),
+    ``interrupted`` (a checkpoint, no live run) or ``not run yet``, and the RL env-steps of
+    its checkpoint (``checkpoint_steps``, None without one)."""
+    steps = checkpoint_steps(run_dir)
+    if lock_holder(run_dir) is not None:
+        status = "in progress"
+    else:
+        status = "not run yet" if steps is None else "interrupted"
+    return {"status": status, "checkpoint_steps": steps}
+
+
 def collect(sweep_dir: Path) -> tuple[dict[str, list[dict[str, Any]]], list[dict[str, Any]]]:
     """The complete results of ``sweep_dir`` by algorithm (in the grid's order) and the
-    jobs that are not complete (failed, or without a result yet)."""
+    jobs that are not complete (failed; without a result: in progress, interrupted at a
+    checkpoint, or not run yet, :func:`_pending_job`)."""
     sweep_dir = Path(sweep_dir)
     jobs = grid_jobs(read_grid(sweep_dir))
     by_algo: dict[str, list[dict[str, Any]]] = {a: [] for a in jobs}
     missing: list[dict[str, Any]] = []
     for algo, seeds in jobs.items():
         for seed in seeds:
-            res = read_results(sweep_dir / algo / f"s{seed}")
+            run_dir = sweep_dir / algo / f"s{seed}"
+            res = read_results(run_dir)
             if res is not None and res.get("status") == "complete":
                 by_algo[algo].append(res)
                 continue
+            state = (
+                _pending_job(run_dir)
+                if res is None
+                else {"status": str(res.get("status")), "checkpoint_steps": None}
+            )
             missing.append(
-                {
-                    "algo": algo,
-                    "seed": seed,
-                    "status": "not run yet" if res is None else str(res.get("status")),
-                    "error": (res or {}).get("error", ""),
-                }
+                {"algo": algo, "seed": seed, **state, "error": (res or {}).get("error", "")}
             )
     return by_algo, missing
 
@@ -812,10 +826,15 @@ def budget_table(report: Mapping[str, Any], checkpoint: str) -> str:
 
 def missing_summary(report: Mapping[str, Any]) -> list[str]:
     """One line per arm and status of the jobs without a complete result: ``ppo: s2, s3 not
-    run yet``; failed jobs with their errors."""
+    run yet``, ``ppo: s4 (at 81,920 env-steps) interrupted`` (its checkpoint's); failed jobs
+    with their errors."""
     groups: dict[tuple[str, str], list[str]] = {}
     for m in report["missing"]:
-        text = f"s{m['seed']}" + (f" ({m['error']})" if m.get("error") else "")
+        text = f"s{m['seed']}"
+        if m.get("checkpoint_steps") is not None:
+            text += f" (at {int(m['checkpoint_steps']):,} env-steps)"
+        if m.get("error"):
+            text += f" ({m['error']})"
         groups.setdefault((m["label"], m["status"]), []).append(text)
     return [f"{label}: {', '.join(jobs)} {status}" for (label, status), jobs in groups.items()]
 
