@@ -170,6 +170,28 @@ def test_evaluate_and_compare_load_an_sbx_model(crossq_file, tmp_path, capsys):
     assert np.all(np.abs(policy.predict(OBS)[0]) <= 1.0)
 
 
+def test_a_loaded_sbx_model_has_the_saved_step_count(crossq_file, tmp_path):
+    """The fixture's model learned 200 env-steps on 2 envs: its num_timesteps, 200, comes back
+    on load (a fresh SBX model starts at 0). A file written before the count was recorded
+    gets the ``rl_env_steps`` that ``pendubot train`` puts in ``extra``; one without either,
+    0."""
+    path, model = crossq_file
+    assert model.num_timesteps == 200
+    assert read_metadata(path)["num_timesteps"] == 200
+    assert load_agent("sbx_crossq", path).model.num_timesteps == 200
+
+    def older(extra):
+        def edit(meta):
+            return {**{k: v for k, v in meta.items() if k != "num_timesteps"}, "extra": extra}
+
+        return edit
+
+    trained = _rewrite(path, tmp_path / "train.zip", meta=older({"rl_env_steps": 4096}))
+    assert load_agent("sbx_crossq", trained).model.num_timesteps == 4096
+    bare = _rewrite(path, tmp_path / "bare.zip", meta=older({}))
+    assert load_agent("sbx_crossq", bare).model.num_timesteps == 0
+
+
 def _rewrite(src: Path, dst: Path, drop=(), meta=None) -> Path:
     with zipfile.ZipFile(src) as a, zipfile.ZipFile(dst, "w") as b:
         for name in a.namelist():
@@ -219,6 +241,11 @@ def _bad_files(src: Path, tmp: Path) -> dict[str, tuple[Path, str, str]]:
             _rewrite(src, tmp / "nan.zip", meta=lambda m: {**m, "obs_normalization": nan}),
             "sbx_crossq",
             "must be finite",
+        ),
+        "negative step count": (
+            _rewrite(src, tmp / "steps.zip", meta=lambda m: {**m, "num_timesteps": -5}),
+            "sbx_crossq",
+            "num_timesteps must be an integer >= 0, got -5",
         ),
     }
 

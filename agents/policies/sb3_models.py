@@ -320,6 +320,8 @@ def save_agent(
     }
     if backend != "sb3":
         meta["backend"] = backend
+        # SB3 keeps the step count in its zip's data; an SBX file has no data member
+        meta["num_timesteps"] = int(model.num_timesteps)
     if residual_bound is not None:
         meta["residual"] = residual_metadata(check_bound(residual_bound), residual_gate)
     if observation_history is not None:
@@ -876,11 +878,25 @@ def _first_line(err: BaseException) -> str:
     return (str(err).strip().splitlines() or [type(err).__name__])[0]
 
 
+def _sbx_timesteps(meta: Mapping[str, Any], p: Path) -> int:
+    """The step count of an SBX file: ``pendubot.json``'s ``num_timesteps``, or in a file
+    written before it was recorded, the ``rl_env_steps`` that ``pendubot train`` puts in its
+    ``extra`` (the same number); 0 without either."""
+    value = meta.get("num_timesteps")
+    if value is None:
+        extra = meta.get("extra")
+        value = extra.get("rl_env_steps", 0) if isinstance(extra, dict) else 0
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise ValueError(f"{p}: num_timesteps must be an integer >= 0, got {value!r}")
+    return value
+
+
 def _load_model(algo: str, meta: Mapping[str, Any], p: Path) -> BaseAlgorithm:
     """The model of a checked file: SB3's loader with the replacements of
     :func:`_custom_objects`, or an SBX model with the states of its msgpack member
     (:func:`agents.policies.sbx_models.load_sbx`); any failure is one ``ValueError`` line."""
     spec = ALGORITHMS[algo]
+    steps = _sbx_timesteps(meta, p) if spec.backend == "sbx" else 0
     try:
         if spec.backend == "sbx":
             from agents.policies.sbx_models import load_sbx
@@ -890,7 +906,9 @@ def _load_model(algo: str, meta: Mapping[str, Any], p: Path) -> BaseAlgorithm:
             kwargs = policy_kwargs_from_json(meta.get("policy_kwargs", {}), "sbx")
             action_space = pendubot_env.PendubotTrackEnv().action_space
             obs_space = _observation_space(meta, p)
-            return load_sbx(ALGOS[algo], spec.policy, obs_space, action_space, kwargs, blob)
+            return load_sbx(
+                ALGOS[algo], spec.policy, obs_space, action_space, kwargs, blob, num_timesteps=steps
+            )
         with zipfile.ZipFile(p) as archive:
             data = json.loads(archive.read("data"))
         custom = _custom_objects(algo, meta, data, p)

@@ -6,7 +6,8 @@ code. :func:`agents.policies.sb3_models.save_agent` writes an SBX model instead 
 
 ``pendubot.json``
     the package's metadata, as for an SB3 model (its ``"algo"`` an ``sbx_*`` name of
-    :data:`agents.algos.ALGORITHMS`, and ``"backend": "sbx"``);
+    :data:`agents.algos.ALGORITHMS`, and ``"backend": "sbx"``), with the model's
+    ``num_timesteps`` (which an SB3 zip keeps in its ``data``);
 ``sbx_state.msgpack``
     the policy's train states (:data:`STATE_NAME`): for each ``*_state`` of the policy
     (``actor_state``, ``qf_state``; TQC's ``qf1_state`` and ``qf2_state``) its parameters,
@@ -90,8 +91,12 @@ def load_sbx(
     action_space: gym.Space,
     policy_kwargs: Mapping[str, Any],
     blob: bytes,
+    *,
+    num_timesteps: int = 0,
 ) -> Any:
-    """A model of SBX class ``cls`` with the states of ``blob`` (a :data:`STATE_NAME` member).
+    """A model of SBX class ``cls`` with the states of ``blob`` (a :data:`STATE_NAME` member)
+    and the step count ``num_timesteps`` (the saved model's, which the fresh one would have
+    as 0).
 
     Raises
     ------
@@ -131,6 +136,7 @@ def load_sbx(
                 f"(another net_arch or algorithm?)"
             )
         setattr(model.policy, name, restored)
+    model.num_timesteps = int(num_timesteps)
     return model
 
 
