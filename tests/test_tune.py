@@ -240,6 +240,54 @@ def test_the_best_trial_exports_for_train_and_the_zoo(tmp_path, capsys):
     assert agent.metadata["policy_kwargs"]["log_std_init"] == best.params["log_std_init"]
 
 
+@pytest.mark.slow  # one trial of a real SBX (JAX) training with its evaluations: 30-60 s
+def test_a_study_of_an_sbx_algorithm_runs_and_exports_its_best_trial(tmp_path, capsys):
+    """The smallest study of sbx_td3: one trial of 256 env-steps on one env. It completes; the
+    sampled space is its SB3 twin's, ``tau`` included; the export reads back as the trial's
+    hyperparameters and names the Zoo's algorithm under SBX (``td3``); the trial's model
+    loads as sbx_td3 with its step count."""
+    cfg = tmp_path / "tiny.json"
+    cfg.write_text(json.dumps({"learning_starts": 100, "buffer_size": 1000,
+                               "env_kwargs": {"episode_duration": 0.5}}))  # fmt: skip
+    export = tmp_path / "best.yml"
+    rc = main(["tune", "--algo", "sbx_td3", "--env", ENV_ID, "--trials", "1", "--out",
+               str(tmp_path / "t"), "--config", str(cfg), "--export", str(export),
+               "--sampler-seed", "0", "--timesteps", "256", "--n-envs", "1", "--evals", "2",
+               "--eval-episodes", "1"])  # fmt: skip
+    assert rc == 0
+    assert "1 trials (1 complete)" in capsys.readouterr().out
+    study = optuna.load_study(study_name=f"pendubot-sbx_td3-{ENV_ID}",
+                              storage=f"sqlite:///{tmp_path / 't' / 'study.db'}")  # fmt: skip
+    (trial,) = study.trials
+    assert set(trial.params) == {"learning_rate", "gamma", "width", "train_freq",
+                                 "batch_size", "tau"}  # fmt: skip
+    hp = read_config(export, ENV_ID)
+    assert hp == trial.user_attrs["hyperparams"] and hp["tau"] == trial.params["tau"]
+    text = export.read_text()
+    assert "the Zoo under SBX (its train_sbx.py) --algo td3 --conf-file THIS" in text
+    agent = load_agent("sbx_td3", Path(trial.user_attrs["run_dir"]) / "model.zip")
+    assert agent.model.num_timesteps == trial.user_attrs["rl_env_steps"] == 256
+
+
+@pytest.mark.parametrize("algo", ["sbx_sac", "sbx_td3", "sbx_tqc", "sbx_crossq"])
+def test_an_sbx_algorithm_samples_its_twins_space(algo):
+    """The same hyperparameters sampled for the SBX algorithm as for its SB3 twin (``tau``
+    was left out for the SBX ones)."""
+    from agents.algos import get_algo
+    from agents.rl.config import load_hyperparams
+    from agents.rl.tune import sample_hyperparams
+
+    params = {"learning_rate": 1e-3, "gamma": 0.99, "width": 32, "train_freq": 4,
+              "batch_size": 64, "tau": 0.01}  # fmt: skip
+    keys = {}
+    for name in (algo, algo.removeprefix("sbx_")):
+        base, _ = load_hyperparams(name, env_id=ENV_ID)
+        trial = optuna.trial.FixedTrial(params)
+        keys[name] = set(sample_hyperparams(trial, get_algo(name), base, 1))
+    assert keys[algo] == keys[algo.removeprefix("sbx_")]
+    assert ("tau" in keys[algo]) is (algo != "sbx_crossq")  # CrossQ has no target networks
+
+
 def test_the_score_orders_success_then_rms_then_return():
     def rec(success, rms, ret=0.0):
         return {"success_rate": success, "rms_error_median": rms, "mean_return": ret}

@@ -121,7 +121,7 @@ def sample_hyperparams(
             train_freq=freq,
             gradient_steps=freq,
         )
-        if "tau" in base or spec.name in ("sac", "td3", "tqc"):
+        if "tau" in base or spec.name.removeprefix("sbx_") in ("sac", "td3", "tqc"):
             out["tau"] = trial.suggest_categorical("tau", [0.005, 0.01, 0.02])
         pk["net_arch"] = [width, width]
     out["policy_kwargs"] = pk
@@ -395,11 +395,13 @@ def export_best(study: optuna.Study, path: Path, *, algo: str, env_id: str) -> P
     out_sources = {
         k: tag if k in tuned or default.get(k) != v else sources.get(k, "") for k, v in hp.items()
     }
+    zoo = f"python -m rl_zoo3.train --algo {algo}"
+    if get_algo(algo).backend == "sbx":  # SBX's train_sbx.py puts its classes under SB3's names
+        zoo = f"the Zoo under SBX (its train_sbx.py) --algo {algo.removeprefix('sbx_')}"
     header = (
         f"{algo} for {env_id}: the best trial of pendubot tune study {study.study_name!r}\n"
         f"(trial {best.number} of {len(study.trials)}). RL Zoo YAML: pendubot train --algo "
-        f"{algo} --config THIS\nand python -m rl_zoo3.train --algo {algo} --conf-file THIS "
-        "both read it."
+        f"{algo} --config THIS\nand {zoo} --conf-file THIS both read it."
     )
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
