@@ -409,7 +409,7 @@ def _sweep_argv(out: Path, timesteps: int, seeds: str = "0") -> list[str]:
             "--suite", "none", "--out", str(out), "--quiet"]  # fmt: skip
 
 
-def _signal_at_first_checkpoint(argv, cwd: Path, out: Path, send, **popen) -> tuple:
+def _signal_at_first_checkpoint(argv, cwd: Path, out: Path, send) -> tuple:
     """Start the command; once a job of ``out`` has a checkpoint, ``send(proc)``; wait for
     the end. That job's run directory, its checkpoint's RL env-steps at the signal, the
     return code and stderr."""
@@ -417,7 +417,7 @@ def _signal_at_first_checkpoint(argv, cwd: Path, out: Path, send, **popen) -> tu
     import time
 
     proc = subprocess.Popen(
-        argv, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **popen
+        argv, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
     try:
         deadline = time.monotonic() + 240
@@ -469,12 +469,6 @@ def test_sigterm_checkpoints_the_running_job_and_the_same_command_completes_it(t
     assert steps[0] == 0 and steps == sorted(steps)  # one curve across the two runs
 
 
-def _ignore_sigint() -> None:
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 @pytest.mark.slow  # a Dask grid of a real training: 30-90 s
 def test_sigint_to_the_command_alone_checkpoints_also_where_it_came_ignored(tmp_path):
     """``kill -INT`` of the command's process alone, started as a script's ``pendubot sweep
@@ -487,12 +481,11 @@ def test_sigint_to_the_command_alone_checkpoints_also_where_it_came_ignored(tmp_
     out = tmp_path / "sweep"
     # 4,000 env-steps: without the fix the first job would end a few seconds after its first
     # checkpoint; with it the interrupt comes well before
+    # a shell that ignores SIGINT, as one without job control does for `... &`, then execs
+    # the command (the same process: the signal goes to the command alone)
+    ignoring = ["sh", "-c", 'trap "" INT; exec "$@"', "sh", *_sweep_argv(out, 4000, "0,1")]
     run, first, rc, stderr = _signal_at_first_checkpoint(
-        _sweep_argv(out, 4000, seeds="0,1"),
-        tmp_path,
-        out,
-        lambda proc: proc.send_signal(signal.SIGINT),
-        preexec_fn=_ignore_sigint,
+        ignoring, tmp_path, out, lambda proc: proc.send_signal(signal.SIGINT)
     )
     assert rc == 130, stderr
     saved = json.loads((run / "checkpoint" / "latest.json").read_text())["state"]["rl_env_steps"]
