@@ -68,6 +68,7 @@ __all__ = [
     "check_output_file",
     "dumps_json",
     "json_safe",
+    "lock_holder",
     "signals_as_interrupt",
     "write_csv",
     "write_json",
@@ -272,16 +273,21 @@ def _is_ours(name: str) -> bool:
 
 # ------------------------------------------------------------------------- signals
 @contextlib.contextmanager
-def signals_as_interrupt(signals: Sequence[int] = INTERRUPT_SIGNALS) -> Iterator[None]:
+def signals_as_interrupt(
+    signals: Sequence[int] = INTERRUPT_SIGNALS, *, even_if_ignored: bool = False
+) -> Iterator[None]:
     """Inside the block, SIGTERM and SIGHUP raise ``KeyboardInterrupt`` as SIGINT does.
 
     Batch schedulers, ``timeout`` and a closed terminal stop a process with SIGTERM or
     SIGHUP, whose default action kills it at once: no model saved, a manifest left
     ``running``. Turned into the interrupt, they take the Ctrl-C path (save what there is,
     mark the run ``interrupted``, exit :data:`EXIT_INTERRUPTED`). A signal that is ignored
-    when the block starts (``nohup`` ignores SIGHUP) stays ignored, and outside the main
-    thread (where Python cannot install handlers) nothing changes. The previous handlers
-    are restored when the block ends.
+    when the block starts (``nohup`` ignores SIGHUP) stays ignored, unless
+    ``even_if_ignored`` (``pendubot sweep``'s SIGINT: a shell without job control starts a
+    background command with SIGINT ignored, which is no choice of the user's); a signal with
+    a handler of its own (Python's for SIGINT) keeps it. Outside the main thread (where
+    Python cannot install handlers) nothing changes. The previous handlers are restored when
+    the block ends.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -293,7 +299,8 @@ def signals_as_interrupt(signals: Sequence[int] = INTERRUPT_SIGNALS) -> Iterator
 
     previous = {}
     for sig in signals:
-        if signal.getsignal(sig) == signal.SIG_DFL:
+        handler = signal.getsignal(sig)
+        if handler == signal.SIG_DFL or (even_if_ignored and handler == signal.SIG_IGN):
             previous[sig] = signal.signal(sig, interrupt)
     try:
         yield
@@ -303,7 +310,7 @@ def signals_as_interrupt(signals: Sequence[int] = INTERRUPT_SIGNALS) -> Iterator
 
 
 # ---------------------------------------------------------------------------- lock
-def _lock_holder(directory: Path) -> str | None:
+def lock_holder(directory: Path) -> str | None:
     """The pid recorded in ``directory``'s lock file if a live process holds the lock, else
     None (no lock file, or one left by a killed run: ``flock`` ends with its process)."""
     try:
@@ -332,7 +339,7 @@ def _take_lock(directory: Path) -> int:
     """Hold ``directory``'s lock: an open file descriptor with an exclusive ``flock``.
 
     Raises :class:`UsageError` if another process holds it (retried for a moment: a
-    concurrent :func:`_lock_holder` check holds it shortly too).
+    concurrent :func:`lock_holder` check holds it shortly too).
     """
     path = directory / LOCK_NAME
     for attempt in range(20):
@@ -438,7 +445,7 @@ class OutputDir:
             return
         if not os.access(p, os.W_OK | os.X_OK):
             raise UsageError(f"--out {p} is not writable")
-        holder = _lock_holder(p)
+        holder = lock_holder(p)
         if holder is not None and self._lock is None:
             raise _in_use(p, holder)
         entries = sorted(e.name for e in p.iterdir() if e.name != LOCK_NAME)

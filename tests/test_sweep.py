@@ -400,6 +400,38 @@ def test_a_grid_completes_when_a_worker_dies_mid_job_and_failed_jobs_are_recorde
     assert elapsed < 600, elapsed
 
 
+def _sweep_argv(out: Path, timesteps: int, seeds: str = "0") -> list[str]:
+    """The command line of a td3 sweep on one worker into ``out``."""
+    import sys
+
+    return [sys.executable, "-m", "agents.cli", "sweep", "--algos", "td3", "--seeds", seeds,
+            "--timesteps", str(timesteps), "--workers", "1", "--eval-episodes", "1",
+            "--suite", "none", "--out", str(out), "--quiet"]  # fmt: skip
+
+
+def _signal_at_first_checkpoint(argv, cwd: Path, out: Path, send) -> tuple:
+    """Start the command; once a job of ``out`` has a checkpoint, ``send(proc)``; wait for
+    the end. That job's run directory, its checkpoint's RL env-steps at the signal, the
+    return code and stderr."""
+    import subprocess
+    import time
+
+    proc = subprocess.Popen(
+        argv, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    try:
+        deadline = time.monotonic() + 240
+        while not (found := sorted(out.glob("td3/s*/checkpoint/latest.json"))):
+            assert proc.poll() is None and time.monotonic() < deadline, "no checkpoint appeared"
+            time.sleep(0.1)
+        first = json.loads(found[0].read_text())["state"]["rl_env_steps"]
+        send(proc)
+        _, stderr = proc.communicate(timeout=180)
+    finally:
+        proc.kill()
+    return found[0].parents[1], first, proc.returncode, stderr
+
+
 @pytest.mark.slow  # a Dask grid of real trainings: 30-120 s
 def test_sigterm_checkpoints_the_running_job_and_the_same_command_completes_it(tmp_path):
     """The real command in a child process, SIGTERM once its job has a checkpoint (what a
@@ -408,49 +440,19 @@ def test_sigterm_checkpoints_the_running_job_and_the_same_command_completes_it(t
     then resumes the job from that checkpoint to its end."""
     import signal
     import subprocess
-    import sys
-    import time
 
     out = tmp_path / "sweep"
-    argv = [
-        sys.executable,
-        "-m",
-        "agents.cli",
-        "sweep",
-        "--algos",
-        "td3",
-        "--seeds",
-        "0",
-        "--timesteps",
-        "2000",
-        "--workers",
-        "1",
-        "--eval-episodes",
-        "1",
-        "--suite",
-        "none",
-        "--out",
-        str(out),
-        "--quiet",
-    ]
-    run = out / "td3" / "s0"
-    latest = run / "checkpoint" / "latest.json"
-    proc = subprocess.Popen(
-        argv, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    argv = _sweep_argv(out, 2000)
+    run, first, rc, stderr = _signal_at_first_checkpoint(
+        argv, tmp_path, out, lambda proc: proc.send_signal(signal.SIGTERM)
     )
-    try:
-        deadline = time.monotonic() + 240
-        while not latest.exists() and proc.poll() is None:
-            assert time.monotonic() < deadline, "no checkpoint appeared"
-            time.sleep(0.1)
-        first = json.loads(latest.read_text())["state"]["rl_env_steps"]
-        proc.send_signal(signal.SIGTERM)
-        _, stderr = proc.communicate(timeout=180)
-    finally:
-        proc.kill()
-    assert proc.returncode == 130, stderr
-    assert "interrupted; 1 job(s) checkpointed: run the same command to resume" in stderr
+    latest = run / "checkpoint" / "latest.json"
+    assert rc == 130, stderr
     saved = json.loads(latest.read_text())["state"]["rl_env_steps"]
+    assert (
+        f"interrupted; 1 job(s) interrupted with a checkpoint (td3 s0 at {saved:,} env-steps), "
+        "0 not started: run the same command to resume"
+    ) in stderr
     assert 0 < first <= saved < 2000 and not (run / "result.json").exists()
     assert json.loads((run / "summary.json").read_text())["interrupted"] is True
     assert json.loads((run / "run_manifest.json").read_text())["status"] == "interrupted"
@@ -465,6 +467,83 @@ def test_sigterm_checkpoints_the_running_job_and_the_same_command_completes_it(t
     assert not (run / "checkpoint").exists()
     steps = [r["timesteps"] for r in res["curve"]]
     assert steps[0] == 0 and steps == sorted(steps)  # one curve across the two runs
+
+
+@pytest.mark.slow  # a Dask grid of a real training: 30-90 s
+def test_sigint_to_the_command_alone_checkpoints_also_where_it_came_ignored(tmp_path):
+    """``kill -INT`` of the command's process alone, started as a script's ``pendubot sweep
+    ... &`` starts it (a shell without job control ignores SIGINT in its background
+    commands): the command stops as on SIGTERM, exit 130. (It used to keep the inherited
+    ignore and train to the end.) Two jobs on one worker: the running one is checkpointed, the
+    queued one never starts, and the closing line counts each as what it is."""
+    import signal
+
+    out = tmp_path / "sweep"
+    # 4,000 env-steps: without the fix the first job would end a few seconds after its first
+    # checkpoint; with it the interrupt comes well before
+    # a shell that ignores SIGINT, as one without job control does for `... &`, then execs
+    # the command (the same process: the signal goes to the command alone)
+    ignoring = ["sh", "-c", 'trap "" INT; exec "$@"', "sh", *_sweep_argv(out, 4000, "0,1")]
+    run, first, rc, stderr = _signal_at_first_checkpoint(
+        ignoring, tmp_path, out, lambda proc: proc.send_signal(signal.SIGINT)
+    )
+    assert rc == 130, stderr
+    saved = json.loads((run / "checkpoint" / "latest.json").read_text())["state"]["rl_env_steps"]
+    assert 0 < first <= saved < 4000 and not (run / "result.json").exists()
+    assert json.loads((run / "run_manifest.json").read_text())["status"] == "interrupted"
+    assert (
+        f"interrupted; 1 job(s) interrupted with a checkpoint (td3 {run.name} at {saved:,} "
+        "env-steps), 1 not started: run the same command to resume"
+    ) in stderr
+    other = out / "td3" / ("s1" if run.name == "s0" else "s0")
+    assert not (other / "checkpoint").exists()  # the queued job never trained
+
+
+def test_the_interrupt_summary_counts_each_job_as_what_it_is(tmp_path):
+    """By hand: 6 jobs; 2 complete (one before), one interrupted with a checkpoint at 1,216
+    env-steps, one interrupted before any, one queued, one without an answer; a queued job
+    returns "not started" (run_job with a stop request, as the worker runs it)."""
+    from agents.rl import sweep
+
+    job = _spec(tmp_path / "sweep").jobs(_spec(tmp_path / "sweep").identity())[0]
+    try:
+        sweep.request_stop("client")
+        queued = sweep.run_job(job)
+    finally:
+        sweep.clear_stop()
+    assert queued["status"] == "not started" and queued["checkpoint_steps"] is None
+    assert not job.run_dir.exists()  # nothing written for it
+    results = [
+        {"status": "complete", "skipped": True},
+        {"status": "complete", "skipped": False},
+        {"status": "interrupted", "algo": "td3", "seed": 3, "checkpoint_steps": 1216},
+        {"status": "interrupted", "algo": "td3", "seed": 4, "checkpoint_steps": None},
+        queued,
+    ]
+    summary = sweep.SweepOutcome(results, 0.0, interrupted=True).stopped_summary(6)
+    assert summary == (
+        "1 job(s) interrupted with a checkpoint (td3 s3 at 1,216 env-steps), 1 interrupted "
+        "before their first checkpoint, 1 not started, 1 still running when the wait ended"
+    )
+    two = sweep.SweepOutcome([queued, queued], 0.0).stopped_summary(2)
+    assert two == "0 job(s) interrupted with a checkpoint, 2 not started"
+
+
+def test_the_commands_stop_request_wins_over_a_workers_own():
+    """A signal to the whole process group (Ctrl-C) reaches the local workers with the
+    command: the worker's own stop would hand its job back to the closing scheduler, over
+    and over, until the command gave up waiting (two minutes, the job counted as not
+    checkpointed); the command's request, which follows, turns it into ``interrupted``."""
+    from agents.rl import sweep
+
+    try:
+        sweep.request_stop("worker")
+        sweep.request_stop("client")
+        assert sweep._STOP["reason"] == "client"
+        sweep.request_stop("worker")  # the worker's signal after the command's request
+        assert sweep._STOP["reason"] == "client"
+    finally:
+        sweep.clear_stop()
 
 
 # ------------------------------------------------------------------------------ statistics
@@ -553,6 +632,46 @@ def test_the_report_of_known_results(tmp_path, capsys):
     text = (rep / "report.md").read_text()
     assert "IQM" in text and "95 % CI" in text and "Probability of improvement over ppo" in text
     assert (rep / "curves.png").read_bytes().startswith(b"\x89PNG")
+
+
+def test_the_report_shows_a_checkpointed_job_as_interrupted_or_in_progress(tmp_path):
+    """Of a grid of five seeds, two complete; s2 a real run interrupted at its checkpoint;
+    s3 the same checkpoint with a live run holding its lock (this process); s4 nothing. The
+    report says each as it is, at the checkpoint's env-steps (``latest.json``, as the training
+    wrote it), and keeps them out of the statistics."""
+    import fcntl
+    import os
+    import shutil
+
+    from agents.cli import main
+    from agents.outputs import LOCK_NAME
+    from agents.rl.sweep import GRID_FILE
+
+    out = tmp_path / "sweep"
+    _synthetic(out, {"ppo": [1.0, 2.0]})
+    grid = json.loads((out / GRID_FILE).read_text())
+    (out / GRID_FILE).write_text(json.dumps({**grid, "seeds": [0, 1, 2, 3, 4]}))
+    cut, live = out / "ppo" / "s2", out / "ppo" / "s3"
+    with pytest.raises(TrainingInterrupted):
+        train(_opts(cut, "ppo"), callbacks=[InterruptAt(300)])
+    steps = json.loads((cut / "checkpoint" / "latest.json").read_text())["state"]["rl_env_steps"]
+    assert steps > 0
+    shutil.copytree(cut / "checkpoint", live / "checkpoint")
+    fd = os.open(live / LOCK_NAME, os.O_RDWR | os.O_CREAT)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)  # a run in progress holds it
+        os.write(fd, str(os.getpid()).encode())
+        assert main(["sweep", "--report", str(out), "--quiet"]) == 0
+    finally:
+        os.close(fd)
+    text = (out / "report" / "report.md").read_text()
+    assert f"- ppo: s2 (at {steps:,} env-steps) interrupted\n" in text
+    assert f"- ppo: s3 (at {steps:,} env-steps) in progress\n" in text
+    assert "- ppo: s4 not run yet\n" in text
+    report = json.loads((out / "report" / "report.json").read_text())
+    state = {m["seed"]: (m["status"], m["checkpoint_steps"]) for m in report["missing"]}
+    assert state == {2: ("interrupted", steps), 3: ("in progress", steps), 4: ("not run yet", None)}
+    assert report["grids"][0]["complete"] == 2  # the statistics hold the two complete runs
 
 
 def test_the_report_needs_a_sweep(tmp_path):
