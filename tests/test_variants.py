@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from agents.algos import ALGORITHMS
 from agents.rl.config import load_hyperparams, read_config
 from agents.zoo import read_hyperparams_file
 
@@ -15,15 +16,24 @@ VARIANTS = Path(__file__).resolve().parents[1] / "agents" / "hyperparams" / "var
 FILES = sorted(VARIANTS.glob("*.yml"))
 
 
+def _algo(path: Path) -> str:
+    """The algorithm a variant file is for: the longest registered name its stem starts with
+    followed by ``_`` (``sbx_td3_norm.yml`` is sbx_td3's, not sbx's)."""
+    names = [a for a in ALGORITHMS if path.stem.startswith(a + "_")]
+    assert names, f"{path.name} names no registered algorithm"
+    return max(names, key=len)
+
+
 def test_there_are_variant_files():
-    assert {"ppo_dr.yml", "ppo_narrow.yml", "ppo_big.yml", "ppo_lowstd.yml"} <= {
-        f.name for f in FILES
-    }
+    assert {
+        "ppo_dr.yml", "ppo_narrow.yml", "ppo_big.yml", "ppo_lowstd.yml", "sbx_td3_norm.yml",
+        "sbx_td3_gamma99.yml",
+    } <= {f.name for f in FILES}  # fmt: skip
 
 
 @pytest.mark.parametrize("path", FILES, ids=lambda p: p.name)
 def test_a_variant_overrides_its_algorithms_entry_with_sourced_values(path):
-    algo = path.stem.split("_")[0]
+    algo = _algo(path)
     overrides = read_config(path)
     assert overrides, "a variant with no override"
     _, sources = load_hyperparams(algo, overrides)
@@ -57,3 +67,15 @@ def test_the_precision_variants_change_one_thing_each():
         **base["policy_kwargs"],
         "log_std_init": -2.0,
     }
+
+
+def test_the_off_policy_variants_change_one_thing_each():
+    base, _ = load_hyperparams("sbx_td3")
+    assert base["normalize"] is False and base["gamma"] == 0.98  # what the variants change
+
+    def changed(name):
+        hp, _ = load_hyperparams("sbx_td3", read_config(VARIANTS / name))
+        return {k: hp.get(k) for k in set(hp) | set(base) if hp.get(k) != base.get(k)}
+
+    assert changed("sbx_td3_norm.yml") == {"normalize": {"norm_obs": True, "norm_reward": False}}
+    assert changed("sbx_td3_gamma99.yml") == {"gamma": 0.99}
