@@ -22,7 +22,7 @@ from test_zoo import zoo_train
 
 from agents.cli import main
 from agents.policies.sb3_models import load_agent
-from agents.rl.config import read_config
+from agents.rl.config import load_hyperparams, read_config
 from agents.rl.tune import export_best, trial_score, tune
 from pendubot_env import ENV_ID
 
@@ -238,6 +238,124 @@ def test_the_best_trial_exports_for_train_and_the_zoo(tmp_path, capsys):
     model = zoo_train(export, tmp_path, n=64)
     agent = load_agent("ppo", model)
     assert agent.metadata["policy_kwargs"]["log_std_init"] == best.params["log_std_init"]
+
+
+def _finished_study(algo: str, hyperparams: dict, user_attrs: dict) -> optuna.Study:
+    """An in-memory study holding one complete trial of ``algo`` with these attributes, as
+    :func:`tune` records one (no training)."""
+    from agents.algos import get_algo
+
+    if get_algo(algo).replay_buffer:
+        params = {"learning_rate": 1e-3, "gamma": 0.99, "width": 32, "train_freq": 4,
+                  "batch_size": 64, "tau": 0.01}  # fmt: skip
+    else:
+        params = {"learning_rate": 1e-3, "gamma": 0.99, "width": 32, "n_steps": 64,
+                  "minibatches": 4, "gae_lambda": 0.95, "n_epochs": 5, "clip_range": 0.2,
+                  "ent_coef": 1e-4, "log_std_init": -1.0}  # fmt: skip
+    dists = {k: optuna.distributions.CategoricalDistribution([v]) for k, v in params.items()}
+    study = optuna.create_study(study_name="s", direction="maximize")
+    study.add_trial(optuna.trial.create_trial(
+        params=params, distributions=dists, value=0.5,
+        user_attrs={"hyperparams": hyperparams, "rl_env_steps": 512, **user_attrs},
+    ))  # fmt: skip
+    return study
+
+
+@pytest.mark.parametrize("recorded", ["with the trial", "in its run directory", "nowhere"])
+def test_the_export_holds_the_n_envs_the_trial_trained_on(tmp_path, recorded):
+    """A PPO trial trained on 2 envs, the v0 entry saying 8: the export says 2, and its
+    batch_size is the trial's (sampled as 64 x 2 / 4 minibatches = 32 for 2 envs), so that
+    ``pendubot train --config`` collects the trial's rollout of 64 x 2. The envs are recorded
+    with the trial (a study of this version), or only in the trial's run directory (a study
+    recorded before: its hyperparams hold the entry's 8), or nowhere: then the entry's 8
+    stays and the header says that it may not be the trial's. (The export used to say 8 in
+    every case.)"""
+    entry, _ = load_hyperparams("ppo", env_id=ENV_ID)
+    assert entry["n_envs"] == 8  # the entry differs from the trial's 2
+    hp = {**entry, "n_steps": 64, "batch_size": 32}  # as an old study recorded them
+    run_dir = tmp_path / "trial_0000"
+    attrs: dict = {"run_dir": str(run_dir)}
+    if recorded == "with the trial":
+        hp["n_envs"] = 2
+        attrs["train_options"] = {"n_envs": 2, "timesteps": 512, "seed": 3, "eval_freq": 256,
+                                  "eval_episodes": 1}  # fmt: skip
+    elif recorded == "in its run directory":
+        run_dir.mkdir()
+        (run_dir / "config.json").write_text(json.dumps({"n_envs": 2, "hyperparams": hp}))
+    export = tmp_path / "best.yml"
+    export_best(_finished_study("ppo", hp, attrs), export, algo="ppo", env_id=ENV_ID)
+    got = read_config(export, ENV_ID)
+    text = export.read_text()
+    assert got["batch_size"] == 32 and got["n_steps"] == 64
+    if recorded == "nowhere":
+        assert got["n_envs"] == 8
+        assert "n_envs below is the entry's, maybe not the trial's" in text
+        return
+    assert got["n_envs"] == 2 and "maybe not the trial's" not in text
+    (line,) = [ln for ln in text.splitlines() if ln.startswith("  n_envs:")]
+    assert "the envs the trials of study s trained on" in line, line
+    repeat = ("# pendubot train --algo ppo --env PendubotTrack-v0 --config THIS --timesteps 512 "
+              "--seed 3 --eval-freq 256 --eval-episodes 1")  # fmt: skip
+    assert (repeat in text.splitlines()) is (recorded == "with the trial"), text
+
+
+@pytest.mark.parametrize("n_envs", [1, 4])
+def test_an_off_policy_export_says_where_the_zoo_learns_less_per_transition(tmp_path, n_envs):
+    """td3 on ``n_envs`` envs: the Zoo counts train_freq and gradient_steps in vector steps,
+    so on 4 envs it makes 4 times fewer gradient steps per transition than the trial (the
+    header says so); on one env the two agree (no note)."""
+    entry, _ = load_hyperparams("td3", env_id=ENV_ID)
+    hp = {**entry, "n_envs": n_envs, "train_freq": 4, "gradient_steps": 4}
+    attrs = {"train_options": {"n_envs": n_envs, "timesteps": 512, "seed": 0,
+                               "eval_freq": 256, "eval_episodes": 1}}  # fmt: skip
+    export = tmp_path / "best.yml"
+    export_best(_finished_study("td3", hp, attrs), export, algo="td3", env_id=ENV_ID)
+    assert read_config(export, ENV_ID)["n_envs"] == n_envs
+    note = "under the Zoo this entry makes about 4 times fewer gradient steps per transition"
+    assert (note in " ".join(export.read_text().split())) is (n_envs == 4)
+
+
+def test_the_exported_entry_repeats_the_best_trial(tmp_path):
+    """A real study on 2 envs (the v0 entry says 8), then ``pendubot train --config EXPORT``
+    with the options of the export's header and no --n-envs: the run trains on the trial's
+    envs with its hyperparameters, batch_size n_steps x 2 / minibatches, and its held-out
+    evaluations are the trial's to the bit (the same computation in one process), wall
+    times aside. (The export used to say n_envs 8: the run collected 4 times the trial's
+    rollout with its batch_size.)"""
+    import shlex
+
+    study = tune(
+        "ppo", trials=1, out=tmp_path / "t", env_id=ENV_ID, timesteps=256, n_envs=2,
+        evals=2, eval_episodes=1, config=TINY, pruner="none", sampler_seed=0, quiet=True,
+    )  # fmt: skip
+    (trial,) = study.trials
+    export = tmp_path / "best.yml"
+    export_best(study, export, algo="ppo", env_id=ENV_ID)
+    hp = read_config(export, ENV_ID)
+    assert hp["n_envs"] == 2
+    assert hp["batch_size"] == max(1, hp["n_steps"] * 2 // trial.params["minibatches"])
+    (line,) = [ln for ln in export.read_text().splitlines() if ln.startswith("# pendubot train")]
+    argv = shlex.split(line.removeprefix("# pendubot "))
+    assert "--n-envs" not in argv
+    argv[argv.index("THIS")] = str(export)
+    assert main([*argv, "--out", str(tmp_path / "again"), "--quiet", "--no-progress"]) == 0
+    runs = [Path(trial.user_attrs["run_dir"]), tmp_path / "again"]
+    trial_cfg, again = (json.loads((r / "config.json").read_text()) for r in runs)
+    for key in ("n_envs", "timesteps", "seed"):
+        assert again[key] == trial_cfg[key], key
+    assert again["n_envs"] == 2
+    # the trial's config.json keeps the entry's n_envs among its hyperparams (the run's is
+    # its top-level n_envs); every other hyperparameter is the trial's
+    drop = {"n_envs"}
+    assert {k: v for k, v in again["hyperparams"].items() if k not in drop} == {
+        k: v for k, v in trial_cfg["hyperparams"].items() if k not in drop
+    }
+    curves = [json.loads((r / "eval_curve.json").read_text()) for r in runs]
+    steps = [rec["timesteps"] for rec in curves[0]]
+    assert steps[0] == 0 and steps[-1] == 256  # the untrained policy's to the trained one's
+    for rec in (*curves[0], *curves[1]):
+        del rec["wall_time"]
+    assert curves[1] == curves[0]
 
 
 @pytest.mark.slow  # one trial of a real SBX (JAX) training with its evaluations: 30-60 s

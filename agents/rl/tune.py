@@ -24,7 +24,8 @@ one RDB URL and study name makes them workers of one study: Optuna's distributed
 (docs/rl.md, "Tuning on several machines"). ``--trials`` counts this worker's trials.
 
 ``--export FILE`` writes the best trial as an RL Zoo YAML entry (the entry's defaults with the
-tuned values, each value's source in its comment), which ``pendubot train --config FILE`` and
+tuned values and the trials' ``n_envs``, each value's source in its comment, and the command
+that repeats the trial), which ``pendubot train --config FILE`` and
 ``python -m rl_zoo3.train --conf-file FILE`` both read. ``--trials 0 --export FILE`` exports
 from an existing study without running a trial.
 
@@ -285,7 +286,7 @@ class _Objective:
         opts = self.options(trial)
         res, pruned = self.run_trial(trial, opts)
         best = max(res.eval_curve, key=lambda r: trial_score(r, self.eval_episodes))
-        self.record(trial, res, best)
+        self.record(trial, res, best, opts)
         if not self.quiet:
             self.report(trial, res, best, pruned)
         if pruned:
@@ -334,10 +335,26 @@ class _Objective:
         res = train(opts, on_eval=on_eval)
         return res, pruned
 
-    def record(self, trial: optuna.Trial, res: TrainResult, best: Mapping[str, Any]) -> None:
-        """The trial's hyperparameters, run and best evaluation, as its user attributes."""
-        hp = json.loads((res.run_dir / "config.json").read_text())["hyperparams"]
+    def record(
+        self, trial: optuna.Trial, res: TrainResult, best: Mapping[str, Any], opts: TrainOptions
+    ) -> None:
+        """The trial's hyperparameters (with the ``n_envs`` it trained on), run, training
+        options and best evaluation, as its user attributes."""
+        config = json.loads((res.run_dir / "config.json").read_text())
+        # config.json's hyperparams keep the entry's n_envs; the run's (--n-envs) is the one
+        # the trial trained on, and the one its batch_size and rollout were sampled for
+        hp = {**config["hyperparams"], "n_envs": int(config["n_envs"])}
         trial.set_user_attr("hyperparams", hp)
+        trial.set_user_attr(
+            "train_options",
+            {
+                "n_envs": int(config["n_envs"]),
+                "timesteps": opts.timesteps,
+                "seed": opts.seed,
+                "eval_freq": opts.eval_freq,
+                "eval_episodes": opts.eval_episodes,
+            },
+        )
         trial.set_user_attr("run_dir", str(res.run_dir))
         trial.set_user_attr("rl_env_steps", res.rl_env_steps)
         trial.set_user_attr("wall_time", res.wall_time)
@@ -371,11 +388,61 @@ class _Objective:
         )
 
 
+def _trained_envs(trial: optuna.trial.FrozenTrial) -> int | None:
+    """The envs ``trial`` trained on: recorded with it (its ``train_options``), else (a study
+    made by an earlier version, whose ``hyperparams`` hold the entry's ``n_envs``) its run
+    directory's ``config.json`` if it is on this machine, else None."""
+    recorded = trial.user_attrs.get("train_options")
+    if recorded is not None:
+        return int(recorded["n_envs"])
+    try:
+        config = Path(trial.user_attrs["run_dir"]) / "config.json"
+        return int(json.loads(config.read_text())["n_envs"])
+    except (KeyError, OSError, ValueError, TypeError):
+        return None
+
+
+def _export_notes(
+    trial: optuna.trial.FrozenTrial, algo: str, env_id: str, n_envs: int | None
+) -> list[str]:
+    """The header lines of :func:`export_best` on what the entry does not reproduce: the
+    trial's budget, seed and evaluations (options of ``pendubot train``, not
+    hyperparameters), ``n_envs`` where it is unknown, the Zoo's off-policy schedule."""
+    notes = []
+    opts = trial.user_attrs.get("train_options")
+    if opts is not None:
+        notes.append(
+            f"The trial trained {trial.user_attrs.get('rl_env_steps')} env-steps (pendubot "
+            "train's --timesteps, not n_timesteps below). To repeat it:\n"
+            f"pendubot train --algo {algo} --env {env_id} --config THIS --timesteps "
+            f"{opts['timesteps']} --seed {opts['seed']} --eval-freq {opts['eval_freq']} "
+            f"--eval-episodes {opts['eval_episodes']}"
+        )
+    if n_envs is None:
+        notes.append(
+            "n_envs below is the entry's, maybe not the trial's: the study (made by an earlier "
+            "pendubot tune)\ndid not record the envs its trials trained on, and the trial's "
+            "run directory is not here;\nbatch_size was sampled for the trial's n_envs."
+        )
+    elif get_algo(algo).replay_buffer and n_envs > 1:
+        notes.append(
+            "The Zoo counts train_freq and gradient_steps in vector steps of n_envs "
+            "transitions, pendubot train\nin env-steps: under the Zoo this entry makes "
+            f"about {n_envs} times fewer gradient steps per transition than the trial."
+        )
+    return notes
+
+
 def export_best(study: optuna.Study, path: Path, *, algo: str, env_id: str) -> Path:
     """Write the study's best trial as an RL Zoo YAML entry for ``env_id`` (atomically).
 
-    The entry is the file's defaults with the trial's values; each tuned value's comment
-    names the study and trial, the others keep their source.
+    The entry is the file's defaults with the trial's values, ``n_envs`` the one the trials
+    trained on (``--n-envs``; what the sampled ``batch_size`` is for); each tuned value's
+    comment names the study and trial, the others keep their source. The header says how to
+    repeat the trial (its budget, seed and evaluations are options of ``pendubot train``,
+    not hyperparameters) and what the entry cannot reproduce: the trial's ``n_envs`` if the
+    study did not record it (a study from before it did, whose run directory is not here),
+    an off-policy schedule under the Zoo with ``n_envs`` > 1.
     """
     done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     if not done:
@@ -383,6 +450,9 @@ def export_best(study: optuna.Study, path: Path, *, algo: str, env_id: str) -> P
     best = study.best_trial
     hp = dict(best.user_attrs["hyperparams"])
     default, sources = load_hyperparams(algo, None, env_id)
+    n_envs = _trained_envs(best)
+    if n_envs is not None:  # the trial's, not the entry's (--n-envs)
+        hp["n_envs"] = n_envs
     # the keys the sampler set (also where a sampled value equals the default's), replayed
     # from the trial's parameters
     fixed = optuna.trial.FixedTrial(best.params)
@@ -395,6 +465,11 @@ def export_best(study: optuna.Study, path: Path, *, algo: str, env_id: str) -> P
     out_sources = {
         k: tag if k in tuned or default.get(k) != v else sources.get(k, "") for k, v in hp.items()
     }
+    if n_envs is not None and default.get("n_envs") != n_envs:
+        out_sources["n_envs"] = (
+            f"ours: the envs the trials of study {study.study_name} trained on (tune's "
+            "--n-envs or --config; a sampled batch_size is for them)"
+        )
     zoo = f"python -m rl_zoo3.train --algo {algo}"
     if get_algo(algo).backend == "sbx":  # SBX's train_sbx.py puts its classes under SB3's names
         zoo = f"the Zoo under SBX (its train_sbx.py) --algo {algo.removeprefix('sbx_')}"
@@ -403,6 +478,7 @@ def export_best(study: optuna.Study, path: Path, *, algo: str, env_id: str) -> P
         f"(trial {best.number} of {len(study.trials)}). RL Zoo YAML: pendubot train --algo "
         f"{algo} --config THIS\nand {zoo} --conf-file THIS both read it."
     )
+    header = "\n".join([header, *_export_notes(best, algo, env_id, n_envs)])
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     return atomic_write_text(path, entry_to_yaml(env_id, hp, out_sources, header=header))
