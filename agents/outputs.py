@@ -283,7 +283,7 @@ def signals_as_interrupt(
     ``running``. Turned into the interrupt, they take the Ctrl-C path (save what there is,
     mark the run ``interrupted``, exit :data:`EXIT_INTERRUPTED`). A signal that is ignored
     when the block starts (``nohup`` ignores SIGHUP) stays ignored, unless
-    ``even_if_ignored`` (``pendubot sweep``'s SIGINT: a shell without job control starts a
+    ``even_if_ignored`` (the command line's SIGINT: a shell without job control starts a
     background command with SIGINT ignored, which is no choice of the user's); a signal with
     a handler of its own (Python's for SIGINT) keeps it. Outside the main thread (where
     Python cannot install handlers) nothing changes. The previous handlers are restored when

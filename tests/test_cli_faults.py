@@ -63,9 +63,10 @@ def _fsize_limit(nbytes: int) -> Callable[[], None]:
 
 
 def _sigint_default() -> None:
-    # a shell may start background jobs with SIGINT ignored, and nohup ignores SIGHUP; the
-    # command rightly leaves an ignored signal alone. Restore the defaults so that the
-    # child installs its handlers, as it does when started from a terminal.
+    # nohup ignores SIGHUP, and the command rightly leaves an ignored SIGHUP alone; a shell
+    # may start background jobs with SIGINT ignored (the command stops on it all the same:
+    # test_sigint_stops_train_also_where_it_came_ignored). Restore the defaults, as a child
+    # started from a terminal has them.
     signal.signal(signal.SIGINT, signal.SIG_DFL)
     signal.signal(signal.SIGHUP, signal.SIG_DFL)
 
@@ -348,6 +349,80 @@ def test_sigterm_and_sighup_during_train_save_as_ctrl_c_does(tmp_path, tiny_conf
     assert load_agent("ppo", out / "model.zip").metadata["extra"]["rl_env_steps"] > 0
     assert json.loads((out / "summary.json").read_text())["interrupted"] is True
     assert json.loads((out / MANIFEST_NAME).read_text())["status"] == "interrupted"
+
+
+@pytest.mark.parametrize(
+    ("sig", "code"), [(signal.SIGINT, EXIT_INTERRUPTED), (signal.SIGHUP, 0)], ids=["INT", "HUP"]
+)
+def test_an_ignored_sigint_interrupts_every_command_an_ignored_sighup_not(monkeypatch, sig, code):
+    """In process, a command that signals itself with ``sig`` while SIGINT and SIGHUP came
+    ignored (a script's ``nohup pendubot ... &``): SIGINT interrupts it (exit 130), SIGHUP
+    stays ignored as ``nohup`` asked (the command ends, 0); both are ignored again after."""
+    import types
+
+    from agents import cli
+
+    def run(args: object) -> int:
+        os.kill(os.getpid(), sig)
+        for _ in range(100):  # the handler runs in the main thread between two bytecodes
+            time.sleep(0.01)
+        return 0
+
+    fake = types.ModuleType("pendubot_fake_command")
+    fake.add_arguments = lambda parser: None  # type: ignore[attr-defined]
+    fake.run = run  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, fake.__name__, fake)
+    monkeypatch.setitem(cli.SUBCOMMANDS, "fake", (fake.__name__, "signals itself"))
+    before = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGHUP)}
+    try:
+        assert cli.main(["fake"]) == code
+        assert signal.getsignal(signal.SIGINT) == signal.getsignal(signal.SIGHUP) == signal.SIG_IGN
+    finally:
+        for s, handler in before.items():
+            signal.signal(s, handler)
+
+
+@pytest.mark.slow  # a training cut short, then resumed to its end: 20-60 s
+def test_sigint_stops_train_also_where_it_came_ignored(tmp_path, tiny_config):
+    """``kill -INT`` of ``pendubot train`` started as a script's ``pendubot train ... &``
+    starts it (a shell without job control ignores SIGINT in its background commands): the
+    command stops as on Ctrl-C, exit 130, every file complete and a checkpoint that
+    ``--resume`` continues to the budget's end. (It used to keep the inherited ignore and
+    train to the end, exit 0.)"""
+    out = tmp_path / "run"
+    # 12,800 env-steps (whole rollouts of 64 x 2): without the fix the run would end some
+    # seconds after its first checkpoint (at 1,280); with it the interrupt comes well before
+    args = [*_train_argv(out, tiny_config, seed=0, timesteps=12_800), "--eval-freq", "1280"]
+    # a shell that ignores SIGINT, as one without job control does for `... &`, then execs
+    # the command (the same process: the signal goes to the command alone)
+    ignoring = ["sh", "-c", 'trap "" INT; exec "$@"', "sh", sys.executable, "-m", "agents.cli"]
+    latest = out / "checkpoint" / "latest.json"
+    proc = subprocess.Popen([*ignoring, *args], cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        deadline = time.monotonic() + TIMEOUT
+        while not latest.exists():
+            assert proc.poll() is None and time.monotonic() < deadline, "no checkpoint appeared"
+            time.sleep(0.1)
+        proc.send_signal(signal.SIGINT)
+        _, stderr = proc.communicate(timeout=TIMEOUT)
+    finally:
+        proc.kill()
+    assert proc.returncode == EXIT_INTERRUPTED, stderr
+    assert _one_line(stderr).startswith("pendubot train: interrupted"), stderr
+    _assert_complete(out)  # no temporary file left, every JSON and model whole
+    summary = json.loads((out / "summary.json").read_text())
+    saved = json.loads(latest.read_text())["state"]["rl_env_steps"]
+    assert summary["interrupted"] is True and 0 < saved < 12_800
+    assert json.loads((out / MANIFEST_NAME).read_text())["status"] == "interrupted"
+
+    again = _cli([*args, "--resume"], cwd=tmp_path)
+    assert again.returncode == 0, again.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["interrupted"] is False and summary["rl_env_steps"] == 12_800
+    assert not (out / "checkpoint").exists()  # a complete run drops its checkpoint
+    steps = [r["timesteps"] for r in summary["eval_curve"]]
+    assert steps[0] == 0 and steps == sorted(steps)  # one curve across the two runs
 
 
 @pytest.mark.slow

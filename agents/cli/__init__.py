@@ -7,12 +7,15 @@ only by that subcommand.
 Errors end as one line on stderr with the exit codes of :mod:`agents.outputs`: a user error
 (:class:`agents.outputs.UsageError`) exits 2 before any work, an output that cannot be
 written 3, an interrupt (Ctrl-C, SIGTERM, SIGHUP) 130; ``docs/cli.md`` has the details.
+SIGINT interrupts also where the command started with it ignored (a script's background
+command), SIGHUP not (``nohup``).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 import warnings
 from collections.abc import Sequence
@@ -136,7 +139,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     _one_line_warnings(name)
     try:
         module: Any = importlib.import_module(SUBCOMMANDS[name][0])
-        with signals_as_interrupt():  # SIGTERM, SIGHUP: saved and marked as Ctrl-C is
+        # SIGTERM, SIGHUP: saved and marked as Ctrl-C is. SIGINT also where it came ignored:
+        # a shell without job control (a script's `pendubot train ... &`) starts background
+        # commands so, and a `kill -INT` of the command was lost; nohup ignores SIGHUP only
+        with signals_as_interrupt(), signals_as_interrupt((signal.SIGINT,), even_if_ignored=True):
             return int(module.run(args))
     except UsageError as exc:
         print(f"pendubot {name}: error: {exc}", file=sys.stderr)

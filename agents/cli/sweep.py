@@ -22,11 +22,10 @@ command to resume).
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 from pathlib import Path
 
-from agents.outputs import EXIT_FAILED, EXIT_INTERRUPTED, UsageError, signals_as_interrupt
+from agents.outputs import EXIT_FAILED, EXIT_INTERRUPTED, UsageError
 from pendubot_env import ENV_ID_V2, ENV_KWARGS
 
 __all__ = ["add_arguments", "run"]
@@ -172,13 +171,11 @@ def run(args: argparse.Namespace) -> int:
         eval_episodes=args.eval_episodes,
         suite=args.suite,
     )
-    # SIGINT stops the grid as SIGTERM does, also where it came ignored: a shell without job
-    # control (a script's `pendubot sweep ... &`) starts its background commands so, and a
-    # `kill -INT` of the command was then lost while the jobs ran on
-    with signals_as_interrupt((signal.SIGINT,), even_if_ignored=True):
-        outcome = run_sweep(
-            spec, workers=args.workers, scheduler=args.scheduler, log=None if args.quiet else _log
-        )
+    # SIGINT stops the grid as SIGTERM does, also where it came ignored (a script's `pendubot
+    # sweep ... &`): the command line's main turns it into Ctrl-C for every command
+    outcome = run_sweep(
+        spec, workers=args.workers, scheduler=args.scheduler, log=None if args.quiet else _log
+    )
     trained = outcome.count("complete", skipped=False)
     before = outcome.count("complete", skipped=True)
     failed = outcome.count("failed")
