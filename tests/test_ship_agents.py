@@ -278,6 +278,13 @@ def test_the_manifest_records_the_choice_and_keeps_the_other_entries(sweep, dest
 
 
 def test_the_dry_run_prints_the_plan_and_writes_nothing(sweep, dest, capsys):
+    # the entry it would replace is set here, not taken from the repository's manifest (which
+    # changes when agents are shipped): one of benchmarks.rl_comparison, seed 2's best checkpoint
+    path = dest / "manifest.json"
+    manifest = json.loads(path.read_text())
+    entry = {k: v for k, v in manifest["agents"]["ppo"].items() if k != "sweep"}
+    manifest["agents"]["ppo"] = {**entry, "seed": 2, "checkpoint": "best_model.zip"}
+    path.write_text(json.dumps(manifest))
     before = _digest(dest)
     assert _run("--sweep", str(sweep), "--algos", "ppo", "--dry-run", dest=dest) == 0
     out = capsys.readouterr().out
@@ -449,7 +456,11 @@ def test_the_comparisons_ship_keeps_the_sweeps_entries_and_never_replaces_them(
     assert (dest / "ppo.zip").read_bytes() == ppo_bytes
     assert after["agents"]["bc"]["seed"] == 7  # the comparison's own, replaced
     assert (dest / "bc.zip").read_bytes() == (out / "runs" / "bc_s7" / "model.zip").read_bytes()
-    for name in ("sac", "td3", "bc+dagger", "bc+ppo", "residual"):  # not in this run: kept
+    # every other entry (the repository's: sac, sbx_td3 or td3, bc+dagger, ...) is not in this
+    # run and is kept
+    kept = [name for name in before["agents"] if name not in ("ppo", "bc")]
+    assert {"bc+dagger", "bc+ppo", "residual"} <= set(kept)
+    for name in kept:
         assert after["agents"][name] == before["agents"][name], name
     curves = json.loads((dest / "curves.json").read_text())
     assert curves["agents"]["ppo"] == curves_before["agents"]["ppo"]
