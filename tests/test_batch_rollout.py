@@ -94,3 +94,33 @@ def test_stopping_early_when_every_row_terminated_changes_nothing() -> None:
     assert alone.termination_time[0] == pair.termination_time[0]
     assert alone.termination_reason[0] == pair.termination_reason[0]
     assert alone.final_error[0] == pair.final_error[0]
+
+
+class _GentleThenHard:
+    """0.25 (of tau_max) while the state is inside the admissible region, 1.0 outside: the
+    full torque is asked for only on a terminated row's frozen observation."""
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        inside = (np.abs(obs[:, 1]) < np.pi / 2) & (np.abs(obs[:, 0] - np.pi / 2) < np.pi / 2)
+        return np.where(inside, 0.25, 1.0).astype(np.float32)[:, None], state
+
+
+def test_peak_torque_counts_only_the_steps_a_row_ran() -> None:
+    """A row that falls, and one that lives long enough for the loop to ask the policy about
+    the fallen row's frozen state: the policy would answer 1.0 there, never applied, so the
+    peak stays at the 0.25 x 4 N m applied while the row ran; unrecorded equals recorded."""
+    from agents.evaluation.batch_rollout import Segment, run_closed_loop, start_batch
+
+    x0 = np.array([[1.0, 1.3, 0.0, 0.0], [np.pi / 2, 0.0, 0.0, 0.0]])  # falls fast; slowly
+    w0 = np.tile([0.0, 0.01], (2, 1))
+    runs = []
+    for record in (True, False):
+        b = start_batch(x0, w0, duration=1.0, exo={"amplitude": 0.01})
+        runs.append(run_closed_loop(_GentleThenHard(), [Segment(b)], 100, record=record))
+    rec, bare = runs
+    # the second row outlives the first: the policy was asked about the frozen row
+    assert rec.terminated[0] and rec.termination_step[0] < rec.termination_step[1]
+    assert rec.torque is not None
+    assert np.abs(rec.torque[0]).max() == 1.0  # 0.25 x 4 N m: applied, and only that
+    np.testing.assert_array_equal(rec.peak_torque, [1.0, 1.0])
+    np.testing.assert_array_equal(bare.peak_torque, rec.peak_torque)

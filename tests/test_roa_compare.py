@@ -255,3 +255,19 @@ def test_a_policy_object_needs_a_name() -> None:
 
     with pytest.raises(TypeError, match="name"):
         region_of_attraction(SuperTwistingExpert(), grid=2)
+
+
+def test_peak_torque_is_what_the_start_got_while_it_ran() -> None:
+    """The policy asks for 0.25 x 4 N m inside the admissible region and the full 4 N m
+    outside, i.e. only on the frozen state of a start that fell: never applied, so not in
+    the peak (the first start falls before the second)."""
+
+    class GentleThenHard:
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            inside = (np.abs(obs[:, 1]) < np.pi / 2) & (np.abs(obs[:, 0] - np.pi / 2) < np.pi / 2)
+            return np.where(inside, 0.25, 1.0).astype(np.float32)[:, None], state
+
+    x0 = [[1.0, 1.3, 0.0, 0.0], [np.pi / 2, 0.0, 0.0, 0.0]]
+    out = simulate_starts(GentleThenHard(), x0, (0.0, 0.01), duration=1.0, tail=0.5)
+    assert out.terminated.all()
+    np.testing.assert_array_equal(out.peak_torque, [1.0, 1.0])

@@ -186,6 +186,9 @@ class ClosedLoopResult:
     window_rms, window_max : ndarray, shape (N,)
         RMS and largest ``|q2 - w2|`` over the samples ``k >= window_from`` (sample ``k`` is
         the error after ``k`` steps; a frozen row repeats its last error).
+    peak_torque : ndarray, shape (N,)
+        Largest ``|tau|`` applied to the row (N m, after the plant's limit) over the steps it
+        ran: a frozen row's steps after its termination apply none.
     state : ndarray, shape (N, T + 1, 4) or None
         The float64 states at the samples (``record=True``); frozen rows keep theirs.
     exo_state : ndarray, shape (N, T + 1, 2) or None
@@ -203,6 +206,7 @@ class ClosedLoopResult:
     final_error: FloatArray
     window_rms: FloatArray
     window_max: FloatArray
+    peak_torque: FloatArray
     state: FloatArray | None = None
     exo_state: FloatArray | None = None
     torque: FloatArray | None = None
@@ -290,6 +294,8 @@ def run_closed_loop(
     steps = check_int(steps, "steps")
     rows = _Rows(segments, steps, window_from)
     rec = _Recording(rows, steps, sigma=use_control) if record else None
+    if rec is None:  # recorded, the torques give the peak at the end
+        rows.peak = np.zeros(rows.n)
     act = (
         _control_actions(policy, rows, rec)
         if use_control
@@ -331,6 +337,7 @@ class _Rows:
         n = self.n = int(bounds[-1])
         self.err = self.gather(lambda b: b.tracking_error.copy())
         self.sq, self.mx, self.cnt = np.zeros(n), np.zeros(n), 0
+        self.peak: FloatArray | None = None  # with record=False: the largest |tau| so far
         if window_from <= 0:
             self._add_to_window()
         self.done = np.zeros(n, dtype=np.bool_)
@@ -367,6 +374,9 @@ class _Rows:
             self.done |= new
         if k + 1 >= self.window_from:
             self._add_to_window()
+        if self.peak is not None:
+            tau = self.gather(lambda b: b.tau)
+            np.maximum(self.peak, np.abs(tau), out=self.peak)
 
     def _add_to_window(self) -> None:
         err = self.err
@@ -378,7 +388,14 @@ class _Rows:
         """What the loop measured (and recorded)."""
         rms = np.sqrt(self.sq / max(self.cnt, 1))
         reasons = np.array(TERMINATION_REASONS, dtype=object)[self.code]
-        summary = (self.dt, self.steps, self.done, self.t_done, reasons, self.err, rms, self.mx)
+        if rec is None:
+            assert self.peak is not None
+            peak = self.peak
+        else:
+            peak = np.abs(rec.torques).max(axis=1, initial=0.0)
+        summary = (
+            self.dt, self.steps, self.done, self.t_done, reasons, self.err, rms, self.mx, peak
+        )  # fmt: skip
         if rec is None:
             return ClosedLoopResult(*summary)
         return ClosedLoopResult(

@@ -253,28 +253,6 @@ def check_tau_max(tau_max: object, policies: Sequence[str] = ()) -> float | None
     return v
 
 
-class _PeakTorque:
-    """A policy wrapper that records the largest ``|action|`` per row (``predict`` only)."""
-
-    def __init__(self, policy: Policy, n: int) -> None:
-        self.policy = policy
-        self.peak = np.zeros(n)
-
-    def predict(
-        self,
-        observation: Any,
-        state: Any = None,
-        episode_start: Any = None,
-        deterministic: bool = True,
-    ) -> tuple[Any, Any]:
-        act, state = self.policy.predict(
-            observation, state=state, episode_start=episode_start, deterministic=deterministic
-        )
-        a = np.abs(np.clip(np.asarray(act, dtype=np.float64).reshape(-1), -1.0, 1.0))
-        np.maximum(self.peak, a, out=self.peak)
-        return act, state
-
-
 @dataclass(frozen=True)
 class StartOutcome:
     """Result of :func:`simulate_starts` for N starts.
@@ -364,15 +342,12 @@ def simulate_starts(
     )
     steps = b.config.max_episode_steps
     k_tail = max(1, min(steps, round(tail / b.config.dt)))
-    watched = _PeakTorque(pol, n)
     t0 = time.perf_counter()
-    res = run_closed_loop(
-        watched, [Segment(b)], steps, record=False, window_from=steps - k_tail + 1
-    )
+    res = run_closed_loop(pol, [Segment(b)], steps, record=False, window_from=steps - k_tail + 1)
     seconds = time.perf_counter() - t0
     rms = np.where(res.terminated, np.nan, res.window_rms)
     conv = ~res.terminated & (np.nan_to_num(rms, nan=np.inf) < threshold)
-    return StartOutcome(conv, res.terminated, rms, watched.peak * plant.tau_max, seconds)
+    return StartOutcome(conv, res.terminated, rms, res.peak_torque, seconds)
 
 
 def region_of_attraction(
