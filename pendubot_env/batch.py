@@ -118,6 +118,30 @@ class PendubotBatch:
         self._rec = self.config.kernel_record(params, exo)
         self.params, self.exo = params, exo
 
+    def take(self, rows: NDArray[np.int64]) -> PendubotBatch:
+        """A batch of the rows ``rows`` of this one (distinct indices, in the new order), each
+        as it is now: state, step count, observation, last outputs and generator.
+
+        The task's kernels treat every row alone, so a row steps in the new batch exactly as
+        it would have here. The generators move with their rows (the same objects): step
+        only one of the two batches from then on.
+        """
+        rows = np.asarray(rows, dtype=np.int64)
+        if rows.ndim != 1 or rows.size == 0 or np.unique(rows).size != rows.size:
+            raise ValueError("rows must be a non-empty 1-D array of distinct row indices")
+        if rows.min() < 0 or rows.max() >= self.num_envs:
+            raise ValueError(
+                f"rows must lie in [0, {self.num_envs}), got {rows.min()}..{rows.max()}"
+            )
+        gens = self.generators  # brought up to date: the new batch starts from them
+        b = PendubotBatch(rows.size, self.config, self.params, self.exo)
+        b.s, b.k, b.obs, b.out = self.s[:, rows], self.k[rows], self.obs[rows], self.out[:, rows]
+        b._rng = self._rng[rows]
+        b._generators = [gens[i] for i in rows.tolist()]
+        b._unseeded = sum(g is None for g in b._generators)
+        b.seeds = [self.seeds[i] for i in rows.tolist()]
+        return b
+
     # ------------------------------------------------------------------ seeding
     @property
     def generators(self) -> list[np.random.Generator | None]:

@@ -297,3 +297,36 @@ def test_single_env_equals_row_i_of_a_batch_bit_for_bit(plant, monkeypatch):
         done = term_v | trunc_v
     assert resets >= 1
     assert batch_steps.count(1) == 0  # every single-env step was the fused one
+
+
+@pytest.mark.parametrize("plant", ["default", "coarse"])
+def test_taken_rows_step_as_they_would_have_in_their_batch(plant):
+    """``PendubotBatch.take``: rows taken (in a new order) from a batch in mid-episode step on
+    as the same rows of the batch they came from, to the bit, through random actions, the
+    episodes that end and next-step autoresets (the generators moved with their rows)."""
+    config, params, exo = task_spec(**PLANTS[plant])
+    n, rows = 6, np.array([4, 1, 2])
+    full = PendubotBatch(n, config, params, exo)
+    full.seed_rows(np.arange(n), list(range(7, 7 + n)))
+    full.reset_rows(np.arange(n))
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        full.step(rng.uniform(-1.5, 1.5, n))
+    part = full.take(rows)
+    assert part.num_envs == 3
+    clone = copy.deepcopy(full)  # steps on as if nothing had been taken
+    resets = 0
+    for t in range(300):
+        a = rng.uniform(-1.5, 1.5, n)
+        resetting = (clone.terminated | clone.truncated) if t else np.zeros(n, dtype=bool)
+        resets += int(resetting[rows].sum())
+        clone.step(a, resetting)
+        part.step(a[rows], resetting[rows])
+        for name in ("s", "k", "obs", "out"):
+            got, want = getattr(part, name), getattr(clone, name)
+            want = want[:, rows] if name in ("s", "out") else want[rows]
+            np.testing.assert_array_equal(got, want, err_msg=f"{plant} step {t} {name}")
+    assert resets >= 1
+    for bad in ([], [0, 0], [n], [-1], [[0, 1]]):
+        with pytest.raises(ValueError, match="rows"):
+            full.take(np.array(bad, dtype=np.int64))
