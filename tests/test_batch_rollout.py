@@ -1,6 +1,7 @@
 """Batched closed loops equal single-env closed loops of the same policy."""
 
 import numpy as np
+import pytest
 
 from agents.evaluation.batch_rollout import batched_closed_loop
 from pendubot_env import PendubotParams
@@ -124,3 +125,116 @@ def test_peak_torque_counts_only_the_steps_a_row_ran() -> None:
     assert np.abs(rec.torque[0]).max() == 1.0  # 0.25 x 4 N m: applied, and only that
     np.testing.assert_array_equal(rec.peak_torque, [1.0, 1.0])
     np.testing.assert_array_equal(bare.peak_torque, rec.peak_torque)
+
+
+def _map_batch(grid: int, duration: float):
+    """A ``grid x grid`` batch of the angle plane's starts at the paper's phase: most fall
+    within a few tenths of a second, some track (the maps' case)."""
+    from agents.evaluation.batch_rollout import start_batch
+
+    q1, q2 = np.meshgrid(np.linspace(0.1, np.pi - 0.1, grid), np.linspace(-1.47, 1.47, grid))
+    x0 = np.c_[q1.ravel(), q2.ravel(), np.zeros((grid * grid, 2))]
+    w0 = np.tile([0.0, 1.0], (grid * grid, 1))
+    return start_batch(x0, w0, duration=duration, exo={"alpha": 0.3, "amplitude": 1.0})
+
+
+class _Sizes:
+    """Passes ``predict`` through and keeps the number of rows of every call."""
+
+    def __init__(self, policy):
+        self.policy, self.sizes = policy, []
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        self.sizes.append(obs.shape[0])
+        return self.policy.predict(obs, state, episode_start, deterministic)
+
+
+def _compact_and_not(policy_name: str, grid: int = 9, duration: float = 3.0):
+    from agents.evaluation.batch_rollout import Segment, run_closed_loop
+    from agents.policies.registry import make_policy
+
+    out, sizes = [], []
+    steps = round(duration / 0.01)
+    for compact in (False, True):
+        pol = _Sizes(make_policy(policy_name, alpha=0.3, dt=0.01))
+        b = _map_batch(grid, duration)
+        out.append(
+            run_closed_loop(pol, [Segment(b)], steps, record=False, window_from=steps - 99,
+                            compact=compact)
+        )  # fmt: skip
+        sizes.append(pol.sizes)
+    return out, sizes
+
+
+SUMMARY = ("terminated", "termination_step", "termination_reason", "final_error", "window_rms",
+           "window_max", "peak_torque")  # fmt: skip
+
+
+@pytest.mark.parametrize("policy_name", ["expert", "block-control"])
+def test_compacting_the_rows_that_fell_changes_no_result_to_the_bit(policy_name) -> None:
+    """``compact=True`` stops simulating (and asking about) terminated rows: every result
+    equals that of the run that keeps them frozen, to the bit, for controllers that act on
+    each row alone (the expert's integral state is cut with the rows; block control has
+    none), and the calls did shrink to the rows still running."""
+    (full, cut), (s_full, s_cut) = _compact_and_not(policy_name)
+    assert 0 < full.terminated.sum() < full.terminated.size  # some fall, some run
+    assert set(s_full) == {81} and int((~full.terminated).sum()) <= s_cut[-1] < 81
+    for name in SUMMARY:
+        np.testing.assert_array_equal(getattr(cut, name), getattr(full, name), err_msg=name)
+
+
+@pytest.mark.parametrize("policy_name", ["shipped:bc+ppo", "shipped:residual"])
+def test_compacting_an_sb3_agents_rows_changes_its_results_by_rounding_only(policy_name) -> None:
+    """An SB3 network's matrix products round each row by its place in the batch (a batch
+    of other rows gives float32 results an ulp apart), so a compacted run is not the frozen
+    run to the bit: the same rows terminate, at the same steps, and the error window's RMS of
+    the rows that run agrees to 1e-3 relative. That is the rounding's own size: reordering
+    the starts of a full 41 x 41 map moves the residual agent's RMS by 2.4e-4 relative, and
+    the sliding-mode torque turns any perturbation into other chattering; a wrong row would
+    be off by orders of magnitude (the RMS of the rows that run spans 1e-4 to 1 rad)."""
+    (full, cut), (_, s_cut) = _compact_and_not(policy_name)
+    assert 0 < full.terminated.sum() < full.terminated.size and s_cut[-1] < 81
+    for name in ("terminated", "termination_step", "termination_reason"):
+        np.testing.assert_array_equal(getattr(cut, name), getattr(full, name), err_msg=name)
+    run = ~full.terminated
+    np.testing.assert_allclose(cut.window_rms[run], full.window_rms[run], rtol=1e-3, atol=0)
+
+
+def test_a_state_whose_rows_are_not_known_is_not_compacted() -> None:
+    """A recurrent state the loop cannot cut (a dict here; an LSTM's 3-D arrays alike): every
+    row is simulated to the end, as without ``compact``, with the same results."""
+    from agents.evaluation.batch_rollout import Segment, run_closed_loop
+    from agents.policies.registry import make_policy
+
+    class DictState:
+        def __init__(self):
+            self.expert, self.sizes = make_policy("expert", alpha=0.3), []
+
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            self.sizes.append(obs.shape[0])
+            a, u1 = self.expert.predict(obs, None if state is None else state["u1"])
+            return a, {"u1": u1}
+
+    out = []
+    for compact in (False, True):
+        pol = DictState()
+        res = run_closed_loop(pol, [Segment(_map_batch(9, 3.0))], 300, record=False,
+                              window_from=201, compact=compact)  # fmt: skip
+        out.append(res)
+        assert set(pol.sizes) == {81}
+    assert 0 < out[0].terminated.sum() < 81
+    for name in SUMMARY:
+        np.testing.assert_array_equal(getattr(out[1], name), getattr(out[0], name), err_msg=name)
+
+
+def test_compact_refuses_what_it_cannot_cut() -> None:
+    from agents.evaluation.batch_rollout import Segment, run_closed_loop
+
+    policy = VectorLQR()
+    seg = Segment(_map_batch(3, 0.1))
+    for kw in ({"record": True}, {"record": False, "freeze": False}):
+        with pytest.raises(ValueError, match="compact=True needs record=False"):
+            run_closed_loop(policy, [seg], 10, compact=True, **kw)
+    noisy = Segment(_map_batch(3, 0.1), observe=lambda o: o)
+    with pytest.raises(ValueError, match="observe/actuate"):
+        run_closed_loop(policy, [noisy], 10, record=False, compact=True)

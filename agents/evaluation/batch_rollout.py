@@ -11,7 +11,9 @@ period. Two interfaces:
   -> (tau N m, u1 next, sigma)`` (``use_control=True``): the exact state instead of the
   float32 observation, for the controller studies.
 
-Terminated rows are frozen (``freeze=True``) or keep being integrated. :func:`batched_closed_loop`
+Terminated rows are frozen (``freeze=True``) or keep being integrated; with ``compact=True``
+(the ROA maps, where most starts fall within a second) they are dropped from the batches and
+no longer asked about, with the results of frozen rows. :func:`batched_closed_loop`
 is the common case (one plant, one set of starts); the ROA maps, the evaluation suites, the
 training's held-out checks, the robustness sweep (several plants and signal-path
 perturbations, as segments) and :func:`agents.evaluation.paper.simulate_closed_loop` all call
@@ -269,6 +271,7 @@ def run_closed_loop(
     window_from: int = 0,
     deterministic: bool = True,
     progress: Any = None,
+    compact: bool = False,
 ) -> ClosedLoopResult:
     """Simulate the rows of ``segments`` in lock step under one policy for ``steps`` periods.
 
@@ -290,8 +293,25 @@ def run_closed_loop(
         First sample of the error window (see :class:`ClosedLoopResult`).
     progress : tqdm-like, optional
         ``update(n)`` is called with the steps done.
+    compact : bool
+        Stop simulating terminated rows, and asking the policy about them, once they are a
+        quarter of the rows still simulated (each time: the rows left are taken into smaller
+        batches, :meth:`~pendubot_env.batch.PendubotBatch.take`, and the policy's recurrent
+        state with them). Their results are those of frozen rows: every row's own
+        computation is unchanged, so rows whose policy acts on each row alone, whatever the
+        other rows of the call, get the same results to the bit (the controllers; an SB3
+        network's matrix products round by their position in the batch, at the level of
+        float32 rounding, as between maps of two sizes). Needs ``record=False``,
+        ``freeze=True``, a ``predict`` policy, segments without ``observe``/``actuate``, and
+        a policy whose rows are independent; a recurrent state other than ``None`` or arrays
+        (or tuples of arrays) of one row per batch row along their first axis, at most 2-D,
+        is not cut, and then every row is simulated to the end as without ``compact``.
     """
     steps = check_int(steps, "steps")
+    if compact and (record or use_control or not freeze):
+        raise ValueError("compact=True needs record=False, freeze=True and a predict policy")
+    if compact and any(seg.observe is not None or seg.actuate is not None for seg in segments):
+        raise ValueError("compact=True needs segments without observe/actuate")
     rows = _Rows(segments, steps, window_from)
     rec = _Recording(rows, steps, sigma=use_control) if record else None
     if rec is None:  # recorded, the torques give the peak at the end
@@ -299,7 +319,7 @@ def run_closed_loop(
     act = (
         _control_actions(policy, rows, rec)
         if use_control
-        else _predict_actions(policy, rows, deterministic)
+        else _Predict(policy, rows, deterministic)
     )
     k = 0
     for k in range(steps):
@@ -311,6 +331,11 @@ def run_closed_loop(
             progress.update(100)
         if freeze and rows.done.all():  # the rest would only repeat the frozen rows
             break
+        if compact and rows.worth_compacting():
+            assert isinstance(act, _Predict)
+            compact = act.can_take()  # a state of a form whose rows are not known: never
+            if compact:
+                act.take(rows.compact())
     if progress is not None:
         progress.update(steps - (k + 1) // 100 * 100)
     if rec is not None and k + 1 < steps:  # stopped early: the frozen rows' samples repeat
@@ -321,7 +346,11 @@ def run_closed_loop(
 class _Rows:
     """The rows of :func:`run_closed_loop`'s segments, concatenated in segment order: what
     the loop reads from them, how it steps them, and what it measures on them (the error
-    window's sums, the terminations)."""
+    window's sums, the terminations).
+
+    The measures are of all ``n`` rows; the segments simulated are those of the rows
+    :attr:`live` (all of them until :meth:`compact` drops the terminated ones), whose
+    frozen values are kept here."""
 
     def __init__(self, segments: Sequence[Segment], steps: int, window_from: int) -> None:
         if not segments:
@@ -341,6 +370,7 @@ class _Rows:
         if window_from <= 0:
             self._add_to_window()
         self.done = np.zeros(n, dtype=np.bool_)
+        self.live: NDArray[np.int64] | None = None  # the rows simulated; None: all
         self.t_done = np.full(n, -1, dtype=np.int64)
         self.code = np.zeros(n, dtype=np.int64)
         self.tau_max = self.gather(lambda b: np.full(b.num_envs, b.params.tau_max))
@@ -349,10 +379,15 @@ class _Rows:
         """``get`` of every segment's batch, concatenated."""
         return np.concatenate([get(seg.batch) for seg in self.segments], axis=axis)
 
+    def _simulated(self, values: Any) -> Any:
+        """``values`` (of the ``n`` rows) of the rows simulated."""
+        return values if self.live is None else values[self.live]
+
     def step(self, action: FloatArray, freeze: bool) -> None:
-        """One control period of every plant under ``action`` (in units of ``tau_max``),
-        through each segment's ``actuate``; a frozen row gets 0 (with ``freeze``)."""
-        done = self.done
+        """One control period of every simulated plant under ``action`` (in units of
+        ``tau_max``), through each segment's ``actuate``; a frozen row gets 0 (with
+        ``freeze``)."""
+        done = self._simulated(self.done)
         if freeze:
             action[done] = 0.0  # whatever the policy made of a frozen row's last state
         if not np.all(np.isfinite(action)):
@@ -365,8 +400,14 @@ class _Rows:
 
     def measure(self, k: int) -> None:
         """The error after step ``k``, the rows it terminated, and the error window's sums."""
-        self.err = self.gather(lambda b: b.tracking_error.copy())
+        err = self.gather(lambda b: b.tracking_error.copy())
         codes = self.gather(lambda b: b.code)
+        if self.live is None:
+            self.err = err
+        else:  # the rows dropped keep their frozen error, and terminate no more
+            self.err[self.live] = err
+            codes, live_codes = np.zeros(self.n, dtype=codes.dtype), codes
+            codes[self.live] = live_codes
         new = (codes != 0) & ~self.done
         if new.any():
             self.code[new] = codes[new]
@@ -375,8 +416,38 @@ class _Rows:
         if k + 1 >= self.window_from:
             self._add_to_window()
         if self.peak is not None:
-            tau = self.gather(lambda b: b.tau)
-            np.maximum(self.peak, np.abs(tau), out=self.peak)
+            tau = np.abs(self.gather(lambda b: b.tau))
+            if self.live is None:
+                np.maximum(self.peak, tau, out=self.peak)
+            else:
+                self.peak[self.live] = np.maximum(self.peak[self.live], tau)
+
+    def worth_compacting(self) -> bool:
+        """Whether the terminated rows are a quarter or more of the rows simulated."""
+        return int(np.count_nonzero(self._simulated(self.done))) * 4 >= self.n_simulated
+
+    @property
+    def n_simulated(self) -> int:
+        """How many rows are simulated."""
+        return self.n if self.live is None else int(self.live.size)
+
+    def compact(self) -> NDArray[np.bool_]:
+        """Take the simulated rows that have not terminated into new batches (segments
+        left empty are dropped); returns which of the simulated rows were kept."""
+        keep = ~self._simulated(self.done)
+        segments, bounds = [], [0]
+        for seg, r in zip(self.segments, self.rows, strict=True):
+            kept = np.flatnonzero(keep[r])
+            if kept.size:
+                b = seg.batch
+                segments.append(Segment(b if kept.size == b.num_envs else b.take(kept)))
+                bounds.append(bounds[-1] + kept.size)
+        self.segments = segments
+        self.rows = [slice(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
+        if self.live is None:
+            self.live, self.err = np.arange(self.n), self.err.copy()  # err: written per row now
+        self.live = self.live[keep]
+        return keep
 
     def _add_to_window(self) -> None:
         err = self.err
@@ -431,26 +502,61 @@ class _Recording:
         self.exos[:, k + 2 :] = self.exos[:, k + 1 : k + 2]
 
 
-def _predict_actions(policy: Any, rows: _Rows, deterministic: bool) -> Callable[[int], FloatArray]:
-    """``step -> actions`` of SB3's ``predict`` on the rows' observations (each segment's
-    ``observe`` applied), the recurrent state carried from step to step."""
-    n = rows.n
-    obs = np.empty((n, 6), dtype=np.float32)
-    policy_state: Any = None
-    episode_start = np.ones(n, dtype=np.bool_)
+class _Predict:
+    """``step -> actions`` of SB3's ``predict`` on the simulated rows' observations (each
+    segment's ``observe`` applied), the recurrent state carried from step to step and cut
+    with the rows (:meth:`take`)."""
 
-    def act(k: int) -> FloatArray:
-        nonlocal policy_state, episode_start
+    def __init__(self, policy: Any, rows: _Rows, deterministic: bool) -> None:
+        self.policy, self.rows, self.deterministic = policy, rows, deterministic
+        self.state: Any = None
+        self.episode_start = np.ones(rows.n, dtype=np.bool_)
+        self.obs = np.empty((rows.n, 6), dtype=np.float32)
+
+    def __call__(self, k: int) -> FloatArray:
+        rows, obs = self.rows, self.obs
+        n = obs.shape[0]
         for seg, r in zip(rows.segments, rows.rows, strict=True):
             o = seg.batch.obs
             obs[r] = o if seg.observe is None else seg.observe(o)
-        a, policy_state = policy.predict(
-            obs, state=policy_state, episode_start=episode_start, deterministic=deterministic
-        )
-        episode_start = np.zeros(n, dtype=np.bool_)
+        a, self.state = self.policy.predict(
+            obs, state=self.state, episode_start=self.episode_start,
+            deterministic=self.deterministic,
+        )  # fmt: skip
+        self.episode_start = np.zeros(n, dtype=np.bool_)
         return np.array(a, dtype=np.float64).reshape(n)
 
-    return act
+    def can_take(self) -> bool:
+        """Whether the state is of a form whose rows are known (:func:`_rows_of`)."""
+        return _rows_of(self.state, self.rows.n_simulated)
+
+    def take(self, keep: NDArray[np.bool_]) -> None:
+        """Keep the state of the rows ``keep`` (a mask of the rows simulated until now)."""
+        self.state = _take_rows(self.state, keep)
+        n = int(np.count_nonzero(keep))
+        self.episode_start = np.zeros(n, dtype=np.bool_)
+        self.obs = np.empty((n, 6), dtype=np.float32)
+
+
+def _rows_of(state: Any, n: int) -> bool:
+    """Whether ``state`` is ``None``, or an array of one row per batch row along its first
+    axis (at most 2-D: an LSTM's (layers, N, hidden) is not), or a tuple or list of such."""
+    if state is None:
+        return True
+    if isinstance(state, np.ndarray):
+        return 1 <= state.ndim <= 2 and state.shape[0] == n
+    if type(state) in (tuple, list):
+        return all(_rows_of(s, n) for s in state)
+    return False
+
+
+def _take_rows(state: Any, keep: NDArray[np.bool_]) -> Any:
+    """The rows ``keep`` of a state for which :func:`_rows_of` holds."""
+    if state is None:
+        return None
+    if isinstance(state, np.ndarray):
+        return state[keep]
+    return type(state)(_take_rows(s, keep) for s in state)
 
 
 def _control_actions(

@@ -2,7 +2,8 @@
 
 A grid of starts, one reference phase for all (default the paper's, ``w0 = (0, 1)``: the
 reference starts at its 1 rad peak), simulated for ``duration`` seconds in one batch
-(:func:`agents.evaluation.batch_rollout.run_closed_loop`). Two planes: initial angles ``(q1, q2)``
+(:func:`agents.evaluation.batch_rollout.run_closed_loop`; the starts that fall leave the
+batch as they fall, ``compact=True``). Two planes: initial angles ``(q1, q2)``
 with zero velocities (``plane="angles"``, the default), or initial velocities ``(dq1, dq2)`` at
 fixed angles (``plane="velocities"``, default the paper's ``(1.3, 0.2)``). A start
 *converges* when the episode is not terminated (``|q2| < pi/2`` and ``|q1 - pi/2| < pi/2``
@@ -343,7 +344,9 @@ def simulate_starts(
     steps = b.config.max_episode_steps
     k_tail = max(1, min(steps, round(tail / b.config.dt)))
     t0 = time.perf_counter()
-    res = run_closed_loop(pol, [Segment(b)], steps, record=False, window_from=steps - k_tail + 1)
+    res = run_closed_loop(
+        pol, [Segment(b)], steps, record=False, window_from=steps - k_tail + 1, compact=True
+    )
     seconds = time.perf_counter() - t0
     rms = np.where(res.terminated, np.nan, res.window_rms)
     conv = ~res.terminated & (np.nan_to_num(rms, nan=np.inf) < threshold)
