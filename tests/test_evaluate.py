@@ -16,6 +16,7 @@ from agents.evaluation.evaluate import (
     evaluate_episodes,
     format_table,
     run_conditions,
+    run_policies,
     summarize_results,
 )
 from agents.evaluation.metrics import compute_metrics
@@ -197,3 +198,43 @@ def test_threads_are_set_for_sb3_policies_only() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "3"], out.stdout + out.stderr
+
+
+class _Bar:
+    def __init__(self):
+        self.n = 0
+
+    def update(self, n):
+        assert n >= 0
+        self.n += n
+
+
+def _same_metrics(a, b) -> bool:
+    return all(
+        a[k] == b[k] or (isinstance(a[k], float) and np.isnan(a[k]) and np.isnan(b[k])) for k in a
+    ) and list(a) == list(b)
+
+
+@pytest.mark.parametrize("max_samples", [None, 2 * 10 * 300])  # one shared loop; runs of 2
+def test_policies_run_together_score_as_each_alone_to_the_bit(monkeypatch, max_samples) -> None:
+    """``run_policies``: the episodes of several policies in one closed loop (a controller
+    with its integral state, one with a design per frequency, zero torque whose episodes all
+    fall early, an SB3 network and the residual agent) score exactly what each policy's own
+    run does; each policy sees its rows in the order of its own run, so even the network's
+    float32 products are the same. With a smaller ``MAX_SAMPLES`` they run two at a time."""
+    if max_samples is not None:
+        monkeypatch.setattr("agents.evaluation.evaluate.MAX_SAMPLES", max_samples)
+    names = ["expert", "block-control", "zero", "shipped:bc+ppo", "shipped:residual"]
+    conditions = quick_suite().conditions
+    bar = _Bar()
+    runs = run_policies(names, conditions, duration=3.0, progress=bar)
+    assert bar.n == len(names) * len(conditions)
+    for name, (together, seconds) in zip(names, runs, strict=True):
+        alone = run_conditions(name, conditions, duration=3.0)
+        assert [r.condition for r in together] == list(conditions)
+        assert all(r.policy == name for r in together)
+        for a, b in zip(together, alone, strict=True):
+            assert _same_metrics(a.metrics, b.metrics), (name, a.condition.name)
+        assert math.isfinite(seconds) and seconds > 0.0
+    with pytest.raises(ValueError, match="given twice"):
+        run_policies(["zero", "zero"], conditions, duration=1.0)

@@ -648,10 +648,12 @@ def rollout_batches(
     deterministic: bool = True,
     record: bool = True,
     tail: float = 5.0,
+    progress: Any = None,
 ) -> BatchedRollout:
     """The rows of ``batches`` (from :func:`start_batch`, one task each, the same ``dt`` and
     episode length) in one closed loop, as :func:`batched_closed_loop` runs one batch; the
-    rollout's rows are the batches' rows in order."""
+    rollout's rows are the batches' rows in order (``progress``: as for
+    :func:`run_closed_loop`)."""
     b = batches[0]
     steps = b.config.max_episode_steps
     k_tail = max(1, min(steps, round(tail / b.config.dt)))
@@ -662,6 +664,7 @@ def rollout_batches(
         record=record,
         window_from=steps - k_tail + 1,
         deterministic=deterministic,
+        progress=progress,
     )
     t_done = np.where(res.terminated, res.termination_step * b.config.dt, np.nan)
     rms = np.where(res.terminated, np.nan, res.window_rms)

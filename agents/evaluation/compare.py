@@ -2,16 +2,17 @@
 
 For each policy (the controllers of :data:`agents.policies.registry.POLICY_NAMES` and the shipped RL
 agents, or those given with ``--policy``) the suite of
-:func:`agents.evaluation.suite.default_suite` is run through
-:func:`agents.evaluation.evaluate.run_suite` and scored by
-:mod:`agents.evaluation.metrics`; then the
+:func:`agents.evaluation.suite.default_suite` is run (every policy in one closed loop,
+:func:`agents.evaluation.evaluate.run_policies`, each result that of the policy's own run) and
+scored by :mod:`agents.evaluation.metrics`; then the
 region-of-attraction maps of :mod:`agents.evaluation.roa` are drawn. Written to ``--out``:
 
 ==================  ===========================================================================
 file                content
 ==================  ===========================================================================
 summary.md, .csv    one row per policy: success rate per category, steady-state error, effort,
-                    chattering, region-of-attraction share, run time
+                    chattering, region-of-attraction share, run time (``seconds``: its own
+                    ``predict`` calls and scoring plus an equal share of the shared simulation)
 results.csv         one row per (policy, condition) with every metric
 suite.json          the suite's definition and version, the metrics' thresholds, the packages
 tracking.png        tracking error and torque over time in the paper's case, every policy
@@ -29,14 +30,18 @@ from __future__ import annotations
 import contextlib
 import math
 import platform
-import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from agents.evaluation.evaluate import EpisodeResult, format_table, run_suite, summarize_results
+from agents.evaluation.evaluate import (
+    EpisodeResult,
+    format_table,
+    run_policies,
+    summarize_results,
+)
 from agents.evaluation.metrics import METRIC_NAMES, MetricsConfig, config_dict
 from agents.evaluation.suite import Suite
 from agents.outputs import OutputDir, atomic_path
@@ -233,9 +238,10 @@ def compare(
 def _run_suites(
     policies: Sequence[str], suite: Suite, labels: Mapping[str, str], progress: bool
 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]], dict[str, Any]]:
-    """Every policy on the suite: the rows of ``results.csv``, those of ``summary.csv`` and
-    each policy's trajectory of the paper's case (``nominal/paper``; None if the suite has
-    none)."""
+    """Every policy on the suite, all in one closed loop
+    (:func:`agents.evaluation.evaluate.run_policies`): the rows of ``results.csv``, those of
+    ``summary.csv`` and each policy's trajectory of the paper's case (``nominal/paper``; None
+    if the suite has none)."""
     from tqdm import tqdm
 
     all_rows: list[dict[str, Any]] = []
@@ -245,15 +251,20 @@ def _run_suites(
     with tqdm(
         total=n * len(policies), desc="benchmark suite", unit="episode", disable=not progress
     ) as bar:
-        for name in policies:
-            t0 = time.perf_counter()
-            res = run_suite(name, suite, keep_trajectories=True, progress=bar)
-            seconds = time.perf_counter() - t0
-            all_rows += [{**r.row(), "policy": labels[name]} for r in res]
-            paper_trajs[name] = next(
-                (r.trajectory for r in res if r.condition.name == "nominal/paper"), None
-            )
-            summary.append(summary_row(name, res, seconds, labels[name]))
+        runs = run_policies(
+            policies,
+            suite.conditions,
+            duration=suite.duration,
+            dt=suite.dt,
+            keep_trajectories=True,
+            progress=bar,
+        )
+    for name, (res, seconds) in zip(policies, runs, strict=True):
+        all_rows += [{**r.row(), "policy": labels[name]} for r in res]
+        paper_trajs[name] = next(
+            (r.trajectory for r in res if r.condition.name == "nominal/paper"), None
+        )
+        summary.append(summary_row(name, res, seconds, labels[name]))
     return all_rows, summary, paper_trajs
 
 

@@ -12,12 +12,14 @@ expert, the baselines and SB3 agents go through exactly the same code.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from agents import outputs
 from agents.evaluation.batch_rollout import RowSplitPolicy, rollout_batches, start_batch
@@ -30,9 +32,11 @@ from agents.evaluation.rollout import Trajectory
 from agents.evaluation.suite import Condition, Suite
 from agents.policies.base import Policy
 from agents.policies.registry import (
+    check_distinct,
     make_policy,
 )
 from agents.policies.residual import ResidualPolicy
+from pendubot_env.batch import PendubotBatch
 from pendubot_env.env import PendubotTrackEnv
 from pendubot_env.params import ExosystemParams, PendubotParams
 from pendubot_env.validation import check_int, check_positive
@@ -45,6 +49,7 @@ __all__ = [
     "evaluate_episodes",
     "format_table",
     "run_conditions",
+    "run_policies",
     "run_suite",
     "summarize_results",
 ]
@@ -154,44 +159,188 @@ def run_conditions(
     keep_trajectories : bool
         Keep each episode's :class:`~agents.evaluation.rollout.Trajectory` in the result.
     progress : tqdm-like, optional
-        ``progress.update(n)`` is called after each batch of ``n`` episodes.
+        ``progress.update(n)`` is called as episodes are done (``n`` of them in all).
 
     Returns
     -------
     list of EpisodeResult
         In the order of ``conditions``.
     """
+    return run_policies(
+        [policy],
+        conditions,
+        duration=duration,
+        dt=dt,
+        nominal=nominal,
+        config=config,
+        keep_trajectories=keep_trajectories,
+        progress=progress,
+    )[0][0]
+
+
+def run_policies(
+    policies: Sequence[str],
+    conditions: Sequence[Condition],
+    *,
+    duration: float,
+    dt: float = 0.01,
+    nominal: PendubotParams | None = None,
+    config: MetricsConfig | None = None,
+    keep_trajectories: bool = False,
+    progress: Any = None,
+) -> list[tuple[list[EpisodeResult], float]]:
+    """:func:`run_conditions` of several (distinct) policies, in one closed loop per torque
+    limit for as many of them as :data:`MAX_SAMPLES` allows.
+
+    Each batch of plant and frequency holds the episodes of every policy, one block per
+    policy, and each policy is asked once per control period about its own rows, in the order
+    of its own run: the rows of a closed loop are independent, so every result is that of
+    :func:`run_conditions` to the bit, at the cost of one loop for all.
+
+    Returns
+    -------
+    list of (list of EpisodeResult, float)
+        Per policy, its results (in the order of ``conditions``) and its seconds: the wall
+        time of its run if it ran alone; otherwise the time of its own ``predict`` calls and
+        scoring, plus an equal share of the rest of the shared run (the simulation). The
+        arguments and ``progress`` (``n`` episodes per policy) are as for
+        :func:`run_conditions`.
+    """
+    if isinstance(policies, str) or len(policies) != 1:
+        policies = check_distinct(policies)  # their rows would share one loop
     duration = check_positive(duration, "duration")
     dt = check_positive(dt, "dt")
-    check_size(len(conditions), duration, dt)
+    steps = check_size(len(conditions), duration, dt)
     cfg = config or MetricsConfig()
-    results: list[EpisodeResult | None] = [None] * len(conditions)
-    for pol, members in _closed_loops(policy, conditions, dt, nominal):
-        batches = [
+    per_run = max(1, MAX_SAMPLES // max(1, len(conditions) * steps))
+    out: list[tuple[list[EpisodeResult], float]] = []
+    for at in range(0, len(policies), per_run):
+        out += _run_together(
+            policies[at : at + per_run],
+            conditions,
+            duration=duration,
+            dt=dt,
+            nominal=nominal,
+            config=cfg,
+            keep_trajectories=keep_trajectories,
+            progress=progress,
+        )
+    return out
+
+
+def _run_together(
+    policies: Sequence[str],
+    conditions: Sequence[Condition],
+    *,
+    duration: float,
+    dt: float,
+    nominal: PendubotParams | None,
+    config: MetricsConfig,
+    keep_trajectories: bool,
+    progress: Any,
+) -> list[tuple[list[EpisodeResult], float]]:
+    """:func:`run_policies` of policies that fit one closed loop per torque limit."""
+    t0 = time.perf_counter()
+    k, n = len(policies), len(conditions)
+    loops = [_closed_loops(p, conditions, dt, nominal) for p in policies]
+    timed = [[_Timed(pol) for pol, _ in lp] for lp in loops]
+    results: list[list[EpisodeResult | None]] = [[None] * n for _ in policies]
+    scoring = [0.0] * k
+    for j, (pol, members) in enumerate(loops[0]):  # the same members for every policy
+        batches, rows = _blocks(members, conditions, k, duration, dt)
+        policy = pol if k == 1 else RowSplitPolicy([t[j] for t in timed], rows, sum(map(len, rows)))
+        order = [i for _, _, idx, _ in members for i in idx]
+        steps = batches[0].config.max_episode_steps
+        bar = None if progress is None else _Episodes(progress, k * len(order), steps)
+        out = rollout_batches(policy, batches, progress=bar)
+        for p, (name, mine) in enumerate(zip(policies, rows, strict=True)):
+            t = time.perf_counter()
+            for r, i in zip(mine.tolist(), order, strict=True):
+                traj = out.trajectory(r)
+                results[p][i] = EpisodeResult(
+                    name,
+                    conditions[i],
+                    compute_metrics(traj, config),
+                    traj if keep_trajectories else None,
+                )
+            scoring[p] += time.perf_counter() - t
+    total = time.perf_counter() - t0
+    own = [sum(t.seconds for t in ts) + s for ts, s in zip(timed, scoring, strict=True)]
+    shared = (total - sum(own)) / k
+    seconds = [total] if k == 1 else [o + shared for o in own]
+    return [
+        ([r for r in res if r is not None], sec) for res, sec in zip(results, seconds, strict=True)
+    ]
+
+
+def _blocks(
+    members: Sequence[_Member],
+    conditions: Sequence[Condition],
+    k: int,
+    duration: float,
+    dt: float,
+) -> tuple[list[PendubotBatch], list[NDArray[np.int64]]]:
+    """One batch per member (plant and frequency) holding its episodes ``k`` times, one block
+    per policy; and each policy's rows of the loop, member after member (the order of its
+    own run)."""
+    batches: list[PendubotBatch] = []
+    rows: list[list[NDArray[np.int64]]] = [[] for _ in range(k)]
+    start = 0
+    for plant, exo, idx, _ in members:
+        m = len(idx)
+        batches.append(
             start_batch(
-                [conditions[i].x0 for i in idx],
-                [conditions[i].w0 for i in idx],
+                [conditions[i].x0 for i in idx] * k,
+                [conditions[i].w0 for i in idx] * k,
                 duration=duration,
                 dt=dt,
                 params=plant,
                 exo=exo,
                 tau_max=plant.tau_max,
             )
-            for plant, exo, idx, _ in members
-        ]
-        out = rollout_batches(pol, batches)
-        rows = [i for _, _, idx, _ in members for i in idx]
-        for j, i in enumerate(rows):
-            traj = out.trajectory(j)
-            results[i] = EpisodeResult(
-                policy,
-                conditions[i],
-                compute_metrics(traj, cfg),
-                traj if keep_trajectories else None,
+        )
+        for p in range(k):
+            rows[p].append(np.arange(start + p * m, start + (p + 1) * m))
+        start += k * m
+    return batches, [np.concatenate(r) for r in rows]
+
+
+class _Timed:
+    """A policy whose ``predict`` calls are timed (:attr:`seconds`, wall clock)."""
+
+    def __init__(self, policy: Policy) -> None:
+        self.policy, self.seconds = policy, 0.0
+
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[Any, Any]:
+        t0 = time.perf_counter()
+        try:
+            return self.policy.predict(
+                observation, state=state, episode_start=episode_start, deterministic=deterministic
             )
-        if progress is not None:
-            progress.update(len(rows))
-    return [r for r in results if r is not None]
+        finally:
+            self.seconds += time.perf_counter() - t0
+
+
+class _Episodes:
+    """Control periods done, shown as episodes: ``update(n)`` of a loop of ``steps`` periods
+    and ``episodes`` rows advances ``bar`` by the episodes' share (an int; all of them at
+    the end)."""
+
+    def __init__(self, bar: Any, episodes: int, steps: int) -> None:
+        self.bar, self.episodes, self.steps = bar, episodes, steps
+        self.done = self.shown = 0
+
+    def update(self, n: int) -> None:
+        self.done += n
+        now = self.episodes * min(self.done, self.steps) // self.steps
+        self.bar.update(now - self.shown)
+        self.shown = now
 
 
 _Member = tuple[PendubotParams, ExosystemParams, list[int], Policy]
