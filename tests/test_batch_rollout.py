@@ -238,3 +238,30 @@ def test_compact_refuses_what_it_cannot_cut() -> None:
     noisy = Segment(_map_batch(3, 0.1), observe=lambda o: o)
     with pytest.raises(ValueError, match="observe/actuate"):
         run_closed_loop(policy, [noisy], 10, record=False, compact=True)
+
+
+def test_a_split_policy_whose_rows_all_fell_is_no_longer_asked(monkeypatch) -> None:
+    """In a RowSplitPolicy, zero torque on starts that fall within a second, and the expert
+    on one that falls too and on the paper's start: once zero torque's rows are over it is
+    not asked again (the expert, with one row still running, is), and every recorded result
+    equals that of the loop that keeps asking it (actions on frozen rows are not applied)."""
+    from agents.evaluation.batch_rollout import RowSplitPolicy
+    from agents.policies.registry import make_policy
+
+    falls = [[2.6, -1.2, 0.0, 0.0], [0.5, 1.2, 0.0, 0.0]]
+    x0 = np.array([*falls, falls[0], [1.3, 0.2, 0.0, 0.0]])
+    w0 = np.tile([0.0, 1.0], (4, 1))
+    runs, calls = [], []
+    for skip in (True, False):
+        if not skip:
+            monkeypatch.setattr(RowSplitPolicy, "set_done", lambda self, done: None)
+        zero, expert = _Sizes(make_policy("zero")), _Sizes(make_policy("expert"))
+        split = RowSplitPolicy([zero, expert], [np.array([0, 1]), np.array([2, 3])], 4)
+        runs.append(batched_closed_loop(split, x0, w0, duration=3.0))
+        calls.append((len(zero.sizes), len(expert.sizes)))
+    (skipped, asked), ((z_skip, e_skip), (z_all, e_all)) = runs, calls
+    assert skipped.terminated[:3].all() and not skipped.terminated[3]
+    assert z_skip == round(skipped.termination_time[:2].max() / 0.01) < z_all == e_all == e_skip
+    for name in ("state", "exo_state", "torque", "reward", "terminated", "termination_time",
+                 "final_error", "rms_error_tail"):  # fmt: skip
+        np.testing.assert_array_equal(getattr(skipped, name), getattr(asked, name), err_msg=name)

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from agents.cli import main
+from agents.evaluation.batch_rollout import RowSplitPolicy
 from agents.evaluation.evaluate import (
     EpisodeResult,
     evaluate_episodes,
@@ -162,6 +163,8 @@ def test_controllers_are_built_once_per_frequency_and_torque_limit(monkeypatch) 
         return made[-1][1]
 
     monkeypatch.setattr("agents.evaluation.evaluate.make_policy", make)
+    # every policy asked to the end, also once its rows are over: the calls count the loops
+    monkeypatch.setattr(RowSplitPolicy, "set_done", lambda self, done: None)
     run_conditions("expert", suite.conditions, duration=1.0, dt=suite.dt)
     rows: dict[tuple[float, float], int] = {}
     for c in suite.conditions:

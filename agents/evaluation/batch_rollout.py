@@ -124,11 +124,19 @@ class RowSplitPolicy:
     ``policies[j]`` acts on the rows ``rows[j]`` of the ``n`` rows (disjoint index arrays);
     each keeps its own recurrent state, returned as a tuple in the same order. The rows of
     one closed loop are independent, so each row gets exactly what its policy would give it
-    in a loop of its own, at one loop's cost per control period.
+    in a loop of its own, at one loop's cost per control period. A policy whose rows have all
+    terminated is no longer asked (:meth:`set_done`, which :func:`run_closed_loop` calls with
+    ``freeze=True``, when their actions no longer count); its state stays as it was.
     """
 
     def __init__(self, policies: Sequence[Policy], rows: Sequence[NDArray[np.int64]], n: int):
         self.policies, self.rows, self.n = list(policies), list(rows), n
+        self._over: list[bool] | None = None
+
+    def set_done(self, done: NDArray[np.bool_] | None) -> None:
+        """The rows whose episodes are over, shape (n,), whose actions are ignored from now
+        on; None: none (every policy is asked)."""
+        self._over = None if done is None else [bool(done[r].all()) for r in self.rows]
 
     def predict(
         self,
@@ -140,7 +148,11 @@ class RowSplitPolicy:
         states = state if state is not None else (None,) * len(self.policies)
         actions = np.zeros((self.n, 1))
         new_states = []
-        for pol, rows, s in zip(self.policies, self.rows, states, strict=True):
+        over = self._over or [False] * len(self.policies)
+        for pol, rows, s, skip in zip(self.policies, self.rows, states, over, strict=True):
+            if skip:  # every row of it is over: its actions would be ignored
+                new_states.append(s)
+                continue
             es = None if episode_start is None else np.asarray(episode_start)[rows]
             a, s2 = pol.predict(
                 observation[rows], state=s, episode_start=es, deterministic=deterministic
@@ -303,7 +315,8 @@ def run_closed_loop(
         network's matrix products round by their position in the batch, at the level of
         float32 rounding, as between maps of two sizes). Needs ``record=False``,
         ``freeze=True``, a ``predict`` policy, segments without ``observe``/``actuate``, and
-        a policy whose rows are independent; a recurrent state other than ``None`` or arrays
+        a policy whose rows are independent and not tied to their places (not a
+        :class:`RowSplitPolicy`); a recurrent state other than ``None`` or arrays
         (or tuples of arrays) of one row per batch row along their first axis, at most 2-D,
         is not cut, and then every row is simulated to the end as without ``compact``.
     """
@@ -312,6 +325,8 @@ def run_closed_loop(
         raise ValueError("compact=True needs record=False, freeze=True and a predict policy")
     if compact and any(seg.observe is not None or seg.actuate is not None for seg in segments):
         raise ValueError("compact=True needs segments without observe/actuate")
+    if compact and isinstance(policy, RowSplitPolicy):
+        raise ValueError("compact=True cannot cut a RowSplitPolicy (its rows are fixed)")
     rows = _Rows(segments, steps, window_from)
     rec = _Recording(rows, steps, sigma=use_control) if record else None
     if rec is None:  # recorded, the torques give the peak at the end
@@ -319,7 +334,7 @@ def run_closed_loop(
     act = (
         _control_actions(policy, rows, rec)
         if use_control
-        else _Predict(policy, rows, deterministic)
+        else _Predict(policy, rows, deterministic, freeze)
     )
     k = 0
     for k in range(steps):
@@ -370,6 +385,7 @@ class _Rows:
         if window_from <= 0:
             self._add_to_window()
         self.done = np.zeros(n, dtype=np.bool_)
+        self.n_done = 0
         self.live: NDArray[np.int64] | None = None  # the rows simulated; None: all
         self.t_done = np.full(n, -1, dtype=np.int64)
         self.code = np.zeros(n, dtype=np.int64)
@@ -410,6 +426,7 @@ class _Rows:
             codes[self.live] = live_codes
         new = (codes != 0) & ~self.done
         if new.any():
+            self.n_done += int(np.count_nonzero(new))
             self.code[new] = codes[new]
             self.t_done[new] = k + 1
             self.done |= new
@@ -507,8 +524,13 @@ class _Predict:
     segment's ``observe`` applied), the recurrent state carried from step to step and cut
     with the rows (:meth:`take`)."""
 
-    def __init__(self, policy: Any, rows: _Rows, deterministic: bool) -> None:
+    def __init__(self, policy: Any, rows: _Rows, deterministic: bool, freeze: bool) -> None:
         self.policy, self.rows, self.deterministic = policy, rows, deterministic
+        # a RowSplitPolicy is told which rows are over, when their actions no longer count
+        self.set_done = policy.set_done if isinstance(policy, RowSplitPolicy) else None
+        if self.set_done is not None:
+            self.set_done(rows.done if freeze else None)
+        self.freeze, self.told = freeze, 0  # the terminations it was told of
         self.state: Any = None
         self.episode_start = np.ones(rows.n, dtype=np.bool_)
         self.obs = np.empty((rows.n, 6), dtype=np.float32)
@@ -516,6 +538,9 @@ class _Predict:
     def __call__(self, k: int) -> FloatArray:
         rows, obs = self.rows, self.obs
         n = obs.shape[0]
+        if self.set_done is not None and self.freeze and rows.n_done != self.told:
+            self.set_done(rows.done)
+            self.told = rows.n_done
         for seg, r in zip(rows.segments, rows.rows, strict=True):
             o = seg.batch.obs
             obs[r] = o if seg.observe is None else seg.observe(o)
