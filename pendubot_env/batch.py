@@ -270,12 +270,16 @@ class PendubotBatch:
         state, step count, observation and tracking error, with torque and reward 0.
         """
         if frozen is not None and frozen.any():
-            keep_s, keep_k, keep_obs = self.s[:, frozen], self.k[frozen], self.obs[frozen]
-            keep_out = self.out[:, frozen]
+            # whole-array copies and masked writes: cheaper than gathering and scattering
+            # the frozen columns for the batches of a closed loop (tens to thousands of rows)
+            keep_s, keep_k, keep_obs = self.s.copy(), self.k.copy(), self.obs
+            keep_out = self.out.copy()
             keep_out[_FROZEN_ZERO] = 0.0
             self.step(actions, resetting)
-            self.s[:, frozen], self.k[frozen], self.obs[frozen] = keep_s, keep_k, keep_obs
-            self.out[:, frozen] = keep_out
+            np.copyto(self.s, keep_s, where=frozen)
+            np.copyto(self.k, keep_k, where=frozen)
+            np.copyto(self.obs, keep_obs, where=frozen[:, None])
+            np.copyto(self.out, keep_out, where=frozen)
             return
         if resetting is None:
             resetting = self._no_reset

@@ -330,3 +330,43 @@ def test_taken_rows_step_as_they_would_have_in_their_batch(plant):
     for bad in ([], [0, 0], [n], [-1], [[0, 1]]):
         with pytest.raises(ValueError, match="rows"):
             full.take(np.array(bad, dtype=np.int64))
+
+
+def test_frozen_rows_keep_everything_but_torque_and_reward():
+    """``PendubotBatch.step(frozen=...)``: a frozen row keeps its state, step count,
+    observation and outputs, with the torque, the reward and its terms 0; the other rows step
+    exactly as in a batch with no row frozen; arrays handed out before are left as they were."""
+    from pendubot_env._kernels import task as kernels
+
+    config, params, exo = task_spec()
+    n = 7
+    a, b = (PendubotBatch(n, config, params, exo) for _ in range(2))
+    for x in (a, b):
+        x.seed_rows(np.arange(n), list(range(n)))
+        x.reset_rows(np.arange(n))
+    rng = np.random.default_rng(5)
+    frozen = np.array([True, False, False, True, False, True, False])
+    zeroed = [
+        kernels.OUT_TORQUE,
+        kernels.OUT_REWARD,
+        *(r for k, r in kernels.OUT_INFO.items() if k.startswith("reward_")),
+    ]
+    for t in range(30):
+        act = rng.uniform(-1.5, 1.5, n)
+        s0, k0, obs0, out0 = a.s.copy(), a.k.copy(), a.obs, a.out
+        obs_copy, out_copy = obs0.copy(), out0.copy()
+        a.step(act.copy(), frozen=frozen if t >= 3 else None)
+        b.step(act.copy())
+        np.testing.assert_array_equal(obs0, obs_copy)  # handed-out arrays untouched
+        np.testing.assert_array_equal(out0, out_copy)
+        live = ~frozen if t >= 3 else np.ones(n, dtype=bool)
+        np.testing.assert_array_equal(a.s[:, live], b.s[:, live])
+        np.testing.assert_array_equal(a.obs[live], b.obs[live])
+        np.testing.assert_array_equal(a.out[:, live], b.out[:, live])
+        if t >= 3:
+            np.testing.assert_array_equal(a.s[:, frozen], s0[:, frozen])
+            np.testing.assert_array_equal(a.k[frozen], k0[frozen])
+            np.testing.assert_array_equal(a.obs[frozen], obs_copy[frozen])
+            want = out_copy[:, frozen]
+            want[zeroed] = 0.0
+            np.testing.assert_array_equal(a.out[:, frozen], want)
