@@ -127,14 +127,14 @@ def test_peak_torque_counts_only_the_steps_a_row_ran() -> None:
     np.testing.assert_array_equal(bare.peak_torque, rec.peak_torque)
 
 
-def _map_batch(grid: int, duration: float):
-    """A ``grid x grid`` batch of the angle plane's starts at the paper's phase: most fall
-    within a few tenths of a second, some track (the maps' case)."""
+def _map_batch(grid: int, duration: float, copies: int = 1):
+    """A ``grid x grid`` batch of the angle plane's starts at the paper's phase (``copies``
+    times over): most fall within a few tenths of a second, some track (the maps' case)."""
     from agents.evaluation.batch_rollout import start_batch
 
     q1, q2 = np.meshgrid(np.linspace(0.1, np.pi - 0.1, grid), np.linspace(-1.47, 1.47, grid))
-    x0 = np.c_[q1.ravel(), q2.ravel(), np.zeros((grid * grid, 2))]
-    w0 = np.tile([0.0, 1.0], (grid * grid, 1))
+    x0 = np.tile(np.c_[q1.ravel(), q2.ravel(), np.zeros((grid * grid, 2))], (copies, 1))
+    w0 = np.tile([0.0, 1.0], (copies * grid * grid, 1))
     return start_batch(x0, w0, duration=duration, exo={"alpha": 0.3, "amplitude": 1.0})
 
 
@@ -265,3 +265,32 @@ def test_a_split_policy_whose_rows_all_fell_is_no_longer_asked(monkeypatch) -> N
     for name in ("state", "exo_state", "torque", "reward", "terminated", "termination_time",
                  "final_error", "rms_error_tail"):  # fmt: skip
         np.testing.assert_array_equal(getattr(skipped, name), getattr(asked, name), err_msg=name)
+
+
+def test_block_split_policies_compacted_together_give_each_ones_own_results() -> None:
+    """Three controllers on three blocks of the same 8 x 8 starts (none at the upright
+    equilibrium), in one compacted loop: each block's results are those of the controller's
+    own loop to the bit (they act on each row alone), the blocks shrink as their starts
+    fall, and zero torque, whose starts all fall, is no longer asked once they are over.
+    (The error window of a terminated row is no result: its own loop stops once all its
+    rows are over, so only the running rows' windows are compared.)"""
+    from agents.evaluation.batch_rollout import BlockSplitPolicy, Segment, run_closed_loop
+    from agents.policies.registry import make_policy
+
+    names, m = ["expert", "zero", "block-control"], 64
+    wrapped = [_Sizes(make_policy(n, alpha=0.3, dt=0.01)) for n in names]
+    res = run_closed_loop(BlockSplitPolicy(wrapped, [m, m, m]), [Segment(_map_batch(8, 3.0, 3))],
+                          300, record=False, window_from=201, compact=True)  # fmt: skip
+    for j, (name, pol) in enumerate(zip(names, wrapped, strict=True)):
+        own = _compact_and_not(name, grid=8)[0][1]
+        run = ~own.terminated
+        for field in SUMMARY:
+            got, want = getattr(res, field)[m * j : m * (j + 1)], getattr(own, field)
+            if field.startswith("window_"):
+                got, want = got[run], want[run]
+            np.testing.assert_array_equal(got, want, err_msg=f"{name} {field}")
+        assert pol.sizes[0] == m and pol.sizes[-1] < m
+    assert res.terminated[m : 2 * m].all()
+    assert len(wrapped[1].sizes) == res.termination_step[m : 2 * m].max() < 300
+    with pytest.raises(ValueError, match="one block"):
+        BlockSplitPolicy(wrapped, [m, 0, m])

@@ -271,3 +271,27 @@ def test_peak_torque_is_what_the_start_got_while_it_ran() -> None:
     out = simulate_starts(GentleThenHard(), x0, (0.0, 0.01), duration=1.0, tail=0.5)
     assert out.terminated.all()
     np.testing.assert_array_equal(out.peak_torque, [1.0, 1.0])
+
+
+def test_maps_computed_together_are_the_maps_computed_alone() -> None:
+    """``run_maps(together=True)`` (compare's: every map in one closed loop): the controllers'
+    maps to the bit, the SB3 agent's to the float32 rounding of its batch products (the same
+    starts converge and terminate; tail RMS within 1e-3 relative, as
+    tests/test_batch_rollout.py states for a compacted loop), zero torque's all fallen."""
+    from agents.evaluation.roa import run_maps
+
+    names = ["expert", "zero", "block-control", "shipped:bc+ppo"]
+    kw = {"grid": 8, "out": None, "duration": 3.0, "dt": 0.01, "w0": (0.0, 1.0), "tail": 1.0,
+          "progress": False}  # fmt: skip
+    together = run_maps(names, together=True, **kw)  # type: ignore[arg-type]
+    alone = run_maps(names, **kw)  # type: ignore[arg-type]
+    assert [m.policy for m in together] == names
+    for a, b in zip(together, alone, strict=True):
+        np.testing.assert_array_equal(a.converged, b.converged, err_msg=a.policy)
+        np.testing.assert_array_equal(a.terminated, b.terminated, err_msg=a.policy)
+        if a.policy.startswith("shipped:"):
+            np.testing.assert_allclose(a.rms_tail, b.rms_tail, rtol=1e-3, atol=0)
+        else:
+            np.testing.assert_array_equal(a.rms_tail, b.rms_tail, err_msg=a.policy)
+            np.testing.assert_array_equal(a.peak_torque, b.peak_torque, err_msg=a.policy)
+    assert together[1].terminated.all() and 0 < together[0].fraction < 1

@@ -42,7 +42,9 @@ from pendubot_env.validation import check_int, check_positive
 __all__ = [
     "MAX_SUBSTEP",
     "BatchedRollout",
+    "BlockSplitPolicy",
     "ClosedLoopResult",
+    "Progress",
     "RowSplitPolicy",
     "Segment",
     "batched_closed_loop",
@@ -160,6 +162,95 @@ class RowSplitPolicy:
             actions[rows] = np.asarray(a, dtype=np.float64).reshape(len(rows), 1)
             new_states.append(s2)
         return actions, tuple(new_states)
+
+
+class BlockSplitPolicy:
+    """Several policies on consecutive blocks of rows of one closed loop, behind one
+    ``predict``: ``policies[j]`` acts on the ``sizes[j]`` rows after those of the policies
+    before it, each with its own recurrent state (a tuple, in order).
+
+    Unlike :class:`RowSplitPolicy`, the blocks shrink with the rows that a compacted loop
+    (:func:`run_closed_loop` with ``compact=True``) drops: :meth:`take`. A policy whose rows
+    are all gone, or all over (:meth:`set_done`, as for :class:`RowSplitPolicy`), is no
+    longer asked.
+    """
+
+    def __init__(self, policies: Sequence[Policy], sizes: Sequence[int]) -> None:
+        if len(policies) != len(sizes) or any(m < 1 for m in sizes):
+            raise ValueError("one block of at least one row per policy")
+        self.policies, self.sizes = list(policies), [int(m) for m in sizes]
+        self._over: list[bool] | None = None
+
+    def set_done(self, done: NDArray[np.bool_] | None) -> None:
+        """The rows (of the blocks now) whose episodes are over, or None: as
+        :meth:`RowSplitPolicy.set_done`."""
+        if done is None:
+            self._over = None
+            return
+        bounds = np.cumsum([0, *self.sizes])
+        self._over = [bool(done[a:b].all()) for a, b in itertools.pairwise(bounds.tolist())]
+
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[NDArray[np.float64], tuple[Any, ...]]:
+        states = state if state is not None else (None,) * len(self.policies)
+        actions = np.zeros((sum(self.sizes), 1))
+        new_states, start = [], 0
+        over = self._over or [False] * len(self.policies)
+        for pol, m, s, skip in zip(self.policies, self.sizes, states, over, strict=True):
+            if m == 0 or skip:  # its rows are all gone, or all over
+                new_states.append(s)
+                start += m
+                continue
+            rows = slice(start, start + m)
+            es = None if episode_start is None else np.asarray(episode_start)[rows]
+            a, s2 = pol.predict(
+                observation[rows], state=s, episode_start=es, deterministic=deterministic
+            )
+            actions[rows] = np.asarray(a, dtype=np.float64).reshape(m, 1)
+            new_states.append(s2)
+            start += m
+        return actions, tuple(new_states)
+
+    def can_take(self, state: Any) -> bool:
+        """Whether every policy's state is of a form whose rows are known (``None``, arrays
+        of one row per row of its block, or tuples of such)."""
+        states = state if state is not None else (None,) * len(self.policies)
+        return all(_rows_of(s, m) for s, m in zip(states, self.sizes, strict=True) if m)
+
+    def take(self, state: Any, keep: NDArray[np.bool_]) -> tuple[Any, ...]:
+        """Keep the rows ``keep`` (a mask of the rows now): the blocks shrink, and each
+        policy's state with its block; returns the new state."""
+        states = state if state is not None else (None,) * len(self.policies)
+        new_states, sizes, start = [], [], 0
+        for s, m in zip(states, self.sizes, strict=True):
+            kept = keep[start : start + m]
+            n = int(np.count_nonzero(kept))
+            new_states.append(_take_rows(s, kept) if n else s)
+            sizes.append(n)
+            start += m
+        self.sizes, self._over = sizes, None  # to be told again, of the new blocks
+        return tuple(new_states)
+
+
+class Progress:
+    """A tqdm-like bar counting ``units`` (episodes, maps) fed with the control periods of
+    a loop of ``steps``: ``update(n)`` with periods done, as :func:`run_closed_loop` calls
+    it, advances ``bar`` by the units' share (whole units; all of them at the end)."""
+
+    def __init__(self, bar: Any, units: int, steps: int) -> None:
+        self.bar, self.units, self.steps = bar, units, steps
+        self.done = self.shown = 0
+
+    def update(self, n: int) -> None:
+        self.done += n
+        now = self.units * min(self.done, self.steps) // self.steps
+        self.bar.update(now - self.shown)
+        self.shown = now
 
 
 @dataclass
@@ -395,7 +486,7 @@ class _Rows:
         """``get`` of every segment's batch, concatenated."""
         return np.concatenate([get(seg.batch) for seg in self.segments], axis=axis)
 
-    def _simulated(self, values: Any) -> Any:
+    def simulated(self, values: Any) -> Any:
         """``values`` (of the ``n`` rows) of the rows simulated."""
         return values if self.live is None else values[self.live]
 
@@ -403,7 +494,7 @@ class _Rows:
         """One control period of every simulated plant under ``action`` (in units of
         ``tau_max``), through each segment's ``actuate``; a frozen row gets 0 (with
         ``freeze``)."""
-        done = self._simulated(self.done)
+        done = self.simulated(self.done)
         if freeze:
             action[done] = 0.0  # whatever the policy made of a frozen row's last state
         if not np.all(np.isfinite(action)):
@@ -441,7 +532,7 @@ class _Rows:
 
     def worth_compacting(self) -> bool:
         """Whether the terminated rows are a quarter or more of the rows simulated."""
-        return int(np.count_nonzero(self._simulated(self.done))) * 4 >= self.n_simulated
+        return int(np.count_nonzero(self.simulated(self.done))) * 4 >= self.n_simulated
 
     @property
     def n_simulated(self) -> int:
@@ -451,7 +542,7 @@ class _Rows:
     def compact(self) -> NDArray[np.bool_]:
         """Take the simulated rows that have not terminated into new batches (segments
         left empty are dropped); returns which of the simulated rows were kept."""
-        keep = ~self._simulated(self.done)
+        keep = ~self.simulated(self.done)
         segments, bounds = [], [0]
         for seg, r in zip(self.segments, self.rows, strict=True):
             kept = np.flatnonzero(keep[r])
@@ -526,8 +617,9 @@ class _Predict:
 
     def __init__(self, policy: Any, rows: _Rows, deterministic: bool, freeze: bool) -> None:
         self.policy, self.rows, self.deterministic = policy, rows, deterministic
-        # a RowSplitPolicy is told which rows are over, when their actions no longer count
-        self.set_done = policy.set_done if isinstance(policy, RowSplitPolicy) else None
+        # a split policy is told which rows are over, when their actions no longer count
+        split = isinstance(policy, (RowSplitPolicy, BlockSplitPolicy))
+        self.set_done = policy.set_done if split else None
         if self.set_done is not None:
             self.set_done(rows.done if freeze else None)
         self.freeze, self.told = freeze, 0  # the terminations it was told of
@@ -539,7 +631,7 @@ class _Predict:
         rows, obs = self.rows, self.obs
         n = obs.shape[0]
         if self.set_done is not None and self.freeze and rows.n_done != self.told:
-            self.set_done(rows.done)
+            self.set_done(rows.simulated(rows.done))
             self.told = rows.n_done
         for seg, r in zip(rows.segments, rows.rows, strict=True):
             o = seg.batch.obs
@@ -552,12 +644,19 @@ class _Predict:
         return np.array(a, dtype=np.float64).reshape(n)
 
     def can_take(self) -> bool:
-        """Whether the state is of a form whose rows are known (:func:`_rows_of`)."""
+        """Whether the state is of a form whose rows are known (:func:`_rows_of`; a
+        :class:`BlockSplitPolicy` knows its own)."""
+        if isinstance(self.policy, BlockSplitPolicy):
+            return self.policy.can_take(self.state)
         return _rows_of(self.state, self.rows.n_simulated)
 
     def take(self, keep: NDArray[np.bool_]) -> None:
         """Keep the state of the rows ``keep`` (a mask of the rows simulated until now)."""
-        self.state = _take_rows(self.state, keep)
+        if isinstance(self.policy, BlockSplitPolicy):
+            self.state = self.policy.take(self.state, keep)
+            self.told = -1  # its blocks changed: tell it again which rows are over
+        else:
+            self.state = _take_rows(self.state, keep)
         n = int(np.count_nonzero(keep))
         self.episode_start = np.zeros(n, dtype=np.bool_)
         self.obs = np.empty((n, 6), dtype=np.float32)

@@ -217,6 +217,7 @@ def compare(
             dt=suite.dt,
             w0=(0.0, 1.0),
             progress=progress,
+            together=True,
         )
         for row, m in zip(summary, maps, strict=True):
             row["roa_fraction"] = m.fraction

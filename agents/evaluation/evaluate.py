@@ -22,7 +22,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents import outputs
-from agents.evaluation.batch_rollout import RowSplitPolicy, rollout_batches, start_batch
+from agents.evaluation.batch_rollout import (
+    Progress,
+    RowSplitPolicy,
+    rollout_batches,
+    start_batch,
+)
 from agents.evaluation.metrics import (
     MetricsConfig,
     compute_metrics,
@@ -251,7 +256,7 @@ def _run_together(
         policy = pol if k == 1 else RowSplitPolicy([t[j] for t in timed], rows, sum(map(len, rows)))
         order = [i for _, _, idx, _ in members for i in idx]
         steps = batches[0].config.max_episode_steps
-        bar = None if progress is None else _Episodes(progress, k * len(order), steps)
+        bar = None if progress is None else Progress(progress, k * len(order), steps)
         out = rollout_batches(policy, batches, progress=bar)
         for p, (name, mine) in enumerate(zip(policies, rows, strict=True)):
             t = time.perf_counter()
@@ -325,22 +330,6 @@ class _Timed:
             )
         finally:
             self.seconds += time.perf_counter() - t0
-
-
-class _Episodes:
-    """Control periods done, shown as episodes: ``update(n)`` of a loop of ``steps`` periods
-    and ``episodes`` rows advances ``bar`` by the episodes' share (an int; all of them at
-    the end)."""
-
-    def __init__(self, bar: Any, episodes: int, steps: int) -> None:
-        self.bar, self.episodes, self.steps = bar, episodes, steps
-        self.done = self.shown = 0
-
-    def update(self, n: int) -> None:
-        self.done += n
-        now = self.episodes * min(self.done, self.steps) // self.steps
-        self.bar.update(now - self.shown)
-        self.shown = now
 
 
 _Member = tuple[PendubotParams, ExosystemParams, list[int], Policy]

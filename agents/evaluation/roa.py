@@ -37,7 +37,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.evaluation.batch_rollout import Segment, run_closed_loop, start_batch
+from agents.evaluation.batch_rollout import (
+    BlockSplitPolicy,
+    Progress,
+    Segment,
+    run_closed_loop,
+    start_batch,
+)
 from agents.outputs import OutputDir, atomic_path
 from agents.policies.base import Policy
 from agents.policies.registry import (
@@ -314,13 +320,45 @@ def simulate_starts(
     tau_max : float, optional
         Torque limit, N m (default the plant's); ``inf`` for none (:func:`check_tau_max`).
     """
+    return _simulate(
+        [policy],
+        x0,
+        w0,
+        alpha=alpha,
+        duration=duration,
+        dt=dt,
+        tail=tail,
+        threshold=threshold,
+        plant=plant,
+        tau_max=tau_max,
+    )[0]
+
+
+def _simulate(
+    policies: Sequence[str | Policy],
+    x0: Any,
+    w0: Any,
+    *,
+    alpha: float,
+    duration: float,
+    dt: float,
+    tail: float,
+    threshold: float,
+    plant: PendubotParams | None,
+    tau_max: float | None,
+    progress: Any = None,
+) -> list[StartOutcome]:
+    """:func:`simulate_starts` of each of ``policies`` on the same starts, all in one closed
+    loop (a block of the starts per policy, :class:`BlockSplitPolicy`, whose rows are
+    dropped as they fall); each outcome's ``seconds`` is the loop's wall time over the
+    number of policies. ``progress``: for :func:`run_closed_loop`."""
     duration = check_positive(duration, "duration")
     tail = check_positive(tail, "tail")
     threshold = check_positive(threshold, "threshold")
     if tail >= duration:
         raise ValueError(f"tail must be shorter than duration ({duration}), got {tail}")
     plant = PendubotParams() if plant is None else plant
-    limit = check_tau_max(tau_max, [policy] if isinstance(policy, str) else [])
+    limit = check_tau_max(tau_max, [p for p in policies if isinstance(p, str)])
     if limit is not None:
         plant = plant.replace(tau_max=UNLIMITED_TORQUE if math.isinf(limit) else limit)
     x0 = np.asarray(x0, dtype=np.float64)
@@ -329,13 +367,14 @@ def simulate_starts(
     amp = float(np.hypot(*w[0])) if n else 1.0
     if n and not np.allclose(np.hypot(w[:, 0], w[:, 1]), amp, rtol=1e-12, atol=0.0):
         raise ValueError("every w0 must have the same norm (the exosystem's amplitude)")
-    if isinstance(policy, str):
-        pol = make_policy(policy, alpha=alpha, dt=dt, tau_max=plant.tau_max)
-    else:
-        pol = policy
+    pols = [
+        make_policy(p, alpha=alpha, dt=dt, tau_max=plant.tau_max) if isinstance(p, str) else p
+        for p in policies
+    ]
+    k = len(pols)
     b = start_batch(
-        x0,
-        w,
+        np.tile(x0, (k, 1)) if k > 1 and n else x0,
+        np.tile(w, (k, 1)) if k > 1 else w,
         duration=duration,
         dt=dt,
         params=plant,
@@ -343,14 +382,26 @@ def simulate_starts(
     )
     steps = b.config.max_episode_steps
     k_tail = max(1, min(steps, round(tail / b.config.dt)))
+    policy = pols[0] if k == 1 else BlockSplitPolicy(pols, [n] * k)
     t0 = time.perf_counter()
     res = run_closed_loop(
-        pol, [Segment(b)], steps, record=False, window_from=steps - k_tail + 1, compact=True
+        policy,
+        [Segment(b)],
+        steps,
+        record=False,
+        window_from=steps - k_tail + 1,
+        progress=progress,
+        compact=True,
     )
-    seconds = time.perf_counter() - t0
-    rms = np.where(res.terminated, np.nan, res.window_rms)
-    conv = ~res.terminated & (np.nan_to_num(rms, nan=np.inf) < threshold)
-    return StartOutcome(conv, res.terminated, rms, res.peak_torque, seconds)
+    seconds = (time.perf_counter() - t0) / k
+    out = []
+    for j in range(k):
+        rows = slice(j * n, (j + 1) * n)
+        terminated = res.terminated[rows]
+        rms = np.where(terminated, np.nan, res.window_rms[rows])
+        conv = ~terminated & (np.nan_to_num(rms, nan=np.inf) < threshold)
+        out.append(StartOutcome(conv, terminated, rms, res.peak_torque[rows], seconds))
+    return out
 
 
 def region_of_attraction(
@@ -406,17 +457,61 @@ def region_of_attraction(
     name : str, optional
         The map's policy label (default ``policy`` when it is a name).
     """
-    grid = check_grid(grid)
-    _check_plane(plane, q1_range, q2_range, dq1_range, dq2_range, angles)
     if name is None:
         if not isinstance(policy, str):
             raise TypeError("a policy object needs a name= for its map")
         name = policy
+    return _maps(
+        [policy],
+        [name],
+        grid=grid,
+        q1_range=q1_range,
+        q2_range=q2_range,
+        w0=w0,
+        alpha=alpha,
+        duration=duration,
+        dt=dt,
+        tail=tail,
+        threshold=threshold,
+        plant=plant,
+        tau_max=tau_max,
+        plane=plane,
+        angles=angles,
+        dq1_range=dq1_range,
+        dq2_range=dq2_range,
+    )[0]
+
+
+def _maps(
+    policies: Sequence[str | Policy],
+    names: Sequence[str],
+    *,
+    grid: int,
+    q1_range: tuple[float, float] = DEFAULT_Q1_RANGE,
+    q2_range: tuple[float, float] = DEFAULT_Q2_RANGE,
+    w0: tuple[float, float],
+    alpha: float = 0.3,
+    duration: float,
+    dt: float,
+    tail: float,
+    threshold: float,
+    plant: PendubotParams | None = None,
+    tau_max: float | None,
+    plane: str = "angles",
+    angles: tuple[float, float] = PAPER_ANGLES,
+    dq1_range: tuple[float, float] = DEFAULT_DQ_RANGE,
+    dq2_range: tuple[float, float] = DEFAULT_DQ_RANGE,
+    progress: Any = None,
+) -> list[RoaMap]:
+    """:func:`region_of_attraction` of each of ``policies`` (labelled ``names``), all in one
+    closed loop (:func:`_simulate`)."""
+    grid = check_grid(grid)
+    _check_plane(plane, q1_range, q2_range, dq1_range, dq2_range, angles)
     ranges = (q1_range, q2_range) if plane == "angles" else (dq1_range, dq2_range)
     a1, a2, x0, fixed = _plane_starts(plane, ranges, angles, grid)
     shape = (a2.size, a1.size)  # (G2, G1)
-    out = simulate_starts(
-        policy,
+    outs = _simulate(
+        policies,
         x0,
         np.asarray(w0, dtype=np.float64),
         alpha=alpha,
@@ -426,26 +521,28 @@ def region_of_attraction(
         threshold=threshold,
         plant=plant,
         tau_max=tau_max,
+        progress=progress,
     )
     limit = (PendubotParams() if plant is None else plant).tau_max if tau_max is None else tau_max
-    return RoaMap(
-        name,
-        a1,
-        a2,
-        (float(w0[0]), float(w0[1])),
-        out.converged.reshape(shape),
-        out.terminated.reshape(shape),
-        out.rms_tail.reshape(shape),
-        float(duration),
-        float(dt),
-        float(tail),
-        float(threshold),
-        out.seconds,
-        plane,
-        fixed,
-        float(limit),
-        out.peak_torque.reshape(shape),
-    )
+    settings = (float(duration), float(dt), float(tail), float(threshold))
+    return [
+        RoaMap(
+            name,
+            a1,
+            a2,
+            (float(w0[0]), float(w0[1])),
+            out.converged.reshape(shape),
+            out.terminated.reshape(shape),
+            out.rms_tail.reshape(shape),
+            *settings,
+            out.seconds,
+            plane,
+            fixed,
+            float(limit),
+            out.peak_torque.reshape(shape),
+        )
+        for name, out in zip(names, outs, strict=True)
+    ]
 
 
 def _check_plane(
@@ -573,12 +670,17 @@ def run_maps(
     progress: bool = True,
     overwrite: bool = False,
     tau_max: float | None = None,
+    together: bool = False,
 ) -> list[RoaMap]:
     """Compute (with a progress bar) and optionally save the maps of several policies.
 
     ``out`` is checked before anything is computed (:class:`agents.outputs.OutputDir`: it
     must be empty unless ``overwrite``); the maps are written by :func:`write_maps`.
     Duplicate policies are a ``ValueError`` (:func:`agents.policies.registry.check_distinct`).
+    ``together``: every map in one closed loop (one block of starts per policy, the starts
+    that fall dropped from all blocks at once; each map's ``seconds`` an equal share of the
+    loop's) instead of one loop per map; the same maps (to the bit for the controllers,
+    to the float32 rounding of a batch's matrix products for an SB3 network).
     """
     from tqdm import tqdm
 
@@ -586,19 +688,31 @@ def run_maps(
     check_grid(grid)
     check_tau_max(tau_max, policies)
     target = None if out is None else OutputDir(out, command="roa", overwrite=overwrite)
-    maps = []
-    for name in tqdm(policies, desc="region of attraction", unit="policy", disable=not progress):
-        m = region_of_attraction(
-            name,
-            grid=grid,
-            duration=duration,
-            dt=dt,
-            w0=w0,
-            tail=tail,
-            threshold=threshold,
-            tau_max=tau_max,
-        )
-        maps.append(m)
+    if together:
+        with tqdm(
+            total=len(policies), desc="region of attraction", unit="map", disable=not progress
+        ) as bar:
+            maps = _maps(
+                policies, policies, grid=grid, duration=duration, dt=dt, w0=w0, tail=tail,
+                threshold=threshold, tau_max=tau_max,
+                progress=Progress(bar, len(policies), max(1, round(duration / dt))),
+            )  # fmt: skip
+    else:
+        maps = [
+            region_of_attraction(
+                name,
+                grid=grid,
+                duration=duration,
+                dt=dt,
+                w0=w0,
+                tail=tail,
+                threshold=threshold,
+                tau_max=tau_max,
+            )
+            for name in tqdm(
+                policies, desc="region of attraction", unit="policy", disable=not progress
+            )
+        ]
     if target is not None:
         with target:
             write_maps(maps, target)
