@@ -295,3 +295,20 @@ def test_maps_computed_together_are_the_maps_computed_alone() -> None:
             np.testing.assert_array_equal(a.rms_tail, b.rms_tail, err_msg=a.policy)
             np.testing.assert_array_equal(a.peak_torque, b.peak_torque, err_msg=a.policy)
     assert together[1].terminated.all() and 0 < together[0].fraction < 1
+
+
+@pytest.mark.parametrize(("plane", "panels"), [("angles", 1), ("velocities", 1), ("angles", 5)])
+def test_map_figures_keep_their_text_inside(tmp_path: Path, plane: str, panels: int) -> None:
+    """The fixed layout of ``plot_maps``: nothing drawn reaches the figure's edge (a clipped
+    title, label or tick label would: the title of a one-map figure is wrapped to its width),
+    for one map of each plane (the velocity plane's x label is the longest) and 5 maps (4
+    across, an empty slot)."""
+    from PIL import Image
+
+    m = region_of_attraction("zero", grid=3, duration=1.0, tail=0.5, plane=plane)
+    maps = [m] * panels
+    plot_maps(maps, tmp_path / "m.png", mark=(1.3, 0.2), labels=["bc+dagger (shipped)"] * panels)
+    px = np.asarray(Image.open(tmp_path / "m.png").convert("L"))
+    edge = np.concatenate([px[:3].ravel(), px[-3:].ravel(), px[:, :3].ravel(), px[:, -3:].ravel()])
+    assert edge.min() == 255, "something drawn at the figure's edge"
+    assert px.min() < 100  # and something was drawn

@@ -618,8 +618,10 @@ def plot_maps(
     k = len(maps)
     cols = min(k, check_int(cols, "cols"))
     rows = math.ceil(k / cols)
-    fig = Figure(figsize=(3.8 * cols + 1.0, 3.4 * rows + 0.4), layout="constrained")
+    lines = _title_lines(maps[0], title, 3.8 * cols + 1.0)
+    fig = Figure(figsize=(3.8 * cols + 1.0, 3.4 * rows + 0.4 + _LINE * (len(lines) - 1)))
     axes = fig.subplots(rows, cols, squeeze=False)
+    cax = _fixed_map_layout(fig, rows, cols, len(lines))
     im: Any = None
     names = list(labels) if labels is not None else [policy_label(m.policy) for m in maps]
     for ax, m, label in zip(axes.ravel(), maps, names, strict=False):
@@ -644,17 +646,49 @@ def plot_maps(
     for ax in axes.ravel()[k:]:
         ax.axis("off")
     if im is not None:
-        fig.colorbar(im, ax=axes.ravel().tolist(), label="log10 tail RMS error (rad)")
-    m0 = maps[0]
+        fig.colorbar(im, cax=cax, label="log10 tail RMS error (rad)")
+    fig.suptitle("\n".join(lines), fontsize=9, y=1.0 - 0.08 / fig.get_figheight(), va="top")
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
+
+
+#: :func:`plot_maps`' fixed layout, inches: the margins left (tick labels and y label),
+#: right (the colorbar, its ticks and label), bottom (tick labels and x label) and top (the
+#: panels' titles, below the figure's), the gaps between panels across and down, the height
+#: of a line of the figure's title, and the colorbar's offset and width.
+_LEFT, _RIGHT, _BOTTOM, _TOP = 0.72, 1.25, 0.52, 0.36
+_WGAP, _HGAP, _LINE = 0.78, 0.72, 0.17
+_CBAR_OFFSET, _CBAR_WIDTH = 0.3, 0.17
+#: Characters of the 9 pt title per inch of figure width (DejaVu Sans: about 15).
+_TITLE_CHARS_PER_INCH = 14.5
+
+
+def _title_lines(m0: RoaMap, title: str | None, width: float) -> list[str]:
+    """The figure's title (default: the first map's conditions), wrapped to ``width``
+    inches."""
+    import textwrap
+
     limit = "no torque limit" if math.isinf(m0.tau_max) else f"|tau| <= {m0.tau_max:g} N m"
     if title is None:
         title = (
             f"Region of attraction: w0 = {m0.w0}, {limit}, dt {m0.dt:g} s, {m0.duration:g} s, "
             f"converged = tail ({m0.tail:g} s) RMS < {m0.threshold:g} rad; grey = terminated"
         )
-    fig.suptitle(title, fontsize=9)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110)
+    return textwrap.wrap(title, width=int(width * _TITLE_CHARS_PER_INCH)) or [""]
+
+
+def _fixed_map_layout(fig: Any, rows: int, cols: int, title_lines: int) -> Any:
+    """Place the panels of ``fig`` with fixed margins (no layout engine: a map figure's text
+    is the same from map to map, and the constrained layout cost most of the drawing);
+    return the colorbar's axes, right of the panels and as tall as them."""
+    w, h = fig.get_figwidth(), fig.get_figheight()
+    top = _TOP + _LINE * title_lines
+    pw = (w - _LEFT - _RIGHT - (cols - 1) * _WGAP) / cols
+    ph = (h - _BOTTOM - top - (rows - 1) * _HGAP) / rows
+    fig.subplots_adjust(left=_LEFT / w, right=1.0 - _RIGHT / w, bottom=_BOTTOM / h,
+                        top=1.0 - top / h, wspace=_WGAP / pw, hspace=_HGAP / ph)  # fmt: skip
+    x = (w - _RIGHT + _CBAR_OFFSET) / w
+    return fig.add_axes((x, _BOTTOM / h, _CBAR_WIDTH / w, (h - _BOTTOM - top) / h))
 
 
 def run_maps(
