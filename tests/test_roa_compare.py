@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from agents.cli import main
-from agents.evaluation.compare import SUMMARY_COLUMNS, compare
+from agents.evaluation.compare import SUMMARY_COLUMNS, compare, plot_bars
 from agents.evaluation.roa import (
     RoaMap,
     check_tau_max,
@@ -88,6 +88,8 @@ def test_compare_writes_tables_plots_and_suite(tmp_path: Path) -> None:
     names = {"summary.md", "summary.csv", "results.csv", "suite.json", "tracking.png",
              "metrics.png", "roa_all.png", "roa_expert.png", "roa_zero.npz"}  # fmt: skip
     assert names <= {p.name for p in tmp_path.iterdir()}
+    for png in ("tracking.png", "metrics.png", "roa_all.png", "roa_expert.png"):
+        _check_edges_blank(tmp_path / png)  # the fixed layouts fit their text
     by = {r["policy"]: r for r in rows}
     assert by["expert"]["success_nominal"] == 1.0
     assert by["zero"]["success_nominal"] == 0.0 and by["zero"]["roa_fraction"] == 0.0
@@ -303,12 +305,32 @@ def test_map_figures_keep_their_text_inside(tmp_path: Path, plane: str, panels: 
     title, label or tick label would: the title of a one-map figure is wrapped to its width),
     for one map of each plane (the velocity plane's x label is the longest) and 5 maps (4
     across, an empty slot)."""
-    from PIL import Image
-
     m = region_of_attraction("zero", grid=3, duration=1.0, tail=0.5, plane=plane)
     maps = [m] * panels
     plot_maps(maps, tmp_path / "m.png", mark=(1.3, 0.2), labels=["bc+dagger (shipped)"] * panels)
-    px = np.asarray(Image.open(tmp_path / "m.png").convert("L"))
+    _check_edges_blank(tmp_path / "m.png")
+
+
+def _check_edges_blank(path: Path) -> None:
+    """Nothing drawn within 3 pixels of the PNG's edge (a clipped text would be), and
+    something drawn inside."""
+    from PIL import Image
+
+    px = np.asarray(Image.open(path).convert("L"))
     edge = np.concatenate([px[:3].ravel(), px[-3:].ravel(), px[:, :3].ravel(), px[:, -3:].ravel()])
-    assert edge.min() == 255, "something drawn at the figure's edge"
-    assert px.min() < 100  # and something was drawn
+    assert edge.min() == 255, f"{path.name}: something drawn at the figure's edge"
+    assert px.min() < 100
+
+
+def test_the_bar_charts_make_room_for_long_policy_labels(tmp_path: Path) -> None:
+    """``metrics.png``'s fixed layout: its rotated tick labels (the policies) fit below each
+    panel and, the first, left of it, for the labels of this package and for long ones."""
+    keys = [c for c in SUMMARY_COLUMNS if c not in ("policy", "seconds")]
+    rows = [{"policy": name, **{k: 0.5 + 0.1 * i for k in keys}}
+            for i, name in enumerate(["expert", "bc+dagger (shipped)", "zero"])]  # fmt: skip
+    plot_bars(rows, tmp_path / "short.png")
+    _check_edges_blank(tmp_path / "short.png")
+    rows[0]["policy"] = "ppo (a_rather_long_run_directory_name_for_a_label)"
+    rows[2]["policy"] = "sac (another_long_experiment_directory_name)"
+    plot_bars(rows, tmp_path / "long.png")
+    _check_edges_blank(tmp_path / "long.png")

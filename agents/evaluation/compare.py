@@ -52,7 +52,7 @@ from agents.policies.registry import (
     policy_labels,
 )
 
-__all__ = ["SUMMARY_COLUMNS", "compare", "summary_row"]
+__all__ = ["SUMMARY_COLUMNS", "compare", "plot_bars", "summary_row"]
 
 #: Columns of summary.md / summary.csv.
 SUMMARY_COLUMNS = (
@@ -107,8 +107,9 @@ def _plot_tracking(trajs: dict[str, Any], labels: dict[str, str], path: Path) ->
     # so notebooks keep plotting inline
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(9, 6), layout="constrained")
+    fig = Figure(figsize=(9, 6))
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
+    _fixed_layout(fig, left=0.8, right=0.15, bottom=0.5, top=0.35, wgap=0.0, hgap=0.12)
     for name, tr in trajs.items():
         if tr is None:
             continue
@@ -133,7 +134,10 @@ def _plot_tracking(trajs: dict[str, Any], labels: dict[str, str], path: Path) ->
         fig.savefig(tmp, dpi=110)
 
 
-def _plot_bars(rows: list[dict[str, Any]], path: Path) -> None:
+def plot_bars(rows: Sequence[Mapping[str, Any]], path: Path) -> None:
+    """``metrics.png``: bar charts of summary rows (:func:`summary_row`; ``policy`` labels the
+    bars), one panel per headline column, ``n/a`` where a value is not finite; written
+    atomically."""
     # the object-oriented API draws off-screen without switching the process's backend,
     # so notebooks keep plotting inline
     from matplotlib.figure import Figure
@@ -146,9 +150,14 @@ def _plot_bars(rows: list[dict[str, Any]], path: Path) -> None:
         ("torque_tv_per_s", "torque TV per second (N m/s)", True),
         ("roa_fraction", "region of attraction (share of grid)", False),
     ]
-    fig = Figure(figsize=(13, 6.5), layout="constrained")
-    axes = fig.subplots(2, 3)
     labels = [r["policy"] for r in rows]
+    # the rotated tick labels hang below each panel and, the first, left of it
+    hang = _ROTATED_INCH_PER_CHAR * max(map(len, labels), default=0) + 0.25  # and the tick
+    first = _ROTATED_INCH_PER_CHAR * len(labels[0]) if labels else 0.0
+    fig = Figure(figsize=(13, 6.5 + 2 * max(0.0, hang - 0.8)))
+    axes = fig.subplots(2, 3)
+    _fixed_layout(fig, left=max(0.65, first + 0.35), right=0.15, bottom=hang, top=0.3,
+                  wgap=0.75, hgap=hang + 0.3)  # fmt: skip
     for ax, (key, title, log) in zip(axes.ravel(), panels, strict=True):
         vals = np.array([float(r.get(key, math.nan)) for r in rows])
         shown = np.where(np.isfinite(vals), vals, 0.0)
@@ -170,6 +179,24 @@ def _plot_bars(rows: list[dict[str, Any]], path: Path) -> None:
         ax.set_xticks(range(len(rows)), labels, rotation=45, ha="right", fontsize=7)
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110)
+
+
+#: How far a 7 pt tick label rotated by 45 degrees reaches per character, down or left, inch
+#: (DejaVu Sans: up to about 0.7 em a character, for "+", "(", lower case and spaces).
+_ROTATED_INCH_PER_CHAR = 7 / 72 * 0.7 * math.sqrt(0.5)
+
+
+def _fixed_layout(
+    fig: Any, *, left: float, right: float, bottom: float, top: float, wgap: float, hgap: float
+) -> None:
+    """Place ``fig``'s grid of panels with fixed margins and gaps in inches (no layout
+    engine: the constrained layout cost about half of a figure's drawing)."""
+    w, h = fig.get_figwidth(), fig.get_figheight()
+    rows, cols = fig.axes[0].get_subplotspec().get_gridspec().get_geometry()
+    pw = (w - left - right - (cols - 1) * wgap) / cols
+    ph = (h - bottom - top - (rows - 1) * hgap) / rows
+    fig.subplots_adjust(left=left / w, right=1.0 - right / w, bottom=bottom / h,
+                        top=1.0 - top / h, wspace=wgap / pw, hspace=hgap / ph)  # fmt: skip
 
 
 def _versions() -> dict[str, str]:
@@ -311,6 +338,6 @@ def _write_outputs(
         },
     )
     _plot_tracking(paper_trajs, labels, target.register("tracking.png"))
-    _plot_bars(summary, target.register("metrics.png"))
+    plot_bars(summary, target.register("metrics.png"))
     if maps:
         write_maps(maps, target)
