@@ -294,3 +294,26 @@ def test_block_split_policies_compacted_together_give_each_ones_own_results() ->
     assert len(wrapped[1].sizes) == res.termination_step[m : 2 * m].max() < 300
     with pytest.raises(ValueError, match="one block"):
         BlockSplitPolicy(wrapped, [m, 0, m])
+
+
+def test_a_started_batch_is_the_seeded_reset_of_its_starts() -> None:
+    """``start_batch`` starts the rows at ``x0``, ``w0`` without drawing: the same state, step
+    count, observation and outputs as a reset of seeded rows with those starts (whose
+    draws the starts override)."""
+    from agents.evaluation.batch_rollout import start_batch
+    from pendubot_env.batch import PendubotBatch
+    from pendubot_env.env import task_spec
+
+    rng = np.random.default_rng(2)
+    n = 9
+    x0 = np.c_[rng.uniform(0.5, 2.6, n), rng.uniform(-1.2, 1.2, n), rng.uniform(-2, 2, (n, 2))]
+    w0 = np.c_[rng.uniform(-1, 1, n), rng.uniform(-1, 1, n)]
+    w0 *= 0.7 / np.hypot(w0[:, 0], w0[:, 1])[:, None]
+    kw = {"exo": {"alpha": 0.4, "amplitude": 0.7}, "dt": 0.02, "substeps": 2}
+    got = start_batch(x0, w0, duration=2.0, **kw)
+    config, plant, exo = task_spec(episode_duration=2.0, **kw)
+    want = PendubotBatch(n, config, plant, exo)
+    want.seed_rows(np.arange(n), list(range(n)))
+    want.reset_rows(np.arange(n), x0, w0)
+    for name in ("s", "k", "obs", "out"):
+        np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)

@@ -355,10 +355,14 @@ def start_batch(
         **dict(task_kwargs or {}),
     )
     b = PendubotBatch(n, config, plant, exo_p)
-    rows = np.arange(n)
-    b.seed_rows(rows, [0] * n)  # the draws are overridden by x0, w0
-    b.reset_rows(
-        rows, config.check_start_state(x0, (n,), "x0"), config.check_exo_state(w0, (n,), "w0")
+    # x0 and w0 override every value the five uniforms of a random start would give, so no
+    # generator is made (a closed loop never resets a row; seeding each row cost more than
+    # the start itself for a map's 1681 rows)
+    b.start_rows(
+        np.arange(n),
+        np.zeros((n, 5)),
+        config.check_start_state(x0, (n,), "x0"),
+        config.check_exo_state(w0, (n,), "w0"),
     )
     return b
 
