@@ -149,8 +149,9 @@ class TorqueLawPolicy(abc.ABC):
             The ``state`` argument, unchanged.
         """
         del episode_start, deterministic
+        # finite float64 of shape (N, 6+): what control() would check of x and w holds
         obs, unbatched = as_observation(observation)
-        tau = self.control(obs[:, :4], obs[:, 4:6])
+        tau = np.clip(self.torque(obs[:, :4], obs[:, 4:6]), -self.tau_max, self.tau_max)
         action = np.clip(tau / self.tau_max, -1.0, 1.0).astype(np.float32).reshape(-1, 1)
         return (action.reshape(1) if unbatched else action), state
 

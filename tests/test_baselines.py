@@ -178,3 +178,23 @@ def test_nominal_model_is_the_controllers_own() -> None:
     a = NonlinearRegulator().control(x, w)
     b = NonlinearRegulator(PendubotParams().scaled(m2=1.2)).control(x, w)
     assert abs(float(a[0]) - float(b[0])) > 1e-3
+
+
+@pytest.mark.parametrize(
+    "ctrl", [LinearRegulator(), NonlinearRegulator(), BlockControl(), ZeroTorque()],
+    ids=lambda c: type(c).__name__,
+)  # fmt: skip
+def test_predict_is_the_saturated_control_law(ctrl: object) -> None:
+    """``predict`` (which checks the observation once and applies the law) gives, to the bit,
+    ``clip(control(x, w) / tau_max, -1, 1)`` in float32, on float32 and float64 observations,
+    some of them saturating."""
+    rng = np.random.default_rng(4)
+    obs = np.c_[rng.uniform(0.3, 2.8, 50), rng.uniform(-1.3, 1.3, 50), rng.uniform(-3, 3, (50, 2)),
+                rng.uniform(-1, 1, (50, 2))]  # fmt: skip
+    for o in (obs, obs.astype(np.float32)):
+        action, _ = ctrl.predict(o)  # type: ignore[attr-defined]
+        o64 = o.astype(np.float64)
+        tau = ctrl.control(o64[:, :4], o64[:, 4:6])  # type: ignore[attr-defined]
+        want = np.clip(tau / ctrl.tau_max, -1.0, 1.0).astype(np.float32).reshape(-1, 1)  # type: ignore[attr-defined]
+        np.testing.assert_array_equal(action, want)
+    assert isinstance(ctrl, ZeroTorque) or np.any(np.abs(want) == 1.0)  # saturation reached
