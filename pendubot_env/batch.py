@@ -118,6 +118,30 @@ class PendubotBatch:
         self._rec = self.config.kernel_record(params, exo)
         self.params, self.exo = params, exo
 
+    def take(self, rows: NDArray[np.int64]) -> PendubotBatch:
+        """A batch of the rows ``rows`` of this one (distinct indices, in the new order), each
+        as it is now: state, step count, observation, last outputs and generator.
+
+        The task's kernels treat every row alone, so a row steps in the new batch exactly as
+        it would have here. The generators move with their rows (the same objects): step
+        only one of the two batches from then on.
+        """
+        rows = np.asarray(rows, dtype=np.int64)
+        if rows.ndim != 1 or rows.size == 0 or np.unique(rows).size != rows.size:
+            raise ValueError("rows must be a non-empty 1-D array of distinct row indices")
+        if rows.min() < 0 or rows.max() >= self.num_envs:
+            raise ValueError(
+                f"rows must lie in [0, {self.num_envs}), got {rows.min()}..{rows.max()}"
+            )
+        gens = self.generators  # brought up to date: the new batch starts from them
+        b = PendubotBatch(rows.size, self.config, self.params, self.exo)
+        b.s, b.k, b.obs, b.out = self.s[:, rows], self.k[rows], self.obs[rows], self.out[:, rows]
+        b._rng = self._rng[rows]
+        b._generators = [gens[i] for i in rows.tolist()]
+        b._unseeded = sum(g is None for g in b._generators)
+        b.seeds = [self.seeds[i] for i in rows.tolist()]
+        return b
+
     # ------------------------------------------------------------------ seeding
     @property
     def generators(self) -> list[np.random.Generator | None]:
@@ -246,12 +270,16 @@ class PendubotBatch:
         state, step count, observation and tracking error, with torque and reward 0.
         """
         if frozen is not None and frozen.any():
-            keep_s, keep_k, keep_obs = self.s[:, frozen], self.k[frozen], self.obs[frozen]
-            keep_out = self.out[:, frozen]
+            # whole-array copies and masked writes: cheaper than gathering and scattering
+            # the frozen columns for the batches of a closed loop (tens to thousands of rows)
+            keep_s, keep_k, keep_obs = self.s.copy(), self.k.copy(), self.obs
+            keep_out = self.out.copy()
             keep_out[_FROZEN_ZERO] = 0.0
             self.step(actions, resetting)
-            self.s[:, frozen], self.k[frozen], self.obs[frozen] = keep_s, keep_k, keep_obs
-            self.out[:, frozen] = keep_out
+            np.copyto(self.s, keep_s, where=frozen)
+            np.copyto(self.k, keep_k, where=frozen)
+            np.copyto(self.obs, keep_obs, where=frozen[:, None])
+            np.copyto(self.out, keep_out, where=frozen)
             return
         if resetting is None:
             resetting = self._no_reset

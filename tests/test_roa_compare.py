@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from agents.cli import main
-from agents.evaluation.compare import SUMMARY_COLUMNS, compare
+from agents.evaluation.compare import SUMMARY_COLUMNS, compare, plot_bars
 from agents.evaluation.roa import (
     RoaMap,
     check_tau_max,
@@ -88,6 +88,8 @@ def test_compare_writes_tables_plots_and_suite(tmp_path: Path) -> None:
     names = {"summary.md", "summary.csv", "results.csv", "suite.json", "tracking.png",
              "metrics.png", "roa_all.png", "roa_expert.png", "roa_zero.npz"}  # fmt: skip
     assert names <= {p.name for p in tmp_path.iterdir()}
+    for png in ("tracking.png", "metrics.png", "roa_all.png", "roa_expert.png"):
+        _check_edges_blank(tmp_path / png)  # the fixed layouts fit their text
     by = {r["policy"]: r for r in rows}
     assert by["expert"]["success_nominal"] == 1.0
     assert by["zero"]["success_nominal"] == 0.0 and by["zero"]["roa_fraction"] == 0.0
@@ -255,3 +257,80 @@ def test_a_policy_object_needs_a_name() -> None:
 
     with pytest.raises(TypeError, match="name"):
         region_of_attraction(SuperTwistingExpert(), grid=2)
+
+
+def test_peak_torque_is_what_the_start_got_while_it_ran() -> None:
+    """The policy asks for 0.25 x 4 N m inside the admissible region and the full 4 N m
+    outside, i.e. only on the frozen state of a start that fell: never applied, so not in
+    the peak (the first start falls before the second)."""
+
+    class GentleThenHard:
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            inside = (np.abs(obs[:, 1]) < np.pi / 2) & (np.abs(obs[:, 0] - np.pi / 2) < np.pi / 2)
+            return np.where(inside, 0.25, 1.0).astype(np.float32)[:, None], state
+
+    x0 = [[1.0, 1.3, 0.0, 0.0], [np.pi / 2, 0.0, 0.0, 0.0]]
+    out = simulate_starts(GentleThenHard(), x0, (0.0, 0.01), duration=1.0, tail=0.5)
+    assert out.terminated.all()
+    np.testing.assert_array_equal(out.peak_torque, [1.0, 1.0])
+
+
+def test_maps_computed_together_are_the_maps_computed_alone() -> None:
+    """``run_maps(together=True)`` (compare's: every map in one closed loop): the controllers'
+    maps to the bit, the SB3 agent's to the float32 rounding of its batch products (the same
+    starts converge and terminate; tail RMS within 1e-3 relative, as
+    tests/test_batch_rollout.py states for a compacted loop), zero torque's all fallen."""
+    from agents.evaluation.roa import run_maps
+
+    names = ["expert", "zero", "block-control", "shipped:bc+ppo"]
+    kw = {"grid": 8, "out": None, "duration": 3.0, "dt": 0.01, "w0": (0.0, 1.0), "tail": 1.0,
+          "progress": False}  # fmt: skip
+    together = run_maps(names, together=True, **kw)  # type: ignore[arg-type]
+    alone = run_maps(names, **kw)  # type: ignore[arg-type]
+    assert [m.policy for m in together] == names
+    for a, b in zip(together, alone, strict=True):
+        np.testing.assert_array_equal(a.converged, b.converged, err_msg=a.policy)
+        np.testing.assert_array_equal(a.terminated, b.terminated, err_msg=a.policy)
+        if a.policy.startswith("shipped:"):
+            np.testing.assert_allclose(a.rms_tail, b.rms_tail, rtol=1e-3, atol=0)
+        else:
+            np.testing.assert_array_equal(a.rms_tail, b.rms_tail, err_msg=a.policy)
+            np.testing.assert_array_equal(a.peak_torque, b.peak_torque, err_msg=a.policy)
+    assert together[1].terminated.all() and 0 < together[0].fraction < 1
+
+
+@pytest.mark.parametrize(("plane", "panels"), [("angles", 1), ("velocities", 1), ("angles", 5)])
+def test_map_figures_keep_their_text_inside(tmp_path: Path, plane: str, panels: int) -> None:
+    """The fixed layout of ``plot_maps``: nothing drawn reaches the figure's edge (a clipped
+    title, label or tick label would: the title of a one-map figure is wrapped to its width),
+    for one map of each plane (the velocity plane's x label is the longest) and 5 maps (4
+    across, an empty slot)."""
+    m = region_of_attraction("zero", grid=3, duration=1.0, tail=0.5, plane=plane)
+    maps = [m] * panels
+    plot_maps(maps, tmp_path / "m.png", mark=(1.3, 0.2), labels=["bc+dagger (shipped)"] * panels)
+    _check_edges_blank(tmp_path / "m.png")
+
+
+def _check_edges_blank(path: Path) -> None:
+    """Nothing drawn within 3 pixels of the PNG's edge (a clipped text would be), and
+    something drawn inside."""
+    from PIL import Image
+
+    px = np.asarray(Image.open(path).convert("L"))
+    edge = np.concatenate([px[:3].ravel(), px[-3:].ravel(), px[:, :3].ravel(), px[:, -3:].ravel()])
+    assert edge.min() == 255, f"{path.name}: something drawn at the figure's edge"
+    assert px.min() < 100
+
+
+def test_the_bar_charts_make_room_for_long_policy_labels(tmp_path: Path) -> None:
+    """``metrics.png``'s fixed layout: its rotated tick labels (the policies) fit below each
+    panel and, the first, left of it, for the labels of this package and for long ones."""
+    keys = [c for c in SUMMARY_COLUMNS if c not in ("policy", "seconds")]
+    rows = [{"policy": name, **{k: 0.5 + 0.1 * i for k in keys}}
+            for i, name in enumerate(["expert", "bc+dagger (shipped)", "zero"])]  # fmt: skip
+    plot_bars(rows, tmp_path / "short.png")
+    _check_edges_blank(tmp_path / "short.png")
+    rows[0]["policy"] = "ppo (a_rather_long_run_directory_name_for_a_label)"
+    rows[2]["policy"] = "sac (another_long_experiment_directory_name)"
+    plot_bars(rows, tmp_path / "long.png")
+    _check_edges_blank(tmp_path / "long.png")

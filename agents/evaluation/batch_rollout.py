@@ -11,7 +11,9 @@ period. Two interfaces:
   -> (tau N m, u1 next, sigma)`` (``use_control=True``): the exact state instead of the
   float32 observation, for the controller studies.
 
-Terminated rows are frozen (``freeze=True``) or keep being integrated. :func:`batched_closed_loop`
+Terminated rows are frozen (``freeze=True``) or keep being integrated; with ``compact=True``
+(the ROA maps, where most starts fall within a second) they are dropped from the batches and
+no longer asked about, with the results of frozen rows. :func:`batched_closed_loop`
 is the common case (one plant, one set of starts); the ROA maps, the evaluation suites, the
 training's held-out checks, the robustness sweep (several plants and signal-path
 perturbations, as segments) and :func:`agents.evaluation.paper.simulate_closed_loop` all call
@@ -40,7 +42,9 @@ from pendubot_env.validation import check_int, check_positive
 __all__ = [
     "MAX_SUBSTEP",
     "BatchedRollout",
+    "BlockSplitPolicy",
     "ClosedLoopResult",
+    "Progress",
     "RowSplitPolicy",
     "Segment",
     "batched_closed_loop",
@@ -122,11 +126,19 @@ class RowSplitPolicy:
     ``policies[j]`` acts on the rows ``rows[j]`` of the ``n`` rows (disjoint index arrays);
     each keeps its own recurrent state, returned as a tuple in the same order. The rows of
     one closed loop are independent, so each row gets exactly what its policy would give it
-    in a loop of its own, at one loop's cost per control period.
+    in a loop of its own, at one loop's cost per control period. A policy whose rows have all
+    terminated is no longer asked (:meth:`set_done`, which :func:`run_closed_loop` calls with
+    ``freeze=True``, when their actions no longer count); its state stays as it was.
     """
 
     def __init__(self, policies: Sequence[Policy], rows: Sequence[NDArray[np.int64]], n: int):
         self.policies, self.rows, self.n = list(policies), list(rows), n
+        self._over: list[bool] | None = None
+
+    def set_done(self, done: NDArray[np.bool_] | None) -> None:
+        """The rows whose episodes are over, shape (n,), whose actions are ignored from now
+        on; None: none (every policy is asked)."""
+        self._over = None if done is None else [bool(done[r].all()) for r in self.rows]
 
     def predict(
         self,
@@ -138,7 +150,11 @@ class RowSplitPolicy:
         states = state if state is not None else (None,) * len(self.policies)
         actions = np.zeros((self.n, 1))
         new_states = []
-        for pol, rows, s in zip(self.policies, self.rows, states, strict=True):
+        over = self._over or [False] * len(self.policies)
+        for pol, rows, s, skip in zip(self.policies, self.rows, states, over, strict=True):
+            if skip:  # every row of it is over: its actions would be ignored
+                new_states.append(s)
+                continue
             es = None if episode_start is None else np.asarray(episode_start)[rows]
             a, s2 = pol.predict(
                 observation[rows], state=s, episode_start=es, deterministic=deterministic
@@ -146,6 +162,95 @@ class RowSplitPolicy:
             actions[rows] = np.asarray(a, dtype=np.float64).reshape(len(rows), 1)
             new_states.append(s2)
         return actions, tuple(new_states)
+
+
+class BlockSplitPolicy:
+    """Several policies on consecutive blocks of rows of one closed loop, behind one
+    ``predict``: ``policies[j]`` acts on the ``sizes[j]`` rows after those of the policies
+    before it, each with its own recurrent state (a tuple, in order).
+
+    Unlike :class:`RowSplitPolicy`, the blocks shrink with the rows that a compacted loop
+    (:func:`run_closed_loop` with ``compact=True``) drops: :meth:`take`. A policy whose rows
+    are all gone, or all over (:meth:`set_done`, as for :class:`RowSplitPolicy`), is no
+    longer asked.
+    """
+
+    def __init__(self, policies: Sequence[Policy], sizes: Sequence[int]) -> None:
+        if len(policies) != len(sizes) or any(m < 1 for m in sizes):
+            raise ValueError("one block of at least one row per policy")
+        self.policies, self.sizes = list(policies), [int(m) for m in sizes]
+        self._over: list[bool] | None = None
+
+    def set_done(self, done: NDArray[np.bool_] | None) -> None:
+        """The rows (of the blocks now) whose episodes are over, or None: as
+        :meth:`RowSplitPolicy.set_done`."""
+        if done is None:
+            self._over = None
+            return
+        bounds = np.cumsum([0, *self.sizes])
+        self._over = [bool(done[a:b].all()) for a, b in itertools.pairwise(bounds.tolist())]
+
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[NDArray[np.float64], tuple[Any, ...]]:
+        states = state if state is not None else (None,) * len(self.policies)
+        actions = np.zeros((sum(self.sizes), 1))
+        new_states, start = [], 0
+        over = self._over or [False] * len(self.policies)
+        for pol, m, s, skip in zip(self.policies, self.sizes, states, over, strict=True):
+            if m == 0 or skip:  # its rows are all gone, or all over
+                new_states.append(s)
+                start += m
+                continue
+            rows = slice(start, start + m)
+            es = None if episode_start is None else np.asarray(episode_start)[rows]
+            a, s2 = pol.predict(
+                observation[rows], state=s, episode_start=es, deterministic=deterministic
+            )
+            actions[rows] = np.asarray(a, dtype=np.float64).reshape(m, 1)
+            new_states.append(s2)
+            start += m
+        return actions, tuple(new_states)
+
+    def can_take(self, state: Any) -> bool:
+        """Whether every policy's state is of a form whose rows are known (``None``, arrays
+        of one row per row of its block, or tuples of such)."""
+        states = state if state is not None else (None,) * len(self.policies)
+        return all(_rows_of(s, m) for s, m in zip(states, self.sizes, strict=True) if m)
+
+    def take(self, state: Any, keep: NDArray[np.bool_]) -> tuple[Any, ...]:
+        """Keep the rows ``keep`` (a mask of the rows now): the blocks shrink, and each
+        policy's state with its block; returns the new state."""
+        states = state if state is not None else (None,) * len(self.policies)
+        new_states, sizes, start = [], [], 0
+        for s, m in zip(states, self.sizes, strict=True):
+            kept = keep[start : start + m]
+            n = int(np.count_nonzero(kept))
+            new_states.append(_take_rows(s, kept) if n else s)
+            sizes.append(n)
+            start += m
+        self.sizes, self._over = sizes, None  # to be told again, of the new blocks
+        return tuple(new_states)
+
+
+class Progress:
+    """A tqdm-like bar counting ``units`` (episodes, maps) fed with the control periods of
+    a loop of ``steps``: ``update(n)`` with periods done, as :func:`run_closed_loop` calls
+    it, advances ``bar`` by the units' share (whole units; all of them at the end)."""
+
+    def __init__(self, bar: Any, units: int, steps: int) -> None:
+        self.bar, self.units, self.steps = bar, units, steps
+        self.done = self.shown = 0
+
+    def update(self, n: int) -> None:
+        self.done += n
+        now = self.units * min(self.done, self.steps) // self.steps
+        self.bar.update(now - self.shown)
+        self.shown = now
 
 
 @dataclass
@@ -186,6 +291,9 @@ class ClosedLoopResult:
     window_rms, window_max : ndarray, shape (N,)
         RMS and largest ``|q2 - w2|`` over the samples ``k >= window_from`` (sample ``k`` is
         the error after ``k`` steps; a frozen row repeats its last error).
+    peak_torque : ndarray, shape (N,)
+        Largest ``|tau|`` applied to the row (N m, after the plant's limit) over the steps it
+        ran: a frozen row's steps after its termination apply none.
     state : ndarray, shape (N, T + 1, 4) or None
         The float64 states at the samples (``record=True``); frozen rows keep theirs.
     exo_state : ndarray, shape (N, T + 1, 2) or None
@@ -203,6 +311,7 @@ class ClosedLoopResult:
     final_error: FloatArray
     window_rms: FloatArray
     window_max: FloatArray
+    peak_torque: FloatArray
     state: FloatArray | None = None
     exo_state: FloatArray | None = None
     torque: FloatArray | None = None
@@ -246,10 +355,14 @@ def start_batch(
         **dict(task_kwargs or {}),
     )
     b = PendubotBatch(n, config, plant, exo_p)
-    rows = np.arange(n)
-    b.seed_rows(rows, [0] * n)  # the draws are overridden by x0, w0
-    b.reset_rows(
-        rows, config.check_start_state(x0, (n,), "x0"), config.check_exo_state(w0, (n,), "w0")
+    # x0 and w0 override every value the five uniforms of a random start would give, so no
+    # generator is made (a closed loop never resets a row; seeding each row cost more than
+    # the start itself for a map's 1681 rows)
+    b.start_rows(
+        np.arange(n),
+        np.zeros((n, 5)),
+        config.check_start_state(x0, (n,), "x0"),
+        config.check_exo_state(w0, (n,), "w0"),
     )
     return b
 
@@ -265,6 +378,7 @@ def run_closed_loop(
     window_from: int = 0,
     deterministic: bool = True,
     progress: Any = None,
+    compact: bool = False,
 ) -> ClosedLoopResult:
     """Simulate the rows of ``segments`` in lock step under one policy for ``steps`` periods.
 
@@ -286,14 +400,36 @@ def run_closed_loop(
         First sample of the error window (see :class:`ClosedLoopResult`).
     progress : tqdm-like, optional
         ``update(n)`` is called with the steps done.
+    compact : bool
+        Stop simulating terminated rows, and asking the policy about them, once they are a
+        quarter of the rows still simulated (each time: the rows left are taken into smaller
+        batches, :meth:`~pendubot_env.batch.PendubotBatch.take`, and the policy's recurrent
+        state with them). Their results are those of frozen rows: every row's own
+        computation is unchanged, so rows whose policy acts on each row alone, whatever the
+        other rows of the call, get the same results to the bit (the controllers; an SB3
+        network's matrix products round by their position in the batch, at the level of
+        float32 rounding, as between maps of two sizes). Needs ``record=False``,
+        ``freeze=True``, a ``predict`` policy, segments without ``observe``/``actuate``, and
+        a policy whose rows are independent and not tied to their places (not a
+        :class:`RowSplitPolicy`); a recurrent state other than ``None`` or arrays
+        (or tuples of arrays) of one row per batch row along their first axis, at most 2-D,
+        is not cut, and then every row is simulated to the end as without ``compact``.
     """
     steps = check_int(steps, "steps")
+    if compact and (record or use_control or not freeze):
+        raise ValueError("compact=True needs record=False, freeze=True and a predict policy")
+    if compact and any(seg.observe is not None or seg.actuate is not None for seg in segments):
+        raise ValueError("compact=True needs segments without observe/actuate")
+    if compact and isinstance(policy, RowSplitPolicy):
+        raise ValueError("compact=True cannot cut a RowSplitPolicy (its rows are fixed)")
     rows = _Rows(segments, steps, window_from)
     rec = _Recording(rows, steps, sigma=use_control) if record else None
+    if rec is None:  # recorded, the torques give the peak at the end
+        rows.peak = np.zeros(rows.n)
     act = (
         _control_actions(policy, rows, rec)
         if use_control
-        else _predict_actions(policy, rows, deterministic)
+        else _Predict(policy, rows, deterministic, freeze)
     )
     k = 0
     for k in range(steps):
@@ -305,6 +441,11 @@ def run_closed_loop(
             progress.update(100)
         if freeze and rows.done.all():  # the rest would only repeat the frozen rows
             break
+        if compact and rows.worth_compacting():
+            assert isinstance(act, _Predict)
+            compact = act.can_take()  # a state of a form whose rows are not known: never
+            if compact:
+                act.take(rows.compact())
     if progress is not None:
         progress.update(steps - (k + 1) // 100 * 100)
     if rec is not None and k + 1 < steps:  # stopped early: the frozen rows' samples repeat
@@ -315,7 +456,11 @@ def run_closed_loop(
 class _Rows:
     """The rows of :func:`run_closed_loop`'s segments, concatenated in segment order: what
     the loop reads from them, how it steps them, and what it measures on them (the error
-    window's sums, the terminations)."""
+    window's sums, the terminations).
+
+    The measures are of all ``n`` rows; the segments simulated are those of the rows
+    :attr:`live` (all of them until :meth:`compact` drops the terminated ones), whose
+    frozen values are kept here."""
 
     def __init__(self, segments: Sequence[Segment], steps: int, window_from: int) -> None:
         if not segments:
@@ -331,9 +476,12 @@ class _Rows:
         n = self.n = int(bounds[-1])
         self.err = self.gather(lambda b: b.tracking_error.copy())
         self.sq, self.mx, self.cnt = np.zeros(n), np.zeros(n), 0
+        self.peak: FloatArray | None = None  # with record=False: the largest |tau| so far
         if window_from <= 0:
             self._add_to_window()
         self.done = np.zeros(n, dtype=np.bool_)
+        self.n_done = 0
+        self.live: NDArray[np.int64] | None = None  # the rows simulated; None: all
         self.t_done = np.full(n, -1, dtype=np.int64)
         self.code = np.zeros(n, dtype=np.int64)
         self.tau_max = self.gather(lambda b: np.full(b.num_envs, b.params.tau_max))
@@ -342,10 +490,15 @@ class _Rows:
         """``get`` of every segment's batch, concatenated."""
         return np.concatenate([get(seg.batch) for seg in self.segments], axis=axis)
 
+    def simulated(self, values: Any) -> Any:
+        """``values`` (of the ``n`` rows) of the rows simulated."""
+        return values if self.live is None else values[self.live]
+
     def step(self, action: FloatArray, freeze: bool) -> None:
-        """One control period of every plant under ``action`` (in units of ``tau_max``),
-        through each segment's ``actuate``; a frozen row gets 0 (with ``freeze``)."""
-        done = self.done
+        """One control period of every simulated plant under ``action`` (in units of
+        ``tau_max``), through each segment's ``actuate``; a frozen row gets 0 (with
+        ``freeze``)."""
+        done = self.simulated(self.done)
         if freeze:
             action[done] = 0.0  # whatever the policy made of a frozen row's last state
         if not np.all(np.isfinite(action)):
@@ -358,15 +511,55 @@ class _Rows:
 
     def measure(self, k: int) -> None:
         """The error after step ``k``, the rows it terminated, and the error window's sums."""
-        self.err = self.gather(lambda b: b.tracking_error.copy())
+        err = self.gather(lambda b: b.tracking_error.copy())
         codes = self.gather(lambda b: b.code)
+        if self.live is None:
+            self.err = err
+        else:  # the rows dropped keep their frozen error, and terminate no more
+            self.err[self.live] = err
+            codes, live_codes = np.zeros(self.n, dtype=codes.dtype), codes
+            codes[self.live] = live_codes
         new = (codes != 0) & ~self.done
         if new.any():
+            self.n_done += int(np.count_nonzero(new))
             self.code[new] = codes[new]
             self.t_done[new] = k + 1
             self.done |= new
         if k + 1 >= self.window_from:
             self._add_to_window()
+        if self.peak is not None:
+            tau = np.abs(self.gather(lambda b: b.tau))
+            if self.live is None:
+                np.maximum(self.peak, tau, out=self.peak)
+            else:
+                self.peak[self.live] = np.maximum(self.peak[self.live], tau)
+
+    def worth_compacting(self) -> bool:
+        """Whether the terminated rows are a quarter or more of the rows simulated."""
+        return int(np.count_nonzero(self.simulated(self.done))) * 4 >= self.n_simulated
+
+    @property
+    def n_simulated(self) -> int:
+        """How many rows are simulated."""
+        return self.n if self.live is None else int(self.live.size)
+
+    def compact(self) -> NDArray[np.bool_]:
+        """Take the simulated rows that have not terminated into new batches (segments
+        left empty are dropped); returns which of the simulated rows were kept."""
+        keep = ~self.simulated(self.done)
+        segments, bounds = [], [0]
+        for seg, r in zip(self.segments, self.rows, strict=True):
+            kept = np.flatnonzero(keep[r])
+            if kept.size:
+                b = seg.batch
+                segments.append(Segment(b if kept.size == b.num_envs else b.take(kept)))
+                bounds.append(bounds[-1] + kept.size)
+        self.segments = segments
+        self.rows = [slice(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
+        if self.live is None:
+            self.live, self.err = np.arange(self.n), self.err.copy()  # err: written per row now
+        self.live = self.live[keep]
+        return keep
 
     def _add_to_window(self) -> None:
         err = self.err
@@ -378,7 +571,14 @@ class _Rows:
         """What the loop measured (and recorded)."""
         rms = np.sqrt(self.sq / max(self.cnt, 1))
         reasons = np.array(TERMINATION_REASONS, dtype=object)[self.code]
-        summary = (self.dt, self.steps, self.done, self.t_done, reasons, self.err, rms, self.mx)
+        if rec is None:
+            assert self.peak is not None
+            peak = self.peak
+        else:
+            peak = np.abs(rec.torques).max(axis=1, initial=0.0)
+        summary = (
+            self.dt, self.steps, self.done, self.t_done, reasons, self.err, rms, self.mx, peak
+        )  # fmt: skip
         if rec is None:
             return ClosedLoopResult(*summary)
         return ClosedLoopResult(
@@ -414,26 +614,77 @@ class _Recording:
         self.exos[:, k + 2 :] = self.exos[:, k + 1 : k + 2]
 
 
-def _predict_actions(policy: Any, rows: _Rows, deterministic: bool) -> Callable[[int], FloatArray]:
-    """``step -> actions`` of SB3's ``predict`` on the rows' observations (each segment's
-    ``observe`` applied), the recurrent state carried from step to step."""
-    n = rows.n
-    obs = np.empty((n, 6), dtype=np.float32)
-    policy_state: Any = None
-    episode_start = np.ones(n, dtype=np.bool_)
+class _Predict:
+    """``step -> actions`` of SB3's ``predict`` on the simulated rows' observations (each
+    segment's ``observe`` applied), the recurrent state carried from step to step and cut
+    with the rows (:meth:`take`)."""
 
-    def act(k: int) -> FloatArray:
-        nonlocal policy_state, episode_start
+    def __init__(self, policy: Any, rows: _Rows, deterministic: bool, freeze: bool) -> None:
+        self.policy, self.rows, self.deterministic = policy, rows, deterministic
+        # a split policy is told which rows are over, when their actions no longer count
+        split = isinstance(policy, (RowSplitPolicy, BlockSplitPolicy))
+        self.set_done = policy.set_done if split else None
+        if self.set_done is not None:
+            self.set_done(rows.done if freeze else None)
+        self.freeze, self.told = freeze, 0  # the terminations it was told of
+        self.state: Any = None
+        self.episode_start = np.ones(rows.n, dtype=np.bool_)
+        self.obs = np.empty((rows.n, 6), dtype=np.float32)
+
+    def __call__(self, k: int) -> FloatArray:
+        rows, obs = self.rows, self.obs
+        n = obs.shape[0]
+        if self.set_done is not None and self.freeze and rows.n_done != self.told:
+            self.set_done(rows.simulated(rows.done))
+            self.told = rows.n_done
         for seg, r in zip(rows.segments, rows.rows, strict=True):
             o = seg.batch.obs
             obs[r] = o if seg.observe is None else seg.observe(o)
-        a, policy_state = policy.predict(
-            obs, state=policy_state, episode_start=episode_start, deterministic=deterministic
-        )
-        episode_start = np.zeros(n, dtype=np.bool_)
+        a, self.state = self.policy.predict(
+            obs, state=self.state, episode_start=self.episode_start,
+            deterministic=self.deterministic,
+        )  # fmt: skip
+        self.episode_start = np.zeros(n, dtype=np.bool_)
         return np.array(a, dtype=np.float64).reshape(n)
 
-    return act
+    def can_take(self) -> bool:
+        """Whether the state is of a form whose rows are known (:func:`_rows_of`; a
+        :class:`BlockSplitPolicy` knows its own)."""
+        if isinstance(self.policy, BlockSplitPolicy):
+            return self.policy.can_take(self.state)
+        return _rows_of(self.state, self.rows.n_simulated)
+
+    def take(self, keep: NDArray[np.bool_]) -> None:
+        """Keep the state of the rows ``keep`` (a mask of the rows simulated until now)."""
+        if isinstance(self.policy, BlockSplitPolicy):
+            self.state = self.policy.take(self.state, keep)
+            self.told = -1  # its blocks changed: tell it again which rows are over
+        else:
+            self.state = _take_rows(self.state, keep)
+        n = int(np.count_nonzero(keep))
+        self.episode_start = np.zeros(n, dtype=np.bool_)
+        self.obs = np.empty((n, 6), dtype=np.float32)
+
+
+def _rows_of(state: Any, n: int) -> bool:
+    """Whether ``state`` is ``None``, or an array of one row per batch row along its first
+    axis (at most 2-D: an LSTM's (layers, N, hidden) is not), or a tuple or list of such."""
+    if state is None:
+        return True
+    if isinstance(state, np.ndarray):
+        return 1 <= state.ndim <= 2 and state.shape[0] == n
+    if type(state) in (tuple, list):
+        return all(_rows_of(s, n) for s in state)
+    return False
+
+
+def _take_rows(state: Any, keep: NDArray[np.bool_]) -> Any:
+    """The rows ``keep`` of a state for which :func:`_rows_of` holds."""
+    if state is None:
+        return None
+    if isinstance(state, np.ndarray):
+        return state[keep]
+    return type(state)(_take_rows(s, keep) for s in state)
 
 
 def _control_actions(
@@ -525,10 +776,12 @@ def rollout_batches(
     deterministic: bool = True,
     record: bool = True,
     tail: float = 5.0,
+    progress: Any = None,
 ) -> BatchedRollout:
     """The rows of ``batches`` (from :func:`start_batch`, one task each, the same ``dt`` and
     episode length) in one closed loop, as :func:`batched_closed_loop` runs one batch; the
-    rollout's rows are the batches' rows in order."""
+    rollout's rows are the batches' rows in order (``progress``: as for
+    :func:`run_closed_loop`)."""
     b = batches[0]
     steps = b.config.max_episode_steps
     k_tail = max(1, min(steps, round(tail / b.config.dt)))
@@ -539,6 +792,7 @@ def rollout_batches(
         record=record,
         window_from=steps - k_tail + 1,
         deterministic=deterministic,
+        progress=progress,
     )
     t_done = np.where(res.terminated, res.termination_step * b.config.dt, np.nan)
     rms = np.where(res.terminated, np.nan, res.window_rms)

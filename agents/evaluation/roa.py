@@ -2,7 +2,8 @@
 
 A grid of starts, one reference phase for all (default the paper's, ``w0 = (0, 1)``: the
 reference starts at its 1 rad peak), simulated for ``duration`` seconds in one batch
-(:func:`agents.evaluation.batch_rollout.run_closed_loop`). Two planes: initial angles ``(q1, q2)``
+(:func:`agents.evaluation.batch_rollout.run_closed_loop`; the starts that fall leave the
+batch as they fall, ``compact=True``). Two planes: initial angles ``(q1, q2)``
 with zero velocities (``plane="angles"``, the default), or initial velocities ``(dq1, dq2)`` at
 fixed angles (``plane="velocities"``, default the paper's ``(1.3, 0.2)``). A start
 *converges* when the episode is not terminated (``|q2| < pi/2`` and ``|q1 - pi/2| < pi/2``
@@ -36,7 +37,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.evaluation.batch_rollout import Segment, run_closed_loop, start_batch
+from agents.evaluation.batch_rollout import (
+    BlockSplitPolicy,
+    Progress,
+    Segment,
+    run_closed_loop,
+    start_batch,
+)
 from agents.outputs import OutputDir, atomic_path
 from agents.policies.base import Policy
 from agents.policies.registry import (
@@ -253,28 +260,6 @@ def check_tau_max(tau_max: object, policies: Sequence[str] = ()) -> float | None
     return v
 
 
-class _PeakTorque:
-    """A policy wrapper that records the largest ``|action|`` per row (``predict`` only)."""
-
-    def __init__(self, policy: Policy, n: int) -> None:
-        self.policy = policy
-        self.peak = np.zeros(n)
-
-    def predict(
-        self,
-        observation: Any,
-        state: Any = None,
-        episode_start: Any = None,
-        deterministic: bool = True,
-    ) -> tuple[Any, Any]:
-        act, state = self.policy.predict(
-            observation, state=state, episode_start=episode_start, deterministic=deterministic
-        )
-        a = np.abs(np.clip(np.asarray(act, dtype=np.float64).reshape(-1), -1.0, 1.0))
-        np.maximum(self.peak, a, out=self.peak)
-        return act, state
-
-
 @dataclass(frozen=True)
 class StartOutcome:
     """Result of :func:`simulate_starts` for N starts.
@@ -335,13 +320,45 @@ def simulate_starts(
     tau_max : float, optional
         Torque limit, N m (default the plant's); ``inf`` for none (:func:`check_tau_max`).
     """
+    return _simulate(
+        [policy],
+        x0,
+        w0,
+        alpha=alpha,
+        duration=duration,
+        dt=dt,
+        tail=tail,
+        threshold=threshold,
+        plant=plant,
+        tau_max=tau_max,
+    )[0]
+
+
+def _simulate(
+    policies: Sequence[str | Policy],
+    x0: Any,
+    w0: Any,
+    *,
+    alpha: float,
+    duration: float,
+    dt: float,
+    tail: float,
+    threshold: float,
+    plant: PendubotParams | None,
+    tau_max: float | None,
+    progress: Any = None,
+) -> list[StartOutcome]:
+    """:func:`simulate_starts` of each of ``policies`` on the same starts, all in one closed
+    loop (a block of the starts per policy, :class:`BlockSplitPolicy`, whose rows are
+    dropped as they fall); each outcome's ``seconds`` is the loop's wall time over the
+    number of policies. ``progress``: for :func:`run_closed_loop`."""
     duration = check_positive(duration, "duration")
     tail = check_positive(tail, "tail")
     threshold = check_positive(threshold, "threshold")
     if tail >= duration:
         raise ValueError(f"tail must be shorter than duration ({duration}), got {tail}")
     plant = PendubotParams() if plant is None else plant
-    limit = check_tau_max(tau_max, [policy] if isinstance(policy, str) else [])
+    limit = check_tau_max(tau_max, [p for p in policies if isinstance(p, str)])
     if limit is not None:
         plant = plant.replace(tau_max=UNLIMITED_TORQUE if math.isinf(limit) else limit)
     x0 = np.asarray(x0, dtype=np.float64)
@@ -350,13 +367,14 @@ def simulate_starts(
     amp = float(np.hypot(*w[0])) if n else 1.0
     if n and not np.allclose(np.hypot(w[:, 0], w[:, 1]), amp, rtol=1e-12, atol=0.0):
         raise ValueError("every w0 must have the same norm (the exosystem's amplitude)")
-    if isinstance(policy, str):
-        pol = make_policy(policy, alpha=alpha, dt=dt, tau_max=plant.tau_max)
-    else:
-        pol = policy
+    pols = [
+        make_policy(p, alpha=alpha, dt=dt, tau_max=plant.tau_max) if isinstance(p, str) else p
+        for p in policies
+    ]
+    k = len(pols)
     b = start_batch(
-        x0,
-        w,
+        np.tile(x0, (k, 1)) if k > 1 and n else x0,
+        np.tile(w, (k, 1)) if k > 1 else w,
         duration=duration,
         dt=dt,
         params=plant,
@@ -364,15 +382,26 @@ def simulate_starts(
     )
     steps = b.config.max_episode_steps
     k_tail = max(1, min(steps, round(tail / b.config.dt)))
-    watched = _PeakTorque(pol, n)
+    policy = pols[0] if k == 1 else BlockSplitPolicy(pols, [n] * k)
     t0 = time.perf_counter()
     res = run_closed_loop(
-        watched, [Segment(b)], steps, record=False, window_from=steps - k_tail + 1
+        policy,
+        [Segment(b)],
+        steps,
+        record=False,
+        window_from=steps - k_tail + 1,
+        progress=progress,
+        compact=True,
     )
-    seconds = time.perf_counter() - t0
-    rms = np.where(res.terminated, np.nan, res.window_rms)
-    conv = ~res.terminated & (np.nan_to_num(rms, nan=np.inf) < threshold)
-    return StartOutcome(conv, res.terminated, rms, watched.peak * plant.tau_max, seconds)
+    seconds = (time.perf_counter() - t0) / k
+    out = []
+    for j in range(k):
+        rows = slice(j * n, (j + 1) * n)
+        terminated = res.terminated[rows]
+        rms = np.where(terminated, np.nan, res.window_rms[rows])
+        conv = ~terminated & (np.nan_to_num(rms, nan=np.inf) < threshold)
+        out.append(StartOutcome(conv, terminated, rms, res.peak_torque[rows], seconds))
+    return out
 
 
 def region_of_attraction(
@@ -428,17 +457,61 @@ def region_of_attraction(
     name : str, optional
         The map's policy label (default ``policy`` when it is a name).
     """
-    grid = check_grid(grid)
-    _check_plane(plane, q1_range, q2_range, dq1_range, dq2_range, angles)
     if name is None:
         if not isinstance(policy, str):
             raise TypeError("a policy object needs a name= for its map")
         name = policy
+    return _maps(
+        [policy],
+        [name],
+        grid=grid,
+        q1_range=q1_range,
+        q2_range=q2_range,
+        w0=w0,
+        alpha=alpha,
+        duration=duration,
+        dt=dt,
+        tail=tail,
+        threshold=threshold,
+        plant=plant,
+        tau_max=tau_max,
+        plane=plane,
+        angles=angles,
+        dq1_range=dq1_range,
+        dq2_range=dq2_range,
+    )[0]
+
+
+def _maps(
+    policies: Sequence[str | Policy],
+    names: Sequence[str],
+    *,
+    grid: int,
+    q1_range: tuple[float, float] = DEFAULT_Q1_RANGE,
+    q2_range: tuple[float, float] = DEFAULT_Q2_RANGE,
+    w0: tuple[float, float],
+    alpha: float = 0.3,
+    duration: float,
+    dt: float,
+    tail: float,
+    threshold: float,
+    plant: PendubotParams | None = None,
+    tau_max: float | None,
+    plane: str = "angles",
+    angles: tuple[float, float] = PAPER_ANGLES,
+    dq1_range: tuple[float, float] = DEFAULT_DQ_RANGE,
+    dq2_range: tuple[float, float] = DEFAULT_DQ_RANGE,
+    progress: Any = None,
+) -> list[RoaMap]:
+    """:func:`region_of_attraction` of each of ``policies`` (labelled ``names``), all in one
+    closed loop (:func:`_simulate`)."""
+    grid = check_grid(grid)
+    _check_plane(plane, q1_range, q2_range, dq1_range, dq2_range, angles)
     ranges = (q1_range, q2_range) if plane == "angles" else (dq1_range, dq2_range)
     a1, a2, x0, fixed = _plane_starts(plane, ranges, angles, grid)
     shape = (a2.size, a1.size)  # (G2, G1)
-    out = simulate_starts(
-        policy,
+    outs = _simulate(
+        policies,
         x0,
         np.asarray(w0, dtype=np.float64),
         alpha=alpha,
@@ -448,26 +521,28 @@ def region_of_attraction(
         threshold=threshold,
         plant=plant,
         tau_max=tau_max,
+        progress=progress,
     )
     limit = (PendubotParams() if plant is None else plant).tau_max if tau_max is None else tau_max
-    return RoaMap(
-        name,
-        a1,
-        a2,
-        (float(w0[0]), float(w0[1])),
-        out.converged.reshape(shape),
-        out.terminated.reshape(shape),
-        out.rms_tail.reshape(shape),
-        float(duration),
-        float(dt),
-        float(tail),
-        float(threshold),
-        out.seconds,
-        plane,
-        fixed,
-        float(limit),
-        out.peak_torque.reshape(shape),
-    )
+    settings = (float(duration), float(dt), float(tail), float(threshold))
+    return [
+        RoaMap(
+            name,
+            a1,
+            a2,
+            (float(w0[0]), float(w0[1])),
+            out.converged.reshape(shape),
+            out.terminated.reshape(shape),
+            out.rms_tail.reshape(shape),
+            *settings,
+            out.seconds,
+            plane,
+            fixed,
+            float(limit),
+            out.peak_torque.reshape(shape),
+        )
+        for name, out in zip(names, outs, strict=True)
+    ]
 
 
 def _check_plane(
@@ -543,8 +618,10 @@ def plot_maps(
     k = len(maps)
     cols = min(k, check_int(cols, "cols"))
     rows = math.ceil(k / cols)
-    fig = Figure(figsize=(3.8 * cols + 1.0, 3.4 * rows + 0.4), layout="constrained")
+    lines = _title_lines(maps[0], title, 3.8 * cols + 1.0)
+    fig = Figure(figsize=(3.8 * cols + 1.0, 3.4 * rows + 0.4 + _LINE * (len(lines) - 1)))
     axes = fig.subplots(rows, cols, squeeze=False)
+    cax = _fixed_map_layout(fig, rows, cols, len(lines))
     im: Any = None
     names = list(labels) if labels is not None else [policy_label(m.policy) for m in maps]
     for ax, m, label in zip(axes.ravel(), maps, names, strict=False):
@@ -569,17 +646,49 @@ def plot_maps(
     for ax in axes.ravel()[k:]:
         ax.axis("off")
     if im is not None:
-        fig.colorbar(im, ax=axes.ravel().tolist(), label="log10 tail RMS error (rad)")
-    m0 = maps[0]
+        fig.colorbar(im, cax=cax, label="log10 tail RMS error (rad)")
+    fig.suptitle("\n".join(lines), fontsize=9, y=1.0 - 0.08 / fig.get_figheight(), va="top")
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
+
+
+#: :func:`plot_maps`' fixed layout, inches: the margins left (tick labels and y label),
+#: right (the colorbar, its ticks and label), bottom (tick labels and x label) and top (the
+#: panels' titles, below the figure's), the gaps between panels across and down, the height
+#: of a line of the figure's title, and the colorbar's offset and width.
+_LEFT, _RIGHT, _BOTTOM, _TOP = 0.72, 1.25, 0.52, 0.36
+_WGAP, _HGAP, _LINE = 0.78, 0.72, 0.17
+_CBAR_OFFSET, _CBAR_WIDTH = 0.3, 0.17
+#: Characters of the 9 pt title per inch of figure width (DejaVu Sans: about 15).
+_TITLE_CHARS_PER_INCH = 14.5
+
+
+def _title_lines(m0: RoaMap, title: str | None, width: float) -> list[str]:
+    """The figure's title (default: the first map's conditions), wrapped to ``width``
+    inches."""
+    import textwrap
+
     limit = "no torque limit" if math.isinf(m0.tau_max) else f"|tau| <= {m0.tau_max:g} N m"
     if title is None:
         title = (
             f"Region of attraction: w0 = {m0.w0}, {limit}, dt {m0.dt:g} s, {m0.duration:g} s, "
             f"converged = tail ({m0.tail:g} s) RMS < {m0.threshold:g} rad; grey = terminated"
         )
-    fig.suptitle(title, fontsize=9)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110)
+    return textwrap.wrap(title, width=int(width * _TITLE_CHARS_PER_INCH)) or [""]
+
+
+def _fixed_map_layout(fig: Any, rows: int, cols: int, title_lines: int) -> Any:
+    """Place the panels of ``fig`` with fixed margins (no layout engine: a map figure's text
+    is the same from map to map, and the constrained layout cost most of the drawing);
+    return the colorbar's axes, right of the panels and as tall as them."""
+    w, h = fig.get_figwidth(), fig.get_figheight()
+    top = _TOP + _LINE * title_lines
+    pw = (w - _LEFT - _RIGHT - (cols - 1) * _WGAP) / cols
+    ph = (h - _BOTTOM - top - (rows - 1) * _HGAP) / rows
+    fig.subplots_adjust(left=_LEFT / w, right=1.0 - _RIGHT / w, bottom=_BOTTOM / h,
+                        top=1.0 - top / h, wspace=_WGAP / pw, hspace=_HGAP / ph)  # fmt: skip
+    x = (w - _RIGHT + _CBAR_OFFSET) / w
+    return fig.add_axes((x, _BOTTOM / h, _CBAR_WIDTH / w, (h - _BOTTOM - top) / h))
 
 
 def run_maps(
@@ -595,12 +704,17 @@ def run_maps(
     progress: bool = True,
     overwrite: bool = False,
     tau_max: float | None = None,
+    together: bool = False,
 ) -> list[RoaMap]:
     """Compute (with a progress bar) and optionally save the maps of several policies.
 
     ``out`` is checked before anything is computed (:class:`agents.outputs.OutputDir`: it
     must be empty unless ``overwrite``); the maps are written by :func:`write_maps`.
     Duplicate policies are a ``ValueError`` (:func:`agents.policies.registry.check_distinct`).
+    ``together``: every map in one closed loop (one block of starts per policy, the starts
+    that fall dropped from all blocks at once; each map's ``seconds`` an equal share of the
+    loop's) instead of one loop per map; the same maps (to the bit for the controllers,
+    to the float32 rounding of a batch's matrix products for an SB3 network).
     """
     from tqdm import tqdm
 
@@ -608,19 +722,31 @@ def run_maps(
     check_grid(grid)
     check_tau_max(tau_max, policies)
     target = None if out is None else OutputDir(out, command="roa", overwrite=overwrite)
-    maps = []
-    for name in tqdm(policies, desc="region of attraction", unit="policy", disable=not progress):
-        m = region_of_attraction(
-            name,
-            grid=grid,
-            duration=duration,
-            dt=dt,
-            w0=w0,
-            tail=tail,
-            threshold=threshold,
-            tau_max=tau_max,
-        )
-        maps.append(m)
+    if together:
+        with tqdm(
+            total=len(policies), desc="region of attraction", unit="map", disable=not progress
+        ) as bar:
+            maps = _maps(
+                policies, policies, grid=grid, duration=duration, dt=dt, w0=w0, tail=tail,
+                threshold=threshold, tau_max=tau_max,
+                progress=Progress(bar, len(policies), max(1, round(duration / dt))),
+            )  # fmt: skip
+    else:
+        maps = [
+            region_of_attraction(
+                name,
+                grid=grid,
+                duration=duration,
+                dt=dt,
+                w0=w0,
+                tail=tail,
+                threshold=threshold,
+                tau_max=tau_max,
+            )
+            for name in tqdm(
+                policies, desc="region of attraction", unit="policy", disable=not progress
+            )
+        ]
     if target is not None:
         with target:
             write_maps(maps, target)
