@@ -21,7 +21,8 @@ complete, whatever happens to the process (an interrupt, a full disk, a file-siz
   status (``complete``, ``interrupted`` or ``failed``) and releases the lock, or removes
   the directory again if the run failed before writing anything.
 * :func:`signals_as_interrupt` turns SIGTERM and SIGHUP into ``KeyboardInterrupt``, so that
-  they stop a run as Ctrl-C does.
+  they stop a run as Ctrl-C does; :class:`SafePointInterrupt` raises that interrupt only
+  where the caller checks for it (a training step's end), never inside a compiled kernel.
 * JSON is strict everywhere (:func:`json_safe`): non-finite floats become ``null``.
 
 Exit codes of the command line: :data:`EXIT_OK`, :data:`EXIT_FAILED`, :data:`EXIT_USAGE`,
@@ -61,12 +62,14 @@ __all__ = [
     "TMP_PREFIX",
     "OutputDir",
     "RunInUseError",
+    "SafePointInterrupt",
     "UsageError",
     "atomic_path",
     "atomic_write_bytes",
     "atomic_write_text",
     "check_output_file",
     "dumps_json",
+    "is_interrupt",
     "json_safe",
     "lock_holder",
     "signals_as_interrupt",
@@ -293,20 +296,96 @@ def signals_as_interrupt(
         yield
         return
 
-    def interrupt(signum: int, frame: object) -> None:
-        del frame
-        raise KeyboardInterrupt(signal.Signals(signum).name)
-
     previous = {}
     for sig in signals:
         handler = signal.getsignal(sig)
         if handler == signal.SIG_DFL or (even_if_ignored and handler == signal.SIG_IGN):
-            previous[sig] = signal.signal(sig, interrupt)
+            previous[sig] = signal.signal(sig, _interrupt)
     try:
         yield
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    """The handler of :func:`signals_as_interrupt`: the signal raises ``KeyboardInterrupt``."""
+    del frame
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
+def is_interrupt(exc: BaseException | None) -> bool:
+    """Whether ``exc`` is an interrupt: a ``KeyboardInterrupt``, or the ``SystemError`` that a
+    compiled (numba) function raises when the interrupt struck while it called back into
+    Python (the ``KeyboardInterrupt`` is then its cause)."""
+    seen = 0
+    while exc is not None and seen < 8:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        if not isinstance(exc, SystemError):
+            return False
+        exc, seen = exc.__cause__ or exc.__context__, seen + 1
+    return False
+
+
+class SafePointInterrupt:
+    """Where an interrupt is raised: only at the points that call :meth:`check`.
+
+    Python raises ``KeyboardInterrupt`` wherever the main thread is when the signal arrives,
+    also inside a compiled (numba) kernel that calls back into Python, which then fails
+    with a ``SystemError`` that no ``except KeyboardInterrupt`` catches: a Ctrl-C of
+    ``pendubot train`` could so lose the model instead of saving it. Inside this block a
+    signal whose handler would raise ``KeyboardInterrupt`` (Python's SIGINT handler, or
+    :func:`signals_as_interrupt`'s) is only recorded, and :meth:`check` raises it at a point
+    where the caller's state is whole (a training step's end). A second signal before that
+    raises at once, so that a stuck loop can still be stopped. A signal recorded but not yet raised
+    when the block ends is raised there. Other handlers, and ignored signals, are left
+    alone; outside the main thread the block changes nothing (and :meth:`check` never
+    raises).
+
+    Examples
+    --------
+    >>> with SafePointInterrupt() as stop:
+    ...     for _ in range(3):
+    ...         stop.check()
+    """
+
+    def __init__(self) -> None:
+        self.pending: str | None = None
+        self._previous: dict[int, Any] = {}
+
+    def _record(self, signum: int, frame: object) -> None:
+        del frame
+        name = signal.Signals(signum).name
+        if self.pending is not None:
+            raise KeyboardInterrupt(name)
+        self.pending = name
+
+    def check(self) -> None:
+        """Raise ``KeyboardInterrupt`` if a signal was recorded (once: it is then delivered)."""
+        name, self.pending = self.pending, None
+        if name is not None:
+            raise KeyboardInterrupt(name)
+
+    def __enter__(self) -> SafePointInterrupt:
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, *INTERRUPT_SIGNALS):
+                handler = signal.getsignal(sig)
+                if handler is signal.default_int_handler or handler is _interrupt:
+                    self._previous[sig] = signal.signal(sig, self._record)
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+        self._previous.clear()
+        if exc_type is None:
+            self.check()
 
 
 # ---------------------------------------------------------------------------- lock
@@ -540,7 +619,7 @@ class OutputDir:
     ) -> None:
         if exc_type is None:
             self.status = "complete"
-        elif issubclass(exc_type, KeyboardInterrupt):
+        elif is_interrupt(exc):
             self.status = "interrupted"
         else:
             self.status = "failed"

@@ -26,6 +26,7 @@ from agents.outputs import (
     EXIT_OUTPUT,
     EXIT_USAGE,
     UsageError,
+    is_interrupt,
     signals_as_interrupt,
 )
 
@@ -150,7 +151,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ImportError as exc:  # an optional extra that the command needs is not installed
         print(f"pendubot {name}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, SystemError) as exc:
+        if not is_interrupt(exc):  # a SystemError of numba's from a Ctrl-C in its kernel
+            raise
         print(f"pendubot {name}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except OSError as exc:

@@ -7,7 +7,7 @@ default 30 s episodes at the training ``dt``; a residual run and one with
 :mod:`agents.evaluation.metrics`, like every other policy of the package
 (:func:`evaluate_starts`). :class:`TrackingEvalCallback` runs it every ``eval_freq``
 env-steps and keeps the best model (:func:`checkpoint_score`); :class:`TqdmCallback` is the
-progress bar.
+progress bar; :class:`InterruptCallback` raises a Ctrl-C at a step's end.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from tqdm import tqdm
 
 from agents.evaluation.batch_rollout import rollout_batches, start_batch
 from agents.evaluation.metrics import MetricsConfig, compute_metrics, summarize
-from agents.outputs import write_json
+from agents.outputs import SafePointInterrupt, write_json
 from agents.policies.residual import TRAIN_RANDOMIZATION
 from agents.rl.imitation import RawObsPolicy
 from pendubot_env.env import PendubotTrackEnv
@@ -36,6 +36,7 @@ from pendubot_env.wrappers import DomainRandomization
 
 __all__ = [
     "EVAL_SEED",
+    "InterruptCallback",
     "TqdmCallback",
     "TrackingEvalCallback",
     "checkpoint_score",
@@ -272,6 +273,20 @@ def _eval_line(curve: Sequence[Mapping[str, Any]]) -> str:
         f"eval @ {rec['env_steps']:,} env-steps: RMS {rec['rms_error_median']:.3g} rad, "
         f"success {rec['success_rate']:.2f}, terminated {rec['terminated_rate']:.2f}{rate}"
     )
+
+
+class InterruptCallback(BaseCallback):
+    """Raises the interrupt that ``stop`` recorded (:class:`agents.outputs.SafePointInterrupt`)
+    at the end of an env-step, where the model, its buffers and the environments are whole,
+    never inside the vectorised environment's compiled step."""
+
+    def __init__(self, stop: SafePointInterrupt) -> None:
+        super().__init__(verbose=0)
+        self.stop = stop
+
+    def _on_step(self) -> bool:
+        self.stop.check()
+        return True
 
 
 class TqdmCallback(BaseCallback):

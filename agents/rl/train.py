@@ -43,7 +43,9 @@ writes), whose ``--env`` entry is taken. Its optional ``bc`` mapping overrides
 ``--out`` must be empty unless ``--overwrite`` (or ``--resume``) is given; every file is
 written atomically. On Ctrl-C (SIGTERM, SIGHUP) the model so far is saved as ``model.zip``
 with a ``summary.json`` marked interrupted, and the command exits with 130 (``docs/cli.md``);
-``--resume`` continues it from its checkpoint (``docs/sweep.md``).
+``--resume`` continues it from its checkpoint (``docs/sweep.md``). During the learning the
+interrupt is raised at the end of an env-step (:class:`agents.outputs.SafePointInterrupt`),
+never inside the environment's compiled kernels; a second Ctrl-C stops at once.
 
 Training runs on the batched :class:`agents.rl.vec_env.PendubotSB3VecEnv` without per-step info
 (the env's info keys only at episode ends, for ``monitor.csv``); with the ``domain_randomization``
@@ -99,12 +101,13 @@ from tqdm import tqdm
 
 import pendubot_env
 from agents.algos import get_algo
-from agents.outputs import OutputDir, UsageError
+from agents.outputs import OutputDir, SafePointInterrupt, UsageError, is_interrupt
 from agents.policies.residual import TRAIN_RANDOMIZATION, ExpertBank, ResidualPolicy
 from agents.policies.sb3_models import ALGOS, env_kwargs_to_json, save_agent
 from agents.rl import callbacks
 from agents.rl.callbacks import (
     EVAL_SEED,
+    InterruptCallback,
     TqdmCallback,
     TrackingEvalCallback,
     eval_starts,
@@ -572,7 +575,9 @@ class _Experiment:
             if self.resumed is not None:
                 self.cb.restore(self.resumed.curve, self.resumed.last_eval)
             self.learn(self.cb, data, eval_freq, extra)
-        except KeyboardInterrupt:
+        except (KeyboardInterrupt, SystemError) as exc:
+            if not is_interrupt(exc):  # numba's SystemError of a Ctrl-C inside its kernel
+                raise
             if self.ckpt is not None:
                 self.ckpt.interrupted()
             return True
@@ -683,10 +688,17 @@ class _Experiment:
         remaining = self.run.timesteps - (int(model.num_timesteps) if resumed else 0)
         if self.run.timesteps > 0 and remaining > 0:
             self.ckpt = self.checkpointer(eval_freq)
-            callbacks = CallbackList(self.callbacks(cb, data, self.ckpt, extra))
-            model.learn(
-                remaining, callback=callbacks, tb_log_name="run", reset_num_timesteps=not resumed
-            )
+            # Ctrl-C, SIGTERM: raised at a step's end, never inside the env's compiled kernels
+            with SafePointInterrupt() as stop:
+                callbacks = CallbackList(
+                    [InterruptCallback(stop), *self.callbacks(cb, data, self.ckpt, extra)]
+                )
+                model.learn(
+                    remaining,
+                    callback=callbacks,
+                    tb_log_name="run",
+                    reset_num_timesteps=not resumed,
+                )
         else:
             self.model.set_logger(Logger(folder=None, output_formats=[]))
             cb.init_callback(self.model)
