@@ -137,3 +137,24 @@ def test_wrong_shapes_and_lengths_are_value_errors() -> None:
         scatter_rows(np.zeros(4), rows, [np.zeros(2), np.zeros(3)], "state")
     with pytest.raises(ValueError, match="one state per row selector"):
         scatter_rows(np.zeros(4), rows, [np.zeros(2)], "state")
+
+
+def test_the_split_policies_and_the_residuals_experts_refuse_a_wrong_shaped_action() -> None:
+    """The users of predict_on_rows raise its ValueError: the evaluation's split policies
+    (which raised one before, from a reshape) and the residual agent's experts on rows (whose
+    single action for two rows was broadcast before)."""
+    from agents.evaluation.batch_rollout import BlockSplitPolicy, RowSplitPolicy
+    from agents.policies.residual import ResidualPolicy
+
+    good, bad = _Fixed(np.zeros((2, 1))), _Fixed(np.zeros((3, 1)))
+    with pytest.raises(ValueError, match="action of policy 1"):
+        RowSplitPolicy([good, bad], [np.array([0, 1]), np.array([2, 3])], 4).predict(_obs(4))
+    with pytest.raises(ValueError, match="action of policy 1"):
+        BlockSplitPolicy([good, bad], [2, 2]).predict(_obs(4))
+    inner, rows = _Fixed(np.zeros((4, 1))), [np.array([0, 1]), np.array([2, 3])]
+    parts = [ResidualPolicy(inner, 0.5, _Fixed(np.zeros((1, 1))), 4.0) for _ in rows]
+    merged = ResidualPolicy.on_rows(parts, rows, 4)
+    assert merged is not None
+    with pytest.raises(ValueError, match=r"action of policy 0 has shape \(1, 1\)"):
+        merged.predict(_obs(4))
+    assert inner.calls == 0  # refused before the inner model is asked

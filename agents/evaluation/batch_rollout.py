@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents.evaluation.rollout import Trajectory
-from agents.policies.base import Policy
+from agents.policies.base import Policy, RowSelector, predict_on_rows
 from pendubot_env.batch import PendubotBatch
 from pendubot_env.env import task_spec
 from pendubot_env.integrators import DEFAULT_SUBSTEPS
@@ -120,7 +120,30 @@ class BatchedRollout:
         )
 
 
-class RowSplitPolicy:
+class _SplitPolicy:
+    """Policies on disjoint rows of one closed loop behind one ``predict``
+    (:func:`~agents.policies.base.predict_on_rows`); a subclass says which rows each acts on
+    now, of how many, and which policies to skip (:meth:`_routes`)."""
+
+    policies: list[Policy]
+
+    def _routes(self) -> tuple[Sequence[RowSelector], int, Sequence[bool] | None]:
+        raise NotImplementedError
+
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[NDArray[np.float64], tuple[Any, ...]]:
+        rows, n, skip = self._routes()
+        return predict_on_rows(
+            self.policies, rows, n, observation, state, episode_start, deterministic, skip=skip
+        )
+
+
+class RowSplitPolicy(_SplitPolicy):
     """Several policies acting on disjoint rows of one closed loop, behind one ``predict``.
 
     ``policies[j]`` acts on the rows ``rows[j]`` of the ``n`` rows (disjoint index arrays);
@@ -140,31 +163,11 @@ class RowSplitPolicy:
         on; None: none (every policy is asked)."""
         self._over = None if done is None else [bool(done[r].all()) for r in self.rows]
 
-    def predict(
-        self,
-        observation: Any,
-        state: Any = None,
-        episode_start: Any = None,
-        deterministic: bool = True,
-    ) -> tuple[NDArray[np.float64], tuple[Any, ...]]:
-        states = state if state is not None else (None,) * len(self.policies)
-        actions = np.zeros((self.n, 1))
-        new_states = []
-        over = self._over or [False] * len(self.policies)
-        for pol, rows, s, skip in zip(self.policies, self.rows, states, over, strict=True):
-            if skip:  # every row of it is over: its actions would be ignored
-                new_states.append(s)
-                continue
-            es = None if episode_start is None else np.asarray(episode_start)[rows]
-            a, s2 = pol.predict(
-                observation[rows], state=s, episode_start=es, deterministic=deterministic
-            )
-            actions[rows] = np.asarray(a, dtype=np.float64).reshape(len(rows), 1)
-            new_states.append(s2)
-        return actions, tuple(new_states)
+    def _routes(self) -> tuple[Sequence[RowSelector], int, Sequence[bool] | None]:
+        return self.rows, self.n, self._over
 
 
-class BlockSplitPolicy:
+class BlockSplitPolicy(_SplitPolicy):
     """Several policies on consecutive blocks of rows of one closed loop, behind one
     ``predict``: ``policies[j]`` acts on the ``sizes[j]`` rows after those of the policies
     before it, each with its own recurrent state (a tuple, in order).
@@ -184,37 +187,17 @@ class BlockSplitPolicy:
     def set_done(self, done: NDArray[np.bool_] | None) -> None:
         """The rows (of the blocks now) whose episodes are over, or None: as
         :meth:`RowSplitPolicy.set_done`."""
-        if done is None:
-            self._over = None
-            return
-        bounds = np.cumsum([0, *self.sizes])
-        self._over = [bool(done[a:b].all()) for a, b in itertools.pairwise(bounds.tolist())]
+        self._over = None if done is None else [bool(done[r].all()) for r in self._blocks()]
 
-    def predict(
-        self,
-        observation: Any,
-        state: Any = None,
-        episode_start: Any = None,
-        deterministic: bool = True,
-    ) -> tuple[NDArray[np.float64], tuple[Any, ...]]:
-        states = state if state is not None else (None,) * len(self.policies)
-        actions = np.zeros((sum(self.sizes), 1))
-        new_states, start = [], 0
+    def _blocks(self) -> list[slice]:
+        """Each policy's rows now."""
+        bounds = np.cumsum([0, *self.sizes]).tolist()
+        return [slice(a, b) for a, b in itertools.pairwise(bounds)]
+
+    def _routes(self) -> tuple[Sequence[RowSelector], int, Sequence[bool] | None]:
         over = self._over or [False] * len(self.policies)
-        for pol, m, s, skip in zip(self.policies, self.sizes, states, over, strict=True):
-            if m == 0 or skip:  # its rows are all gone, or all over
-                new_states.append(s)
-                start += m
-                continue
-            rows = slice(start, start + m)
-            es = None if episode_start is None else np.asarray(episode_start)[rows]
-            a, s2 = pol.predict(
-                observation[rows], state=s, episode_start=es, deterministic=deterministic
-            )
-            actions[rows] = np.asarray(a, dtype=np.float64).reshape(m, 1)
-            new_states.append(s2)
-            start += m
-        return actions, tuple(new_states)
+        skip = [m == 0 or o for m, o in zip(self.sizes, over, strict=True)]  # gone, or over
+        return self._blocks(), sum(self.sizes), skip
 
     def can_take(self, state: Any) -> bool:
         """Whether every policy's state is of a form whose rows are known (``None``, arrays

@@ -43,7 +43,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from agents.policies.base import Policy
+from agents.policies.base import Policy, predict_on_rows, scatter_rows
 from agents.policies.classical import CONTROLLERS
 from pendubot_env.env import OBS_HIGH, OBS_LOW
 from pendubot_env.params import PendubotParams
@@ -248,21 +248,22 @@ class _ExpertsOnRows:
         """SB3's ``predict`` on all ``n`` rows, each expert on its own."""
         obs = np.asarray(observation)
         u1 = np.zeros((self.n, 1)) if state is None else np.asarray(state, dtype=np.float64)
-        action = np.empty((self.n, 1), dtype=np.float32)
-        u1_next = np.empty((self.n, 1))
-        for expert, rows in zip(self.experts, self.rows, strict=True):
-            es = None if episode_start is None else np.asarray(episode_start)[rows]
-            a, s = expert.predict(obs[rows], u1[rows], es, deterministic)
-            action[rows] = np.asarray(a).reshape(-1, 1)
-            u1_next[rows] = np.asarray(s).reshape(-1, 1)
-        return action, u1_next
+        action, u1_rows = predict_on_rows(
+            self.experts,
+            self.rows,
+            self.n,
+            obs,
+            [u1[r] for r in self.rows],
+            episode_start,
+            deterministic,
+            dtype=np.float32,
+        )
+        return action, scatter_rows(np.empty((self.n, 1)), self.rows, u1_rows, "expert state")
 
     def sigma(self, obs: NDArray[Any]) -> FloatArray:
         """Each row's sliding variable, by its expert (:func:`_sigma`)."""
-        out = np.empty(self.n)
-        for expert, rows in zip(self.experts, self.rows, strict=True):
-            out[rows] = _sigma(expert, obs[rows])
-        return out
+        sigmas = [_sigma(e, obs[r]) for e, r in zip(self.experts, self.rows, strict=True)]
+        return scatter_rows(np.empty(self.n), self.rows, sigmas, "sliding variable")
 
 
 def augment_observation(
