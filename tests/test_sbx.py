@@ -6,11 +6,15 @@ learning. The ``sbx`` extra is part of the test install (``.ci/run``): nothing h
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
 import zipfile
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
+import jax
 import numpy as np
 import pytest
 import sbx
@@ -27,6 +31,7 @@ from agents.policies.sb3_models import (
     read_metadata,
     save_agent,
 )
+from agents.policies.sbx_models import bucket_size, sbx_action
 from agents.rl.config import TrainOptions, load_hyperparams, update_to_data
 from agents.rl.train import TrainingInterrupted, train
 from agents.rl.vec_env import PendubotSB3VecEnv
@@ -333,3 +338,77 @@ def test_behaviour_cloning_and_residuals_are_refused_for_sbx(tmp_path):
     TrainOptions(algo="sbx_sac", out=tmp_path, prefill=10)  # SB3's replay buffer: accepted
     with pytest.raises(ValueError, match="--residual has no hyperparameters for sbx_td3"):
         load_hyperparams("sbx_td3", residual=True)
+
+
+# --------------------------------------------------- the jitted predict's batch sizes, the load
+@contextlib.contextmanager
+def _compiles() -> Iterator[list[str]]:
+    """The names of the programs XLA compiles inside the context (one ``jax.monitoring``
+    backend-compile event each, e.g. ``jit(select_action)``)."""
+    names: list[str] = []
+
+    def listen(event: str, duration: float, **kwargs: Any) -> None:
+        if event.endswith("backend_compile_duration"):
+            names.append(str(kwargs.get("fun_name")))
+
+    jax.monitoring.register_event_duration_secs_listener(listen)
+    try:
+        yield names
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listen)
+
+
+def _obs(n: int, seed: int = 0) -> np.ndarray:
+    """``n`` observations inside the env's box, float32 (what SB3Agent gives the model)."""
+    rng = np.random.default_rng(seed)
+    scale = np.array([1.5, 1.5, 5.0, 5.0, 1.3, 1.3])
+    return (rng.uniform(-1, 1, (n, 6)) * scale).astype(np.float32)
+
+
+@pytest.fixture(scope="module")
+def td3_model():
+    """An untrained sbx_td3 model (the shipped SBX agent's algorithm) on 8x8 nets."""
+    return _model("sbx_td3", steps=0)
+
+
+def test_a_batch_runs_at_the_next_power_of_two_of_at_least_8_rows():
+    by_hand = {0: 8, 1: 8, 7: 8, 8: 8, 9: 16, 16: 16, 17: 32, 89: 128, 404: 512, 1681: 2048}
+    assert {n: bucket_size(n) for n in by_hand} == by_hand
+    with pytest.raises(ValueError, match="n >= 0 rows, got -1"):
+        bucket_size(-1)
+
+
+@pytest.mark.parametrize("which", ["sbx_td3", "sbx_crossq"])
+def test_the_padding_rows_leave_the_real_actions_to_the_bit(which, td3_model, crossq_file):
+    """TD3's actor and CrossQ's (batch renormalisation, in evaluation mode): the rows that
+    pad a batch, whatever their values, do not change the real rows' actions (compared to
+    the bit: a network whose rows mixed would fail). Against the unpadded call, another batch
+    size, the actions agree to float32 rounding: XLA's CPU matrix product may sum in another
+    order for another number of rows (measured at most 2.4e-7, 2 units in the last place at
+    1); the tolerance, 1e-6, is 8 of them."""
+    model = td3_model if which == "sbx_td3" else crossq_file[1]
+    for n in (1, 3, 8, 13, 45, 89):
+        x = _obs(n, seed=n)
+        action = sbx_action(model, x)
+        assert action.shape == (n, 1) and action.dtype == np.float32
+        junk = 100.0 * _obs(bucket_size(n) - n, seed=n + 1)  # far outside the env's box
+        other = model.predict(np.concatenate([x, junk]), deterministic=True)[0][:n]
+        np.testing.assert_array_equal(action, other)
+        unpadded = model.predict(x, deterministic=True)[0]
+        np.testing.assert_allclose(action, unpadded, rtol=0, atol=1e-6)
+        np.testing.assert_array_equal(deterministic_action(model, x), action)
+
+
+def test_a_shrinking_batch_compiles_the_jitted_predict_once_per_bucket(td3_model):
+    """A compacted closed loop shrinks its batch as starts fall: 200 sizes here, 1 to 200
+    rows, compile TD3's jitted predict for its 6 buckets (8 to 256 rows) at most, not 200
+    times. The count counts: an unpadded predict of 3 sizes not seen yet compiles 3 times."""
+    x = _obs(203)
+    with _compiles() as names:
+        for n in range(200, 0, -1):
+            sbx_action(td3_model, x[:n])
+    assert 1 <= len([f for f in names if "select_action" in f]) <= 6, names
+    with _compiles() as names:
+        for n in (201, 202, 203):
+            td3_model.predict(x[:n], deterministic=True)
+    assert len([f for f in names if "select_action" in f]) == 3, names

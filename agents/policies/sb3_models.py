@@ -660,7 +660,9 @@ def deterministic_action(model: BaseAlgorithm, obs: NDArray[np.float32]) -> NDAr
     (tested), by the registry's actor kind (:data:`agents.algos.ACTOR_KINDS`): PPO's Gaussian
     mean clipped to [-1, 1], the squashed mean of SAC, TQC and CrossQ, TD3's actor. A
     recurrent policy (RecurrentPPO) needs its state: use ``predict``. An SBX model's is its
-    ``predict(obs, deterministic=True)`` (jit-compiled already).
+    ``predict(obs, deterministic=True)`` (jit-compiled already), on the batch padded to a
+    power of two of rows (:func:`agents.policies.sbx_models.sbx_action`: a compile per
+    bucket, not per batch size).
 
     Parameters
     ----------

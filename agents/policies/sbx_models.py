@@ -18,7 +18,14 @@ code. :func:`agents.policies.sb3_models.save_agent` writes an SBX model instead 
 :func:`load_sbx` builds a fresh model of the recorded policy keywords on the recorded spaces
 and restores every state into it, refusing a state whose keys, shapes or dtypes differ from
 the fresh model's. This module imports jax and flax: :mod:`agents.policies.sb3_models`
-imports it only for an SBX algorithm.
+imports it only for an SBX algorithm, and no other module of the package imports jax.
+
+A cost of JAX is cut here (``pendubot compare`` pays it for the shipped ``sbx_td3``):
+:func:`sbx_action` runs the policy's jitted predict on a batch padded to :func:`bucket_size`
+rows. JAX compiles a jitted function anew for every batch shape it meets, and a compacted
+closed loop (``run_closed_loop(compact=True)`` of :mod:`agents.evaluation.batch_rollout`)
+shrinks its batch as starts fall; padded, a batch of any size up to ``2**k`` rows costs at
+most ``k - 2`` compiles.
 """
 
 from __future__ import annotations
@@ -34,7 +41,16 @@ import gymnasium as gym
 import jax
 import numpy as np
 
-__all__ = ["ACTIVATIONS", "STATE_NAME", "load_sbx", "sbx_action", "state_names", "write_sbx"]
+__all__ = [
+    "ACTIVATIONS",
+    "MIN_BUCKET",
+    "STATE_NAME",
+    "bucket_size",
+    "load_sbx",
+    "sbx_action",
+    "state_names",
+    "write_sbx",
+]
 
 #: The member of the zip that holds the policy's train states.
 STATE_NAME = "sbx_state.msgpack"
@@ -46,6 +62,8 @@ ACTIVATIONS: dict[str, Callable[..., Any]] = {
     "gelu": nn.gelu,
     "leaky_relu": nn.leaky_relu,
 }
+#: The fewest rows :func:`sbx_action` runs the jitted predict on (:func:`bucket_size`).
+MIN_BUCKET = 8
 
 
 def state_names(policy: Any) -> list[str]:
@@ -140,9 +158,70 @@ def load_sbx(
     return model
 
 
+def bucket_size(n: int) -> int:
+    """The number of rows :func:`sbx_action` runs a batch of ``n`` rows at: the next power of
+    two, and at least :data:`MIN_BUCKET`.
+
+    Parameters
+    ----------
+    n : int
+        Rows of the batch, >= 0.
+
+    Returns
+    -------
+    int
+        ``max(MIN_BUCKET, 2**ceil(log2(n)))``: below ``2 n`` rows for ``n > MIN_BUCKET``, and
+        ``k - 2`` sizes for all the batches of up to ``2**k`` rows.
+
+    Raises
+    ------
+    ValueError
+        ``n`` is negative.
+    """
+    if n < 0:
+        raise ValueError(f"a batch has n >= 0 rows, got {n}")
+    return max(MIN_BUCKET, 1 << max(n - 1, 0).bit_length())
+
+
 def sbx_action(model: Any, x: np.ndarray) -> np.ndarray:
     """The SBX policy's deterministic action for a batch ``x`` (N, D): ``predict``'s, the
     squashed mean (SAC, TQC, CrossQ, with CrossQ's batch statistics in evaluation mode) or
-    TD3's actor, clipped and rescaled to the action space as SBX does."""
-    action, _ = model.predict(x, deterministic=True)
-    return np.asarray(action)
+    TD3's actor, clipped and rescaled to the action space as SBX does.
+
+    The jitted predict runs on :func:`bucket_size` ``(N)`` rows, ``x`` followed by rows of
+    zeros, and the first ``N`` actions are returned: JAX compiles it once per batch shape,
+    so a loop whose batch shrinks (a compacted closed loop) compiles it for a few sizes
+    instead of one per size.
+
+    Parameters
+    ----------
+    model
+        An SBX model (``sbx.TD3``, ...), as :func:`load_sbx` returns it.
+    x : ndarray, shape (N, D)
+        The policy's inputs (normalised already if the model was trained so), float32.
+
+    Returns
+    -------
+    ndarray, shape (N, action_dim)
+
+    Notes
+    -----
+    The network's rows never mix (a dense layer, an activation; CrossQ's batch
+    renormalisation in evaluation mode uses its running statistics, not the batch's), so the
+    padding rows do not change the real ones: tested to the bit, whatever their values. The
+    padded batch is another batch size than ``N``, though, and XLA's CPU matrix product may
+    sum in another order for it: an action can differ from that of an unpadded call by float32
+    rounding (a few units in the last place).
+    Only the deterministic action is padded: a sampled one (``model.predict(x,
+    deterministic=False)``, which :class:`agents.policies.sb3_models.SB3Agent` calls directly)
+    is drawn for the batch as given, one noise per row, and compiled for each size it meets.
+    """
+    x = np.asarray(x)
+    n = x.shape[0]
+    size = bucket_size(n)
+    padded = x
+    if size != n:
+        padded = np.zeros((size, *x.shape[1:]), dtype=x.dtype)
+        padded[:n] = x
+    action, _ = model.predict(padded, deterministic=True)
+    return np.asarray(action)[:n]
