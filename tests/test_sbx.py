@@ -9,11 +9,13 @@ from __future__ import annotations
 import contextlib
 import json
 import sys
+import threading
 import zipfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import flax.linen as nn
 import jax
 import numpy as np
 import pytest
@@ -31,7 +33,7 @@ from agents.policies.sb3_models import (
     read_metadata,
     save_agent,
 )
-from agents.policies.sbx_models import bucket_size, sbx_action
+from agents.policies.sbx_models import bucket_size, sbx_action, shapes_only_init, state_names
 from agents.rl.config import TrainOptions, load_hyperparams, update_to_data
 from agents.rl.train import TrainingInterrupted, train
 from agents.rl.vec_env import PendubotSB3VecEnv
@@ -412,3 +414,50 @@ def test_a_shrinking_batch_compiles_the_jitted_predict_once_per_bucket(td3_model
         for n in (201, 202, 203):
             td3_model.predict(x[:n], deterministic=True)
     assert len([f for f in names if "select_action" in f]) == 3, names
+
+
+def test_shapes_only_init_gives_zeros_compiles_nothing_and_is_local():
+    """Inside the context a flax init, in this thread, is zeros of the real init's shapes and
+    dtypes and compiles no program; another thread's init is the real one; on leaving, also
+    by an exception, ``Module.init`` is flax's again."""
+    dense, key, x = nn.Dense(5), jax.random.PRNGKey(0), np.ones((2, 3), np.float32)
+    real = dense.init(key, x)  # compiled now: the thread's init below compiles nothing new
+    original = nn.Module.init
+    elsewhere: list[Any] = []
+    with _compiles() as names, shapes_only_init():
+        zeros = dense.init(key, x)
+        thread = threading.Thread(target=lambda: elsewhere.append(dense.init(key, x)))
+        thread.start()
+        thread.join()
+    assert names == []
+    shapes = jax.tree_util.tree_map(lambda a: (a.shape, a.dtype), real)
+    assert jax.tree_util.tree_map(lambda a: (a.shape, a.dtype), zeros) == shapes
+    assert all(not np.any(np.asarray(a)) for a in jax.tree_util.tree_leaves(zeros))
+    assert np.any(np.asarray(real["params"]["kernel"]))  # the real init is not zeros
+    jax.tree_util.tree_map(np.testing.assert_array_equal, elsewhere[0], real)
+    assert nn.Module.init is original
+    with pytest.raises(RuntimeError, match="inside"), shapes_only_init():
+        raise RuntimeError("inside")
+    assert nn.Module.init is original
+
+
+@pytest.mark.parametrize("algo", sorted(SBX))
+def test_an_sbx_model_built_in_shapes_only_init_has_zero_networks(algo):
+    """What :func:`load_sbx` restores over: every state of the fresh policy (its networks,
+    their targets, CrossQ's batch statistics, the optimiser states) is zeros of the real
+    shapes. The loads of this file's other tests check that the restored model predicts as
+    the saved one."""
+    env = PendubotSB3VecEnv(1, episode_duration=0.5)
+    kw = {"policy_kwargs": {"net_arch": [8, 8]}, "buffer_size": 1, "seed": 0, "verbose": 0}
+    with shapes_only_init():
+        fresh = SBX[algo]("MlpPolicy", env, **kw)
+    real = SBX[algo]("MlpPolicy", env, **kw)
+    names = state_names(real.policy)
+    assert names == state_names(fresh.policy) and "actor_state" in names
+    for name in names:
+        a, b = getattr(fresh.policy, name), getattr(real.policy, name)
+        leaves = jax.tree_util.tree_leaves(a.params)
+        assert leaves and all(not np.any(np.asarray(v)) for v in leaves)
+        assert [np.shape(v) for v in leaves] == [
+            np.shape(v) for v in jax.tree_util.tree_leaves(b.params)
+        ]

@@ -20,18 +20,24 @@ and restores every state into it, refusing a state whose keys, shapes or dtypes 
 the fresh model's. This module imports jax and flax: :mod:`agents.policies.sb3_models`
 imports it only for an SBX algorithm, and no other module of the package imports jax.
 
-A cost of JAX is cut here (``pendubot compare`` pays it for the shipped ``sbx_td3``):
-:func:`sbx_action` runs the policy's jitted predict on a batch padded to :func:`bucket_size`
-rows. JAX compiles a jitted function anew for every batch shape it meets, and a compacted
-closed loop (``run_closed_loop(compact=True)`` of :mod:`agents.evaluation.batch_rollout`)
-shrinks its batch as starts fall; padded, a batch of any size up to ``2**k`` rows costs at
-most ``k - 2`` compiles.
+Two costs of JAX are cut here (``pendubot compare`` pays both for the shipped ``sbx_td3``):
+
+- :func:`sbx_action` runs the policy's jitted predict on a batch padded to
+  :func:`bucket_size` rows. JAX compiles a jitted function anew for every batch shape it meets,
+  and a compacted closed loop (``run_closed_loop(compact=True)`` of
+  :mod:`agents.evaluation.batch_rollout`) shrinks its batch as starts fall; padded, a
+  batch of any size up to ``2**k`` rows costs at most ``k - 2`` compiles.
+- :func:`load_sbx` builds the fresh model while flax's ``Module.init`` only traces
+  (:func:`shapes_only_init`): SBX's constructor initialises every network op by op, and JAX
+  compiles each op, for values that the file's states replace right after.
 """
 
 from __future__ import annotations
 
+import threading
 import zipfile
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -48,6 +54,7 @@ __all__ = [
     "bucket_size",
     "load_sbx",
     "sbx_action",
+    "shapes_only_init",
     "state_names",
     "write_sbx",
 ]
@@ -64,6 +71,8 @@ ACTIVATIONS: dict[str, Callable[..., Any]] = {
 }
 #: The fewest rows :func:`sbx_action` runs the jitted predict on (:func:`bucket_size`).
 MIN_BUCKET = 8
+#: Held while :func:`shapes_only_init` has replaced ``flax.linen.Module.init``.
+_INIT_LOCK = threading.Lock()
 
 
 def state_names(policy: Any) -> list[str]:
@@ -102,6 +111,49 @@ def _leaves(tree: Any) -> list[tuple[tuple[int, ...], str]]:
     return [(np.shape(x), np.asarray(x).dtype.kind) for x in jax.tree_util.tree_leaves(tree)]
 
 
+def _zeros(leaf: jax.ShapeDtypeStruct) -> jax.Array:
+    """A zero array of ``leaf``'s shape and dtype, put on the device (no program compiled)."""
+    return jax.device_put(np.zeros(leaf.shape, leaf.dtype))
+
+
+@contextmanager
+def shapes_only_init() -> Iterator[None]:
+    """A context in which flax's ``Module.init``, called from this thread, returns zeros of the
+    shapes and dtypes the real ``init`` would return, and compiles nothing.
+
+    The shapes come from ``jax.eval_shape``, which traces ``init`` without running it; the
+    real ``init`` runs eagerly, op by op, and JAX compiles each op (every op of the actor, the
+    critics and their targets that SBX's constructor builds). Only for a
+    model whose every initialised value is overwritten: :func:`load_sbx` builds its fresh
+    model in it and restores the file's states over it. Other threads, and an ``init`` whose
+    result holds a typed PRNG key (which has no zero), get the real ``init``; one thread at a
+    time holds the context (a lock), and ``Module.init`` is put back on leaving it, also on an
+    exception.
+
+    Yields
+    ------
+    None
+    """
+    original = nn.Module.init
+    owner = threading.get_ident()
+
+    def init(self: nn.Module, rngs: Any, *args: Any, **kwargs: Any) -> Any:
+        if threading.get_ident() != owner:
+            return original(self, rngs, *args, **kwargs)
+        shapes = jax.eval_shape(lambda r, *a: original(self, r, *a, **kwargs), rngs, *args)
+        leaves = jax.tree_util.tree_leaves(shapes)
+        if any(jax.dtypes.issubdtype(x.dtype, jax.dtypes.extended) for x in leaves):
+            return original(self, rngs, *args, **kwargs)
+        return jax.tree_util.tree_map(_zeros, shapes)
+
+    with _INIT_LOCK:
+        nn.Module.init = init  # type: ignore[method-assign]
+        try:
+            yield
+        finally:
+            nn.Module.init = original  # type: ignore[method-assign]
+
+
 def load_sbx(
     cls: type,
     policy: str,
@@ -116,6 +168,33 @@ def load_sbx(
     and the step count ``num_timesteps`` (the saved model's, which the fresh one would have
     as 0).
 
+    The fresh model is built in :func:`shapes_only_init`: its networks start as zeros of
+    their shapes, and every state of its policy (parameters, batch statistics, target
+    parameters, optimiser states) is then the file's. The file holds no entropy coefficient
+    (SAC's, TQC's and CrossQ's: a state of the model, which only training uses): its
+    logarithm starts at zero, where the default ``ent_coef="auto"`` starts it, whatever start
+    value the model was configured with.
+
+    Parameters
+    ----------
+    cls : type
+        The SBX algorithm class (``sbx.TD3``, ...).
+    policy : str
+        Its policy alias (``"MlpPolicy"``).
+    observation_space, action_space : gymnasium.Space
+        The spaces the model was trained on.
+    policy_kwargs : mapping
+        The saved ``policy_kwargs`` (activation as a flax function).
+    blob : bytes
+        The :data:`STATE_NAME` member of the file.
+    num_timesteps : int
+        The saved model's step count.
+
+    Returns
+    -------
+    model
+        An instance of ``cls``, on CPU, that predicts as the saved model.
+
     Raises
     ------
     ValueError
@@ -123,16 +202,17 @@ def load_sbx(
         arrays of other shapes or dtypes than the model's (another net_arch, another
         algorithm's networks).
     """
-    model = cls(
-        policy,
-        _SpacesEnv(observation_space, action_space),
-        buffer_size=1,
-        learning_starts=0,
-        policy_kwargs=dict(policy_kwargs),
-        device="cpu",
-        verbose=0,
-        seed=0,
-    )
+    with shapes_only_init():  # the states are the file's: no init compiled for them
+        model = cls(
+            policy,
+            _SpacesEnv(observation_space, action_space),
+            buffer_size=1,
+            learning_starts=0,
+            policy_kwargs=dict(policy_kwargs),
+            device="cpu",
+            verbose=0,
+            seed=0,
+        )
     try:
         saved = fs.msgpack_restore(blob)
     except Exception as err:  # msgpack's own errors: one line
