@@ -26,10 +26,17 @@ Two costs of JAX are cut here (``pendubot compare`` pays both for the shipped ``
   :func:`bucket_size` rows. JAX compiles a jitted function anew for every batch shape it meets,
   and a compacted closed loop (``run_closed_loop(compact=True)`` of
   :mod:`agents.evaluation.batch_rollout`) shrinks its batch as starts fall; padded, a
-  batch of any size up to ``2**k`` rows costs at most ``k - 2`` compiles.
+  batch of any size up to ``2**k`` rows costs at most ``k - 2`` compiles. For the shipped TD3,
+  50 batch sizes from 1681 rows down to 89 cost 50 compiles and 6.7 CPU s unpadded, 5 and
+  0.6 CPU s padded.
 - :func:`load_sbx` builds the fresh model while flax's ``Module.init`` only traces
   (:func:`shapes_only_init`): SBX's constructor initialises every network op by op, and JAX
-  compiles each op, for values that the file's states replace right after.
+  compiles each op, for values that the file's states replace right after. Loading the
+  shipped TD3 compiled 59 programs in 5.5 CPU s, now 20 in 1.0 CPU s.
+
+Both measured by ``taskset -c 1 python -m benchmarks.bench_sbx --repeat 2`` (each in a fresh
+interpreter, the median of 2; jax, flax and sbx imported before the clock starts, another
+1.9 CPU s; load average 5.1 on 2 cores).
 """
 
 from __future__ import annotations
@@ -122,8 +129,8 @@ def shapes_only_init() -> Iterator[None]:
     shapes and dtypes the real ``init`` would return, and compiles nothing.
 
     The shapes come from ``jax.eval_shape``, which traces ``init`` without running it; the
-    real ``init`` runs eagerly, op by op, and JAX compiles each op (every op of the actor, the
-    critics and their targets that SBX's constructor builds). Only for a
+    real ``init`` runs eagerly, op by op, and JAX compiles each op (39 of the 59 programs that
+    loading the shipped TD3 compiled: its actor, critics and their targets). Only for a
     model whose every initialised value is overwritten: :func:`load_sbx` builds its fresh
     model in it and restores the file's states over it. Other threads, and an ``init`` whose
     result holds a typed PRNG key (which has no zero), get the real ``init``; one thread at a
@@ -269,9 +276,9 @@ def sbx_action(model: Any, x: np.ndarray) -> np.ndarray:
     TD3's actor, clipped and rescaled to the action space as SBX does.
 
     The jitted predict runs on :func:`bucket_size` ``(N)`` rows, ``x`` followed by rows of
-    zeros, and the first ``N`` actions are returned: JAX compiles it once per batch shape,
-    so a loop whose batch shrinks (a compacted closed loop) compiles it for a few sizes
-    instead of one per size.
+    zeros, and the first ``N`` actions are returned: JAX compiles it once per batch shape
+    (0.13 CPU s for the shipped TD3), so a loop whose batch shrinks (a compacted closed loop)
+    compiles it for a few sizes instead of one per size.
 
     Parameters
     ----------
@@ -291,7 +298,10 @@ def sbx_action(model: Any, x: np.ndarray) -> np.ndarray:
     padding rows do not change the real ones: tested to the bit, whatever their values. The
     padded batch is another batch size than ``N``, though, and XLA's CPU matrix product may
     sum in another order for it: an action can differ from that of an unpadded call by float32
-    rounding (a few units in the last place).
+    rounding. For the shipped TD3 on observations inside the env's box they differed at 70 of
+    the batch sizes 1 to 300, by at most 2.4e-7 (two units in the last place at 1), while a
+    padded row's action was the same in every batch (``python -m benchmarks.bench_sbx``, on an
+    AVX2 CPU).
     Only the deterministic action is padded: a sampled one (``model.predict(x,
     deterministic=False)``, which :class:`agents.policies.sb3_models.SB3Agent` calls directly)
     is drawn for the batch as given, one noise per row, and compiled for each size it meets.
