@@ -36,7 +36,10 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.provenance import module_env, provenance, write_results
+from benchmarks.provenance import ROOT, module_env, provenance, write_results
+
+#: The JAX side's libraries (the provenance records the torch side's).
+JAX_LIBRARIES = ("jax", "jaxlib", "flax", "optax", "sbx-rl")
 
 #: The child's code: one measurement, printed as JSON (``{which}``: load or predict, ``{new}``).
 CHILD = """
@@ -179,7 +182,12 @@ def main() -> None:
     rnd = rounding(args.model)
     print(markdown(rows, sizes, rnd))
     if args.json is not None:
-        data = {"provenance": prov, "model": str(args.model), "sizes": sizes}
+        from importlib.metadata import version
+
+        model = args.model.resolve()
+        name = str(model.relative_to(ROOT)) if model.is_relative_to(ROOT) else str(model)
+        libraries = {lib: version(lib) for lib in JAX_LIBRARIES}
+        data = {"provenance": prov, "jax_versions": libraries, "model": name, "sizes": sizes}
         write_results(args.json, {**data, "rows": rows, "rounding": rnd})
         print(f"wrote {args.json}")
 
