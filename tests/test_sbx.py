@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import subprocess
 import sys
 import threading
 import zipfile
@@ -461,3 +462,26 @@ def test_an_sbx_model_built_in_shapes_only_init_has_zero_networks(algo):
         assert [np.shape(v) for v in leaves] == [
             np.shape(v) for v in jax.tree_util.tree_leaves(b.params)
         ]
+
+
+@pytest.mark.slow
+def test_only_the_sbx_model_file_imports_jax():
+    """Every module of the package but :mod:`agents.policies.sbx_models`, and the SB3 shipped
+    agents loaded, leave jax, flax, optax and sbx unimported: only an SBX agent pays for them
+    (a fresh interpreter, checked on ``sys.modules``)."""
+    code = (
+        "import importlib, pkgutil, sys\n"
+        "import agents, benchmarks, controllers, pendubot_env\n"
+        "for pkg in (agents, benchmarks, controllers, pendubot_env):\n"
+        "    for m in pkgutil.walk_packages(pkg.__path__, pkg.__name__ + '.'):\n"
+        "        if not m.name.endswith(('.sbx_models', '.__main__')):\n"
+        "            importlib.import_module(m.name)\n"
+        "from agents.policies.registry import make_policy\n"
+        "for name in ('shipped:ppo', 'shipped:sac', 'shipped:residual'):\n"
+        "    make_policy(name)\n"
+        "print([m for m in ('jax', 'flax', 'optax', 'sbx') if m in sys.modules])\n"
+        "import agents.policies.sbx_models\n"
+        "print('jax' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split("\n")[:2] == ["[]", "True"], out.stdout + out.stderr
