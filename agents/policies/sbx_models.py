@@ -27,16 +27,16 @@ Two costs of JAX are cut here (``pendubot compare`` pays both for the shipped ``
   and a compacted closed loop (``run_closed_loop(compact=True)`` of
   :mod:`agents.evaluation.batch_rollout`) shrinks its batch as starts fall; padded, a
   batch of any size up to ``2**k`` rows costs at most ``k - 2`` compiles. For the shipped TD3,
-  50 batch sizes from 1681 rows down to 89 cost 50 compiles and 7.3 CPU s unpadded, 5 and
+  50 batch sizes from 1681 rows down to 89 cost 50 compiles and 6.8 CPU s unpadded, 5 and
   0.6 CPU s padded.
 - :func:`load_sbx` builds the fresh model while flax's ``Module.init`` only traces
   (:func:`shapes_only_init`): SBX's constructor initialises every network op by op, and JAX
   compiles each op, for values that the file's states replace right after. Loading the
-  shipped TD3 compiled 59 programs in 5.8 CPU s, now 20 in 1.05 CPU s.
+  shipped TD3 compiled 59 programs in 5.5 CPU s, now 20 in 1.0 CPU s.
 
 Both measured by ``taskset -c 1 python -m benchmarks.bench_sbx --repeat 2`` (each in a fresh
 interpreter, the median of 2; jax, flax and sbx imported before the clock starts, another
-2.0 CPU s; load average 5.0 on 2 cores): ``benchmarks/results/bench_sbx/results.json``.
+1.95 CPU s; load average 7.4 on 2 cores): ``benchmarks/results/bench_sbx/results.json``.
 """
 
 from __future__ import annotations
