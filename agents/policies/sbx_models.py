@@ -277,7 +277,7 @@ def sbx_action(model: Any, x: np.ndarray) -> np.ndarray:
 
     The jitted predict runs on :func:`bucket_size` ``(N)`` rows, ``x`` followed by rows of
     zeros, and the first ``N`` actions are returned: JAX compiles it once per batch shape
-    (0.15 CPU s for the shipped TD3), so a loop whose batch shrinks (a compacted closed loop)
+    (0.14 CPU s for the shipped TD3), so a loop whose batch shrinks (a compacted closed loop)
     compiles it for a few sizes instead of one per size.
 
     Parameters
