@@ -18,13 +18,33 @@ code. :func:`agents.policies.sb3_models.save_agent` writes an SBX model instead 
 :func:`load_sbx` builds a fresh model of the recorded policy keywords on the recorded spaces
 and restores every state into it, refusing a state whose keys, shapes or dtypes differ from
 the fresh model's. This module imports jax and flax: :mod:`agents.policies.sb3_models`
-imports it only for an SBX algorithm.
+imports it only for an SBX algorithm, and no other module of the package imports jax.
+
+Two costs of JAX are cut here (``pendubot compare`` pays both for the shipped ``sbx_td3``):
+
+- :func:`sbx_action` runs the policy's jitted predict on a batch padded to
+  :func:`bucket_size` rows. JAX compiles a jitted function anew for every batch shape it meets,
+  and a compacted closed loop (``run_closed_loop(compact=True)`` of
+  :mod:`agents.evaluation.batch_rollout`) shrinks its batch as starts fall; padded, a
+  batch of any size up to ``2**k`` rows costs at most ``k - 2`` compiles. For the shipped TD3,
+  50 batch sizes from 1681 rows down to 89 cost 50 compiles and 6.8 CPU s unpadded, 5 and
+  0.6 CPU s padded.
+- :func:`load_sbx` builds the fresh model while flax's ``Module.init`` only traces
+  (:func:`shapes_only_init`): SBX's constructor initialises every network op by op, and JAX
+  compiles each op, for values that the file's states replace right after. Loading the
+  shipped TD3 compiled 59 programs in 5.5 CPU s, now 20 in 1.0 CPU s.
+
+Both measured by ``taskset -c 1 python -m benchmarks.bench_sbx --repeat 2`` (each in a fresh
+interpreter, the median of 2; jax, flax and sbx imported before the clock starts, another
+1.95 CPU s; load average 7.4 on 2 cores): ``benchmarks/results/bench_sbx/results.json``.
 """
 
 from __future__ import annotations
 
+import threading
 import zipfile
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +54,17 @@ import gymnasium as gym
 import jax
 import numpy as np
 
-__all__ = ["ACTIVATIONS", "STATE_NAME", "load_sbx", "sbx_action", "state_names", "write_sbx"]
+__all__ = [
+    "ACTIVATIONS",
+    "MIN_BUCKET",
+    "STATE_NAME",
+    "bucket_size",
+    "load_sbx",
+    "sbx_action",
+    "shapes_only_init",
+    "state_names",
+    "write_sbx",
+]
 
 #: The member of the zip that holds the policy's train states.
 STATE_NAME = "sbx_state.msgpack"
@@ -46,6 +76,10 @@ ACTIVATIONS: dict[str, Callable[..., Any]] = {
     "gelu": nn.gelu,
     "leaky_relu": nn.leaky_relu,
 }
+#: The fewest rows :func:`sbx_action` runs the jitted predict on (:func:`bucket_size`).
+MIN_BUCKET = 8
+#: Held while :func:`shapes_only_init` has replaced ``flax.linen.Module.init``.
+_INIT_LOCK = threading.Lock()
 
 
 def state_names(policy: Any) -> list[str]:
@@ -84,6 +118,49 @@ def _leaves(tree: Any) -> list[tuple[tuple[int, ...], str]]:
     return [(np.shape(x), np.asarray(x).dtype.kind) for x in jax.tree_util.tree_leaves(tree)]
 
 
+def _zeros(leaf: jax.ShapeDtypeStruct) -> jax.Array:
+    """A zero array of ``leaf``'s shape and dtype, put on the device (no program compiled)."""
+    return jax.device_put(np.zeros(leaf.shape, leaf.dtype))
+
+
+@contextmanager
+def shapes_only_init() -> Iterator[None]:
+    """A context in which flax's ``Module.init``, called from this thread, returns zeros of the
+    shapes and dtypes the real ``init`` would return, and compiles nothing.
+
+    The shapes come from ``jax.eval_shape``, which traces ``init`` without running it; the
+    real ``init`` runs eagerly, op by op, and JAX compiles each op (39 of the 59 programs that
+    loading the shipped TD3 compiled: its actor, critics and their targets). Only for a
+    model whose every initialised value is overwritten: :func:`load_sbx` builds its fresh
+    model in it and restores the file's states over it. Other threads, and an ``init`` whose
+    result holds a typed PRNG key (which has no zero), get the real ``init``; one thread at a
+    time holds the context (a lock), and ``Module.init`` is put back on leaving it, also on an
+    exception.
+
+    Yields
+    ------
+    None
+    """
+    original = nn.Module.init
+    owner = threading.get_ident()
+
+    def init(self: nn.Module, rngs: Any, *args: Any, **kwargs: Any) -> Any:
+        if threading.get_ident() != owner:
+            return original(self, rngs, *args, **kwargs)
+        shapes = jax.eval_shape(lambda r, *a: original(self, r, *a, **kwargs), rngs, *args)
+        leaves = jax.tree_util.tree_leaves(shapes)
+        if any(jax.dtypes.issubdtype(x.dtype, jax.dtypes.extended) for x in leaves):
+            return original(self, rngs, *args, **kwargs)
+        return jax.tree_util.tree_map(_zeros, shapes)
+
+    with _INIT_LOCK:
+        nn.Module.init = init  # type: ignore[method-assign]
+        try:
+            yield
+        finally:
+            nn.Module.init = original  # type: ignore[method-assign]
+
+
 def load_sbx(
     cls: type,
     policy: str,
@@ -98,6 +175,33 @@ def load_sbx(
     and the step count ``num_timesteps`` (the saved model's, which the fresh one would have
     as 0).
 
+    The fresh model is built in :func:`shapes_only_init`: its networks start as zeros of
+    their shapes, and every state of its policy (parameters, batch statistics, target
+    parameters, optimiser states) is then the file's. The file holds no entropy coefficient
+    (SAC's, TQC's and CrossQ's: a state of the model, which only training uses): its
+    logarithm starts at zero, where the default ``ent_coef="auto"`` starts it, whatever start
+    value the model was configured with.
+
+    Parameters
+    ----------
+    cls : type
+        The SBX algorithm class (``sbx.TD3``, ...).
+    policy : str
+        Its policy alias (``"MlpPolicy"``).
+    observation_space, action_space : gymnasium.Space
+        The spaces the model was trained on.
+    policy_kwargs : mapping
+        The saved ``policy_kwargs`` (activation as a flax function).
+    blob : bytes
+        The :data:`STATE_NAME` member of the file.
+    num_timesteps : int
+        The saved model's step count.
+
+    Returns
+    -------
+    model
+        An instance of ``cls``, on CPU, that predicts as the saved model.
+
     Raises
     ------
     ValueError
@@ -105,16 +209,17 @@ def load_sbx(
         arrays of other shapes or dtypes than the model's (another net_arch, another
         algorithm's networks).
     """
-    model = cls(
-        policy,
-        _SpacesEnv(observation_space, action_space),
-        buffer_size=1,
-        learning_starts=0,
-        policy_kwargs=dict(policy_kwargs),
-        device="cpu",
-        verbose=0,
-        seed=0,
-    )
+    with shapes_only_init():  # the states are the file's: no init compiled for them
+        model = cls(
+            policy,
+            _SpacesEnv(observation_space, action_space),
+            buffer_size=1,
+            learning_starts=0,
+            policy_kwargs=dict(policy_kwargs),
+            device="cpu",
+            verbose=0,
+            seed=0,
+        )
     try:
         saved = fs.msgpack_restore(blob)
     except Exception as err:  # msgpack's own errors: one line
@@ -140,9 +245,73 @@ def load_sbx(
     return model
 
 
+def bucket_size(n: int) -> int:
+    """The number of rows :func:`sbx_action` runs a batch of ``n`` rows at: the next power of
+    two, and at least :data:`MIN_BUCKET`.
+
+    Parameters
+    ----------
+    n : int
+        Rows of the batch, >= 0.
+
+    Returns
+    -------
+    int
+        ``max(MIN_BUCKET, 2**ceil(log2(n)))``: below ``2 n`` rows for ``n > MIN_BUCKET``, and
+        ``k - 2`` sizes for all the batches of up to ``2**k`` rows.
+
+    Raises
+    ------
+    ValueError
+        ``n`` is negative.
+    """
+    if n < 0:
+        raise ValueError(f"a batch has n >= 0 rows, got {n}")
+    return max(MIN_BUCKET, 1 << max(n - 1, 0).bit_length())
+
+
 def sbx_action(model: Any, x: np.ndarray) -> np.ndarray:
     """The SBX policy's deterministic action for a batch ``x`` (N, D): ``predict``'s, the
     squashed mean (SAC, TQC, CrossQ, with CrossQ's batch statistics in evaluation mode) or
-    TD3's actor, clipped and rescaled to the action space as SBX does."""
-    action, _ = model.predict(x, deterministic=True)
-    return np.asarray(action)
+    TD3's actor, clipped and rescaled to the action space as SBX does.
+
+    The jitted predict runs on :func:`bucket_size` ``(N)`` rows, ``x`` followed by rows of
+    zeros, and the first ``N`` actions are returned: JAX compiles it once per batch shape
+    (0.14 CPU s for the shipped TD3), so a loop whose batch shrinks (a compacted closed loop)
+    compiles it for a few sizes instead of one per size.
+
+    Parameters
+    ----------
+    model
+        An SBX model (``sbx.TD3``, ...), as :func:`load_sbx` returns it.
+    x : ndarray, shape (N, D)
+        The policy's inputs (normalised already if the model was trained so), float32.
+
+    Returns
+    -------
+    ndarray, shape (N, action_dim)
+
+    Notes
+    -----
+    The network's rows never mix (a dense layer, an activation; CrossQ's batch
+    renormalisation in evaluation mode uses its running statistics, not the batch's), so the
+    padding rows do not change the real ones: tested to the bit, whatever their values. The
+    padded batch is another batch size than ``N``, though, and XLA's CPU matrix product may
+    sum in another order for it: an action can differ from that of an unpadded call by float32
+    rounding. For the shipped TD3 on observations inside the env's box they differed at 70 of
+    the batch sizes 1 to 300, by at most 2.4e-7 (two units in the last place at 1), while a
+    padded row's action was the same in every batch (``python -m benchmarks.bench_sbx``, on an
+    AVX2 CPU).
+    Only the deterministic action is padded: a sampled one (``model.predict(x,
+    deterministic=False)``, which :class:`agents.policies.sb3_models.SB3Agent` calls directly)
+    is drawn for the batch as given, one noise per row, and compiled for each size it meets.
+    """
+    x = np.asarray(x)
+    n = x.shape[0]
+    size = bucket_size(n)
+    padded = x
+    if size != n:
+        padded = np.zeros((size, *x.shape[1:]), dtype=x.dtype)
+        padded[:n] = x
+    action, _ = model.predict(padded, deterministic=True)
+    return np.asarray(action)[:n]
