@@ -477,7 +477,7 @@ def test_only_the_sbx_model_file_imports_jax():
         "        if not m.name.endswith(('.sbx_models', '.__main__')):\n"
         "            importlib.import_module(m.name)\n"
         "from agents.policies.registry import make_policy\n"
-        "for name in ('shipped:ppo', 'shipped:sac', 'shipped:residual'):\n"
+        "for name in ('shipped:ppo', 'shipped:bc_ppo', 'shipped:residual'):\n"
         "    make_policy(name)\n"
         "print([m for m in ('jax', 'flax', 'optax', 'sbx') if m in sys.modules])\n"
         "import agents.policies.sbx_models\n"
