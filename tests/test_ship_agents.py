@@ -399,7 +399,9 @@ def test_without_the_sbx_extra_compare_skips_the_sbx_agents_with_a_note(
 ):
     assert _run("--sweep", str(sweep), "--algos", "ppo", dest=dest) == 0
     manifest = json.loads((dest / "manifest.json").read_text())
-    manifest["agents"]["sbx_td3"] = {"file": "sbx_td3.zip", "algo": "sbx_td3"}
+    # one SBX agent, whichever the repository ships
+    agents = {k: v for k, v in manifest["agents"].items() if not k.startswith("sbx_")}
+    manifest["agents"] = {**agents, "sbx_td3": {"file": "sbx_td3.zip", "algo": "sbx_td3"}}
     (dest / "manifest.json").write_text(json.dumps(manifest))
     _sbx_file(dest / "sbx_td3.zip", dest / "ppo.zip")
     monkeypatch.setattr(sb3_models, "SHIPPED_DIR", dest)
