@@ -21,7 +21,6 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-import control
 import numpy as np
 from numpy.typing import NDArray
 
@@ -169,6 +168,8 @@ def compute_gains(
         raise ValueError(f"poles must be finite, got {poles}")
     if not np.allclose(np.sort_complex(p), np.sort_complex(p.conj())):
         raise ValueError(f"complex poles must come in conjugate pairs, got {poles}")
+    import control  # here: its import (scipy.signal, scipy.stats, pyplot) is most of a second
+
     A0, B0 = sliding_linearisation(params)
     K = np.asarray(control.acker(A0, B0, p), dtype=np.float64).ravel()
     return SlidingGains(k1=float(K[1]), k2=float(K[0]), k3=float(K[2]))

@@ -97,16 +97,24 @@ def lqr_gain(
     params: PendubotParams,
     weights: tuple[tuple[float, float, float, float], float] = DEFAULT_LQR_WEIGHTS,
 ) -> FloatArray:
-    """LQR state-feedback gain ``K`` (shape (4,)) at upright, ``tau = -K xt`` (python-control)."""
-    import control
+    """LQR state-feedback gain ``K`` (shape (4,)) at upright, ``tau = -K xt``.
+
+    ``K = R^-1 B^T X`` with ``X`` the stabilising solution of the continuous algebraic Riccati
+    equation (``scipy.linalg.solve_continuous_are``): what ``control.lqr`` computes without
+    slycot, the same operations on the same arrays, so the same gain to the bit (tested),
+    without importing python-control (scipy.signal, scipy.stats and pyplot come with it).
+    """
+    from scipy.linalg import solve_continuous_are
 
     q_diag, r = weights
     qd = as_float_array(q_diag, "weights[0]")
     if qd.shape != (4,) or np.any(qd < 0) or not float(r) > 0:
         raise ValueError("weights must be ((4 non-negative floats), R > 0)")
     A, B = jacobian(equilibria(params)["up-up"], 0.0, params)
-    K, _, _ = control.lqr(A, B, np.diag(qd), np.array([[float(r)]]))
-    return np.asarray(K, dtype=np.float64)[0]
+    A, B = np.array(A, ndmin=2, dtype=float), np.array(B, ndmin=2, dtype=float)
+    Q, R = np.array(np.diag(qd), ndmin=2, dtype=float), np.array([[float(r)]])
+    X = solve_continuous_are(A, B, Q, R)
+    return np.asarray(np.linalg.solve(R, B.T @ X), dtype=np.float64)[0]
 
 
 @dataclass(frozen=True)

@@ -119,12 +119,15 @@ def test_tests_import_no_private_names():
 def test_importing_controllers_does_not_import_gymnasium():
     """The controllers need the model, not the env: at run time no gymnasium, no SB3, no
     torch and no compiled task kernel come with them (a fresh interpreter, checked on
-    ``sys.modules``; numba comes with the model's fused multiply-add)."""
+    ``sys.modules``; numba comes with the model's fused multiply-add). Nor python-control
+    (scipy.signal, scipy.stats, pyplot: most of a second), which only computed gains need,
+    not the regulators' LQR gain (``lqr_gain``, scipy's Riccati solver)."""
     code = (
         "import sys, controllers, controllers.policy, controllers.baselines\n"
         "import pendubot_env.model, pendubot_env.params\n"
+        "controllers.baselines.NonlinearRegulator(alpha=0.3)\n"
         "bad = [m for m in ('gymnasium', 'stable_baselines3', 'torch', 'pendubot_env.env',"
-        " 'pendubot_env._kernels.task') if m in sys.modules]\n"
+        " 'pendubot_env._kernels.task', 'control') if m in sys.modules]\n"
         "print(bad)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -5,11 +5,12 @@ from scipy.integrate import solve_ivp
 from controllers.linear_regulator import (
     design_linear_regulator,
     linear_regulator_torque,
+    lqr_gain,
     solve_francis,
 )
 from pendubot_env import PendubotParams
 from pendubot_env.exosystem import exo_matrix
-from pendubot_env.model import jacobian
+from pendubot_env.model import equilibria, jacobian
 
 UP = np.array([np.pi / 2, 0, 0, 0])
 
@@ -27,6 +28,27 @@ def test_lqr_gain_stabilises_the_linearisation(params):
     d = design_linear_regulator(params, 0.3)
     A, B = jacobian(UP, 0.0, params)
     assert np.max(np.linalg.eigvals(A - B @ d.K[None, :]).real) < -0.1
+
+
+@pytest.mark.parametrize(
+    "plant",
+    [
+        PendubotParams(),
+        PendubotParams().scaled(m1=1.2, m2=1.2),
+        PendubotParams().scaled(I1=1.5, I2=1.5),
+        PendubotParams().replace(mu1=0.01, mu2=0.01),
+    ],
+)
+@pytest.mark.parametrize("weights", [((10.0, 10.0, 1.0, 1.0), 1.0), ((1.0, 2.0, 3.0, 0.0), 0.3)])
+def test_lqr_gain_is_python_controls_to_the_bit(plant, weights):
+    """lqr_gain solves the Riccati equation with scipy instead of calling control.lqr (whose
+    import costs most of a second): the same gain, bit for bit, as control.lqr's scipy path,
+    so that the regulators' results do not move (exact equality: the same operations)."""
+    import control
+
+    A, B = jacobian(equilibria(plant)["up-up"], 0.0, plant)
+    K, _, _ = control.lqr(A, B, np.diag(weights[0]), np.array([[weights[1]]]), method="scipy")
+    np.testing.assert_array_equal(lqr_gain(plant, weights), np.asarray(K)[0])
 
 
 def test_tracking_error_vanishes_on_the_linearised_plant(params):
