@@ -4,6 +4,8 @@ one evaluation path for the expert and an SB3 model."""
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 import zipfile
 from pathlib import Path
 
@@ -21,6 +23,7 @@ from agents.evaluation.rollout import rollout
 from agents.evaluation.suite import quick_suite
 from agents.policies.sb3_models import (
     METADATA_NAME,
+    PredictOnlyOptimizer,
     deterministic_action,
     load_agent,
     read_metadata,
@@ -81,6 +84,52 @@ def test_deterministic_action_equals_predict(saved, algo):
     np.testing.assert_array_equal(
         deterministic_action(model, obs), model.predict(obs, deterministic=True)[0]
     )
+
+
+def _same_state(a, b) -> bool:
+    """Two optimiser state dicts equal, tensors by value."""
+    if isinstance(a, th.Tensor) or isinstance(b, th.Tensor):
+        return isinstance(a, th.Tensor) and isinstance(b, th.Tensor) and th.equal(a, b)
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_same_state(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(_same_state(x, y) for x, y in zip(a, b, strict=True))
+    return a == b
+
+
+def test_a_loaded_models_optimiser_keeps_the_saved_state_and_refuses_to_step(tmp_path):
+    """load_agent builds no torch optimiser (its import of torch._dynamo was most of the
+    load): the placeholder holds the saved state as it was (a trained model's Adam moments),
+    gives it back for a save, refuses to step, and the model's policy_kwargs stay the saved
+    ones (no optimiser class in them, so save_agent writes the same metadata)."""
+    model = _model("ppo")
+    model.learn(16)  # one update: Adam's moments are in the state
+    saved_state = model.policy.optimizer.state_dict()
+    assert saved_state["state"], "the optimiser should have stepped"
+    agent = load_agent("ppo", save_agent(model, tmp_path / "ppo", algo="ppo", env_kwargs={}))
+    opt = agent.model.policy.optimizer
+    assert isinstance(opt, PredictOnlyOptimizer)
+    assert _same_state(opt.state_dict(), saved_state)
+    assert not _same_state(opt.state_dict(), {"state": {}, "param_groups": []})
+    for refused in (opt.step, opt.zero_grad):
+        with pytest.raises(RuntimeError, match="only predicts"):
+            refused()
+    assert agent.model.policy_kwargs == {"net_arch": [8, 8], "activation_fn": th.nn.Tanh}
+
+
+def test_loading_a_ppo_model_does_not_import_torch_dynamo(saved):
+    """A fresh interpreter that loads a PPO model and predicts with it has not imported
+    torch._dynamo (1.2 CPU s, which torch's optimiser constructor pulls in)."""
+    _, path = saved["ppo"]
+    code = (
+        "import sys, numpy as np\n"
+        "from agents.policies.sb3_models import load_agent\n"
+        f"agent = load_agent('ppo', {str(path)!r})\n"
+        "agent.predict(np.zeros((3, 6), np.float32) + np.float32(0.1))\n"
+        "print('torch' in sys.modules, 'torch._dynamo' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "True False", out.stdout + out.stderr
 
 
 def test_observation_normalisation_is_applied_to_raw_observations(tmp_path):

@@ -69,6 +69,7 @@ from pendubot_env.params import ExosystemParams, PendubotParams
 __all__ = [
     "ALGOS",
     "METADATA_NAME",
+    "PredictOnlyOptimizer",
     "SB3Agent",
     "env_kwargs_to_json",
     "load_agent",
@@ -609,6 +610,44 @@ def _observation_space(meta: Mapping[str, Any], p: Path) -> Any:
     return _env_space()
 
 
+class PredictOnlyOptimizer:
+    """The optimiser of the policy of a model that :func:`load_agent` loads, which only
+    predicts (its learning rate is 0): it holds the saved optimiser state and refuses to step.
+
+    Building torch's optimiser imports ``torch._dynamo`` (``Optimizer.add_param_group`` is
+    wrapped to disable it), 1.2 CPU s, most of the load of a small MLP model. The saved
+    state (``policy.optimizer.pth``) is kept as read (``state_dict`` returns it, so the model
+    saves the optimiser as it loaded it). To train a saved model further, load it with SB3's
+    own ``load``.
+    """
+
+    def __init__(self, params: Any = None, **kwargs: Any) -> None:
+        del params, kwargs  # nothing to optimise
+        self._state: dict[str, Any] = {}
+
+    def load_state_dict(self, state_dict: Mapping[str, Any], strict: bool = True) -> None:
+        """Keep ``state_dict`` (SB3's loader passes ``strict``, as to a module)."""
+        del strict
+        self._state = dict(state_dict)
+
+    def state_dict(self) -> dict[str, Any]:
+        """The saved state, as loaded."""
+        return self._state
+
+    def zero_grad(self, set_to_none: bool = True) -> None:
+        """Refused: see :meth:`step`."""
+        del set_to_none
+        self.step()
+
+    def step(self, closure: Any = None) -> None:
+        """Refused: a model loaded by :func:`load_agent` only predicts."""
+        del closure
+        raise RuntimeError(
+            "a model loaded by load_agent only predicts (learning rate 0, no optimiser); "
+            "load it with stable-baselines3's own load to train it"
+        )
+
+
 def _custom_objects(
     algo: str, meta: Mapping[str, Any], data: Mapping[str, Any], p: Path
 ) -> dict[str, Any]:
@@ -618,7 +657,10 @@ def _custom_objects(
     obs_space = _observation_space(meta, p)
     known: dict[str, Any] = {
         "policy_class": cls.policy_aliases[ALGORITHMS[algo].policy],
-        "policy_kwargs": policy_kwargs_from_json(meta.get("policy_kwargs", {})),
+        "policy_kwargs": {
+            **policy_kwargs_from_json(meta.get("policy_kwargs", {})),
+            "optimizer_class": PredictOnlyOptimizer,
+        },
         "observation_space": obs_space,
         "action_space": probe.action_space,
         "lr_schedule": lambda _progress: 0.0,
@@ -916,7 +958,10 @@ def _load_model(algo: str, meta: Mapping[str, Any], p: Path) -> BaseAlgorithm:
         with zipfile.ZipFile(p) as archive:
             data = json.loads(archive.read("data"))
         custom = _custom_objects(algo, meta, data, p)
-        return ALGOS[algo].load(p, device="cpu", custom_objects=custom)
+        model = ALGOS[algo].load(p, device="cpu", custom_objects=custom)
+        # the saved keywords, as save_agent records them (the optimiser is the policy's)
+        model.policy_kwargs = policy_kwargs_from_json(meta.get("policy_kwargs", {}))
+        return model
     except pickle.UnpicklingError as err:  # torch.load(weights_only=True) refused a pickle
         raise ValueError(
             f"{p}: its weights hold pickled objects that are not tensors; refusing to unpickle "
