@@ -19,6 +19,7 @@ from agents.evaluation.roa import (
     region_of_attraction,
     simulate_starts,
     wilson_interval,
+    write_maps,
 )
 from agents.evaluation.suite import Suite, quick_suite
 from agents.policies.registry import POLICY_NAMES
@@ -309,6 +310,47 @@ def test_map_figures_keep_their_text_inside(tmp_path: Path, plane: str, panels: 
     maps = [m] * panels
     plot_maps(maps, tmp_path / "m.png", mark=(1.3, 0.2), labels=["bc+dagger (shipped)"] * panels)
     _check_edges_blank(tmp_path / "m.png")
+
+
+def _synthetic_map(policy: str, seed: int, plane: str = "angles", share: float = 0.5) -> RoaMap:
+    """A 7x7 map of random values, no simulation: ``share`` of the starts converge."""
+    rng = np.random.default_rng(seed)
+    rms = 10.0 ** rng.uniform(-5.0, 0.0, size=(7, 7))
+    terminated = rng.uniform(size=(7, 7)) < 0.2
+    converged = ~terminated & (rng.uniform(size=(7, 7)) < share)
+    rms[terminated] = np.nan
+    fixed = (0.0, 0.0) if plane == "angles" else (1.3, 0.2)
+    return RoaMap(policy, np.linspace(0.5, 2.5, 7), np.linspace(-1.0, 1.0, 7), (0.0, 1.0),
+                  converged, terminated, rms, 10.0, 0.01, 2.0, 0.05, 1.0, plane, fixed, 4.0,
+                  np.zeros((7, 7)))  # fmt: skip
+
+
+def test_write_maps_draws_each_map_as_plot_maps_does_to_the_byte(tmp_path: Path) -> None:
+    """write_maps draws the one-map figures into one reused figure while their frame is the
+    same: each PNG is the bytes of plot_maps' new figure for that map, whatever the map
+    before it drew (a boundary, or none where every start converges; another plane, which
+    needs a figure of its own)."""
+    from agents.outputs import OutputDir
+
+    maps = [
+        _synthetic_map("expert", 1),
+        _synthetic_map("zero", 2, share=0.0),  # no boundary: the previous one must go
+        _synthetic_map("first-order-smc", 3, share=0.9),
+        _synthetic_map("block-control", 4, plane="velocities"),
+        _synthetic_map("linear-regulator", 5, plane="velocities", share=0.3),
+        _synthetic_map("nonlinear-regulator", 6),
+    ]
+    target = OutputDir(tmp_path / "out", command="roa")
+    with target:
+        names = write_maps(maps, target)
+    pngs = [n for n in names if n.endswith(".png") and n != "roa_all.png"]
+    assert len(pngs) == len(maps)
+    for m, name in zip(maps, pngs, strict=True):
+        alone = tmp_path / f"alone_{name}"
+        plot_maps([m], alone, mark=(1.3, 0.2), labels=[name[4:-4]])
+        assert (tmp_path / "out" / name).read_bytes() == alone.read_bytes(), name
+    plot_maps(maps, tmp_path / "all.png", mark=(1.3, 0.2), labels=[n[4:-4] for n in pngs])
+    assert (tmp_path / "out" / "roa_all.png").read_bytes() == (tmp_path / "all.png").read_bytes()
 
 
 def _check_edges_blank(path: Path) -> None:

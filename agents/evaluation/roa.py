@@ -611,45 +611,106 @@ def plot_maps(
     ``labels`` titles the panels (default :func:`agents.policies.registry.policy_label`), ``title``
     the figure (default: the first map's conditions), ``cols`` panels per row; the PNG is
     written atomically."""
-    # the object-oriented API draws off-screen without switching the process's backend,
-    # so notebooks keep plotting inline
-    from matplotlib.figure import Figure
-
-    k = len(maps)
-    cols = min(k, check_int(cols, "cols"))
-    rows = math.ceil(k / cols)
-    lines = _title_lines(maps[0], title, 3.8 * cols + 1.0)
-    fig = Figure(figsize=(3.8 * cols + 1.0, 3.4 * rows + 0.4 + _LINE * (len(lines) - 1)))
-    axes = fig.subplots(rows, cols, squeeze=False)
-    cax = _fixed_map_layout(fig, rows, cols, len(lines))
-    im: Any = None
     names = list(labels) if labels is not None else [policy_label(m.policy) for m in maps]
-    for ax, m, label in zip(axes.ravel(), maps, names, strict=False):
-        val = np.log10(np.clip(m.rms_tail, 1e-6, None))
-        val = np.where(m.terminated, np.nan, val)
-        extent = (m.q1[0], m.q1[-1], m.q2[0], m.q2[-1])
-        ax.set_facecolor("0.75")
-        im = ax.imshow(
-            val, origin="lower", extent=extent, aspect="auto", vmin=-5, vmax=0, cmap="viridis"
+    figure = _MapFigure(maps, mark=mark, title=title, cols=cols)
+    figure.draw(maps, names)
+    figure.save(path)
+
+
+class _MapFigure:
+    """The figure of :func:`plot_maps` for ``len(maps)`` panels, which can draw other maps
+    of the same :attr:`frame` again: their values, boundaries and panel titles replace the
+    previous maps', and the rest (axes, ticks, labels, colorbar, title) stays. The same
+    artists in the same order as a new figure's, so the same PNG, byte for byte (tested);
+    building the figure was about a third of a one-map figure's cost.
+    """
+
+    def __init__(
+        self,
+        maps: Sequence[RoaMap],
+        *,
+        mark: tuple[float, float] | None,
+        title: str | None,
+        cols: int,
+    ) -> None:
+        # the object-oriented API draws off-screen without switching the process's backend,
+        # so notebooks keep plotting inline
+        from matplotlib.figure import Figure
+
+        #: what other maps must share with ``maps`` to be drawn in this figure
+        self.frame = _map_frame(maps, title, cols)
+        k = len(maps)
+        cols = min(k, check_int(cols, "cols"))
+        rows = math.ceil(k / cols)
+        lines = _title_lines(maps[0], title, 3.8 * cols + 1.0)
+        self.mark = mark
+        self.lines = lines
+        self.fig = Figure(figsize=(3.8 * cols + 1.0, 3.4 * rows + 0.4 + _LINE * (len(lines) - 1)))
+        self.axes = list(self.fig.subplots(rows, cols, squeeze=False).ravel())
+        self.cax = _fixed_map_layout(self.fig, rows, cols, len(lines))
+        self._images: list[Any] = []
+        self._drawn: list[Any] = []  # the boundaries and stars of the maps now drawn
+
+    def draw(self, maps: Sequence[RoaMap], names: Sequence[str]) -> None:
+        """Draw ``maps`` (of :attr:`frame`), panel titles ``names``."""
+        for artist in self._drawn:
+            artist.remove()
+        self._drawn = []
+        first = not self._images
+        for i, (ax, m, label) in enumerate(zip(self.axes, maps, names, strict=False)):
+            val = np.log10(np.clip(m.rms_tail, 1e-6, None))
+            val = np.where(m.terminated, np.nan, val)
+            if first:
+                extent = (m.q1[0], m.q1[-1], m.q2[0], m.q2[-1])
+                ax.set_facecolor("0.75")
+                im = ax.imshow(
+                    val, origin="lower", extent=extent, aspect="auto", vmin=-5, vmax=0,
+                    cmap="viridis",
+                )  # fmt: skip
+                self._images.append(im)
+            else:
+                self._images[i].set_data(val)
+            if m.converged.any() and not m.converged.all():
+                self._drawn.append(
+                    ax.contour(m.q1, m.q2, m.converged.astype(float), levels=[0.5], colors="w")
+                )
+            if self.mark is not None:
+                self._drawn += ax.plot(*self.mark, marker="*", color="r", ms=10)
+            ax.set_title(f"{label}: {100 * m.fraction:.0f}% converge", fontsize=9)
+            if first and m.plane == "angles":
+                ax.set_xlabel("q1(0) (rad)")
+                ax.set_ylabel("q2(0) (rad)")
+            elif first:
+                ax.set_xlabel(f"dq1(0) (rad/s), at (q1, q2) = {m.fixed}")
+                ax.set_ylabel("dq2(0) (rad/s)")
+        if first:
+            self._finish(len(maps))
+
+    def _finish(self, k: int) -> None:
+        """The parts drawn once: unused panels off, the colorbar and the title."""
+        for ax in self.axes[k:]:
+            ax.axis("off")
+        if self._images:
+            self.fig.colorbar(self._images[-1], cax=self.cax, label="log10 tail RMS error (rad)")
+        self.fig.suptitle(
+            "\n".join(self.lines), fontsize=9, y=1.0 - 0.08 / self.fig.get_figheight(), va="top"
         )
-        if m.converged.any() and not m.converged.all():
-            ax.contour(m.q1, m.q2, m.converged.astype(float), levels=[0.5], colors="w")
-        if mark is not None:
-            ax.plot(*mark, marker="*", color="r", ms=10)
-        ax.set_title(f"{label}: {100 * m.fraction:.0f}% converge", fontsize=9)
-        if m.plane == "angles":
-            ax.set_xlabel("q1(0) (rad)")
-            ax.set_ylabel("q2(0) (rad)")
-        else:
-            ax.set_xlabel(f"dq1(0) (rad/s), at (q1, q2) = {m.fixed}")
-            ax.set_ylabel("dq2(0) (rad/s)")
-    for ax in axes.ravel()[k:]:
-        ax.axis("off")
-    if im is not None:
-        fig.colorbar(im, cax=cax, label="log10 tail RMS error (rad)")
-    fig.suptitle("\n".join(lines), fontsize=9, y=1.0 - 0.08 / fig.get_figheight(), va="top")
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110)
+
+    def save(self, path: str | Path) -> None:
+        """Write the PNG, atomically."""
+        with atomic_path(path) as tmp:
+            self.fig.savefig(tmp, dpi=110)
+
+
+def _map_frame(maps: Sequence[RoaMap], title: str | None, cols: int) -> tuple[Any, ...]:
+    """What :class:`_MapFigure` draws once for ``maps``: the panel count and layout, the
+    title, each panel's plane, axes labels, extent and grid."""
+    panels = tuple(
+        (m.plane, m.fixed, (m.q1[0], m.q1[-1], m.q2[0], m.q2[-1]), m.rms_tail.shape) for m in maps
+    )
+    m0 = maps[0]
+    first = (m0.w0, m0.tau_max, m0.dt, m0.duration, m0.tail, m0.threshold)
+    return (len(maps), cols, title, first, panels)
 
 
 #: :func:`plot_maps`' fixed layout, inches: the margins left (tick labels and y label),
@@ -762,10 +823,14 @@ def write_maps(maps: Sequence[RoaMap], out: OutputDir) -> list[str]:
     """
     labels = policy_labels([m.policy for m in maps])
     names = []
+    figure: _MapFigure | None = None  # one figure for the maps of one frame
     for m, label in zip(maps, labels, strict=True):
         stem = f"roa_{file_stem(label)}"
         m.save(out.register(f"{stem}.npz"))
-        plot_maps([m], out.register(f"{stem}.png"), mark=(1.3, 0.2), labels=[label])
+        if figure is None or figure.frame != _map_frame([m], None, 4):
+            figure = _MapFigure([m], mark=(1.3, 0.2), title=None, cols=4)
+        figure.draw([m], [label])
+        figure.save(out.register(f"{stem}.png"))
         names += [f"{stem}.npz", f"{stem}.png"]
     plot_maps(maps, out.register("roa_all.png"), mark=(1.3, 0.2), labels=labels)
     return [*names, "roa_all.png"]
