@@ -442,6 +442,48 @@ def test_shapes_only_init_gives_zeros_compiles_nothing_and_is_local():
     assert nn.Module.init is original
 
 
+def test_shapes_only_init_gives_a_train_state_a_zero_optimiser_state_and_puts_create_back():
+    """Inside the context, flax's ``TrainState.create`` gives an optimiser state of zeros of
+    the real one's shapes and dtypes (here one that is not zeros: the injected learning rate)
+    and compiles nothing; on leaving, ``create`` is flax's again, whose state is the real one."""
+    import optax
+    from flax.training.train_state import TrainState
+
+    params = {"w": np.ones((3, 4), np.float32), "b": np.ones(4, np.float32)}
+    tx = optax.inject_hyperparams(optax.adam)(learning_rate=0.25)
+    real = TrainState.create(apply_fn=None, params=params, tx=tx).opt_state  # compiled now
+    with _compiles() as names, shapes_only_init():
+        zeros = TrainState.create(apply_fn=None, params=params, tx=tx).opt_state
+    assert names == []
+    assert jax.tree_util.tree_structure(zeros) == jax.tree_util.tree_structure(real)
+    shape = jax.tree_util.tree_map(lambda a: (np.shape(a), np.asarray(a).dtype), real)
+    assert jax.tree_util.tree_map(lambda a: (np.shape(a), np.asarray(a).dtype), zeros) == shape
+    assert all(not np.any(np.asarray(a)) for a in jax.tree_util.tree_leaves(zeros))
+    assert float(real.hyperparams["learning_rate"]) == 0.25  # the real state is not zeros
+    after = TrainState.create(apply_fn=None, params=params, tx=tx).opt_state
+    assert float(after.hyperparams["learning_rate"]) == 0.25
+
+
+def test_a_loaded_models_train_states_outside_the_file_are_initialised_for_real(
+    crossq_file, monkeypatch
+):
+    """The entropy coefficient's train state is the model's, not the policy's, and not in
+    the file: load_sbx initialises its optimiser for real after the shapes-only build. With
+    an optimiser whose state is not zeros (Adam with its learning rate injected, put in place
+    of SBX's Adam for this test), the loaded state holds the real learning rate, not 0."""
+    import optax
+
+    adam = optax.adam
+    monkeypatch.setattr(optax, "adam", optax.inject_hyperparams(adam))
+    path, model = crossq_file
+    loaded = load_agent("sbx_crossq", path).model
+    lr = loaded.ent_coef_state.opt_state.hyperparams["learning_rate"]
+    assert float(lr) == pytest.approx(float(loaded.lr_schedule(1))) and float(lr) > 0
+    np.testing.assert_array_equal(
+        deterministic_action(loaded, OBS), deterministic_action(model, OBS)
+    )
+
+
 @pytest.mark.parametrize("algo", sorted(SBX))
 def test_an_sbx_model_built_in_shapes_only_init_has_zero_networks(algo):
     """What :func:`load_sbx` restores over: every state of the fresh policy (its networks,

@@ -32,7 +32,10 @@ Two costs of JAX are cut here (``pendubot compare`` pays both for the shipped ``
 - :func:`load_sbx` builds the fresh model while flax's ``Module.init`` only traces
   (:func:`shapes_only_init`): SBX's constructor initialises every network op by op, and JAX
   compiles each op, for values that the file's states replace right after. Loading the
-  shipped TD3 compiled 59 programs in 5.5 CPU s, now 20 in 1.0 CPU s.
+  shipped TD3 compiled 59 programs in 5.5 CPU s, now 20 in 1.0 CPU s. The optimiser states
+  of the policy's train states (flax's ``TrainState.create``) are zeros of their shapes too
+  (the shipped CrossQ: 22 programs and 1.16 CPU s, now 10 and 0.64; see
+  :func:`shapes_only_init`).
 
 Both measured by ``taskset -c 1 python -m benchmarks.bench_sbx --repeat 2`` (each in a fresh
 interpreter, the median of 2; jax, flax and sbx imported before the clock starts, another
@@ -53,6 +56,7 @@ import flax.serialization as fs
 import gymnasium as gym
 import jax
 import numpy as np
+from flax.training.train_state import TrainState
 
 __all__ = [
     "ACTIVATIONS",
@@ -126,16 +130,21 @@ def _zeros(leaf: jax.ShapeDtypeStruct) -> jax.Array:
 @contextmanager
 def shapes_only_init() -> Iterator[None]:
     """A context in which flax's ``Module.init``, called from this thread, returns zeros of the
-    shapes and dtypes the real ``init`` would return, and compiles nothing.
+    shapes and dtypes the real ``init`` would return, and compiles nothing; so does the
+    optimiser state of flax's ``TrainState.create`` (``tx.init``, whose zeros JAX compiles
+    per shape: loading the shipped CrossQ compiled 22 programs in 1.16 CPU s, now 10 in 0.64;
+    ``taskset -c 1 python -m benchmarks.bench_sbx --model agents/shipped/sbx_crossq.zip
+    --repeat 2 --sizes 5``, load average 7 on 2 cores).
 
     The shapes come from ``jax.eval_shape``, which traces ``init`` without running it; the
     real ``init`` runs eagerly, op by op, and JAX compiles each op (39 of the 59 programs that
     loading the shipped TD3 compiled: its actor, critics and their targets). Only for a
     model whose every initialised value is overwritten: :func:`load_sbx` builds its fresh
-    model in it and restores the file's states over it. Other threads, and an ``init`` whose
-    result holds a typed PRNG key (which has no zero), get the real ``init``; one thread at a
-    time holds the context (a lock), and ``Module.init`` is put back on leaving it, also on an
-    exception.
+    model in it and restores the file's states over it (and initialises the optimiser of the
+    model's other train states for real). Other threads, and an ``init`` or ``create`` whose
+    result holds a typed PRNG key (which has no zero), get the real ones; one thread at a
+    time holds the context (a lock), and ``Module.init`` and ``TrainState.create`` are put
+    back on leaving it, also on an exception.
 
     Yields
     ------
@@ -153,12 +162,30 @@ def shapes_only_init() -> Iterator[None]:
             return original(self, rngs, *args, **kwargs)
         return jax.tree_util.tree_map(_zeros, shapes)
 
+    create = TrainState.__dict__["create"]  # the classmethod itself
+    real_create = create.__func__
+
+    def shapes_only_create(cls: type, *, apply_fn: Any, params: Any, tx: Any, **kwargs: Any) -> Any:
+        def real(p: Any) -> Any:
+            return real_create(cls, apply_fn=apply_fn, params=p, tx=tx, **kwargs)
+
+        if threading.get_ident() != owner:
+            return real(params)
+        shapes = jax.eval_shape(lambda p: real(p).opt_state, params)
+        leaves = jax.tree_util.tree_leaves(shapes)
+        if any(jax.dtypes.issubdtype(x.dtype, jax.dtypes.extended) for x in leaves):
+            return real(params)
+        opt_state = jax.tree_util.tree_map(_zeros, shapes)
+        return cls(step=0, apply_fn=apply_fn, params=params, tx=tx, opt_state=opt_state, **kwargs)
+
     with _INIT_LOCK:
         nn.Module.init = init  # type: ignore[method-assign]
+        TrainState.create = classmethod(shapes_only_create)  # type: ignore[assignment]
         try:
             yield
         finally:
             nn.Module.init = original  # type: ignore[method-assign]
+            TrainState.create = create  # type: ignore[method-assign]
 
 
 def load_sbx(
@@ -241,6 +268,10 @@ def load_sbx(
                 f"(another net_arch or algorithm?)"
             )
         setattr(model.policy, name, restored)
+    for name in state_names(model):  # not in the file (the entropy coefficient's): for real
+        state = getattr(model, name)
+        if isinstance(state, TrainState):
+            setattr(model, name, state.replace(opt_state=state.tx.init(state.params)))
     model.num_timesteps = int(num_timesteps)
     return model
 
