@@ -153,6 +153,7 @@ WHERE: dict[str, str] = {
     "rl-tune-trials": "docs/rl.md",
     "rl-tuned-vs-default": "docs/rl.md",
     "rl-sweep": "docs/rl.md",
+    "sweep-cost": "docs/sweep.md",
     "rl-survival": "docs/rl.md",
 }
 assert WHERE.keys() == TABLES.keys() | SLOW_TABLES.keys() | RESULTS_TABLES.keys(), (

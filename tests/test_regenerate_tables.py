@@ -20,6 +20,7 @@ from benchmarks import provenance as bp
 from benchmarks import regenerate_docs as rd
 from benchmarks.tables import notebooks, performance
 from benchmarks.tables import rl as rl_tables
+from benchmarks.tables import sweep as sweep_tables
 from benchmarks.tables.common import PENDING, PROVENANCE, pending_line, provenance_line
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -460,6 +461,35 @@ def _sweep_job(root: Path, seed: int, nominal: float) -> None:
            {"status": "complete", "algo": "ppo", "seed": seed, "curve": [rec], "final": rec,
             "best": rec, "env_steps": 1000, "wall_time": 6.0,
             "suite": {"suite": "test-only", "final": cats, "best": cats}})  # fmt: skip
+
+
+def test_the_cost_table_sums_the_complete_jobs_wall_time_into_core_hours(tmp_path):
+    """sweep-cost: per grid and algorithm, the complete jobs of sweep.json's (an incomplete
+    or failed result and a job with no result do not count), the median and range of their
+    wall times in minutes, and their sum in core-hours; the total row adds the grids."""
+    root = tmp_path
+    _write(root, "benchmarks/results/sweep/standard/sweep.json",
+           {"jobs": {"ppo": [0, 1, 2, 3], "sac": [0]}})  # fmt: skip
+    _write(root, "benchmarks/results/sweep/other/sweep.json", {"jobs": {"ppo": [0]}})
+    for seed, wall in ((0, 600.0), (1, 1800.0), (2, 3600.0)):
+        _write(root, f"benchmarks/results/sweep/standard/ppo/s{seed}/result.json",
+               {"status": "complete", "wall_time": wall, "env_steps": 4096})  # fmt: skip
+    _write(root, "benchmarks/results/sweep/standard/sac/s0/result.json",
+           {"status": "failed", "wall_time": 99.0, "env_steps": 10})  # fmt: skip
+    _write(root, "benchmarks/results/sweep/other/ppo/s0/result.json",
+           {"status": "complete", "wall_time": 7200.0, "env_steps": 8192})  # fmt: skip
+    text = sweep_tables.cost_block(root)
+    # (600 + 1800 + 3600) s = 1.67 h; median 30 min, range 10-60 min; "standard" comes first
+    assert "| standard | ppo | 3 of 4 | 4,096 | 30 (10-60) | 1.67 |" in text
+    assert "| standard | sac | 0 of 1 | - | - | 0.00 |" in text
+    assert "| other | ppo | 1 of 1 | 8,192 | 120 (120-120) | 2.00 |" in text
+    assert text.index("| standard | ppo") < text.index("| other | ppo")
+    assert "| all | | 4 of 6 | | | 3.7 |" in text
+    # an even count's median is the mean of the middle two
+    _write(root, "benchmarks/results/sweep/standard/ppo/s3/result.json",
+           {"status": "complete", "wall_time": 4200.0, "env_steps": 4096})  # fmt: skip
+    assert "| standard | ppo | 4 of 4 | 4,096 | 45 (10-70) |" in sweep_tables.cost_block(root)
+    assert "No sweep results" in sweep_tables.cost_block(tmp_path / "empty")
 
 
 @pytest.mark.slow  # three reports of 50,000 resamples with a figure

@@ -148,7 +148,87 @@ def readme_block(root: Path) -> str:
     return block(root, up=".")
 
 
+def cost_rows(root: Path) -> list[dict[str, Any]]:
+    """What the committed grids cost, from their complete jobs' ``result.json``: per grid and
+    algorithm, the jobs complete of those of ``sweep.json``, the env-steps per job, the
+    training wall time per job (``wall_time``: summed over a resumed job's sessions) and its
+    sum in core-hours (each job trains on one core)."""
+    rows = []
+    for d in sweep_dirs(root):
+        grid = json.loads((d / "sweep.json").read_text())
+        for algo, seeds in grid["jobs"].items():
+            done = []
+            for seed in seeds:
+                path = d / algo / f"s{seed}" / "result.json"
+                if path.is_file():
+                    res = json.loads(path.read_text())
+                    if res.get("status") == "complete":
+                        done.append(res)
+            walls = sorted(float(r["wall_time"]) for r in done)
+            steps = sorted({int(r["env_steps"]) for r in done})
+            rows.append(
+                {
+                    "grid": d.name,
+                    "algo": algo,
+                    "jobs": len(seeds),
+                    "complete": len(done),
+                    "env_steps": steps,
+                    "walls": walls,
+                    "core_hours": sum(walls) / 3600.0,
+                }
+            )
+    return rows
+
+
+def _minutes(walls: list[float]) -> str:
+    if not walls:
+        return "-"
+    lo, hi = walls[0] / 60.0, walls[-1] / 60.0
+    mid = (
+        walls[len(walls) // 2] / 60.0
+        if len(walls) % 2
+        else ((walls[len(walls) // 2 - 1] + walls[len(walls) // 2]) / 120.0)
+    )
+    return f"{mid:.0f} ({lo:.0f}-{hi:.0f})"
+
+
+def cost_block(root: Path) -> str:
+    """The table of ``docs/sweep.md``'s cost section: :func:`cost_rows` with a total."""
+    rows = cost_rows(root)
+    if not rows:
+        return f"*No sweep results are committed yet under `{SWEEP_ROOT}/`.*"
+    lines = [
+        f"*From the committed `result.json` files under `{SWEEP_ROOT}/` (by `{REGENERATE}`): "
+        "each complete job's training wall time, on one core of the 2-core development "
+        "machine, most of them while other work shared it.*",
+        "",
+        "| grid | algorithm | jobs complete | env-steps per job | wall per job, min: median "
+        "(range) | core-hours |",
+        "|---|---|---:|---:|---:|---:|",
+    ]
+    for r in rows:
+        steps = ", ".join(f"{s:,}" for s in r["env_steps"]) or "-"
+        lines.append(
+            f"| {r['grid']} | {r['algo']} | {r['complete']} of {r['jobs']} | {steps} | "
+            f"{_minutes(r['walls'])} | {r['core_hours']:.2f} |"
+        )
+    done = sum(r["complete"] for r in rows)
+    jobs = sum(r["jobs"] for r in rows)
+    total = sum(r["core_hours"] for r in rows)
+    lines.append(f"| all | | {done} of {jobs} | | | {total:.1f} |")
+    return "\n".join(lines)
+
+
+def _no_files(root: Path) -> list[str]:
+    return []
+
+
+def _nothing(root: Path) -> None:
+    return None
+
+
 RESULTS_TABLES: dict[str, ResultsTable] = {
     "rl-sweep": ResultsTable(block=block, stale=stale, write=write),
     "readme-sweep": ResultsTable(block=readme_block, stale=stale, write=write),
+    "sweep-cost": ResultsTable(block=cost_block, stale=_no_files, write=_nothing),
 }
