@@ -35,7 +35,13 @@ from agents.policies.sb3_models import (
     save_agent,
 )
 from agents.policies.sbx_models import bucket_size, sbx_action, shapes_only_init, state_names
-from agents.rl.config import TrainOptions, load_hyperparams, update_to_data
+from agents.rl.config import (
+    HYPERPARAMS_DIR,
+    TrainOptions,
+    load_hyperparams,
+    read_config,
+    update_to_data,
+)
 from agents.rl.train import TrainingInterrupted, train
 from agents.rl.vec_env import PendubotSB3VecEnv
 
@@ -119,6 +125,21 @@ def test_an_sbx_entry_has_its_twins_values_but_gsde(algo):
         assert hp["policy_kwargs"] == ref_pk
         for key in differ:
             assert "SBX" in sources[key]  # the comment says why
+
+
+@pytest.mark.parametrize("twin", ["sac", "tqc", "crossq"])
+def test_the_sb3_as_sbx_variant_gives_the_sb3_entry_its_sbx_twins_values(twin):
+    """agents/hyperparams/variants/ALGO_as_sbx.yml makes the two back-ends train one entry
+    (the SB3-against-SBX grid of docs/rl.md): with it the SB3 v2 entry's hyperparameters are
+    the SBX entry's, key for key; without it they differ (gSDE)."""
+    variant = read_config(HYPERPARAMS_DIR / "variants" / f"{twin}_as_sbx.yml")
+    sbx_hp, _ = load_hyperparams(f"sbx_{twin}")
+    plain, _ = load_hyperparams(twin)
+    assert plain != sbx_hp
+    hp, sources = load_hyperparams(twin, overrides=variant)
+    assert hp == sbx_hp
+    assert set(variant) == {"use_sde", "policy_kwargs"}
+    assert all(sources[k] == "--config" for k in variant)
 
 
 def test_the_update_to_data_ratio_is_gradient_steps_per_transition():
