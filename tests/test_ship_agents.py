@@ -354,8 +354,17 @@ def test_an_sbx_algorithm_retires_the_comparisons_entry_of_its_sb3_twin_only():
 
 @pytest.fixture
 def shipped_here(monkeypatch, sbx_fixture, tmp_path, dest, level) -> Path:
-    """``dest`` with the fixture's PPO and SBX TD3 shipped, as the package's shipped agents."""
+    """``dest`` with the fixture's PPO and SBX TD3 shipped, as the package's shipped agents;
+    before, ``dest`` also held comparison entries (no sweep record) of the SB3 TD3 and SAC,
+    as the package's did before their SBX twins were shipped (copies of its PPO file: they
+    are never loaded)."""
     sweep = Path(shutil.copytree(sbx_fixture, tmp_path / "sweep"))
+    manifest = json.loads((dest / "manifest.json").read_text())
+    for twin in ("td3", "sac"):
+        shutil.copyfile(dest / "ppo.zip", dest / f"{twin}.zip")
+        entry = {k: v for k, v in manifest["agents"]["bc"].items() if k != "sweep"}
+        manifest["agents"][twin] = {**entry, "file": f"{twin}.zip", "algo": twin}
+    (dest / "manifest.json").write_text(json.dumps(manifest))
     argv = ["--sweep", str(sweep), "--algos", "ppo,sbx_td3", "--allow-incomplete", "sbx_td3"]
     assert _run(*argv, dest=dest) == 0
     monkeypatch.setattr(sb3_models, "SHIPPED_DIR", dest)
@@ -368,6 +377,7 @@ def test_an_sbx_agent_replaces_its_sb3_twin_and_the_shipped_files_load_and_act(s
     manifest = json.loads((shipped_here / "manifest.json").read_text())["agents"]
     assert "td3" not in manifest and not (shipped_here / "td3.zip").exists()  # retired
     assert "sac" in manifest and (shipped_here / "sac.zip").is_file()  # its twin not shipped
+    assert manifest["sac"]["algo"] == "sac"
     e = manifest["sbx_td3"]
     # of the 2 complete seeds (0.1 and 0.4), the better middle one: s1
     assert e["seed"] == 1 and e["file"] == "sbx_td3.zip"
