@@ -204,15 +204,16 @@ def read_grid(sweep_dir: Path) -> dict[str, Any]:
 
 
 def _not_complete(run: Path) -> str | None:
-    """Why the job in ``run`` is not complete (None if it is)."""
+    """Why the job in ``run`` is not complete (None if it is). A complete job is ranked by
+    its ``result.json`` alone: only the seed that is shipped needs its ``model.zip``
+    (:func:`_select_one`), so a grid whose other run directories kept only their committed
+    results still ships."""
     res = read_results(run)
     if res is None:
         return "running or not started (no result.json)"
     if res.get("status") != "complete":
         error = str(res.get("error") or "").splitlines()[:1]
         return str(res.get("status")) + (f" ({error[0]})" if error else "")
-    if not (run / "model.zip").is_file():
-        return "complete but no model.zip"
     return None
 
 
@@ -261,7 +262,15 @@ def _select_one(sweep_dir: Path, algo: str, seeds: Sequence[int], partial: bool)
     if len(versions) > 1:
         raise UsageError(f"{algo}: its results were scored on suite versions {versions}")
     ranking = tuple(sorted(scores, key=rank_key))
-    return Selection(algo, tuple(int(s) for s in seeds), tuple(missing), ranking)
+    sel = Selection(algo, tuple(int(s) for s in seeds), tuple(missing), ranking)
+    model = sweep_dir / algo / f"s{sel.chosen.seed}" / "model.zip"
+    if not model.is_file():
+        raise UsageError(
+            f"{algo}: the median seed s{sel.chosen.seed} (rank {sel.rank} of {len(ranking)}) "
+            f"has no model.zip in {model.parent}: ship on the machine that ran it, or run that "
+            "seed again"
+        )
+    return sel
 
 
 def select(

@@ -214,6 +214,23 @@ def test_an_incomplete_grid_is_refused_in_one_line_and_nothing_is_written(sweep,
     assert _digest(dest) == before
 
 
+def test_only_the_shipped_seeds_model_file_is_needed(sweep, dest, level, capsys):
+    """The ranking reads result.json alone: a grid whose other seeds kept only their results
+    (the committed files) ships the median seed; without the median seed's model.zip the
+    command is one line and exit 2, and nothing is written."""
+    for seed in (0, 1, 2, 3):  # the median of the fixture's PPO seeds is s4
+        (sweep / "ppo" / f"s{seed}" / "model.zip").unlink()
+    assert _run("--sweep", str(sweep), "--algos", "ppo", dest=dest) == 0
+    entry = json.loads((dest / "manifest.json").read_text())["agents"]["ppo"]
+    assert entry["seed"] == 4 and entry["sweep"]["not_complete"] == []
+    (sweep / "ppo" / "s4" / "model.zip").unlink()
+    before = _digest(dest)
+    assert _run("--sweep", str(sweep), "--algos", "ppo", dest=dest) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "the median seed s4 (rank 3 of 5) has no model.zip" in err[0], err
+    assert _digest(dest) == before
+
+
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
