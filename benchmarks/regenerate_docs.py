@@ -154,6 +154,7 @@ WHERE: dict[str, str] = {
     "rl-tuned-vs-default": "docs/rl.md",
     "rl-sweep": "docs/rl.md",
     "sweep-cost": "docs/sweep.md",
+    "rl-sb3-vs-sbx": "docs/rl.md",
     "rl-survival": "docs/rl.md",
 }
 assert WHERE.keys() == TABLES.keys() | SLOW_TABLES.keys() | RESULTS_TABLES.keys(), (

@@ -492,6 +492,42 @@ def test_the_cost_table_sums_the_complete_jobs_wall_time_into_core_hours(tmp_pat
     assert "No sweep results" in sweep_tables.cost_block(tmp_path / "empty")
 
 
+def _curve_job(root: Path, rel: str, returns: dict[int, float], status: str = "complete") -> None:
+    """A job whose learning curve has a held-out ``mean_return`` at each env-step given."""
+    curve = [{"env_steps": s, "wall_time": s / 100, "success_rate": 0.0, "mean_return": r,
+              "rms_error_median": 0.1} for s, r in returns.items()]  # fmt: skip
+    _write(root, f"benchmarks/results/sweep/{rel}/result.json",
+           {"status": status, "env_steps": max(returns), "wall_time": max(returns) / 100,
+            "curve": curve})  # fmt: skip
+
+
+def test_the_sb3_against_sbx_table_reads_the_sbx_runs_at_the_sb3_runs_budget(tmp_path):
+    """rl-sb3-vs-sbx: per algorithm of the sb3-vs-sbx grid, its complete SB3 runs at 1e5
+    env-steps against the standard grid's sbx_ALGO runs read at 1e5 of their longer curves
+    (not at their end); a failed job does not count; an algorithm without SBX runs shows
+    missing."""
+    root = tmp_path
+    assert "No SB3 runs" in sweep_tables.sb3_vs_sbx_block(root)
+    _write(root, "benchmarks/results/sweep/sb3-vs-sbx/sweep.json",
+           {"jobs": {"td3": [0, 1, 2], "sac": [0]}})  # fmt: skip
+    _curve_job(root, "sb3-vs-sbx/td3/s0", {50_000: 1.0, 100_000: 10.0})
+    _curve_job(root, "sb3-vs-sbx/td3/s1", {50_000: 1.0, 100_000: 20.0})
+    _curve_job(root, "sb3-vs-sbx/td3/s2", {100_000: 999.0}, status="failed")
+    for seed, at_1e5 in ((0, 30.0), (1, 40.0)):
+        _curve_job(root, f"standard/sbx_td3/s{seed}",
+                   {50_000: 1.0, 100_000: at_1e5, 1_000_000: 5000.0})  # fmt: skip
+    rows = {(r["algo"], r["backend"]): r for r in sweep_tables.sb3_vs_sbx_rows(root, reps=200)}
+    sb3, sbx = rows["td3", "SB3 (torch)"], rows["td3", "SBX (JAX)"]
+    assert sb3["runs"] == 2 and sbx["runs"] == 2
+    # the IQM of two runs is their mean
+    assert sb3["cells"]["mean_return"]["iqm"] == pytest.approx(15.0)
+    assert sbx["cells"]["mean_return"]["iqm"] == pytest.approx(35.0)  # at 1e5, not 5000
+    assert rows["sac", "SBX (JAX)"]["runs"] == 0
+    block = sweep_tables.sb3_vs_sbx_block(root)
+    assert "| td3 | SBX (JAX) | 2 | 0.00 [0.00, 0.00] | 35 [30, 40] |" in block
+    assert "| sac | SB3 (torch) | 0 | missing | missing |" in block
+
+
 @pytest.mark.slow  # three reports of 50,000 resamples with a figure
 def test_the_sweep_section_follows_the_committed_results_and_check_fails_when_stale(
     tmp_path, capsys

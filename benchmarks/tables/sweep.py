@@ -219,6 +219,75 @@ def cost_block(root: Path) -> str:
     return "\n".join(lines)
 
 
+#: the grid of the SB3 runs of the SB3-against-SBX measurement, and the point it compares at
+SB3_VS_SBX = "sb3-vs-sbx"
+SB3_VS_SBX_STEPS = 100_000
+
+
+def _complete(run_dirs: list[Path]) -> list[dict[str, Any]]:
+    out = []
+    for d in run_dirs:
+        path = d / "result.json"
+        if path.is_file():
+            res = json.loads(path.read_text())
+            if res.get("status") == "complete":
+                out.append(res)
+    return out
+
+
+def sb3_vs_sbx_rows(root: Path, reps: int = 50_000) -> list[dict[str, Any]]:
+    """Per SBX twin of an algorithm the SB3 grid ``sb3-vs-sbx`` ran: the SB3 runs (their final
+    evaluation, at :data:`SB3_VS_SBX_STEPS`) and the standard grid's SBX runs read at the same
+    point of their learning curves; held-out success rate and mean return, IQM [95 % CI]
+    (:func:`agents.rl.sweep_report.score_table`, the report's statistics)."""
+    from agents.rl.sweep_report import budget_scores, score_table
+
+    base = root / SWEEP_ROOT
+    grid_file = base / SB3_VS_SBX / "sweep.json"
+    if not grid_file.is_file():
+        return []
+    grid = json.loads(grid_file.read_text())
+    scores = [s for s in budget_scores("steps", SB3_VS_SBX_STEPS) if s.metric != "rms_error_median"]
+    rows = []
+    for algo, seeds in grid["jobs"].items():
+        arms = {
+            "SB3 (torch)": _complete([base / SB3_VS_SBX / algo / f"s{s}" for s in seeds]),
+            "SBX (JAX)": _complete(sorted((base / FIRST / f"sbx_{algo}").glob("s*"))),
+        }
+        for backend, results in arms.items():
+            cells = {
+                r["metric"]: r for r in score_table({backend: results}, scores=scores, reps=reps)
+            }
+            rows.append({"algo": algo, "backend": backend, "runs": len(results), "cells": cells})
+    return rows
+
+
+def sb3_vs_sbx_block(root: Path) -> str:
+    """The table of ``docs/rl.md``'s SBX section: :func:`sb3_vs_sbx_rows`."""
+    from agents.rl.sweep_report import _ci_cell
+
+    rows = sb3_vs_sbx_rows(root)
+    if not rows:
+        return f"*No SB3 runs are committed yet under `{SWEEP_ROOT}/{SB3_VS_SBX}/`.*"
+    lines = [
+        f"*From the committed results of `{SWEEP_ROOT}/{SB3_VS_SBX}/` (SB3) and "
+        f"`{SWEEP_ROOT}/{FIRST}/` (SBX, read at {SB3_VS_SBX_STEPS:,} env-steps of its learning "
+        f"curves), by `{REGENERATE}`: held-out evaluation (8 starts of 30 s), IQM over runs "
+        "[95 % stratified-bootstrap CI, 50,000 resamples].*",
+        "",
+        f"| algorithm | back-end | runs | held-out success at {SB3_VS_SBX_STEPS:,} env-steps "
+        "| held-out return |",
+        "|---|---|---|---|---|",
+    ]
+    for r in rows:
+        c = r["cells"]
+        lines.append(
+            f"| {r['algo']} | {r['backend']} | {r['runs']} | {_ci_cell(c['success_rate'])} | "
+            f"{_ci_cell(c['mean_return'])} |"
+        )
+    return "\n".join(lines)
+
+
 def _no_files(root: Path) -> list[str]:
     return []
 
@@ -231,4 +300,5 @@ RESULTS_TABLES: dict[str, ResultsTable] = {
     "rl-sweep": ResultsTable(block=block, stale=stale, write=write),
     "readme-sweep": ResultsTable(block=readme_block, stale=stale, write=write),
     "sweep-cost": ResultsTable(block=cost_block, stale=_no_files, write=_nothing),
+    "rl-sb3-vs-sbx": ResultsTable(block=sb3_vs_sbx_block, stale=_no_files, write=_nothing),
 }
