@@ -148,6 +148,17 @@ def readme_block(root: Path) -> str:
     return block(root, up=".")
 
 
+def _complete(run_dirs: list[Path]) -> list[dict[str, Any]]:
+    out = []
+    for d in run_dirs:
+        path = d / "result.json"
+        if path.is_file():
+            res = json.loads(path.read_text())
+            if res.get("status") == "complete":
+                out.append(res)
+    return out
+
+
 def cost_rows(root: Path) -> list[dict[str, Any]]:
     """What the committed grids cost, from their complete jobs' ``result.json``: per grid and
     algorithm, the jobs complete of those of ``sweep.json``, the env-steps per job, the
@@ -157,13 +168,7 @@ def cost_rows(root: Path) -> list[dict[str, Any]]:
     for d in sweep_dirs(root):
         grid = json.loads((d / "sweep.json").read_text())
         for algo, seeds in grid["jobs"].items():
-            done = []
-            for seed in seeds:
-                path = d / algo / f"s{seed}" / "result.json"
-                if path.is_file():
-                    res = json.loads(path.read_text())
-                    if res.get("status") == "complete":
-                        done.append(res)
+            done = _complete([d / algo / f"s{seed}" for seed in seeds])
             walls = sorted(float(r["wall_time"]) for r in done)
             steps = sorted({int(r["env_steps"]) for r in done})
             rows.append(
@@ -222,17 +227,6 @@ def cost_block(root: Path) -> str:
 #: the grid of the SB3 runs of the SB3-against-SBX measurement, and the point it compares at
 SB3_VS_SBX = "sb3-vs-sbx"
 SB3_VS_SBX_STEPS = 100_000
-
-
-def _complete(run_dirs: list[Path]) -> list[dict[str, Any]]:
-    out = []
-    for d in run_dirs:
-        path = d / "result.json"
-        if path.is_file():
-            res = json.loads(path.read_text())
-            if res.get("status") == "complete":
-                out.append(res)
-    return out
 
 
 def sb3_vs_sbx_rows(root: Path, reps: int = 50_000) -> list[dict[str, Any]]:
