@@ -738,7 +738,7 @@ def _num(v: Any, metric: str) -> str:
     return _sig(v, 3 if "rms" in metric else 4)
 
 
-def _ci_cell(row: Mapping[str, Any] | None, key: str = "iqm") -> str:
+def ci_cell(row: Mapping[str, Any] | None, key: str = "iqm") -> str:
     """``IQM [low, high]``, with the runs it is of when some runs have no value."""
     if row is None or (key == "iqm" and not row["runs"]):
         return "missing"
@@ -775,7 +775,7 @@ def main_table(report: Mapping[str, Any]) -> str:
     for arm in report["arms"]:
         for cp in CHECKPOINTS:
             cells = [
-                _ci_cell(idx.get((arm["label"], s, cp, _metric(cat, k))))
+                ci_cell(idx.get((arm["label"], s, cp, _metric(cat, k))))
                 for s, cat, k, _ in MAIN_COLUMNS
             ]
             lines.append(
@@ -817,7 +817,7 @@ def budget_table(report: Mapping[str, Any], checkpoint: str) -> str:
         runs = by["success_rate"]["runs"] if by else 0
         read = span.get(arm["label"])
         where = "-" if not read else " to ".join(dict.fromkeys(_sig(v, 4) for v in read))
-        cells = [_ci_cell(by.get(k)) for k in ("success_rate", "mean_return", "rms_error_median")]
+        cells = [ci_cell(by.get(k)) for k in ("success_rate", "mean_return", "rms_error_median")]
         lines.append(
             f"| {arm['label']} | {runs} of {arm['runs']} | " + " | ".join(cells) + f" | {where} |"
         )
@@ -891,7 +891,7 @@ def _long_tables(report: Mapping[str, Any]) -> list[str]:
     ]
     lines += [
         f"| {r['algo']} | {r['section']} | {_model(r)} | {r['label']} | {r['runs']} | "
-        f"{_ci_cell(r)} |"
+        f"{ci_cell(r)} |"
         for r in report["scores"]
     ]
     return lines

@@ -258,7 +258,7 @@ def sb3_vs_sbx_rows(root: Path, reps: int = 50_000) -> list[dict[str, Any]]:
 
 def sb3_vs_sbx_block(root: Path) -> str:
     """The table of ``docs/rl.md``'s SBX section: :func:`sb3_vs_sbx_rows`."""
-    from agents.rl.sweep_report import _ci_cell
+    from agents.rl.sweep_report import ci_cell
 
     rows = sb3_vs_sbx_rows(root)
     if not rows:
@@ -276,8 +276,8 @@ def sb3_vs_sbx_block(root: Path) -> str:
     for r in rows:
         c = r["cells"]
         lines.append(
-            f"| {r['algo']} | {r['backend']} | {r['runs']} | {_ci_cell(c['success_rate'])} | "
-            f"{_ci_cell(c['mean_return'])} |"
+            f"| {r['algo']} | {r['backend']} | {r['runs']} | {ci_cell(c['success_rate'])} | "
+            f"{ci_cell(c['mean_return'])} |"
         )
     return "\n".join(lines)
 
