@@ -19,6 +19,7 @@ the others in alphabetical order; the probability of improvement is over the fir
 from __future__ import annotations
 
 import json
+import statistics
 from pathlib import Path
 from typing import Any
 
@@ -149,14 +150,11 @@ def readme_block(root: Path) -> str:
 
 
 def _complete(run_dirs: list[Path]) -> list[dict[str, Any]]:
-    out = []
-    for d in run_dirs:
-        path = d / "result.json"
-        if path.is_file():
-            res = json.loads(path.read_text())
-            if res.get("status") == "complete":
-                out.append(res)
-    return out
+    """The ``result.json`` of the jobs in ``run_dirs`` that are complete."""
+    from agents.rl.sweep import read_results
+
+    results = (read_results(d) for d in run_dirs)
+    return [r for r in results if r is not None and r.get("status") == "complete"]
 
 
 def cost_rows(root: Path) -> list[dict[str, Any]]:
@@ -164,10 +162,11 @@ def cost_rows(root: Path) -> list[dict[str, Any]]:
     algorithm, the jobs complete of those of ``sweep.json``, the env-steps per job, the
     training wall time per job (``wall_time``: summed over a resumed job's sessions) and its
     sum in core-hours (each job trains on one core)."""
+    from agents.rl.sweep import grid_jobs
+
     rows = []
     for d in sweep_dirs(root):
-        grid = json.loads((d / "sweep.json").read_text())
-        for algo, seeds in grid["jobs"].items():
+        for algo, seeds in grid_jobs(json.loads((d / "sweep.json").read_text())).items():
             done = _complete([d / algo / f"s{seed}" for seed in seeds])
             walls = sorted(float(r["wall_time"]) for r in done)
             steps = sorted({int(r["env_steps"]) for r in done})
@@ -186,15 +185,11 @@ def cost_rows(root: Path) -> list[dict[str, Any]]:
 
 
 def _minutes(walls: list[float]) -> str:
+    """``median (min-max)`` of the wall times ``walls`` (seconds), in minutes."""
     if not walls:
         return "-"
-    lo, hi = walls[0] / 60.0, walls[-1] / 60.0
-    mid = (
-        walls[len(walls) // 2] / 60.0
-        if len(walls) % 2
-        else ((walls[len(walls) // 2 - 1] + walls[len(walls) // 2]) / 120.0)
-    )
-    return f"{mid:.0f} ({lo:.0f}-{hi:.0f})"
+    mid = statistics.median(walls) / 60.0
+    return f"{mid:.0f} ({min(walls) / 60.0:.0f}-{max(walls) / 60.0:.0f})"
 
 
 def cost_block(root: Path) -> str:
@@ -234,16 +229,17 @@ def sb3_vs_sbx_rows(root: Path, reps: int = 50_000) -> list[dict[str, Any]]:
     evaluation, at :data:`SB3_VS_SBX_STEPS`) and the standard grid's SBX runs read at the same
     point of their learning curves; held-out success rate and mean return, IQM [95 % CI]
     (:func:`agents.rl.sweep_report.score_table`, the report's statistics)."""
+    from agents.rl.sweep import grid_jobs
     from agents.rl.sweep_report import budget_scores, score_table
 
     base = root / SWEEP_ROOT
     grid_file = base / SB3_VS_SBX / "sweep.json"
     if not grid_file.is_file():
         return []
-    grid = json.loads(grid_file.read_text())
+    jobs = grid_jobs(json.loads(grid_file.read_text()))
     scores = [s for s in budget_scores("steps", SB3_VS_SBX_STEPS) if s.metric != "rms_error_median"]
     rows = []
-    for algo, seeds in grid["jobs"].items():
+    for algo, seeds in jobs.items():
         arms = {
             "SB3 (torch)": _complete([base / SB3_VS_SBX / algo / f"s{s}" for s in seeds]),
             "SBX (JAX)": _complete(sorted((base / FIRST / f"sbx_{algo}").glob("s*"))),
