@@ -203,12 +203,11 @@ def read_grid(sweep_dir: Path) -> dict[str, Any]:
     return grid
 
 
-def _not_complete(run: Path) -> str | None:
-    """Why the job in ``run`` is not complete (None if it is). A complete job is ranked by
-    its ``result.json`` alone: only the seed that is shipped needs its ``model.zip``
-    (:func:`_select_one`), so a grid whose other run directories kept only their committed
-    results still ships."""
-    res = read_results(run)
+def _not_complete(res: Mapping[str, Any] | None) -> str | None:
+    """Why the job whose ``result.json`` is ``res`` (None: none) is not complete (None if it
+    is). A complete job is ranked by its ``result.json`` alone: only the seed that is shipped
+    needs its ``model.zip`` (:func:`_select_one`), so a grid whose other run directories kept
+    only their committed results still ships."""
     if res is None:
         return "running or not started (no result.json)"
     if res.get("status") != "complete":
@@ -240,11 +239,11 @@ def _select_one(sweep_dir: Path, algo: str, seeds: Sequence[int], partial: bool)
     missing = []
     scores = []
     for seed in seeds:
-        why = _not_complete(sweep_dir / algo / f"s{seed}")
+        result = read_results(sweep_dir / algo / f"s{seed}")
+        why = _not_complete(result)
         if why is not None:
             missing.append(f"s{seed}: {why}")
             continue
-        result = read_results(sweep_dir / algo / f"s{seed}")
         assert result is not None
         scores.append(seed_score(algo, seed, result))
     if missing and not partial:
