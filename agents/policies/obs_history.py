@@ -11,15 +11,24 @@ neither. Two RL Zoo hyperparameter keys give a ``pendubot train`` policy a memor
   leaky, clipped error integral of :mod:`agents.policies.integral_obs`. The batched training env
   runs its vector form, :class:`agents.policies.integral_obs.VecErrorIntegral`, which gives the same
   values bit for bit; ``python -m rl_zoo3.train`` applies the Gymnasium wrapper itself.
+* ``env_wrapper: agents.policies.frequency_obs.ReferenceFrequencyObservation`` appends the
+  episode's reference frequency ``alpha`` (:mod:`agents.policies.frequency_obs`; vector form
+  :class:`~agents.policies.frequency_obs.VecReferenceFrequency`). It is not a memory but what the
+  regulators are told; it goes through the same pipeline. With the integral too, the list is
+  ``[FREQUENCY, INTEGRAL]`` in that order (the Zoo applies a list's wrappers first to last), and
+  a frame is ``(obs, alpha, integral)``.
 
-The training pipeline is ``env -> [VecErrorIntegral] -> VecMonitor -> [VecNormalize] ->
-[VecFrameStack]`` (:meth:`ObservationHistory.wrap_inner`, :meth:`~ObservationHistory.wrap_outer`).
-A model trained with either key records an :class:`ObservationHistory` in its
-``pendubot.json``; :func:`agents.policies.sb3_models.load_agent` then rebuilds the model's input
-from raw observations (:meth:`ObservationHistory.inputs`), with the integral and the stack carried
-in SB3's ``predict`` state: a caller passes back the state that ``predict`` returns, with
-``episode_start``, as for a recurrent policy (the package's rollouts, batched rollouts and
-suite do). ``tests/test_obs_history.py`` checks that the inputs equal the training
+The training pipeline is ``env -> [VecReferenceFrequency] -> [VecErrorIntegral] -> VecMonitor ->
+[VecNormalize] -> [VecFrameStack]`` (:meth:`ObservationHistory.wrap_inner`,
+:meth:`~ObservationHistory.wrap_outer`). A model trained with any of these keys records an
+:class:`ObservationHistory` in its ``pendubot.json``; :func:`agents.policies.sb3_models.load_agent`
+then rebuilds the model's input from raw observations (:meth:`ObservationHistory.inputs`), with
+the integral and the stack carried in SB3's ``predict`` state: a caller passes back the state
+that ``predict`` returns, with ``episode_start``, as for a recurrent policy (the package's
+rollouts, batched rollouts and suite do). The frequency is the agent's, not a state: the
+training env's ``alpha`` when loaded, the condition's once
+:func:`agents.policies.registry.make_policy` has told it (``SB3Agent.with_task``).
+``tests/test_obs_history.py`` checks that the inputs equal the training
 pipeline's observations bit for bit, across autoresets.
 """
 
@@ -37,6 +46,12 @@ from numpy.typing import NDArray
 from stable_baselines3.common.vec_env import VecEnv, VecFrameStack
 from stable_baselines3.common.vec_env.stacked_observations import StackedObservations
 
+from agents.policies.frequency_obs import (
+    VecReferenceFrequency,
+    append_frequency,
+    check_frequencies,
+    frequency_space,
+)
 from agents.policies.integral_obs import (
     VecErrorIntegral,
     integral_parameters,
@@ -44,10 +59,12 @@ from agents.policies.integral_obs import (
     integral_step,
 )
 
-__all__ = ["INTEGRAL_WRAPPER", "HistoryState", "ObservationHistory"]
+__all__ = ["FREQUENCY_WRAPPER", "INTEGRAL_WRAPPER", "HistoryState", "ObservationHistory"]
 
-#: The ``env_wrapper`` the package trains with (the Zoo's dotted name of the Gymnasium class).
+#: The ``env_wrapper`` of the error integral (the Zoo's dotted name of the Gymnasium class).
 INTEGRAL_WRAPPER = "agents.policies.integral_obs.ErrorIntegralObservation"
+#: The ``env_wrapper`` of the reference frequency.
+FREQUENCY_WRAPPER = "agents.policies.frequency_obs.ReferenceFrequencyObservation"
 _INTEGRAL_KWARGS = ("leak_time", "clip")
 
 
@@ -69,7 +86,8 @@ class HistoryState:
 
 @dataclass(frozen=True)
 class ObservationHistory:
-    """The observation-history set-up of a model: a frame stack and/or the error integral.
+    """The observation-history set-up of a model: a frame stack, the error integral and/or the
+    reference frequency.
 
     Parameters
     ----------
@@ -82,6 +100,9 @@ class ObservationHistory:
         :mod:`agents.policies.integral_obs`.
     dt : float
         The control period the integral runs at, s.
+    frequency : bool
+        Whether the reference frequency ``alpha`` is appended, before the integral
+        (:mod:`agents.policies.frequency_obs`).
     """
 
     frame_stack: int = 1
@@ -89,12 +110,16 @@ class ObservationHistory:
     leak_time: float = 5.0
     clip: float = 1.0
     dt: float = 0.01
+    frequency: bool = False
 
     def __post_init__(self) -> None:
         k = self.frame_stack
         if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
             raise ValueError(f"frame_stack must be an integer >= 1, got {k!r}")
         object.__setattr__(self, "frame_stack", int(k))
+        for name in ("integral", "frequency"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
         dt, _, clip = integral_parameters(self.dt, self.leak_time, self.clip)
         object.__setattr__(self, "dt", dt)
         object.__setattr__(self, "clip", clip)
@@ -115,15 +140,25 @@ class ObservationHistory:
         wrapper = hp.get("env_wrapper")
         if stack is None and wrapper is None:
             return None
+        frequency, integral = False, False
         kwargs: dict[str, Any] = {}
-        integral = wrapper is not None
         if wrapper is not None:
-            kwargs = _integral_kwargs(wrapper)
-        return cls(frame_stack=1 if stack is None else stack, integral=integral, dt=dt, **kwargs)
+            frequency, integral, kwargs = _wrappers(wrapper)
+        return cls(
+            frame_stack=1 if stack is None else stack,
+            integral=integral,
+            frequency=frequency,
+            dt=dt,
+            **kwargs,
+        )
 
     def to_json(self) -> dict[str, Any]:
-        """The ``pendubot.json`` record."""
-        return dataclasses.asdict(self)
+        """The ``pendubot.json`` record (``frequency`` only when on: the records of the models
+        written before it existed are unchanged)."""
+        record = dataclasses.asdict(self)
+        if not self.frequency:
+            del record["frequency"]
+        return record
 
     @classmethod
     def from_json(cls, data: Mapping[str, Any]) -> ObservationHistory:
@@ -134,11 +169,14 @@ class ObservationHistory:
         return cls(**dict(data))
 
     def frame_dim(self, obs_dim: int) -> int:
-        """One frame's size: the raw observation's, plus one for the integral."""
-        return obs_dim + int(self.integral)
+        """One frame's size: the raw observation's, plus one for the frequency and one for
+        the integral."""
+        return obs_dim + int(self.frequency) + int(self.integral)
 
     def frame_space(self, space: spaces.Box) -> spaces.Box:
         """One frame's space (what ``VecNormalize`` normalises) for the env's ``space``."""
+        if self.frequency:
+            space = frequency_space(space)
         return integral_space(space, self.clip) if self.integral else space
 
     def observation_space(self, space: spaces.Box) -> spaces.Box:
@@ -152,7 +190,10 @@ class ObservationHistory:
 
     # ------------------------------------------------------------------------- training
     def wrap_inner(self, venv: VecEnv) -> VecEnv:
-        """The wrapper that goes under the monitor and the normalisation: the integral."""
+        """The wrappers that go under the monitor and the normalisation: the frequency, then
+        the integral."""
+        if self.frequency:
+            venv = VecReferenceFrequency(venv)
         if not self.integral:
             return venv
         return VecErrorIntegral(venv, leak_time=self.leak_time, clip=self.clip, dt=self.dt)
@@ -174,6 +215,7 @@ class ObservationHistory:
         state: HistoryState | None,
         episode_start: Any,
         normalize: Callable[[NDArray[Any]], NDArray[np.float32]] | None,
+        alpha: Any = None,
     ) -> tuple[NDArray[np.float32], HistoryState]:
         """The model's input for raw observations, and the new state.
 
@@ -188,6 +230,9 @@ class ObservationHistory:
             None: none (every row, if ``state`` is None).
         normalize : callable or None
             The saved ``VecNormalize`` observation transform of one frame (None: identity).
+        alpha : float or array_like, shape (N,), optional
+            The rows' reference frequencies, rad/s: needed with :attr:`frequency`, ignored
+            without.
 
         Returns
         -------
@@ -208,6 +253,10 @@ class ObservationHistory:
                 else np.asarray(episode_start, dtype=bool).reshape(n)
             )
         frame = np.asarray(obs, dtype=np.float32)
+        if self.frequency:
+            if alpha is None:
+                raise ValueError("this history appends the reference frequency: pass alpha")
+            frame = append_frequency(frame, check_frequencies(alpha, n))
         integral = state.integral
         if self.integral:
             # I_0 = 0 at an episode's first observation, then I_k from the observation after
@@ -225,29 +274,39 @@ class ObservationHistory:
         return stack.copy(), HistoryState(integral, stack)
 
 
-def _integral_kwargs(wrapper: Any) -> dict[str, Any]:
-    """The integral's keyword arguments from a Zoo ``env_wrapper`` value: ``NAME``,
-    ``{NAME: kwargs}`` or ``[NAME]`` / ``[{NAME: kwargs}]``."""
-    item = wrapper
-    if isinstance(item, list | tuple):
-        if len(item) != 1:
-            raise ValueError(f"env_wrapper must be the single {INTEGRAL_WRAPPER}, got {wrapper!r}")
-        item = item[0]
-    if isinstance(item, Mapping):
-        if len(item) != 1:
-            raise ValueError(f"env_wrapper must be the single {INTEGRAL_WRAPPER}, got {wrapper!r}")
-        ((name, kwargs),) = item.items()
-    else:
-        name, kwargs = item, None
-    if name != INTEGRAL_WRAPPER:
+def _wrappers(wrapper: Any) -> tuple[bool, bool, dict[str, Any]]:
+    """``(frequency, integral, the integral's kwargs)`` from a Zoo ``env_wrapper`` value:
+    ``NAME``, ``{NAME: kwargs}``, or a list of them, the frequency's before the integral's."""
+    items = list(wrapper) if isinstance(wrapper, list | tuple) else [wrapper]
+    names: list[str] = []
+    kwargs: dict[str, Any] = {}
+    known = (FREQUENCY_WRAPPER, INTEGRAL_WRAPPER)
+    for item in items:
+        if isinstance(item, Mapping):
+            if len(item) != 1:
+                raise ValueError(f"env_wrapper must name one wrapper per item, got {item!r}")
+            ((name, kw),) = item.items()
+        else:
+            name, kw = item, None
+        if name not in known:
+            raise ValueError(
+                f"env_wrapper must be {INTEGRAL_WRAPPER!r} and/or {FREQUENCY_WRAPPER!r} (the "
+                f"batched training env runs their vector forms), got {name!r}"
+            )
+        if name in names:
+            raise ValueError(f"env_wrapper names {name} twice")
+        names.append(name)
+        kw = dict(kw or {})
+        allowed = _INTEGRAL_KWARGS if name == INTEGRAL_WRAPPER else ()
+        unknown = set(kw) - set(allowed)
+        if unknown:
+            raise ValueError(f"{name} takes {list(allowed)} here, got {sorted(unknown)}")
+        kwargs.update(kw)
+    if not names:
+        raise ValueError("env_wrapper is an empty list")
+    if names == [INTEGRAL_WRAPPER, FREQUENCY_WRAPPER]:
         raise ValueError(
-            f"env_wrapper must be {INTEGRAL_WRAPPER!r} (the batched training env runs its "
-            f"vector form), got {name!r}"
+            f"env_wrapper must list {FREQUENCY_WRAPPER} before {INTEGRAL_WRAPPER}: a frame is "
+            "(obs, alpha, integral), the order in which the Zoo applies a list"
         )
-    kwargs = dict(kwargs or {})
-    unknown = set(kwargs) - set(_INTEGRAL_KWARGS)
-    if unknown:
-        raise ValueError(
-            f"{INTEGRAL_WRAPPER} takes {list(_INTEGRAL_KWARGS)} here, got {sorted(unknown)}"
-        )
-    return kwargs
+    return FREQUENCY_WRAPPER in names, INTEGRAL_WRAPPER in names, kwargs

@@ -324,7 +324,8 @@ def make_policy(
     _warn_if_incompatible(agent, dt)
     with_task = getattr(agent, "with_task", None)
     if with_task is not None:
-        # a residual agent (agents.policies.residual): its expert is told the exosystem, as above
+        # a residual agent (agents.policies.residual), whose expert is told the exosystem as
+        # above, or a model that observes the reference frequency (agents.policies.frequency_obs)
         return with_task(alpha=alpha, dt=dt, tau_max=tau_max)
     return agent
 

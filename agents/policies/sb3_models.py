@@ -30,6 +30,7 @@ writes (for resuming training with SB3) is a pickle and is never read here.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 import math
@@ -50,6 +51,7 @@ from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
 import pendubot_env
 from agents.algos import ALGORITHMS, AlgoSpec, get_algo
 from agents.outputs import atomic_path
+from agents.policies.frequency_obs import check_frequencies
 from agents.policies.obs_history import ObservationHistory
 from agents.policies.residual import (
     EXPERT_NAME,
@@ -767,13 +769,15 @@ def history_action(
     episode_start: Any,
     normalize: Any,
     deterministic: bool,
+    alpha: Any = None,
 ) -> tuple[NDArray[np.float32], Any]:
     """The action of a model trained with an observation history, for raw observations
     ``(N, D)``: the inputs rebuilt by
     :meth:`~agents.policies.obs_history.ObservationHistory.inputs` (``normalize``: one frame's
-    saved ``VecNormalize`` transform), then the deterministic action or a sample.
+    saved ``VecNormalize`` transform; ``alpha``: the reference frequency, for a history that
+    appends it), then the deterministic action or a sample.
     Returns the actions ``(N, 1)`` and the new :class:`agents.policies.obs_history.HistoryState`."""
-    x, state = history.inputs(observation, state, episode_start, normalize)
+    x, state = history.inputs(observation, state, episode_start, normalize, alpha)
     if deterministic:
         action = deterministic_action(model, x)
     else:
@@ -808,6 +812,11 @@ class SB3Agent:
         self.obs_dim = int((space.get("shape") or [len(OBS_LOW)])[0])
         if self.history is not None:  # predict takes the env's raw observation
             self.obs_dim = len(OBS_LOW)
+        #: The reference frequency a model that observes it is given, rad/s (None for the
+        #: others): the training env's until :meth:`with_task` tells it the condition's.
+        self.alpha: float | None = None
+        if self.history is not None and self.history.frequency:
+            self.alpha = ExosystemParams(**(self.env_kwargs.get("exo") or {})).alpha
         norm = self.metadata.get("obs_normalization")
         if norm is None:
             self._mean: FloatArray | None = None
@@ -825,6 +834,21 @@ class SB3Agent:
     def env_kwargs(self) -> dict[str, Any]:
         """The keyword arguments of the env the agent was trained on (JSON form)."""
         return dict(self.metadata.get("env_kwargs", {}))
+
+    def with_task(
+        self, *, alpha: float, dt: float | None = None, tau_max: float | None = None
+    ) -> SB3Agent:
+        """The agent for a condition whose reference frequency is ``alpha`` rad/s: a copy told
+        it if the model observes it (:mod:`agents.policies.frequency_obs`), else the agent
+        itself (an MLP sees only ``w``). ``dt`` and ``tau_max`` are taken for
+        :func:`agents.policies.registry.make_policy`'s protocol and not used (it checks them
+        with :meth:`check_compatible`)."""
+        del dt, tau_max
+        if self.alpha is None:
+            return self
+        told = copy.copy(self)
+        told.alpha = float(check_frequencies(alpha, 1)[0])
+        return told
 
     def normalize_obs(self, observation: NDArray[Any]) -> NDArray[np.float32]:
         """Apply the saved ``VecNormalize`` observation statistics (identity without them)."""
@@ -879,6 +903,7 @@ class SB3Agent:
                 episode_start,
                 self.normalize_obs,
                 deterministic,
+                self.alpha,
             )
             return (action.reshape(-1) if obs.ndim == 1 else action), state
         x = self.normalize_obs(obs)

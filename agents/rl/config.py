@@ -27,7 +27,7 @@ from stable_baselines3.common.utils import LinearSchedule
 
 from agents.algos import get_algo
 from agents.outputs import UsageError
-from agents.policies.obs_history import ObservationHistory
+from agents.policies.obs_history import FREQUENCY_WRAPPER, ObservationHistory
 from agents.policies.residual import check_bound
 from agents.policies.sb3_models import ALGOS, policy_kwargs_from_json
 from agents.rl.callbacks import EVAL_SEED
@@ -389,6 +389,11 @@ def resolve_config(opts: TrainOptions) -> RunConfig:
         hp["learning_starts"] = 0
         sources["learning_starts"] = "ours: expert-prefilled runs learn from the first step"
     dr = _randomization(opts, hp, n_envs)
+    if history is not None and history.frequency and (dr is None or not isinstance(dr.alpha, list)):
+        raise UsageError(
+            f"env_wrapper {FREQUENCY_WRAPPER} needs domain_randomization with an alpha range: "
+            "with one alpha the appended value is a constant, which tells the policy nothing"
+        )
     return RunConfig(hp, sources, bc_cfg, n_envs, timesteps, train_kwargs, eval_kwargs, history, dr)
 
 

@@ -456,7 +456,8 @@ def behaviour_clone(
 class RawObsPolicy:
     """An SB3 model behind ``predict`` on raw observations (DAgger's learner, the training's
     held-out evaluation), with the model's observation history (:mod:`agents.policies.obs_history`)
-    rebuilt and carried in ``predict``'s state if it has one."""
+    rebuilt and carried in ``predict``'s state if it has one (``alpha``: the reference frequency
+    of the evaluation's episodes, for a history that appends it)."""
 
     def __init__(
         self,
@@ -464,10 +465,12 @@ class RawObsPolicy:
         normalize_obs: Any = None,
         *,
         history: ObservationHistory | None = None,
+        alpha: float | None = None,
     ) -> None:
         self.model = model
         self.normalize_obs = normalize_obs
         self.history = history
+        self.alpha = alpha
         self.recurrent = spec_of(model).actor == "recurrent"
 
     def predict(
@@ -486,6 +489,7 @@ class RawObsPolicy:
                 episode_start,
                 self.normalize_obs,
                 deterministic,
+                self.alpha,
             )
         obs = observation if self.normalize_obs is None else self.normalize_obs(observation)
         if self.recurrent:

@@ -520,9 +520,10 @@ class _Experiment:
 
             return residual_agent
         if history is not None:
+            alpha = float(self.envs.base.template.exo.alpha)  # the evaluation episodes'
 
             def with_history(m: BaseAlgorithm) -> Any:
-                return RawObsPolicy(m, normalize_obs, history=history)
+                return RawObsPolicy(m, normalize_obs, history=history, alpha=alpha)
 
             return with_history
         return None
