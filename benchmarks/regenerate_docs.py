@@ -156,6 +156,7 @@ WHERE: dict[str, str] = {
     "sweep-cost": "docs/sweep.md",
     "rl-sb3-vs-sbx": "docs/rl.md",
     "rl-survival": "docs/rl.md",
+    "rl-bc-plateau": "docs/rl.md",
 }
 assert WHERE.keys() == TABLES.keys() | SLOW_TABLES.keys() | RESULTS_TABLES.keys(), (
     "every table has one file"

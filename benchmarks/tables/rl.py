@@ -18,6 +18,7 @@ from benchmarks.provenance import provenance, write_results
 from benchmarks.tables.common import (
     SlowTable,
     cell,
+    json_script_measure,
     num,
     run_module,
     script_measure,
@@ -493,6 +494,18 @@ SURVIVAL_ARGS = ("--sweep", "benchmarks/results/sweep/standard", "--bin", "25000
                  "--until", "1000000")  # fmt: skip
 measure_survival = script_measure("training_survival", SURVIVAL_ARGS, SURVIVAL_RESULTS)
 
+# --- benchmarks/bc_plateau.py (about 5 min on one core): the clone's ablations
+BC_PLATEAU_RESULTS = "benchmarks/results/bc_plateau/results.json"
+measure_bc_plateau = json_script_measure("bc_plateau", (), BC_PLATEAU_RESULTS)
+
+
+def bc_plateau_table(res: dict[str, Any]) -> str:
+    """The clone's ablations, per arm (benchmarks/bc_plateau.py's own table)."""
+    from benchmarks.bc_plateau import table
+
+    return "\n".join(table(res["rows"], res["expert"]))
+
+
 #: name -> the function returning the table
 TABLES: dict[str, Callable[[], str]] = {
     "rl-returns-v1": rl_returns_v1,
@@ -525,6 +538,9 @@ SLOW_TABLES: dict[str, SlowTable] = {
         script_table,
         measure_survival,
         pending="seconds, where the standard grid's runs (their monitor.csv) are on disk",
+    ),
+    "rl-bc-plateau": SlowTable(
+        BC_PLATEAU_RESULTS, bc_plateau_table, measure_bc_plateau, pending="about 5 min on one core"
     ),
     "rl-tune-trials": _tune_slow(tune_trials),
     "rl-tuned-vs-default": _tune_slow(tuned_vs_default),
