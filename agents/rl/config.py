@@ -32,6 +32,7 @@ from agents.policies.residual import check_bound
 from agents.policies.sb3_models import ALGOS, policy_kwargs_from_json
 from agents.rl.callbacks import EVAL_SEED
 from agents.rl.checks import check_hyperparams
+from agents.rl.exploration import ExplorationSchedule
 from agents.rl.imitation import BCConfig
 from agents.rl.randomized_vec_env import TrainingRandomization
 from agents.zoo import parse_entry, read_hyperparams_file
@@ -73,6 +74,7 @@ _META_KEYS = frozenset(
         "frame_stack",
         "env_wrapper",
         "domain_randomization",
+        "exploration_anneal",
     }
 )
 
@@ -346,6 +348,8 @@ class RunConfig:
     randomization : TrainingRandomization or None
         The hyperparameters' ``domain_randomization`` (None: off, the nominal plant and
         reference).
+    exploration : ExplorationSchedule or None
+        The hyperparameters' ``exploration_anneal`` (:mod:`agents.rl.exploration`; None: off).
     """
 
     hp: dict[str, Any]
@@ -357,6 +361,7 @@ class RunConfig:
     eval_kwargs: dict[str, Any]
     history: ObservationHistory | None
     randomization: TrainingRandomization | None = None
+    exploration: ExplorationSchedule | None = None
 
 
 def resolve_config(opts: TrainOptions) -> RunConfig:
@@ -394,7 +399,24 @@ def resolve_config(opts: TrainOptions) -> RunConfig:
             f"env_wrapper {FREQUENCY_WRAPPER} needs domain_randomization with an alpha range: "
             "with one alpha the appended value is a constant, which tells the policy nothing"
         )
-    return RunConfig(hp, sources, bc_cfg, n_envs, timesteps, train_kwargs, eval_kwargs, history, dr)
+    exploration = _exploration(opts, hp)
+    return RunConfig(hp, sources, bc_cfg, n_envs, timesteps, train_kwargs, eval_kwargs, history, dr,
+                     exploration)  # fmt: skip
+
+
+def _exploration(opts: TrainOptions, hp: Mapping[str, Any]) -> ExplorationSchedule | None:
+    """The hyperparameters' ``exploration_anneal``, checked, and only for PPO's
+    state-independent Gaussian noise."""
+    try:
+        schedule = ExplorationSchedule.from_hyperparam(hp.get("exploration_anneal"))
+    except (ValueError, TypeError) as err:
+        raise UsageError(str(err)) from None
+    if schedule is not None and (opts.algo != "ppo" or hp.get("use_sde")):
+        raise UsageError(
+            "exploration_anneal is for ppo without use_sde (its policy's learned log_std), "
+            f"not {opts.algo}" + (" with use_sde" if hp.get("use_sde") else "")
+        )
+    return schedule
 
 
 def _randomization(
