@@ -35,7 +35,7 @@ scores of each fit:
 * the nominal episodes' median RMS tracking error over [10, 20] s and their success rate
   (suite v1's 17 nominal starts, 20 s at dt = 0.01: the scores of ``pendubot compare``).
 
-Run ``python -m benchmarks.bc_plateau`` (about 5 min on one core); it prints a Markdown table
+Run ``python -m benchmarks.bc_plateau`` (about 15 min on one core); it prints a Markdown table
 (IQM over the seeds with a 95 % bootstrap interval) and, with ``--json FILE``, writes the
 per-seed numbers.
 docs/rl.md, "Precision: what limits pure-RL tracking error", reads the table.
@@ -93,6 +93,13 @@ ARMS = (
     replace(BASE, name="oracle: the expert's integral u1 as an input", inputs=("u1",)),
     replace(BASE, name="feature: |sigma|^(1/2) sign(sigma) as an input", inputs=("sigma",)),
     replace(BASE, name="both: u1 and the sigma feature", inputs=("u1", "sigma")),
+    replace(
+        BASE,
+        name="both, 256x256, 8x the transitions",
+        inputs=("u1", "sigma"),
+        hidden=(256, 256),
+        n_envs=128,
+    ),
 )
 
 

@@ -494,7 +494,7 @@ SURVIVAL_ARGS = ("--sweep", "benchmarks/results/sweep/standard", "--bin", "25000
                  "--until", "1000000")  # fmt: skip
 measure_survival = script_measure("training_survival", SURVIVAL_ARGS, SURVIVAL_RESULTS)
 
-# --- benchmarks/bc_plateau.py (about 5 min on one core): the clone's ablations
+# --- benchmarks/bc_plateau.py (about 15 min on one core): the clone's ablations
 BC_PLATEAU_RESULTS = "benchmarks/results/bc_plateau/results.json"
 measure_bc_plateau = json_script_measure("bc_plateau", (), BC_PLATEAU_RESULTS)
 
@@ -540,7 +540,7 @@ SLOW_TABLES: dict[str, SlowTable] = {
         pending="seconds, where the standard grid's runs (their monitor.csv) are on disk",
     ),
     "rl-bc-plateau": SlowTable(
-        BC_PLATEAU_RESULTS, bc_plateau_table, measure_bc_plateau, pending="about 5 min on one core"
+        BC_PLATEAU_RESULTS, bc_plateau_table, measure_bc_plateau, pending="about 15 min on one core"
     ),
     "rl-tune-trials": _tune_slow(tune_trials),
     "rl-tuned-vs-default": _tune_slow(tuned_vs_default),
