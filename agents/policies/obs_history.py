@@ -231,7 +231,7 @@ class ObservationHistory:
         normalize : callable or None
             The saved ``VecNormalize`` observation transform of one frame (None: identity).
         alpha : float or array_like, shape (N,), optional
-            The rows' reference frequencies, rad/s: needed with :attr:`frequency`, ignored
+            The rows' reference frequencies, rad/s: needed with ``frequency``, ignored
             without.
 
         Returns
