@@ -201,7 +201,7 @@ class ClonePolicy:
     def __init__(self, clone: Clone, inputs: tuple[str, ...], window_from: int) -> None:
         self.clone, self.inputs, self.window_from = clone, inputs, window_from
         self.expert = make_bc_expert(load_bc_config(), dt=DT, tau_max=TAU_MAX)
-        self.k = 0
+        self.k = self.window_steps = 0
         self.sq: NDArray[np.float64] | None = None  # per row, over the metrics window
 
     def predict(self, obs: Any, state: Any = None, episode_start: Any = None,
@@ -214,13 +214,21 @@ class ClonePolicy:
             self.sq = np.zeros(n)
         if self.k >= self.window_from:
             self.sq += ((action - np.asarray(label).reshape(n, 1)) * TAU_MAX)[:, 0] ** 2
+            self.window_steps += 1
         self.k += 1
         return action, state
 
+    def closed_loop_rmse(self, up: list[bool]) -> float:
+        """The label error over the metrics window, N m, of the episodes that stayed up (a
+        fallen row's is meaningless); NaN if none did."""
+        if self.sq is None or not any(up):
+            return math.nan
+        return math.sqrt(float(np.mean(self.sq[up])) / self.window_steps)
 
-def nominal_scores(policy: Any) -> dict[str, Any]:
-    """The 17 nominal episodes of suite v1 in one batch: per-episode RMS error over the
-    metrics window, success, and terminations."""
+
+def nominal_scores(policy: Any) -> tuple[dict[str, Any], list[bool]]:
+    """The 17 nominal episodes of suite v1 in one batch: the median RMS error over the
+    metrics window, the success rate and the terminations; and which episodes stayed up."""
     suite = default_suite()
     conds = [c for c in suite.conditions if c.category == "nominal"]
     exo = ExosystemParams(alpha=conds[0].alpha, amplitude=float(np.hypot(*conds[0].w0)))
@@ -230,18 +238,12 @@ def nominal_scores(policy: Any) -> dict[str, Any]:
     metrics = [compute_metrics(out.trajectory(r), MetricsConfig()) for r in range(len(conds))]
     rms = [m["rms_error"] for m in metrics]
     up = [not m["terminated"] for m in metrics]
-    sq = getattr(policy, "sq", None)
-    assert out.torque is not None  # recorded
-    steps = out.torque.shape[-1] - getattr(policy, "window_from", 0)
-    return {
+    scores = {
         "rms_median": statistics.median(rms),
         "success": sum(m["success"] for m in metrics) / len(metrics),
         "terminated": len(up) - sum(up),
-        # the label error of the episodes that stayed up (a fallen row's is meaningless)
-        "closed_loop_rmse_nm": (
-            math.sqrt(float(np.mean(sq[up])) / steps) if sq is not None and any(up) else math.nan
-        ),
     }
+    return scores, up
 
 
 def run_arm(arm: Arm, seed: int) -> dict[str, Any]:
@@ -252,24 +254,16 @@ def run_arm(arm: Arm, seed: int) -> dict[str, Any]:
     xh, yh = collect(replace(arm, n_envs=16), seed + 1000)  # fresh expert data, 32k
     fit_rmse = float(np.sqrt(np.mean((np.clip(clone.act(xh), -1, 1) - yh) ** 2)) * TAU_MAX)
     window = round(MetricsConfig().window_start / DT)
-    scores = nominal_scores(ClonePolicy(clone, arm.inputs, window))
+    policy = ClonePolicy(clone, arm.inputs, window)
+    scores, up = nominal_scores(policy)
     return {"arm": arm.name, "seed": seed, "transitions": len(x), "fit_rmse_nm": fit_rmse,
-            **scores,
+            **scores, "closed_loop_rmse_nm": policy.closed_loop_rmse(up),
             "seconds": round(time.perf_counter() - t0, 1)}  # fmt: skip
 
 
 def expert_scores() -> dict[str, Any]:
     """The expert itself on the same episodes (its own label: closed-loop error 0)."""
-
-    class _Expert:
-        def __init__(self) -> None:
-            self.expert = make_bc_expert(load_bc_config(), dt=DT, tau_max=TAU_MAX)
-
-        def predict(self, obs: Any, state: Any = None, episode_start: Any = None,
-                    deterministic: bool = True) -> tuple[Any, Any]:  # fmt: skip
-            return self.expert.predict(obs, state=state, episode_start=episode_start)
-
-    return {k: v for k, v in nominal_scores(_Expert()).items() if k != "closed_loop_rmse_nm"}
+    return nominal_scores(make_bc_expert(load_bc_config(), dt=DT, tau_max=TAU_MAX))[0]
 
 
 def table(rows: list[dict[str, Any]], expert: dict[str, Any]) -> list[str]:

@@ -57,14 +57,9 @@ def test_the_clone_policy_with_a_perfect_network_scores_as_the_expert():
 
     policy = bp.ClonePolicy(Law(), ("u1", "sigma"), window_from=1000)
     policy.expert = expert
-    clone = bp.nominal_scores(policy)
-
-    class Alone:
-        def predict(self, obs, state=None, episode_start=None, deterministic=True):
-            return expert.predict(obs, state=state, episode_start=episode_start)
-
-    alone = bp.nominal_scores(Alone())
-    assert clone["closed_loop_rmse_nm"] == pytest.approx(0.0, abs=1e-5)
+    clone, up = bp.nominal_scores(policy)
+    alone, _ = bp.nominal_scores(expert)
+    assert policy.closed_loop_rmse(up) == pytest.approx(0.0, abs=1e-5)
     assert clone["rms_median"] == pytest.approx(alone["rms_median"], rel=1e-3)
     assert (clone["success"], clone["terminated"]) == (alone["success"], alone["terminated"])
 
