@@ -816,7 +816,7 @@ class SB3Agent:
         #: others): the training env's until :meth:`with_task` tells it the condition's.
         self.alpha: float | None = None
         if self.history is not None and self.history.frequency:
-            self.alpha = ExosystemParams(**(self.env_kwargs.get("exo") or {})).alpha
+            self.alpha = self.trained_alpha
         norm = self.metadata.get("obs_normalization")
         if norm is None:
             self._mean: FloatArray | None = None
@@ -834,6 +834,11 @@ class SB3Agent:
     def env_kwargs(self) -> dict[str, Any]:
         """The keyword arguments of the env the agent was trained on (JSON form)."""
         return dict(self.metadata.get("env_kwargs", {}))
+
+    @property
+    def trained_alpha(self) -> float:
+        """The reference frequency of the env the agent was trained on, rad/s."""
+        return ExosystemParams(**(self.env_kwargs.get("exo") or {})).alpha
 
     def with_task(
         self, *, alpha: float, dt: float | None = None, tau_max: float | None = None
@@ -1051,10 +1056,9 @@ def load_agent(algo: str, path: str | Path) -> SB3Agent | ResidualPolicy:
         return agent
     kw = agent.env_kwargs
     tau_max = kw.get("tau_max") or (kw.get("params") or {}).get("tau_max", PendubotParams().tau_max)
-    exo = ExosystemParams(**(kw.get("exo") or {}))
     bank = ExpertBank(float(kw.get("dt", 0.01)), float(tau_max))
     bound, gate = float(residual["bound"]), residual.get("gate")
-    return ResidualPolicy(agent, bound, bank.expert(exo.alpha), float(tau_max), gate)
+    return ResidualPolicy(agent, bound, bank.expert(agent.trained_alpha), float(tau_max), gate)
 
 
 def shipped_algorithms() -> dict[str, str]:
