@@ -22,7 +22,8 @@ def test_the_schedule_is_linear_from_its_start_to_the_end():
     assert s.log_std_at(0.5) == -1.0
     assert s.log_std_at(0.75) == pytest.approx(-2.0, abs=1e-15)
     assert s.log_std_at(1.0) == -3.0
-    assert ExplorationSchedule.from_hyperparam(s.to_hyperparam()) == s
+    given = {"start": 0.5, "from_log_std": -1, "final_log_std": -3}  # ints become floats
+    assert ExplorationSchedule.from_hyperparam(given) == s
     assert ExplorationSchedule.from_hyperparam(None) is None
 
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any
 
 import torch as th
@@ -74,9 +74,6 @@ class ExplorationSchedule:
                 f"missing {missing}"
             )
         return cls(**{k: value[k] for k in _KEYS})
-
-    def to_hyperparam(self) -> dict[str, float]:
-        return asdict(self)
 
     def log_std_at(self, progress: float) -> float | None:
         """The log std at ``progress`` in [0, 1] (None before ``start``: still learned)."""
