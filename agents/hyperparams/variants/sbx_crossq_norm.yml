@@ -1,0 +1,11 @@
+# A variant of CrossQ's PendubotTrack-v2 entry on the SBX back-end (agents/hyperparams/sbx_crossq.yml)
+# for the off-policy study (docs/rl.md, "Why the off-policy agents fall"): the same
+# hyperparameters with the observations normalised by a running mean and variance (SB3's
+# VecNormalize, as PPO's entry does), rewards left as they are: the lever that lifted TD3
+# (sbx_td3_norm.yml), tried on the algorithms the off-policy target names.
+# CrossQ normalises its critic's inputs with batch renormalisation already; this variant asks
+# whether normalising the observations the actor and the stored transitions see adds to it.
+# Overrides, read as `pendubot train --config` reads them:
+#   pendubot sweep --algos sbx_crossq --config sbx_crossq=agents/hyperparams/variants/sbx_crossq_norm.yml --seeds 0,1,2,3,4 --out DIR
+PendubotTrack-v2:
+  normalize: {norm_obs: true, norm_reward: false}  # ours: observation normalisation, as sbx_td3_norm.yml (PPO's entry normalises observations, Zoo InvertedDoublePendulumBulletEnv-v0 for PPO); rewards unscaled, so that the critic's targets are the entry's
