@@ -62,6 +62,9 @@ def test_the_precision_variants_change_one_thing_each():
         k: v for k, v in base["policy_kwargs"].items() if k != "net_arch"
     }
     assert big["policy_kwargs"]["net_arch"] == {"pi": [256, 256], "vf": [256, 256]}
+    keys, sliding = changed("ppo_sliding.yml")
+    assert keys == {"env_wrapper"}
+    assert sliding["env_wrapper"] == "agents.policies.sliding_obs.SlidingVariableObservation"
     keys, low = changed("ppo_lowstd.yml")
     assert keys == {"policy_kwargs"} and low["policy_kwargs"] == {
         **base["policy_kwargs"],
@@ -69,13 +72,17 @@ def test_the_precision_variants_change_one_thing_each():
     }
 
 
+def _changed(algo, name):
+    """The keys (and new values) where a variant's hyperparameters differ from the entry's."""
+    base, _ = load_hyperparams(algo)
+    hp, _ = load_hyperparams(algo, read_config(VARIANTS / name))
+    return {k: hp.get(k) for k in set(hp) | set(base) if hp.get(k) != base.get(k)}
+
+
 def test_the_off_policy_variants_change_one_thing_each():
-    base, _ = load_hyperparams("sbx_td3")
-    assert base["normalize"] is False and base["gamma"] == 0.98  # what the variants change
-
-    def changed(name):
-        hp, _ = load_hyperparams("sbx_td3", read_config(VARIANTS / name))
-        return {k: hp.get(k) for k in set(hp) | set(base) if hp.get(k) != base.get(k)}
-
-    assert changed("sbx_td3_norm.yml") == {"normalize": {"norm_obs": True, "norm_reward": False}}
-    assert changed("sbx_td3_gamma99.yml") == {"gamma": 0.99}
+    for algo in ("sbx_td3", "sbx_sac", "sbx_tqc", "sbx_crossq"):
+        base, _ = load_hyperparams(algo)
+        assert base["normalize"] is False and base["gamma"] == 0.98  # what the variants change
+        norm = {"normalize": {"norm_obs": True, "norm_reward": False}}
+        assert _changed(algo, f"{algo}_norm.yml") == norm
+    assert _changed("sbx_td3", "sbx_td3_gamma99.yml") == {"gamma": 0.99}

@@ -17,8 +17,15 @@ neither. Two RL Zoo hyperparameter keys give a ``pendubot train`` policy a memor
   regulators are told; it goes through the same pipeline. With the integral too, the list is
   ``[FREQUENCY, INTEGRAL]`` in that order (the Zoo applies a list's wrappers first to last), and
   a frame is ``(obs, alpha, integral)``.
+* ``env_wrapper: agents.policies.sliding_obs.SlidingVariableObservation`` appends the feature
+  ``|sigma|^(1/2) sign(sigma)`` of the expert's sliding variable
+  (:mod:`agents.policies.sliding_obs`; vector form
+  :class:`~agents.policies.sliding_obs.VecSlidingVariable`): a function of the observation, not
+  a memory. In a list it goes after the frequency and before the integral, and a frame is
+  ``(obs, [alpha], s, [integral])``.
 
-The training pipeline is ``env -> [VecReferenceFrequency] -> [VecErrorIntegral] -> VecMonitor ->
+The training pipeline is ``env -> [VecReferenceFrequency] -> [VecSlidingVariable] ->
+[VecErrorIntegral] -> VecMonitor ->
 [VecNormalize] -> [VecFrameStack]`` (:meth:`ObservationHistory.wrap_inner`,
 :meth:`~ObservationHistory.wrap_outer`). A model trained with any of these keys records an
 :class:`ObservationHistory` in its ``pendubot.json``; :func:`agents.policies.sb3_models.load_agent`
@@ -58,13 +65,24 @@ from agents.policies.integral_obs import (
     integral_space,
     integral_step,
 )
+from agents.policies.sliding_obs import VecSlidingVariable, append_sliding, sliding_space
 
-__all__ = ["FREQUENCY_WRAPPER", "INTEGRAL_WRAPPER", "HistoryState", "ObservationHistory"]
+__all__ = [
+    "FREQUENCY_WRAPPER",
+    "INTEGRAL_WRAPPER",
+    "SLIDING_WRAPPER",
+    "HistoryState",
+    "ObservationHistory",
+]
 
 #: The ``env_wrapper`` of the error integral (the Zoo's dotted name of the Gymnasium class).
 INTEGRAL_WRAPPER = "agents.policies.integral_obs.ErrorIntegralObservation"
 #: The ``env_wrapper`` of the reference frequency.
 FREQUENCY_WRAPPER = "agents.policies.frequency_obs.ReferenceFrequencyObservation"
+#: The ``env_wrapper`` of the sliding-variable feature.
+SLIDING_WRAPPER = "agents.policies.sliding_obs.SlidingVariableObservation"
+#: The order of a frame's appended columns, and of a Zoo list of wrappers.
+_WRAPPER_ORDER = (FREQUENCY_WRAPPER, SLIDING_WRAPPER, INTEGRAL_WRAPPER)
 _INTEGRAL_KWARGS = ("leak_time", "clip")
 
 
@@ -86,8 +104,8 @@ class HistoryState:
 
 @dataclass(frozen=True)
 class ObservationHistory:
-    """The observation-history set-up of a model: a frame stack, the error integral and/or the
-    reference frequency.
+    """The observation-history set-up of a model: a frame stack, the error integral, the
+    reference frequency and/or the sliding-variable feature.
 
     Parameters
     ----------
@@ -103,6 +121,9 @@ class ObservationHistory:
     frequency : bool
         Whether the reference frequency ``alpha`` is appended, before the integral
         (:mod:`agents.policies.frequency_obs`).
+    sliding : bool
+        Whether the feature ``|sigma|^(1/2) sign(sigma)`` is appended, after the frequency and
+        before the integral (:mod:`agents.policies.sliding_obs`).
     """
 
     frame_stack: int = 1
@@ -111,13 +132,14 @@ class ObservationHistory:
     clip: float = 1.0
     dt: float = 0.01
     frequency: bool = False
+    sliding: bool = False
 
     def __post_init__(self) -> None:
         k = self.frame_stack
         if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
             raise ValueError(f"frame_stack must be an integer >= 1, got {k!r}")
         object.__setattr__(self, "frame_stack", int(k))
-        for name in ("integral", "frequency"):
+        for name in ("integral", "frequency", "sliding"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
         dt, _, clip = integral_parameters(self.dt, self.leak_time, self.clip)
@@ -140,24 +162,26 @@ class ObservationHistory:
         wrapper = hp.get("env_wrapper")
         if stack is None and wrapper is None:
             return None
-        frequency, integral = False, False
+        names: tuple[str, ...] = ()
         kwargs: dict[str, Any] = {}
         if wrapper is not None:
-            frequency, integral, kwargs = _wrappers(wrapper)
+            names, kwargs = _wrappers(wrapper)
         return cls(
             frame_stack=1 if stack is None else stack,
-            integral=integral,
-            frequency=frequency,
+            integral=INTEGRAL_WRAPPER in names,
+            frequency=FREQUENCY_WRAPPER in names,
+            sliding=SLIDING_WRAPPER in names,
             dt=dt,
             **kwargs,
         )
 
     def to_json(self) -> dict[str, Any]:
-        """The ``pendubot.json`` record (``frequency`` only when on: the records of the models
-        written before it existed are unchanged)."""
+        """The ``pendubot.json`` record (``frequency`` and ``sliding`` only when on: the records
+        of the models written before they existed are unchanged)."""
         record = dataclasses.asdict(self)
-        if not self.frequency:
-            del record["frequency"]
+        for name in ("frequency", "sliding"):
+            if not record[name]:
+                del record[name]
         return record
 
     @classmethod
@@ -169,14 +193,16 @@ class ObservationHistory:
         return cls(**dict(data))
 
     def frame_dim(self, obs_dim: int) -> int:
-        """One frame's size: the raw observation's, plus one for the frequency and one for
-        the integral."""
-        return obs_dim + int(self.frequency) + int(self.integral)
+        """One frame's size: the raw observation's, plus one for each of the frequency, the
+        sliding feature and the integral."""
+        return obs_dim + int(self.frequency) + int(self.sliding) + int(self.integral)
 
     def frame_space(self, space: spaces.Box) -> spaces.Box:
         """One frame's space (what ``VecNormalize`` normalises) for the env's ``space``."""
         if self.frequency:
             space = frequency_space(space)
+        if self.sliding:
+            space = sliding_space(space)
         return integral_space(space, self.clip) if self.integral else space
 
     def observation_space(self, space: spaces.Box) -> spaces.Box:
@@ -190,10 +216,12 @@ class ObservationHistory:
 
     # ------------------------------------------------------------------------- training
     def wrap_inner(self, venv: VecEnv) -> VecEnv:
-        """The wrappers that go under the monitor and the normalisation: the frequency, then
-        the integral."""
+        """The wrappers that go under the monitor and the normalisation: the frequency, the
+        sliding feature, then the integral."""
         if self.frequency:
             venv = VecReferenceFrequency(venv)
+        if self.sliding:
+            venv = VecSlidingVariable(venv)
         if not self.integral:
             return venv
         return VecErrorIntegral(venv, leak_time=self.leak_time, clip=self.clip, dt=self.dt)
@@ -257,6 +285,8 @@ class ObservationHistory:
             if alpha is None:
                 raise ValueError("this history appends the reference frequency: pass alpha")
             frame = append_frequency(frame, check_frequencies(alpha, n))
+        if self.sliding:
+            frame = append_sliding(frame)
         integral = state.integral
         if self.integral:
             # I_0 = 0 at an episode's first observation, then I_k from the observation after
@@ -274,13 +304,13 @@ class ObservationHistory:
         return stack.copy(), HistoryState(integral, stack)
 
 
-def _wrappers(wrapper: Any) -> tuple[bool, bool, dict[str, Any]]:
-    """``(frequency, integral, the integral's kwargs)`` from a Zoo ``env_wrapper`` value:
-    ``NAME``, ``{NAME: kwargs}``, or a list of them, the frequency's before the integral's."""
+def _wrappers(wrapper: Any) -> tuple[tuple[str, ...], dict[str, Any]]:
+    """``(the wrappers' names, the integral's kwargs)`` from a Zoo ``env_wrapper`` value:
+    ``NAME``, ``{NAME: kwargs}``, or a list of them in the order of a frame's columns
+    (frequency, sliding feature, integral)."""
     items = list(wrapper) if isinstance(wrapper, list | tuple) else [wrapper]
     names: list[str] = []
     kwargs: dict[str, Any] = {}
-    known = (FREQUENCY_WRAPPER, INTEGRAL_WRAPPER)
     for item in items:
         if isinstance(item, Mapping):
             if len(item) != 1:
@@ -288,10 +318,11 @@ def _wrappers(wrapper: Any) -> tuple[bool, bool, dict[str, Any]]:
             ((name, kw),) = item.items()
         else:
             name, kw = item, None
-        if name not in known:
+        if name not in _WRAPPER_ORDER:
             raise ValueError(
-                f"env_wrapper must be {INTEGRAL_WRAPPER!r} and/or {FREQUENCY_WRAPPER!r} (the "
-                f"batched training env runs their vector forms), got {name!r}"
+                f"env_wrapper must be {INTEGRAL_WRAPPER!r}, {FREQUENCY_WRAPPER!r} and/or "
+                f"{SLIDING_WRAPPER!r} (the batched training env runs their vector forms), got "
+                f"{name!r}"
             )
         if name in names:
             raise ValueError(f"env_wrapper names {name} twice")
@@ -304,9 +335,10 @@ def _wrappers(wrapper: Any) -> tuple[bool, bool, dict[str, Any]]:
         kwargs.update(kw)
     if not names:
         raise ValueError("env_wrapper is an empty list")
-    if names == [INTEGRAL_WRAPPER, FREQUENCY_WRAPPER]:
+    ordered = sorted(names, key=_WRAPPER_ORDER.index)
+    if names != ordered:
         raise ValueError(
-            f"env_wrapper must list {FREQUENCY_WRAPPER} before {INTEGRAL_WRAPPER}: a frame is "
-            "(obs, alpha, integral), the order in which the Zoo applies a list"
+            f"env_wrapper must list {' before '.join(ordered)}: a frame is (obs, [alpha], "
+            "[sliding feature], [integral]), the order in which the Zoo applies a list"
         )
-    return FREQUENCY_WRAPPER in names, INTEGRAL_WRAPPER in names, kwargs
+    return tuple(names), kwargs
