@@ -48,6 +48,7 @@ import math
 import statistics
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -58,7 +59,7 @@ from numpy.typing import NDArray
 
 from agents.evaluation.batch_rollout import rollout_batches, start_batch
 from agents.evaluation.metrics import MetricsConfig, compute_metrics
-from agents.evaluation.suite import default_suite
+from agents.evaluation.suite import Condition, Suite, default_suite
 from agents.rl.config import load_bc_config
 from agents.rl.imitation import collect_transitions, make_bc_expert
 from benchmarks.ppo_variants import iqm, iqm_ci
@@ -82,6 +83,9 @@ class Arm:
     n_envs: int = 16
     action_noise: float = 0.1
     inputs: tuple[str, ...] = ()
+    epochs: int | None = None  # None: bc.yml's
+    dagger_rounds: int = 0
+    robust: bool = False  # also scored on the suite's reference and plant episodes
 
 
 BASE = Arm("BC as `pendubot train --bc` (64x64, 32k transitions, noise 0.1)")
@@ -101,6 +105,20 @@ ARMS = (
         n_envs=128,
     ),
 )
+#: ``--study dagger``: does the best arm's remaining gap close with the clone's own states?
+#: One DAgger round against its control, the same count of transitions from the expert alone;
+#: both scored on the whole suite, so that a gain in precision shows its cost in robustness.
+BEST = ARMS[-1]
+DAGGER_ARMS = (
+    replace(BEST, name="both, 256x256, 16x the transitions (512k)", n_envs=256, robust=True),
+    replace(
+        BEST,
+        name="both, 256x256, 8x the transitions, then one DAgger round (512k)",
+        dagger_rounds=1,
+        robust=True,
+    ),
+)
+STUDIES = {"ablations": ARMS, "dagger": DAGGER_ARMS}
 
 
 class _Recorder:
@@ -124,14 +142,31 @@ def _u1_in(state: Any, episode_start: Any, n: int) -> NDArray[np.float64]:
     return u1
 
 
-def collect(arm: Arm, seed: int) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
-    """Inputs ``(M, 6 or 7)`` and expert labels ``(M, 1)`` of one arm's data, collected as
-    ``pendubot train --bc`` collects (bc.yml's steps per env)."""
+class _Learner:
+    """A clone acting in a DAgger round (``collect_transitions``' ``learner``): its integral
+    input is the one the labelling expert has just recorded for this step, i.e. the law's
+    integral along the clone's own run."""
+
+    def __init__(self, clone: Clone, rec: _Recorder, inputs: tuple[str, ...]) -> None:
+        self.clone, self.rec, self.inputs = clone, rec, inputs
+
+    def predict(self, obs: Any, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[Any, Any]:  # fmt: skip
+        x = features(obs, self.rec.u1[-1], self.inputs, self.rec.expert)
+        return np.clip(self.clone.act(x), -1, 1), state
+
+
+def collect(arm: Arm, seed: int, clone: Clone | None = None
+            ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:  # fmt: skip
+    """Inputs ``(M, 6 to 8)`` and expert labels ``(M, 1)`` of one arm's data, collected as
+    ``pendubot train --bc`` collects (bc.yml's steps per env); with ``clone``, the clone
+    acts and the expert labels (a DAgger round)."""
     cfg = load_bc_config()
     rec = _Recorder(make_bc_expert(cfg, dt=DT, tau_max=TAU_MAX))
+    learner = None if clone is None else _Learner(clone, rec, arm.inputs)
     data = collect_transitions(rec, n_envs=arm.n_envs, steps_per_env=cfg.steps_per_env,
                                seed=seed, env_kwargs=ENV_KWARGS,
-                               action_noise=arm.action_noise)  # fmt: skip
+                               action_noise=arm.action_noise, learner=learner)  # fmt: skip
     u1 = np.swapaxes(np.stack(rec.u1), 0, 1).reshape(-1)  # env-major, as the data
     return features(data.obs, u1, arm.inputs, rec.expert), data.labels
 
@@ -178,11 +213,12 @@ def fit(x: NDArray[np.float32], y: NDArray[np.float32], arm: Arm, seed: int) -> 
     clone = Clone(x, arm.hidden)
     opt = th.optim.Adam(clone.parameters(), lr=cfg.learning_rate)
     m = len(x)
-    total = cfg.epochs * math.ceil(m / cfg.batch_size)
-    sched = th.optim.lr_scheduler.CosineAnnealingLR(opt, total)
     xt, yt = th.as_tensor(x), th.as_tensor(y)
     rng = np.random.default_rng(seed)
-    for _ in range(cfg.epochs):
+    epochs = cfg.epochs if arm.epochs is None else arm.epochs
+    total = epochs * math.ceil(m / cfg.batch_size)
+    sched = th.optim.lr_scheduler.CosineAnnealingLR(opt, total)
+    for _ in range(epochs):
         perm = rng.permutation(m)
         for lo in range(0, m, cfg.batch_size):
             idx = th.as_tensor(perm[lo : lo + cfg.batch_size])
@@ -196,11 +232,14 @@ def fit(x: NDArray[np.float32], y: NDArray[np.float32], arm: Arm, seed: int) -> 
 
 class ClonePolicy:
     """The clone behind SB3's ``predict``, with the expert alongside: it labels every step
-    (the closed-loop error) and, for an oracle arm, gives its integral as the input."""
+    (the closed-loop error) and, for an oracle arm, gives its integral as the input. The
+    expert, and so the integral and the sigma feature, is designed for ``alpha`` (rad/s),
+    as the regulators are told a condition's."""
 
-    def __init__(self, clone: Clone, inputs: tuple[str, ...], window_from: int) -> None:
+    def __init__(self, clone: Clone, inputs: tuple[str, ...], window_from: int,
+                 alpha: float = 0.3) -> None:  # fmt: skip
         self.clone, self.inputs, self.window_from = clone, inputs, window_from
-        self.expert = make_bc_expert(load_bc_config(), dt=DT, tau_max=TAU_MAX)
+        self.expert = make_bc_expert(load_bc_config(), dt=DT, tau_max=TAU_MAX, alpha=alpha)
         self.k = self.window_steps = 0
         self.sq: NDArray[np.float64] | None = None  # per row, over the metrics window
 
@@ -226,24 +265,46 @@ class ClonePolicy:
         return math.sqrt(float(np.mean(self.sq[up])) / self.window_steps)
 
 
-def nominal_scores(policy: Any) -> tuple[dict[str, Any], list[bool]]:
-    """The 17 nominal episodes of suite v1 in one batch: the median RMS error over the
-    metrics window, the success rate and the terminations; and which episodes stayed up."""
-    suite = default_suite()
-    conds = [c for c in suite.conditions if c.category == "nominal"]
+def _metrics(policy: Any, conds: list[Condition], suite: Suite) -> list[dict[str, Any]]:
+    """One batch of conditions of one plant and frequency: each episode's metrics."""
     exo = ExosystemParams(alpha=conds[0].alpha, amplitude=float(np.hypot(*conds[0].w0)))
     batch = start_batch([c.x0 for c in conds], [c.w0 for c in conds], duration=suite.duration,
                         dt=suite.dt, params=conds[0].plant, exo=exo)  # fmt: skip
     out = rollout_batches(policy, [batch])
-    metrics = [compute_metrics(out.trajectory(r), MetricsConfig()) for r in range(len(conds))]
-    rms = [m["rms_error"] for m in metrics]
-    up = [not m["terminated"] for m in metrics]
-    scores = {
-        "rms_median": statistics.median(rms),
+    return [compute_metrics(out.trajectory(r), MetricsConfig()) for r in range(len(conds))]
+
+
+def _summary(metrics: list[dict[str, Any]]) -> dict[str, Any]:
+    return {
+        "rms_median": statistics.median(m["rms_error"] for m in metrics),
         "success": sum(m["success"] for m in metrics) / len(metrics),
-        "terminated": len(up) - sum(up),
+        "terminated": sum(bool(m["terminated"]) for m in metrics),
     }
-    return scores, up
+
+
+def nominal_scores(policy: Any) -> tuple[dict[str, Any], list[bool]]:
+    """The 17 nominal episodes of suite v1 in one batch: the median RMS error over the
+    metrics window, the success rate and the terminations; and which episodes stayed up."""
+    suite = default_suite()
+    metrics = _metrics(policy, [c for c in suite.conditions if c.category == "nominal"], suite)
+    return _summary(metrics), [not m["terminated"] for m in metrics]
+
+
+def robust_scores(policy_for: Callable[[float], Any]) -> dict[str, Any]:
+    """Suite v1's reference and plant episodes, one batch per plant and frequency, each run by
+    ``policy_for(alpha)`` (a fresh policy designed for, or told, the batch's frequency, as
+    ``pendubot compare`` tells the regulators): ``{category}_{score}`` per category."""
+    suite = default_suite()
+    groups: dict[tuple[Any, float], list[Condition]] = {}
+    for c in suite.conditions:
+        if c.category in ("reference", "plant"):
+            groups.setdefault((c.plant, c.alpha), []).append(c)
+    per: dict[str, list[dict[str, Any]]] = {"reference": [], "plant": []}
+    for (_, alpha), conds in groups.items():
+        metrics = _metrics(policy_for(alpha), conds, suite)
+        for c, m in zip(conds, metrics, strict=True):
+            per[c.category].append(m)
+    return {f"{cat}_{k}": v for cat, ms in per.items() for k, v in _summary(ms).items()}
 
 
 def run_arm(arm: Arm, seed: int) -> dict[str, Any]:
@@ -251,19 +312,30 @@ def run_arm(arm: Arm, seed: int) -> dict[str, Any]:
     t0 = time.perf_counter()
     x, y = collect(arm, seed)
     clone = fit(x, y, arm, seed)
+    for r in range(1, arm.dagger_rounds + 1):  # Ross et al. (2011), beta = 0: refit on all
+        xr, yr = collect(arm, seed + 2000 * r, clone)
+        x, y = np.concatenate([x, xr]), np.concatenate([y, yr])
+        clone = fit(x, y, arm, seed)
     xh, yh = collect(replace(arm, n_envs=16), seed + 1000)  # fresh expert data, 32k
     fit_rmse = float(np.sqrt(np.mean((np.clip(clone.act(xh), -1, 1) - yh) ** 2)) * TAU_MAX)
     window = round(MetricsConfig().window_start / DT)
     policy = ClonePolicy(clone, arm.inputs, window)
     scores, up = nominal_scores(policy)
+    if arm.robust:
+        scores.update(robust_scores(lambda alpha: ClonePolicy(clone, arm.inputs, window, alpha)))
     return {"arm": arm.name, "seed": seed, "transitions": len(x), "fit_rmse_nm": fit_rmse,
             **scores, "closed_loop_rmse_nm": policy.closed_loop_rmse(up),
             "seconds": round(time.perf_counter() - t0, 1)}  # fmt: skip
 
 
 def expert_scores() -> dict[str, Any]:
-    """The expert itself on the same episodes (its own label: closed-loop error 0)."""
-    return nominal_scores(make_bc_expert(load_bc_config(), dt=DT, tau_max=TAU_MAX))[0]
+    """The expert itself on the same episodes (its own label: closed-loop error 0), designed
+    for each batch's frequency on the reference episodes."""
+
+    def expert(alpha: float = 0.3) -> Any:
+        return make_bc_expert(load_bc_config(), dt=DT, tau_max=TAU_MAX, alpha=alpha)
+
+    return {**nominal_scores(expert())[0], **robust_scores(expert)}
 
 
 def table(rows: list[dict[str, Any]], expert: dict[str, Any]) -> list[str]:
@@ -273,11 +345,14 @@ def table(rows: list[dict[str, Any]], expert: dict[str, Any]) -> list[str]:
         lo, hi = iqm_ci(values)
         return f"{iqm(values):{fmt}} [{lo:{fmt}}, {hi:{fmt}}]"
 
+    robust = any("reference_success" in r for r in rows)
+    extra = " reference success | plant success |" if robust else ""
     lines = [
         "| arm | seeds | fit error, N m | closed-loop error, N m | nominal median RMS, rad "
-        "| nominal success |",
-        "|---|---|---|---|---|---|",
+        "| nominal success |" + extra,
+        "|---|---|---|---|---|---|" + ("---|---|" if robust else ""),
     ]
+    keys = ("reference_success", "plant_success") if robust else ()
     for arm in dict.fromkeys(r["arm"] for r in rows):
         rs = [r for r in rows if r["arm"] == arm]
         name = arm.replace("|", "\\|")  # a cell's pipe, escaped (GitHub Markdown)
@@ -286,9 +361,11 @@ def table(rows: list[dict[str, Any]], expert: dict[str, Any]) -> list[str]:
             f"| {cell([r['closed_loop_rmse_nm'] for r in rs], '.3f')} "
             f"| {cell([r['rms_median'] for r in rs], '.2e')} "
             f"| {cell([r['success'] for r in rs], '.2f')} |"
+            + "".join(f" {cell([r[k] for r in rs], '.2f')} |" for k in keys)
         )
     lines.append(f"| the expert itself | - | 0 | 0 | {expert['rms_median']:.2e} "
-                 f"| {expert['success']:.2f} |")  # fmt: skip
+                 f"| {expert['success']:.2f} |"
+                 + "".join(f" {expert[k]:.2f} |" for k in keys))  # fmt: skip
     return lines
 
 
@@ -296,6 +373,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.bc_plateau", description=__doc__
                                  .splitlines()[0])  # fmt: skip
     ap.add_argument("--seeds", default="0,1,2,3,4", help="comma-separated seeds (default 0-4)")
+    ap.add_argument("--study", choices=sorted(STUDIES), default="ablations",
+                    help="the ablations of the plateau (default), or a DAgger round on the "
+                    "best arm against its control")  # fmt: skip
     ap.add_argument("--json", type=Path, help="write the per-seed numbers here")
     args = ap.parse_args(argv)
     try:
@@ -307,7 +387,7 @@ def main(argv: list[str] | None = None) -> int:
     prov = provenance(" ".join(["python -m benchmarks.bc_plateau", *(argv or sys.argv[1:])]))
     th.set_num_threads(1)
     rows = []
-    for arm in ARMS:
+    for arm in STUDIES[args.study]:
         for seed in seeds:
             rows.append(run_arm(arm, seed))
             print(f"# {arm.name}, seed {seed}: {rows[-1]}", file=sys.stderr, flush=True)

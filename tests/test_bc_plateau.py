@@ -11,9 +11,9 @@ from controllers.policy import SuperTwistingExpert
 from pendubot_env.params import PendubotParams
 
 
-def _explicit_expert() -> SuperTwistingExpert:
-    return SuperTwistingExpert(PendubotParams(), discretisation="explicit", dt=bp.DT,
-                               tau_max=bp.TAU_MAX)  # fmt: skip
+def _explicit_expert(alpha: float = 0.3) -> SuperTwistingExpert:
+    return SuperTwistingExpert(PendubotParams(), alpha=alpha, discretisation="explicit",
+                               dt=bp.DT, tau_max=bp.TAU_MAX)  # fmt: skip
 
 
 def test_the_recorded_integral_and_the_sigma_feature_make_the_explicit_law_exactly():
@@ -62,6 +62,38 @@ def test_the_clone_policy_with_a_perfect_network_scores_as_the_expert():
     assert policy.closed_loop_rmse(up) == pytest.approx(0.0, abs=1e-5)
     assert clone["rms_median"] == pytest.approx(alone["rms_median"], rel=1e-3)
     assert (clone["success"], clone["terminated"]) == (alone["success"], alone["terminated"])
+
+
+def test_the_robust_scores_give_each_batch_its_frequency():
+    """The same perfect "clone" on the suite's reference and plant episodes, its expert (its
+    integral and its feature) built for each batch's alpha, must score exactly as the expert
+    designed for it; one built for 0.3 everywhere (what a clone without its condition's
+    alpha would see) must not, on the reference episodes at 0.15 and 0.6 rad/s."""
+    import torch as th
+
+    m1 = _explicit_expert().st_gains.M1
+
+    class Law(th.nn.Module):
+        def act(self, x):
+            x = np.asarray(x, np.float64)
+            return np.clip((-m1 * x[:, 7] + x[:, 6] * bp.TAU_MAX) / bp.TAU_MAX, -1, 1)[:, None]
+
+    def clone(alpha, design=None):
+        policy = bp.ClonePolicy(Law(), ("u1", "sigma"), window_from=1000, alpha=alpha)
+        policy.expert = _explicit_expert(alpha if design is None else design)
+        assert policy.expert.alpha == (alpha if design is None else design)
+        return policy
+
+    told = bp.robust_scores(clone)
+    alone = bp.robust_scores(_explicit_expert)
+    for k in ("reference_success", "plant_success", "reference_terminated", "plant_terminated"):
+        assert told[k] == alone[k], k
+    for k in ("reference_rms_median", "plant_rms_median"):
+        assert told[k] == pytest.approx(alone[k], rel=1e-3), k
+    # half the 32 reference episodes (the amplitude ones) run at 0.3 either way, so the
+    # median is diluted: 1.56x measured for this deterministic run, 1.3x asserted
+    untold = bp.robust_scores(lambda alpha: clone(alpha, design=0.3))
+    assert untold["reference_rms_median"] > 1.3 * told["reference_rms_median"]
 
 
 def test_bad_seeds_are_a_usage_error(capsys):

@@ -47,6 +47,7 @@ from agents.policies.base import Policy
 from agents.policies.obs_history import ObservationHistory
 from agents.policies.sb3_models import deterministic_action, history_action, spec_of
 from agents.rl.vec_env import PendubotSB3VecEnv
+from controllers.manifold import PAPER_ALPHA
 from controllers.policy import SuperTwistingExpert
 from pendubot_env.params import PendubotParams
 from pendubot_env.validation import check_int, check_positive
@@ -217,10 +218,15 @@ class Transitions:
         )
 
 
-def make_bc_expert(config: BCConfig, *, dt: float, tau_max: float) -> SuperTwistingExpert:
-    """The expert that :func:`collect_transitions` labels with, for a given ``dt``/``tau_max``."""
+def make_bc_expert(
+    config: BCConfig, *, dt: float, tau_max: float, alpha: float = PAPER_ALPHA
+) -> SuperTwistingExpert:
+    """The expert that :func:`collect_transitions` labels with, for a given ``dt``/``tau_max``
+    (and the reference frequency ``alpha`` it is designed for, rad/s: the training env's 0.3
+    unless told another, as the regulators are told a condition's)."""
     return SuperTwistingExpert(
         PendubotParams(),
+        alpha=alpha,
         manifold=config.expert_manifold,
         gains=config.expert_gains,
         discretisation=config.expert_discretisation,
