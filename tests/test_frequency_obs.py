@@ -6,7 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from stable_baselines3.common.vec_env import DummyVecEnv, VecFrameStack, VecNormalize
+from history_pipeline import assert_inputs_follow, frozen_pipeline
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 from agents.outputs import UsageError
 from agents.policies.frequency_obs import (
@@ -129,24 +130,14 @@ def test_inputs_equal_the_training_pipelines_observations(stack, integral):
     n = 4
     h = ObservationHistory(frame_stack=stack, integral=integral, frequency=True, leak_time=0.2)
     base = RandomizedSB3VecEnv(n, n_groups=2, alpha=ALPHAS, block_steps=11, **SHORT)
-    inner = h.wrap_inner(base)
-    assert isinstance(inner, VecErrorIntegral if integral else VecReferenceFrequency)
-    vn = VecNormalize(inner, norm_reward=False, training=False)
     rng = np.random.default_rng(4)
-    d = 7 + int(integral)
-    vn.obs_rms.mean = rng.normal(0.0, 0.3, d)
-    vn.obs_rms.var = rng.uniform(0.01, 2.0, d)
-    venv = VecFrameStack(vn, stack) if stack > 1 else vn
+    venv, vn, d = frozen_pipeline(
+        h, base, VecErrorIntegral if integral else VecReferenceFrequency, rng
+    )
+    assert d == 7 + int(integral)
     venv.seed(5)
-    obs = venv.reset()
-    x, state = h.inputs(vn.get_original_obs()[:, :6], None, None, vn.normalize_obs, base.row_alpha)
-    np.testing.assert_array_equal(x, obs)
-    assert x.shape == (n, stack * d)
-    for _ in range(60):
-        obs, _, dones, _ = venv.step(rng.uniform(-1, 1, (n, 1)).astype(np.float32))
-        raw = vn.get_original_obs()[:, :6]
-        x, state = h.inputs(raw, state, dones, vn.normalize_obs, base.row_alpha)
-        np.testing.assert_array_equal(x, obs)
+    ends, state, raw = assert_inputs_follow(h, venv, vn, rng, 60, lambda: base.row_alpha)
+    assert ends >= 5 * n  # block ends every 11 steps, where alpha changes
     with pytest.raises(ValueError, match="pass alpha"):
         h.inputs(raw, state, None, None)
 

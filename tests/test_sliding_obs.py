@@ -7,7 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from stable_baselines3.common.vec_env import DummyVecEnv, VecFrameStack, VecNormalize
+from history_pipeline import assert_inputs_follow, frozen_pipeline
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 from agents.policies.integral_obs import VecErrorIntegral
 from agents.policies.obs_history import (
@@ -124,25 +125,13 @@ def test_inputs_equal_the_training_pipelines_observations(stack, integral):
     n = 4
     h = ObservationHistory(frame_stack=stack, integral=integral, sliding=True, leak_time=0.2)
     base = PendubotSB3VecEnv(n, **SHORT)
-    inner = h.wrap_inner(base)
-    assert isinstance(inner, VecErrorIntegral if integral else VecSlidingVariable)
-    vn = VecNormalize(inner, norm_reward=False, training=False)
     rng = np.random.default_rng(4)
-    d = 7 + int(integral)
-    vn.obs_rms.mean = rng.normal(0.0, 0.3, d)
-    vn.obs_rms.var = rng.uniform(0.01, 2.0, d)
-    venv = VecFrameStack(vn, stack) if stack > 1 else vn
+    venv, vn, d = frozen_pipeline(
+        h, base, VecErrorIntegral if integral else VecSlidingVariable, rng
+    )
+    assert d == 7 + int(integral)
     venv.seed(5)
-    obs = venv.reset()
-    x, state = h.inputs(vn.get_original_obs()[:, :6], None, None, vn.normalize_obs)
-    np.testing.assert_array_equal(x, obs)
-    assert x.shape == (n, stack * d)
-    ends = 0
-    for _ in range(60):
-        obs, _, dones, _ = venv.step(rng.uniform(-1, 1, (n, 1)).astype(np.float32))
-        x, state = h.inputs(vn.get_original_obs()[:, :6], state, dones, vn.normalize_obs)
-        np.testing.assert_array_equal(x, obs)
-        ends += int(np.sum(dones))
+    ends, _, _ = assert_inputs_follow(h, venv, vn, rng, 60)
     assert ends >= n
 
 

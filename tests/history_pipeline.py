@@ -1,0 +1,58 @@
+"""The training pipeline of an observation history with frozen normalisation statistics,
+which the history tests compare ``ObservationHistory.inputs`` against (a helper module, not a
+test file)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.vec_env import VecEnv, VecFrameStack, VecNormalize
+
+from agents.policies.obs_history import ObservationHistory
+
+
+def frozen_pipeline(
+    h: ObservationHistory, base: VecEnv, inner_type: type, rng: np.random.Generator
+) -> tuple[Any, VecNormalize, int]:
+    """``base -> h.wrap_inner -> VecNormalize (frozen) -> [VecFrameStack]``, as ``pendubot
+    train`` builds it, with non-trivial statistics drawn from ``rng`` (means N(0, 0.3),
+    variances U(0.01, 2)); the outermost env, the normalisation and one frame's size. The
+    innermost wrapper must be ``inner_type``."""
+    inner = h.wrap_inner(base)
+    assert isinstance(inner, inner_type)
+    vn = VecNormalize(inner, norm_reward=False, training=False)
+    d = h.frame_dim(6)
+    vn.obs_rms.mean = rng.normal(0.0, 0.3, d)
+    vn.obs_rms.var = rng.uniform(0.01, 2.0, d)
+    venv = VecFrameStack(vn, h.frame_stack) if h.frame_stack > 1 else vn
+    return venv, vn, d
+
+
+def assert_inputs_follow(
+    h: ObservationHistory,
+    venv: Any,
+    vn: VecNormalize,
+    rng: np.random.Generator,
+    steps: int,
+    alpha: Any = lambda: None,
+) -> tuple[int, Any, np.ndarray]:
+    """Reset ``venv`` and step it ``steps`` times with random actions from ``rng``, asserting
+    at every step that :meth:`ObservationHistory.inputs`, fed the raw observations, the dones
+    and ``alpha()`` (each row's reference frequency, for a history that appends it), equals
+    the pipeline's observation bit for bit. Returns the episode ends seen, the last state
+    and the last raw observations."""
+    n = venv.num_envs
+    obs = venv.reset()
+    raw = vn.get_original_obs()[:, :6]
+    x, state = h.inputs(raw, None, None, vn.normalize_obs, alpha())
+    np.testing.assert_array_equal(x, obs)
+    assert x.shape == (n, h.frame_stack * h.frame_dim(6))
+    ends = 0
+    for _ in range(steps):
+        obs, _, dones, _ = venv.step(rng.uniform(-1, 1, (n, 1)).astype(np.float32))
+        raw = vn.get_original_obs()[:, :6]
+        x, state = h.inputs(raw, state, dones, vn.normalize_obs, alpha())
+        np.testing.assert_array_equal(x, obs)
+        ends += int(np.sum(dones))
+    return ends, state, raw
