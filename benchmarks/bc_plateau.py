@@ -11,8 +11,9 @@ explanations are candidates, and each arm below changes one thing against the fi
 * **the expert's state**: the expert's action depends on its super-twisting integral ``u1``,
   which the observation does not hold. The *oracle* arm gives the network ``u1 / tau_max``
   as an input, read from a copy of the expert that runs alongside the clone (as the
-  residual agent's expert does) and sees the same observations. It is a diagnostic, not an
-  agent: it needs the expert.
+  residual agent's expert does) and sees the same observations: the law's integral along the
+  clone's own run, a filter of the observations, so a clone with it is a policy whose state is
+  that integrator; but it runs the expert's law to compute it.
 * **the law's shape**: the super-twisting torque is ``-M1 |sigma|^(1/2) sign(sigma) + u1``
   (eq. 20), with the sliding variable ``sigma`` a function of the observation. Its first
   term is continuous but not Lipschitz at the sliding surface ``sigma = 0``, where the
@@ -35,7 +36,15 @@ scores of each fit:
 * the nominal episodes' median RMS tracking error over [10, 20] s and their success rate
   (suite v1's 17 nominal starts, 20 s at dt = 0.01: the scores of ``pendubot compare``).
 
-Run ``python -m benchmarks.bc_plateau`` (about 15 min on one core); it prints a Markdown table
+``--study dagger`` asks whether the best arm's remaining gap closes with the clone's own
+states: one DAgger round (Ross et al., 2011; the clone acts, with the same executed-action
+noise, the expert labels, and the clone is fitted again from scratch on all the data) against
+its control, the same count of transitions from the expert alone. Both are scored on the
+suite's reference and plant episodes as well, with the clone's expert (its integral and its
+feature) designed for each batch's ``alpha``, as ``pendubot compare`` designs the expert.
+
+Run ``python -m benchmarks.bc_plateau`` (about 15 min on one core; ``--study dagger`` about 50
+min); it prints a Markdown table
 (IQM over the seeds with a 95 % bootstrap interval) and, with ``--json FILE``, writes the
 per-seed numbers.
 docs/rl.md, "Precision: what limits pure-RL tracking error", reads the table.

@@ -157,6 +157,7 @@ WHERE: dict[str, str] = {
     "rl-sb3-vs-sbx": "docs/rl.md",
     "rl-survival": "docs/rl.md",
     "rl-bc-plateau": "docs/rl.md",
+    "rl-bc-dagger": "docs/rl.md",
 }
 assert WHERE.keys() == TABLES.keys() | SLOW_TABLES.keys() | RESULTS_TABLES.keys(), (
     "every table has one file"

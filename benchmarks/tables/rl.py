@@ -499,6 +499,11 @@ BC_PLATEAU_RESULTS = "benchmarks/results/bc_plateau/results.json"
 measure_bc_plateau = json_script_measure("bc_plateau", (), BC_PLATEAU_RESULTS)
 
 
+# --- benchmarks/bc_plateau.py --study dagger (about 50 min on one core): one DAgger round
+BC_DAGGER_RESULTS = "benchmarks/results/bc_plateau/dagger.json"
+measure_bc_dagger = json_script_measure("bc_plateau", ("--study", "dagger"), BC_DAGGER_RESULTS)
+
+
 def bc_plateau_table(res: dict[str, Any]) -> str:
     """The clone's ablations, per arm (benchmarks/bc_plateau.py's own table)."""
     from benchmarks.bc_plateau import table
@@ -541,6 +546,9 @@ SLOW_TABLES: dict[str, SlowTable] = {
     ),
     "rl-bc-plateau": SlowTable(
         BC_PLATEAU_RESULTS, bc_plateau_table, measure_bc_plateau, pending="about 15 min on one core"
+    ),
+    "rl-bc-dagger": SlowTable(
+        BC_DAGGER_RESULTS, bc_plateau_table, measure_bc_dagger, pending="about 50 min on one core"
     ),
     "rl-tune-trials": _tune_slow(tune_trials),
     "rl-tuned-vs-default": _tune_slow(tuned_vs_default),
