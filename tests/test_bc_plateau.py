@@ -80,8 +80,9 @@ def test_the_robust_scores_give_each_batch_its_frequency():
 
     def clone(alpha, design=None):
         policy = bp.ClonePolicy(Law(), ("u1", "sigma"), window_from=1000, alpha=alpha)
+        # its own expert (bc.yml's, implicit) is designed for the batch's alpha: its manifold too
+        assert policy.expert.alpha == alpha and policy.expert.manifold.alpha == alpha
         policy.expert = _explicit_expert(alpha if design is None else design)
-        assert policy.expert.alpha == (alpha if design is None else design)
         return policy
 
     told = bp.robust_scores(clone)
