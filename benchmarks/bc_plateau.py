@@ -69,6 +69,7 @@ from numpy.typing import NDArray
 from agents.evaluation.batch_rollout import rollout_batches, start_batch
 from agents.evaluation.metrics import MetricsConfig, compute_metrics
 from agents.evaluation.suite import Condition, Suite, default_suite
+from agents.policies.sliding_obs import sliding_feature
 from agents.rl.config import load_bc_config
 from agents.rl.imitation import collect_transitions, make_bc_expert
 from benchmarks.ppo_variants import iqm, iqm_ci
@@ -92,7 +93,6 @@ class Arm:
     n_envs: int = 16
     action_noise: float = 0.1
     inputs: tuple[str, ...] = ()
-    epochs: int | None = None  # None: bc.yml's
     dagger_rounds: int = 0
     robust: bool = False  # also scored on the suite's reference and plant episodes
 
@@ -189,8 +189,7 @@ def features(obs: Any, u1: NDArray[np.float64], inputs: tuple[str, ...],
     if "u1" in inputs:
         cols.append((u1 / TAU_MAX)[:, None])
     if "sigma" in inputs:
-        sigma = np.asarray(expert.surface.sigma(o[:, :4], o[:, 4:6]), np.float64)
-        cols.append((np.sqrt(np.abs(sigma)) * np.sign(sigma))[:, None])
+        cols.append(sliding_feature(o, expert.surface)[:, None])
     return np.concatenate(cols, axis=1).astype(np.float32)
 
 
@@ -222,12 +221,11 @@ def fit(x: NDArray[np.float32], y: NDArray[np.float32], arm: Arm, seed: int) -> 
     clone = Clone(x, arm.hidden)
     opt = th.optim.Adam(clone.parameters(), lr=cfg.learning_rate)
     m = len(x)
+    total = cfg.epochs * math.ceil(m / cfg.batch_size)
+    sched = th.optim.lr_scheduler.CosineAnnealingLR(opt, total)
     xt, yt = th.as_tensor(x), th.as_tensor(y)
     rng = np.random.default_rng(seed)
-    epochs = cfg.epochs if arm.epochs is None else arm.epochs
-    total = epochs * math.ceil(m / cfg.batch_size)
-    sched = th.optim.lr_scheduler.CosineAnnealingLR(opt, total)
-    for _ in range(epochs):
+    for _ in range(cfg.epochs):
         perm = rng.permutation(m)
         for lo in range(0, m, cfg.batch_size):
             idx = th.as_tensor(perm[lo : lo + cfg.batch_size])

@@ -69,14 +69,18 @@ def design_surface() -> SlidingSurface:
     return SuperTwistingExpert(manifold="computed", gains="paper").surface
 
 
-def sliding_feature(obs: NDArray[Any]) -> NDArray[np.float64]:
+def sliding_feature(
+    obs: NDArray[Any], surface: SlidingSurface | None = None
+) -> NDArray[np.float64]:
     """``|sigma|^(1/2) sign(sigma)`` of rows of observations ``(N, 6+)``, float64 ``(N,)``
-    (columns beyond the sixth are ignored). A non-finite observation, or a state where the
-    feature is not finite (or beyond float32), is a ``ValueError``."""
+    (columns beyond the sixth are ignored), on ``surface`` (default: :func:`design_surface`).
+    A non-finite observation, or a state where the feature is not finite (or beyond
+    float32), is a ``ValueError``."""
     o = np.asarray(obs, dtype=np.float64).reshape(-1, np.shape(obs)[-1])
     if not np.isfinite(o[:, :6]).all():
         raise ValueError("the observation holds a non-finite value: no sliding variable")
-    sigma = np.asarray(design_surface().sigma(o[:, :4], o[:, 4:6]), dtype=np.float64)
+    surface = design_surface() if surface is None else surface
+    sigma = np.asarray(surface.sigma(o[:, :4], o[:, 4:6]), dtype=np.float64)
     s = np.sqrt(np.abs(sigma)) * np.sign(sigma)
     bad = ~(np.abs(s) <= FEATURE_HIGH)
     if bad.any():
@@ -103,6 +107,17 @@ def append_sliding(obs: NDArray[Any]) -> NDArray[np.float32]:
     return np.concatenate([o, sliding_feature(o).astype(np.float32)[:, None]], axis=1)
 
 
+def _wrapped_space(space: gym.Space[Any], who: str) -> gym.spaces.Box:
+    """:func:`sliding_space` of a wrapper's inner space, or a ``TypeError`` naming the wrapper
+    unless it is a Box of at least the task's 6 components."""
+    if not isinstance(space, gym.spaces.Box) or space.shape is None or space.shape[-1] < 6:
+        raise TypeError(
+            f"{who} needs a Box observation of at least 6 components (q1, q2, dq1, dq2, w1, "
+            f"w2), got {space}"
+        )
+    return sliding_space(space)
+
+
 class SlidingVariableObservation(gym.ObservationWrapper[Any, Any, Any]):
     """One env's observation with the feature ``|sigma|^(1/2) sign(sigma)`` appended (see
     module).
@@ -116,13 +131,7 @@ class SlidingVariableObservation(gym.ObservationWrapper[Any, Any, Any]):
 
     def __init__(self, env: gym.Env[Any, Any]) -> None:
         super().__init__(env)
-        space = env.observation_space
-        if not isinstance(space, gym.spaces.Box) or space.shape is None or space.shape[-1] < 6:
-            raise TypeError(
-                "SlidingVariableObservation needs a Box observation of at least 6 components "
-                f"(q1, q2, dq1, dq2, w1, w2), got {space}"
-            )
-        self.observation_space = sliding_space(space)
+        self.observation_space = _wrapped_space(env.observation_space, type(self).__name__)
 
     def observation(self, observation: Any) -> Any:
         return append_sliding(np.asarray(observation)[None])[0]
@@ -139,12 +148,8 @@ class VecSlidingVariable(VecEnvWrapper):
     """
 
     def __init__(self, venv: VecEnv) -> None:
-        space = venv.observation_space
-        if not isinstance(space, gym.spaces.Box) or space.shape is None or space.shape[-1] < 6:
-            raise TypeError(
-                f"VecSlidingVariable needs a Box observation of at least 6 components, got {space}"
-            )
-        super().__init__(venv, observation_space=sliding_space(space))
+        space = _wrapped_space(venv.observation_space, type(self).__name__)
+        super().__init__(venv, observation_space=space)
 
     def reset(self) -> NDArray[np.float32]:
         return append_sliding(np.asarray(self.venv.reset()))
