@@ -1,6 +1,7 @@
-"""The training pipeline of an observation history with frozen normalisation statistics,
-which the history tests compare ``ObservationHistory.inputs`` against (a helper module, not a
-test file)."""
+"""Helpers of the observation-wrapper tests (a helper module, not a test file): the training
+pipeline of an observation history with frozen normalisation statistics, which the history
+tests compare ``ObservationHistory.inputs`` against, and a lockstep run of a wrapper's single
+and vector forms."""
 
 from __future__ import annotations
 
@@ -56,3 +57,25 @@ def assert_inputs_follow(
         np.testing.assert_array_equal(x, obs)
         ends += int(np.sum(dones))
     return ends, state, raw
+
+
+def assert_lockstep(single: VecEnv, vec: VecEnv, rng: np.random.Generator, steps: int) -> list[Any]:
+    """Reset two VecEnvs of the same task (seeded by the caller) and step them ``steps`` times
+    with the same random actions from ``rng``, asserting that observations, rewards, dones and
+    the done rows' terminal observations agree bit for bit. Returns ``vec``'s ``(obs, dones,
+    infos)`` of each step, for the caller's own checks."""
+    np.testing.assert_array_equal(single.reset(), vec.reset())
+    seen = []
+    for _ in range(steps):
+        a = rng.uniform(-1, 1, (single.num_envs, 1)).astype(np.float32)
+        o1, r1, d1, i1 = single.step(a)
+        o2, r2, d2, i2 = vec.step(a)
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(r1, r2)
+        np.testing.assert_array_equal(d1, d2)
+        for i in np.flatnonzero(d1):
+            np.testing.assert_array_equal(
+                i1[i]["terminal_observation"], i2[i]["terminal_observation"]
+            )
+        seen.append((o2, d2, i2))
+    return seen

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from history_pipeline import assert_inputs_follow, frozen_pipeline
+from history_pipeline import assert_inputs_follow, assert_lockstep, frozen_pipeline
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from agents.outputs import UsageError
@@ -83,20 +83,9 @@ def test_the_vector_wrapper_equals_the_single_one_across_autoresets():
     vec = VecReferenceFrequency(DummyVecEnv([make(False) for _ in seeds]))
     single.seed(7)
     vec.seed(7)
-    np.testing.assert_array_equal(single.reset(), vec.reset())
-    rng = np.random.default_rng(0)
-    ends, alphas = 0, set()
-    for _ in range(100):
-        a = rng.uniform(-1, 1, (3, 1)).astype(np.float32)
-        o1, _, d1, i1 = single.step(a)
-        o2, _, d2, i2 = vec.step(a)
-        np.testing.assert_array_equal(o1, o2)
-        np.testing.assert_array_equal(d1, d2)
-        for i in np.flatnonzero(d1):
-            t1, t2 = i1[i]["terminal_observation"], i2[i]["terminal_observation"]
-            np.testing.assert_array_equal(t1, t2)
-            ends += 1
-        alphas.update(o2[:, 6].tolist())
+    seen = assert_lockstep(single, vec, np.random.default_rng(0), 100)
+    ends = sum(int(np.sum(dones)) for _, dones, _ in seen)
+    alphas = {float(a) for obs, _, _ in seen for a in obs[:, 6]}
     assert ends >= 9 and len(alphas) >= 9
 
 

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from history_pipeline import assert_lockstep
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from agents.policies.integral_obs import ErrorIntegralObservation, VecErrorIntegral
@@ -55,24 +56,12 @@ def test_vector_wrapper_equals_single_wrappers_with_autoresets():
     batched = VecErrorIntegral(PendubotSB3VecEnv(n, **SHORT), **kw)
     single.seed(11)
     batched.seed(11)
-    o1, o2 = single.reset(), batched.reset()
-    np.testing.assert_array_equal(o1, o2)
-    rng = np.random.default_rng(1)
     ends = 0
-    for _ in range(100):
-        a = rng.uniform(-1, 1, (n, 1)).astype(np.float32)
-        o1, r1, d1, i1 = single.step(a)
-        o2, r2, d2, i2 = batched.step(a)
-        np.testing.assert_array_equal(o1, o2)
-        np.testing.assert_array_equal(r1, r2)
-        np.testing.assert_array_equal(d1, d2)
-        for i in np.flatnonzero(d1):
+    for obs, dones, infos in assert_lockstep(single, batched, np.random.default_rng(1), 100):
+        for i in np.flatnonzero(dones):
             ends += 1
-            np.testing.assert_array_equal(
-                i1[i]["terminal_observation"], i2[i]["terminal_observation"]
-            )
-            assert i2[i]["terminal_observation"].shape == (7,)
-            assert o2[i, 6] == 0.0
+            assert infos[i]["terminal_observation"].shape == (7,)
+            assert obs[i, 6] == 0.0
     assert ends >= 3 * n  # every row reset at least three times
 
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from history_pipeline import assert_inputs_follow, frozen_pipeline
+from history_pipeline import assert_inputs_follow, assert_lockstep, frozen_pipeline
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from agents.policies.integral_obs import VecErrorIntegral
@@ -100,19 +100,10 @@ def test_the_vector_wrapper_equals_the_single_one_across_autoresets():
     vec = VecSlidingVariable(PendubotSB3VecEnv(n, **SHORT))
     single.seed(7)
     vec.seed(7)
-    np.testing.assert_array_equal(single.reset(), vec.reset())
-    rng = np.random.default_rng(0)
     ends = 0
-    for _ in range(100):
-        a = rng.uniform(-1, 1, (n, 1)).astype(np.float32)
-        o1, _, d1, i1 = single.step(a)
-        o2, _, d2, i2 = vec.step(a)
-        np.testing.assert_array_equal(o1, o2)
-        np.testing.assert_array_equal(d1, d2)
-        for i in np.flatnonzero(d1):
-            t1, t2 = i1[i]["terminal_observation"], i2[i]["terminal_observation"]
-            assert t2.shape == (7,)
-            np.testing.assert_array_equal(t1, t2)
+    for _, dones, infos in assert_lockstep(single, vec, np.random.default_rng(0), 100):
+        for i in np.flatnonzero(dones):
+            assert infos[i]["terminal_observation"].shape == (7,)
             ends += 1
     assert ends >= 3 * n
 
