@@ -162,7 +162,7 @@ def test_a_history_record_that_does_not_match_the_space_is_refused(tmp_path):
     [({"bc": True}, "--bc"), ({"residual": 0.5}, "--residual"),
      ({"algo": "ppo_lstm"}, "--algo ppo_lstm")],
 )  # fmt: skip
-def test_a_history_with_expert_data_a_residual_or_an_lstm_is_refused_before_any_file(
+def test_a_stack_with_expert_data_a_history_with_a_residual_or_an_lstm_is_refused_before_any_file(
     tmp_path, kw, flag
 ):
     cfg = dict(TINY)

@@ -45,7 +45,9 @@ __all__ = [
     "VecReferenceFrequency",
     "append_frequency",
     "check_frequencies",
+    "episode_frequency",
     "frequency_space",
+    "venv_frequencies",
 ]
 
 #: Upper bound of the appended frequency, rad/s: a reference period of 0.63 s, ten times the
@@ -81,14 +83,28 @@ def append_frequency(obs: NDArray[Any], alpha: NDArray[np.float64]) -> NDArray[n
     return np.concatenate([o, alpha.astype(np.float32)[:, None]], axis=1)
 
 
-def _alpha_of(env: gym.Env[Any, Any]) -> float:
+def episode_frequency(env: gym.Env[Any, Any], who: str = "ReferenceFrequencyObservation") -> float:
+    """The reference frequency of ``env``'s current episode, rad/s (its
+    ``unwrapped.episode_exo.alpha``); a ``TypeError`` naming ``who`` for an env without one."""
     exo = getattr(env.unwrapped, "episode_exo", None)
     if exo is None:
         raise TypeError(
-            f"ReferenceFrequencyObservation needs a PendubotTrack env (with episode_exo), got "
+            f"{who} needs a PendubotTrack env (with episode_exo), got "
             f"{type(env.unwrapped).__name__}"
         )
     return float(exo.alpha)
+
+
+def venv_frequencies(venv: VecEnv) -> NDArray[np.float64]:
+    """The reference frequency of each row's current episode of a VecEnv of the task, rad/s
+    ``(num_envs,)``: its ``row_alpha`` if it has one
+    (:class:`agents.rl.randomized_vec_env.RandomizedSB3VecEnv`), else its sub-envs'
+    ``episode_exo.alpha`` (``get_attr``), checked by :func:`check_frequencies`. After a step,
+    a done row's is its next episode's."""
+    rows = getattr(venv, "row_alpha", None)
+    if rows is None:
+        rows = [float(exo.alpha) for exo in venv.get_attr("episode_exo")]
+    return check_frequencies(np.array(rows, dtype=np.float64), venv.num_envs).copy()
 
 
 class ReferenceFrequencyObservation(gym.ObservationWrapper[Any, Any, Any]):
@@ -102,12 +118,12 @@ class ReferenceFrequencyObservation(gym.ObservationWrapper[Any, Any, Any]):
 
     def __init__(self, env: gym.Env[Any, Any]) -> None:
         super().__init__(env)
-        _alpha_of(env)  # a clear error now for an env without an exosystem
+        episode_frequency(env)  # a clear error now for an env without an exosystem
         assert isinstance(env.observation_space, gym.spaces.Box)
         self.observation_space = frequency_space(env.observation_space)
 
     def observation(self, observation: Any) -> Any:
-        alpha = check_frequencies(_alpha_of(self.env), 1)
+        alpha = check_frequencies(episode_frequency(self.env), 1)
         return append_frequency(np.asarray(observation)[None], alpha)[0]
 
 
@@ -130,10 +146,7 @@ class VecReferenceFrequency(VecEnvWrapper):
         self.row_alpha_of_obs = self._alphas()  # the frequencies of the last observations
 
     def _alphas(self) -> NDArray[np.float64]:
-        rows = getattr(self.venv, "row_alpha", None)
-        if rows is None:
-            rows = [float(exo.alpha) for exo in self.venv.get_attr("episode_exo")]
-        return check_frequencies(np.array(rows, dtype=np.float64), self.num_envs).copy()
+        return venv_frequencies(self.venv)
 
     def reset(self) -> NDArray[np.float32]:
         obs = self.venv.reset()

@@ -23,17 +23,26 @@ neither. Two RL Zoo hyperparameter keys give a ``pendubot train`` policy a memor
   :class:`~agents.policies.sliding_obs.VecSlidingVariable`): a function of the observation, not
   a memory. In a list it goes after the frequency and before the integral, and a frame is
   ``(obs, [alpha], s, [integral])``.
+* ``env_wrapper: agents.policies.law_obs.SuperTwistingTermsObservation`` appends the
+  super-twisting law's two terms, ``s`` and the expert's integral ``u1 / tau_max``, from the
+  expert designed for the episode's ``alpha`` (:mod:`agents.policies.law_obs`; vector form
+  :class:`~agents.policies.law_obs.VecSuperTwistingTerms`): an expert-guided input whose state
+  is the law's integral. In a list it goes after the sliding feature and before the error
+  integral; a frame is ``(obs, [alpha], [s], [s, u1 / tau_max], [integral])``. It is the one
+  history that ``--bc`` and ``--dagger`` take (the expert's data are collected through the
+  same wrappers).
 
 The training pipeline is ``env -> [VecReferenceFrequency] -> [VecSlidingVariable] ->
-[VecErrorIntegral] -> VecMonitor ->
+[VecSuperTwistingTerms] -> [VecErrorIntegral] -> VecMonitor ->
 [VecNormalize] -> [VecFrameStack]`` (:meth:`ObservationHistory.wrap_inner`,
 :meth:`~ObservationHistory.wrap_outer`). A model trained with any of these keys records an
 :class:`ObservationHistory` in its ``pendubot.json``; :func:`agents.policies.sb3_models.load_agent`
 then rebuilds the model's input from raw observations (:meth:`ObservationHistory.inputs`), with
-the integral and the stack carried in SB3's ``predict`` state: a caller passes back the state
+the integrals and the stack carried in SB3's ``predict`` state: a caller passes back the state
 that ``predict`` returns, with ``episode_start``, as for a recurrent policy (the package's
-rollouts, batched rollouts and suite do). The frequency is the agent's, not a state: the
-training env's ``alpha`` when loaded, the condition's once
+rollouts, batched rollouts and suite do). The frequency (which the law's terms are designed
+for, too) is the agent's, not a state: the training env's ``alpha`` when loaded, the
+condition's once
 :func:`agents.policies.registry.make_policy` has told it (``SB3Agent.with_task``).
 ``tests/test_obs_history.py`` checks that the inputs equal the training
 pipeline's observations bit for bit, across autoresets.
@@ -65,11 +74,14 @@ from agents.policies.integral_obs import (
     integral_space,
     integral_step,
 )
+from agents.policies.law_obs import VecSuperTwistingTerms, law_space, law_terms
+from agents.policies.residual import ExpertBank
 from agents.policies.sliding_obs import VecSlidingVariable, append_sliding, sliding_space
 
 __all__ = [
     "FREQUENCY_WRAPPER",
     "INTEGRAL_WRAPPER",
+    "LAW_WRAPPER",
     "SLIDING_WRAPPER",
     "HistoryState",
     "ObservationHistory",
@@ -81,8 +93,10 @@ INTEGRAL_WRAPPER = "agents.policies.integral_obs.ErrorIntegralObservation"
 FREQUENCY_WRAPPER = "agents.policies.frequency_obs.ReferenceFrequencyObservation"
 #: The ``env_wrapper`` of the sliding-variable feature.
 SLIDING_WRAPPER = "agents.policies.sliding_obs.SlidingVariableObservation"
+#: The ``env_wrapper`` of the super-twisting law's two terms.
+LAW_WRAPPER = "agents.policies.law_obs.SuperTwistingTermsObservation"
 #: The order of a frame's appended columns, and of a Zoo list of wrappers.
-_WRAPPER_ORDER = (FREQUENCY_WRAPPER, SLIDING_WRAPPER, INTEGRAL_WRAPPER)
+_WRAPPER_ORDER = (FREQUENCY_WRAPPER, SLIDING_WRAPPER, LAW_WRAPPER, INTEGRAL_WRAPPER)
 _INTEGRAL_KWARGS = ("leak_time", "clip")
 
 
@@ -96,16 +110,20 @@ class HistoryState:
         The error integral (zeros without one).
     stack : ndarray, float32, shape (N, K * D)
         The stacked normalised frames, oldest first (``K`` = 1: the last frame).
+    law_u1 : ndarray, float64, shape (N,)
+        The super-twisting integral of the next observation, N m (zeros without the law's
+        terms).
     """
 
     integral: NDArray[np.float64]
     stack: NDArray[np.float32]
+    law_u1: NDArray[np.float64]
 
 
 @dataclass(frozen=True)
 class ObservationHistory:
     """The observation-history set-up of a model: a frame stack, the error integral, the
-    reference frequency and/or the sliding-variable feature.
+    reference frequency, the sliding-variable feature and/or the law's two terms.
 
     Parameters
     ----------
@@ -124,6 +142,11 @@ class ObservationHistory:
     sliding : bool
         Whether the feature ``|sigma|^(1/2) sign(sigma)`` is appended, after the frequency and
         before the integral (:mod:`agents.policies.sliding_obs`).
+    law : bool
+        Whether the super-twisting law's terms ``s`` and ``u1 / tau_max`` are appended, after
+        the sliding feature and before the integral (:mod:`agents.policies.law_obs`).
+    tau_max : float
+        The torque limit (N m) of the expert behind the law's terms: the env's.
     """
 
     frame_stack: int = 1
@@ -133,19 +156,34 @@ class ObservationHistory:
     dt: float = 0.01
     frequency: bool = False
     sliding: bool = False
+    law: bool = False
+    tau_max: float = 4.0
 
     def __post_init__(self) -> None:
         k = self.frame_stack
         if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
             raise ValueError(f"frame_stack must be an integer >= 1, got {k!r}")
         object.__setattr__(self, "frame_stack", int(k))
-        for name in ("integral", "frequency", "sliding"):
+        for name in ("integral", "frequency", "sliding", "law"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
         dt, _, clip = integral_parameters(self.dt, self.leak_time, self.clip)
         object.__setattr__(self, "dt", dt)
         object.__setattr__(self, "clip", clip)
         object.__setattr__(self, "leak_time", float(self.leak_time))
+        tau_max = self.tau_max
+        if (
+            isinstance(tau_max, bool)
+            or not isinstance(tau_max, int | float | np.floating)
+            or not (np.isfinite(tau_max) and tau_max > 0)
+        ):
+            raise ValueError(f"tau_max must be a finite number > 0, got {tau_max!r}")
+        object.__setattr__(self, "tau_max", float(tau_max))
+
+    @cached_property
+    def bank(self) -> ExpertBank:
+        """The experts behind the law's terms, one per reference frequency met (built once)."""
+        return ExpertBank(self.dt, self.tau_max)
 
     @cached_property
     def decay(self) -> float:
@@ -155,9 +193,12 @@ class ObservationHistory:
 
     # ------------------------------------------------------------------ hyperparameters
     @classmethod
-    def from_hyperparams(cls, hp: Mapping[str, Any], dt: float) -> ObservationHistory | None:
+    def from_hyperparams(
+        cls, hp: Mapping[str, Any], dt: float, tau_max: float = 4.0
+    ) -> ObservationHistory | None:
         """The set-up that the ``frame_stack`` and ``env_wrapper`` keys of a Zoo entry ask
-        for, or None if neither does. Raises ``ValueError`` for any other ``env_wrapper``."""
+        for (``dt``, ``tau_max``: the env's), or None if neither does. Raises ``ValueError``
+        for any other ``env_wrapper``."""
         stack = hp.get("frame_stack")
         wrapper = hp.get("env_wrapper")
         if stack is None and wrapper is None:
@@ -171,17 +212,22 @@ class ObservationHistory:
             integral=INTEGRAL_WRAPPER in names,
             frequency=FREQUENCY_WRAPPER in names,
             sliding=SLIDING_WRAPPER in names,
+            law=LAW_WRAPPER in names,
             dt=dt,
+            tau_max=tau_max,
             **kwargs,
         )
 
     def to_json(self) -> dict[str, Any]:
-        """The ``pendubot.json`` record (``frequency`` and ``sliding`` only when on: the records
-        of the models written before they existed are unchanged)."""
+        """The ``pendubot.json`` record (``frequency``, ``sliding`` and ``law``, with its
+        ``tau_max``, only when on: the records of the models written before they existed are
+        unchanged)."""
         record = dataclasses.asdict(self)
-        for name in ("frequency", "sliding"):
+        for name in ("frequency", "sliding", "law"):
             if not record[name]:
                 del record[name]
+        if not self.law:
+            del record["tau_max"]
         return record
 
     @classmethod
@@ -194,8 +240,9 @@ class ObservationHistory:
 
     def frame_dim(self, obs_dim: int) -> int:
         """One frame's size: the raw observation's, plus one for each of the frequency, the
-        sliding feature and the integral."""
-        return obs_dim + int(self.frequency) + int(self.sliding) + int(self.integral)
+        sliding feature and the integral, and two for the law's terms."""
+        extra = int(self.frequency) + int(self.sliding) + 2 * int(self.law) + int(self.integral)
+        return obs_dim + extra
 
     def frame_space(self, space: spaces.Box) -> spaces.Box:
         """One frame's space (what ``VecNormalize`` normalises) for the env's ``space``."""
@@ -203,6 +250,8 @@ class ObservationHistory:
             space = frequency_space(space)
         if self.sliding:
             space = sliding_space(space)
+        if self.law:
+            space = law_space(space)
         return integral_space(space, self.clip) if self.integral else space
 
     def observation_space(self, space: spaces.Box) -> spaces.Box:
@@ -217,11 +266,13 @@ class ObservationHistory:
     # ------------------------------------------------------------------------- training
     def wrap_inner(self, venv: VecEnv) -> VecEnv:
         """The wrappers that go under the monitor and the normalisation: the frequency, the
-        sliding feature, then the integral."""
+        sliding feature, the law's terms, then the integral."""
         if self.frequency:
             venv = VecReferenceFrequency(venv)
         if self.sliding:
             venv = VecSlidingVariable(venv)
+        if self.law:
+            venv = VecSuperTwistingTerms(venv)
         if not self.integral:
             return venv
         return VecErrorIntegral(venv, leak_time=self.leak_time, clip=self.clip, dt=self.dt)
@@ -234,7 +285,9 @@ class ObservationHistory:
     def initial_state(self, n: int, obs_dim: int) -> HistoryState:
         """Zeros for ``n`` rows of raw observations of size ``obs_dim``."""
         return HistoryState(
-            np.zeros(n), np.zeros((n, self.frame_stack * self.frame_dim(obs_dim)), np.float32)
+            np.zeros(n),
+            np.zeros((n, self.frame_stack * self.frame_dim(obs_dim)), np.float32),
+            np.zeros(n),
         )
 
     def inputs(
@@ -259,8 +312,8 @@ class ObservationHistory:
         normalize : callable or None
             The saved ``VecNormalize`` observation transform of one frame (None: identity).
         alpha : float or array_like, shape (N,), optional
-            The rows' reference frequencies, rad/s: needed with ``frequency``, ignored
-            without.
+            The rows' reference frequencies, rad/s: needed with ``frequency`` or ``law``,
+            ignored without.
 
         Returns
         -------
@@ -287,6 +340,13 @@ class ObservationHistory:
             frame = append_frequency(frame, check_frequencies(alpha, n))
         if self.sliding:
             frame = append_sliding(frame)
+        law_u1 = state.law_u1
+        if self.law:
+            if alpha is None:
+                raise ValueError("this history appends the law's terms: pass alpha")
+            # u1 = 0 at an episode's first observation, then the expert's own update
+            u1 = np.where(start, 0.0, law_u1)
+            frame, law_u1 = law_terms(frame, u1, alpha, self.bank)
         integral = state.integral
         if self.integral:
             # I_0 = 0 at an episode's first observation, then I_k from the observation after
@@ -301,13 +361,13 @@ class ObservationHistory:
         stack = np.roll(state.stack, -width, axis=1)
         stack[start] = 0.0
         stack[:, -width:] = frame
-        return stack.copy(), HistoryState(integral, stack)
+        return stack.copy(), HistoryState(integral, stack, law_u1)
 
 
 def _wrappers(wrapper: Any) -> tuple[tuple[str, ...], dict[str, Any]]:
     """``(the wrappers' names, the integral's kwargs)`` from a Zoo ``env_wrapper`` value:
     ``NAME``, ``{NAME: kwargs}``, or a list of them in the order of a frame's columns
-    (frequency, sliding feature, integral)."""
+    (frequency, sliding feature, the law's terms, integral)."""
     items = list(wrapper) if isinstance(wrapper, list | tuple) else [wrapper]
     names: list[str] = []
     kwargs: dict[str, Any] = {}
@@ -320,9 +380,9 @@ def _wrappers(wrapper: Any) -> tuple[tuple[str, ...], dict[str, Any]]:
             name, kw = item, None
         if name not in _WRAPPER_ORDER:
             raise ValueError(
-                f"env_wrapper must be {INTEGRAL_WRAPPER!r}, {FREQUENCY_WRAPPER!r} and/or "
-                f"{SLIDING_WRAPPER!r} (the batched training env runs their vector forms), got "
-                f"{name!r}"
+                f"env_wrapper must be {INTEGRAL_WRAPPER!r}, {FREQUENCY_WRAPPER!r}, "
+                f"{SLIDING_WRAPPER!r} and/or {LAW_WRAPPER!r} (the batched training env runs "
+                f"their vector forms), got {name!r}"
             )
         if name in names:
             raise ValueError(f"env_wrapper names {name} twice")
@@ -339,6 +399,7 @@ def _wrappers(wrapper: Any) -> tuple[tuple[str, ...], dict[str, Any]]:
     if names != ordered:
         raise ValueError(
             f"env_wrapper must list {' before '.join(ordered)}: a frame is (obs, [alpha], "
-            "[sliding feature], [integral]), the order in which the Zoo applies a list"
+            "[sliding feature], [law's terms], [integral]), the order in which the Zoo applies "
+            "a list"
         )
     return tuple(names), kwargs

@@ -326,6 +326,7 @@ def make_policy(
     if with_task is not None:
         # a residual agent (agents.policies.residual), whose expert is told the exosystem as
         # above, or a model that observes the reference frequency (agents.policies.frequency_obs)
+        # or whose law's terms are designed for it (agents.policies.law_obs)
         return with_task(alpha=alpha, dt=dt, tau_max=tau_max)
     return agent
 

@@ -812,10 +812,11 @@ class SB3Agent:
         self.obs_dim = int((space.get("shape") or [len(OBS_LOW)])[0])
         if self.history is not None:  # predict takes the env's raw observation
             self.obs_dim = len(OBS_LOW)
-        #: The reference frequency a model that observes it is given, rad/s (None for the
-        #: others): the training env's until :meth:`with_task` tells it the condition's.
+        #: The reference frequency a model that observes it (or whose law's terms are designed
+        #: for it) is given, rad/s (None for the others): the training env's until
+        #: :meth:`with_task` tells it the condition's.
         self.alpha: float | None = None
-        if self.history is not None and self.history.frequency:
+        if self.history is not None and (self.history.frequency or self.history.law):
             self.alpha = self.trained_alpha
         norm = self.metadata.get("obs_normalization")
         if norm is None:
@@ -844,7 +845,8 @@ class SB3Agent:
         self, *, alpha: float, dt: float | None = None, tau_max: float | None = None
     ) -> SB3Agent:
         """The agent for a condition whose reference frequency is ``alpha`` rad/s: a copy told
-        it if the model observes it (:mod:`agents.policies.frequency_obs`), else the agent
+        it if the model observes it (:mod:`agents.policies.frequency_obs`) or its law's terms
+        are designed for it (:mod:`agents.policies.law_obs`), else the agent
         itself (an MLP sees only ``w``). ``dt`` and ``tau_max`` are taken for
         :func:`agents.policies.registry.make_policy`'s protocol and not used (it checks them
         with :meth:`check_compatible`)."""

@@ -37,6 +37,7 @@ from agents.rl.imitation import BCConfig
 from agents.rl.randomized_vec_env import TrainingRandomization
 from agents.zoo import parse_entry, read_hyperparams_file
 from pendubot_env import ENV_ID_V2, ENV_KWARGS
+from pendubot_env.params import PendubotParams
 from pendubot_env.validation import check_int, check_positive
 
 __all__ = [
@@ -389,7 +390,8 @@ def resolve_config(opts: TrainOptions) -> RunConfig:
     eval_kwargs = {k: v for k, v in train_kwargs.items() if k != "episode_duration"}
     if opts.eval_duration != 30.0:
         eval_kwargs["episode_duration"] = opts.eval_duration
-    history = _observation_history(opts, hp, float(train_kwargs.get("dt", 0.01)))
+    tau_max = float(train_kwargs.get("tau_max") or PendubotParams().tau_max)
+    history = _observation_history(opts, hp, float(train_kwargs.get("dt", 0.01)), tau_max)
     if opts.prefill and "learning_starts" not in cfg:
         hp["learning_starts"] = 0
         sources["learning_starts"] = "ours: expert-prefilled runs learn from the first step"
@@ -447,23 +449,21 @@ def randomization(hp: Mapping[str, Any], n_envs: int | None = None) -> TrainingR
 
 
 def _observation_history(
-    opts: TrainOptions, hp: Mapping[str, Any], dt: float
+    opts: TrainOptions, hp: Mapping[str, Any], dt: float, tau_max: float
 ) -> ObservationHistory | None:
     """The hyperparameters' observation history, if any, and not with an option it cannot go
     with."""
     try:
-        history = ObservationHistory.from_hyperparams(hp, dt)
+        history = ObservationHistory.from_hyperparams(hp, dt, tau_max)
     except (ValueError, TypeError) as err:
         raise UsageError(f"observation history: {err}") from None
     if history is not None:
-        # the expert's data, the residual's inputs and an LSTM's state are all the env's
-        # six observations: a history on top of them is not built
+        # the residual's inputs and an LSTM's state are the env's six observations: a history
+        # on top of them is not built; the expert's data (--bc, --dagger, --prefill) are
+        # collected through the env_wrapper's wrappers, but not stacked
         other = [
             flag
             for flag, on in (
-                ("--bc", opts.bc),
-                ("--dagger", opts.dagger is not None),
-                ("--prefill", bool(opts.prefill)),
                 ("--residual", opts.residual is not None),
                 (f"--algo {opts.algo}", get_algo(opts.algo).actor == "recurrent"),
             )
@@ -471,6 +471,17 @@ def _observation_history(
         ]
         if other:
             raise UsageError(f"frame_stack/env_wrapper cannot be combined with {other[0]}")
+        expert_data = [
+            flag
+            for flag, on in (
+                ("--bc", opts.bc),
+                ("--dagger", opts.dagger is not None),
+                ("--prefill", bool(opts.prefill)),
+            )
+            if on
+        ]
+        if expert_data and history.frame_stack > 1:
+            raise UsageError(f"frame_stack cannot be combined with {expert_data[0]}")
     return history
 
 

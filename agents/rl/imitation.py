@@ -30,7 +30,7 @@ carries history that the MLP has to guess. docs/rl.md reports what this costs.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
-from stable_baselines3.common.vec_env import VecNormalize
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from agents.algos import AlgoSpec
 from agents.policies.base import Policy
@@ -245,6 +245,7 @@ def collect_transitions(
     action_noise: float = 0.0,
     learner: Policy | None = None,
     rng: np.random.Generator | None = None,
+    wrap: Callable[[VecEnv], VecEnv] | None = None,
 ) -> Transitions:
     """Run ``n_envs`` episodes-with-autoreset for ``steps_per_env`` steps, labelled by ``expert``.
 
@@ -264,13 +265,21 @@ def collect_transitions(
         If given, the learner's deterministic action is executed (DAgger); else the expert's.
     rng : numpy.random.Generator, optional
         Noise source (default: ``numpy.random.default_rng(seed)``).
+    wrap : callable, optional
+        ``venv -> venv``: the observation wrappers the data go through (an observation
+        history's inner wrappers,
+        :meth:`agents.policies.obs_history.ObservationHistory.wrap_inner`), so that the
+        recorded observations are the model's. The expert reads the first six columns of what
+        they return; ``learner`` acts on all of them.
     """
     n_envs = check_int(n_envs, "n_envs")
     steps_per_env = check_int(steps_per_env, "steps_per_env")
     action_noise = check_positive(action_noise, "action_noise", strict=False)
     rng = np.random.default_rng(seed) if rng is None else rng
-    venv = PendubotSB3VecEnv(n_envs, **dict(env_kwargs))
+    venv: VecEnv = PendubotSB3VecEnv(n_envs, **dict(env_kwargs))
     venv.seed(int(seed))
+    if wrap is not None:
+        venv = wrap(venv)
     obs: F32 = np.asarray(venv.reset(), np.float32)
     shape = (steps_per_env, n_envs)
     o = np.empty((*shape, obs.shape[1]), np.float32)
@@ -516,6 +525,7 @@ def dagger(
     env_kwargs: Mapping[str, Any],
     vec_normalize: VecNormalize | None = None,
     gamma: float | None = None,
+    wrap: Callable[[VecEnv], VecEnv] | None = None,
 ) -> tuple[Transitions, list[dict[str, float]]]:
     """Behaviour cloning (round 0) then ``config.dagger_iterations`` DAgger rounds.
 
@@ -524,7 +534,9 @@ def dagger(
     (Ross et al., 2011, with ``beta = 0`` after the first round). For PPO with
     ``value_warmup`` the value head is fitted to Monte Carlo returns (with the reward scale
     of ``vec_normalize`` if it normalises rewards; its return statistics are then set from
-    the expert data). Returns the aggregated data and one log dict per round.
+    the expert data). ``wrap``: the observation wrappers of the model's inputs, as
+    :func:`collect_transitions` takes them. Returns the aggregated data and one log dict per
+    round.
     """
     gaussian = _bc_spec(model).actor == "gaussian"
     env_kwargs = dict(env_kwargs)
@@ -550,6 +562,7 @@ def dagger(
             action_noise=config.action_noise,
             learner=learner,
             rng=rng,
+            wrap=wrap,
         )
         data = new if data is None else data.concat(new)
         if it == 0 and norm is not None:

@@ -599,6 +599,7 @@ class _Experiment:
                 seed=opts.seed,
                 env_kwargs=run.train_kwargs,
                 vec_normalize=vn,
+                wrap=None if run.history is None else run.history.wrap_inner,
             )
             self.expert_steps += data.env_steps
             if vn is not None and run.bc_cfg.freeze_normalization:
@@ -627,6 +628,7 @@ class _Experiment:
                 seed=opts.seed + 500_000,
                 env_kwargs=train_kwargs,
                 action_noise=bc_cfg.action_noise,
+                wrap=None if self.run.history is None else self.run.history.wrap_inner,
             )
             self.expert_steps += data.env_steps
         prefill_replay_buffer(self.model, _head(data, opts.prefill))
