@@ -50,6 +50,7 @@ import torch as th
 
 from agents.evaluation.evaluate import run_suite
 from agents.evaluation.suite import default_suite
+from agents.policies.obs_history import LAW_WRAPPER
 from agents.rl.callbacks import eval_starts, evaluate_starts
 from agents.rl.config import TrainOptions, load_bc_config, load_hyperparams
 from agents.rl.imitation import make_bc_expert
@@ -143,6 +144,23 @@ V2 = Comparison(
         # BC, then PPO fine-tuning with bc.yml's clone-keeping settings (critic warm-up,
         # cloning loss, lr 3e-5): 300k RL env-steps (docs/rl.md, "Fine-tuning the clone")
         "bc+ppo": {"algo": "ppo", "timesteps": 300_000, "bc": True},
+        # BC alone with the super-twisting law's two terms as inputs (agents.policies.law_obs),
+        # on the set-up that reached the expert's precision in python -m benchmarks.bc_plateau
+        # --study dagger: a 256x256 actor and 512k expert transitions (256 envs x 2000 steps)
+        "bc-law": {
+            "algo": "ppo",
+            "timesteps": 0,
+            "bc": True,
+            "config": {
+                "env_wrapper": LAW_WRAPPER,
+                "policy_kwargs": (
+                    "dict(log_std_init=-0.2701916124608199, ortho_init=True, "
+                    "net_arch=dict(pi=[256, 256], vf=[64, 64]), activation_fn=nn.Tanh)"
+                ),
+                # no value warm-up: BC alone trains no critic that anything uses
+                "bc": {"n_envs": 256, "value_warmup": False},
+            },
+        },
         # a bounded correction of the expert's torque (residual_ppo.yml's 1M env-steps on
         # randomised plants and references), selected every 100k on 20-s episodes
         "residual": {
