@@ -153,10 +153,12 @@ V2 = Comparison(
             "bc": True,
             "config": {
                 "env_wrapper": LAW_WRAPPER,
-                "policy_kwargs": (
-                    "dict(log_std_init=-0.2701916124608199, ortho_init=True, "
-                    "net_arch=dict(pi=[256, 256], vf=[64, 64]), activation_fn=nn.Tanh)"
-                ),
+                "policy_kwargs": {  # ppo.yml's, with a 256x256 actor
+                    "log_std_init": -0.2701916124608199,
+                    "ortho_init": True,
+                    "net_arch": {"pi": [256, 256], "vf": [64, 64]},
+                    "activation_fn": "tanh",
+                },
                 # no value warm-up: BC alone trains no critic that anything uses
                 "bc": {"n_envs": 256, "value_warmup": False},
             },
