@@ -65,6 +65,9 @@ def test_the_precision_variants_change_one_thing_each():
     keys, sliding = changed("ppo_sliding.yml")
     assert keys == {"env_wrapper"}
     assert sliding["env_wrapper"] == "agents.policies.sliding_obs.SlidingVariableObservation"
+    keys, law = changed("ppo_law.yml")
+    assert keys == {"env_wrapper"}
+    assert law["env_wrapper"] == "agents.policies.law_obs.SuperTwistingTermsObservation"
     keys, low = changed("ppo_lowstd.yml")
     assert keys == {"policy_kwargs"} and low["policy_kwargs"] == {
         **base["policy_kwargs"],
@@ -86,3 +89,8 @@ def test_the_off_policy_variants_change_one_thing_each():
         norm = {"normalize": {"norm_obs": True, "norm_reward": False}}
         assert _changed(algo, f"{algo}_norm.yml") == norm
     assert _changed("sbx_td3", "sbx_td3_gamma99.yml") == {"gamma": 0.99}
+    # the sliding feature on normalised SAC: sbx_sac_norm.yml's change and the one key more
+    assert _changed("sbx_sac", "sbx_sac_norm_sliding.yml") == {
+        **_changed("sbx_sac", "sbx_sac_norm.yml"),
+        "env_wrapper": "agents.policies.sliding_obs.SlidingVariableObservation",
+    }
