@@ -130,6 +130,19 @@ V0 = Comparison(
     finetune_overrides=FINETUNE_OVERRIDES,
 )
 
+#: The clone with the super-twisting law's terms as inputs (agents.policies.law_obs): ppo.yml's
+#: policy_kwargs with a 256x256 actor, the set-up that reached the expert's precision in
+#: ``python -m benchmarks.bc_plateau --study dagger``.
+LAW_CLONE: dict[str, Any] = {
+    "env_wrapper": LAW_WRAPPER,
+    "policy_kwargs": {
+        "log_std_init": -0.2701916124608199,
+        "ortho_init": True,
+        "net_arch": {"pi": [256, 256], "vf": [64, 64]},
+        "activation_fn": "tanh",
+    },
+}
+
 #: The comparison on v2, the default env of ``pendubot train``: every method
 #: with the package's defaults (``pendubot train --algo ALGO [--bc] [--dagger N]``, the
 #: hyperparameter files' budgets and held-out evaluation), scored on its best checkpoint.
@@ -144,24 +157,24 @@ V2 = Comparison(
         # BC, then PPO fine-tuning with bc.yml's clone-keeping settings (critic warm-up,
         # cloning loss, lr 3e-5): 300k RL env-steps (docs/rl.md, "Fine-tuning the clone")
         "bc+ppo": {"algo": "ppo", "timesteps": 300_000, "bc": True},
-        # BC alone with the super-twisting law's two terms as inputs (agents.policies.law_obs),
-        # on the set-up that reached the expert's precision in python -m benchmarks.bc_plateau
-        # --study dagger: a 256x256 actor and 512k expert transitions (256 envs x 2000 steps)
+        # BC alone with the super-twisting law's two terms as inputs (LAW_CLONE) and 512k
+        # expert transitions (256 envs x 2000 steps)
         "bc-law": {
             "algo": "ppo",
             "timesteps": 0,
             "bc": True,
             "config": {
-                "env_wrapper": LAW_WRAPPER,
-                "policy_kwargs": {  # ppo.yml's, with a 256x256 actor
-                    "log_std_init": -0.2701916124608199,
-                    "ortho_init": True,
-                    "net_arch": {"pi": [256, 256], "vf": [64, 64]},
-                    "activation_fn": "tanh",
-                },
+                **LAW_CLONE,
                 # no value warm-up: BC alone trains no critic that anything uses
                 "bc": {"n_envs": 256, "value_warmup": False},
             },
+        },
+        # the same clone, then PPO fine-tuning with bc.yml's clone-keeping settings, as bc+ppo
+        "bc-law+ppo": {
+            "algo": "ppo",
+            "timesteps": 300_000,
+            "bc": True,
+            "config": {**LAW_CLONE, "bc": {"n_envs": 256}},
         },
         # a bounded correction of the expert's torque (residual_ppo.yml's 1M env-steps on
         # randomised plants and references), selected every 100k on 20-s episodes
