@@ -158,6 +158,8 @@ WHERE: dict[str, str] = {
     "rl-survival": "docs/rl.md",
     "rl-bc-plateau": "docs/rl.md",
     "rl-bc-dagger": "docs/rl.md",
+    "rl-law": "docs/rl.md",
+    "rl-law-seeds": "docs/rl.md",
 }
 assert WHERE.keys() == TABLES.keys() | SLOW_TABLES.keys() | RESULTS_TABLES.keys(), (
     "every table has one file"

@@ -191,6 +191,49 @@ def rl_seeds(method: str) -> Callable[[dict[str, Any]], str]:
 rl_ppo_seeds = rl_seeds("ppo")
 
 
+# --- benchmarks/rl_comparison.py, the expert-guided clone with the law's terms as inputs
+LAW_DIR = "benchmarks/results/rl_comparison_law"
+LAW_METHODS = ("bc-law", "bc-law+ppo")
+LAW_ARGS = ("--methods", *LAW_METHODS, "--seeds", "0", "1", "2", "3", "4")
+measure_law = _rl_measure(
+    f"python -m benchmarks.rl_comparison --out {LAW_DIR} {' '.join(LAW_ARGS)}", LAW_DIR, LAW_ARGS
+)
+
+
+def law_table(res: dict[str, Any]) -> str:
+    """The law's-terms clones over their seeds: IQM [95 % bootstrap interval] of each
+    score on the suite, the final model and (with an RL phase) the best checkpoint, and
+    the expert's row."""
+    cats = (("nominal", "success_rate", ".2f"), ("nominal", "rms_error_median", ".3g"),
+            ("reference", "success_rate", ".2f"), ("reference", "rms_error_median", ".3g"),
+            ("plant", "success_rate", ".2f"), ("nominal", "torque_tv_per_s_median", ".3g"))  # fmt: skip
+    lines = [
+        "| method | model | seeds | nominal success | nominal RMS e (rad) | reference success "
+        "| reference RMS e (rad) | plant success | nominal torque TV (N m/s) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+
+    def iqm_cell(values: list[float], spec: str) -> str:
+        if len(values) < 2:
+            return cell(values[0] if values else None, spec)
+        lo, hi = iqm_ci(values)
+        return f"{cell(iqm(values), spec)} [{cell(lo, spec)}, {cell(hi, spec)}]"
+
+    for method, entry in res["methods"].items():
+        jobs = entry["jobs"]
+        finals = [j.get("suite_final") or j["suite"] for j in jobs]
+        models = [("final", finals)]
+        if any(j.get("suite_final") is not None for j in jobs):
+            models.append(("best", [j["suite"] for j in jobs]))
+        for name, suites in models:
+            row = [iqm_cell([float(su[c][k]) for su in suites], spec) for c, k, spec in cats]
+            lines.append(f"| {method} | {name} | {len(jobs)} | " + " | ".join(row) + " |")
+    ref = res["expert"]["suite"]
+    lines.append("| expert | - | - | " + " | ".join(cell(ref[c][k], spec) for c, k, spec in cats)
+                 + " |")  # fmt: skip
+    return "\n".join(lines)
+
+
 # --- benchmarks/ppo_variants.py (the RL runs of docs/rl.md, minutes to an hour per table)
 def _variants_measure(table: str) -> Callable[[Path], None]:
     def measure(root: Path) -> None:
@@ -523,6 +566,12 @@ SLOW_TABLES: dict[str, SlowTable] = {
     "rl-bcppo-seeds": SlowTable(RL_RESULTS, rl_seeds("bc+ppo"), measure_rl, RL_PROVENANCE),
     "rl-residual-seeds": SlowTable(RL_RESULTS, rl_seeds("residual"), measure_rl, RL_PROVENANCE),
     "rl-comparison-v0": SlowTable(RL_V0_RESULTS, rl_table, measure_rl_v0, RL_V0_PROVENANCE),
+    "rl-law": SlowTable(
+        f"{LAW_DIR}/results.json", law_table, measure_law, f"{LAW_DIR}/provenance.json"
+    ),
+    "rl-law-seeds": SlowTable(
+        f"{LAW_DIR}/results.json", rl_seeds("bc-law"), measure_law, f"{LAW_DIR}/provenance.json"
+    ),
     "rl-v1-default": _variants_slow("v1-default", _default_runs("v1-default")),
     "rl-v1-lin6": _variants_slow("v1-lin6", _default_runs("v1-lin6")),
     "rl-v2-prototypes": _variants_slow("v2-prototypes", variants_table),
