@@ -94,3 +94,9 @@ def test_the_off_policy_variants_change_one_thing_each():
         **_changed("sbx_sac", "sbx_sac_norm.yml"),
         "env_wrapper": "agents.policies.sliding_obs.SlidingVariableObservation",
     }
+    # and with PPO's domain randomisation (the same ranges, one more key)
+    dr = _changed("ppo", "ppo_dr.yml")
+    assert _changed("sbx_sac", "sbx_sac_norm_sliding_dr.yml") == {
+        **_changed("sbx_sac", "sbx_sac_norm_sliding.yml"),
+        **dr,
+    }
