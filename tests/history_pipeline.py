@@ -8,9 +8,11 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from stable_baselines3.common.vec_env import VecEnv, VecFrameStack, VecNormalize
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecFrameStack, VecNormalize
 
 from agents.policies.obs_history import ObservationHistory
+from pendubot_env.env import PendubotTrackEnv
+from pendubot_env.wrappers import ReferenceVariation
 
 
 def frozen_pipeline(
@@ -79,3 +81,22 @@ def assert_lockstep(single: VecEnv, vec: VecEnv, rng: np.random.Generator, steps
             )
         seen.append((o2, d2, i2))
     return seen
+
+
+def varying_reference_pair(
+    wrapper: Any, vec_wrapper: Any, n: int, alphas: tuple[float, float], **env_kwargs: Any
+) -> tuple[VecEnv, VecEnv]:
+    """A wrapper's single and vector forms over ``n`` envs whose every reset draws the
+    reference frequency from ``alphas`` (``ReferenceVariation``): a ``DummyVecEnv`` of
+    ``wrapper(env)`` and ``vec_wrapper(DummyVecEnv(env))``, the vector form reading the
+    sub-envs' frequencies through ``get_attr``. Not seeded (the caller seeds both alike)."""
+
+    def make(wrap: bool) -> Any:
+        def thunk() -> Any:
+            e = ReferenceVariation(PendubotTrackEnv(**env_kwargs), alpha=alphas)
+            return wrapper(e) if wrap else e
+
+        return thunk
+
+    single = DummyVecEnv([make(True) for _ in range(n)])
+    return single, vec_wrapper(DummyVecEnv([make(False) for _ in range(n)]))

@@ -6,8 +6,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from history_pipeline import assert_inputs_follow, assert_lockstep, frozen_pipeline
-from stable_baselines3.common.vec_env import DummyVecEnv
+from history_pipeline import (
+    assert_inputs_follow,
+    assert_lockstep,
+    frozen_pipeline,
+    varying_reference_pair,
+)
 
 from agents.outputs import UsageError
 from agents.policies.frequency_obs import (
@@ -70,17 +74,9 @@ def test_the_vector_wrapper_equals_the_single_one_across_autoresets():
     """DummyVecEnv of the single wrapper against VecReferenceFrequency over a DummyVecEnv of the
     same envs (its get_attr path): equal observations and terminal observations bit for bit,
     while every row redraws its alpha at each of its autoresets."""
-    seeds = [3, 4, 5]
-
-    def make(wrap):
-        def thunk():
-            e = ReferenceVariation(PendubotTrackEnv(**SHORT), alpha=ALPHAS)
-            return ReferenceFrequencyObservation(e) if wrap else e
-
-        return thunk
-
-    single = DummyVecEnv([make(True) for _ in seeds])
-    vec = VecReferenceFrequency(DummyVecEnv([make(False) for _ in seeds]))
+    single, vec = varying_reference_pair(
+        ReferenceFrequencyObservation, VecReferenceFrequency, 3, ALPHAS, **SHORT
+    )
     single.seed(7)
     vec.seed(7)
     seen = assert_lockstep(single, vec, np.random.default_rng(0), 100)

@@ -9,8 +9,12 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
-from history_pipeline import assert_inputs_follow, assert_lockstep, frozen_pipeline
-from stable_baselines3.common.vec_env import DummyVecEnv
+from history_pipeline import (
+    assert_inputs_follow,
+    assert_lockstep,
+    frozen_pipeline,
+    varying_reference_pair,
+)
 
 from agents.outputs import UsageError
 from agents.policies.integral_obs import VecErrorIntegral
@@ -33,7 +37,6 @@ from controllers.policy import SuperTwistingExpert
 from pendubot_env.config import V2_REWARD
 from pendubot_env.env import PendubotTrackEnv
 from pendubot_env.params import ExosystemParams
-from pendubot_env.wrappers import ReferenceVariation
 
 SHORT = {"episode_duration": 0.3, **V2_REWARD}  # 30 steps: several autoresets per run
 ALPHAS = (0.15, 0.6)
@@ -80,17 +83,9 @@ def test_the_vector_wrapper_equals_the_single_one_across_autoresets_and_alphas()
     alpha) against VecSuperTwistingTerms over a DummyVecEnv of the same envs: equal
     observations, rewards, dones and terminal observations bit for bit over 100 steps of
     random actions; each reset row's integral column is 0."""
-    seeds = [3, 4, 5]
-
-    def make(wrap):
-        def thunk():
-            e = ReferenceVariation(PendubotTrackEnv(**SHORT), alpha=ALPHAS)
-            return SuperTwistingTermsObservation(e) if wrap else e
-
-        return thunk
-
-    single = DummyVecEnv([make(True) for _ in seeds])
-    vec = VecSuperTwistingTerms(DummyVecEnv([make(False) for _ in seeds]))
+    single, vec = varying_reference_pair(
+        SuperTwistingTermsObservation, VecSuperTwistingTerms, 3, ALPHAS, **SHORT
+    )
     single.seed(7)
     vec.seed(7)
     seen = assert_lockstep(single, vec, np.random.default_rng(0), 100)

@@ -52,7 +52,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from agents.policies.frequency_obs import check_frequencies, episode_frequency, venv_frequencies
 from agents.policies.residual import ExpertBank
-from agents.policies.sliding_obs import FEATURE_HIGH, sliding_feature
+from agents.policies.sliding_obs import FEATURE_HIGH, sliding_feature, task_box
 
 __all__ = [
     "SuperTwistingTermsObservation",
@@ -115,14 +115,8 @@ def law_terms(
 
 
 def _wrapped_space(space: gym.Space[Any], who: str) -> gym.spaces.Box:
-    """:func:`law_space` of a wrapper's inner space, or a ``TypeError`` naming the wrapper
-    unless it is a Box of at least the task's 6 components."""
-    if not isinstance(space, gym.spaces.Box) or space.shape is None or space.shape[-1] < 6:
-        raise TypeError(
-            f"{who} needs a Box observation of at least 6 components (q1, q2, dq1, dq2, w1, "
-            f"w2), got {space}"
-        )
-    return law_space(space)
+    """:func:`law_space` of a wrapper's inner space (checked by ``task_box``)."""
+    return law_space(task_box(space, who))
 
 
 class SuperTwistingTermsObservation(gym.Wrapper[Any, Any, Any, Any]):

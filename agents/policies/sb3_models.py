@@ -884,7 +884,7 @@ class SB3Agent:
             a recurrent policy (``ppo_lstm``) returns its new LSTM state, and
             ``episode_start`` resets it row by row. A model with an observation history
             (:attr:`history`) returns its :class:`agents.policies.obs_history.HistoryState` (the
-            integral, the stacked frames): pass it back with ``episode_start``, as for an
+            integrals, the stacked frames): pass it back with ``episode_start``, as for an
             LSTM; ``state=None`` starts every row.
         deterministic : bool
             Mean action (True, the default for evaluation) or a sample.

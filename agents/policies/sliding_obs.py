@@ -53,6 +53,7 @@ __all__ = [
     "design_surface",
     "sliding_feature",
     "sliding_space",
+    "task_box",
 ]
 
 
@@ -107,15 +108,20 @@ def append_sliding(obs: NDArray[Any]) -> NDArray[np.float32]:
     return np.concatenate([o, sliding_feature(o).astype(np.float32)[:, None]], axis=1)
 
 
-def _wrapped_space(space: gym.Space[Any], who: str) -> gym.spaces.Box:
-    """:func:`sliding_space` of a wrapper's inner space, or a ``TypeError`` naming the wrapper
-    unless it is a Box of at least the task's 6 components."""
+def task_box(space: gym.Space[Any], who: str) -> gym.spaces.Box:
+    """``space`` if it is a Box of at least the task's 6 components (an observation wrapper's
+    inner space), else a ``TypeError`` naming the wrapper ``who``."""
     if not isinstance(space, gym.spaces.Box) or space.shape is None or space.shape[-1] < 6:
         raise TypeError(
             f"{who} needs a Box observation of at least 6 components (q1, q2, dq1, dq2, w1, "
             f"w2), got {space}"
         )
-    return sliding_space(space)
+    return space
+
+
+def _wrapped_space(space: gym.Space[Any], who: str) -> gym.spaces.Box:
+    """:func:`sliding_space` of a wrapper's inner space (:func:`task_box`)."""
+    return sliding_space(task_box(space, who))
 
 
 class SlidingVariableObservation(gym.ObservationWrapper[Any, Any, Any]):
