@@ -195,6 +195,8 @@ rl_ppo_seeds = rl_seeds("ppo")
 LAW_DIR = "benchmarks/results/rl_comparison_law"
 LAW_METHODS = ("bc-law", "bc-law+ppo")
 LAW_ARGS = ("--methods", *LAW_METHODS, "--seeds", "0", "1", "2", "3", "4")
+LAW_PROVENANCE = f"{LAW_DIR}/provenance.json"
+LAW_COST = "about 7 min per bc-law seed and 12 min per bc-law+ppo seed on one core"
 measure_law = _rl_measure(
     f"python -m benchmarks.rl_comparison --out {LAW_DIR} {' '.join(LAW_ARGS)}", LAW_DIR, LAW_ARGS
 )
@@ -202,11 +204,16 @@ measure_law = _rl_measure(
 
 def law_table(res: dict[str, Any]) -> str:
     """The law's-terms clones over their seeds: IQM [95 % bootstrap interval] of each
-    score on the suite, the final model and (with an RL phase) the best checkpoint, and
-    the expert's row."""
-    cats = (("nominal", "success_rate", ".2f"), ("nominal", "rms_error_median", ".3g"),
-            ("reference", "success_rate", ".2f"), ("reference", "rms_error_median", ".3g"),
-            ("plant", "success_rate", ".2f"), ("nominal", "torque_tv_per_s_median", ".3g"))  # fmt: skip
+    score on the suite, the final model and (with an RL phase; BC alone's best checkpoint is
+    the clone itself) the best checkpoint, and the expert's row."""
+    cats = (
+        ("nominal", "success_rate", ".2f"),
+        ("nominal", "rms_error_median", ".3g"),
+        ("reference", "success_rate", ".2f"),
+        ("reference", "rms_error_median", ".3g"),
+        ("plant", "success_rate", ".2f"),
+        ("nominal", "torque_tv_per_s_median", ".3g"),
+    )
     lines = [
         "| method | model | seeds | nominal success | nominal RMS e (rad) | reference success "
         "| reference RMS e (rad) | plant success | nominal torque TV (N m/s) |",
@@ -223,7 +230,7 @@ def law_table(res: dict[str, Any]) -> str:
         jobs = entry["jobs"]
         finals = [j.get("suite_final") or j["suite"] for j in jobs]
         models = [("final", finals)]
-        if any(j.get("suite_final") is not None for j in jobs):
+        if any(j.get("suite_final") is not None and j["rl_env_steps"] > 0 for j in jobs):
             models.append(("best", [j["suite"] for j in jobs]))
         for name, suites in models:
             row = [iqm_cell([float(su[c][k]) for su in suites], spec) for c, k, spec in cats]
@@ -567,10 +574,14 @@ SLOW_TABLES: dict[str, SlowTable] = {
     "rl-residual-seeds": SlowTable(RL_RESULTS, rl_seeds("residual"), measure_rl, RL_PROVENANCE),
     "rl-comparison-v0": SlowTable(RL_V0_RESULTS, rl_table, measure_rl_v0, RL_V0_PROVENANCE),
     "rl-law": SlowTable(
-        f"{LAW_DIR}/results.json", law_table, measure_law, f"{LAW_DIR}/provenance.json"
+        f"{LAW_DIR}/results.json", law_table, measure_law, LAW_PROVENANCE, pending=LAW_COST
     ),
     "rl-law-seeds": SlowTable(
-        f"{LAW_DIR}/results.json", rl_seeds("bc-law"), measure_law, f"{LAW_DIR}/provenance.json"
+        f"{LAW_DIR}/results.json",
+        rl_seeds("bc-law"),
+        measure_law,
+        LAW_PROVENANCE,
+        pending=LAW_COST,
     ),
     "rl-v1-default": _variants_slow("v1-default", _default_runs("v1-default")),
     "rl-v1-lin6": _variants_slow("v1-lin6", _default_runs("v1-lin6")),
