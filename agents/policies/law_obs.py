@@ -83,7 +83,8 @@ def law_terms(
     u1 : ndarray, shape (N,)
         The expert's integral at this step, N m (0 at an episode's first observation).
     alpha : float or array_like, shape (N,)
-        The rows' reference frequencies, rad/s (:func:`check_frequencies`).
+        The rows' reference frequencies, rad/s
+        (:func:`agents.policies.frequency_obs.check_frequencies`).
     bank : ExpertBank
         The experts, one per frequency (its ``dt`` and ``tau_max`` are the env's).
 
