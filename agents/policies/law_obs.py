@@ -104,10 +104,8 @@ def law_terms(
     u = np.asarray(u1, dtype=np.float64).reshape(n)
     s = np.empty(n)
     u1_next = np.empty(n)
-    for a in np.unique(alphas):
-        rows = np.flatnonzero(alphas == a)
-        sel = slice(None) if rows.size == n else rows
-        expert: Any = bank.expert(float(a))
+    expert: Any
+    for expert, sel in bank.by_frequency(alphas):
         s[sel] = sliding_feature(o[sel], expert.surface)
         _, state = expert.predict(o[sel], state=u[sel].reshape(-1, 1))
         u1_next[sel] = np.asarray(state, dtype=np.float64).reshape(-1)

@@ -36,7 +36,7 @@ whose ``pendubot.json`` holds a ``"residual"`` record.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -196,6 +196,15 @@ class ExpertBank:
         keep = {float(a) for a in np.unique(alphas)}
         self._experts = {a: e for a, e in self._experts.items() if a in keep}
 
+    def by_frequency(self, alphas: FloatArray) -> Iterator[tuple[Policy, slice | NDArray[np.intp]]]:
+        """``(expert, rows)`` for each frequency in ``alphas`` (N,): the expert designed for
+        it and the rows that have it (``slice(None)`` when all do, so that a batch of one
+        frequency is passed whole)."""
+        n = len(alphas)
+        for a in np.unique(alphas):
+            rows = np.flatnonzero(alphas == a)
+            yield self.expert(float(a)), (slice(None) if rows.size == n else rows)
+
     def act(
         self,
         obs: NDArray[np.float32],
@@ -210,10 +219,7 @@ class ExpertBank:
         action = np.empty(n, dtype=np.float32)
         u1_next = np.empty(n)
         gates = np.ones(n)
-        for a in np.unique(alphas):
-            rows = np.flatnonzero(alphas == a)
-            sel = slice(None) if rows.size == n else rows
-            expert = self.expert(float(a))
+        for expert, sel in self.by_frequency(alphas):
             act, state = expert.predict(obs[sel], u1[sel].reshape(-1, 1))
             action[sel] = np.asarray(act).reshape(-1)
             u1_next[sel] = np.asarray(state).reshape(-1)
