@@ -135,13 +135,13 @@ V0 = Comparison(
 #: ``python -m benchmarks.bc_plateau --study dagger``, and PyTorch's default initialisation
 #: as there (SB3's orthogonal one, gain sqrt(2), gave 6.1e-4 and 5.8e-4 rad nominal median
 #: RMS on seeds 0 and 1, against 3.5e-4 on seed 0 without; docs/rl.md).
+_PPO_POLICY = load_hyperparams("ppo")[0]["policy_kwargs"]
 LAW_CLONE: dict[str, Any] = {
     "env_wrapper": LAW_WRAPPER,
     "policy_kwargs": {
-        "log_std_init": -0.2701916124608199,
+        **_PPO_POLICY,
         "ortho_init": False,
-        "net_arch": {"pi": [256, 256], "vf": [64, 64]},
-        "activation_fn": "tanh",
+        "net_arch": {**_PPO_POLICY["net_arch"], "pi": [256, 256]},
     },
 }
 
