@@ -28,9 +28,10 @@ neither. Two RL Zoo hyperparameter keys give a ``pendubot train`` policy a memor
   expert designed for the episode's ``alpha`` (:mod:`agents.policies.law_obs`; vector form
   :class:`~agents.policies.law_obs.VecSuperTwistingTerms`): an expert-guided input whose state
   is the law's integral. In a list it goes after the sliding feature and before the error
-  integral; a frame is ``(obs, [alpha], [s], [s, u1 / tau_max], [integral])``. It is the one
-  history that ``--bc`` and ``--dagger`` take (the expert's data are collected through the
-  same wrappers).
+  integral; a frame is ``(obs, [alpha], [s], [s, u1 / tau_max], [integral])``.
+
+``--bc``, ``--dagger`` and ``--prefill`` take any ``env_wrapper`` (the expert's data are
+collected through the same wrappers), not a ``frame_stack``.
 
 The training pipeline is ``env -> [VecReferenceFrequency] -> [VecSlidingVariable] ->
 [VecSuperTwistingTerms] -> [VecErrorIntegral] -> VecMonitor ->
