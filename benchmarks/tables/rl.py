@@ -195,8 +195,9 @@ rl_ppo_seeds = rl_seeds("ppo")
 LAW_DIR = "benchmarks/results/rl_comparison_law"
 LAW_METHODS = ("bc-law", "bc-law+ppo")
 LAW_ARGS = ("--methods", *LAW_METHODS, "--seeds", "0", "1", "2", "3", "4")
+LAW_RESULTS = f"{LAW_DIR}/results.json"
 LAW_PROVENANCE = f"{LAW_DIR}/provenance.json"
-LAW_COST = "about 7 min per bc-law seed and 12 min per bc-law+ppo seed on one core"
+LAW_COST = "6-7 min per bc-law seed and 5-10 min per bc-law+ppo seed on one core, as measured"
 measure_law = _rl_measure(
     f"python -m benchmarks.rl_comparison --out {LAW_DIR} {' '.join(LAW_ARGS)}", LAW_DIR, LAW_ARGS
 )
@@ -573,15 +574,9 @@ SLOW_TABLES: dict[str, SlowTable] = {
     "rl-bcppo-seeds": SlowTable(RL_RESULTS, rl_seeds("bc+ppo"), measure_rl, RL_PROVENANCE),
     "rl-residual-seeds": SlowTable(RL_RESULTS, rl_seeds("residual"), measure_rl, RL_PROVENANCE),
     "rl-comparison-v0": SlowTable(RL_V0_RESULTS, rl_table, measure_rl_v0, RL_V0_PROVENANCE),
-    "rl-law": SlowTable(
-        f"{LAW_DIR}/results.json", law_table, measure_law, LAW_PROVENANCE, pending=LAW_COST
-    ),
+    "rl-law": SlowTable(LAW_RESULTS, law_table, measure_law, LAW_PROVENANCE, pending=LAW_COST),
     "rl-law-seeds": SlowTable(
-        f"{LAW_DIR}/results.json",
-        rl_seeds("bc-law"),
-        measure_law,
-        LAW_PROVENANCE,
-        pending=LAW_COST,
+        LAW_RESULTS, rl_seeds("bc-law"), measure_law, LAW_PROVENANCE, pending=LAW_COST
     ),
     "rl-v1-default": _variants_slow("v1-default", _default_runs("v1-default")),
     "rl-v1-lin6": _variants_slow("v1-lin6", _default_runs("v1-lin6")),
