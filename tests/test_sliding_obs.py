@@ -140,7 +140,7 @@ def test_the_zoo_key_gives_the_feature_and_a_wrong_list_is_a_clear_error():
             ObservationHistory.from_hyperparams({"env_wrapper": wrong}, 0.01)
     with pytest.raises(ValueError, match="twice"):
         ObservationHistory.from_hyperparams({"env_wrapper": [SLIDING_WRAPPER] * 2}, 0.01)
-    with pytest.raises(ValueError, match=r"takes \[\] here, got \['clip'\]"):
+    with pytest.raises(ValueError, match=r"takes \['episode_alpha'\] here, got \['clip'\]"):
         ObservationHistory.from_hyperparams({"env_wrapper": {SLIDING_WRAPPER: {"clip": 1}}}, 0.01)
     with pytest.raises(ValueError, match="sliding must be a bool"):
         ObservationHistory(sliding=1)  # type: ignore[arg-type]

@@ -52,7 +52,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from agents.policies.frequency_obs import check_frequencies, episode_frequency, venv_frequencies
 from agents.policies.residual import ExpertBank
-from agents.policies.sliding_obs import FEATURE_HIGH, sliding_feature, task_box
+from agents.policies.sliding_obs import FEATURE_HIGH, episode_sliding, task_box
 
 __all__ = [
     "SuperTwistingTermsObservation",
@@ -102,11 +102,9 @@ def law_terms(
         raise ValueError("the observation holds a non-finite value: no super-twisting terms")
     alphas = check_frequencies(alpha, n)
     u = np.asarray(u1, dtype=np.float64).reshape(n)
-    s = np.empty(n)
+    s = episode_sliding(o, alphas, bank)
     u1_next = np.empty(n)
-    expert: Any
     for expert, sel in bank.by_frequency(alphas):
-        s[sel] = sliding_feature(o[sel], expert.surface)
         _, state = expert.predict(o[sel], state=u[sel].reshape(-1, 1))
         u1_next[sel] = np.asarray(state, dtype=np.float64).reshape(-1)
     cols = np.stack([s, u / bank.tau_max], axis=1).astype(np.float32)

@@ -22,7 +22,9 @@ neither. Two RL Zoo hyperparameter keys give a ``pendubot train`` policy a memor
   (:mod:`agents.policies.sliding_obs`; vector form
   :class:`~agents.policies.sliding_obs.VecSlidingVariable`): a function of the observation, not
   a memory. In a list it goes after the frequency and before the integral, and a frame is
-  ``(obs, [alpha], s, [integral])``.
+  ``(obs, [alpha], s, [integral])``. With its keyword argument ``episode_alpha: true`` (the
+  Zoo's ``- NAME: {episode_alpha: true}`` form) the surface is the expert's for the episode's
+  ``alpha`` rather than the design frequency's.
 * ``env_wrapper: agents.policies.law_obs.SuperTwistingTermsObservation`` appends the
   super-twisting law's two terms, ``s`` and the expert's integral ``u1 / tau_max``, from the
   expert designed for the episode's ``alpha`` (:mod:`agents.policies.law_obs`; vector form
@@ -98,7 +100,11 @@ SLIDING_WRAPPER = "agents.policies.sliding_obs.SlidingVariableObservation"
 LAW_WRAPPER = "agents.policies.law_obs.SuperTwistingTermsObservation"
 #: The order of a frame's appended columns, and of a Zoo list of wrappers.
 _WRAPPER_ORDER = (FREQUENCY_WRAPPER, SLIDING_WRAPPER, LAW_WRAPPER, INTEGRAL_WRAPPER)
-_INTEGRAL_KWARGS = ("leak_time", "clip")
+#: The wrappers' keyword arguments, and the fields of :class:`ObservationHistory` they set.
+_WRAPPER_KWARGS = {
+    INTEGRAL_WRAPPER: {"leak_time": "leak_time", "clip": "clip"},
+    SLIDING_WRAPPER: {"episode_alpha": "sliding_episode_alpha"},
+}
 
 
 @dataclass
@@ -143,6 +149,10 @@ class ObservationHistory:
     sliding : bool
         Whether the feature ``|sigma|^(1/2) sign(sigma)`` is appended, after the frequency and
         before the integral (:mod:`agents.policies.sliding_obs`).
+    sliding_episode_alpha : bool
+        Whether the sliding feature's surface is the expert's for the episode's reference
+        frequency (the wrapper's ``episode_alpha``) rather than the design frequency 0.3's;
+        only with ``sliding``.
     law : bool
         Whether the super-twisting law's terms ``s`` and ``u1 / tau_max`` are appended, after
         the sliding feature and before the integral (:mod:`agents.policies.law_obs`).
@@ -159,15 +169,18 @@ class ObservationHistory:
     sliding: bool = False
     law: bool = False
     tau_max: float = 4.0
+    sliding_episode_alpha: bool = False
 
     def __post_init__(self) -> None:
         k = self.frame_stack
         if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
             raise ValueError(f"frame_stack must be an integer >= 1, got {k!r}")
         object.__setattr__(self, "frame_stack", int(k))
-        for name in ("integral", "frequency", "sliding", "law"):
+        for name in ("integral", "frequency", "sliding", "law", "sliding_episode_alpha"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
+        if self.sliding_episode_alpha and not self.sliding:
+            raise ValueError("sliding_episode_alpha is an option of the sliding feature: sliding")
         dt, _, clip = integral_parameters(self.dt, self.leak_time, self.clip)
         object.__setattr__(self, "dt", dt)
         object.__setattr__(self, "clip", clip)
@@ -183,8 +196,15 @@ class ObservationHistory:
 
     @cached_property
     def bank(self) -> ExpertBank:
-        """The experts behind the law's terms, one per reference frequency met (built once)."""
+        """The experts behind the law's terms and an episode-alpha sliding feature, one per
+        reference frequency met (built once)."""
         return ExpertBank(self.dt, self.tau_max)
+
+    @property
+    def needs_alpha(self) -> bool:
+        """Whether :meth:`inputs` needs the rows' reference frequencies: the frequency is
+        appended, or the law's terms or the sliding feature are designed for it."""
+        return self.frequency or self.law or self.sliding_episode_alpha
 
     @cached_property
     def decay(self) -> float:
@@ -220,11 +240,11 @@ class ObservationHistory:
         )
 
     def to_json(self) -> dict[str, Any]:
-        """The ``pendubot.json`` record (``frequency``, ``sliding`` and ``law``, with its
-        ``tau_max``, only when on: the records of the models written before they existed are
-        unchanged)."""
+        """The ``pendubot.json`` record (``frequency``, ``sliding``, ``sliding_episode_alpha``
+        and ``law``, with its ``tau_max``, only when on: the records of the models written
+        before they existed are unchanged)."""
         record = dataclasses.asdict(self)
-        for name in ("frequency", "sliding", "law"):
+        for name in ("frequency", "sliding", "sliding_episode_alpha", "law"):
             if not record[name]:
                 del record[name]
         if not self.law:
@@ -271,7 +291,7 @@ class ObservationHistory:
         if self.frequency:
             venv = VecReferenceFrequency(venv)
         if self.sliding:
-            venv = VecSlidingVariable(venv)
+            venv = VecSlidingVariable(venv, episode_alpha=self.sliding_episode_alpha)
         if self.law:
             venv = VecSuperTwistingTerms(venv)
         if not self.integral:
@@ -313,8 +333,8 @@ class ObservationHistory:
         normalize : callable or None
             The saved ``VecNormalize`` observation transform of one frame (None: identity).
         alpha : float or array_like, shape (N,), optional
-            The rows' reference frequencies, rad/s: needed with ``frequency`` or ``law``,
-            ignored without.
+            The rows' reference frequencies, rad/s: needed when :attr:`needs_alpha`, ignored
+            otherwise.
 
         Returns
         -------
@@ -335,16 +355,20 @@ class ObservationHistory:
                 else np.asarray(episode_start, dtype=bool).reshape(n)
             )
         frame = np.asarray(obs, dtype=np.float32)
+        if self.needs_alpha and alpha is None:
+            raise ValueError(
+                "this history appends the reference frequency or terms designed for it: pass alpha"
+            )
         if self.frequency:
-            if alpha is None:
-                raise ValueError("this history appends the reference frequency: pass alpha")
             frame = append_frequency(frame, check_frequencies(alpha, n))
         if self.sliding:
-            frame = append_sliding(frame)
+            frame = (
+                append_sliding(frame, alpha, self.bank)
+                if self.sliding_episode_alpha
+                else append_sliding(frame)
+            )
         law_u1 = state.law_u1
         if self.law:
-            if alpha is None:
-                raise ValueError("this history appends the law's terms: pass alpha")
             # u1 = 0 at an episode's first observation, then the expert's own update
             u1 = np.where(start, 0.0, law_u1)
             frame, law_u1 = law_terms(frame, u1, alpha, self.bank)
@@ -366,7 +390,7 @@ class ObservationHistory:
 
 
 def _wrappers(wrapper: Any) -> tuple[tuple[str, ...], dict[str, Any]]:
-    """``(the wrappers' names, the integral's kwargs)`` from a Zoo ``env_wrapper`` value:
+    """``(the wrappers' names, the fields their kwargs set)`` from a Zoo ``env_wrapper`` value:
     ``NAME``, ``{NAME: kwargs}``, or a list of them in the order of a frame's columns
     (frequency, sliding feature, the law's terms, integral)."""
     items = list(wrapper) if isinstance(wrapper, list | tuple) else [wrapper]
@@ -389,11 +413,11 @@ def _wrappers(wrapper: Any) -> tuple[tuple[str, ...], dict[str, Any]]:
             raise ValueError(f"env_wrapper names {name} twice")
         names.append(name)
         kw = dict(kw or {})
-        allowed = _INTEGRAL_KWARGS if name == INTEGRAL_WRAPPER else ()
+        allowed = _WRAPPER_KWARGS.get(name, {})
         unknown = set(kw) - set(allowed)
         if unknown:
             raise ValueError(f"{name} takes {list(allowed)} here, got {sorted(unknown)}")
-        kwargs.update(kw)
+        kwargs.update({allowed[k]: v for k, v in kw.items()})
     if not names:
         raise ValueError("env_wrapper is an empty list")
     ordered = sorted(names, key=_WRAPPER_ORDER.index)

@@ -812,11 +812,11 @@ class SB3Agent:
         self.obs_dim = int((space.get("shape") or [len(OBS_LOW)])[0])
         if self.history is not None:  # predict takes the env's raw observation
             self.obs_dim = len(OBS_LOW)
-        #: The reference frequency a model that observes it (or whose law's terms are designed
-        #: for it) is given, rad/s (None for the others): the training env's until
-        #: :meth:`with_task` tells it the condition's.
+        #: The reference frequency a model that observes it (or whose law's terms or sliding
+        #: feature are designed for it) is given, rad/s (None for the others): the training
+        #: env's until :meth:`with_task` tells it the condition's.
         self.alpha: float | None = None
-        if self.history is not None and (self.history.frequency or self.history.law):
+        if self.history is not None and self.history.needs_alpha:
             self.alpha = self.trained_alpha
         norm = self.metadata.get("obs_normalization")
         if norm is None:

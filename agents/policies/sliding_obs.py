@@ -15,16 +15,26 @@ with ``sigma`` from the expert's design surface: the package's expert (computed 
 zero-output manifold, the paper's gains, eqs. (21)-(27) and (36)-(42)) for the nominal plant
 and the design frequency ``alpha = 0.3`` rad/s. The feature is a function of the current
 observation alone: it adds no information, only a shape, and no state (unlike the error
-integral of :mod:`agents.policies.integral_obs`). ``sigma`` is not bounded on the
-observation space (the regular form of eqs. (15)-(16) is singular where
-``theta2 + theta3 cos q2 = 0``, ``|q2|`` near 2.59 rad, beyond the task's ``q2`` bound of pi/2
-that ends an episode), so the appended column's bounds are float32's largest finite values
-(:data:`FEATURE_HIGH`: a finite space, recorded in a model's file as the env's is); the feature
-is never clipped, and a non-finite one is a ``ValueError``.
+integral of :mod:`agents.policies.integral_obs`).
+
+With ``episode_alpha=True`` the surface is instead that of the expert designed for the
+episode's reference frequency (``make_policy("expert", alpha=...)``, as
+:mod:`agents.policies.law_obs` designs its terms): the training env's ``alpha`` (each row's on
+a randomised VecEnv), and at evaluation each condition's, as the regulators are told it. The
+zero-output manifold, and with it ``sigma``, depends on ``alpha`` (eqs. (21)-(27)), so the
+0.3 design's feature is not zero on the manifold of another reference; the episode's is. The
+feature is then a function of the observation and ``alpha``, still without state.
+
+``sigma`` is not bounded on the observation space (the regular form of eqs. (15)-(16) is
+singular where ``theta2 + theta3 cos q2 = 0``, ``|q2|`` near 2.59 rad, beyond the task's ``q2``
+bound of pi/2 that ends an episode), so the appended column's bounds are float32's largest
+finite values (:data:`FEATURE_HIGH`: a finite space, recorded in a model's file as the env's
+is); the feature is never clipped, and a non-finite one is a ``ValueError``.
 
 * :class:`SlidingVariableObservation` is a Gymnasium ``ObservationWrapper`` for one env.
 * :class:`VecSlidingVariable` is an SB3 ``VecEnvWrapper`` for the batched VecEnvs (or any
-  VecEnv of the task); ``infos[i]["terminal_observation"]`` gets the feature too.
+  VecEnv of the task); ``infos[i]["terminal_observation"]`` gets the feature too (with
+  ``episode_alpha``, the feature of the episode that ended).
 
 Both compute the feature by :func:`append_sliding` from float64 values of the float32
 observation's first six columns, so they agree bit for bit. ``pendubot train`` trains with it
@@ -43,6 +53,8 @@ import numpy as np
 from numpy.typing import NDArray
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
+from agents.policies.frequency_obs import check_frequencies, episode_frequency, venv_frequencies
+from agents.policies.residual import ExpertBank
 from controllers.super_twisting import SlidingSurface
 
 __all__ = [
@@ -51,6 +63,7 @@ __all__ = [
     "VecSlidingVariable",
     "append_sliding",
     "design_surface",
+    "episode_sliding",
     "sliding_feature",
     "sliding_space",
     "task_box",
@@ -93,6 +106,19 @@ def sliding_feature(
     return s
 
 
+def episode_sliding(obs: NDArray[Any], alpha: Any, bank: ExpertBank) -> NDArray[np.float64]:
+    """:func:`sliding_feature` of rows of observations ``(N, 6+)``, row ``i`` on the surface of
+    ``bank``'s expert for ``alpha[i]`` (rad/s; a scalar for every row, checked by
+    :func:`agents.policies.frequency_obs.check_frequencies`), float64 ``(N,)``."""
+    o = np.asarray(obs)
+    o = o.reshape(-1, o.shape[-1])
+    alphas = check_frequencies(alpha, o.shape[0])
+    s = np.empty(o.shape[0])
+    for expert, rows in bank.by_frequency(alphas):
+        s[rows] = sliding_feature(o[rows], expert.surface)  # type: ignore[attr-defined]
+    return s
+
+
 def sliding_space(space: gym.spaces.Box) -> gym.spaces.Box:
     """The observation space with the feature's column appended (bounds
     ``-FEATURE_HIGH, FEATURE_HIGH``)."""
@@ -101,11 +127,24 @@ def sliding_space(space: gym.spaces.Box) -> gym.spaces.Box:
     return gym.spaces.Box(low, high, dtype=np.float32)
 
 
-def append_sliding(obs: NDArray[Any]) -> NDArray[np.float32]:
-    """Rows of observations with the feature appended, float32 ``(N, D + 1)``."""
+def append_sliding(
+    obs: NDArray[Any], alpha: Any = None, bank: ExpertBank | None = None
+) -> NDArray[np.float32]:
+    """Rows of observations with the feature appended, float32 ``(N, D + 1)``: on the design
+    surface, or with ``alpha`` and ``bank`` each row's on its frequency's
+    (:func:`episode_sliding`)."""
     o = np.asarray(obs, dtype=np.float32)
     o = o.reshape(-1, o.shape[-1])
-    return np.concatenate([o, sliding_feature(o).astype(np.float32)[:, None]], axis=1)
+    if (alpha is None) != (bank is None):
+        raise ValueError("append_sliding takes both alpha and bank, or neither")
+    s = sliding_feature(o) if bank is None else episode_sliding(o, alpha, bank)
+    return np.concatenate([o, s.astype(np.float32)[:, None]], axis=1)
+
+
+def _episode_alpha(value: Any, who: str) -> bool:
+    if not isinstance(value, bool):
+        raise TypeError(f"{who}'s episode_alpha must be a bool, got {value!r}")
+    return value
 
 
 def task_box(space: gym.Space[Any], who: str) -> gym.spaces.Box:
@@ -133,14 +172,28 @@ class SlidingVariableObservation(gym.ObservationWrapper[Any, Any, Any]):
     env : gymnasium.Env
         A ``PendubotTrack`` env, possibly wrapped: a Box observation whose first six
         components are ``(q1, q2, dq1, dq2, w1, w2)``.
+    episode_alpha : bool
+        Whether the surface is the expert's for the episode's reference frequency (read from
+        ``env.unwrapped.episode_exo``, with the env's ``dt`` and ``tau_max``) rather than the
+        design frequency 0.3 rad/s (see module).
     """
 
-    def __init__(self, env: gym.Env[Any, Any]) -> None:
+    def __init__(self, env: gym.Env[Any, Any], episode_alpha: bool = False) -> None:
         super().__init__(env)
-        self.observation_space = _wrapped_space(env.observation_space, type(self).__name__)
+        who = type(self).__name__
+        self.bank: ExpertBank | None = None
+        if _episode_alpha(episode_alpha, who):
+            episode_frequency(env, who)  # a clear error now for an env without an exosystem
+            base = env.unwrapped
+            self.bank = ExpertBank(float(base.dt), float(base.tau_max))  # type: ignore[attr-defined]
+        self.observation_space = _wrapped_space(env.observation_space, who)
 
     def observation(self, observation: Any) -> Any:
-        return append_sliding(np.asarray(observation)[None])[0]
+        obs = np.asarray(observation)[None]
+        if self.bank is None:
+            return append_sliding(obs)[0]
+        alpha = episode_frequency(self.env, type(self).__name__)
+        return append_sliding(obs, alpha, self.bank)[0]
 
 
 class VecSlidingVariable(VecEnvWrapper):
@@ -151,18 +204,46 @@ class VecSlidingVariable(VecEnvWrapper):
     venv : VecEnv
         A VecEnv of the task (SB3's same-step autoreset: a done row's terminal observation,
         in ``infos[i]["terminal_observation"]``, gets its feature too).
+    episode_alpha : bool
+        Whether each row's surface is the expert's for its episode's reference frequency
+        (read as :func:`agents.policies.frequency_obs.venv_frequencies` reads them; the
+        experts get the VecEnv's ``dt`` and ``tau_max`` attributes) rather than the design
+        frequency's.
     """
 
-    def __init__(self, venv: VecEnv) -> None:
-        space = _wrapped_space(venv.observation_space, type(self).__name__)
+    def __init__(self, venv: VecEnv, episode_alpha: bool = False) -> None:
+        who = type(self).__name__
+        space = _wrapped_space(venv.observation_space, who)
         super().__init__(venv, observation_space=space)
+        self.bank: ExpertBank | None = None
+        self._alpha: NDArray[np.float64] | None = None
+        if _episode_alpha(episode_alpha, who):
+            dt, tau_max = float(venv.get_attr("dt")[0]), float(venv.get_attr("tau_max")[0])
+            self.bank = ExpertBank(dt, tau_max)
+            self._alpha = venv_frequencies(venv)
+
+    def _append(self, obs: NDArray[Any], alpha: Any) -> NDArray[np.float32]:
+        return append_sliding(obs) if self.bank is None else append_sliding(obs, alpha, self.bank)
+
+    def _frequencies(self) -> NDArray[np.float64] | None:
+        """The rows' current frequencies (None without ``episode_alpha``)."""
+        if self.bank is None:
+            return None
+        alphas = venv_frequencies(self.venv)
+        self.bank.retain(alphas)
+        return alphas
 
     def reset(self) -> NDArray[np.float32]:
-        return append_sliding(np.asarray(self.venv.reset()))
+        obs = np.asarray(self.venv.reset())
+        self._alpha = self._frequencies()
+        return self._append(obs, self._alpha)
 
     def step_wait(self) -> Any:
         obs, rewards, dones, infos = self.venv.step_wait()
+        ended = self._alpha  # a done row's terminal observation is its finished episode's
         for i in np.flatnonzero(dones):
-            term = np.asarray(infos[i]["terminal_observation"])
-            infos[i]["terminal_observation"] = append_sliding(term[None])[0]
-        return append_sliding(np.asarray(obs)), rewards, dones, infos
+            term = np.asarray(infos[i]["terminal_observation"])[None]
+            alpha = None if ended is None else ended[i]
+            infos[i]["terminal_observation"] = self._append(term, alpha)[0]
+        self._alpha = self._frequencies()
+        return self._append(np.asarray(obs), self._alpha), rewards, dones, infos
