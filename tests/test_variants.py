@@ -94,6 +94,10 @@ def test_the_off_policy_variants_change_one_thing_each():
         **_changed("sbx_sac", "sbx_sac_norm.yml"),
         "env_wrapper": "agents.policies.sliding_obs.SlidingVariableObservation",
     }
+    # PPO's randomisation with the feature designed for each episode's alpha: one key more
+    dr = _changed("ppo", "ppo_dr.yml")
+    sliding = {"agents.policies.sliding_obs.SlidingVariableObservation": {"episode_alpha": True}}
+    assert _changed("ppo", "ppo_dr_sliding.yml") == {**dr, "env_wrapper": [sliding]}
     # the same feature on normalised CrossQ: its _norm change and the one key more
     assert _changed("sbx_crossq", "sbx_crossq_norm_sliding.yml") == {
         **_changed("sbx_crossq", "sbx_crossq_norm.yml"),
