@@ -103,6 +103,11 @@ def test_the_off_policy_variants_change_one_thing_each():
         **_changed("sbx_crossq", "sbx_crossq_norm.yml"),
         "env_wrapper": "agents.policies.sliding_obs.SlidingVariableObservation",
     }
+    # and with the learning rate decayed linearly to 0 (one key more)
+    assert _changed("sbx_sac", "sbx_sac_norm_sliding_lin.yml") == {
+        **_changed("sbx_sac", "sbx_sac_norm_sliding.yml"),
+        "learning_rate": "lin_0.00073",
+    }
     # and with PPO's domain randomisation (the same ranges, one more key)
     dr = _changed("ppo", "ppo_dr.yml")
     assert _changed("sbx_sac", "sbx_sac_norm_sliding_dr.yml") == {
