@@ -32,7 +32,7 @@ from agents.policies.residual import check_bound
 from agents.policies.sb3_models import ALGOS, policy_kwargs_from_json
 from agents.rl.callbacks import EVAL_SEED
 from agents.rl.checks import check_hyperparams
-from agents.rl.exploration import ExplorationSchedule
+from agents.rl.exploration import EntropySchedule, ExplorationSchedule
 from agents.rl.imitation import BCConfig
 from agents.rl.randomized_vec_env import TrainingRandomization
 from agents.zoo import parse_entry, read_hyperparams_file
@@ -76,6 +76,7 @@ _META_KEYS = frozenset(
         "env_wrapper",
         "domain_randomization",
         "exploration_anneal",
+        "entropy_anneal",
     }
 )
 
@@ -351,6 +352,8 @@ class RunConfig:
         reference).
     exploration : ExplorationSchedule or None
         The hyperparameters' ``exploration_anneal`` (:mod:`agents.rl.exploration`; None: off).
+    entropy : EntropySchedule or None
+        The hyperparameters' ``entropy_anneal`` (:mod:`agents.rl.exploration`; None: off).
     """
 
     hp: dict[str, Any]
@@ -363,6 +366,7 @@ class RunConfig:
     history: ObservationHistory | None
     randomization: TrainingRandomization | None = None
     exploration: ExplorationSchedule | None = None
+    entropy: EntropySchedule | None = None
 
 
 def resolve_config(opts: TrainOptions) -> RunConfig:
@@ -402,8 +406,9 @@ def resolve_config(opts: TrainOptions) -> RunConfig:
             "with one alpha the appended value is a constant, which tells the policy nothing"
         )
     exploration = _exploration(opts, hp)
+    entropy = _entropy(opts, hp)
     return RunConfig(hp, sources, bc_cfg, n_envs, timesteps, train_kwargs, eval_kwargs, history, dr,
-                     exploration)  # fmt: skip
+                     exploration, entropy)  # fmt: skip
 
 
 def _exploration(opts: TrainOptions, hp: Mapping[str, Any]) -> ExplorationSchedule | None:
@@ -417,6 +422,28 @@ def _exploration(opts: TrainOptions, hp: Mapping[str, Any]) -> ExplorationSchedu
         raise UsageError(
             "exploration_anneal is for ppo without use_sde (its policy's learned log_std), "
             f"not {opts.algo}" + (" with use_sde" if hp.get("use_sde") else "")
+        )
+    return schedule
+
+
+def _entropy(opts: TrainOptions, hp: Mapping[str, Any]) -> EntropySchedule | None:
+    """The hyperparameters' ``entropy_anneal``, checked, and only for a maximum-entropy
+    learner (a squashed Gaussian actor) whose temperature is learned (``ent_coef: auto``)."""
+    try:
+        schedule = EntropySchedule.from_hyperparam(hp.get("entropy_anneal"))
+    except (ValueError, TypeError) as err:
+        raise UsageError(str(err)) from None
+    if schedule is None:
+        return None
+    if get_algo(opts.algo).actor != "squashed":
+        raise UsageError(
+            f"entropy_anneal is for sac, tqc and crossq (a learned temperature), not {opts.algo}"
+        )
+    ent_coef = hp.get("ent_coef", "auto")
+    if not (isinstance(ent_coef, str) and ent_coef.startswith("auto")):
+        raise UsageError(
+            "entropy_anneal needs a learned temperature (ent_coef: auto), got ent_coef "
+            f"{ent_coef!r}"
         )
     return schedule
 

@@ -1,4 +1,5 @@
-"""Late annealing of PPO's exploration noise: the ``exploration_anneal`` hyperparameter.
+"""Late annealing of the exploration noise: the ``exploration_anneal`` (PPO) and
+``entropy_anneal`` (SAC, TQC, CrossQ) hyperparameters.
 
 PPO learns the log standard deviation of its Gaussian policy with the rest of the network.
 On PendubotTrack-v2 it falls from the entry's -0.27 to about -1.8 by the end of training (a
@@ -13,6 +14,17 @@ learning-rate schedules count it) reaches ``S``, and from then on sets it before
 to the linear schedule from ``A`` at ``S`` to ``B`` at the end. The schedule is a function of
 the progress alone, so a resumed run gets the same values as an uninterrupted one. For PPO's
 state-independent Gaussian noise (not with ``use_sde``); its key is ours, not the Zoo's.
+
+The maximum-entropy learners set their noise through a target instead: with ``ent_coef:
+auto`` the temperature is learned so that the policy's entropy stays near
+``target_entropy`` (``auto``: minus the action's dimension, -1 here, a pre-squash standard
+deviation of about 0.09 of the torque range). ``entropy_anneal: {start: S,
+from_target_entropy: A, final_target_entropy: B}`` keeps the target at its value up to
+progress ``S`` and from then on sets ``model.target_entropy`` before every rollout to the
+linear schedule from ``A`` to ``B``, so that the policy the critic is learned for, and the
+actor's objective, approach the deterministic policy that is evaluated. Both SB3 (SAC, TQC,
+CrossQ) and SBX read ``target_entropy`` at each update (SBX passes it to its compiled update
+as a traced value). A function of the progress alone, as above; our key, not the Zoo's.
 """
 
 from __future__ import annotations
@@ -22,12 +34,54 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
-__all__ = ["ExplorationAnneal", "ExplorationSchedule"]
+__all__ = ["EntropyAnneal", "EntropySchedule", "ExplorationAnneal", "ExplorationSchedule"]
 
 _KEYS = ("start", "from_log_std", "final_log_std")
+_ENTROPY_KEYS = ("start", "from_target_entropy", "final_target_entropy")
+
+
+def _linear_schedule(value: Any, key: str, names: tuple[str, ...]) -> dict[str, float] | None:
+    """The checked numbers of a ``{start, from, final}`` hyperparameter mapping named ``key``
+    (None for None): exactly ``names``, finite numbers, ``start`` in [0, 1)."""
+    if value is None:
+        return None
+    if not isinstance(value, Mapping):
+        raise TypeError(f"{key} must be a mapping of {list(names)}, got {value!r}")
+    unknown = set(value) - set(names)
+    missing = [k for k in names if k not in value]
+    if unknown or missing:
+        raise ValueError(
+            f"{key} takes exactly {list(names)}; unknown {sorted(unknown)}, missing {missing}"
+        )
+    out: dict[str, float] = {}
+    for name in names:
+        number = value[name]
+        if isinstance(number, bool) or not isinstance(number, int | float):
+            raise TypeError(f"{key}.{name} must be a number, got {number!r}")
+        if not math.isfinite(number):
+            raise ValueError(f"{key}.{name} must be finite, got {number}")
+        out[name] = float(number)
+    if not 0.0 <= out["start"] < 1.0:
+        raise ValueError(f"{key}.start must be in [0, 1), got {out['start']}")
+    return out
+
+
+def _ramp(progress: float, start: float, a: float, b: float) -> float | None:
+    """``a`` at ``start`` to ``b`` at progress 1, linearly (None before ``start``)."""
+    if progress < start:
+        return None
+    frac = min(1.0, (progress - start) / (1.0 - start))
+    return a + (b - a) * frac
+
+
+def _progress(model: Any) -> float:
+    """Env-steps done over the run's total (SB3's ``1 - progress_remaining``)."""
+    total = max(1, int(getattr(model, "_total_timesteps", 0)))
+    return min(1.0, model.num_timesteps / total)
 
 
 @dataclass(frozen=True)
@@ -48,39 +102,23 @@ class ExplorationSchedule:
     final_log_std: float
 
     def __post_init__(self) -> None:
-        for name in _KEYS:
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise TypeError(f"exploration_anneal.{name} must be a number, got {value!r}")
-            if not math.isfinite(value):
-                raise ValueError(f"exploration_anneal.{name} must be finite, got {value}")
-            object.__setattr__(self, name, float(value))
-        if not 0.0 <= self.start < 1.0:
-            raise ValueError(f"exploration_anneal.start must be in [0, 1), got {self.start}")
+        checked = _linear_schedule(
+            {k: getattr(self, k) for k in _KEYS}, "exploration_anneal", _KEYS
+        )
+        assert checked is not None
+        for name, value in checked.items():
+            object.__setattr__(self, name, value)
 
     @classmethod
     def from_hyperparam(cls, value: Any) -> ExplorationSchedule | None:
         """The schedule of a hyperparameter value (None: none); an unknown or missing key is a
         ``ValueError``."""
-        if value is None:
-            return None
-        if not isinstance(value, Mapping):
-            raise TypeError(f"exploration_anneal must be a mapping of {list(_KEYS)}, got {value!r}")
-        unknown = set(value) - set(_KEYS)
-        missing = [k for k in _KEYS if k not in value]
-        if unknown or missing:
-            raise ValueError(
-                f"exploration_anneal takes exactly {list(_KEYS)}; unknown {sorted(unknown)}, "
-                f"missing {missing}"
-            )
-        return cls(**{k: value[k] for k in _KEYS})
+        checked = _linear_schedule(value, "exploration_anneal", _KEYS)
+        return None if checked is None else cls(**checked)
 
     def log_std_at(self, progress: float) -> float | None:
         """The log std at ``progress`` in [0, 1] (None before ``start``: still learned)."""
-        if progress < self.start:
-            return None
-        frac = min(1.0, (progress - self.start) / (1.0 - self.start))
-        return self.from_log_std + (self.final_log_std - self.from_log_std) * frac
+        return _ramp(progress, self.start, self.from_log_std, self.final_log_std)
 
 
 class ExplorationAnneal(BaseCallback):
@@ -101,8 +139,7 @@ class ExplorationAnneal(BaseCallback):
 
     def progress(self) -> float:
         """Env-steps done over the run's total (SB3's ``1 - progress_remaining``)."""
-        total = max(1, int(getattr(self.model, "_total_timesteps", 0)))
-        return min(1.0, self.model.num_timesteps / total)
+        return _progress(self.model)
 
     def _on_rollout_start(self) -> None:
         value = self.schedule.log_std_at(self.progress())
@@ -113,6 +150,72 @@ class ExplorationAnneal(BaseCallback):
         log_std.requires_grad_(False)  # no longer learned: Adam skips a parameter without grad
         with th.no_grad():
             log_std.fill_(value)
+
+    def _on_step(self) -> bool:
+        return True
+
+
+@dataclass(frozen=True)
+class EntropySchedule:
+    """When and how the entropy target is annealed (module docstring).
+
+    Parameters
+    ----------
+    start : float
+        Progress from which the target follows the schedule, in [0, 1).
+    from_target_entropy, final_target_entropy : float
+        The target at ``start`` and at the end, nats of the squashed policy (finite; set
+        ``from_target_entropy`` to the run's own target, -1 for ``auto`` here, for a
+        continuous schedule).
+    """
+
+    start: float
+    from_target_entropy: float
+    final_target_entropy: float
+
+    def __post_init__(self) -> None:
+        values = {k: getattr(self, k) for k in _ENTROPY_KEYS}
+        checked = _linear_schedule(values, "entropy_anneal", _ENTROPY_KEYS)
+        assert checked is not None
+        for name, value in checked.items():
+            object.__setattr__(self, name, value)
+
+    @classmethod
+    def from_hyperparam(cls, value: Any) -> EntropySchedule | None:
+        """The schedule of a hyperparameter value (None: none); an unknown or missing key is a
+        ``ValueError``."""
+        checked = _linear_schedule(value, "entropy_anneal", _ENTROPY_KEYS)
+        return None if checked is None else cls(**checked)
+
+    def target_at(self, progress: float) -> float | None:
+        """The target entropy at ``progress`` in [0, 1] (None before ``start``: the run's)."""
+        return _ramp(progress, self.start, self.from_target_entropy, self.final_target_entropy)
+
+
+class EntropyAnneal(BaseCallback):
+    """Applies an :class:`EntropySchedule` to a maximum-entropy model's ``target_entropy`` at
+    every rollout's start (SB3's and SBX's SAC, TQC and CrossQ with a learned temperature)."""
+
+    def __init__(self, schedule: EntropySchedule) -> None:
+        super().__init__(verbose=0)
+        self.schedule = schedule
+
+    def _init_callback(self) -> None:
+        target = getattr(self.model, "target_entropy", None)
+        if isinstance(target, bool) or not isinstance(target, int | float | np.floating):
+            raise ValueError(
+                "entropy_anneal needs a learned temperature (ent_coef: auto) and its "
+                f"target_entropy, got target_entropy {target!r}"
+            )
+
+    def _on_rollout_start(self) -> None:
+        value = self.schedule.target_at(_progress(self.model))
+        if value is None:
+            return
+        current = self.model.target_entropy
+        # the same type as the model's own (SBX: a float32 scalar), so that its compiled
+        # update sees an argument of the same type and is not traced again
+        self.model.target_entropy = type(current)(value)
 
     def _on_step(self) -> bool:
         return True

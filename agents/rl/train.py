@@ -130,7 +130,7 @@ from agents.rl.config import (
     resolve_config,
     update_to_data,
 )
-from agents.rl.exploration import ExplorationAnneal
+from agents.rl.exploration import EntropyAnneal, ExplorationAnneal
 from agents.rl.imitation import (
     BCConfig,
     CloneFineTuneCallback,
@@ -658,12 +658,14 @@ class _Experiment:
         ckpt: ResumeCheckpoint,
         extra: Sequence[BaseCallback] = (),
     ) -> list[BaseCallback]:
-        """The evaluation, the checkpoint, the caller's ``extra``, the exploration's annealing,
-        the fine-tuning of a clone (PPO) and the progress bar."""
+        """The evaluation, the checkpoint, the caller's ``extra``, the exploration's or the
+        entropy target's annealing, the fine-tuning of a clone (PPO) and the progress bar."""
         opts, bc_cfg = self.opts, self.run.bc_cfg
         callbacks: list[BaseCallback] = [cb, ckpt, *extra]
         if self.run.exploration is not None:
             callbacks.append(ExplorationAnneal(self.run.exploration))
+        if self.run.entropy is not None:
+            callbacks.append(EntropyAnneal(self.run.entropy))
         if data is not None and opts.bc and _fine_tunes(opts.algo, bc_cfg):
             callbacks.append(
                 CloneFineTuneCallback(
