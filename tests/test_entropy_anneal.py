@@ -143,3 +143,22 @@ def test_pendubot_train_anneals_and_refuses_what_has_no_learned_temperature(tmp_
     with pytest.raises(UsageError, match="missing"):
         train(_opts(tmp_path / "bad", entropy_anneal={"start": 0.5}))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # no file for a refused run
+
+
+@pytest.mark.parametrize("algo", ["sbx_td3", "sbx_crossq"])
+def test_a_schedule_sbx_would_not_follow_is_refused(tmp_path, algo):
+    """The premise, read from the installed SBX: these learners' ``train`` never calls
+    ``_update_learning_rate`` (SAC's does), so a ``lin_`` rate would be a constant; pendubot
+    train says so before any file."""
+    import inspect
+
+    from agents.algos import get_algo
+    from agents.rl.config import NO_LR_SCHEDULE
+
+    assert "_update_learning_rate" not in inspect.getsource(get_algo(algo).sb3_class().train)
+    assert "_update_learning_rate" in inspect.getsource(get_algo("sbx_sac").sb3_class().train)
+    assert algo in NO_LR_SCHEDULE
+    opts = _opts(tmp_path / "run", algo=algo, entropy_anneal=None, learning_rate="lin_0.001")
+    with pytest.raises(UsageError, match="does not apply a learning-rate schedule"):
+        train(opts)
+    assert not (tmp_path / "run").exists()

@@ -405,6 +405,7 @@ def resolve_config(opts: TrainOptions) -> RunConfig:
             f"env_wrapper {FREQUENCY_WRAPPER} needs domain_randomization with an alpha range: "
             "with one alpha the appended value is a constant, which tells the policy nothing"
         )
+    _check_lr_schedule(opts, hp)
     exploration = _exploration(opts, hp)
     entropy = _entropy(opts, hp)
     return RunConfig(hp, sources, bc_cfg, n_envs, timesteps, train_kwargs, eval_kwargs, history, dr,
@@ -424,6 +425,23 @@ def _exploration(opts: TrainOptions, hp: Mapping[str, Any]) -> ExplorationSchedu
             f"not {opts.algo}" + (" with use_sde" if hp.get("use_sde") else "")
         )
     return schedule
+
+
+#: SBX learners whose ``train`` never updates the optimiser's learning rate (SBX 0.28: its SAC,
+#: TQC and PPO call ``_update_learning_rate`` at every update; TD3 and CrossQ do not), so a
+#: ``lin_X`` schedule would train at ``X`` throughout.
+NO_LR_SCHEDULE = frozenset({"sbx_td3", "sbx_crossq"})
+
+
+def _check_lr_schedule(opts: TrainOptions, hp: Mapping[str, Any]) -> None:
+    """A ``lin_X`` learning rate for a learner that would not follow it is an error."""
+    lr = hp.get("learning_rate")
+    if opts.algo in NO_LR_SCHEDULE and isinstance(lr, str) and lr.startswith("lin_"):
+        raise UsageError(
+            f"{opts.algo} does not apply a learning-rate schedule (SBX never updates its "
+            f"optimiser's rate): learning_rate {lr!r} would train at {lr[4:]} throughout; give "
+            "a number"
+        )
 
 
 def _entropy(opts: TrainOptions, hp: Mapping[str, Any]) -> EntropySchedule | None:
