@@ -105,11 +105,13 @@ def test_sb3_sac_follows_the_schedule_and_its_temperature_answers():
 
 
 @pytest.mark.slow
-def test_sbx_sac_follows_the_schedule_and_its_temperature_answers():
-    """The same on SBX's SAC, whose compiled update takes the target as an argument."""
-    from sbx import SAC as SBXSAC
+@pytest.mark.parametrize("name", ["SAC", "CrossQ"])
+def test_sbx_follows_the_schedule_and_its_temperature_answers(name):
+    """The same on SBX's SAC and CrossQ, whose compiled updates take the target as an
+    argument."""
+    import sbx
 
-    _check(SBXSAC)
+    _check(getattr(sbx, name))
 
 
 def _opts(out, algo="sac", **cfg):
