@@ -108,6 +108,12 @@ def test_the_off_policy_variants_change_one_thing_each():
         **_changed("sbx_sac", "sbx_sac_norm_sliding.yml"),
         "learning_rate": "lin_0.00073",
     }
+    # CrossQ-sliding with its target entropy annealed late (one key more)
+    assert _changed("sbx_crossq", "sbx_crossq_norm_sliding_ent.yml") == {
+        **_changed("sbx_crossq", "sbx_crossq_norm_sliding.yml"),
+        "entropy_anneal": {"start": 0.5, "from_target_entropy": -1.0,
+                           "final_target_entropy": -5.0},
+    }  # fmt: skip
     # and with PPO's domain randomisation (the same ranges, one more key)
     dr = _changed("ppo", "ppo_dr.yml")
     assert _changed("sbx_sac", "sbx_sac_norm_sliding_dr.yml") == {
