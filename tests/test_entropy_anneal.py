@@ -83,21 +83,23 @@ def _ent_coef(model) -> float:
 
 
 def _check(cls, **kw):
-    """The targets follow the schedule from half-way (exactly: float32 for SBX, whose own
-    target is a float32), and the temperature answers: with the target annealed to -60 the
-    final temperature is below the run whose target stays -1 (the temperature's gradient is
-    ``-(log pi + target)``, so a lower target pulls it down at every update after the
-    start), while the two runs are identical before it."""
-    low, seen = _run(cls, -60.0, **kw)
+    """The targets follow the schedule from half-way (to float32 precision: SBX's own target
+    is a float32), and the temperature answers. The run annealed up to +20 is compared with
+    one whose target stays -1, identical before the start: the temperature's gradient is
+    ``entropy - target``, and Adam steps by its sign more than by its size, so the sure
+    test is a target above any entropy a squashed one-dimensional policy can have (ln 2),
+    which turns the sign and must leave the annealed run's temperature above the flat
+    run's."""
+    high, seen = _run(cls, 20.0, **kw)
     flat, seen_flat = _run(cls, -1.0, **kw)
     before = [v for k, v in seen if k / TOTAL < 0.5]
     after = [(k, v) for k, v in seen if k / TOTAL >= 0.5]
     assert len(before) == 4 and len(after) == 4 and set(before) == {-1.0}
     for k, v in after:
-        expected = -1.0 + (-60.0 + 1.0) * (k / TOTAL - 0.5) / 0.5
+        expected = -1.0 + (20.0 + 1.0) * (k / TOTAL - 0.5) / 0.5
         assert v == pytest.approx(expected, rel=1e-6)
     assert [v for _, v in seen_flat] == [-1.0] * 8
-    assert _ent_coef(low) < _ent_coef(flat)
+    assert _ent_coef(high) > _ent_coef(flat)
 
 
 def test_sb3_sac_follows_the_schedule_and_its_temperature_answers():
