@@ -114,6 +114,14 @@ def test_the_off_policy_variants_change_one_thing_each():
         "entropy_anneal": {"start": 0.5, "from_target_entropy": -1.0,
                            "final_target_entropy": -5.0},
     }  # fmt: skip
+    # CrossQ-sliding with the error integral after the feature (the wrapper key alone)
+    assert _changed("sbx_crossq", "sbx_crossq_norm_sliding_int.yml") == {
+        **_changed("sbx_crossq", "sbx_crossq_norm_sliding.yml"),
+        "env_wrapper": [
+            "agents.policies.sliding_obs.SlidingVariableObservation",
+            "agents.policies.integral_obs.ErrorIntegralObservation",
+        ],
+    }
     # and with PPO's domain randomisation (the same ranges, one more key)
     dr = _changed("ppo", "ppo_dr.yml")
     assert _changed("sbx_sac", "sbx_sac_norm_sliding_dr.yml") == {
