@@ -212,10 +212,10 @@ class EntropyAnneal(BaseCallback):
         value = self.schedule.target_at(_progress(self.model))
         if value is None:
             return
-        current = self.model.target_entropy
+        model: Any = self.model  # SAC, TQC or CrossQ (checked by _init_callback)
         # the same type as the model's own (SBX: a float32 scalar), so that its compiled
         # update sees an argument of the same type and is not traced again
-        self.model.target_entropy = type(current)(value)
+        model.target_entropy = type(model.target_entropy)(value)
 
     def _on_step(self) -> bool:
         return True
