@@ -100,3 +100,19 @@ def varying_reference_pair(
 
     single = DummyVecEnv([make(True) for _ in range(n)])
     return single, vec_wrapper(DummyVecEnv([make(False) for _ in range(n)]))
+
+
+def train_tiny_ppo(out: Any, env_wrapper: Any) -> Any:
+    """``pendubot train``'s result for a 256-env-step PPO run into ``out`` whose observation
+    goes through ``env_wrapper`` (a Zoo value): an 8x8 network on 0.5-s episodes, enough to
+    write a model whose loading and inputs the caller checks, not to learn."""
+    from agents.rl.config import TrainOptions
+    from agents.rl.train import train
+
+    tiny = {"n_steps": 32, "batch_size": 64, "n_epochs": 1,
+            "policy_kwargs": {"net_arch": [8, 8]}, "env_kwargs": {"episode_duration": 0.5},
+            "env_wrapper": env_wrapper}  # fmt: skip
+    opts = TrainOptions(algo="ppo", out=out, config=tiny, timesteps=256, n_envs=4,
+                        eval_episodes=2, eval_freq=128, eval_duration=0.5,
+                        progress_bar=False)  # fmt: skip
+    return train(opts)

@@ -15,6 +15,7 @@ from history_pipeline import (
     assert_inputs_follow,
     assert_lockstep,
     frozen_pipeline,
+    train_tiny_ppo,
     varying_reference_pair,
 )
 
@@ -27,9 +28,7 @@ from agents.policies.sliding_obs import (
     append_sliding,
     sliding_feature,
 )
-from agents.rl.config import TrainOptions
 from agents.rl.randomized_vec_env import RandomizedSB3VecEnv
-from agents.rl.train import train
 from controllers.policy import SuperTwistingExpert
 from pendubot_env.config import V2_REWARD
 from pendubot_env.env import PendubotTrackEnv
@@ -177,13 +176,7 @@ def test_a_trained_model_is_told_each_conditions_alpha(tmp_path):
     training alpha 0.3, and make_policy's copy for 0.6 with 0.6's feature."""
     from agents.rl.imitation import deterministic_action
 
-    tiny = {"n_steps": 32, "batch_size": 64, "n_epochs": 1,
-            "policy_kwargs": {"net_arch": [8, 8]}, "env_kwargs": {"episode_duration": 0.5},
-            "env_wrapper": [EPISODE]}  # fmt: skip
-    opts = TrainOptions(algo="ppo", out=tmp_path / "run", config=tiny, timesteps=256, n_envs=4,
-                        eval_episodes=2, eval_freq=128, eval_duration=0.5,
-                        progress_bar=False)  # fmt: skip
-    res = train(opts)
+    res = train_tiny_ppo(tmp_path / "run", [EPISODE])
     meta = read_metadata(res.model_path)
     assert meta["observation_history"]["sliding_episode_alpha"] is True
     agent = load_agent("auto", res.model_path)

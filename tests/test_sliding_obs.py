@@ -7,7 +7,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from history_pipeline import assert_inputs_follow, assert_lockstep, frozen_pipeline
+from history_pipeline import (
+    assert_inputs_follow,
+    assert_lockstep,
+    frozen_pipeline,
+    train_tiny_ppo,
+)
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from agents.policies.integral_obs import VecErrorIntegral
@@ -23,8 +28,6 @@ from agents.policies.sliding_obs import (
     VecSlidingVariable,
     sliding_feature,
 )
-from agents.rl.config import TrainOptions
-from agents.rl.train import train
 from agents.rl.vec_env import PendubotSB3VecEnv
 from controllers.policy import SuperTwistingExpert
 from pendubot_env.config import V2_REWARD
@@ -151,13 +154,7 @@ def test_a_trained_model_records_the_feature_and_acts_on_raw_observations(tmp_pa
     agent's action on a raw observation is the model's on the normalised, extended one."""
     from agents.rl.imitation import deterministic_action
 
-    tiny = {"n_steps": 32, "batch_size": 64, "n_epochs": 1,
-            "policy_kwargs": {"net_arch": [8, 8]}, "env_kwargs": {"episode_duration": 0.5},
-            "env_wrapper": SLIDING_WRAPPER}  # fmt: skip
-    opts = TrainOptions(algo="ppo", out=tmp_path / "run", config=tiny, timesteps=256, n_envs=4,
-                        eval_episodes=2, eval_freq=128, eval_duration=0.5,
-                        progress_bar=False)  # fmt: skip
-    res = train(opts)
+    res = train_tiny_ppo(tmp_path / "run", SLIDING_WRAPPER)
     meta = read_metadata(res.model_path)
     assert meta["observation_history"]["sliding"] is True
     assert meta["observation_space"]["shape"] == [7]
