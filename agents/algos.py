@@ -85,6 +85,10 @@ class AlgoSpec:
         Off-policy (replay pre-fill, ``train_freq``/``gradient_steps`` scaled to the envs).
     backend : str
         One of :data:`BACKENDS`.
+    lr_schedule : bool
+        Whether the learner follows a learning-rate schedule (RL-Zoo's ``lin_X``). SBX 0.28's
+        TD3 and CrossQ never update their optimisers' rate, so a schedule would be a
+        constant there; ``pendubot train`` refuses it.
     """
 
     name: str
@@ -94,6 +98,7 @@ class AlgoSpec:
     actor: str
     replay_buffer: bool
     backend: str = "sb3"
+    lr_schedule: bool = True
 
     def __post_init__(self) -> None:
         if self.actor not in ACTOR_KINDS:
@@ -158,9 +163,27 @@ _ENTRIES = (
     # SBX (JAX): the off-policy algorithms again, faster on this CPU (docs/rl.md, "The SBX
     # back-end": benchmarks/bench_offpolicy.py)
     AlgoSpec("sbx_sac", "sbx:SAC", "MlpPolicy", "sbx_sac.yml", "squashed", True, "sbx"),
-    AlgoSpec("sbx_td3", "sbx:TD3", "MlpPolicy", "sbx_td3.yml", "deterministic", True, "sbx"),
+    AlgoSpec(
+        "sbx_td3",
+        "sbx:TD3",
+        "MlpPolicy",
+        "sbx_td3.yml",
+        "deterministic",
+        True,
+        "sbx",
+        lr_schedule=False,
+    ),
     AlgoSpec("sbx_tqc", "sbx:TQC", "MlpPolicy", "sbx_tqc.yml", "squashed", True, "sbx"),
-    AlgoSpec("sbx_crossq", "sbx:CrossQ", "MlpPolicy", "sbx_crossq.yml", "squashed", True, "sbx"),
+    AlgoSpec(
+        "sbx_crossq",
+        "sbx:CrossQ",
+        "MlpPolicy",
+        "sbx_crossq.yml",
+        "squashed",
+        True,
+        "sbx",
+        lr_schedule=False,
+    ),
 )
 
 #: Algorithm name -> its entry, in table order.

@@ -156,12 +156,14 @@ def test_a_schedule_sbx_would_not_follow_is_refused(tmp_path, algo):
     train says so before any file."""
     import inspect
 
-    from agents.algos import get_algo
-    from agents.rl.config import NO_LR_SCHEDULE
+    from agents.algos import ALGORITHMS, get_algo
 
     assert "_update_learning_rate" not in inspect.getsource(get_algo(algo).sb3_class().train)
     assert "_update_learning_rate" in inspect.getsource(get_algo("sbx_sac").sb3_class().train)
-    assert algo in NO_LR_SCHEDULE
+    assert {a for a, spec in ALGORITHMS.items() if not spec.lr_schedule} == {
+        "sbx_td3",
+        "sbx_crossq",
+    }
     opts = _opts(tmp_path / "run", algo=algo, entropy_anneal=None, learning_rate="lin_0.001")
     with pytest.raises(UsageError, match="does not apply a learning-rate schedule"):
         train(opts)

@@ -427,16 +427,11 @@ def _exploration(opts: TrainOptions, hp: Mapping[str, Any]) -> ExplorationSchedu
     return schedule
 
 
-#: SBX learners whose ``train`` never updates the optimiser's learning rate (SBX 0.28: its SAC,
-#: TQC and PPO call ``_update_learning_rate`` at every update; TD3 and CrossQ do not), so a
-#: ``lin_X`` schedule would train at ``X`` throughout.
-NO_LR_SCHEDULE = frozenset({"sbx_td3", "sbx_crossq"})
-
-
 def _check_lr_schedule(opts: TrainOptions, hp: Mapping[str, Any]) -> None:
-    """A ``lin_X`` learning rate for a learner that would not follow it is an error."""
+    """A ``lin_X`` learning rate for a learner that would not follow it
+    (:attr:`agents.algos.AlgoSpec.lr_schedule`) is an error."""
     lr = hp.get("learning_rate")
-    if opts.algo in NO_LR_SCHEDULE and isinstance(lr, str) and lr.startswith("lin_"):
+    if not get_algo(opts.algo).lr_schedule and isinstance(lr, str) and lr.startswith("lin_"):
         raise UsageError(
             f"{opts.algo} does not apply a learning-rate schedule (SBX never updates its "
             f"optimiser's rate): learning_rate {lr!r} would train at {lr[4:]} throughout; give "
