@@ -32,7 +32,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar, Self
 
 import numpy as np
 import torch as th
@@ -40,15 +40,10 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 __all__ = ["EntropyAnneal", "EntropySchedule", "ExplorationAnneal", "ExplorationSchedule"]
 
-_KEYS = ("start", "from_log_std", "final_log_std")
-_ENTROPY_KEYS = ("start", "from_target_entropy", "final_target_entropy")
 
-
-def _linear_schedule(value: Any, key: str, names: tuple[str, ...]) -> dict[str, float] | None:
-    """The checked numbers of a ``{start, from, final}`` hyperparameter mapping named ``key``
-    (None for None): exactly ``names``, finite numbers, ``start`` in [0, 1)."""
-    if value is None:
-        return None
+def _linear_schedule(value: Any, key: str, names: tuple[str, ...]) -> dict[str, float]:
+    """The checked numbers of a ``{start, from, final}`` hyperparameter mapping named ``key``:
+    exactly ``names``, finite numbers, ``start`` in [0, 1)."""
     if not isinstance(value, Mapping):
         raise TypeError(f"{key} must be a mapping of {list(names)}, got {value!r}")
     unknown = set(value) - set(names)
@@ -70,12 +65,34 @@ def _linear_schedule(value: Any, key: str, names: tuple[str, ...]) -> dict[str, 
     return out
 
 
-def _ramp(progress: float, start: float, a: float, b: float) -> float | None:
-    """``a`` at ``start`` to ``b`` at progress 1, linearly (None before ``start``)."""
-    if progress < start:
-        return None
-    frac = min(1.0, (progress - start) / (1.0 - start))
-    return a + (b - a) * frac
+@dataclass(frozen=True)
+class _LinearSchedule:
+    """A value that follows the line from ``from`` at progress ``start`` to ``final`` at the
+    end: the checks and the line of both schedules below, whose fields are :attr:`NAMES`."""
+
+    #: the hyperparameter's key (its errors name it)
+    KEY: ClassVar[str]
+    #: the fields and the mapping's keys: ``start``, the value at ``start``, at the end
+    NAMES: ClassVar[tuple[str, str, str]]
+
+    def __post_init__(self) -> None:
+        checked = _linear_schedule({k: getattr(self, k) for k in self.NAMES}, self.KEY, self.NAMES)
+        for name, value in checked.items():
+            object.__setattr__(self, name, value)
+
+    @classmethod
+    def from_hyperparam(cls, value: Any) -> Self | None:
+        """The schedule of a hyperparameter value (None: none); an unknown or missing key is a
+        ``ValueError``."""
+        return None if value is None else cls(**_linear_schedule(value, cls.KEY, cls.NAMES))
+
+    def _at(self, progress: float) -> float | None:
+        """The value at ``progress`` in [0, 1] (None before ``start``)."""
+        start, a, b = (float(getattr(self, k)) for k in self.NAMES)
+        if progress < start:
+            return None
+        frac = min(1.0, (progress - start) / (1.0 - start))
+        return a + (b - a) * frac
 
 
 def _progress(model: Any) -> float:
@@ -85,7 +102,7 @@ def _progress(model: Any) -> float:
 
 
 @dataclass(frozen=True)
-class ExplorationSchedule:
+class ExplorationSchedule(_LinearSchedule):
     """When and how the log std is annealed (module docstring).
 
     Parameters
@@ -97,28 +114,16 @@ class ExplorationSchedule:
         normalised action).
     """
 
+    KEY: ClassVar[str] = "exploration_anneal"
+    NAMES: ClassVar[tuple[str, str, str]] = ("start", "from_log_std", "final_log_std")
+
     start: float
     from_log_std: float
     final_log_std: float
 
-    def __post_init__(self) -> None:
-        checked = _linear_schedule(
-            {k: getattr(self, k) for k in _KEYS}, "exploration_anneal", _KEYS
-        )
-        assert checked is not None
-        for name, value in checked.items():
-            object.__setattr__(self, name, value)
-
-    @classmethod
-    def from_hyperparam(cls, value: Any) -> ExplorationSchedule | None:
-        """The schedule of a hyperparameter value (None: none); an unknown or missing key is a
-        ``ValueError``."""
-        checked = _linear_schedule(value, "exploration_anneal", _KEYS)
-        return None if checked is None else cls(**checked)
-
     def log_std_at(self, progress: float) -> float | None:
         """The log std at ``progress`` in [0, 1] (None before ``start``: still learned)."""
-        return _ramp(progress, self.start, self.from_log_std, self.final_log_std)
+        return self._at(progress)
 
 
 class ExplorationAnneal(BaseCallback):
@@ -156,7 +161,7 @@ class ExplorationAnneal(BaseCallback):
 
 
 @dataclass(frozen=True)
-class EntropySchedule:
+class EntropySchedule(_LinearSchedule):
     """When and how the entropy target is annealed (module docstring).
 
     Parameters
@@ -169,27 +174,16 @@ class EntropySchedule:
         continuous schedule).
     """
 
+    KEY: ClassVar[str] = "entropy_anneal"
+    NAMES: ClassVar[tuple[str, str, str]] = ("start", "from_target_entropy", "final_target_entropy")
+
     start: float
     from_target_entropy: float
     final_target_entropy: float
 
-    def __post_init__(self) -> None:
-        values = {k: getattr(self, k) for k in _ENTROPY_KEYS}
-        checked = _linear_schedule(values, "entropy_anneal", _ENTROPY_KEYS)
-        assert checked is not None
-        for name, value in checked.items():
-            object.__setattr__(self, name, value)
-
-    @classmethod
-    def from_hyperparam(cls, value: Any) -> EntropySchedule | None:
-        """The schedule of a hyperparameter value (None: none); an unknown or missing key is a
-        ``ValueError``."""
-        checked = _linear_schedule(value, "entropy_anneal", _ENTROPY_KEYS)
-        return None if checked is None else cls(**checked)
-
     def target_at(self, progress: float) -> float | None:
         """The target entropy at ``progress`` in [0, 1] (None before ``start``: the run's)."""
-        return _ramp(progress, self.start, self.from_target_entropy, self.final_target_entropy)
+        return self._at(progress)
 
 
 class EntropyAnneal(BaseCallback):
