@@ -15,17 +15,11 @@ the offset included, over the total; the high-frequency share is the power above
 
 from __future__ import annotations
 
-import argparse
-import sys
-from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 
-import pendubot_env
-from benchmarks.provenance import provenance, write_results
-from benchmarks.reward_ranking import PAPER_OPTIONS, WINDOW
+from benchmarks.reward_ranking import WINDOW, paper_trajectory, policies_main
 
 #: the bands of the error's power, Hz
 LOW_HZ, HIGH_HZ = 0.2, 5.0
@@ -34,12 +28,9 @@ LOW_HZ, HIGH_HZ = 0.2, 5.0
 def anatomy(policy_name: str) -> dict[str, Any]:
     """The error's mean, standard deviation, RMS and power shares, and the torque's total
     variation per second, over :data:`WINDOW` of one episode from the paper's start."""
-    from agents import make_policy
     from agents.evaluation.metrics import total_variation_per_second
-    from agents.evaluation.rollout import rollout
 
-    env = gym.make(pendubot_env.ENV_ID_V2)
-    traj = rollout(env, make_policy(policy_name), seed=0, options=dict(PAPER_OPTIONS))
+    traj = paper_trajectory(policy_name)
     t = traj.time[:-1]  # the torque of step k is held over [t_k, t_k+1)
     inside = (t >= WINDOW[0]) & (t < WINDOW[1] - 1e-9)
     row: dict[str, Any] = {"policy": policy_name, "terminated": bool(traj.terminated)}
@@ -79,19 +70,7 @@ def table(rows: list[dict[str, Any]]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--policies", default="expert,shipped:ppo")
-    parser.add_argument("--json", type=Path, default=None)
-    args = parser.parse_args(argv)
-    names = [n.strip() for n in args.policies.split(",") if n.strip()]
-    if not names:
-        parser.error("--policies: at least one policy")
-    prov = provenance("python -m benchmarks.error_anatomy " + " ".join(sys.argv[1:]))
-    rows = [anatomy(n) for n in names]
-    print(table(rows))
-    if args.json is not None:
-        write_results(args.json, {"provenance": prov, "rows": rows})
-    return 0
+    return policies_main(argv, "benchmarks.error_anatomy", __doc__, anatomy, table)
 
 
 if __name__ == "__main__":

@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -22,19 +23,28 @@ import numpy as np
 import pendubot_env
 from benchmarks.provenance import provenance, write_results
 
+if TYPE_CHECKING:
+    from agents.evaluation.rollout import Trajectory
+
 #: the paper's initial state and exosystem state (suite v1's ``nominal/paper``)
 PAPER_OPTIONS = {"state": (1.3, 0.2, 0.0, 0.0), "exo_state": (0.0, 1.0)}
 #: the steady-state window, s
 WINDOW = (10.0, 30.0)
 
 
-def score(policy_name: str) -> dict[str, Any]:
-    """Mean reward per step and RMS of ``q2 - w2`` over :data:`WINDOW` of one episode."""
+def paper_trajectory(policy_name: str) -> Trajectory:
+    """One 30-s episode of the policy called ``policy_name`` on ``PendubotTrack-v2`` from the
+    paper's start (:data:`PAPER_OPTIONS`, env seed 0)."""
     from agents import make_policy
     from agents.evaluation.rollout import rollout
 
     env = gym.make(pendubot_env.ENV_ID_V2)
-    traj = rollout(env, make_policy(policy_name), seed=0, options=dict(PAPER_OPTIONS))
+    return rollout(env, make_policy(policy_name), seed=0, options=dict(PAPER_OPTIONS))
+
+
+def score(policy_name: str) -> dict[str, Any]:
+    """Mean reward per step and RMS of ``q2 - w2`` over :data:`WINDOW` of one episode."""
+    traj = paper_trajectory(policy_name)
     t = traj.time[1:]  # the reward of step k is earned over (t_k, t_k+1]
     inside = (t > WINDOW[0]) & (t <= WINDOW[1] + 1e-9)
     error = traj.state[1:, 1] - traj.exo_state[1:, 1]
@@ -60,20 +70,33 @@ def table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def policies_main(
+    argv: list[str] | None,
+    module: str,
+    doc: str,
+    row: Callable[[str], dict[str, Any]],
+    render: Callable[[list[dict[str, Any]]], str],
+) -> int:
+    """The command line of a benchmark that scores ``--policies`` one row each: print
+    ``render`` of the rows, and with ``--json FILE`` write them with the provenance of
+    ``python -m module ...``."""
+    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
     parser.add_argument("--policies", default="expert,shipped:ppo")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
     names = [n.strip() for n in args.policies.split(",") if n.strip()]
     if not names:
         parser.error("--policies: at least one policy")
-    prov = provenance("python -m benchmarks.reward_ranking " + " ".join(sys.argv[1:]))
-    rows = [score(n) for n in names]
-    print(table(rows))
+    prov = provenance(f"python -m {module} " + " ".join(sys.argv[1:]))
+    rows = [row(n) for n in names]
+    print(render(rows))
     if args.json is not None:
         write_results(args.json, {"provenance": prov, "rows": rows})
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return policies_main(argv, "benchmarks.reward_ranking", __doc__, score, table)
 
 
 if __name__ == "__main__":
