@@ -153,7 +153,7 @@ def test_pendubot_train_anneals_and_refuses_what_has_no_learned_temperature(tmp_
 def test_a_schedule_sbx_would_not_follow_is_refused(tmp_path, algo):
     """The premise, read from the installed SBX: these learners' ``train`` never calls
     ``_update_learning_rate`` (SAC's does), so a ``lin_`` rate would be a constant; pendubot
-    train says so before any file."""
+    train says so before any file, through the check that sweep and tune share."""
     import inspect
 
     from agents.algos import ALGORITHMS, get_algo
@@ -164,6 +164,16 @@ def test_a_schedule_sbx_would_not_follow_is_refused(tmp_path, algo):
         "sbx_td3",
         "sbx_crossq",
     }
+    # the shared check of train, sweep and tune refuses it, and accepts SAC's
+    from agents.rl.checks import check_hyperparams
+    from agents.rl.config import load_hyperparams
+
+    def scheduled(name):
+        return {**load_hyperparams(name)[0], "learning_rate": "lin_0.001"}
+
+    check_hyperparams("sbx_sac", scheduled("sbx_sac"))
+    with pytest.raises(ValueError, match="does not apply a learning-rate schedule"):
+        check_hyperparams(algo, scheduled(algo))
     opts = _opts(tmp_path / "run", algo=algo, entropy_anneal=None, learning_rate="lin_0.001")
     with pytest.raises(UsageError, match="does not apply a learning-rate schedule"):
         train(opts)

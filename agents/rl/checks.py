@@ -14,6 +14,9 @@ the key, before the run directory is touched:
   :data:`MAX_EPOCHS`;
 * ``gamma``, ``gae_lambda`` in ``[0, 1]``, ``tau`` in ``(0, 1]``, ``learning_rate`` and
   ``clip_range`` ``> 0`` (or ``lin_X`` with ``X > 0``), coefficients ``>= 0``;
+* a ``lin_X`` learning rate only for a learner that follows a schedule
+  (:attr:`agents.algos.AlgoSpec.lr_schedule`: not SBX's TD3 and CrossQ, which never update
+  their optimisers' rate, so that the schedule would silently be a constant);
 * the memory that the buffers and networks need, estimated from these sizes
   (:func:`estimate_memory`), is at most :data:`MAX_MEMORY_BYTES`.
 
@@ -229,6 +232,13 @@ def check_hyperparams(
         if key in hp and hp[key] != -1:  # gradient_steps -1: as many as env-steps collected
             _size(hp[key], key, 1, MAX_EPOCHS)
     _check_ranges(hp)
+    lr = hp.get("learning_rate")
+    if not get_algo(algo).lr_schedule and isinstance(lr, str) and lr.startswith("lin_"):
+        raise ValueError(
+            f"{algo} does not apply a learning-rate schedule (SBX never updates its "
+            f"optimiser's rate): learning_rate {lr!r} would train at {lr[4:]} throughout; give "
+            "a number"
+        )
     envs = _size(n_envs if n_envs is not None else hp.get("n_envs", 1), "n_envs")
     need = estimate_memory(algo, hp, envs)
     if need > MAX_MEMORY_BYTES:

@@ -405,7 +405,6 @@ def resolve_config(opts: TrainOptions) -> RunConfig:
             f"env_wrapper {FREQUENCY_WRAPPER} needs domain_randomization with an alpha range: "
             "with one alpha the appended value is a constant, which tells the policy nothing"
         )
-    _check_lr_schedule(opts, hp)
     exploration = _exploration(opts, hp)
     entropy = _entropy(opts, hp)
     return RunConfig(hp, sources, bc_cfg, n_envs, timesteps, train_kwargs, eval_kwargs, history, dr,
@@ -425,18 +424,6 @@ def _exploration(opts: TrainOptions, hp: Mapping[str, Any]) -> ExplorationSchedu
             f"not {opts.algo}" + (" with use_sde" if hp.get("use_sde") else "")
         )
     return schedule
-
-
-def _check_lr_schedule(opts: TrainOptions, hp: Mapping[str, Any]) -> None:
-    """A ``lin_X`` learning rate for a learner that would not follow it
-    (:attr:`agents.algos.AlgoSpec.lr_schedule`) is an error."""
-    lr = hp.get("learning_rate")
-    if not get_algo(opts.algo).lr_schedule and isinstance(lr, str) and lr.startswith("lin_"):
-        raise UsageError(
-            f"{opts.algo} does not apply a learning-rate schedule (SBX never updates its "
-            f"optimiser's rate): learning_rate {lr!r} would train at {lr[4:]} throughout; give "
-            "a number"
-        )
 
 
 def _entropy(opts: TrainOptions, hp: Mapping[str, Any]) -> EntropySchedule | None:
