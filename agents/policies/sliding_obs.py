@@ -222,9 +222,6 @@ class VecSlidingVariable(VecEnvWrapper):
             self.bank = ExpertBank(dt, tau_max)
             self._alpha = venv_frequencies(venv)
 
-    def _append(self, obs: NDArray[Any], alpha: Any) -> NDArray[np.float32]:
-        return append_sliding(obs) if self.bank is None else append_sliding(obs, alpha, self.bank)
-
     def _frequencies(self) -> NDArray[np.float64] | None:
         """The rows' current frequencies (None without ``episode_alpha``)."""
         if self.bank is None:
@@ -236,7 +233,7 @@ class VecSlidingVariable(VecEnvWrapper):
     def reset(self) -> NDArray[np.float32]:
         obs = np.asarray(self.venv.reset())
         self._alpha = self._frequencies()
-        return self._append(obs, self._alpha)
+        return append_sliding(obs, self._alpha, self.bank)
 
     def step_wait(self) -> Any:
         obs, rewards, dones, infos = self.venv.step_wait()
@@ -244,6 +241,6 @@ class VecSlidingVariable(VecEnvWrapper):
         for i in np.flatnonzero(dones):
             term = np.asarray(infos[i]["terminal_observation"])[None]
             alpha = None if ended is None else ended[i]
-            infos[i]["terminal_observation"] = self._append(term, alpha)[0]
+            infos[i]["terminal_observation"] = append_sliding(term, alpha, self.bank)[0]
         self._alpha = self._frequencies()
-        return self._append(np.asarray(obs), self._alpha), rewards, dones, infos
+        return append_sliding(np.asarray(obs), self._alpha, self.bank), rewards, dones, infos
