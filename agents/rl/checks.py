@@ -14,9 +14,9 @@ the key, before the run directory is touched:
   :data:`MAX_EPOCHS`;
 * ``gamma``, ``gae_lambda`` in ``[0, 1]``, ``tau`` in ``(0, 1]``, ``learning_rate`` and
   ``clip_range`` ``> 0`` (or ``lin_X`` with ``X > 0``), coefficients ``>= 0``;
-* a ``lin_X`` learning rate only for a learner that follows a schedule
-  (:attr:`agents.algos.AlgoSpec.lr_schedule`: not SBX's TD3 and CrossQ, which never update
-  their optimisers' rate, so that the schedule would silently be a constant);
+* a ``lin_X`` learning rate only for a learner that follows a schedule (``lr_schedule`` of
+  :class:`agents.algos.AlgoSpec`: not SBX's TD3 and CrossQ, which never update their
+  optimisers' rate, so that the schedule would silently be a constant);
 * the memory that the buffers and networks need, estimated from these sizes
   (:func:`estimate_memory`), is at most :data:`MAX_MEMORY_BYTES`.
 
