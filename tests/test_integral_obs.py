@@ -44,6 +44,30 @@ def test_the_integral_follows_its_formula_along_an_episode():
     assert clipped  # the clip was reached in this run (else the test would not check it)
 
 
+def test_without_a_leak_the_integral_is_the_running_sum_of_the_error():
+    """``leak_time=None``: ``I_k = clip(I_(k-1) + dt e_k)`` with a factor of exactly 1, the
+    hand-written running sum (float64, the same tolerance as above) over a whole 30-step
+    episode whose errors all have one sign, where a 0.05-s leak loses most of it (so the
+    two are told apart: the leaky integral stays below half the sum)."""
+    clip = 10.0  # far above the sum: the clip does not act here
+    env = ErrorIntegralObservation(PendubotTrackEnv(**SHORT), leak_time=None, clip=clip)
+    leaky = ErrorIntegralObservation(PendubotTrackEnv(**SHORT), leak_time=0.05, clip=clip)
+    assert env.decay == 1.0 and env.leak_time is None
+    obs, _ = env.reset(seed=3, options={"state": (1.5, 0.1, 0.0, 0.0), "exo_state": (0.0, -0.2)})
+    leaky.reset(seed=3, options={"state": (1.5, 0.1, 0.0, 0.0), "exo_state": (0.0, -0.2)})
+    acc = 0.0
+    for _ in range(29):
+        a = np.zeros(1, np.float32)
+        obs, _, term, trunc, _ = env.step(a)
+        lobs = leaky.step(a)[0]
+        e = float(obs[1]) - float(obs[5])
+        assert e > 0.0  # one sign: the sum only grows
+        acc += 0.01 * e
+        assert obs[6] == pytest.approx(acc, rel=1e-7, abs=1e-9)
+        assert not (term or trunc)
+    assert 0.0 < lobs[6] < 0.5 * obs[6]
+
+
 def test_vector_wrapper_equals_single_wrappers_with_autoresets():
     """A DummyVecEnv of single-env wrappers and the wrapped batched VecEnv, same seeds, same
     random actions, 100 steps with 30-step episodes: observations, terminal observations
@@ -68,5 +92,9 @@ def test_vector_wrapper_equals_single_wrappers_with_autoresets():
 def test_bad_arguments_are_clear_errors():
     with pytest.raises(ValueError, match="leak_time"):
         ErrorIntegralObservation(PendubotTrackEnv(), leak_time=0.0)
+    with pytest.raises(ValueError, match="or None for no leak, got inf"):
+        VecErrorIntegral(PendubotSB3VecEnv(2), leak_time=math.inf)
+    with pytest.raises(TypeError, match="leak_time must be a real number or None, got str"):
+        ErrorIntegralObservation(PendubotTrackEnv(), leak_time="5")
     with pytest.raises(ValueError, match="clip"):
         VecErrorIntegral(PendubotSB3VecEnv(2), clip=-1.0)

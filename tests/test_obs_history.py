@@ -26,17 +26,22 @@ SHORT = {"episode_duration": 0.3, **V2_REWARD}  # 30 steps: several autoresets p
 
 
 @pytest.mark.parametrize(
-    ("stack", "integral"), [(1, True), (3, False), (3, True)], ids=["integral", "stack", "both"]
+    ("stack", "integral", "leak"),
+    [(1, True, 0.2), (3, False, 0.2), (3, True, 0.2), (1, True, None)],
+    ids=["integral", "stack", "both", "true-integral"],
 )
-def test_inputs_equal_the_training_pipelines_observations_across_autoresets(stack, integral):
+def test_inputs_equal_the_training_pipelines_observations_across_autoresets(
+    stack, integral, leak
+):
     """The SB3 pipeline ``env -> VecErrorIntegral -> VecNormalize -> VecFrameStack`` (frozen,
     non-trivial statistics) against :meth:`ObservationHistory.inputs` fed the raw observations
     and each step's dones as ``episode_start``: equal bit for bit over 100 steps
-    with 30-step episodes (both run the same float32/float64 operations in the same order)."""
+    with 30-step episodes (both run the same float32/float64 operations in the same order);
+    ``leak`` None is the integral without a leak."""
     n = 3
-    h = ObservationHistory(frame_stack=stack, integral=integral, leak_time=0.2, clip=0.5)
+    h = ObservationHistory(frame_stack=stack, integral=integral, leak_time=leak, clip=0.5)
     base = PendubotSB3VecEnv(n, **SHORT)
-    inner = VecErrorIntegral(base, leak_time=0.2, clip=0.5) if integral else base
+    inner = VecErrorIntegral(base, leak_time=leak, clip=0.5) if integral else base
     vn = VecNormalize(inner, norm_reward=False, training=False)
     rng = np.random.default_rng(4)
     d = 6 + int(integral)
@@ -74,6 +79,15 @@ def test_the_zoo_keys_give_the_history_and_anything_else_is_a_clear_error():
     )
     assert (h.frame_stack, h.integral, h.leak_time, h.clip) == (2, True, 2.0, 0.3)
     assert h.decay == pytest.approx(np.exp(-0.01 / 2.0), rel=1e-15)
+    # leak_time null: the true integral, a decay of exactly 1, recorded as strict JSON
+    h = ObservationHistory.from_hyperparams(
+        {"env_wrapper": [{INTEGRAL_WRAPPER: {"leak_time": None}}]}, 0.01
+    )
+    assert h is not None and (h.integral, h.leak_time, h.decay) == (True, None, 1.0)
+    record = json.loads(json.dumps(h.to_json(), allow_nan=False))
+    assert record["leak_time"] is None and ObservationHistory.from_json(record) == h
+    with pytest.raises(ValueError, match="or None for no leak"):
+        ObservationHistory(integral=True, leak_time=float("inf"))
     with pytest.raises(ValueError, match=r"env_wrapper must be .agents\.policies\.integral_obs"):
         ObservationHistory.from_hyperparams({"env_wrapper": "gymnasium.wrappers.TimeLimit"}, 0.01)
     with pytest.raises(ValueError, match="takes \\['leak_time', 'clip'\\]"):

@@ -11,7 +11,9 @@ where ``e_k`` is read from the observation after step ``k``. The leak makes the 
 forget errors older than a few ``leak_time`` (default 5 s, 500 periods at dt = 0.01): a policy
 input that stays stationary over a 30-s episode and bounded by ``|e| leak_time`` instead of
 growing with the episode's length, while over the reference's period (about 6 s) it acts as an
-integral. The clip (default 1 rad s) bounds it where the arm falls (``|q2|`` up to pi).
+integral. ``leak_time=None`` is the true integrator (``lambda = 1``): it keeps a constant
+offset's whole history, which the leak forgets, at the price of an input that drifts with the
+episode's length. The clip (default 1 rad s) bounds it where the arm falls (``|q2|`` up to pi).
 
 * :class:`ErrorIntegralObservation` is a Gymnasium ``ObservationWrapper`` for one env.
 * :class:`VecErrorIntegral` is an SB3 ``VecEnvWrapper`` for the batched
@@ -28,6 +30,7 @@ Both run :func:`integral_step` on float64 values of the float32 observation, so 
 from __future__ import annotations
 
 import math
+import numbers
 from typing import Any
 
 import gymnasium as gym
@@ -40,6 +43,7 @@ from pendubot_env.validation import check_positive
 __all__ = [
     "ErrorIntegralObservation",
     "VecErrorIntegral",
+    "check_leak_time",
     "integral_parameters",
     "integral_space",
     "integral_step",
@@ -65,12 +69,27 @@ def integral_space(space: gym.spaces.Box, clip: float) -> gym.spaces.Box:
     return gym.spaces.Box(low, high, dtype=np.float32)
 
 
-def integral_parameters(dt: float, leak_time: float, clip: float) -> tuple[float, float, float]:
-    """``(dt, decay, clip)`` checked: ``decay = exp(-dt / leak_time)``; each argument > 0."""
+def check_leak_time(leak_time: object) -> float | None:
+    """A leak time constant: a finite real > 0 as a float, or None (no leak)."""
+    if leak_time is None:
+        return None
+    if isinstance(leak_time, bool) or not isinstance(leak_time, numbers.Real):
+        raise TypeError(f"leak_time must be a real number or None, got {type(leak_time).__name__}")
+    leak = float(leak_time)
+    if not (math.isfinite(leak) and leak > 0):
+        raise ValueError(f"leak_time must be finite and > 0, or None for no leak, got {leak_time}")
+    return leak
+
+
+def integral_parameters(
+    dt: float, leak_time: float | None, clip: float
+) -> tuple[float, float, float]:
+    """``(dt, decay, clip)`` checked: ``decay = exp(-dt / leak_time)``, 1 for ``leak_time``
+    None (no leak); ``dt``, ``clip`` and a ``leak_time`` finite and > 0."""
     dt = check_positive(dt, "dt")
-    leak_time = check_positive(leak_time, "leak_time")
+    leak = check_leak_time(leak_time)
     clip = check_positive(clip, "clip")
-    return dt, math.exp(-dt / leak_time), clip
+    return dt, 1.0 if leak is None else math.exp(-dt / leak), clip
 
 
 def _append(obs: NDArray[Any], integral: NDArray[np.float64]) -> NDArray[np.float32]:
@@ -85,8 +104,8 @@ class ErrorIntegralObservation(gym.ObservationWrapper[Any, Any, Any]):
     ----------
     env : gymnasium.Env
         A ``PendubotTrack`` env (its observation's ``q2`` and ``w2`` are read).
-    leak_time : float
-        Time constant of the leak, s (default 5).
+    leak_time : float or None
+        Time constant of the leak, s (default 5); None: no leak, the true integral.
     clip : float
         Bound of the integral, rad s (default 1).
     dt : float, optional
@@ -96,14 +115,14 @@ class ErrorIntegralObservation(gym.ObservationWrapper[Any, Any, Any]):
     def __init__(
         self,
         env: gym.Env[Any, Any],
-        leak_time: float = 5.0,
+        leak_time: float | None = 5.0,
         clip: float = 1.0,
         dt: float | None = None,
     ) -> None:
         super().__init__(env)
         dt = float(env.unwrapped.dt) if dt is None else dt  # type: ignore[attr-defined]
         self.dt, self.decay, self.clip = integral_parameters(dt, leak_time, clip)
-        self.leak_time = float(leak_time)
+        self.leak_time = check_leak_time(leak_time)
         assert isinstance(env.observation_space, gym.spaces.Box)
         self.observation_space = integral_space(env.observation_space, self.clip)
         self.integral = np.zeros(1)
@@ -131,20 +150,27 @@ class VecErrorIntegral(VecEnvWrapper):
     ----------
     venv : VecEnv
         A VecEnv of the task with SB3's same-step autoreset (``PendubotSB3VecEnv``).
-    leak_time, clip : float
+    leak_time : float or None
+        As in :class:`ErrorIntegralObservation`.
+    clip : float
         As in :class:`ErrorIntegralObservation`.
     dt : float, optional
         Control period, s (default: the first sub-env's ``dt``).
     """
 
     def __init__(
-        self, venv: VecEnv, leak_time: float = 5.0, clip: float = 1.0, dt: float | None = None
+        self,
+        venv: VecEnv,
+        leak_time: float | None = 5.0,
+        clip: float = 1.0,
+        dt: float | None = None,
     ) -> None:
         dt = float(venv.get_attr("dt", [0])[0]) if dt is None else dt
         dt, decay, clip = integral_parameters(dt, leak_time, clip)
         assert isinstance(venv.observation_space, gym.spaces.Box)
         super().__init__(venv, observation_space=integral_space(venv.observation_space, clip))
-        self.dt, self.decay, self.clip, self.leak_time = dt, decay, clip, float(leak_time)
+        self.dt, self.decay, self.clip = dt, decay, clip
+        self.leak_time = check_leak_time(leak_time)
         self.integral = np.zeros(self.num_envs)
 
     def reset(self) -> NDArray[np.float32]:

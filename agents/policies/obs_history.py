@@ -73,6 +73,7 @@ from agents.policies.frequency_obs import (
 )
 from agents.policies.integral_obs import (
     VecErrorIntegral,
+    check_leak_time,
     integral_parameters,
     integral_space,
     integral_step,
@@ -138,9 +139,11 @@ class ObservationHistory:
         Frames stacked (>= 1; 1: none).
     integral : bool
         Whether the error integral is appended (before stacking).
-    leak_time, clip : float
-        The integral's leak time constant (s) and bound (rad s); see
+    leak_time : float or None
+        The integral's leak time constant, s (None: no leak); see
         :mod:`agents.policies.integral_obs`.
+    clip : float
+        The integral's bound, rad s.
     dt : float
         The control period the integral runs at, s.
     frequency : bool
@@ -162,7 +165,7 @@ class ObservationHistory:
 
     frame_stack: int = 1
     integral: bool = False
-    leak_time: float = 5.0
+    leak_time: float | None = 5.0
     clip: float = 1.0
     dt: float = 0.01
     frequency: bool = False
@@ -184,7 +187,7 @@ class ObservationHistory:
         dt, _, clip = integral_parameters(self.dt, self.leak_time, self.clip)
         object.__setattr__(self, "dt", dt)
         object.__setattr__(self, "clip", clip)
-        object.__setattr__(self, "leak_time", float(self.leak_time))
+        object.__setattr__(self, "leak_time", check_leak_time(self.leak_time))
         tau_max = self.tau_max
         if (
             isinstance(tau_max, bool)
@@ -208,8 +211,8 @@ class ObservationHistory:
 
     @cached_property
     def decay(self) -> float:
-        """The integral's per-step factor ``exp(-dt / leak_time)`` (computed once: ``inputs``
-        runs at every step)."""
+        """The integral's per-step factor ``exp(-dt / leak_time)``, 1 without a leak (computed
+        once: ``inputs`` runs at every step)."""
         return integral_parameters(self.dt, self.leak_time, self.clip)[1]
 
     # ------------------------------------------------------------------ hyperparameters
