@@ -122,6 +122,24 @@ def test_the_off_policy_variants_change_one_thing_each():
             "agents.policies.integral_obs.ErrorIntegralObservation",
         ],
     }
+    # CrossQ-sliding-int with one more change each: wider networks, a longer horizon, and
+    # the integral without a leak (the wrapper's keyword alone)
+    integral = _changed("sbx_crossq", "sbx_crossq_norm_sliding_int.yml")
+    assert _changed("sbx_crossq", "sbx_crossq_norm_sliding_int_wide.yml") == {
+        **integral,
+        "policy_kwargs": {"net_arch": [256, 256]},
+    }
+    assert _changed("sbx_crossq", "sbx_crossq_norm_sliding_int_g99.yml") == {
+        **integral,
+        "gamma": 0.99,
+    }
+    assert _changed("sbx_crossq", "sbx_crossq_norm_sliding_int_noleak.yml") == {
+        **integral,
+        "env_wrapper": [
+            "agents.policies.sliding_obs.SlidingVariableObservation",
+            {"agents.policies.integral_obs.ErrorIntegralObservation": {"leak_time": None}},
+        ],
+    }
     # and with PPO's domain randomisation (the same ranges, one more key)
     dr = _changed("ppo", "ppo_dr.yml")
     assert _changed("sbx_sac", "sbx_sac_norm_sliding_dr.yml") == {
