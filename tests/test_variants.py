@@ -122,8 +122,8 @@ def test_the_off_policy_variants_change_one_thing_each():
             "agents.policies.integral_obs.ErrorIntegralObservation",
         ],
     }
-    # CrossQ-sliding-int with one more change each: wider networks, a longer horizon, and
-    # the integral without a leak (the wrapper's keyword alone)
+    # CrossQ-sliding-int with one more change each: wider networks, a longer horizon, the
+    # integral without a leak (the wrapper's keyword alone), and a narrower tracking kernel
     integral = _changed("sbx_crossq", "sbx_crossq_norm_sliding_int.yml")
     assert _changed("sbx_crossq", "sbx_crossq_norm_sliding_int_wide.yml") == {
         **integral,
@@ -139,6 +139,11 @@ def test_the_off_policy_variants_change_one_thing_each():
             "agents.policies.sliding_obs.SlidingVariableObservation",
             {"agents.policies.integral_obs.ErrorIntegralObservation": {"leak_time": None}},
         ],
+    }
+    base, _ = load_hyperparams("sbx_crossq")
+    assert _changed("sbx_crossq", "sbx_crossq_norm_sliding_int_narrow.yml") == {
+        **integral,
+        "env_kwargs": {**base["env_kwargs"], "tracking_scale": 0.03},
     }
     # and with PPO's domain randomisation (the same ranges, one more key)
     dr = _changed("ppo", "ppo_dr.yml")
