@@ -296,3 +296,48 @@ def test_an_sb3_policy_is_asked_once_per_period_for_every_group(monkeypatch):
     run_sweep(["ppo:any"], cfg)
     assert 0 < len(calls) <= round(1.0 / cfg.dt)
     assert len(set(calls)) == 1 and calls[0] >= 3  # every row, every call
+
+
+@pytest.mark.parametrize("kind", ["episode-alpha-sliding", "residual"])
+def test_an_rl_agent_is_told_each_known_alpha_and_kept_at_its_own_on_the_mismatch(tmp_path, kind):
+    """On ``alpha_known`` rows an RL agent acts as ``make_policy`` builds it for that alpha
+    (what the suite does for each condition): a model whose sliding feature is designed for
+    the episode's alpha, and the shipped residual agent, whose expert is. On the ``alpha``
+    axis (and the nominal rows) it keeps the sweep's alpha 0.3. Both agents act differently
+    when told 0.6 instead of 0.3 (checked below), so an agent left at 0.3 fails this."""
+    from history_pipeline import train_tiny_ppo
+
+    from agents.evaluation.robustness import _build_groups, _group_policy
+    from agents.policies.obs_history import SLIDING_WRAPPER
+
+    if kind == "residual":
+        name = "shipped:residual"
+    else:
+        res = train_tiny_ppo(tmp_path / "run", [{SLIDING_WRAPPER: {"episode_alpha": True}}])
+        name = f"ppo:{res.model_path}"
+    cfg = sweep(
+        Axis("alpha", "alpha", (0.6,), 0.3, "rad/s"),
+        Axis("alpha_known", "alpha_known", (0.45, 0.6), 0.3, "rad/s"),
+        random_starts=3,
+    )
+    nominal = PendubotParams()
+    groups = _build_groups(cfg, nominal)
+    policy = _group_policy(name, groups, cfg, nominal, 0.3)
+    n = sum(g.n for g in groups)
+    rng = np.random.default_rng(7)
+    phase = rng.uniform(0, 2 * np.pi, n)
+    obs = np.column_stack([
+        np.pi / 2 + rng.uniform(-0.2, 0.2, n), rng.uniform(-0.2, 0.2, n),
+        rng.uniform(-0.5, 0.5, n), rng.uniform(-0.5, 0.5, n), np.sin(phase), np.cos(phase),
+    ]).astype(np.float32)  # fmt: skip
+    actions, _ = policy.predict(obs, None, np.ones(n, bool))
+    known = 0
+    for g in groups:
+        alpha = 0.3 if g.policy_key is None else g.policy_key
+        expect, _ = make_policy(name, alpha=alpha).predict(obs[g.rows], None, np.ones(g.n, bool))
+        np.testing.assert_array_equal(actions[g.rows], expect)
+        if g.policy_key == 0.6:
+            known += 1
+            at_03, _ = make_policy(name, alpha=0.3).predict(obs[g.rows], None, np.ones(g.n, bool))
+            assert not np.array_equal(expect, at_03)  # the alpha it is told matters
+    assert known == 1

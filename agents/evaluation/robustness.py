@@ -106,7 +106,7 @@ AXIS_KINDS: dict[str, str] = {
     "scale": "the plant's fields are the nominal ones times the level",
     "value": "the plant's fields are set to the level",
     "alpha": "reference frequency alpha (rad/s); the policy keeps its design alpha = 0.3",
-    "alpha_known": "reference frequency alpha (rad/s); controllers are designed for it",
+    "alpha_known": "reference frequency alpha (rad/s); policies are designed for it or told it",
     "amplitude": "reference amplitude (rad); w(0) rescaled to this norm",
     "phase": "initial phase phi of w(0) = (sin phi, cos phi) (rad)",
     "obs_noise": "measurement noise std on q1, q2 (rad); velocities get velocity_noise_ratio x",
@@ -614,29 +614,41 @@ def _group_policy(
     config: SweepConfig,
     nominal: PendubotParams,
     alpha: float,
-) -> RowSplitPolicy:
+) -> Policy:
     """The policy ``name`` on every group's rows: designed for the nominal model at
-    ``alpha``, or for a group's design alpha (``policy_key``) where it has one."""
+    ``alpha``, or for a group's design alpha (``policy_key``) where it has one.
+
+    A loaded agent is told a group's design alpha as the suite tells it each condition's
+    (its ``with_task``): a residual agent's expert is designed for it, and a model that
+    observes the frequency, or a feature designed for it, is told it. A plain MLP agent
+    sees only ``w``, and its ``with_task`` returns the agent itself, so it is asked once for
+    every group."""
     from agents.policies.registry import POLICY_NAMES, make_policy
+    from agents.policies.residual import ResidualPolicy
 
     n = sum(g.n for g in groups)
-    base = make_policy(name, params=nominal, alpha=alpha, dt=config.dt, tau_max=nominal.tau_max)
+    tau_max = nominal.tau_max
+    base = make_policy(name, params=nominal, alpha=alpha, dt=config.dt, tau_max=tau_max)
     designs: dict[float | None, Policy] = {None: base}
     for g in groups:
-        if g.policy_key is not None and g.policy_key not in designs:
-            designs[g.policy_key] = (
-                make_policy(name, params=nominal, alpha=g.policy_key, dt=config.dt)
-                if name in POLICY_NAMES
-                else base  # SB3 agents have no design alpha: they only see w
-            )
-    # one predict per distinct policy: an SB3 agent serves every design alpha at once
+        key = g.policy_key
+        if key is None or key in designs:
+            continue
+        if name in POLICY_NAMES:
+            designs[key] = make_policy(name, params=nominal, alpha=key, dt=config.dt)
+        else:
+            told = getattr(base, "with_task", None)
+            designs[key] = base if told is None else told(alpha=key, dt=config.dt, tau_max=tau_max)
+    # one predict per distinct policy: an agent that is not told alpha serves every design
     shared: dict[int, tuple[Policy, list[NDArray[np.int64]]]] = {}
     for key, pol in designs.items():
         rows = [g.rows for g in groups if g.policy_key == key]
         shared.setdefault(id(pol), (pol, []))[1].extend(rows)
     policies = [pol for pol, _ in shared.values()]
     row_sets = [np.concatenate(rows or [np.zeros(0, int)]) for _, rows in shared.values()]
-    return RowSplitPolicy(policies, row_sets, n)
+    # a residual agent's designs differ by their expert only: its inner model asked once
+    merged = ResidualPolicy.on_rows(policies, row_sets, n)
+    return RowSplitPolicy(policies, row_sets, n) if merged is None else merged
 
 
 def _level_rows(
