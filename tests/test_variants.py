@@ -123,7 +123,8 @@ def test_the_off_policy_variants_change_one_thing_each():
         ],
     }
     # CrossQ-sliding-int with one more change each: wider networks, a longer horizon, the
-    # integral without a leak (the wrapper's keyword alone), and a narrower tracking kernel
+    # integral without a leak (the wrapper's keyword alone), three times the budget and a
+    # narrower tracking kernel
     integral = _changed("sbx_crossq", "sbx_crossq_norm_sliding_int.yml")
     assert _changed("sbx_crossq", "sbx_crossq_norm_sliding_int_wide.yml") == {
         **integral,
@@ -139,6 +140,10 @@ def test_the_off_policy_variants_change_one_thing_each():
             "agents.policies.sliding_obs.SlidingVariableObservation",
             {"agents.policies.integral_obs.ErrorIntegralObservation": {"leak_time": None}},
         ],
+    }
+    assert _changed("sbx_crossq", "sbx_crossq_norm_sliding_int_3m.yml") == {
+        **integral,
+        "n_timesteps": 3_000_000,
     }
     base, _ = load_hyperparams("sbx_crossq")
     assert _changed("sbx_crossq", "sbx_crossq_norm_sliding_int_narrow.yml") == {
