@@ -940,3 +940,35 @@ def test_a_resumed_run_keeps_counting_its_wall_time(tmp_path):
     assert all(w > 1000.0 for w in walls[before:]) and all(w < 1000.0 for w in walls[:before])
     assert res.wall_time > 1000.0
     assert json.loads((tmp_path / "cut" / "summary.json").read_text())["wall_time"] > 1000.0
+
+
+def test_the_curves_figure_keeps_its_panels_with_many_arms():
+    """Thirty arms of synthetic curves at budgets 100x apart (a symlog axis): the legend
+    lies below the four panels, which keep at least a fifth of the figure's height each
+    (a legend inside the first panel collapsed them to nothing), every x axis starts at 0,
+    and no two arms share colour and line style."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from agents.rl.sweep_report import Arm, _plot_curves
+
+    def run(steps, seconds):
+        curve = [{"env_steps": f * steps, "wall_time": f * seconds,
+                  "success_rate": f, "mean_return": 100 * f} for f in (0.0, 0.5, 1.0)]  # fmt: skip
+        return {"env_steps": steps, "wall_time": seconds, "curve": curve}
+
+    arms = [Arm(f"algo{i} (grid{i})", "ppo", Path("."), [run(10**4 * 10 ** (i % 3), 60.0)] * 3)
+            for i in range(30)]  # fmt: skip
+    fig = _plot_curves(arms, None, None)
+    FigureCanvasAgg(fig)
+    fig.canvas.draw()
+    panels = fig.axes
+    assert len(panels) == 4
+    for ax in panels:
+        assert ax.get_position().height > 0.2
+        assert ax.get_xlim()[0] == 0.0
+    (legend,) = fig.legends
+    assert len(legend.get_texts()) == 30
+    assert legend.get_window_extent().y1 < min(ax.get_window_extent().y0 for ax in panels)
+    styles = {(line.get_color(), line.get_linestyle()) for line in panels[0].get_lines()
+              if line.get_label().startswith("algo")}  # fmt: skip
+    assert len(styles) == 30

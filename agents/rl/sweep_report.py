@@ -583,34 +583,58 @@ def curve_bands(
     return grid, est[:, 0], est[:, 1], est[:, 2]
 
 
+#: Colours before a line style repeats (matplotlib's default cycle), and the line styles.
+_COLOURS = 10
+_STYLES = ("-", "--", "-.", ":")
+#: Columns of the legend below the panels.
+_LEGEND_COLUMNS = 3
+
+
 def _plot_curves(arms: Sequence[Arm], steps: float | None, seconds: float | None) -> Any:
     """Success rate and return against env-steps (top) and wall-clock minutes (bottom),
-    the equal budgets dotted."""
+    the equal budgets dotted.
+
+    One legend below the panels, in :data:`_LEGEND_COLUMNS` columns, and the figure grows with
+    its rows, so that the panels keep their size however many arms the report holds; arms
+    after the first ten change line style, so that no two share colour and style."""
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(10, 6.5), layout="constrained")
+    rows = -(-len(arms) // _LEGEND_COLUMNS)
+    fig = Figure(figsize=(10, 6.5 + 0.2 * rows), layout="constrained")
     axes = fig.subplots(2, 2)
     panels = [("success_rate", "success rate"), ("mean_return", "mean return")]
+    handles: dict[str, Any] = {}
     for row, (axis, xlabel, scale, point) in enumerate(
         [("env_steps", "env-steps", 1.0, steps), ("wall_time", "wall-clock minutes", 60.0, seconds)]
     ):
         for ax, (key, label) in zip(axes[row], panels, strict=True):
-            for arm in arms:
+            for i, arm in enumerate(arms):
                 x, mid, lo, hi = curve_bands(arm.results, key, axis=axis)
                 if len(x) == 0:
                     continue
-                (line,) = ax.plot(x / scale, mid, label=f"{arm.label} (n={len(arm.results)})")
-                ax.fill_between(x / scale, lo, hi, color=line.get_color(), alpha=0.25, lw=0)
+                name = f"{arm.label} (n={len(arm.results)})"
+                colour, style = f"C{i % _COLOURS}", _STYLES[(i // _COLOURS) % len(_STYLES)]
+                (line,) = ax.plot(x / scale, mid, color=colour, ls=style, label=name)
+                ax.fill_between(x / scale, lo, hi, color=colour, alpha=0.15, lw=0)
+                handles.setdefault(name, line)
             if point is not None:
                 ax.axvline(point / scale, color="0.4", ls=":", lw=1)
             ends = [_run_end(r, axis) for a in arms for r in a.results if r.get("curve")]
             ends = [e for e in ends if e > 0]
             if ends and max(ends) > 20 * min(ends):  # budgets far apart: each one visible
                 ax.set_xscale("symlog", linthresh=min(ends) / scale / 10)
+            ax.set_xlim(left=0.0)  # env-steps and minutes start at 0 (symlog would go below)
             ax.set_xlabel(xlabel)
             ax.set_ylabel(f"{label} (IQM, 95 % CI)")
             ax.grid(alpha=0.3)
-    axes[0][0].legend(loc="best", fontsize="small")
+    if handles:
+        fig.legend(
+            list(handles.values()),
+            list(handles),
+            loc="outside lower center",
+            ncols=_LEGEND_COLUMNS,
+            fontsize="small",
+        )
     fig.suptitle(
         "Held-out evaluations over training: IQM over seeds, stratified bootstrap CI "
         "(dotted: the equal budgets)"
