@@ -30,9 +30,7 @@ SHORT = {"episode_duration": 0.3, **V2_REWARD}  # 30 steps: several autoresets p
     [(1, True, 0.2), (3, False, 0.2), (3, True, 0.2), (1, True, None)],
     ids=["integral", "stack", "both", "true-integral"],
 )
-def test_inputs_equal_the_training_pipelines_observations_across_autoresets(
-    stack, integral, leak
-):
+def test_inputs_equal_the_training_pipelines_observations_across_autoresets(stack, integral, leak):
     """The SB3 pipeline ``env -> VecErrorIntegral -> VecNormalize -> VecFrameStack`` (frozen,
     non-trivial statistics) against :meth:`ObservationHistory.inputs` fed the raw observations
     and each step's dones as ``episode_start``: equal bit for bit over 100 steps
