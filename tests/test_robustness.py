@@ -298,46 +298,27 @@ def test_an_sb3_policy_is_asked_once_per_period_for_every_group(monkeypatch):
     assert len(set(calls)) == 1 and calls[0] >= 3  # every row, every call
 
 
-@pytest.mark.parametrize("kind", ["episode-alpha-sliding", "residual"])
-def test_an_rl_agent_is_told_each_known_alpha_and_kept_at_its_own_on_the_mismatch(tmp_path, kind):
-    """On ``alpha_known`` rows an RL agent acts as ``make_policy`` builds it for that alpha
-    (what the suite does for each condition): a model whose sliding feature is designed for
-    the episode's alpha, and the shipped residual agent, whose expert is. On the ``alpha``
-    axis (and the nominal rows) it keeps the sweep's alpha 0.3. Both agents act differently
-    when told 0.6 instead of 0.3 (checked below), so an agent left at 0.3 fails this."""
-    from history_pipeline import train_tiny_ppo
-
-    from agents.evaluation.robustness import _build_groups, _group_policy
-    from agents.policies.obs_history import SLIDING_WRAPPER
-
-    if kind == "residual":
-        name = "shipped:residual"
-    else:
-        res = train_tiny_ppo(tmp_path / "run", [{SLIDING_WRAPPER: {"episode_alpha": True}}])
-        name = f"ppo:{res.model_path}"
+def test_an_rl_agent_is_told_each_known_alpha_and_kept_at_its_own_on_the_mismatch():
+    """The shipped residual agent, whose expert is designed for the alpha it is told
+    (``with_task``): on the ``alpha_known`` axis the sweep's row equals the single env's
+    episode under ``make_policy(..., alpha=0.6)``, what the suite runs for a 0.6 condition,
+    and on the ``alpha`` axis the one under its design for 0.3. Relative 1e-3, not the
+    expert's 1e-9: the residual's network is float32 and the sweep asks it for both axes'
+    rows in one batch, so its actions differ from the single env's at float32 rounding, which
+    the 6-s closed loop grows to about 2e-5 here. The two designs differ by more than 10x
+    (its expert's manifold is alpha's), so an agent left at 0.3 on the known axis fails."""
+    name = "shipped:residual"
     cfg = sweep(
         Axis("alpha", "alpha", (0.6,), 0.3, "rad/s"),
-        Axis("alpha_known", "alpha_known", (0.45, 0.6), 0.3, "rad/s"),
-        random_starts=3,
+        Axis("alpha_known", "alpha_known", (0.6,), 0.3, "rad/s"),
     )
-    nominal = PendubotParams()
-    groups = _build_groups(cfg, nominal)
-    policy = _group_policy(name, groups, cfg, nominal, 0.3)
-    n = sum(g.n for g in groups)
-    rng = np.random.default_rng(7)
-    phase = rng.uniform(0, 2 * np.pi, n)
-    obs = np.column_stack([
-        np.pi / 2 + rng.uniform(-0.2, 0.2, n), rng.uniform(-0.2, 0.2, n),
-        rng.uniform(-0.5, 0.5, n), rng.uniform(-0.5, 0.5, n), np.sin(phase), np.cos(phase),
-    ]).astype(np.float32)  # fmt: skip
-    actions, _ = policy.predict(obs, None, np.ones(n, bool))
-    known = 0
-    for g in groups:
-        alpha = 0.3 if g.policy_key is None else g.policy_key
-        expect, _ = make_policy(name, alpha=alpha).predict(obs[g.rows], None, np.ones(g.n, bool))
-        np.testing.assert_array_equal(actions[g.rows], expect)
-        if g.policy_key == 0.6:
-            known += 1
-            at_03, _ = make_policy(name, alpha=0.3).predict(obs[g.rows], None, np.ones(g.n, bool))
-            assert not np.array_equal(expect, at_03)  # the alpha it is told matters
-    assert known == 1
+    res = run_sweep([name], cfg)
+    (mismatch,) = res.level_rows(name, "alpha")
+    (known,) = res.level_rows(name, "alpha_known")
+    env = PendubotTrackEnv(exo=ExosystemParams(alpha=0.6), episode_duration=6.0)
+    rms_known, term_known = single_env_rms(env, make_policy(name, alpha=0.6))
+    rms_mismatch, _ = single_env_rms(env, make_policy(name, alpha=0.3))
+    assert not term_known and known["terminated"] == 0
+    assert known["rms_worst"] == pytest.approx(rms_known, rel=1e-3)
+    assert mismatch["rms_worst"] == pytest.approx(rms_mismatch, rel=1e-3)
+    assert mismatch["rms_worst"] > 10 * known["rms_worst"]

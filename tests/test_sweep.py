@@ -949,7 +949,7 @@ def test_the_curves_figure_keeps_its_panels_with_many_arms():
     and no two arms share colour and line style."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    from agents.rl.sweep_report import Arm, _plot_curves
+    from agents.rl.sweep_report import Arm, plot_curves
 
     def run(steps, seconds):
         curve = [{"env_steps": f * steps, "wall_time": f * seconds,
@@ -958,7 +958,7 @@ def test_the_curves_figure_keeps_its_panels_with_many_arms():
 
     arms = [Arm(f"algo{i} (grid{i})", "ppo", Path("."), [run(10**4 * 10 ** (i % 3), 60.0)] * 3)
             for i in range(30)]  # fmt: skip
-    fig = _plot_curves(arms, None, None)
+    fig = plot_curves(arms, None, None)
     FigureCanvasAgg(fig)
     fig.canvas.draw()
     panels = fig.axes

@@ -85,6 +85,7 @@ __all__ = [
     "is_current",
     "main_table",
     "missing_summary",
+    "plot_curves",
     "probability_of_improvement",
     "render_markdown",
     "report_dir",
@@ -590,7 +591,7 @@ _STYLES = ("-", "--", "-.", ":")
 _LEGEND_COLUMNS = 3
 
 
-def _plot_curves(arms: Sequence[Arm], steps: float | None, seconds: float | None) -> Any:
+def plot_curves(arms: Sequence[Arm], steps: float | None, seconds: float | None) -> Any:
     """Success rate and return against env-steps (top) and wall-clock minutes (bottom),
     the equal budgets dotted.
 
@@ -1125,7 +1126,7 @@ def write_report(
     )
     text = render_markdown(report)
     pts = report["points"]
-    fig = _plot_curves(
+    fig = plot_curves(
         arms,
         pts["at_steps"]["at"] if "at_steps" in pts else None,
         60.0 * pts["at_minutes"]["at"] if "at_minutes" in pts else None,
