@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 
 from agents.evaluation.rollout import Trajectory
 from agents.policies.base import Policy, RowSelector, predict_on_rows
+from agents.policies.residual import ResidualPolicy
 from pendubot_env.batch import PendubotBatch
 from pendubot_env.env import task_spec
 from pendubot_env.integrators import DEFAULT_SUBSTEPS
@@ -48,6 +49,7 @@ __all__ = [
     "RowSplitPolicy",
     "Segment",
     "batched_closed_loop",
+    "policy_on_rows",
     "rollout_batches",
     "run_closed_loop",
     "start_batch",
@@ -165,6 +167,24 @@ class RowSplitPolicy(_SplitPolicy):
 
     def _routes(self) -> tuple[Sequence[RowSelector], int, Sequence[bool] | None]:
         return self.rows, self.n, self._over
+
+
+def policy_on_rows(parts: Sequence[tuple[Policy, NDArray[np.int64]]], n: int) -> Policy:
+    """The policies of ``parts`` (each with its rows of the ``n`` rows of one closed loop,
+    disjoint) behind one ``predict``, asked once per distinct policy object for all its rows
+    (its parts' rows joined in order): the policy itself when one covers every row in order,
+    a residual agent's designs as one policy whose inner model is asked once
+    (:meth:`~agents.policies.residual.ResidualPolicy.on_rows`), else a
+    :class:`RowSplitPolicy`."""
+    shared: dict[int, tuple[Policy, list[NDArray[np.int64]]]] = {}
+    for pol, rows in parts:
+        shared.setdefault(id(pol), (pol, []))[1].append(np.asarray(rows, dtype=np.int64))
+    policies = [pol for pol, _ in shared.values()]
+    row_sets = [np.concatenate(rows) for _, rows in shared.values()]
+    if len(policies) == 1 and np.array_equal(row_sets[0], np.arange(n)):
+        return policies[0]
+    merged = ResidualPolicy.on_rows(policies, row_sets, n)
+    return RowSplitPolicy(policies, row_sets, n) if merged is None else merged
 
 
 class BlockSplitPolicy(_SplitPolicy):

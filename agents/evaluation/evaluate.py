@@ -25,6 +25,7 @@ from agents import outputs
 from agents.evaluation.batch_rollout import (
     Progress,
     RowSplitPolicy,
+    policy_on_rows,
     rollout_batches,
     start_batch,
 )
@@ -40,7 +41,6 @@ from agents.policies.registry import (
     check_distinct,
     make_policy,
 )
-from agents.policies.residual import ResidualPolicy
 from pendubot_env.batch import PendubotBatch
 from pendubot_env.env import PendubotTrackEnv
 from pendubot_env.params import ExosystemParams, PendubotParams
@@ -371,22 +371,13 @@ def _closed_loops(
 
 
 def _row_split(members: Sequence[_Member]) -> Policy:
-    """The members' policies on their rows (in member order), one ``predict`` per distinct
-    policy object (a residual agent's: one per expert, one inner call,
-    :meth:`~agents.policies.residual.ResidualPolicy.on_rows`); the policy itself when there
-    is only one."""
-    shared: dict[int, tuple[Policy, list[int]]] = {}
-    start = 0
+    """The members' policies on their rows (in member order) behind one ``predict``
+    (:func:`~agents.evaluation.batch_rollout.policy_on_rows`)."""
+    parts, start = [], 0
     for _, _, idx, pol in members:
-        shared.setdefault(id(pol), (pol, []))[1].extend(range(start, start + len(idx)))
+        parts.append((pol, np.arange(start, start + len(idx), dtype=np.int64)))
         start += len(idx)
-    if len(shared) == 1:
-        return next(iter(shared.values()))[0]
-    policies = [pol for pol, _ in shared.values()]
-    rows = [np.array(r, dtype=np.int64) for _, r in shared.values()]
-    # a residual agent's policies differ by their expert only: its inner model asked once
-    merged = ResidualPolicy.on_rows(policies, rows, start)
-    return RowSplitPolicy(policies, rows, start) if merged is None else merged
+    return policy_on_rows(parts, start)
 
 
 def run_suite(

@@ -60,8 +60,8 @@ from numpy.typing import NDArray
 
 from agents.evaluation.batch_rollout import (
     ClosedLoopResult,
-    RowSplitPolicy,
     Segment,
+    policy_on_rows,
     run_closed_loop,
     start_batch,
 )
@@ -624,7 +624,6 @@ def _group_policy(
     sees only ``w``, and its ``with_task`` returns the agent itself, so it is asked once for
     every group."""
     from agents.policies.registry import POLICY_NAMES, make_policy
-    from agents.policies.residual import ResidualPolicy
 
     n = sum(g.n for g in groups)
     tau_max = nominal.tau_max
@@ -640,15 +639,7 @@ def _group_policy(
             told = getattr(base, "with_task", None)
             designs[key] = base if told is None else told(alpha=key, dt=config.dt, tau_max=tau_max)
     # one predict per distinct policy: an agent that is not told alpha serves every design
-    shared: dict[int, tuple[Policy, list[NDArray[np.int64]]]] = {}
-    for key, pol in designs.items():
-        rows = [g.rows for g in groups if g.policy_key == key]
-        shared.setdefault(id(pol), (pol, []))[1].extend(rows)
-    policies = [pol for pol, _ in shared.values()]
-    row_sets = [np.concatenate(rows or [np.zeros(0, int)]) for _, rows in shared.values()]
-    # a residual agent's designs differ by their expert only: its inner model asked once
-    merged = ResidualPolicy.on_rows(policies, row_sets, n)
-    return RowSplitPolicy(policies, row_sets, n) if merged is None else merged
+    return policy_on_rows([(designs[g.policy_key], g.rows) for g in groups], n)
 
 
 def _level_rows(
