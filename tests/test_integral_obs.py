@@ -47,8 +47,9 @@ def test_the_integral_follows_its_formula_along_an_episode():
 def test_without_a_leak_the_integral_is_the_running_sum_of_the_error():
     """``leak_time=None``: ``I_k = clip(I_(k-1) + dt e_k)`` with a factor of exactly 1, the
     hand-written running sum (float64, the same tolerance as above) over the 29 steps of a
-    30-step episode before its truncation, whose errors all have one sign, where a 0.05-s leak loses most of it (so the
-    two are told apart: the leaky integral stays below half the sum)."""
+    30-step episode before its truncation, whose errors all have one sign, where a 0.05-s
+    leak loses most of it (so the two are told apart: the leaky integral stays below half
+    the sum)."""
     clip = 10.0  # far above the sum: the clip does not act here
     env = ErrorIntegralObservation(PendubotTrackEnv(**SHORT), leak_time=None, clip=clip)
     leaky = ErrorIntegralObservation(PendubotTrackEnv(**SHORT), leak_time=0.05, clip=clip)
