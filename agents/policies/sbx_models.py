@@ -53,6 +53,7 @@ from typing import Any
 
 import flax.linen as nn
 import flax.serialization as fs
+import flax.traverse_util as ftu
 import gymnasium as gym
 import jax
 import numpy as np
@@ -62,9 +63,11 @@ __all__ = [
     "ACTIVATIONS",
     "MIN_BUCKET",
     "STATE_NAME",
+    "actor_weights",
     "bucket_size",
     "load_sbx",
     "sbx_action",
+    "set_actor_weights",
     "shapes_only_init",
     "state_names",
     "write_sbx",
@@ -89,6 +92,78 @@ _INIT_LOCK = threading.Lock()
 def state_names(policy: Any) -> list[str]:
     """The policy's train states, by attribute name (``actor_state``, ``qf_state``, ...)."""
     return sorted(k for k in vars(policy) if k.endswith("_state"))
+
+
+#: The collections of an actor's train state that :func:`actor_weights` reads: its parameters
+#: and, for CrossQ's batch renormalisation, its running statistics.
+_ACTOR_COLLECTIONS = ("params", "batch_stats")
+
+
+def _actor_leaves(state: Any) -> dict[str, tuple[str, str, Any]]:
+    """The floating-point leaves of an actor's train state, by ``"collection/path"``, with
+    their collection, path in it and value (the integer ones, batch renormalisation's step
+    counters and bounds, are not weights)."""
+    out = {}
+    for name in _ACTOR_COLLECTIONS:
+        tree = getattr(state, name, None)
+        if tree is None:
+            continue
+        for key, leaf in ftu.flatten_dict(fs.to_state_dict(tree), sep="/").items():
+            if np.asarray(leaf).dtype.kind == "f":
+                out[f"{name}/{key}"] = (name, key, leaf)
+    return out
+
+
+def actor_weights(model: Any) -> dict[str, np.ndarray]:
+    """The SBX policy's actor as float64 arrays, one per floating-point leaf, keyed
+    ``"params/Dense_0/kernel"`` (and ``"batch_stats/BatchRenorm_0/mean"``, CrossQ's running
+    statistics; its integer step counters are left out).
+
+    Parameters
+    ----------
+    model
+        An SBX model whose policy has an ``actor_state`` (SAC, TQC, CrossQ, TD3).
+
+    Returns
+    -------
+    dict of str to ndarray
+        Copies: changing them does not change the model.
+    """
+    leaves = _actor_leaves(model.policy.actor_state)
+    return {k: np.array(jax.device_get(v[2]), dtype=np.float64) for k, v in leaves.items()}
+
+
+def set_actor_weights(model: Any, weights: Mapping[str, np.ndarray]) -> None:
+    """Put ``weights`` (keyed as :func:`actor_weights` returns them) into the SBX policy's
+    actor, each cast to the dtype of the leaf it replaces; the integer leaves, the optimiser's
+    state and its step are kept.
+
+    Raises
+    ------
+    ValueError
+        ``weights`` has other keys or shapes than the actor's.
+    """
+    policy = model.policy
+    state = policy.actor_state
+    leaves = _actor_leaves(state)
+    if set(weights) != set(leaves):
+        odd = sorted(set(weights) ^ set(leaves))[:3]
+        raise ValueError(f"the weights are for another actor (keys {odd} differ)")
+    changes: dict[str, Any] = {}
+    for name in _ACTOR_COLLECTIONS:
+        tree = getattr(state, name, None)
+        if tree is None:
+            continue
+        flat = ftu.flatten_dict(fs.to_state_dict(tree), sep="/")
+        for full, (coll, key, leaf) in leaves.items():
+            if coll != name:
+                continue
+            value = np.asarray(weights[full])
+            if value.shape != np.shape(leaf):
+                raise ValueError(f"{full} has shape {value.shape}, the actor's {np.shape(leaf)}")
+            flat[key] = jax.device_put(value.astype(np.asarray(leaf).dtype))
+        changes[name] = fs.from_state_dict(tree, ftu.unflatten_dict(flat, sep="/"))
+    policy.actor_state = state.replace(**changes)
 
 
 def write_sbx(model: Any, path: Path, members: Mapping[str, str]) -> None:

@@ -16,6 +16,7 @@ import math
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
+from contextlib import AbstractContextManager, nullcontext
 from pathlib import Path
 from typing import Any
 
@@ -174,10 +175,14 @@ class TrackingEvalCallback(BaseCallback):
         log: Callable[[str], None] | None = None,
         policy: Callable[[BaseAlgorithm], Any] | None = None,
         plants: Sequence[PendubotParams] | None = None,
+        weights: Callable[[], AbstractContextManager[Any]] | None = None,
     ) -> None:
         super().__init__(verbose=0)
         #: ``model -> policy`` to evaluate (default: the model on raw observations)
         self.make_policy = policy
+        #: ``() -> context`` in which the model holds the weights to evaluate and to save as
+        #: the best model (``weight_average``'s running mean); None: its own
+        self.weights = weights
         self.plants = plants
         self.x0, self.w0, self.env_kwargs = x0, w0, dict(env_kwargs)
         self.eval_freq = eval_freq
@@ -196,6 +201,10 @@ class TrackingEvalCallback(BaseCallback):
 
     def evaluate(self) -> dict[str, Any]:
         """One evaluation now; appended to the curve (and ``eval_curve.json``)."""
+        with self.weights() if self.weights is not None else nullcontext():
+            return self._evaluate()
+
+    def _evaluate(self) -> dict[str, Any]:
         policy = (
             RawObsPolicy(self.model, self.normalize_obs)
             if self.make_policy is None

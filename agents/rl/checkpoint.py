@@ -12,6 +12,8 @@ A run directory holds, while the run is under way, ``checkpoint/``:
 ``gN/replay_buffer.pkl``  off-policy algorithms: the replay buffer (SB3's
                           ``save_replay_buffer``)
 ``gN/vecnormalize.pkl``   the ``VecNormalize`` statistics (if the run normalises)
+``gN/arrays.npz``         the arrays of the run's stateful callbacks (``weight_average``'s
+                          running mean, :mod:`agents.rl.weight_average`), if it has any
 ========================  ==================================================================
 
 A generation ``gN`` (``N`` the RL env-steps) is written in full before ``latest.json`` names it
@@ -41,10 +43,11 @@ import pickle
 import shutil
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
@@ -64,6 +67,7 @@ __all__ = [
 #: The checkpoint's directory inside a run directory.
 CHECKPOINT_DIR = "checkpoint"
 _LATEST = "latest.json"
+_ARRAYS = "arrays.npz"
 
 
 @dataclass(frozen=True)
@@ -71,7 +75,8 @@ class ResumeState:
     """The run's own state in a checkpoint (``latest.json``'s ``state``), which
     ``pendubot train --resume`` continues: the RL env-steps of the checkpoint, the expert
     env-steps, the training wall time and the BC wall time so far, the evaluation curve
-    (``eval_curve.json``'s records) and the step count of its latest evaluation."""
+    (``eval_curve.json``'s records), the step count of its latest evaluation, and the arrays
+    of its stateful callbacks (``arrays.npz``; empty without)."""
 
     rl_env_steps: int
     expert_env_steps: int
@@ -79,6 +84,7 @@ class ResumeState:
     bc_wall_time: float
     curve: list[dict[str, Any]]
     last_eval: int
+    arrays: dict[str, np.ndarray] = field(default_factory=dict)
 
     @classmethod
     def from_dict(cls, state: dict[str, Any]) -> ResumeState:
@@ -137,7 +143,8 @@ def load_checkpoint(
     ``model`` is the freshly built model of the same options (its env, device and
     TensorBoard folder are kept); the checkpoint's model replaces it with its weights,
     optimiser states, ``num_timesteps`` and schedules, its replay buffer is loaded, and
-    ``vec_normalize`` gets the saved statistics. Returns None without a checkpoint.
+    ``vec_normalize`` gets the saved statistics, and the state's ``arrays`` are those of
+    ``arrays.npz`` (read without pickles). Returns None without a checkpoint.
     """
     latest = _latest(run_dir)
     if latest is None:
@@ -155,6 +162,9 @@ def load_checkpoint(
         with open(gen / "vecnormalize.pkl", "rb") as fh:
             saved = pickle.load(fh)
         vec_normalize.obs_rms, vec_normalize.ret_rms = saved.obs_rms, saved.ret_rms
+    if (gen / _ARRAYS).is_file():
+        with np.load(gen / _ARRAYS, allow_pickle=False) as npz:
+            state = replace(state, arrays={k: npz[k] for k in npz.files})
     return loaded, state
 
 
@@ -170,6 +180,9 @@ class ResumeCheckpoint(BaseCallback):
     state : callable
         ``() -> dict``: the run's own state to save with the model (JSON data).
     vec_normalize : VecNormalize or None
+    arrays : callable or None
+        ``() -> dict of str to ndarray``: the arrays of the run's stateful callbacks, saved as
+        ``arrays.npz`` (None: none).
     """
 
     def __init__(
@@ -178,11 +191,13 @@ class ResumeCheckpoint(BaseCallback):
         every: int,
         state: Callable[[], dict[str, Any]],
         vec_normalize: VecNormalize | None,
+        arrays: Callable[[], dict[str, np.ndarray]] | None = None,
     ) -> None:
         super().__init__(verbose=0)
         self.run_dir = Path(run_dir)
         self.every = int(every)
         self.state = state
+        self.arrays = arrays
         self.vec_normalize = vec_normalize
         self.last = -1
         self.boundary = 0
@@ -239,6 +254,10 @@ class ResumeCheckpoint(BaseCallback):
         if self.vec_normalize is not None:
             with atomic_path(gen / "vecnormalize.pkl") as tmp:
                 self.vec_normalize.save(str(tmp))
+        if self.arrays is not None:
+            arrays: dict[str, Any] = self.arrays()
+            with atomic_path(gen / _ARRAYS) as tmp, open(tmp, "wb") as fh:
+                np.savez(fh, **arrays)
         state = {**self.state(), "rl_env_steps": steps}
         write_json(root / _LATEST, {"generation": gen.name, "state": state}, indent=1)
         for old in root.iterdir():

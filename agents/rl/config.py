@@ -35,6 +35,7 @@ from agents.rl.checks import check_hyperparams
 from agents.rl.exploration import EntropySchedule, ExplorationSchedule
 from agents.rl.imitation import BCConfig
 from agents.rl.randomized_vec_env import TrainingRandomization
+from agents.rl.weight_average import WeightAverageSchedule
 from agents.zoo import parse_entry, read_hyperparams_file
 from pendubot_env import ENV_ID_V2, ENV_KWARGS
 from pendubot_env.params import PendubotParams
@@ -77,6 +78,7 @@ _META_KEYS = frozenset(
         "domain_randomization",
         "exploration_anneal",
         "entropy_anneal",
+        "weight_average",
     }
 )
 
@@ -354,6 +356,8 @@ class RunConfig:
         The hyperparameters' ``exploration_anneal`` (:mod:`agents.rl.exploration`; None: off).
     entropy : EntropySchedule or None
         The hyperparameters' ``entropy_anneal`` (:mod:`agents.rl.exploration`; None: off).
+    weights : WeightAverageSchedule or None
+        The hyperparameters' ``weight_average`` (:mod:`agents.rl.weight_average`; None: off).
     """
 
     hp: dict[str, Any]
@@ -367,6 +371,7 @@ class RunConfig:
     randomization: TrainingRandomization | None = None
     exploration: ExplorationSchedule | None = None
     entropy: EntropySchedule | None = None
+    weights: WeightAverageSchedule | None = None
 
 
 def resolve_config(opts: TrainOptions) -> RunConfig:
@@ -407,8 +412,9 @@ def resolve_config(opts: TrainOptions) -> RunConfig:
         )
     exploration = _exploration(opts, hp)
     entropy = _entropy(opts, hp)
+    weights = _weights(opts, hp)
     return RunConfig(hp, sources, bc_cfg, n_envs, timesteps, train_kwargs, eval_kwargs, history, dr,
-                     exploration, entropy)  # fmt: skip
+                     exploration, entropy, weights)  # fmt: skip
 
 
 def _exploration(opts: TrainOptions, hp: Mapping[str, Any]) -> ExplorationSchedule | None:
@@ -422,6 +428,21 @@ def _exploration(opts: TrainOptions, hp: Mapping[str, Any]) -> ExplorationSchedu
         raise UsageError(
             "exploration_anneal is for ppo without use_sde (its policy's learned log_std), "
             f"not {opts.algo}" + (" with use_sde" if hp.get("use_sde") else "")
+        )
+    return schedule
+
+
+def _weights(opts: TrainOptions, hp: Mapping[str, Any]) -> WeightAverageSchedule | None:
+    """The hyperparameters' ``weight_average``, checked, and only for a learner with a separate
+    actor (the off-policy ones)."""
+    try:
+        schedule = WeightAverageSchedule.from_hyperparam(hp.get("weight_average"))
+    except (ValueError, TypeError) as err:
+        raise UsageError(str(err)) from None
+    if schedule is not None and not get_algo(opts.algo).replay_buffer:
+        raise UsageError(
+            "weight_average is for the learners with a separate actor (sac, td3, tqc, crossq "
+            f"and their sbx_ forms), not {opts.algo}"
         )
     return schedule
 

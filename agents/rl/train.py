@@ -144,6 +144,7 @@ from agents.rl.imitation import (
 from agents.rl.randomized_vec_env import RandomizedSB3VecEnv
 from agents.rl.residual_env import ResidualVecEnv, zero_init_residual
 from agents.rl.vec_env import PendubotSB3VecEnv
+from agents.rl.weight_average import WeightAverage
 from pendubot_env.env import PendubotTrackEnv
 from pendubot_env.params import PendubotParams
 
@@ -475,6 +476,12 @@ class _Experiment:
         self.bc_time = 0.0 if resumed is None else resumed.bc_wall_time
         self.cb: TrackingEvalCallback | None = None
         self.ckpt: ResumeCheckpoint | None = None
+        #: the actor's weight average (``weight_average``), a resumed run's from its checkpoint
+        self.average: WeightAverage | None = None
+        if run.weights is not None:
+            self.average = WeightAverage(run.weights)
+            if resumed is not None:
+                self.average.restore(resumed.arrays)
 
     @property
     def curve(self) -> list[dict[str, Any]]:
@@ -573,6 +580,7 @@ class _Experiment:
                 log=_tqdm_line if self.opts.progress_bar else None,
                 policy=self.eval_policy,
                 plants=self.envs.eval_plants,
+                weights=None if self.average is None else self.average.averaged,
             )
             if self.resumed is not None:
                 self.cb.restore(self.resumed.curve, self.resumed.last_eval)
@@ -649,7 +657,8 @@ class _Experiment:
             }
 
         self.out_dir.register(CHECKPOINT_DIR)
-        return ResumeCheckpoint(self.out, every, state, self.envs.vn)
+        arrays = None if self.average is None else self.average.state
+        return ResumeCheckpoint(self.out, every, state, self.envs.vn, arrays)
 
     def callbacks(
         self,
@@ -659,13 +668,16 @@ class _Experiment:
         extra: Sequence[BaseCallback] = (),
     ) -> list[BaseCallback]:
         """The evaluation, the checkpoint, the caller's ``extra``, the exploration's or the
-        entropy target's annealing, the fine-tuning of a clone (PPO) and the progress bar."""
+        entropy target's annealing, the actor's weight average, the fine-tuning of a clone
+        (PPO) and the progress bar."""
         opts, bc_cfg = self.opts, self.run.bc_cfg
         callbacks: list[BaseCallback] = [cb, ckpt, *extra]
         if self.run.exploration is not None:
             callbacks.append(ExplorationAnneal(self.run.exploration))
         if self.run.entropy is not None:
             callbacks.append(EntropyAnneal(self.run.entropy))
+        if self.average is not None:
+            callbacks.append(self.average)
         if data is not None and opts.bc and _fine_tunes(opts.algo, bc_cfg):
             callbacks.append(
                 CloneFineTuneCallback(
@@ -710,6 +722,9 @@ class _Experiment:
         else:
             self.model.set_logger(Logger(folder=None, output_formats=[]))
             cb.init_callback(self.model)
+            if self.average is not None:  # a resumed run with no step left: its average
+                self.average.init_callback(self.model)
+                self.average.on_training_end()
 
     def final_eval(self, interrupted: bool) -> dict[str, Any] | None:
         """A last evaluation of the model, unless Ctrl-C or ``on_eval`` stopped the run: then
@@ -764,6 +779,8 @@ class _Experiment:
         )
         summary = {k: v for k, v in asdict(result).items() if k not in ("run_dir", "model_path")}
         summary["model_path"] = str(model_path)
+        if self.average is not None:
+            summary["weight_average"] = self.average.summary()
         self.out_dir.write_json("summary.json", summary, indent=1)
         return result
 
