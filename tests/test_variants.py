@@ -150,6 +150,11 @@ def test_the_off_policy_variants_change_one_thing_each():
         **integral,
         "env_kwargs": {**base["env_kwargs"], "tracking_scale": 0.03},
     }
+    # the narrower kernel with the actor's weights averaged over the last quarter
+    assert _changed("sbx_crossq", "sbx_crossq_norm_sliding_int_narrow_swa.yml") == {
+        **_changed("sbx_crossq", "sbx_crossq_norm_sliding_int_narrow.yml"),
+        "weight_average": {"start": 0.75, "every": 1000},
+    }
     # and with PPO's domain randomisation (the same ranges, one more key)
     dr = _changed("ppo", "ppo_dr.yml")
     assert _changed("sbx_sac", "sbx_sac_norm_sliding_dr.yml") == {
