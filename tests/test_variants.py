@@ -155,6 +155,10 @@ def test_the_off_policy_variants_change_one_thing_each():
         **_changed("sbx_crossq", "sbx_crossq_norm_sliding_int_narrow.yml"),
         "weight_average": {"start": 0.75, "every": 1000},
     }
+    assert _changed("sbx_crossq", "sbx_crossq_norm_sliding_int_swa.yml") == {
+        **integral,
+        "weight_average": {"start": 0.75, "every": 1000},
+    }
     # and with PPO's domain randomisation (the same ranges, one more key)
     dr = _changed("ppo", "ppo_dr.yml")
     assert _changed("sbx_sac", "sbx_sac_norm_sliding_dr.yml") == {
