@@ -16,6 +16,7 @@ import sbx
 from stable_baselines3 import TD3
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import Logger
+from tiny_runs import RUN, TINY
 from training_callbacks import InterruptAt
 
 from agents.outputs import UsageError
@@ -31,23 +32,6 @@ from agents.rl.weight_average import (
     set_actor_weights,
 )
 
-TD3_TINY = {  # one env and train_freq 8, so that env-steps, samples and rollouts are countable
-    "n_envs": 1,
-    "train_freq": 8,
-    "learning_starts": 50,
-    "buffer_size": 1000,
-    "batch_size": 32,
-    "gradient_steps": 1,
-    "policy_kwargs": {"net_arch": [8, 8]},
-    "env_kwargs": {"episode_duration": 0.5},
-}
-RUN = {
-    "timesteps": 512,
-    "eval_episodes": 1,
-    "eval_freq": 128,
-    "eval_duration": 0.5,
-    "progress_bar": False,
-}
 #: from half-way (env-step 256 of 512) at every env-step: 257 samples, 256..512
 EVERY_STEP = {"start": 0.5, "every": 1}
 
@@ -80,7 +64,7 @@ def _assert_weights(got: dict[str, np.ndarray], want: dict[str, np.ndarray]) -> 
 
 
 def _td3_opts(out: Path, schedule: dict[str, Any] | None = None, **kw: Any) -> TrainOptions:
-    cfg = {**TD3_TINY, "weight_average": schedule or EVERY_STEP}
+    cfg = {**TINY["td3"], "weight_average": schedule or EVERY_STEP}
     return TrainOptions(algo="td3", out=out, config=cfg, **{**RUN, **kw})
 
 
@@ -282,7 +266,7 @@ def test_a_resumed_run_goes_on_with_the_average_as_at_its_checkpoint(tmp_path):
 def test_an_sbx_crossq_run_ships_the_mean_of_its_actor_and_running_statistics(tmp_path):
     """SBX's CrossQ: the parameters and the batch renormalisation's running statistics of the
     shipped actor are the means of the iterates' (read back from ``model.zip``)."""
-    cfg = {**TD3_TINY, "gradient_steps": 2, "weight_average": EVERY_STEP}
+    cfg = {**TINY["td3"], "learning_rate": 0.001, "weight_average": EVERY_STEP}
     iterates = Iterates(first=256)
     opts = TrainOptions(algo="sbx_crossq", out=tmp_path / "r", config=cfg, **RUN)
     train(opts, callbacks=[iterates])
