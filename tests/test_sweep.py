@@ -240,6 +240,52 @@ def test_an_out_holding_another_grid_is_refused(tmp_path, capsys):
     assert main(["sweep", "--algos", "ppo", "--seeds", "0", "--out", str(tmp_path / "other")]) == 2
 
 
+def test_two_commands_adding_seeds_at_once_both_keep_theirs(tmp_path):
+    """Two commands start on one directory together: each checked it before the other wrote
+    (both read seeds 0 and 1). Written from those readings, the later write would drop the
+    other's seed (what happened with seeds 3 and 4 started together); write_grid merges the
+    file as it is when it writes."""
+    from agents.rl.sweep import GRID_FILE, check_out, write_grid
+
+    out = tmp_path / "sweep"
+    write_grid(out, _spec(out, seeds=(0, 1)).identity())
+    three, four = _spec(out, seeds=(3,)).identity(), _spec(out, seeds=(4,)).identity()
+    stale = check_out(out, four)  # the second command's reading, before the first writes
+    assert stale["jobs"] == {"ppo": [0, 1, 4]}
+    write_grid(out, three)
+    assert write_grid(out, four)["jobs"] == {"ppo": [0, 1, 3, 4]}
+    assert json.loads((out / GRID_FILE).read_text())["jobs"] == {"ppo": [0, 1, 3, 4]}
+
+
+def test_write_grid_waits_for_the_directory_s_lock(tmp_path):
+    """The read-merge-write runs under the directory's flock: while another process (here a
+    second descriptor, which flock treats alike) holds it, write_grid waits, and then merges
+    what the holder wrote."""
+    import fcntl
+    import os
+    import threading
+
+    from agents.rl.sweep import GRID_FILE, GRID_LOCK, write_grid
+
+    out = tmp_path / "sweep"
+    write_grid(out, _spec(out, seeds=(0,)).identity())
+    fd = os.open(out / GRID_LOCK, os.O_RDWR)
+    fcntl.flock(fd, fcntl.LOCK_EX)
+    done = threading.Event()
+    worker = threading.Thread(
+        target=lambda: (write_grid(out, _spec(out, seeds=(2,)).identity()), done.set())
+    )
+    worker.start()
+    assert not done.wait(0.5)  # blocked on the lock
+    grid = json.loads((out / GRID_FILE).read_text())
+    grid["jobs"]["ppo"].append(1)  # the holder's own write
+    (out / GRID_FILE).write_text(json.dumps(grid))
+    os.close(fd)
+    worker.join(10)
+    assert done.is_set()
+    assert json.loads((out / GRID_FILE).read_text())["jobs"] == {"ppo": [0, 1, 2]}
+
+
 def test_a_directory_grows_by_seeds_and_algorithms_but_keeps_its_settings(tmp_path):
     from agents.outputs import UsageError
     from agents.rl.sweep import GRID_FILE, RESULT_FILE, check_out, run_sweep

@@ -42,8 +42,10 @@ close) checkpoints its job and hands it back to the scheduler (``distributed.Res
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import hashlib
 import json
+import os
 import platform
 import signal
 import socket
@@ -73,6 +75,7 @@ from pendubot_env import ENV_ID_V2, ENV_KWARGS
 __all__ = [
     "ALLOWED_FAILURES",
     "GRID_FILE",
+    "GRID_LOCK",
     "RESULT_FILE",
     "SHARED_KEYS",
     "SUITES",
@@ -92,10 +95,13 @@ __all__ = [
     "run_sweep",
     "suite_scores",
     "versions",
+    "write_grid",
 ]
 
 #: The grid's identity, in ``--out``.
 GRID_FILE = "sweep.json"
+#: The lock file of a grid directory: held (``flock``) while a command merges its ``sweep.json``.
+GRID_LOCK = ".pendubot-grid-lock"
 #: A job's result, in its run directory.
 RESULT_FILE = "result.json"
 #: The benchmark suites a finished job is scored on (``--suite``; see :func:`suite_scores`).
@@ -389,7 +395,7 @@ def check_out(out: Path, identity: Mapping[str, Any]) -> dict[str, Any]:
         raise UsageError(f"--out {out} is a file, not a directory")
     grid = out / GRID_FILE
     if not grid.is_file():
-        if out.is_dir() and any(out.iterdir()):
+        if out.is_dir() and any(p.name != GRID_LOCK for p in out.iterdir()):
             raise UsageError(f"--out {out} is not empty and holds no {GRID_FILE}: not a sweep")
         return dict(identity)
     try:
@@ -402,6 +408,32 @@ def check_out(out: Path, identity: Mapping[str, Any]) -> dict[str, Any]:
         return merge_grids(prev, identity)
     except UsageError as err:
         raise UsageError(f"--out {out} {err}; choose another --out") from None
+
+
+def write_grid(out: Path, identity: Mapping[str, Any]) -> dict[str, Any]:
+    """Add this command's grid to ``out/sweep.json`` and return what it now holds.
+
+    The file is read, merged (:func:`check_out`) and written atomically while the directory's
+    :data:`GRID_LOCK` is held, so that two commands that add seeds or algorithms to one
+    directory at the same moment both keep theirs: each merges the file as the other left
+    it. (Merged from a reading taken before the other's write, one command's jobs would be
+    lost from the file, and a report would leave its finished runs out.)
+
+    Raises
+    ------
+    UsageError
+        ``out`` meanwhile holds another grid (as :func:`check_out`).
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    fd = os.open(out / GRID_LOCK, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)  # held for a read and a write: milliseconds
+        grid = check_out(out, identity)
+        write_json(out / GRID_FILE, grid, indent=1)
+    finally:
+        os.close(fd)  # releases the lock; the file stays (no one locks a removed inode)
+    return grid
 
 
 # ------------------------------------------------------------------------------------ one job
@@ -766,7 +798,7 @@ def run_sweep(
     """
     t0 = time.perf_counter()
     identity = spec.identity()
-    grid = check_out(spec.out, identity)
+    check_out(spec.out, identity)  # refused before any work; written by write_grid below
     jobs = spec.jobs(identity)
     done = []
     for job in jobs:
@@ -776,11 +808,10 @@ def run_sweep(
     todo = [j for j in jobs if not any(d["algo"] == j.algo and d["seed"] == j.seed for d in done)]
     outcome = SweepOutcome(results=list(done), wall_time=0.0)
     if not todo and scheduler is None:  # nothing to run: no cluster to start
-        write_json(spec.out / GRID_FILE, grid, indent=1)
+        write_grid(spec.out, identity)
     else:
         with connect(workers, scheduler) as client:
-            spec.out.mkdir(parents=True, exist_ok=True)
-            write_json(spec.out / GRID_FILE, grid, indent=1)
+            write_grid(spec.out, identity)
             if todo:
                 _run_jobs(client, todo, outcome, log, client_hook)
     outcome.wall_time = time.perf_counter() - t0
