@@ -155,6 +155,10 @@ def test_the_off_policy_variants_change_one_thing_each():
         **_changed("sbx_crossq", "sbx_crossq_norm_sliding_int_narrow.yml"),
         "weight_average": {"start": 0.75, "every": 1000},
     }
+    assert _changed("sbx_crossq", "sbx_crossq_norm_sliding_int_narrow_swa50.yml") == {
+        **_changed("sbx_crossq", "sbx_crossq_norm_sliding_int_narrow.yml"),
+        "weight_average": {"start": 0.5, "every": 1000},
+    }
     assert _changed("sbx_crossq", "sbx_crossq_norm_sliding_int_swa.yml") == {
         **integral,
         "weight_average": {"start": 0.75, "every": 1000},
