@@ -38,7 +38,13 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
-__all__ = ["EntropyAnneal", "EntropySchedule", "ExplorationAnneal", "ExplorationSchedule"]
+__all__ = [
+    "EntropyAnneal",
+    "EntropySchedule",
+    "ExplorationAnneal",
+    "ExplorationSchedule",
+    "run_progress",
+]
 
 
 def _linear_schedule(value: Any, key: str, names: tuple[str, ...]) -> dict[str, float]:
@@ -95,8 +101,9 @@ class _LinearSchedule:
         return a + (b - a) * frac
 
 
-def _progress(model: Any) -> float:
-    """Env-steps done over the run's total (SB3's ``1 - progress_remaining``)."""
+def run_progress(model: Any) -> float:
+    """Env-steps done over the run's total (SB3's ``1 - progress_remaining``), in [0, 1]: what
+    the schedules of this module and ``weight_average``'s start are functions of."""
     total = max(1, int(getattr(model, "_total_timesteps", 0)))
     return min(1.0, model.num_timesteps / total)
 
@@ -144,7 +151,7 @@ class ExplorationAnneal(BaseCallback):
 
     def progress(self) -> float:
         """Env-steps done over the run's total (SB3's ``1 - progress_remaining``)."""
-        return _progress(self.model)
+        return run_progress(self.model)
 
     def _on_rollout_start(self) -> None:
         value = self.schedule.log_std_at(self.progress())
@@ -203,7 +210,7 @@ class EntropyAnneal(BaseCallback):
             )
 
     def _on_rollout_start(self) -> None:
-        value = self.schedule.target_at(_progress(self.model))
+        value = self.schedule.target_at(run_progress(self.model))
         if value is None:
             return
         model: Any = self.model  # SAC, TQC or CrossQ (checked by _init_callback)

@@ -43,6 +43,8 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
+from agents.rl.exploration import run_progress
+
 __all__ = ["WeightAverage", "WeightAverageSchedule", "actor_weights", "set_actor_weights"]
 
 #: The checkpoint's array names of the sample count and of the steps of the first and the
@@ -210,8 +212,7 @@ class WeightAverage(BaseCallback):
     def _on_step(self) -> bool:
         model: Any = self.model
         steps = int(model.num_timesteps)
-        total = max(1, int(getattr(model, "_total_timesteps", 0)))
-        if steps / total < self.schedule.start:
+        if run_progress(model) < self.schedule.start:
             return True
         if self.last_sample >= 0 and steps - self.last_sample < self.schedule.every:
             return True
