@@ -99,19 +99,21 @@ def state_names(policy: Any) -> list[str]:
 _ACTOR_COLLECTIONS = ("params", "batch_stats")
 
 
-def _actor_leaves(state: Any) -> dict[str, tuple[str, str, Any]]:
-    """The floating-point leaves of an actor's train state, by ``"collection/path"``, with
-    their collection, path in it and value (the integer ones, batch renormalisation's step
-    counters and bounds, are not weights)."""
-    out = {}
-    for name in _ACTOR_COLLECTIONS:
-        tree = getattr(state, name, None)
-        if tree is None:
-            continue
-        for key, leaf in ftu.flatten_dict(fs.to_state_dict(tree), sep="/").items():
-            if np.asarray(leaf).dtype.kind == "f":
-                out[f"{name}/{key}"] = (name, key, leaf)
-    return out
+def _actor_collections(state: Any) -> dict[str, dict[str, Any]]:
+    """The leaves of each of :data:`_ACTOR_COLLECTIONS` that an actor's train state has, by
+    path (``"Dense_0/kernel"``)."""
+    trees = {name: getattr(state, name, None) for name in _ACTOR_COLLECTIONS}
+    return {
+        name: ftu.flatten_dict(fs.to_state_dict(tree), sep="/")
+        for name, tree in trees.items()
+        if tree is not None
+    }
+
+
+def _is_weight(leaf: Any) -> bool:
+    """A floating-point leaf (the integer ones, batch renormalisation's step counters and
+    bounds, are not weights)."""
+    return bool(np.asarray(leaf).dtype.kind == "f")
 
 
 def actor_weights(model: Any) -> dict[str, np.ndarray]:
@@ -129,8 +131,12 @@ def actor_weights(model: Any) -> dict[str, np.ndarray]:
     dict of str to ndarray
         Copies: changing them does not change the model.
     """
-    leaves = _actor_leaves(model.policy.actor_state)
-    return {k: np.array(jax.device_get(v[2]), dtype=np.float64) for k, v in leaves.items()}
+    return {
+        f"{name}/{key}": np.array(jax.device_get(leaf), dtype=np.float64)
+        for name, flat in _actor_collections(model.policy.actor_state).items()
+        for key, leaf in flat.items()
+        if _is_weight(leaf)
+    }
 
 
 def set_actor_weights(model: Any, weights: Mapping[str, np.ndarray]) -> None:
@@ -145,24 +151,25 @@ def set_actor_weights(model: Any, weights: Mapping[str, np.ndarray]) -> None:
     """
     policy = model.policy
     state = policy.actor_state
-    leaves = _actor_leaves(state)
-    if set(weights) != set(leaves):
-        odd = sorted(set(weights) ^ set(leaves))[:3]
+    flats = _actor_collections(state)
+    names = {
+        f"{n}/{k}" for n, flat in flats.items() for k, leaf in flat.items() if _is_weight(leaf)
+    }
+    if set(weights) != names:
+        odd = sorted(set(weights) ^ names)[:3]
         raise ValueError(f"the weights are for another actor (keys {odd} differ)")
     changes: dict[str, Any] = {}
-    for name in _ACTOR_COLLECTIONS:
-        tree = getattr(state, name, None)
-        if tree is None:
-            continue
-        flat = ftu.flatten_dict(fs.to_state_dict(tree), sep="/")
-        for full, (coll, key, leaf) in leaves.items():
-            if coll != name:
+    for name, flat in flats.items():
+        for key, leaf in flat.items():
+            if not _is_weight(leaf):
                 continue
-            value = np.asarray(weights[full])
+            value = np.asarray(weights[f"{name}/{key}"])
             if value.shape != np.shape(leaf):
-                raise ValueError(f"{full} has shape {value.shape}, the actor's {np.shape(leaf)}")
+                raise ValueError(
+                    f"{name}/{key} has shape {value.shape}, the actor's {np.shape(leaf)}"
+                )
             flat[key] = jax.device_put(value.astype(np.asarray(leaf).dtype))
-        changes[name] = fs.from_state_dict(tree, ftu.unflatten_dict(flat, sep="/"))
+        changes[name] = fs.from_state_dict(getattr(state, name), ftu.unflatten_dict(flat, sep="/"))
     policy.actor_state = state.replace(**changes)
 
 
