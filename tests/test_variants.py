@@ -159,6 +159,12 @@ def test_the_off_policy_variants_change_one_thing_each():
         **_changed("sbx_crossq", "sbx_crossq_norm_sliding_int_narrow.yml"),
         "weight_average": {"start": 0.5, "every": 1000},
     }
+    # a kernel a third as wide again, averaged as the narrow arm is
+    assert _changed("sbx_crossq", "sbx_crossq_norm_sliding_int_sharp_swa.yml") == {
+        **integral,
+        "env_kwargs": {**base["env_kwargs"], "tracking_scale": 0.01},
+        "weight_average": {"start": 0.75, "every": 1000},
+    }
     assert _changed("sbx_crossq", "sbx_crossq_norm_sliding_int_swa.yml") == {
         **integral,
         "weight_average": {"start": 0.75, "every": 1000},
