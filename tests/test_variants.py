@@ -175,3 +175,9 @@ def test_the_off_policy_variants_change_one_thing_each():
         **_changed("sbx_sac", "sbx_sac_norm_sliding.yml"),
         **dr,
     }
+    # the averaged narrow CrossQ under the same randomisation, its feature the episode's
+    assert _changed("sbx_crossq", "sbx_crossq_norm_sliding_int_narrow_swa_dr.yml") == {
+        **_changed("sbx_crossq", "sbx_crossq_norm_sliding_int_narrow_swa.yml"),
+        **dr,
+        "env_wrapper": [sliding, "agents.policies.integral_obs.ErrorIntegralObservation"],
+    }
