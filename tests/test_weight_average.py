@@ -7,6 +7,8 @@ learning."""
 from __future__ import annotations
 
 import json
+import pickle
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +36,40 @@ from agents.rl.weight_average import (
 
 #: from half-way (env-step 256 of 512) at every env-step: 257 samples, 256..512
 EVERY_STEP = {"start": 0.5, "every": 1}
+#: ... with the normalisation frozen from env-step 256 on
+FROZEN = {**EVERY_STEP, "freeze_normalization": True}
+#: the observations normalised (what FROZEN freezes), the rewards not
+NORM_OBS = {"norm_obs": True, "norm_reward": False}
+
+
+class Statistics(BaseCallback):
+    """The run's observation statistics (mean, var, count) after every env-step, by step
+    count, read from its ``VecNormalize`` independently of :class:`WeightAverage`."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.seen: dict[int, tuple[np.ndarray, np.ndarray, float]] = {}
+
+    def _on_step(self) -> bool:
+        vn = self.model.get_vec_normalize_env()
+        assert vn is not None
+        rms = vn.obs_rms
+        self.seen[int(self.num_timesteps)] = (rms.mean.copy(), rms.var.copy(), float(rms.count))
+        return True
+
+
+def _saved_statistics(run: Path) -> tuple[np.ndarray, np.ndarray, float]:
+    """The observation statistics of a run's ``vecnormalize.pkl``."""
+    with (run / "vecnormalize.pkl").open("rb") as f:
+        rms = pickle.load(f).obs_rms
+    return rms.mean, rms.var, float(rms.count)
+
+
+def _assert_statistics(got: tuple[Any, ...], want: tuple[Any, ...]) -> None:
+    """Equal to the bit: frozen statistics are not recomputed, only kept."""
+    np.testing.assert_array_equal(got[0], want[0])
+    np.testing.assert_array_equal(got[1], want[1])
+    assert got[2] == want[2]
 
 
 class Iterates(BaseCallback):
@@ -63,8 +99,15 @@ def _assert_weights(got: dict[str, np.ndarray], want: dict[str, np.ndarray]) -> 
         np.testing.assert_allclose(got[k], want[k], rtol=1e-6, atol=1e-7, err_msg=k)
 
 
-def _td3_opts(out: Path, schedule: dict[str, Any] | None = None, **kw: Any) -> TrainOptions:
+def _td3_opts(
+    out: Path,
+    schedule: dict[str, Any] | None = None,
+    normalize: dict[str, bool] | None = None,
+    **kw: Any,
+) -> TrainOptions:
     cfg = {**TINY["td3"], "weight_average": schedule or EVERY_STEP}
+    if normalize is not None:
+        cfg["normalize"] = normalize
     return TrainOptions(algo="td3", out=out, config=cfg, **{**RUN, **kw})
 
 
@@ -81,6 +124,11 @@ def _td3_opts(out: Path, schedule: dict[str, Any] | None = None, **kw: Any) -> T
         ({"start": True, "every": 1}, TypeError, "start must be a number"),
         ({"start": 0.5, "every": 0}, ValueError, "every must be >= 1 env-step, got 0"),
         ({"start": 0.5, "every": 2.5}, TypeError, "every must be an integer"),
+        (
+            {"start": 0.5, "every": 1, "freeze_normalization": "yes"},
+            TypeError,
+            "freeze_normalization must be true or false, got 'yes'",
+        ),
     ],
 )
 def test_the_schedule_refuses_a_bad_value_in_one_line(value, error, message):
@@ -94,6 +142,11 @@ def test_the_schedule_reads_start_and_every_and_none_is_off():
     assert WeightAverageSchedule.from_hyperparam({"start": 0.8, "every": 1000}) == (
         WeightAverageSchedule(start=0.8, every=1000)
     )
+    assert WeightAverageSchedule(start=0.8, every=1000).freeze_normalization is False
+    frozen = {"start": 0.8, "every": 1000, "freeze_normalization": True}
+    assert WeightAverageSchedule.from_hyperparam(frozen) == (
+        WeightAverageSchedule(start=0.8, every=1000, freeze_normalization=True)
+    )
 
 
 def test_a_run_config_refuses_it_for_a_learner_without_a_separate_actor(tmp_path):
@@ -104,6 +157,14 @@ def test_a_run_config_refuses_it_for_a_learner_without_a_separate_actor(tmp_path
     with pytest.raises(UsageError, match=r"missing \['every'\]"):
         resolve_config(bad)
     assert resolve_config(_td3_opts(tmp_path)).weights == WeightAverageSchedule(0.5, 1)
+    # freezing a normalisation that the run does not have: refused before any work
+    unnormalised = _td3_opts(tmp_path, FROZEN)
+    with pytest.raises(UsageError, match="freeze_normalization needs a normalised run") as exc:
+        resolve_config(unnormalised)
+    assert len(str(exc.value).splitlines()) == 1
+    assert resolve_config(_td3_opts(tmp_path, FROZEN, normalize=NORM_OBS)).weights == (
+        WeightAverageSchedule(0.5, 1, freeze_normalization=True)
+    )
 
 
 # ------------------------------------------------------------------------ the actor's weights
@@ -260,6 +321,47 @@ def test_a_resumed_run_goes_on_with_the_average_as_at_its_checkpoint(tmp_path):
     after = [iterates.seen[s] for s in range(297, 513)]
     want = {k: (41 * before[k] + np.sum([w[k] for w in after], axis=0)) / 257 for k in before}
     _assert_weights(actor_weights(load_agent("td3", out / "model.zip").model), want)
+
+
+def test_freeze_normalization_holds_the_statistics_of_the_first_sample(tmp_path):
+    """With ``freeze_normalization`` the statistics move up to env-step 256 (the first sample)
+    and not after it; the run's ``vecnormalize.pkl`` and ``model.zip`` keep them. The same run
+    without it goes on updating them to the end."""
+    stats = Statistics()
+    train(_td3_opts(tmp_path / "r", FROZEN, normalize=NORM_OBS), callbacks=[stats])
+    frozen = stats.seen[256]
+    assert not np.array_equal(stats.seen[255][0], frozen[0])  # still moving before
+    for step in range(256, 513):
+        _assert_statistics(stats.seen[step], frozen)
+    _assert_statistics(_saved_statistics(tmp_path / "r"), frozen)
+    meta = json.loads((tmp_path / "r" / "summary.json").read_text())["weight_average"]
+    assert meta == {"samples": 257, "first": 256, "last": 512, "normalization_frozen": 256}
+    with zipfile.ZipFile(tmp_path / "r" / "model.zip") as z:  # the shipped file's own record
+        record = json.loads(z.read("pendubot.json"))["obs_normalization"]
+    np.testing.assert_array_equal(record["mean"], frozen[0])
+    np.testing.assert_array_equal(record["var"], frozen[1])
+    moving = Statistics()
+    train(_td3_opts(tmp_path / "m", EVERY_STEP, normalize=NORM_OBS), callbacks=[moving])
+    assert moving.seen[512][2] > frozen[2]
+    assert not np.array_equal(moving.seen[512][0], frozen[0])
+
+
+def test_a_resumed_run_keeps_the_normalisation_frozen_at_its_first_sample(tmp_path):
+    """Interrupted at env-step 300 (checkpoint at 296, after the freeze at 256): the resumed
+    run starts frozen, before its first step, with the statistics of the freeze, and records
+    the freeze's step, not its own start."""
+    out = tmp_path / "r"
+    first = Statistics()
+    with pytest.raises(TrainingInterrupted):
+        train(_td3_opts(out, FROZEN, normalize=NORM_OBS), callbacks=[first, InterruptAt(300)])
+    stats = Statistics()
+    train(_td3_opts(out, FROZEN, normalize=NORM_OBS, resume=True), callbacks=[stats])
+    assert sorted(stats.seen) == list(range(297, 513))
+    for step in stats.seen:
+        _assert_statistics(stats.seen[step], first.seen[256])
+    _assert_statistics(_saved_statistics(out), first.seen[256])
+    meta = json.loads((out / "summary.json").read_text())["weight_average"]
+    assert meta == {"samples": 257, "first": 256, "last": 512, "normalization_frozen": 256}
 
 
 @pytest.mark.slow

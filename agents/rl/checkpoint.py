@@ -11,7 +11,8 @@ A run directory holds, while the run is under way, ``checkpoint/``:
                           networks, their optimisers, ``num_timesteps``, the schedules
 ``gN/replay_buffer.pkl``  off-policy algorithms: the replay buffer (SB3's
                           ``save_replay_buffer``)
-``gN/vecnormalize.pkl``   the ``VecNormalize`` statistics (if the run normalises)
+``gN/vecnormalize.pkl``   the ``VecNormalize`` statistics (if the run normalises), and
+                          whether they were still being updated (``training``)
 ``gN/arrays.npz``         the arrays of the run's stateful callbacks (``weight_average``'s
                           running mean, :mod:`agents.rl.weight_average`), if it has any
 ========================  ==================================================================
@@ -162,6 +163,8 @@ def load_checkpoint(
         with open(gen / "vecnormalize.pkl", "rb") as fh:
             saved = pickle.load(fh)
         vec_normalize.obs_rms, vec_normalize.ret_rms = saved.obs_rms, saved.ret_rms
+        # frozen statistics stay frozen: before the resumed run's first reset updates them
+        vec_normalize.training = saved.training
     if (gen / _ARRAYS).is_file():
         with np.load(gen / _ARRAYS, allow_pickle=False) as npz:
             state = replace(state, arrays={k: npz[k] for k in npz.files})

@@ -444,6 +444,13 @@ def _weights(opts: TrainOptions, hp: Mapping[str, Any]) -> WeightAverageSchedule
             "weight_average is for the learners with a separate actor (sac, td3, tqc, crossq "
             f"and their sbx_ forms), not {opts.algo}"
         )
+    norm = hp.get("normalize")
+    normalised = norm is True or (isinstance(norm, Mapping) and any(norm.values()))
+    if schedule is not None and schedule.freeze_normalization and not normalised:
+        raise UsageError(
+            "weight_average.freeze_normalization needs a normalised run (normalize), "
+            f"got normalize {norm!r}"
+        )
     return schedule
 
 

@@ -23,6 +23,16 @@ goes on from its own weights, and only what is evaluated changes.
   resumed run goes on with them (:meth:`WeightAverage.restore`): the same average as an
   uninterrupted run, up to the samples of the rollout that the interruption discarded.
 
+``weight_average: {start: S, every: K, freeze_normalization: true}`` also stops updating the
+run's observation (and return) normalisation from the first sample on (``VecNormalize``'s
+``training`` off, as behaviour cloning's ``freeze_normalization`` does). With normalisation
+an actor's weights are a function of normalised inputs, and the statistics that normalise
+them go on moving while the weights are averaged: at 0.65M env-steps of a CrossQ run the
+standard deviations of the velocities and of the sliding feature were 9-13 % larger than at
+1M. Every sample of the average is then fitted to another input scaling than the one it is
+evaluated with. Frozen, the samples and the evaluations share one. The learner trains on under
+the frozen statistics; the run's ``vecnormalize.pkl`` and every saved model keep them.
+
 The averaged leaves are the actor's floating-point ones: its parameters and, for CrossQ's
 batch renormalisation, the running mean and variance that it uses in evaluation (SBX:
 :func:`agents.policies.sbx_models.actor_weights`; SB3 and sb3-contrib: ``policy.actor``'s
@@ -50,6 +60,8 @@ __all__ = ["WeightAverage", "WeightAverageSchedule", "actor_weights", "set_actor
 #: The checkpoint's array names of the sample count and of the steps of the first and the
 #: latest sample (:meth:`WeightAverage.summary`'s keys); the average's own are ``"avg/" + leaf``.
 _SAMPLES, _FIRST, _LAST = "samples", "first", "last"
+#: ... and of the env-step at which the normalisation was frozen (``freeze_normalization``)
+_FROZEN = "normalization_frozen"
 _PREFIX = "avg/"
 
 
@@ -64,12 +76,19 @@ class WeightAverageSchedule:
     every : int
         Env-steps between two samples, >= 1 (a sample is taken at the first step at least
         ``every`` env-steps after the previous one).
+    freeze_normalization : bool, optional
+        Stop updating the run's normalisation statistics from ``start`` on (module
+        docstring); False by default.
     """
 
     KEY: ClassVar[str] = "weight_average"
+    #: the keys of the hyperparameter: required, then optional
+    REQUIRED: ClassVar[tuple[str, ...]] = ("start", "every")
+    OPTIONAL: ClassVar[tuple[str, ...]] = ("freeze_normalization",)
 
     start: float
     every: int
+    freeze_normalization: bool = False
 
     def __post_init__(self) -> None:
         if isinstance(self.start, bool) or not isinstance(self.start, int | float):
@@ -80,6 +99,11 @@ class WeightAverageSchedule:
             raise TypeError(f"{self.KEY}.every must be an integer, got {self.every!r}")
         if self.every < 1:
             raise ValueError(f"{self.KEY}.every must be >= 1 env-step, got {self.every}")
+        if not isinstance(self.freeze_normalization, bool):
+            raise TypeError(
+                f"{self.KEY}.freeze_normalization must be true or false, "
+                f"got {self.freeze_normalization!r}"
+            )
 
     @classmethod
     def from_hyperparam(cls, value: Any) -> Self | None:
@@ -88,21 +112,21 @@ class WeightAverageSchedule:
         Raises
         ------
         TypeError, ValueError
-            ``value`` is not a mapping of exactly ``start`` and ``every``, or one is out of
-            range.
+            ``value`` is not a mapping of ``start``, ``every`` and optionally
+            ``freeze_normalization``, or one is out of range.
         """
         if value is None:
             return None
         if not isinstance(value, Mapping):
             raise TypeError(f"{cls.KEY} must be a mapping of ['start', 'every'], got {value!r}")
-        names = ("start", "every")
-        unknown = sorted(set(value) - set(names))
-        missing = [k for k in names if k not in value]
+        unknown = sorted(set(value) - set(cls.REQUIRED) - set(cls.OPTIONAL))
+        missing = [k for k in cls.REQUIRED if k not in value]
         if unknown or missing:
             raise ValueError(
-                f"{cls.KEY} takes exactly {list(names)}; unknown {unknown}, missing {missing}"
+                f"{cls.KEY} takes {list(cls.REQUIRED)} and optionally {list(cls.OPTIONAL)}; "
+                f"unknown {unknown}, missing {missing}"
             )
-        return cls(start=value["start"], every=value["every"])
+        return cls(**{k: value[k] for k in (*cls.REQUIRED, *cls.OPTIONAL) if k in value})
 
 
 def _is_sbx(model: Any) -> bool:
@@ -195,6 +219,8 @@ class WeightAverage(BaseCallback):
         #: env-steps of the first and of the latest sample (-1: none yet)
         self.first_sample = -1
         self.last_sample = -1
+        #: env-steps when the normalisation was frozen (``freeze_normalization``; -1: not yet)
+        self.frozen_at = -1
         #: whether the average has replaced the actor's weights (the end of training)
         self.applied = False
         self._in_rollout = False
@@ -202,6 +228,26 @@ class WeightAverage(BaseCallback):
 
     def _init_callback(self) -> None:
         actor_weights(self.model)  # a ValueError now, not at the first sample
+        if self.schedule.freeze_normalization and self.model.get_vec_normalize_env() is None:
+            raise ValueError(
+                f"{self.schedule.KEY}.freeze_normalization needs a normalised run (normalize)"
+            )
+
+    def _on_training_start(self) -> None:
+        # a resumed run past the start: frozen before its first step, as it was when it
+        # stopped (its statistics are the checkpoint's, those of the freeze)
+        if run_progress(self.model) >= self.schedule.start:
+            self._freeze(int(self.model.num_timesteps))
+
+    def _freeze(self, steps: int) -> None:
+        """Stop the normalisation's statistics (``freeze_normalization``; else nothing)."""
+        if not self.schedule.freeze_normalization:
+            return
+        vn = self.model.get_vec_normalize_env()
+        assert vn is not None  # checked in _init_callback
+        vn.training = False
+        if self.frozen_at < 0:
+            self.frozen_at = steps
 
     def _on_rollout_start(self) -> None:
         self._in_rollout, self._at_rollout_start = True, None
@@ -214,10 +260,15 @@ class WeightAverage(BaseCallback):
         steps = int(model.num_timesteps)
         if run_progress(model) < self.schedule.start:
             return True
-        if self.last_sample >= 0 and steps - self.last_sample < self.schedule.every:
+        due = self.last_sample < 0 or steps - self.last_sample >= self.schedule.every
+        freezing = self.schedule.freeze_normalization and self.frozen_at < 0
+        if not (due or freezing):
             return True
         if self._in_rollout and self._at_rollout_start is None:
-            self._at_rollout_start = self._state()
+            self._at_rollout_start = self._state()  # before this rollout changes it
+        self._freeze(steps)
+        if not due:
+            return True
         self.add(actor_weights(model))
         if self.first_sample < 0:
             self.first_sample = steps
@@ -254,8 +305,12 @@ class WeightAverage(BaseCallback):
 
     def summary(self) -> dict[str, int]:
         """The sample count and the env-steps of the first and the latest sample (-1: none),
-        as ``summary.json`` records them."""
-        return {"samples": self.samples, "first": self.first_sample, "last": self.last_sample}
+        as ``summary.json`` records them; with ``freeze_normalization``, also the env-step at
+        which the normalisation was frozen (``normalization_frozen``, -1: not yet)."""
+        out = {"samples": self.samples, "first": self.first_sample, "last": self.last_sample}
+        if self.schedule.freeze_normalization:
+            out[_FROZEN] = self.frozen_at
+        return out
 
     def _state(self) -> dict[str, np.ndarray]:
         out = {k: np.asarray(v) for k, v in self.summary().items()}
@@ -278,6 +333,8 @@ class WeightAverage(BaseCallback):
         self.samples = int(arrays[_SAMPLES])
         self.first_sample = int(arrays[_FIRST])
         self.last_sample = int(arrays[_LAST])
+        if _FROZEN in arrays:
+            self.frozen_at = int(arrays[_FROZEN])
         avg = {
             k[len(_PREFIX) :]: np.array(v, np.float64)
             for k, v in arrays.items()
