@@ -159,6 +159,11 @@ def test_the_off_policy_variants_change_one_thing_each():
         **_changed("sbx_crossq", "sbx_crossq_norm_sliding_int_narrow.yml"),
         "weight_average": {"start": 0.5, "every": 1000},
     }
+    # the second half's average with the normalisation frozen over it
+    assert _changed("sbx_crossq", "sbx_crossq_norm_sliding_int_narrow_swa50_frozen.yml") == {
+        **_changed("sbx_crossq", "sbx_crossq_norm_sliding_int_narrow.yml"),
+        "weight_average": {"start": 0.5, "every": 1000, "freeze_normalization": True},
+    }
     # a kernel a third as wide again, averaged as the narrow arm is
     assert _changed("sbx_crossq", "sbx_crossq_norm_sliding_int_sharp_swa.yml") == {
         **integral,
