@@ -27,9 +27,9 @@ goes on from its own weights, and only what is evaluated changes.
 run's observation (and return) normalisation from the first sample on (``VecNormalize``'s
 ``training`` off, as behaviour cloning's ``freeze_normalization`` does). With normalisation
 an actor's weights are a function of normalised inputs, and the statistics that normalise
-them go on moving while the weights are averaged: at 0.65M env-steps of a CrossQ run the
-standard deviations of the velocities and of the sliding feature were 9-13 % larger than at
-1M. Every sample of the average is then fitted to another input scaling than the one it is
+them go on moving while the weights are averaged: between 0.65M and 1M env-steps of a CrossQ
+run the standard deviations of the velocities and of the sliding feature fell by 11-13 %.
+Every sample of the average is then fitted to another input scaling than the one it is
 evaluated with. Frozen, the samples and the evaluations share one. The learner trains on under
 the frozen statistics; the run's ``vecnormalize.pkl`` and every saved model keep them.
 

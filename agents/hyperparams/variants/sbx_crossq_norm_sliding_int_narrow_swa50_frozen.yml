@@ -5,7 +5,7 @@
 # freeze_normalization). Averaged over the second half, the held-out error of four seeds of
 # five rose over the last 0.2M env-steps (from 3.5-4.7 mrad at 0.8M to 4.9-7.2 at 1M), while
 # the statistics that normalise the actor's inputs went on moving: between 0.65M and 1M the
-# standard deviations of the velocities and of the sliding feature fell by 9-13 % (seed 0).
+# standard deviations of the velocities and of the sliding feature fell by 11-13 % (seed 0).
 # The early samples of the average were fitted to inputs scaled otherwise than those they are
 # evaluated on. This asks whether one frozen scaling lets the wide window pay.
 # Overrides, read as `pendubot train --config` reads them:
