@@ -165,6 +165,15 @@ def test_a_run_config_refuses_it_for_a_learner_without_a_separate_actor(tmp_path
     assert resolve_config(_td3_opts(tmp_path, FROZEN, normalize=NORM_OBS)).weights == (
         WeightAverageSchedule(0.5, 1, freeze_normalization=True)
     )
+    # "normalised" as the training reads `normalize`: an empty mapping is both switches on,
+    # both switches off is none, and a bad value is the training's own one-line error
+    assert resolve_config(_td3_opts(tmp_path, FROZEN, normalize={})).weights is not None
+    off = {"norm_obs": False, "norm_reward": False}
+    with pytest.raises(UsageError, match="freeze_normalization needs a normalised run"):
+        resolve_config(_td3_opts(tmp_path, FROZEN, normalize=off))
+    with pytest.raises(UsageError, match="normalize must be a bool or") as exc:
+        resolve_config(_td3_opts(tmp_path, FROZEN, normalize={"norm_obs": True, "clip": 5}))
+    assert len(str(exc.value).splitlines()) == 1
 
 
 # ------------------------------------------------------------------------ the actor's weights

@@ -49,6 +49,7 @@ __all__ = [
     "load_bc_config",
     "load_hyperparams",
     "model_kwargs",
+    "normalization",
     "off_policy_schedule",
     "randomization",
     "read_config",
@@ -432,6 +433,29 @@ def _exploration(opts: TrainOptions, hp: Mapping[str, Any]) -> ExplorationSchedu
     return schedule
 
 
+def normalization(value: Any) -> dict[str, bool] | None:
+    """The ``VecNormalize`` switches of a ``normalize`` hyperparameter: ``{norm_obs,
+    norm_reward}``, each True unless the mapping says otherwise, or None (no normalisation:
+    False, None, or both switches off).
+
+    Raises
+    ------
+    ValueError
+        Neither a bool nor a mapping of those two keys.
+    """
+    if value is False or value is None:
+        return None
+    if value is True:
+        return {"norm_obs": True, "norm_reward": True}
+    if isinstance(value, dict) and set(value) <= {"norm_obs", "norm_reward"}:
+        out = {
+            "norm_obs": bool(value.get("norm_obs", True)),
+            "norm_reward": bool(value.get("norm_reward", True)),
+        }
+        return out if any(out.values()) else None
+    raise ValueError(f"normalize must be a bool or {{norm_obs, norm_reward}}, got {value!r}")
+
+
 def _weights(opts: TrainOptions, hp: Mapping[str, Any]) -> WeightAverageSchedule | None:
     """The hyperparameters' ``weight_average``, checked, and only for a learner with a separate
     actor (the off-policy ones)."""
@@ -444,9 +468,14 @@ def _weights(opts: TrainOptions, hp: Mapping[str, Any]) -> WeightAverageSchedule
             "weight_average is for the learners with a separate actor (sac, td3, tqc, crossq "
             f"and their sbx_ forms), not {opts.algo}"
         )
+    if schedule is None or not schedule.freeze_normalization:
+        return schedule
     norm = hp.get("normalize")
-    normalised = norm is True or (isinstance(norm, Mapping) and any(norm.values()))
-    if schedule is not None and schedule.freeze_normalization and not normalised:
+    try:
+        normalised = normalization(norm) is not None
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+    if not normalised:
         raise UsageError(
             "weight_average.freeze_normalization needs a normalised run (normalize), "
             f"got normalize {norm!r}"

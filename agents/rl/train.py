@@ -126,6 +126,7 @@ from agents.rl.config import (
     TrainOptions,
     effective_timesteps,
     model_kwargs,
+    normalization,
     off_policy_schedule,
     resolve_config,
     update_to_data,
@@ -196,20 +197,6 @@ class TrainingInterrupted(KeyboardInterrupt):
         self.result = result
 
 
-def _normalize_arg(value: Any) -> dict[str, bool] | None:
-    if value is False or value is None:
-        return None
-    if value is True:
-        return {"norm_obs": True, "norm_reward": True}
-    if isinstance(value, dict) and set(value) <= {"norm_obs", "norm_reward"}:
-        out = {
-            "norm_obs": bool(value.get("norm_obs", True)),
-            "norm_reward": bool(value.get("norm_reward", True)),
-        }
-        return out if any(out.values()) else None
-    raise ValueError(f"normalize must be a bool or {{norm_obs, norm_reward}}, got {value!r}")
-
-
 # ------------------------------------------------------------------------------- the envs
 @dataclass
 class Envs:
@@ -253,7 +240,7 @@ def make_envs(opts: TrainOptions, run: RunConfig) -> Envs:
     monitor = VecMonitor(inner, None, info_keywords=MONITOR_INFO_KEYS)
     venv: VecEnv = monitor
     try:
-        norm = _normalize_arg(run.hp.get("normalize"))
+        norm = normalization(run.hp.get("normalize"))
         if norm is not None:
             venv = VecNormalize(
                 venv,

@@ -233,21 +233,15 @@ class WeightAverage(BaseCallback):
                 f"{self.schedule.KEY}.freeze_normalization needs a normalised run (normalize)"
             )
 
-    def _on_training_start(self) -> None:
-        # a resumed run past the start: frozen before its first step, as it was when it
-        # stopped (its statistics are the checkpoint's, those of the freeze)
-        if run_progress(self.model) >= self.schedule.start:
-            self._freeze(int(self.model.num_timesteps))
-
     def _freeze(self, steps: int) -> None:
-        """Stop the normalisation's statistics (``freeze_normalization``; else nothing)."""
-        if not self.schedule.freeze_normalization:
-            return
+        """Stop the normalisation's statistics (``freeze_normalization``), at ``steps``. A
+        resumed run needs no call: its checkpoint's ``VecNormalize`` is restored frozen
+        (:func:`agents.rl.checkpoint.load_checkpoint`) and :meth:`restore` sets
+        :attr:`frozen_at`."""
         vn = self.model.get_vec_normalize_env()
         assert vn is not None  # checked in _init_callback
         vn.training = False
-        if self.frozen_at < 0:
-            self.frozen_at = steps
+        self.frozen_at = steps
 
     def _on_rollout_start(self) -> None:
         self._in_rollout, self._at_rollout_start = True, None
@@ -266,7 +260,8 @@ class WeightAverage(BaseCallback):
             return True
         if self._in_rollout and self._at_rollout_start is None:
             self._at_rollout_start = self._state()  # before this rollout changes it
-        self._freeze(steps)
+        if freezing:
+            self._freeze(steps)
         if not due:
             return True
         self.add(actor_weights(model))
