@@ -29,87 +29,25 @@ as a traced value). A function of the progress alone, as above; our key, not the
 
 from __future__ import annotations
 
-import math
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, ClassVar, Self
+from typing import Any, ClassVar
 
 import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
+
+from agents.rl.schedules import LinearSchedule, run_progress
 
 __all__ = [
     "EntropyAnneal",
     "EntropySchedule",
     "ExplorationAnneal",
     "ExplorationSchedule",
-    "run_progress",
 ]
 
 
-def _linear_schedule(value: Any, key: str, names: tuple[str, ...]) -> dict[str, float]:
-    """The checked numbers of a ``{start, from, final}`` hyperparameter mapping named ``key``:
-    exactly ``names``, finite numbers, ``start`` in [0, 1)."""
-    if not isinstance(value, Mapping):
-        raise TypeError(f"{key} must be a mapping of {list(names)}, got {value!r}")
-    unknown = set(value) - set(names)
-    missing = [k for k in names if k not in value]
-    if unknown or missing:
-        raise ValueError(
-            f"{key} takes exactly {list(names)}; unknown {sorted(unknown)}, missing {missing}"
-        )
-    out: dict[str, float] = {}
-    for name in names:
-        number = value[name]
-        if isinstance(number, bool) or not isinstance(number, int | float):
-            raise TypeError(f"{key}.{name} must be a number, got {number!r}")
-        if not math.isfinite(number):
-            raise ValueError(f"{key}.{name} must be finite, got {number}")
-        out[name] = float(number)
-    if not 0.0 <= out["start"] < 1.0:
-        raise ValueError(f"{key}.start must be in [0, 1), got {out['start']}")
-    return out
-
-
 @dataclass(frozen=True)
-class _LinearSchedule:
-    """A value that follows the line from ``from`` at progress ``start`` to ``final`` at the
-    end: the checks and the line of both schedules below, whose fields are :attr:`NAMES`."""
-
-    #: the hyperparameter's key (its errors name it)
-    KEY: ClassVar[str]
-    #: the fields and the mapping's keys: ``start``, the value at ``start``, at the end
-    NAMES: ClassVar[tuple[str, str, str]]
-
-    def __post_init__(self) -> None:
-        checked = _linear_schedule({k: getattr(self, k) for k in self.NAMES}, self.KEY, self.NAMES)
-        for name, value in checked.items():
-            object.__setattr__(self, name, value)
-
-    @classmethod
-    def from_hyperparam(cls, value: Any) -> Self | None:
-        """The schedule of a hyperparameter value (None: none); an unknown or missing key is a
-        ``ValueError``."""
-        return None if value is None else cls(**_linear_schedule(value, cls.KEY, cls.NAMES))
-
-    def _at(self, progress: float) -> float | None:
-        """The value at ``progress`` in [0, 1] (None before ``start``)."""
-        start, a, b = (float(getattr(self, k)) for k in self.NAMES)
-        if progress < start:
-            return None
-        frac = min(1.0, (progress - start) / (1.0 - start))
-        return a + (b - a) * frac
-
-
-def run_progress(model: Any) -> float:
-    """Env-steps done over the run's total (SB3's ``1 - progress_remaining``), in [0, 1]: what
-    the schedules of this module and ``weight_average``'s start are functions of."""
-    total = max(1, int(getattr(model, "_total_timesteps", 0)))
-    return min(1.0, model.num_timesteps / total)
-
-
-@dataclass(frozen=True)
-class ExplorationSchedule(_LinearSchedule):
+class ExplorationSchedule(LinearSchedule):
     """When and how the log std is annealed (module docstring).
 
     Parameters
@@ -130,7 +68,7 @@ class ExplorationSchedule(_LinearSchedule):
 
     def log_std_at(self, progress: float) -> float | None:
         """The log std at ``progress`` in [0, 1] (None before ``start``: still learned)."""
-        return self._at(progress)
+        return self.at(progress)
 
 
 class ExplorationAnneal(BaseCallback):
@@ -168,7 +106,7 @@ class ExplorationAnneal(BaseCallback):
 
 
 @dataclass(frozen=True)
-class EntropySchedule(_LinearSchedule):
+class EntropySchedule(LinearSchedule):
     """When and how the entropy target is annealed (module docstring).
 
     Parameters
@@ -190,7 +128,7 @@ class EntropySchedule(_LinearSchedule):
 
     def target_at(self, progress: float) -> float | None:
         """The target entropy at ``progress`` in [0, 1] (None before ``start``: the run's)."""
-        return self._at(progress)
+        return self.at(progress)
 
 
 class EntropyAnneal(BaseCallback):

@@ -53,7 +53,7 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
-from agents.rl.exploration import run_progress
+from agents.rl.schedules import run_progress
 
 __all__ = ["WeightAverage", "WeightAverageSchedule", "actor_weights", "set_actor_weights"]
 
