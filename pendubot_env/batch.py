@@ -11,6 +11,7 @@ the single env (a batch of one), the Gymnasium vector env (next-step autoreset),
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import fields
 from typing import Any
 
 import numpy as np
@@ -19,7 +20,7 @@ from numpy.typing import NDArray
 from pendubot_env import reference
 from pendubot_env._kernels import task as _task
 from pendubot_env._kernels.pcg64 import load_states, store_states
-from pendubot_env.config import HALF_PI, TaskConfig
+from pendubot_env.config import HALF_PI, REWARD_FIELDS, TaskConfig
 from pendubot_env.params import ExosystemParams, PendubotParams
 from pendubot_env.reference import TERMINATION_REASONS
 from pendubot_env.validation import check_int
@@ -117,6 +118,33 @@ class PendubotBatch:
         """The plant and exosystem of the next steps (the rows' states are kept)."""
         self._rec = self.config.kernel_record(params, exo)
         self.params, self.exo = params, exo
+
+    def set_config(self, config: TaskConfig) -> None:
+        """The task settings of the next steps, which may differ from the current ones in the
+        reward's fields (:data:`~pendubot_env.config.REWARD_FIELDS`) only, so that the rows'
+        states, step counts and observations stay valid.
+
+        Raises
+        ------
+        TypeError
+            ``config`` is not a :class:`~pendubot_env.config.TaskConfig`.
+        ValueError
+            A field other than the reward's differs, naming it.
+        """
+        if not isinstance(config, TaskConfig):
+            raise TypeError(f"config must be a TaskConfig, got {type(config).__name__}")
+        old = self.config
+        changed = [
+            f.name
+            for f in fields(TaskConfig)
+            if f.name not in REWARD_FIELDS and getattr(config, f.name) != getattr(old, f.name)
+        ]
+        if changed:
+            raise ValueError(
+                f"only the reward's fields can change in a running batch; {changed} differ"
+            )
+        self.config = config
+        self.set_task(self.params, self.exo)
 
     def take(self, rows: NDArray[np.int64]) -> PendubotBatch:
         """A batch of the rows ``rows`` of this one (distinct indices, in the new order), each

@@ -53,6 +53,7 @@ __all__ = [
     "REC_TRACKING_WEIGHT",
     "REC_TRACKING_WIDE_SCALE",
     "REC_TRACKING_WIDE_WEIGHT",
+    "REWARD_FIELDS",
     "V1_REWARD",
     "V2_REWARD",
     "VELOCITY_BOUND",
@@ -282,6 +283,25 @@ class TaskConfig:
         """A copy with some fields changed (validated again)."""
         return replace(self, **changes)
 
+    def with_reward(self, **changes: Any) -> TaskConfig:
+        """A copy with some of the reward's fields (:data:`REWARD_FIELDS`) changed, validated
+        again: the settings a running episode can take from one step to the next.
+
+        Raises
+        ------
+        ValueError
+            A key that is not a reward field (naming it), or a value out of its range.
+        TypeError
+            A value of the wrong type.
+        """
+        other = sorted(set(changes) - set(REWARD_FIELDS))
+        if other:
+            raise ValueError(
+                f"only the reward's fields {list(REWARD_FIELDS)} can change between steps, "
+                f"got {other}"
+            )
+        return self.replace(**changes)
+
     def kernel_record(self, params: PendubotParams, exo: ExosystemParams) -> NDArray[np.float64]:
         """The float64 record the compiled kernels read (layout: :data:`RECORD_LAYOUT`).
 
@@ -371,6 +391,20 @@ def _record_layout() -> dict[str, tuple[int, int]]:
         offset += width
     return layout
 
+
+#: The fields of :class:`TaskConfig` that only the reward reads (the env's Rewards): the
+#: dynamics, the observation, the episode's end and the start do not depend on them, so they
+#: can change between two steps of an episode (:meth:`TaskConfig.with_reward`).
+REWARD_FIELDS: tuple[str, ...] = (
+    "tracking_scale",
+    "torque_weight",
+    "tracking_weight",
+    "tracking_wide_scale",
+    "tracking_wide_weight",
+    "posture_scale",
+    "posture_weight",
+    "posture_gate",
+)
 
 #: Where each value sits in :meth:`TaskConfig.kernel_record`: ``{name: (offset, width)}``,
 #: the fields of :class:`TaskConfig` in their order, then the derived values, the plant's

@@ -400,6 +400,27 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._needs_reset = True
         self._renderer: Any = None
 
+    def set_reward(self, **changes: Any) -> None:
+        """Change the reward's settings from the next step on: ``tracking_scale`` and the other
+        reward fields (:data:`~pendubot_env.config.REWARD_FIELDS`), by keyword.
+
+        For a curriculum over the reward (a tracking kernel that narrows during training,
+        say). The episode goes on: the dynamics, the observation, the episode's end and the
+        start do not read these fields, so only the rewards of the next steps change.
+        :attr:`config` becomes the new settings; the registered defaults and :attr:`spec` do
+        not change. Through a wrapper: ``env.unwrapped.set_reward(...)``.
+
+        Raises
+        ------
+        ValueError
+            A key that is not a reward field, or a value out of its range; nothing changes.
+        TypeError
+            A value of the wrong type; nothing changes.
+        """
+        config = self.config.with_reward(**changes)
+        self._batch.set_config(config)
+        self.config = config
+
     @property
     def tau_max(self) -> float:
         """Torque limit of the current episode, N m."""

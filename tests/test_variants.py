@@ -164,6 +164,15 @@ def test_the_off_policy_variants_change_one_thing_each():
         **_changed("sbx_crossq", "sbx_crossq_norm_sliding_int_narrow.yml"),
         "weight_average": {"start": 0.5, "every": 1000, "freeze_normalization": True},
     }
+    # the narrow kernel narrowed to the sharp one over the last 0.6M env-steps
+    assert _changed("sbx_crossq", "sbx_crossq_norm_sliding_int_narrow_swa_curriculum.yml") == {
+        **_changed("sbx_crossq", "sbx_crossq_norm_sliding_int_narrow_swa.yml"),
+        "tolerance_curriculum": {
+            "start": 0.4,
+            "from_tracking_scale": 0.03,
+            "final_tracking_scale": 0.01,
+        },
+    }
     # a kernel a third as wide again, averaged as the narrow arm is
     assert _changed("sbx_crossq", "sbx_crossq_norm_sliding_int_sharp_swa.yml") == {
         **integral,

@@ -32,6 +32,7 @@ from agents.policies.residual import check_bound
 from agents.policies.sb3_models import ALGOS, policy_kwargs_from_json
 from agents.rl.callbacks import EVAL_SEED
 from agents.rl.checks import check_hyperparams
+from agents.rl.curriculum import ToleranceSchedule
 from agents.rl.exploration import EntropySchedule, ExplorationSchedule
 from agents.rl.imitation import BCConfig
 from agents.rl.randomized_vec_env import TrainingRandomization
@@ -80,6 +81,7 @@ _META_KEYS = frozenset(
         "exploration_anneal",
         "entropy_anneal",
         "weight_average",
+        "tolerance_curriculum",
     }
 )
 
@@ -359,6 +361,9 @@ class RunConfig:
         The hyperparameters' ``entropy_anneal`` (:mod:`agents.rl.exploration`; None: off).
     weights : WeightAverageSchedule or None
         The hyperparameters' ``weight_average`` (:mod:`agents.rl.weight_average`; None: off).
+    tolerance : ToleranceSchedule or None
+        The hyperparameters' ``tolerance_curriculum`` (:mod:`agents.rl.curriculum`; None:
+        off).
     """
 
     hp: dict[str, Any]
@@ -373,6 +378,7 @@ class RunConfig:
     exploration: ExplorationSchedule | None = None
     entropy: EntropySchedule | None = None
     weights: WeightAverageSchedule | None = None
+    tolerance: ToleranceSchedule | None = None
 
 
 def resolve_config(opts: TrainOptions) -> RunConfig:
@@ -414,8 +420,9 @@ def resolve_config(opts: TrainOptions) -> RunConfig:
     exploration = _exploration(opts, hp)
     entropy = _entropy(opts, hp)
     weights = _weights(opts, hp)
+    tolerance = _tolerance(hp)
     return RunConfig(hp, sources, bc_cfg, n_envs, timesteps, train_kwargs, eval_kwargs, history, dr,
-                     exploration, entropy, weights)  # fmt: skip
+                     exploration, entropy, weights, tolerance)  # fmt: skip
 
 
 def _exploration(opts: TrainOptions, hp: Mapping[str, Any]) -> ExplorationSchedule | None:
@@ -481,6 +488,14 @@ def _weights(opts: TrainOptions, hp: Mapping[str, Any]) -> WeightAverageSchedule
             f"got normalize {norm!r}"
         )
     return schedule
+
+
+def _tolerance(hp: Mapping[str, Any]) -> ToleranceSchedule | None:
+    """The hyperparameters' ``tolerance_curriculum``, checked (any learner)."""
+    try:
+        return ToleranceSchedule.from_hyperparam(hp.get("tolerance_curriculum"))
+    except (ValueError, TypeError) as err:
+        raise UsageError(str(err)) from None
 
 
 def _entropy(opts: TrainOptions, hp: Mapping[str, Any]) -> EntropySchedule | None:

@@ -372,6 +372,14 @@ class RandomizedSB3VecEnv(VecEnv):
                 obs[s] = venv.batch.obs
         return obs, rewards, dones, infos
 
+    def set_reward(self, **changes: Any) -> None:
+        """Change every row's reward settings from the next step on (the template's
+        :meth:`~pendubot_env.env.PendubotTrackEnv.set_reward`; its errors, before any
+        change). The episodes and the drawn tasks go on."""
+        self.template.set_reward(**changes)
+        for venv in self.groups:
+            venv.set_reward(**changes)
+
     def close(self) -> None:
         """Nothing to release."""
 

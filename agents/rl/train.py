@@ -131,6 +131,7 @@ from agents.rl.config import (
     resolve_config,
     update_to_data,
 )
+from agents.rl.curriculum import ToleranceCurriculum
 from agents.rl.exploration import EntropyAnneal, ExplorationAnneal
 from agents.rl.imitation import (
     BCConfig,
@@ -655,14 +656,16 @@ class _Experiment:
         extra: Sequence[BaseCallback] = (),
     ) -> list[BaseCallback]:
         """The evaluation, the checkpoint, the caller's ``extra``, the exploration's or the
-        entropy target's annealing, the actor's weight average, the fine-tuning of a clone
-        (PPO) and the progress bar."""
+        entropy target's annealing, the tolerance curriculum, the actor's weight average, the
+        fine-tuning of a clone (PPO) and the progress bar."""
         opts, bc_cfg = self.opts, self.run.bc_cfg
         callbacks: list[BaseCallback] = [cb, ckpt, *extra]
         if self.run.exploration is not None:
             callbacks.append(ExplorationAnneal(self.run.exploration))
         if self.run.entropy is not None:
             callbacks.append(EntropyAnneal(self.run.entropy))
+        if self.run.tolerance is not None:
+            callbacks.append(ToleranceCurriculum(self.run.tolerance))
         if self.average is not None:
             callbacks.append(self.average)
         if data is not None and opts.bc and _fine_tunes(opts.algo, bc_cfg):

@@ -125,6 +125,13 @@ class PendubotSB3VecEnv(VecEnv):
             b.reset_rows(rows)
         return b.obs, rewards, dones, infos  # a fresh array at every step
 
+    def set_reward(self, **changes: Any) -> None:
+        """Change every sub-env's reward settings from the next step on (the template's
+        :meth:`~pendubot_env.env.PendubotTrackEnv.set_reward`; its errors, before any
+        change). The episodes go on."""
+        self.template.set_reward(**changes)
+        self.batch.set_config(self.template.config)
+
     def close(self) -> None:
         """Nothing to release."""
 
