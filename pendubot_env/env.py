@@ -407,7 +407,7 @@ class PendubotTrackEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         For a curriculum over the reward (a tracking kernel that narrows during training,
         say). The episode goes on: the dynamics, the observation, the episode's end and the
         start do not read these fields, so only the rewards of the next steps change.
-        :attr:`config` becomes the new settings; the registered defaults and :attr:`spec` do
+        ``self.config`` becomes the new settings; the registered defaults and ``self.spec`` do
         not change. Through a wrapper: ``env.unwrapped.set_reward(...)``.
 
         Raises
