@@ -227,6 +227,13 @@ class Scales(BaseCallback):
     def __init__(self) -> None:
         super().__init__()
         self.seen: dict[int, float] = {}
+        self.chain: list[str] = []  # the training env's wrappers, outermost first
+
+    def _init_callback(self) -> None:
+        env: Any = self.training_env
+        while env is not None:
+            self.chain.append(type(env).__name__)
+            env = getattr(env, "venv", None)
 
     def _on_step(self) -> bool:
         base = reward_env(self.training_env)
@@ -234,8 +241,8 @@ class Scales(BaseCallback):
         return True
 
 
-def _opts(out: Path, **kw: Any) -> TrainOptions:
-    cfg = {**TINY["td3"], "tolerance_curriculum": SCHEDULE}
+def _opts(out: Path, extra: dict[str, Any] | None = None, **kw: Any) -> TrainOptions:
+    cfg = {**TINY["td3"], "tolerance_curriculum": SCHEDULE, **(extra or {})}
     return TrainOptions(algo="td3", out=out, config=cfg, **{**RUN, **kw})
 
 
@@ -256,6 +263,21 @@ def test_pendubot_train_narrows_the_kernel_at_each_rollout_from_the_start(tmp_pa
     for step, value in scales.seen.items():
         assert value == pytest.approx(_expected(step), rel=1e-12), step
     assert scales.seen[512] == pytest.approx(0.0225, rel=1e-12)  # the rollout of 504..512
+
+
+def test_the_kernel_narrows_under_the_normalisation_and_the_integral_wrapper(tmp_path):
+    """The variants' stack: ``VecNormalize`` over the monitor over the error integral's
+    ``VecEnvWrapper``, over the batched env whose reward changes."""
+    extra = {
+        "normalize": {"norm_obs": True, "norm_reward": False},
+        "env_wrapper": ["agents.policies.integral_obs.ErrorIntegralObservation"],
+    }
+    scales = Scales()
+    train(_opts(tmp_path / "r", extra), callbacks=[scales])
+    assert scales.chain == ["VecNormalize", "VecMonitor", "VecErrorIntegral", "PendubotSB3VecEnv"]
+    assert sorted(scales.seen) == list(range(1, 513))
+    for step, value in scales.seen.items():
+        assert value == pytest.approx(_expected(step), rel=1e-12), step
 
 
 def test_a_resumed_run_narrows_the_kernel_as_an_uninterrupted_one(tmp_path):
