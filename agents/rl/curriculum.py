@@ -3,10 +3,12 @@
 The tracking term of the reward is ``exp(-|q2 - w2| / tracking_scale)`` (PendubotTrack-v2,
 gated by the posture kernel). A wide kernel (the default 0.1 rad) pays for coarse tracking and
 is learned fast; a narrow one pays only near the reference, so it rewards precision but gives
-an untrained policy little to climb. Measured on CrossQ (docs/rl.md, "Precision"): 0.03 rad
-learns as fast as 0.1 and is more precise; 0.01 rad learns slower and was still improving at
-1M env-steps. dm_control's ``rewards.tolerance`` names the width a margin; a curriculum over it
-starts wide and narrows as the policy improves.
+an untrained policy little to climb. Measured on CrossQ with its actor averaged (docs/rl.md,
+"Precision"): the final models track at 6.5e-3 rad under 0.1 rad, 5.4e-3 under 0.03 and
+1.5e-2 under 0.01, which learns slower and was still improving at 1M env-steps. dm_control's
+``rewards.tolerance`` names the width a margin; a curriculum over it starts wide and narrows
+as the policy improves. Narrowed from 0.03 to 0.01 rad over the last 0.6M of 1M env-steps,
+CrossQ's final models were no more precise (6.5e-3 rad, five seeds).
 
 ``tolerance_curriculum: {start: S, from_tracking_scale: A, final_tracking_scale: B}`` keeps the
 run's ``tracking_scale`` (its ``env_kwargs``' or the env id's) up to progress ``S`` (env-steps
