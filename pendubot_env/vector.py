@@ -157,6 +157,14 @@ class PendubotTrackVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32],
         self._autoreset = terminated | truncated
         return b.obs, b.reward, terminated, truncated, b.info()
 
+    def set_reward(self, **changes: Any) -> None:
+        """Change every sub-env's reward settings from the next step on, as
+        :meth:`pendubot_env.env.PendubotTrackEnv.set_reward` does for one env (its errors,
+        before any change). The episodes go on."""
+        config = self.config.with_reward(**changes)
+        self.batch.set_config(config)
+        self.config = config
+
     def render(self) -> tuple[NDArray[np.uint8], ...] | None:
         """One ``rgb_array`` frame per sub-env, or ``None`` without a render mode."""
         if self.render_mode is None:

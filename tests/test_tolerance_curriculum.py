@@ -173,6 +173,40 @@ def test_the_randomised_env_changes_every_groups_reward_and_keeps_its_draws():
     _check_vec(lambda kw: RandomizedSB3VecEnv(4, **dr, **kw))
 
 
+def test_the_gymnasium_vector_env_changes_every_sub_envs_reward():
+    """``PendubotTrackVectorEnv`` (next-step autoreset) against one built with the new
+    scale, from the same seed and actions; the same call through ``gymnasium.make_vec``'s
+    ``unwrapped``."""
+    import gymnasium as gym
+
+    from pendubot_env.vector import PendubotTrackVectorEnv
+
+    def run(venv: Any, change: dict[str, Any] | None) -> list[tuple[Any, ...]]:
+        venv.reset(seed=5)
+        out = []
+        for k, a in enumerate(_actions(venv.num_envs, seed=2)):
+            if k == SWITCH and change:
+                venv.set_reward(**change)
+            obs, r, term, trunc, _ = venv.step(a)
+            out.append((obs.copy(), r.copy(), term.copy(), trunc.copy()))
+        return out
+
+    change = {"tracking_scale": 0.02}
+    old = run(PendubotTrackVectorEnv(3, **V2), None)
+    changed = run(PendubotTrackVectorEnv(3, **V2), change)
+    fresh = run(PendubotTrackVectorEnv(3, **{**V2, **change}), None)
+    for k, (x, y, z) in enumerate(zip(changed, old, fresh, strict=True)):
+        for i in (0, 2, 3):
+            np.testing.assert_array_equal(x[i], y[i])
+        np.testing.assert_array_equal(x[1], (y if k < SWITCH else z)[1])
+    assert any(not np.array_equal(x[1], y[1]) for x, y in zip(changed, old, strict=True))
+    made = gym.make_vec(ENV_ID_V2, num_envs=3, vectorization_mode="vector_entry_point")
+    made.unwrapped.set_reward(tracking_scale=0.02)
+    assert made.unwrapped.config.tracking_scale == 0.02
+    with pytest.raises(ValueError, match=r"got \['dt'\]"):
+        made.unwrapped.set_reward(dt=0.02)
+
+
 # ------------------------------------------------------------------------- the hyperparameter
 def test_the_schedule_is_linear_from_its_start_to_the_end():
     s = ToleranceSchedule(start=0.5, from_tracking_scale=0.1, final_tracking_scale=0.02)
