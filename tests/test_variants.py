@@ -195,3 +195,8 @@ def test_the_off_policy_variants_change_one_thing_each():
         **dr,
         "env_wrapper": [sliding, "agents.policies.integral_obs.ErrorIntegralObservation"],
     }
+    # ... with a lower constant learning rate
+    assert _changed("sbx_crossq", "sbx_crossq_norm_sliding_int_narrow_swa_dr_lr3e4.yml") == {
+        **_changed("sbx_crossq", "sbx_crossq_norm_sliding_int_narrow_swa_dr.yml"),
+        "learning_rate": 0.0003,
+    }
