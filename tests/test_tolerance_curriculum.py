@@ -115,10 +115,9 @@ def test_a_bad_change_is_a_one_line_error_and_changes_nothing(change, error, mes
         env.set_reward(**change)
     assert len(str(exc.value).splitlines()) == 1
     assert env.config is before
-    _assert_same_dynamics(_single_run(env, None), _single_run(PendubotTrackEnv(**V2), None))
-    assert [s[1] for s in _single_run(env, None)] == [
-        s[1] for s in _single_run(PendubotTrackEnv(**V2), None)
-    ]
+    got, want = _single_run(env, None), _single_run(PendubotTrackEnv(**V2), None)
+    _assert_same_dynamics(got, want)
+    assert [s[1] for s in got] == [s[1] for s in want]
 
 
 def test_a_batch_refuses_a_config_that_changes_more_than_the_reward():
